@@ -1,1 +1,21 @@
-fn main() {}
+//! `reorient`: the project's command-line tool. `main` only parses and dispatches.
+
+mod cli;
+mod command;
+
+use clap::Parser;
+
+fn main() -> std::process::ExitCode {
+    let cli = cli::Cli::parse();
+    let result = match cli.command {
+        cli::Command::Render(args) => command::render::run(&args),
+        cli::Command::Scene(args) => command::scene::run(&args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -93,13 +93,15 @@ impl CameraModel {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn camera() -> CameraModel {
-        CameraModel::looking_down(Intrinsics::from_fovy(320, 240, 54f32.to_radians()), Vector::new(0.5, 0.0, 0.7))
+        CameraModel::looking_down(
+            Intrinsics::from_fovy(320, 240, 54f32.to_radians()),
+            Vector::new(0.5, 0.0, 0.7),
+        )
     }
 
     #[test]

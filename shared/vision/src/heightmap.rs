@@ -49,7 +49,8 @@ impl HeightmapGrid {
         let y_max = self.center[1] + 0.5 * self.cols as f32 * self.resolution;
         let r = (x_max - x) / self.resolution;
         let c = (y_max - y) / self.resolution;
-        (r >= 0.0 && c >= 0.0 && (r as usize) < self.rows && (c as usize) < self.cols).then_some((r as usize, c as usize))
+        (r >= 0.0 && c >= 0.0 && (r as usize) < self.rows && (c as usize) < self.cols)
+            .then_some((r as usize, c as usize))
     }
 
     fn validate(&self) -> Result<(), VisionError> {
@@ -87,11 +88,20 @@ impl Heightmap {
 /// Builds the heightmap from a z-depth image (metres along the optical axis, row-major,
 /// `width * height` values). Pixels whose depth is not finite or not positive carry no
 /// measurement and are skipped.
-pub fn heightmap_from_depth(depth: &[f32], camera: &CameraModel, grid: &HeightmapGrid) -> Result<Heightmap, VisionError> {
+pub fn heightmap_from_depth(
+    depth: &[f32],
+    camera: &CameraModel,
+    grid: &HeightmapGrid,
+) -> Result<Heightmap, VisionError> {
     grid.validate()?;
     let k = &camera.intrinsics;
     if depth.len() != k.pixel_count() {
-        return Err(VisionError::DepthSize { got: depth.len(), expected: k.pixel_count(), width: k.width, height: k.height });
+        return Err(VisionError::DepthSize {
+            got: depth.len(),
+            expected: k.pixel_count(),
+            width: k.width,
+            height: k.height,
+        });
     }
     let mut heights = vec![f32::NAN; grid.rows * grid.cols];
     let width = k.width as usize;
@@ -120,7 +130,10 @@ mod tests {
     use math::Vector;
 
     fn camera() -> CameraModel {
-        CameraModel::looking_down(Intrinsics::from_fovy(320, 240, 54f32.to_radians()), Vector::new(0.5, 0.0, 0.7))
+        CameraModel::looking_down(
+            Intrinsics::from_fovy(320, 240, 54f32.to_radians()),
+            Vector::new(0.5, 0.0, 0.7),
+        )
     }
 
     #[test]

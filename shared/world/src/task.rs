@@ -1,0 +1,190 @@
+//! Tasks: a target in the pile, a shelf level and a facing, and the sentence that asks for them.
+//!
+//! A pile object can be a target when it is one of the six target classes, is at least
+//! [`MIN_VISIBLE`] visible from the camera, and is the only one of its class in the pile (so
+//! that its name is unambiguous). The sentence names it either absolutely ("the sugar box") or
+//! relatively ("the heaviest object", "the lightest object"); a relative reference is used only
+//! when it is true among the pile's reorientable (target-class) objects. Every sentence comes from
+//! one of [`TEMPLATES`]; the template index is stored with the task so that training can hold
+//! phrasings out.
+
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::catalogue::{Catalogue, ObjectClass};
+use crate::shelf::{Face, Level, Shelf};
+use crate::{PlacedObject, WorldError};
+use math::Pose;
+
+/// A target must be at least this visible from the camera (fraction of its unoccluded pixels).
+pub const MIN_VISIBLE: f32 = 0.95;
+
+/// How the sentence refers to the target.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Reference {
+    /// By name: "the cracker box".
+    Name,
+    /// "the heaviest object": the heaviest target-class object in the pile.
+    Heaviest,
+    /// "the lightest object": the lightest target-class object in the pile.
+    Lightest,
+}
+
+/// Sentence templates: `{obj}`, `{face}` and `{level}` are filled in.
+pub const TEMPLATES: [&str; 8] = [
+    "reorient {obj} to face {face} and place it on the {level} shelf",
+    "place {obj} on the {level} shelf facing {face}",
+    "put {obj} on the {level} shelf so that it faces {face}",
+    "move {obj} to the {level} shelf, facing {face}",
+    "reorient {obj} to face {face} and place it on the {level} of the shelf",
+    "pick up {obj} and set it on the {level} shelf facing {face}",
+    "i want {obj} on the {level} shelf, turned to face {face}",
+    "turn {obj} to face {face}, then put it on the {level} shelf",
+];
+
+/// A structured task with its sentence.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Task {
+    /// The sentence.
+    pub prompt: String,
+    /// Index of the target in the scene's pile objects.
+    pub target_index: usize,
+    /// The target's class.
+    pub target_class: ObjectClass,
+    /// How the sentence refers to it.
+    pub reference: Reference,
+    /// Compartment.
+    pub level: Level,
+    /// Facing.
+    pub face: Face,
+    /// Index into [`TEMPLATES`].
+    pub template: usize,
+    /// Where the object goes on the shelf.
+    pub placement: Pose,
+    /// Visible fraction of the target from the camera.
+    pub visible_fraction: f32,
+}
+
+/// Writes the sentence for a task.
+pub fn phrase(template: usize, reference: Reference, class: ObjectClass, level: Level, face: Face) -> String {
+    let obj = match reference {
+        Reference::Name => format!("the {}", class.spoken_name()),
+        Reference::Heaviest => "the heaviest object".to_string(),
+        Reference::Lightest => "the lightest object".to_string(),
+    };
+    let text = TEMPLATES[template % TEMPLATES.len()]
+        .replace("{obj}", &obj)
+        .replace("{face}", face.name())
+        .replace("{level}", level.name());
+    let mut chars = text.chars();
+    chars.next().map(|c| c.to_uppercase().chain(chars).collect()).unwrap_or_default()
+}
+
+/// Indices of the pile objects that may be targets, given each object's visible fraction.
+pub fn eligible_targets(objects: &[PlacedObject], visible: &[f32]) -> Vec<usize> {
+    (0..objects.len())
+        .filter(|&i| {
+            let class = objects[i].class;
+            class.is_target()
+                && visible[i] >= MIN_VISIBLE
+                && objects.iter().filter(|o| o.class == class).count() == 1
+        })
+        .collect()
+}
+
+/// The relative references that are true of `target` in this pile.
+pub fn relative_references(objects: &[PlacedObject], target: usize) -> Vec<Reference> {
+    let mass = objects[target].class.mass();
+    let others = || objects.iter().enumerate().filter(|&(i, o)| i != target && o.class.is_target());
+    let mut refs = Vec::new();
+    if others().all(|(_, o)| o.class.mass() < mass) {
+        refs.push(Reference::Heaviest);
+    }
+    if others().all(|(_, o)| o.class.mass() > mass) {
+        refs.push(Reference::Lightest);
+    }
+    refs
+}
+
+/// Draws one task: target, reference, level, face and template from `rng`; the placement is the
+/// shelf's first free spot. Levels where the object finds no spot are redrawn.
+pub fn generate_task(
+    catalogue: &Catalogue,
+    objects: &[PlacedObject],
+    visible: &[f32],
+    shelf: &Shelf,
+    rng: &mut ChaCha8Rng,
+) -> Result<Option<Task>, WorldError> {
+    let eligible = eligible_targets(objects, visible);
+    if eligible.is_empty() {
+        return Ok(None);
+    }
+    let target_index = eligible[rng.random_range(0..eligible.len())];
+    let target_class = objects[target_index].class;
+    let mut references = vec![Reference::Name];
+    references.extend(relative_references(objects, target_index));
+    let reference = references[rng.random_range(0..references.len())];
+    let face = Face::ALL[rng.random_range(0..Face::ALL.len())];
+    let template = rng.random_range(0..TEMPLATES.len());
+    let first = rng.random_range(0..Level::ALL.len());
+    for k in 0..Level::ALL.len() {
+        let level = Level::ALL[(first + k) % Level::ALL.len()];
+        match shelf.find_placement(catalogue, target_class, level, face) {
+            Ok(placement) => {
+                return Ok(Some(Task {
+                    prompt: phrase(template, reference, target_class, level, face),
+                    target_index,
+                    target_class,
+                    reference,
+                    level,
+                    face,
+                    template,
+                    placement,
+                    visible_fraction: visible[target_index],
+                }));
+            }
+            Err(WorldError::NoPlacement { .. }) => continue,
+            Err(e) => return Err(e),
+        }
+    }
+    Err(WorldError::NoPlacement { class: target_class, level: Level::ALL[first], face })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn placed(classes: &[ObjectClass]) -> Vec<PlacedObject> {
+        classes.iter().map(|&class| PlacedObject { class, pose: Pose::IDENTITY }).collect()
+    }
+
+    #[test]
+    fn sentences_read_like_the_paper() {
+        let s = phrase(0, Reference::Name, ObjectClass::SugarBox, Level::Middle, Face::Right);
+        assert_eq!(s, "Reorient the sugar box to face right and place it on the middle shelf");
+        let s = phrase(4, Reference::Heaviest, ObjectClass::BleachCleanser, Level::Top, Face::Back);
+        assert_eq!(s, "Reorient the heaviest object to face back and place it on the top of the shelf");
+    }
+
+    #[test]
+    fn targets_must_be_visible_unique_and_reorientable() {
+        use ObjectClass as C;
+        let objects = placed(&[C::SugarBox, C::SugarBox, C::CrackerBox, C::WoodBlock, C::PowerDrill]);
+        let visible = [1.0, 1.0, 1.0, 1.0, 0.9];
+        // Sugar boxes are ambiguous, the wood block is a distractor, the drill is occluded.
+        assert_eq!(eligible_targets(&objects, &visible), vec![2]);
+    }
+
+    #[test]
+    fn relative_references_only_when_true() {
+        use ObjectClass as C;
+        // Among target classes: bleach 1.131 > drill 0.895 > pitcher 0.244. The wood block (a
+        // distractor) does not count.
+        let objects = placed(&[C::PitcherBase, C::BleachCleanser, C::PowerDrill, C::GelatinBox]);
+        assert_eq!(relative_references(&objects, 1), vec![Reference::Heaviest]);
+        assert_eq!(relative_references(&objects, 0), vec![Reference::Lightest]);
+        assert!(relative_references(&objects, 2).is_empty());
+    }
+}

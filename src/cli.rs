@@ -1,0 +1,58 @@
+//! Command-line types (clap derive).
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+/// ReorientDiff reorientation planner: scenes, rendering and (as it lands) the launched graph.
+#[derive(Debug, Parser)]
+#[command(name = "reorient", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Draw one scene and task to a PNG panel: RGB, depth, segmentation, heightmap, shelf.
+    Render(RenderArgs),
+    /// Print a generated scene (pile, shelf contents, tasks).
+    Scene(SceneArgs),
+}
+
+/// Which scene and which object models.
+#[derive(Debug, Args)]
+pub struct WorldArgs {
+    /// Scene seed: the pile, the shelf's contents and the tasks all derive from it.
+    #[arg(long)]
+    pub seed: u64,
+    /// Folder of real YCB models (`<id>_<name>/textured_simple.obj`); objects found there
+    /// replace the built-in shapes (V-HACD convex decomposition).
+    #[arg(long)]
+    pub ycb_dir: Option<PathBuf>,
+}
+
+/// `reorient render`.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub world: WorldArgs,
+    /// Which of the scene's tasks to show.
+    #[arg(long, default_value_t = 0)]
+    pub task_index: usize,
+    /// Output PNG file.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// `reorient scene`.
+#[derive(Debug, Args)]
+pub struct SceneArgs {
+    #[command(flatten)]
+    pub world: WorldArgs,
+    /// Print JSON (the only format for now; kept explicit so that a table view can follow).
+    #[arg(long)]
+    pub json: bool,
+}

@@ -1,0 +1,24 @@
+//! One module per subcommand.
+
+pub mod render;
+pub mod scene;
+
+use anyhow::Context;
+use world::Catalogue;
+
+use crate::cli::WorldArgs;
+
+/// The object models the arguments ask for: built-in, or with real YCB meshes.
+pub fn catalogue(args: &WorldArgs) -> anyhow::Result<Catalogue> {
+    match &args.ycb_dir {
+        None => Ok(Catalogue::builtin()),
+        Some(dir) => {
+            Catalogue::with_ycb_dir(dir).with_context(|| format!("loading YCB models from {}", dir.display()))
+        }
+    }
+}
+
+/// The scene of `args.seed`.
+pub fn scene(args: &WorldArgs, catalogue: &Catalogue) -> anyhow::Result<world::Scene> {
+    world::Scene::generate(catalogue, args.seed).with_context(|| format!("generating scene {}", args.seed))
+}
