@@ -14,7 +14,8 @@ use std::str::FromStr;
 
 use math::{Pose, Rotation, Vector};
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
-use parry3d::shape::SharedShape;
+use parry3d::query;
+use parry3d::shape::{Shape, SharedShape};
 use serde::{Deserialize, Serialize};
 
 use crate::WorldError;
@@ -209,8 +210,6 @@ pub struct ObjectModel {
     pub mass: f32,
     /// Colour of the front (label) face.
     pub label_colour: Colour,
-    /// All parts as one compound shape (physics, collision checks, placement).
-    pub shape: SharedShape,
     /// Bounding box in the object frame.
     pub local_aabb: Aabb,
     /// Where the model came from: `"builtin"` or the mesh path.
@@ -229,9 +228,8 @@ impl ObjectModel {
         for p in &mut parts {
             p.pose.translation += shift;
         }
-        let shape = SharedShape::compound(parts.iter().map(|p| (p.pose, p.shape.clone())).collect());
         let local_aabb = parts_aabb(&parts);
-        Self { class, parts, mass: class.mass(), label_colour, shape, local_aabb, source }
+        Self { class, parts, mass: class.mass(), label_colour, local_aabb, source }
     }
 
     /// Sum of the parts' volumes, m^3 (overlaps counted twice; the built-in parts barely overlap).
@@ -248,6 +246,33 @@ impl ObjectModel {
     /// on it: `-aabb.min.z`.
     pub fn rest_height(&self) -> f32 {
         -self.local_aabb.mins.z
+    }
+
+    /// The parts placed in the world with the object at `pose`.
+    ///
+    /// Queries go part by part rather than through a parry `Compound`: in parry 0.31 a compound's
+    /// BVH ray cast missed hits that its own parts report.
+    pub fn parts_at(&self, pose: Pose) -> impl Iterator<Item = (Pose, &SharedShape)> + '_ {
+        self.parts.iter().map(move |p| (pose * p.pose, &p.shape))
+    }
+
+    /// Tight world bounding box with the object at `pose` (the union of the parts' boxes).
+    pub fn world_aabb(&self, pose: Pose) -> Aabb {
+        let mut aabb = Aabb::new_invalid();
+        for (part_pose, shape) in self.parts_at(pose) {
+            aabb.merge(&shape.compute_aabb(&part_pose));
+        }
+        aabb
+    }
+
+    /// Smallest distance between the object at `pose` and `other` at `other_pose` (0 when they
+    /// touch or overlap); `None` when parry cannot compute it for some pair of shapes.
+    pub fn distance_to(&self, pose: Pose, other: &dyn Shape, other_pose: &Pose) -> Option<f32> {
+        let mut best = f32::MAX;
+        for (part_pose, shape) in self.parts_at(pose) {
+            best = best.min(query::distance(&part_pose, shape.as_ref(), other_pose, other).ok()?.distance);
+        }
+        Some(best)
     }
 
     /// Radius of the bounding sphere about the origin, m.

@@ -62,11 +62,11 @@ pub enum WorldError {
         /// Facing.
         face: Face,
     },
-    /// Every pile attempt for this seed lacked a visible, unambiguous target.
+    /// Every pile attempt for this seed failed to settle or lacked a visible, unambiguous target.
     #[error(
-        "scene {seed}: none of {attempts} piles had a target object at least 95% visible and unique by name"
+        "scene {seed}: none of {attempts} piles settled with a target object at least 95% visible and unique by name"
     )]
-    NoEligibleTarget {
+    NoUsablePile {
         /// Scene seed.
         seed: u64,
         /// Piles tried.

@@ -26,6 +26,7 @@ pub mod layout;
 pub mod mesh;
 mod panel;
 pub mod pile;
+pub mod raycast;
 pub mod render;
 mod scene;
 pub mod seed;

@@ -31,8 +31,14 @@ pub const PILE_SIZE: usize = 8;
 pub const MAX_REDROPS: usize = 10;
 /// Step cap while one dropped object settles (2 s).
 const DROP_SETTLE_STEPS: usize = 480;
-/// Step cap for the final settle (3 s).
+/// Step cap for one round of the final settle (3 s).
 const FINAL_SETTLE_STEPS: usize = 720;
+/// Rounds of settling and removing what left the table.
+const SETTLE_ROUNDS: usize = 4;
+/// Rebuild-and-settle rounds before a pile counts as unsettled.
+const RESEAT_ROUNDS: usize = 4;
+/// A rebuilt pile is at rest when no object moves more than this, m.
+const RESEAT_TOLERANCE: f32 = 0.002;
 
 /// What happened while a pile was built.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
@@ -45,7 +51,9 @@ pub struct PileReport {
     pub left_table: usize,
     /// Physics steps taken.
     pub steps: u64,
-    /// Whether every object was asleep at the end.
+    /// Rebuild-and-settle rounds taken (see [`generate_pile`], step 5).
+    pub reseat_rounds: usize,
+    /// Whether the pile ended at rest: asleep, and still (within 2 mm) when rebuilt from its poses.
     pub settled: bool,
 }
 
@@ -140,29 +148,64 @@ pub fn generate_pile(catalogue: &Catalogue, rng: &mut ChaCha8Rng) -> Result<Pile
         sim.step();
     }
     sim.remove(bin)?;
-    sim.step_until_asleep(FINAL_SETTLE_STEPS);
 
-    let mut kept = Vec::with_capacity(bodies.len());
-    for (class, id) in bodies {
-        if over_table(sim.pose(id)?.translation) {
-            kept.push((class, id));
-        } else {
-            sim.remove(id)?;
-            report.left_table += 1;
+    // Settle; whatever has left the table is removed and the rest settle again, so an object
+    // rolling off the edge cannot leave the pile awake.
+    let mut kept = bodies;
+    for _ in 0..SETTLE_ROUNDS {
+        report.settled = sim.step_until_asleep(FINAL_SETTLE_STEPS).asleep;
+        let before = kept.len();
+        let mut still = Vec::with_capacity(before);
+        for (class, id) in kept {
+            if over_table(sim.pose(id)?.translation) {
+                still.push((class, id));
+            } else {
+                sim.remove(id)?;
+            }
+        }
+        report.left_table += before - still.len();
+        kept = still;
+        if report.settled && kept.len() == before {
+            break;
         }
     }
-    let settle = if report.left_table > 0 {
-        sim.step_until_asleep(FINAL_SETTLE_STEPS).asleep
-    } else {
-        sim.all_asleep()
-    };
-    report.settled = settle;
     report.steps = sim.steps();
-    let objects = kept
+    let mut objects: Vec<PlacedObject> = kept
         .into_iter()
         .map(|(class, id)| Ok(PlacedObject { class, pose: sim.pose(id)? }))
         .collect::<Result<_, WorldError>>()?;
+    report.settled = false;
+    for _ in 0..RESEAT_ROUNDS {
+        report.reseat_rounds += 1;
+        let (moved, asleep, steps) = reseat(catalogue, &mut objects)?;
+        report.steps += steps;
+        if asleep && moved < RESEAT_TOLERANCE {
+            report.settled = true;
+            break;
+        }
+    }
     Ok(Pile { objects, report })
+}
+
+/// Rebuilds a simulation from the poses alone (no velocities, no contact history) and lets it
+/// settle; returns the largest displacement, whether it fell asleep, and the steps taken. Every
+/// later simulation of the scene starts this way, so a pile is done only when a rebuild leaves
+/// it where it is.
+fn reseat(catalogue: &Catalogue, objects: &mut [PlacedObject]) -> Result<(f32, bool, u64), WorldError> {
+    let mut sim = Simulation::new();
+    sim.add_static(&environment());
+    let ids = objects
+        .iter()
+        .map(|o| sim.add_object(catalogue.model(o.class), o.pose))
+        .collect::<Result<Vec<_>, _>>()?;
+    let asleep = sim.step_until_asleep(FINAL_SETTLE_STEPS).asleep;
+    let mut moved = 0.0f32;
+    for (o, id) in objects.iter_mut().zip(ids) {
+        let pose = sim.pose(id)?;
+        moved = moved.max((pose.translation - o.pose.translation).length());
+        o.pose = pose;
+    }
+    Ok((moved, asleep, sim.steps()))
 }
 
 #[cfg(test)]

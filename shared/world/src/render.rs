@@ -2,9 +2,9 @@
 //!
 //! For every primitive (a convex part of an object or a fixed plate) the renderer projects its
 //! bounding box into the image and casts only the rays of the pixels inside that rectangle, each
-//! against that one shape in the shape's local frame, bounded by the nearest hit so far: a
-//! z-buffer filled by ray casting. Ray directions are scaled to unit z in the camera frame, so a
-//! ray's time of impact is the pixel's z-depth.
+//! against that one shape in the shape's local frame ([`crate::raycast`], exact for cuboids,
+//! cylinders and hulls), bounded by the nearest hit so far: a
+//! z-buffer filled by ray casting; distances along the rays are converted to z-depth.
 //!
 //! Output per pixel: z-depth in metres (0 where nothing was hit), RGB with Lambertian shading of
 //! the part colour (label colour on the front face of labelled parts), and the segment id
@@ -18,6 +18,7 @@ use vision::CameraModel;
 use crate::WorldError;
 use crate::catalogue::{Colour, FRONT, ObjectModel};
 use crate::layout::StaticPart;
+use crate::raycast::RayCaster;
 
 /// Segment id of everything that is not an object of the pile (floor, table, shelf).
 pub const SEGMENT_BACKGROUND: u16 = 0;
@@ -78,6 +79,7 @@ impl RgbdFrame {
 #[derive(Clone)]
 struct Primitive {
     shape: SharedShape,
+    caster: RayCaster,
     pose: Pose,
     colour: Colour,
     label_colour: Option<Colour>,
@@ -103,6 +105,7 @@ impl SceneRenderer {
         for p in parts {
             self.primitives.push(Primitive {
                 shape: p.shape.clone(),
+                caster: RayCaster::new(&p.shape),
                 pose: p.pose,
                 colour: p.colour,
                 label_colour: None,
@@ -117,6 +120,7 @@ impl SceneRenderer {
         for part in &model.parts {
             self.primitives.push(Primitive {
                 shape: part.shape.clone(),
+                caster: RayCaster::new(&part.shape),
                 pose: pose * part.pose,
                 colour: tint.unwrap_or(part.colour),
                 label_colour: if part.labelled { Some(tint.unwrap_or(model.label_colour)) } else { None },
@@ -195,17 +199,19 @@ impl SceneRenderer {
             let row = base + dv * v as f32;
             for u in u0..u1 {
                 let idx = v * width + u;
-                let ray = Ray::new(origin, row + du * u as f32);
+                // Unit directions (the fallback parry casts want them); `scale` turns distance
+                // along the ray into z-depth.
+                let dir = row + du * u as f32;
+                let scale = dir.length_recip();
+                let ray = Ray::new(origin, dir * scale);
                 let bound = depth[idx];
-                let max_toi = if bound.is_finite() { bound } else { f32::MAX };
-                let Some(inter) = prim.shape.cast_local_ray_and_get_normal(&ray, max_toi, true) else {
-                    continue;
-                };
-                if inter.time_of_impact >= bound {
+                let max_toi = if bound.is_finite() { bound / scale } else { f32::MAX };
+                let Some((toi, n)) = prim.caster.cast(&ray, max_toi) else { continue };
+                let z = toi * scale;
+                if z >= bound {
                     continue;
                 }
-                depth[idx] = inter.time_of_impact;
-                let n = inter.normal;
+                depth[idx] = z;
                 let base_colour = match prim.label_colour {
                     Some(c) if n.dot(prim.front_local) > LABEL_COS => c,
                     _ => prim.colour,

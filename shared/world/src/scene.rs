@@ -1,8 +1,9 @@
 //! A scene: a pile on the table, objects already on the shelf, and tasks, all from one seed.
 //!
 //! Seed use (see [`crate::seed`]): pile attempt `a` draws from stream `Pile`, index `a`; the
-//! shelf's contents from stream `Shelf`; task `i` from stream `Task`, index `i`. A pile with no
-//! eligible target is replaced by the next attempt, so every seed yields a scene with tasks.
+//! shelf's contents from stream `Shelf`; task `i` from stream `Task`, index `i`. A pile that does
+//! not come to rest (about 1 in 60) or has no eligible target is replaced by the next attempt,
+//! so every seed yields a settled scene with tasks.
 
 use math::{Pose, quat_to_xyzw};
 use rand::RngExt;
@@ -59,6 +60,9 @@ impl Scene {
         let shelf = Shelf::with_objects(catalogue, &shelf_objects);
         for attempt in 0..MAX_PILE_ATTEMPTS {
             let pile = generate_pile(catalogue, &mut rng_for(seed, Stream::Pile, attempt as u64))?;
+            if !pile.report.settled {
+                continue;
+            }
             let mut scene = Scene {
                 seed,
                 pile_attempt: attempt,
@@ -82,7 +86,7 @@ impl Scene {
             }
             return Ok(scene);
         }
-        Err(WorldError::NoEligibleTarget { seed, attempts: MAX_PILE_ATTEMPTS })
+        Err(WorldError::NoUsablePile { seed, attempts: MAX_PILE_ATTEMPTS })
     }
 
     /// Task `index`, or an error that says how many there are.

@@ -15,11 +15,10 @@ use std::str::FromStr;
 
 use math::{Pose, Rotation, Vector};
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
-use parry3d::query;
 use parry3d::shape::SharedShape;
 use serde::{Deserialize, Serialize};
 
-use crate::catalogue::{Catalogue, ObjectClass};
+use crate::catalogue::{Catalogue, ObjectClass, ObjectModel};
 use crate::layout::StaticPart;
 use crate::{PlacedObject, WorldError};
 
@@ -189,7 +188,8 @@ pub fn shelf_parts() -> Vec<StaticPart> {
 #[derive(Clone)]
 pub struct Shelf {
     plates: Vec<StaticPart>,
-    placed: Vec<(PlacedObject, SharedShape)>,
+    /// Placed objects with their world-placed convex parts.
+    placed: Vec<(PlacedObject, Vec<(Pose, SharedShape)>)>,
 }
 
 impl Default for Shelf {
@@ -208,9 +208,15 @@ impl Shelf {
     pub fn with_objects(catalogue: &Catalogue, objects: &[PlacedObject]) -> Self {
         let mut shelf = Self::empty();
         for o in objects {
-            shelf.placed.push((*o, catalogue.model(o.class).shape.clone()));
+            shelf.add(catalogue, *o);
         }
         shelf
+    }
+
+    fn add(&mut self, catalogue: &Catalogue, object: PlacedObject) {
+        let parts =
+            catalogue.model(object.class).parts_at(object.pose).map(|(p, s)| (p, s.clone())).collect();
+        self.placed.push((object, parts));
     }
 
     /// Objects on the shelf, in placement order.
@@ -233,7 +239,7 @@ impl Shelf {
         let rotation = Rotation::from_rotation_z(face.yaw());
         let z = level.floor_z() + model.rest_height() + 0.001;
         let interior = level.interior();
-        let footprint = model.shape.compute_aabb(&Pose::from_rotation(rotation));
+        let footprint = model.world_aabb(Pose::from_rotation(rotation));
         let margin_lo = -footprint.mins;
         let margin_hi = footprint.maxs;
         if z + margin_hi.z + CLEARANCE > interior.maxs.z {
@@ -246,7 +252,7 @@ impl Shelf {
             for iy in 0..steps(y_range) {
                 let p = Vector::new(x_range.0 + ix as f32 * GRID_STEP, y_range.1 - iy as f32 * GRID_STEP, z);
                 let pose = Pose::from_parts(p, rotation);
-                if self.is_free(&model.shape, &pose) {
+                if self.is_free(model, pose) {
                     return Ok(pose);
                 }
             }
@@ -263,23 +269,23 @@ impl Shelf {
         face: Face,
     ) -> Result<Pose, WorldError> {
         let pose = self.find_placement(catalogue, class, level, face)?;
-        self.placed.push((PlacedObject { class, pose }, catalogue.model(class).shape.clone()));
+        self.add(catalogue, PlacedObject { class, pose });
         Ok(pose)
     }
 
-    /// Whether `shape` at `pose` is clear of the shelf's plates (it may rest 1 mm above a floor)
+    /// Whether `model` at `pose` is clear of the shelf's plates (it may rest 1 mm above a floor)
     /// and keeps [`CLEARANCE`] from everything already on the shelf. The side and back walls'
     /// clearance comes from the search range.
-    pub fn is_free(&self, shape: &SharedShape, pose: &Pose) -> bool {
-        let aabb = shape.compute_aabb(pose).loosened(CLEARANCE);
+    pub fn is_free(&self, model: &ObjectModel, pose: Pose) -> bool {
+        let aabb = model.world_aabb(pose).loosened(CLEARANCE);
         let plates = self.plates.iter().map(|p| (&p.shape, &p.pose, 0.0005));
-        let objects = self.placed.iter().map(|(o, s)| (s, &o.pose, CLEARANCE));
+        let objects = self.placed.iter().flat_map(|(_, parts)| parts.iter().map(|(p, s)| (s, p, CLEARANCE)));
         plates.chain(objects).all(|(other, other_pose, gap)| {
             if !aabb.intersects(&other.compute_aabb(other_pose)) {
                 return true;
             }
             // An unsupported shape pair counts as a collision: never accept what was not checked.
-            query::distance(pose, shape.as_ref(), other_pose, other.as_ref()).is_ok_and(|d| d.distance >= gap)
+            model.distance_to(pose, other.as_ref(), other_pose).is_some_and(|d| d >= gap)
         })
     }
 }

@@ -23,6 +23,17 @@ pub const DT: f32 = 1.0 / 240.0;
 /// Friction coefficient of every contact (ReorientBot uses 0.7).
 pub const FRICTION: f32 = 0.7;
 
+/// Linear velocity damping, 1/s (PyBullet's default is 0.04).
+pub const LINEAR_DAMPING: f32 = 0.04;
+/// Angular velocity damping, 1/s. Higher than PyBullet's 0.04: rapier has no rolling friction,
+/// and without it a can or bottle on its side keeps rocking and rolling for many seconds.
+pub const ANGULAR_DAMPING: f32 = 0.3;
+
+/// Objects may sleep when no point of them moves faster than this, m/s, for 0.5 s. Rapier's
+/// default (0.05) lets a leaning object creep to sleep mid-slide; 1 cm/s keeps it simulated
+/// until it has really stopped.
+pub const SLEEP_SPEED: f32 = 0.01;
+
 /// A body in a [`Simulation`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct BodyId(RigidBodyHandle);
@@ -44,6 +55,7 @@ pub struct SettleReport {
 pub struct Simulation {
     world: PhysicsWorld,
     steps: u64,
+    sleep_speed: f32,
 }
 
 impl Default for Simulation {
@@ -58,7 +70,7 @@ impl Simulation {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -9.81);
         world.integration_parameters.dt = DT;
-        Self { world, steps: 0 }
+        Self { world, steps: 0, sleep_speed: SLEEP_SPEED }
     }
 
     /// Adds fixed environment parts (floor, table, shelf).
@@ -77,7 +89,16 @@ impl Simulation {
         if !pose.is_finite() {
             return Err(WorldError::NonFinitePose { what: model.class.to_string() });
         }
-        let body = self.world.insert_body(RigidBodyBuilder::dynamic().pose(pose).ccd_enabled(true));
+        let body = self.world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .pose(pose)
+                .ccd_enabled(true)
+                .linear_damping(LINEAR_DAMPING)
+                .angular_damping(ANGULAR_DAMPING),
+        );
+        if let Some(b) = self.world.bodies.get_mut(body) {
+            b.activation_mut().normalized_linear_threshold = self.sleep_speed;
+        }
         let density = model.density();
         for part in &model.parts {
             let collider = ColliderBuilder::new(part.shape.clone())
@@ -142,8 +163,8 @@ impl Simulation {
         self.steps += 1;
     }
 
-    /// Steps until every dynamic body sleeps (rapier's criterion: point speeds below 5 cm/s for
-    /// 0.5 s) or `max_steps` have been taken.
+    /// Steps until every dynamic body sleeps (point speeds below [`SLEEP_SPEED`] for 0.5 s) or
+    /// `max_steps` have been taken.
     pub fn step_until_asleep(&mut self, max_steps: usize) -> SettleReport {
         for steps in 0..max_steps {
             if self.all_asleep() {
@@ -202,7 +223,7 @@ mod tests {
     fn a_dropped_box_comes_to_rest_on_the_table() {
         let cat = Catalogue::builtin();
         let mut sim = Simulation::new();
-        let id = drop_box(&mut sim, &cat, 0.4);
+        let id = drop_box(&mut sim, &cat, TABLE_TOP_Z + 0.105 + 0.01);
         let report = sim.step_until_asleep(2000);
         assert!(report.asleep, "{report:?}");
         // Resting upright: centre at table top + half height (0.105), within 3 mm.
