@@ -60,7 +60,7 @@ impl HeightmapGrid {
         if !(self.resolution > 0.0 && self.resolution.is_finite()) {
             return Err(VisionError::Grid(format!("resolution {} m", self.resolution)));
         }
-        if !(self.max_height > 0.0) {
+        if self.max_height.is_nan() || self.max_height <= 0.0 {
             return Err(VisionError::Grid(format!("max_height {} m", self.max_height)));
         }
         Ok(())
@@ -113,8 +113,7 @@ pub fn heightmap_from_depth(
         if let Some((r, c)) = grid.cell_of(p.x, p.y) {
             let h = (p.z - grid.base_z).clamp(0.0, grid.max_height);
             let cell = &mut heights[r * grid.cols + c];
-            // NaN compares false, so the first point always lands.
-            if !(*cell >= h) {
+            if cell.is_nan() || *cell < h {
                 *cell = h;
             }
         }

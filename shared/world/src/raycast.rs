@@ -160,7 +160,6 @@ impl RayCaster {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use parry3d::query::RayCast;
 
     fn ray(o: [f32; 3], d: [f32; 3]) -> Ray {
         Ray::new(o.into(), Vector::from(d).normalize())
