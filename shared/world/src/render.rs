@@ -229,15 +229,28 @@ fn check_len(buffer: &'static str, got: usize, expected: usize) -> Result<(), Wo
 }
 
 /// The pixel rectangle `[u0, u1) x [v0, v1)` that holds the projection of `prim`'s bounding box;
-/// the whole image when part of the box is behind the camera, `None` when it is off-screen.
+/// `None` when the box lies wholly outside the view frustum (one side plane has every corner
+/// outside), the whole image when part of the box is behind the camera.
 fn screen_rect(camera: &CameraModel, prim: &Primitive) -> Option<(usize, usize, usize, usize)> {
     let k = &camera.intrinsics;
     let (w, h) = (k.width as f32, k.height as f32);
-    let aabb = prim.shape.compute_aabb(&prim.pose);
+    let corners = prim.shape.compute_aabb(&prim.pose).vertices().map(|c| camera.camera_to_world.inverse_transform_point(c));
+    // Side planes of the frustum through the camera centre: x >= z (0 - cx) / fx, etc.
+    let (left, right) = (-k.cx / k.fx, (w - k.cx) / k.fx);
+    let (top, bottom) = (-k.cy / k.fy, (h - k.cy) / k.fy);
+    let outside = [
+        corners.iter().all(|p| p.x < p.z * left),
+        corners.iter().all(|p| p.x > p.z * right),
+        corners.iter().all(|p| p.y < p.z * top),
+        corners.iter().all(|p| p.y > p.z * bottom),
+    ];
+    if outside.iter().any(|&o| o) {
+        return None;
+    }
     let (mut umin, mut umax, mut vmin, mut vmax) = (f32::MAX, f32::MIN, f32::MAX, f32::MIN);
-    for corner in aabb.vertices() {
-        match camera.project_world(corner) {
-            Some((u, v, z)) if z > 1e-3 => {
+    for p in corners {
+        match k.project(p) {
+            Some((u, v)) if p.z > 1e-3 => {
                 umin = umin.min(u);
                 umax = umax.max(u);
                 vmin = vmin.min(v);
