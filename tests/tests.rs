@@ -1,0 +1,110 @@
+//! End-to-end tests of the `reorient` command-line tool.
+
+mod cli {
+    use std::path::Path;
+    use std::process::{Command, Output};
+
+    fn reorient(args: &[&str]) -> Output {
+        Command::new(env!("CARGO_BIN_EXE_reorient")).args(args).output().expect("run reorient")
+    }
+
+    fn stderr(out: &Output) -> String {
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    }
+
+    fn render(seed: &str, task: &str, out: &Path) -> Vec<u8> {
+        let o = reorient(&["render", "--seed", seed, "--task-index", task, "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        std::fs::read(out).unwrap()
+    }
+
+    #[test]
+    fn render_same_seed_same_bytes() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = render("5", "1", &dir.path().join("a.png"));
+        let b = render("5", "1", &dir.path().join("b.png"));
+        assert_eq!(a, b);
+        assert_eq!(&a[1..4], b"PNG");
+        // Another task of the same scene draws another panel.
+        let c = render("5", "0", &dir.path().join("c.png"));
+        assert_ne!(a, c);
+    }
+
+    #[test]
+    fn scene_json_has_the_documented_shape() {
+        let o = reorient(&["scene", "--seed", "9", "--json"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["seed"], 9);
+        let objects = v["objects"].as_array().unwrap();
+        assert!(objects.len() >= 4 && objects.len() <= 8);
+        for o in objects {
+            assert!(o["class"].as_str().unwrap().len() > 4);
+            assert_eq!(o["position"].as_array().unwrap().len(), 3);
+            let q: Vec<f64> = o["quaternion"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+            assert!((q.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-4);
+        }
+        let tasks = v["tasks"].as_array().unwrap();
+        assert!(!tasks.is_empty());
+        for t in tasks {
+            let i = t["target_index"].as_u64().unwrap() as usize;
+            assert_eq!(objects[i]["class"], t["target_class"]);
+            assert!(["bottom", "middle", "top"].contains(&t["level"].as_str().unwrap()));
+            assert!(["front", "back", "left", "right"].contains(&t["face"].as_str().unwrap()));
+            assert!(t["prompt"].as_str().unwrap().contains(t["level"].as_str().unwrap()));
+            assert_eq!(t["placement"]["position"].as_array().unwrap().len(), 3);
+            assert_eq!(t["placement"]["quaternion"].as_array().unwrap().len(), 4);
+        }
+        let again = reorient(&["scene", "--seed", "9", "--json"]);
+        assert_eq!(o.stdout, again.stdout);
+    }
+
+    #[test]
+    fn out_of_range_task_index_is_a_clear_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("x.png");
+        let o = reorient(&["render", "--seed", "5", "--task-index", "99", "--out", out.to_str().unwrap()]);
+        assert!(!o.status.success());
+        let e = stderr(&o);
+        assert!(e.contains("task index 99 is out of range") && e.contains("scene 5 has 4 tasks"), "{e}");
+        assert!(!e.contains("panicked"), "{e}");
+        assert!(!out.exists());
+    }
+
+    #[test]
+    fn ycb_dir_errors_name_the_problem() {
+        let o = reorient(&["scene", "--seed", "1", "--ycb-dir", "/nonexistent/ycb"]);
+        assert!(!o.status.success());
+        assert!(stderr(&o).contains("cannot read the YCB directory /nonexistent/ycb"), "{}", stderr(&o));
+
+        let dir = tempfile::tempdir().unwrap();
+        let mesh_dir = dir.path().join("021_bleach_cleanser");
+        std::fs::create_dir(&mesh_dir).unwrap();
+        std::fs::write(mesh_dir.join("textured_simple.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n").unwrap();
+        let o = reorient(&["scene", "--seed", "1", "--ycb-dir", dir.path().to_str().unwrap()]);
+        assert!(!o.status.success());
+        let e = stderr(&o);
+        assert!(e.contains("021_bleach_cleanser") && e.contains("textured_simple.obj:4") && e.contains("7"), "{e}");
+        assert!(!e.contains("panicked"), "{e}");
+    }
+
+    #[test]
+    fn ycb_meshes_render() {
+        let dir = tempfile::tempdir().unwrap();
+        let mesh_dir = dir.path().join("003_cracker_box");
+        std::fs::create_dir(&mesh_dir).unwrap();
+        // A 0.16 x 0.06 x 0.21 box, as a real textured_simple.obj would describe it (quads).
+        let (x, y, z) = (0.08, 0.03, 0.105);
+        let mut obj = String::new();
+        for i in 0..8 {
+            let s = |b: usize| if i & b != 0 { 1.0 } else { -1.0 };
+            obj += &format!("v {} {} {}\n", s(1) * x, s(2) * y, s(4) * z);
+        }
+        obj += "f 1 3 4 2\nf 5 6 8 7\nf 1 2 6 5\nf 3 7 8 4\nf 1 5 7 3\nf 2 4 8 6\n";
+        std::fs::write(mesh_dir.join("textured_simple.obj"), obj).unwrap();
+        let out = dir.path().join("ycb.png");
+        let o = reorient(&["render", "--seed", "2", "--ycb-dir", dir.path().to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(std::fs::metadata(&out).unwrap().len() > 1000);
+    }
+}
