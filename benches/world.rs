@@ -31,14 +31,18 @@ fn render(c: &mut Criterion) {
     let camera = pile_camera();
     let mut frame = RgbdFrame::new(camera);
     let mut group = c.benchmark_group("render");
-    group.bench_function("frame", |b| b.iter(|| renderer.render_into(&camera, frame.as_mut()).expect("render")));
+    group.bench_function("frame", |b| {
+        b.iter(|| renderer.render_into(&camera, frame.as_mut()).expect("render"))
+    });
     // Baseline: what a straightforward parry renderer does, one world ray per pixel against
     // every part of every object (depth and segment only).
     let parts: Vec<_> = scene
         .objects
         .iter()
         .enumerate()
-        .flat_map(|(i, o)| cat.model(o.class).parts_at(o.pose).map(move |(p, s)| (p, s.clone(), segment_of_pile_object(i))))
+        .flat_map(|(i, o)| {
+            cat.model(o.class).parts_at(o.pose).map(move |(p, s)| (p, s.clone(), segment_of_pile_object(i)))
+        })
         .chain(environment().into_iter().map(|p| (p.pose, p.shape, SEGMENT_BACKGROUND)))
         .collect();
     group.bench_function("naive_parry", |b| {
@@ -102,8 +106,12 @@ fn settle(c: &mut Criterion) {
         }
         sim
     };
-    group.bench_function("1s_in_pile", |b| b.iter_batched(|| release(&cat, Some(&scene)), one_second, BatchSize::LargeInput));
-    group.bench_function("1s_alone", |b| b.iter_batched(|| release(&cat, None), one_second, BatchSize::LargeInput));
+    group.bench_function("1s_in_pile", |b| {
+        b.iter_batched(|| release(&cat, Some(&scene)), one_second, BatchSize::LargeInput)
+    });
+    group.bench_function("1s_alone", |b| {
+        b.iter_batched(|| release(&cat, None), one_second, BatchSize::LargeInput)
+    });
     group.finish();
 }
 

@@ -41,7 +41,8 @@ mod cli {
         for o in objects {
             assert!(o["class"].as_str().unwrap().len() > 4);
             assert_eq!(o["position"].as_array().unwrap().len(), 3);
-            let q: Vec<f64> = o["quaternion"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+            let q: Vec<f64> =
+                o["quaternion"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
             assert!((q.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-4);
         }
         let tasks = v["tasks"].as_array().unwrap();
@@ -84,7 +85,10 @@ mod cli {
         let o = reorient(&["scene", "--seed", "1", "--ycb-dir", dir.path().to_str().unwrap()]);
         assert!(!o.status.success());
         let e = stderr(&o);
-        assert!(e.contains("021_bleach_cleanser") && e.contains("textured_simple.obj:4") && e.contains("7"), "{e}");
+        assert!(
+            e.contains("021_bleach_cleanser") && e.contains("textured_simple.obj:4") && e.contains("7"),
+            "{e}"
+        );
         assert!(!e.contains("panicked"), "{e}");
     }
 
@@ -103,7 +107,15 @@ mod cli {
         obj += "f 1 3 4 2\nf 5 6 8 7\nf 1 2 6 5\nf 3 7 8 4\nf 1 5 7 3\nf 2 4 8 6\n";
         std::fs::write(mesh_dir.join("textured_simple.obj"), obj).unwrap();
         let out = dir.path().join("ycb.png");
-        let o = reorient(&["render", "--seed", "2", "--ycb-dir", dir.path().to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        let o = reorient(&[
+            "render",
+            "--seed",
+            "2",
+            "--ycb-dir",
+            dir.path().to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
         assert!(o.status.success(), "{}", stderr(&o));
         assert!(std::fs::metadata(&out).unwrap().len() > 1000);
     }

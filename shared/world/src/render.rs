@@ -234,7 +234,11 @@ fn check_len(buffer: &'static str, got: usize, expected: usize) -> Result<(), Wo
 fn screen_rect(camera: &CameraModel, prim: &Primitive) -> Option<(usize, usize, usize, usize)> {
     let k = &camera.intrinsics;
     let (w, h) = (k.width as f32, k.height as f32);
-    let corners = prim.shape.compute_aabb(&prim.pose).vertices().map(|c| camera.camera_to_world.inverse_transform_point(c));
+    let corners = prim
+        .shape
+        .compute_aabb(&prim.pose)
+        .vertices()
+        .map(|c| camera.camera_to_world.inverse_transform_point(c));
     // Side planes of the frustum through the camera centre: x >= z (0 - cx) / fx, etc.
     let (left, right) = (-k.cx / k.fx, (w - k.cx) / k.fx);
     let (top, bottom) = (-k.cy / k.fy, (h - k.cy) / k.fy);
