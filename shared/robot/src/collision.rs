@@ -1,0 +1,323 @@
+//! The Panda's collision model: capsules along the kinematic skeleton, the suction tool, and an
+//! optionally held object, checked with parry against obstacles and against the arm itself.
+//!
+//! Each DH row `(a, d, alpha)` moves along `x` by `a`, then along the next joint's `z` by `d`;
+//! both legs are fixed in the previous link's frame, so each becomes one capsule of that link.
+//! Radii cover the Panda's housings (0.06-0.09 m). The suction tool is a 0.03 m-radius capsule
+//! from the flange to 3 cm short of the tip plus the cup (0.01 m) to the tip; the last 5 mm are
+//! left out so the cup may touch the surface it grasps.
+//!
+//! Self-collision is checked between capsules of links at least [`SELF_GAP`] apart along the
+//! chain: nearer links touch by construction at their joints, as in a MoveIt SRDF's disabled
+//! adjacent pairs.
+
+use math::{Pose, Vector};
+use parry3d::bounding_volume::{Aabb, BoundingVolume};
+use parry3d::query;
+use parry3d::shape::{Capsule, SharedShape};
+
+use crate::panda::{DH, FRAME_COUNT, TIP, TOOL_LENGTH, frames};
+use crate::rrt::{DOF, Joints};
+
+/// Links closer than this along the chain are not checked against each other.
+pub const SELF_GAP: usize = 4;
+
+/// A capsule fixed in frame `link`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinkCapsule {
+    /// Frame index (0 base, 1..=7 links, 9 tip).
+    pub link: usize,
+    /// Segment start in the link frame.
+    pub a: Vector,
+    /// Segment end in the link frame.
+    pub b: Vector,
+    /// Radius, m.
+    pub radius: f32,
+}
+
+/// Capsule radius per frame (index = frame), m.
+const LINK_RADIUS: [f32; DOF + 1] = [0.09, 0.08, 0.075, 0.07, 0.065, 0.06, 0.06, 0.055];
+
+/// The arm's and tool's capsules.
+pub fn panda_capsules() -> Vec<LinkCapsule> {
+    let mut caps = Vec::new();
+    for (row, &(a, d, alpha)) in DH.iter().enumerate() {
+        let link = row; // DH row `row` is fixed in frame `row`.
+        let radius = LINK_RADIUS[link];
+        let corner = Vector::new(a, 0.0, 0.0);
+        if a != 0.0 {
+            caps.push(LinkCapsule { link, a: Vector::ZERO, b: corner, radius });
+        }
+        if d != 0.0 {
+            // The next z axis, in this frame, is RotX(alpha) * z.
+            let z_next = Vector::new(0.0, -alpha.sin(), alpha.cos());
+            caps.push(LinkCapsule { link, a: corner, b: corner + z_next * d, radius });
+        }
+    }
+    // Tool, in the tip frame (z = approach, tip at the origin).
+    caps.push(LinkCapsule {
+        link: TIP,
+        a: Vector::new(0.0, 0.0, -TOOL_LENGTH),
+        b: Vector::new(0.0, 0.0, -0.03),
+        radius: 0.03,
+    });
+    caps.push(LinkCapsule {
+        link: TIP,
+        a: Vector::new(0.0, 0.0, -0.03),
+        b: Vector::new(0.0, 0.0, -0.005),
+        radius: 0.01,
+    });
+    caps
+}
+
+/// Chain position of a frame for the self-collision gap: the tool counts as one link beyond 7,
+/// so it is checked against the forearm (link 4) and everything before it.
+fn chain_index(link: usize) -> usize {
+    if link == TIP { DOF + 1 } else { link }
+}
+
+/// A fixed obstacle.
+#[derive(Clone)]
+pub struct Obstacle {
+    /// Caller's id, reported in [`Contact`].
+    pub id: u32,
+    /// World pose.
+    pub pose: Pose,
+    /// Convex (or any parry) shape.
+    pub shape: SharedShape,
+    aabb: Aabb,
+}
+
+/// Obstacles the arm must avoid.
+#[derive(Clone, Default)]
+pub struct CollisionWorld {
+    obstacles: Vec<Obstacle>,
+}
+
+impl CollisionWorld {
+    /// No obstacles.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds an obstacle with the caller's `id`.
+    pub fn add(&mut self, id: u32, pose: Pose, shape: SharedShape) {
+        let aabb = shape.compute_aabb(&pose);
+        self.obstacles.push(Obstacle { id, pose, shape, aabb });
+    }
+
+    /// Removes every obstacle with this id (e.g. the object about to be grasped).
+    pub fn remove(&mut self, id: u32) {
+        self.obstacles.retain(|o| o.id != id);
+    }
+
+    /// The obstacles.
+    pub fn obstacles(&self) -> &[Obstacle] {
+        &self.obstacles
+    }
+}
+
+/// An object held by the suction cup: convex parts with poses relative to the tip frame.
+#[derive(Clone, Default)]
+pub struct Attached {
+    /// Parts relative to the tip.
+    pub parts: Vec<(Pose, SharedShape)>,
+}
+
+/// What a configuration collides with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Contact {
+    /// Two links of the arm.
+    SelfCollision {
+        /// Frame of one.
+        link_a: usize,
+        /// Frame of the other.
+        link_b: usize,
+    },
+    /// A link and an obstacle.
+    Obstacle {
+        /// Frame of the link.
+        link: usize,
+        /// Obstacle id.
+        obstacle: u32,
+    },
+    /// The held object and an obstacle.
+    Held {
+        /// Obstacle id.
+        obstacle: u32,
+    },
+}
+
+/// Collision checks for the Panda.
+#[derive(Clone)]
+pub struct RobotChecker {
+    capsules: Vec<LinkCapsule>,
+    self_pairs: Vec<(usize, usize)>,
+    margin: f32,
+}
+
+impl Default for RobotChecker {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl RobotChecker {
+    /// The Panda with the suction tool.
+    pub fn new() -> Self {
+        let capsules = panda_capsules();
+        let mut self_pairs = Vec::new();
+        for i in 0..capsules.len() {
+            for j in i + 1..capsules.len() {
+                if chain_index(capsules[j].link).abs_diff(chain_index(capsules[i].link)) >= SELF_GAP {
+                    self_pairs.push((i, j));
+                }
+            }
+        }
+        Self { capsules, self_pairs, margin: 0.0 }
+    }
+
+    /// Requires `margin` metres of clearance between the robot (and a held object) and every
+    /// obstacle. A planner that checks an edge at configurations at most `2 * margin` apart in
+    /// Cartesian space ([`crate::panda::edge_resolution`]) then knows the whole edge is free:
+    /// every point of the motion is within `margin` of a checked position.
+    #[must_use]
+    pub fn with_margin(mut self, margin: f32) -> Self {
+        self.margin = margin.max(0.0);
+        self
+    }
+
+    /// World-frame capsules at configuration `q`.
+    pub fn capsules_at(&self, q: &Joints) -> Vec<(usize, Capsule)> {
+        let f: [Pose; FRAME_COUNT] = frames(q);
+        self.capsules
+            .iter()
+            .map(|c| {
+                let t = f[c.link];
+                (c.link, Capsule::new(t.transform_point(c.a), t.transform_point(c.b), c.radius))
+            })
+            .collect()
+    }
+
+    /// The first contact at `q` (arm, tool and `held` object against `world` and the arm
+    /// against itself), or `Ok` when the configuration is collision-free.
+    pub fn check(&self, q: &Joints, world: &CollisionWorld, held: Option<&Attached>) -> Result<(), Contact> {
+        let caps = self.capsules_at(q);
+        for &(i, j) in &self.self_pairs {
+            if intersects(&caps[i].1, &Pose::IDENTITY, &caps[j].1, &Pose::IDENTITY) {
+                return Err(Contact::SelfCollision { link_a: caps[i].0, link_b: caps[j].0 });
+            }
+        }
+        for (link, cap) in &caps {
+            let inflated = Capsule::new(cap.segment.a, cap.segment.b, cap.radius + self.margin);
+            let aabb = inflated.aabb(&Pose::IDENTITY);
+            for o in &world.obstacles {
+                if aabb.intersects(&o.aabb)
+                    && intersects(&inflated, &Pose::IDENTITY, o.shape.as_ref(), &o.pose)
+                {
+                    return Err(Contact::Obstacle { link: *link, obstacle: o.id });
+                }
+            }
+        }
+        if let Some(held) = held {
+            let tip = frames(q)[TIP];
+            for (rel, shape) in &held.parts {
+                let pose = tip * *rel;
+                let aabb = shape.compute_aabb(&pose).loosened(self.margin);
+                for o in &world.obstacles {
+                    if aabb.intersects(&o.aabb)
+                        && closer_than(shape.as_ref(), &pose, o.shape.as_ref(), &o.pose, self.margin)
+                    {
+                        return Err(Contact::Held { obstacle: o.id });
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Whether two shapes are within `margin` (intersecting when 0); undecidable pairs collide.
+fn closer_than(
+    a: &dyn parry3d::shape::Shape,
+    pa: &Pose,
+    b: &dyn parry3d::shape::Shape,
+    pb: &Pose,
+    margin: f32,
+) -> bool {
+    if margin <= 0.0 {
+        return intersects(a, pa, b, pb);
+    }
+    query::distance(pa, a, pb, b).map(|d| d.distance < margin).unwrap_or(true)
+}
+
+/// Intersection test that treats a shape pair parry cannot decide as a collision.
+fn intersects(a: &dyn parry3d::shape::Shape, pa: &Pose, b: &dyn parry3d::shape::Shape, pb: &Pose) -> bool {
+    query::intersection_test(pa, a, pb, b).map(|r| r.intersecting).unwrap_or(true)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::panda::HOME;
+
+    #[test]
+    fn skeleton_capsules_follow_the_frames() {
+        let checker = RobotChecker::new();
+        let caps = checker.capsules_at(&HOME);
+        let f = frames(&HOME);
+        // Upper arm from the shoulder to joint 3's origin; forearm ends at the wrist (joint 5).
+        let ends: Vec<Vector> = caps.iter().flat_map(|(_, c)| [c.segment.a, c.segment.b]).collect();
+        for frame in [1, 3, 4, 5, 7, 8] {
+            assert!(ends.iter().any(|e| (*e - f[frame].translation).length() < 1e-5), "frame {frame}");
+        }
+    }
+
+    #[test]
+    fn home_is_free_and_a_box_at_the_tool_is_not() {
+        let checker = RobotChecker::new();
+        let mut world = CollisionWorld::new();
+        assert_eq!(checker.check(&HOME, &world, None), Ok(()));
+        let tip = frames(&HOME)[TIP].translation;
+        world.add(
+            7,
+            Pose::from_translation(tip - Vector::new(0.0, 0.0, -0.05)),
+            SharedShape::cuboid(0.02, 0.02, 0.02),
+        );
+        assert!(matches!(checker.check(&HOME, &world, None), Err(Contact::Obstacle { obstacle: 7, .. })));
+        world.remove(7);
+        assert_eq!(checker.check(&HOME, &world, None), Ok(()));
+    }
+
+    #[test]
+    fn folding_the_arm_onto_itself_is_a_self_collision() {
+        let checker = RobotChecker::new();
+        // Elbow folded fully and the wrist turned back toward the base.
+        let q = [0.0, 1.2, 0.0, -3.0, 0.0, 3.7, 0.0];
+        assert!(matches!(
+            checker.check(&q, &CollisionWorld::new(), None),
+            Err(Contact::SelfCollision { .. })
+        ));
+    }
+
+    #[test]
+    fn a_held_object_is_checked_too() {
+        let checker = RobotChecker::new();
+        let tip = frames(&HOME)[TIP];
+        let mut world = CollisionWorld::new();
+        // 20 cm below the tip: clear of the arm, but inside a held 30 cm stick.
+        world.add(
+            3,
+            Pose::from_translation(tip.translation - Vector::new(0.0, 0.0, 0.2)),
+            SharedShape::cuboid(0.02, 0.02, 0.02),
+        );
+        assert_eq!(checker.check(&HOME, &world, None), Ok(()));
+        let held = Attached {
+            parts: vec![(
+                Pose::from_translation(Vector::new(0.0, 0.0, 0.15)),
+                SharedShape::cuboid(0.01, 0.01, 0.15),
+            )],
+        };
+        assert_eq!(checker.check(&HOME, &world, Some(&held)), Err(Contact::Held { obstacle: 3 }));
+    }
+}
