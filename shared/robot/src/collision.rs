@@ -51,7 +51,10 @@ pub fn panda_capsules() -> Vec<LinkCapsule> {
         if d != 0.0 {
             // The next z axis, in this frame, is RotX(alpha) * z.
             let z_next = Vector::new(0.0, -alpha.sin(), alpha.cos());
-            caps.push(LinkCapsule { link, a: corner, b: corner + z_next * d, radius });
+            // The base column stands on the floor (z = 0): start it one radius up so that the
+            // fixed base never "collides" with the floor it stands on.
+            let start = if link == 0 { corner + z_next * (radius + 0.01) } else { corner };
+            caps.push(LinkCapsule { link, a: start, b: corner + z_next * d, radius });
         }
     }
     // Tool, in the tip frame (z = approach, tip at the origin).
