@@ -78,7 +78,7 @@ fn rrt(c: &mut Criterion) {
     let goal = solve(Vector::new(target.pose.translation.x, target.pose.translation.y, top.maxs.z + 0.03));
     let checker = RobotChecker::new().with_margin(0.0025);
     let resolution = panda::edge_resolution(0.005);
-    let params = RrtParams::default().step(0.3).max_iterations(20_000);
+    let params = RrtParams::default();
     let mut group = c.benchmark_group("rrt");
     for (name, with_pile) in [("pile", true), ("table_only", false)] {
         let world = obstacles(&cat, &scene, with_pile);

@@ -88,9 +88,11 @@ impl JointLimits {
 #[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 #[must_use]
 pub struct RrtParams {
-    /// Largest joint-space step (Euclidean, rad) when extending a tree; default 0.2.
+    /// Largest joint-space step (Euclidean, rad) when extending a tree; default 0.3 (through a
+    /// narrow gap 0.2 needed 2000-8000 iterations, 0.4 needed 400-3000).
     pub step: f32,
-    /// Iterations before giving up, each one sample, one extension and one connection; default 5000.
+    /// Iterations before giving up, each one sample, one extension and one connection;
+    /// default 20 000.
     pub max_iterations: usize,
     /// Random shortcuts tried on the found path; default 100.
     pub shortcut_attempts: usize,
@@ -100,7 +102,7 @@ pub struct RrtParams {
 
 impl Default for RrtParams {
     fn default() -> Self {
-        Self { step: 0.2, max_iterations: 5000, shortcut_attempts: 100, goal_bias: 0.05 }
+        Self { step: 0.3, max_iterations: 20_000, shortcut_attempts: 100, goal_bias: 0.05 }
     }
 }
 

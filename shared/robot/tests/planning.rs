@@ -42,7 +42,7 @@ fn rrt_paths_are_collision_free_at_2mm() {
             &mut plan_valid,
             &panda::LIMITS,
             &panda::edge_resolution(0.005),
-            &RrtParams::default().step(0.3).max_iterations(20_000),
+            &RrtParams::default(),
             &mut rng,
         )
         .unwrap();
