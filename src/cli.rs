@@ -52,7 +52,7 @@ pub struct RenderArgs {
 pub struct SceneArgs {
     #[command(flatten)]
     pub world: WorldArgs,
-    /// Print JSON (the only format for now; kept explicit so that a table view can follow).
+    /// Print the whole scene as JSON instead of a summary.
     #[arg(long)]
     pub json: bool,
 }

@@ -61,6 +61,15 @@ mod cli {
     }
 
     #[test]
+    fn scene_summary_lists_objects_and_tasks() {
+        let o = reorient(&["scene", "--seed", "9"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let text = String::from_utf8(o.stdout).unwrap();
+        assert!(text.starts_with("scene 9 "), "{text}");
+        assert!(text.contains("object 0: ") && text.contains("task 0: \""), "{text}");
+    }
+
+    #[test]
     fn out_of_range_task_index_is_a_clear_error() {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("x.png");
