@@ -157,6 +157,7 @@ pub struct RobotChecker {
     capsules: Vec<LinkCapsule>,
     self_pairs: Vec<(usize, usize)>,
     margin: f32,
+    held_tolerance: f32,
 }
 
 impl Default for RobotChecker {
@@ -177,7 +178,7 @@ impl RobotChecker {
                 }
             }
         }
-        Self { capsules, self_pairs, margin: 0.0 }
+        Self { capsules, self_pairs, margin: 0.0, held_tolerance: 0.0 }
     }
 
     /// Requires `margin` metres of clearance between the robot (and a held object) and every
@@ -187,6 +188,15 @@ impl RobotChecker {
     #[must_use]
     pub fn with_margin(mut self, margin: f32) -> Self {
         self.margin = margin.max(0.0);
+        self
+    }
+
+    /// Lets a held object penetrate obstacles by up to `depth` metres: an object lifted out of a
+    /// pile or lowered onto a table starts or ends in resting contact (ReorientBot allows 1-2 cm
+    /// at contact). Takes precedence over the margin for the held object.
+    #[must_use]
+    pub fn with_held_tolerance(mut self, depth: f32) -> Self {
+        self.held_tolerance = depth.max(0.0);
         self
     }
 
@@ -252,6 +262,21 @@ fn closer_than(
         return intersects(a, pa, b, pb);
     }
     query::distance(pa, a, pb, b).map(|d| d.distance < margin).unwrap_or(true)
+}
+
+/// Whether two shapes overlap by more than `depth`; undecidable pairs collide.
+fn penetrates(
+    a: &dyn parry3d::shape::Shape,
+    pa: &Pose,
+    b: &dyn parry3d::shape::Shape,
+    pb: &Pose,
+    depth: f32,
+) -> bool {
+    match query::contact(pa, a, pb, b, 0.0) {
+        Ok(Some(c)) => c.dist < -depth,
+        Ok(None) => false,
+        Err(_) => true,
+    }
 }
 
 /// Intersection test that treats a shape pair parry cannot decide as a collision.

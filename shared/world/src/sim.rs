@@ -186,6 +186,16 @@ impl Simulation {
         Ok(!b.is_dynamic() || b.is_sleeping())
     }
 
+    /// Every dynamic body that is not asleep.
+    pub fn awake_bodies(&self) -> Vec<BodyId> {
+        self.world
+            .bodies
+            .iter()
+            .filter(|(_, b)| b.is_dynamic() && !b.is_sleeping())
+            .map(|(h, _)| BodyId(h))
+            .collect()
+    }
+
     /// Current pose of a body.
     pub fn pose(&self, id: BodyId) -> Result<Pose, WorldError> {
         self.world.bodies.get(id.0).map(|b| *b.position()).ok_or(WorldError::NoSuchBody(id))
