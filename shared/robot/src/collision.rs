@@ -238,9 +238,15 @@ impl RobotChecker {
                 let pose = tip * *rel;
                 let aabb = shape.compute_aabb(&pose).loosened(self.margin);
                 for o in &world.obstacles {
-                    if aabb.intersects(&o.aabb)
-                        && closer_than(shape.as_ref(), &pose, o.shape.as_ref(), &o.pose, self.margin)
-                    {
+                    if !aabb.intersects(&o.aabb) {
+                        continue;
+                    }
+                    let hit = if self.held_tolerance > 0.0 {
+                        penetrates(shape.as_ref(), &pose, o.shape.as_ref(), &o.pose, self.held_tolerance)
+                    } else {
+                        closer_than(shape.as_ref(), &pose, o.shape.as_ref(), &o.pose, self.margin)
+                    };
+                    if hit {
                         return Err(Contact::Held { obstacle: o.id });
                     }
                 }
