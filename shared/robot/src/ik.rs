@@ -7,7 +7,7 @@
 //! [`MAX_STEP`] and to the joint limits. The first attempt starts from the caller's seed
 //! configuration, restarts from uniformly random ones drawn from the caller's generator.
 
-use math::Vector;
+use math::{Pose, Rotation, Vector};
 use nalgebra::{SMatrix, SVector};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
@@ -108,27 +108,67 @@ impl IkSolver {
             return Err(IkError::OutOfReach { distance });
         }
         let target = SuctionTarget { point: target.point, approach };
-        if let Some(q) = self.solve_from(&target, *seed) {
+        self.restarted(&target, None, seed, rng)
+    }
+
+    /// A configuration that puts the tip frame exactly at `tip` (position and full rotation):
+    /// for moving a held object to a given pose, where the rotation about the approach is no
+    /// longer free.
+    pub fn solve_pose(&self, tip: &Pose, seed: &Joints, rng: &mut ChaCha8Rng) -> Result<Joints, IkError> {
+        if !tip.is_finite() {
+            return Err(IkError::InvalidTarget);
+        }
+        let distance = (tip.translation - SHOULDER).length();
+        if distance > REACH {
+            return Err(IkError::OutOfReach { distance });
+        }
+        let target = SuctionTarget { point: tip.translation, approach: tip.rotation * Vector::Z };
+        self.restarted(&target, Some(tip.rotation), seed, rng)
+    }
+
+    fn restarted(
+        &self,
+        target: &SuctionTarget,
+        rotation: Option<Rotation>,
+        seed: &Joints,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Joints, IkError> {
+        if let Some(q) = self.solve_from(target, rotation, *seed) {
             return Ok(q);
         }
         for _ in 0..self.restarts {
             let start = std::array::from_fn(|i| rng.random_range(LIMITS.min[i]..LIMITS.max[i]));
-            if let Some(q) = self.solve_from(&target, start) {
+            if let Some(q) = self.solve_from(target, rotation, start) {
                 return Ok(q);
             }
         }
         Err(IkError::NoSolution { attempts: self.restarts + 1 })
     }
 
-    /// One damped-least-squares descent from `q`.
-    fn solve_from(&self, target: &SuctionTarget, mut q: Joints) -> Option<Joints> {
+    /// One damped-least-squares descent from `q`; with `rotation`, the whole tip rotation is
+    /// matched (error `sum_i x_i x x*_i / 2` over the frame axes), else only the approach axis.
+    fn solve_from(
+        &self,
+        target: &SuctionTarget,
+        rotation: Option<Rotation>,
+        mut q: Joints,
+    ) -> Option<Joints> {
         clamp_to_limits(&mut q);
         for _ in 0..self.max_iterations {
             let tip = tip_pose(&q);
             let z = tip.rotation * Vector::Z;
             let ep = target.point - tip.translation;
-            let ew = z.cross(target.approach);
-            let angle = z.dot(target.approach).clamp(-1.0, 1.0).acos();
+            let (ew, angle) = match rotation {
+                None => (z.cross(target.approach), z.dot(target.approach).clamp(-1.0, 1.0).acos()),
+                Some(r) => {
+                    let ew = [Vector::X, Vector::Y, Vector::Z]
+                        .iter()
+                        .map(|a| (tip.rotation * *a).cross(r * *a))
+                        .sum::<Vector>()
+                        * 0.5;
+                    (ew, math::rotation_angle_between(tip.rotation, r))
+                }
+            };
             if ep.length() < self.position_tolerance && angle < self.angle_tolerance {
                 return Some(q);
             }
@@ -183,6 +223,23 @@ mod tests {
             assert!((got.rotation * Vector::Z).dot(target.approach) > 1f32.to_radians().cos());
         }
         assert!(solved >= 190, "solved {solved} of 200");
+    }
+
+    #[test]
+    fn full_pose_ik_matches_position_and_rotation() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let solver = IkSolver::default();
+        let mut solved = 0;
+        for _ in 0..100 {
+            let q: Joints = std::array::from_fn(|i| rng.random_range(LIMITS.min[i]..LIMITS.max[i]));
+            let tip = tip_pose(&q);
+            let Ok(sol) = solver.solve_pose(&tip, &HOME, &mut rng) else { continue };
+            solved += 1;
+            let got = tip_pose(&sol);
+            assert!((got.translation - tip.translation).length() < 1e-3);
+            assert!(math::rotation_angle_between(got.rotation, tip.rotation) < 1f32.to_radians());
+        }
+        assert!(solved >= 90, "solved {solved} of 100");
     }
 
     #[test]

@@ -1,0 +1,212 @@
+//! Pick and place grasps: the candidate pipeline and the draw.
+
+use std::f32::consts::FRAC_1_SQRT_2;
+
+use math::{Pose, Vector};
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+use vision::{CameraModel, Intrinsics};
+use world::render::segment_of_pile_object;
+use world::{ObjectModel, SceneRenderer};
+
+use crate::cloud::check_len;
+use crate::{Grasp, GraspError, dilate, edge_mask, mask_of_segment, normals, point_cloud};
+
+/// Distance of the pre-place viewpoint in front of (toward -y from) the placement, m.
+pub const PLACE_VIEW_DISTANCE: f32 = 0.5;
+/// Width of the pre-place view, pixels.
+pub const PLACE_VIEW_WIDTH: u32 = 160;
+/// Height of the pre-place view, pixels.
+pub const PLACE_VIEW_HEIGHT: u32 = 120;
+/// Vertical field of view of the pre-place view, degrees.
+pub const PLACE_VIEW_FOVY_DEG: f32 = 45.0;
+/// Smallest +y component of a place grasp's approach (world frame): cos 45 deg, so that the tool
+/// comes in through the shelf's open front.
+pub const PLACE_APPROACH_MIN_Y: f32 = FRAC_1_SQRT_2;
+
+/// How grasps are sampled.
+#[derive(Clone, Copy, Debug)]
+#[must_use]
+pub struct GraspParams {
+    /// Grasps drawn (without replacement; all candidates when there are fewer); default 32, as
+    /// ReorientBot at inference (it uses 100 for data generation).
+    pub count: usize,
+    /// Laplacian magnitude of the normal image above which a pixel is an edge; default 0.5.
+    pub edge_threshold: f32,
+    /// Radius of the square dilation of the edge mask, pixels; default 2 (a 5 x 5 square).
+    pub dilation: usize,
+}
+
+impl Default for GraspParams {
+    fn default() -> Self {
+        Self { count: 32, edge_threshold: 0.5, dilation: 2 }
+    }
+}
+
+impl GraspParams {
+    /// Sets [`GraspParams::count`].
+    pub fn count(mut self, count: usize) -> Self {
+        self.count = count;
+        self
+    }
+
+    /// Sets [`GraspParams::edge_threshold`].
+    pub fn edge_threshold(mut self, edge_threshold: f32) -> Self {
+        self.edge_threshold = edge_threshold;
+        self
+    }
+
+    /// Sets [`GraspParams::dilation`].
+    pub fn dilation(mut self, dilation: usize) -> Self {
+        self.dilation = dilation;
+        self
+    }
+}
+
+/// Pick grasps `eta_1` (world frame) on the pixels of `mask` (the target's segmentation,
+/// predicted or true): cloud -> normals -> edge mask -> dilate -> the remaining masked pixels
+/// with valid normals are the candidates; `params.count` of them are drawn without replacement
+/// with `rng` (all, in random order, when there are fewer).
+///
+/// Works on any depth image (z-depth in metres, 0 for no return) with its camera.
+pub fn pick_grasps(
+    depth: &[f32],
+    camera: &CameraModel,
+    mask: &[bool],
+    params: &GraspParams,
+    rng: &mut ChaCha8Rng,
+) -> Result<Vec<Grasp>, GraspError> {
+    let candidates = candidates(depth, camera, mask, params)?;
+    Ok(draw(candidates, params.count, rng))
+}
+
+/// The pre-place viewpoint of a placement: [`PLACE_VIEW_DISTANCE`] toward -y from the placement's
+/// origin, looking along +y at it, world +z up in the image.
+pub fn place_camera(placement: &Pose) -> CameraModel {
+    let target = placement.translation;
+    CameraModel::looking_at(
+        Intrinsics::from_fovy(PLACE_VIEW_WIDTH, PLACE_VIEW_HEIGHT, PLACE_VIEW_FOVY_DEG.to_radians()),
+        target - PLACE_VIEW_DISTANCE * Vector::Y,
+        target,
+        Vector::Z,
+    )
+}
+
+/// Place grasps `eta_2` in the OBJECT frame: the object model rendered alone at `placement` (its
+/// world pose on the shelf) from the pre-place viewpoint ([`place_camera`]), the same pipeline
+/// as [`pick_grasps`], then only the grasps whose world approach has a +y component of at least
+/// [`PLACE_APPROACH_MIN_Y`] (approachable through the open front of the shelf); `params.count`
+/// of those are drawn and expressed in the object frame.
+pub fn place_grasps(
+    model: &ObjectModel,
+    placement: &Pose,
+    params: &GraspParams,
+    rng: &mut ChaCha8Rng,
+) -> Result<Vec<Grasp>, GraspError> {
+    let camera = place_camera(placement);
+    let segment = segment_of_pile_object(0);
+    let mut renderer = SceneRenderer::new();
+    renderer.add_object(model, *placement, segment, None);
+    let frame = renderer.render(&camera);
+    let mask = mask_of_segment(&frame.segmentation, segment);
+    if !mask.contains(&true) {
+        let p = placement.translation;
+        return Err(GraspError::NotVisible { class: model.class, x: p.x, y: p.y, z: p.z });
+    }
+    let candidates = candidates(&frame.depth, &camera, &mask, params)?;
+    let total = candidates.len();
+    let to_object = placement.inverse();
+    let kept: Vec<Grasp> = candidates
+        .into_iter()
+        .filter(|g| g.approach().y >= PLACE_APPROACH_MIN_Y)
+        .map(|g| g.transformed(&to_object))
+        .collect();
+    if kept.is_empty() {
+        return Err(GraspError::NotApproachable { class: model.class, candidates: total });
+    }
+    Ok(draw(kept, params.count, rng))
+}
+
+/// Every grasp candidate under `mask`, in pixel order.
+fn candidates(
+    depth: &[f32],
+    camera: &CameraModel,
+    mask: &[bool],
+    params: &GraspParams,
+) -> Result<Vec<Grasp>, GraspError> {
+    check_len("depth image", depth.len(), camera)?;
+    check_len("mask", mask.len(), camera)?;
+    let mask_pixels = mask.iter().filter(|&&m| m).count();
+    if mask_pixels == 0 {
+        return Err(GraspError::EmptyMask { pixels: mask.len() });
+    }
+    let (width, height) = (camera.intrinsics.width as usize, camera.intrinsics.height as usize);
+    let cloud = point_cloud(depth, camera)?;
+    let normals = normals(&cloud, width, height, camera.camera_to_world.translation);
+    let edges = edge_mask(&normals, mask, width, height, params.edge_threshold);
+    let removed = dilate(&edges, width, height, params.dilation);
+    let grasps: Vec<Grasp> = (0..mask.len())
+        .filter(|&i| mask[i] && !removed[i] && normals[i] != Vector::ZERO)
+        .map(|i| Grasp { point: cloud[i], normal: normals[i] })
+        .collect();
+    if grasps.is_empty() {
+        return Err(GraspError::NoCandidates {
+            mask_pixels,
+            edge_pixels: edges.iter().filter(|&&e| e).count(),
+            dilation: params.dilation,
+            threshold: params.edge_threshold,
+        });
+    }
+    Ok(grasps)
+}
+
+/// `count` of `items` drawn without replacement (a partial Fisher-Yates shuffle), in draw order.
+fn draw<T>(mut items: Vec<T>, count: usize, rng: &mut ChaCha8Rng) -> Vec<T> {
+    let k = count.min(items.len());
+    for i in 0..k {
+        let j = rng.random_range(i..items.len());
+        items.swap(i, j);
+    }
+    items.truncate(k);
+    items
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_chacha::rand_core::SeedableRng;
+
+    #[test]
+    fn draw_is_without_replacement() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut got = draw((0..50).collect::<Vec<_>>(), 20, &mut rng);
+        assert_eq!(got.len(), 20);
+        got.sort_unstable();
+        got.dedup();
+        assert_eq!(got.len(), 20);
+        let mut all = draw((0..10).collect::<Vec<_>>(), 32, &mut rng);
+        all.sort_unstable();
+        assert_eq!(all, (0..10).collect::<Vec<_>>());
+        assert!(draw((0..10).collect::<Vec<_>>(), 0, &mut rng).is_empty());
+    }
+
+    #[test]
+    fn setters_set() {
+        let p = GraspParams::default().count(100).edge_threshold(0.3).dilation(4);
+        assert_eq!((p.count, p.edge_threshold, p.dilation), (100, 0.3, 4));
+        let d = GraspParams::default();
+        assert_eq!((d.count, d.edge_threshold, d.dilation), (32, 0.5, 2));
+    }
+
+    #[test]
+    fn place_camera_looks_along_plus_y_from_the_front() {
+        let placement = Pose::from_translation(Vector::new(0.1, 0.7, 0.45));
+        let cam = place_camera(&placement);
+        assert!((cam.camera_to_world.translation - Vector::new(0.1, 0.2, 0.45)).length() < 1e-6);
+        assert!((cam.camera_to_world.rotation * Vector::Z - Vector::Y).length() < 1e-6);
+        // Image up is world +z: the camera's y (down) axis is world -z.
+        assert!((cam.camera_to_world.rotation * Vector::Y + Vector::Z).length() < 1e-6);
+        let (u, v, d) = cam.project_world(placement.translation).unwrap();
+        assert!((u - 80.0).abs() < 1e-3 && (v - 60.0).abs() < 1e-3 && (d - 0.5).abs() < 1e-6);
+    }
+}
