@@ -20,6 +20,8 @@ pub enum Command {
     Render(RenderArgs),
     /// Print a generated scene (pile, shelf contents, tasks).
     Scene(SceneArgs),
+    /// Run one task of a scene with a planner, in physics, and report the outcome.
+    Episode(EpisodeArgs),
 }
 
 /// Which scene and which object models.
@@ -53,6 +55,26 @@ pub struct SceneArgs {
     #[command(flatten)]
     pub world: WorldArgs,
     /// Print the whole scene as JSON instead of a summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `reorient episode`.
+#[derive(Debug, Args)]
+pub struct EpisodeArgs {
+    #[command(flatten)]
+    pub world: WorldArgs,
+    /// Which of the scene's tasks to run.
+    #[arg(long, default_value_t = 0)]
+    pub task_index: usize,
+    /// Reorientation planner: random or search.
+    #[arg(long, default_value = "search")]
+    pub planner: String,
+    /// Episode seed (grasp draws, IK restarts, RRT, the planner's choices); with the scene seed
+    /// and the task index it determines the episode.
+    #[arg(long, default_value_t = 0)]
+    pub episode_seed: u64,
+    /// Print the outcome as JSON instead of a summary line.
     #[arg(long)]
     pub json: bool,
 }

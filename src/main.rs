@@ -10,6 +10,7 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         cli::Command::Render(args) => command::render::run(&args),
         cli::Command::Scene(args) => command::scene::run(&args),
+        cli::Command::Episode(args) => command::episode::run(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,6 +1,23 @@
 //! Reorientation episodes: plan with a [`Planner`], execute in physics with the Panda, measure.
+//!
+//! - [`run_episode`]: one task of a scene, start to finish, with an [`Outcome`].
+//! - [`Planner`]: where to put the object down in between ([`RandomPlanner`], [`SearchPlanner`]).
+//! - [`motion`]: pick, put-down and shelf-insertion plans (IK + RRT-Connect).
+//! - [`execute`]: the arm as kinematic bodies in rapier, suction, settling.
+//! - [`metrics`]: ReorientBot's nearest-neighbour AUC and the facing error.
 #![warn(missing_docs)]
 
 pub mod candidates;
+pub mod execute;
+pub mod failure;
 pub mod metrics;
+pub mod motion;
+pub mod planner;
+mod run;
 pub mod scene_world;
+
+pub use failure::Failure;
+pub use planner::{
+    PLANNERS, PlanContext, Planner, RandomPlanner, SearchPlanner, UnknownPlanner, planner_by_name,
+};
+pub use run::{EpisodeError, Outcome, run_episode};

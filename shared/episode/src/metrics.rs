@@ -8,7 +8,7 @@
 //! face's horizontal direction and the commanded one.
 
 use math::{Pose, Vector};
-use parry3d::query::{PointQuery, Ray};
+use parry3d::query::Ray;
 use parry3d::shape::SharedShape;
 use world::ObjectModel;
 use world::catalogue::FRONT;

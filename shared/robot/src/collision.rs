@@ -144,6 +144,11 @@ pub enum Contact {
         /// Obstacle id.
         obstacle: u32,
     },
+    /// The held object and a link of the arm.
+    HeldOnArm {
+        /// Frame of the link.
+        link: usize,
+    },
     /// The held object and an obstacle.
     Held {
         /// Obstacle id.
@@ -236,6 +241,12 @@ impl RobotChecker {
             let tip = frames(q)[TIP];
             for (rel, shape) in &held.parts {
                 let pose = tip * *rel;
+                // The held object must not swing into the arm (the cup itself holds it).
+                for (link, cap) in caps.iter().filter(|(link, _)| *link != TIP) {
+                    if intersects(shape.as_ref(), &pose, cap, &Pose::IDENTITY) {
+                        return Err(Contact::HeldOnArm { link: *link });
+                    }
+                }
                 let aabb = shape.compute_aabb(&pose).loosened(self.margin);
                 for o in &world.obstacles {
                     if !aabb.intersects(&o.aabb) {

@@ -17,6 +17,9 @@ pub enum Stream {
     Shelf = 0x5348_454c,
     /// Task generation, indexed by task.
     Task = 0x5441_534b,
+    /// Executing a task: grasp sampling, IK restarts, RRT, planner choices; indexed by
+    /// `task_index << 32 | episode_seed`.
+    Episode = 0x4550_4953,
 }
 
 /// SplitMix64 finaliser: a bijective mix of a 64-bit value.

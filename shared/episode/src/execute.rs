@@ -1,0 +1,183 @@
+//! Execution in physics: the Panda as kinematic bodies that push what they touch, suction as a
+//! fixed joint, and the pile, shelf contents and target as dynamic bodies.
+//!
+//! Each link with collision capsules is one kinematic body placed at its frame every step
+//! (1/240 s) along the time-parameterised path, so the arm moves through the world at the speed
+//! the trajectory gives (velocity limits scaled by [`VELOCITY_SCALE`]). A release waits
+//! [`RELEASE_SETTLE_STEPS`] for the object to settle, as ReorientBot does.
+
+use std::time::Instant;
+
+use math::Pose;
+use parry3d::shape::SharedShape;
+use robot::collision::panda_capsules;
+use robot::{Joints, Trajectory, panda};
+use world::layout::environment;
+use world::sim::{AttachmentId, BodyId};
+use world::{Catalogue, PlacedObject, Scene, Simulation, WorldError};
+
+use crate::failure::Failure;
+use crate::motion::{Plan, Segment};
+
+/// Fraction of the joint velocity limits used when executing.
+pub const VELOCITY_SCALE: f32 = 0.5;
+/// Steps to wait after a release (2 s at 240 Hz).
+pub const RELEASE_SETTLE_STEPS: usize = 480;
+/// A held object that drifts this far from where the cup holds it has been lost, m.
+pub const GRASP_LOST_DRIFT: f32 = 0.02;
+
+/// The world being acted on.
+pub struct Executor {
+    sim: Simulation,
+    links: Vec<(usize, BodyId)>,
+    tip_body: BodyId,
+    pile: Vec<(PlacedObject, BodyId)>,
+    target: usize,
+    held: Option<(AttachmentId, Pose)>,
+    q: Joints,
+    /// CPU time spent stepping physics, ms.
+    pub sim_ms: f64,
+}
+
+impl Executor {
+    /// The scene's pile and shelf objects in physics, the arm at home; `target` is the pile
+    /// index of the object the task moves.
+    pub fn new(catalogue: &Catalogue, scene: &Scene, target: usize) -> Result<Self, WorldError> {
+        let mut sim = Simulation::new();
+        sim.add_static(&environment());
+        let mut pile = Vec::with_capacity(scene.objects.len());
+        for o in &scene.objects {
+            pile.push((*o, sim.add_object(catalogue.model(o.class), o.pose)?));
+        }
+        for o in &scene.shelf_objects {
+            sim.add_object(catalogue.model(o.class), o.pose)?;
+        }
+        let q = panda::HOME;
+        let frames = panda::frames(&q);
+        let capsules = panda_capsules();
+        let mut link_ids: Vec<usize> = capsules.iter().map(|c| c.link).collect();
+        link_ids.dedup();
+        let mut links = Vec::new();
+        for link in link_ids {
+            let shapes: Vec<(Pose, SharedShape)> = capsules
+                .iter()
+                .filter(|c| c.link == link)
+                .map(|c| (Pose::IDENTITY, SharedShape::capsule(c.a, c.b, c.radius)))
+                .collect();
+            links.push((link, sim.add_kinematic(&shapes, frames[link])));
+        }
+        let tip_body = links.iter().find(|(l, _)| *l == panda::TIP).map(|(_, b)| *b).unwrap_or(links[0].1);
+        Ok(Self { sim, links, tip_body, pile, target, held: None, q, sim_ms: 0.0 })
+    }
+
+    /// The arm's configuration.
+    pub fn joints(&self) -> Joints {
+        self.q
+    }
+
+    /// Current poses of the pile objects.
+    pub fn pile_poses(&self) -> Result<Vec<PlacedObject>, WorldError> {
+        self.pile
+            .iter()
+            .map(|(o, id)| Ok(PlacedObject { class: o.class, pose: self.sim.pose(*id)? }))
+            .collect()
+    }
+
+    /// Current pose of the target.
+    pub fn target_pose(&self) -> Result<Pose, WorldError> {
+        self.sim.pose(self.pile[self.target].1)
+    }
+
+    /// Executes a plan.
+    pub fn run(&mut self, plan: &Plan) -> Result<(), ExecError> {
+        for segment in &plan.segments {
+            match segment {
+                Segment::Path(path) => self.follow(path)?,
+                Segment::Attach => self.attach()?,
+                Segment::Release => self.release()?,
+            }
+        }
+        Ok(())
+    }
+
+    /// Moves along `path`, each segment with a smoothstep profile (`s = 3 t^2 - 2 t^3`: zero
+    /// velocity at every waypoint, so the held object is never jerked) stretched by 1.5 so the
+    /// peak joint speed stays within the scaled velocity limits.
+    fn follow(&mut self, path: &[Joints]) -> Result<(), ExecError> {
+        let trajectory = Trajectory::from_path(path, &panda::LIMITS, VELOCITY_SCALE);
+        let start = Instant::now();
+        let result = self.follow_segments(&trajectory);
+        self.sim_ms += start.elapsed().as_secs_f64() * 1e3;
+        result
+    }
+
+    fn follow_segments(&mut self, trajectory: &Trajectory) -> Result<(), ExecError> {
+        let (w, t) = (&trajectory.waypoints, &trajectory.times);
+        for i in 1..w.len() {
+            let duration = 1.5 * (t[i] - t[i - 1]);
+            let steps = (duration / world::sim::DT).ceil().max(1.0) as usize;
+            for k in 1..=steps {
+                let tau = k as f32 / steps as f32;
+                let s = tau * tau * (3.0 - 2.0 * tau);
+                let q: Joints = std::array::from_fn(|j| w[i - 1][j] + s * (w[i][j] - w[i - 1][j]));
+                self.set_arm(&q)?;
+                self.sim.step();
+                self.check_hold(&q)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Fails with [`Failure::GraspLost`] when the held object has drifted from the cup.
+    fn check_hold(&mut self, q: &Joints) -> Result<(), ExecError> {
+        let Some((attachment, rel)) = self.held else { return Ok(()) };
+        let expected = (panda::tip_pose(q) * rel).translation;
+        if (self.target_pose()?.translation - expected).length() > GRASP_LOST_DRIFT {
+            self.sim.detach(attachment);
+            self.held = None;
+            return Err(ExecError::Failed(Failure::GraspLost));
+        }
+        Ok(())
+    }
+
+    fn set_arm(&mut self, q: &Joints) -> Result<(), WorldError> {
+        let frames = panda::frames(q);
+        for (link, body) in &self.links {
+            self.sim.set_kinematic_target(*body, frames[*link])?;
+        }
+        self.q = *q;
+        Ok(())
+    }
+
+    fn attach(&mut self) -> Result<(), ExecError> {
+        let object = self.pile[self.target].1;
+        let tip = panda::tip_pose(&self.q);
+        let rel = tip.inv_mul(&self.sim.pose(object)?);
+        let attachment = self.sim.attach(self.tip_body, object)?;
+        self.held = Some((attachment, rel));
+        Ok(())
+    }
+
+    fn release(&mut self) -> Result<(), ExecError> {
+        if let Some((attachment, _)) = self.held.take() {
+            self.sim.detach(attachment);
+        }
+        let start = Instant::now();
+        for _ in 0..RELEASE_SETTLE_STEPS {
+            self.sim.step();
+        }
+        self.sim_ms += start.elapsed().as_secs_f64() * 1e3;
+        Ok(())
+    }
+}
+
+/// Why execution stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum ExecError {
+    /// The episode failed for this reason.
+    #[error("execution failed: {0}")]
+    Failed(Failure),
+    /// The simulation was misused (a bug, not an outcome).
+    #[error(transparent)]
+    World(#[from] WorldError),
+}

@@ -1,0 +1,50 @@
+//! Why an episode failed.
+
+use serde::Serialize;
+
+/// The explicit failure reasons of an episode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Failure {
+    /// No pick grasp survived edge masking on the target.
+    NoPickGrasp,
+    /// No place grasp on the object model.
+    NoPlaceGrasp,
+    /// Some required pose had no IK solution.
+    NoIk,
+    /// RRT-Connect found no path.
+    NoPath,
+    /// Every required configuration collided.
+    Collision,
+    /// The held object slipped from the cup during execution.
+    GraspLost,
+    /// The released object left the table.
+    LeftTable,
+    /// The object ended on the shelf facing the wrong way.
+    WrongFacing,
+    /// The object did not end at the placement target.
+    NotPlaced,
+}
+
+impl Failure {
+    /// The snake_case name used in JSON and tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Failure::NoPickGrasp => "no_pick_grasp",
+            Failure::NoPlaceGrasp => "no_place_grasp",
+            Failure::NoIk => "no_ik",
+            Failure::NoPath => "no_path",
+            Failure::Collision => "collision",
+            Failure::GraspLost => "grasp_lost",
+            Failure::LeftTable => "left_table",
+            Failure::WrongFacing => "wrong_facing",
+            Failure::NotPlaced => "not_placed",
+        }
+    }
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}

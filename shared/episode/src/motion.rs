@@ -1,0 +1,283 @@
+//! Motion planning for the episode's steps: pick, put down on the table, insert into the shelf.
+//!
+//! Every step is a sequence of [`Segment`]s: free motions planned by RRT-Connect with 2.5 mm
+//! clearance at a 5 mm edge resolution (so the continuous motion is collision-free), and
+//! straight tool lines of 2 cm steps, each solved by IK seeded with the previous configuration.
+//! Lines touch things on purpose (the cup meets the grasped surface, a held object leaves or
+//! reaches a resting contact), so they are checked without clearance and with 1 cm of allowed
+//! penetration for the held object, the margins ReorientBot allows at contact.
+//!
+//! Facts used (reference, section 6): pre-grasp 0.1 m back along the approach, approach in
+//! 0.02 m steps, lift 0.2 m; the reorientation pose is reached from 0.1 m above; the pre-place
+//! pose is 0.3 m toward the robot (-y) and the insertion is 5 Cartesian steps.
+
+use std::time::Instant;
+
+use math::{Pose, Vector};
+use rand_chacha::ChaCha8Rng;
+use robot::rrt::edge_is_valid;
+use robot::{
+    Attached, CollisionWorld, EdgeResolution, IkSolver, Joints, RobotChecker, RrtParams, SuctionTarget, panda,
+};
+use serde::Serialize;
+use world::ObjectModel;
+
+use crate::failure::Failure;
+use crate::scene_world::attached;
+
+/// Pre-grasp distance back along the approach, m.
+pub const PRE_GRASP: f32 = 0.10;
+/// Lift after grasping, m.
+pub const LIFT: f32 = 0.20;
+/// Height above the reorientation pose the held object comes down from, m.
+pub const ABOVE_RELEASE: f32 = 0.10;
+/// Pre-place distance toward the robot (-y), m.
+pub const PRE_PLACE: f32 = 0.30;
+/// The held object is inserted and released this far above its placement, m, so that it does
+/// not scrape along the compartment floor on the way in (it then drops onto it).
+pub const INSERT_CLEARANCE: f32 = 0.01;
+/// Cartesian step of a tool line, m.
+pub const LINE_STEP: f32 = 0.02;
+/// Largest joint change between consecutive line configurations; more means IK flipped branch.
+const MAX_LINE_JUMP: f32 = 0.35;
+
+/// One piece of a plan.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Segment {
+    /// Move through these configurations (the first is where the arm already is).
+    Path(Vec<Joints>),
+    /// Switch the suction on: the target is held from here.
+    Attach,
+    /// Switch the suction off.
+    Release,
+}
+
+/// A planned step: segments in order, and the configuration at the end.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// What to execute.
+    pub segments: Vec<Segment>,
+    /// Configuration after the last segment.
+    pub end: Joints,
+}
+
+/// Planning time spent, by kind, milliseconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct PlanningTimes {
+    /// In IK.
+    pub ik_ms: f64,
+    /// In RRT-Connect.
+    pub rrt_ms: f64,
+    /// IK calls.
+    pub ik_calls: usize,
+    /// RRT-Connect calls.
+    pub rrt_calls: usize,
+}
+
+/// Plans the episode's motions; keeps the time it spends.
+pub struct Motion {
+    ik: IkSolver,
+    free_checker: RobotChecker,
+    contact_checker: RobotChecker,
+    resolution: EdgeResolution,
+    rrt: RrtParams,
+    /// Time spent so far.
+    pub times: PlanningTimes,
+}
+
+impl Default for Motion {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Motion {
+    /// The planner with the margins above.
+    pub fn new() -> Self {
+        Self {
+            ik: IkSolver::default().restarts(4),
+            free_checker: RobotChecker::new().with_margin(0.0025),
+            contact_checker: RobotChecker::new().with_held_tolerance(0.01),
+            resolution: panda::edge_resolution(0.005),
+            rrt: RrtParams::default().max_iterations(3000),
+            times: PlanningTimes::default(),
+        }
+    }
+
+    /// IK for the tip at `point` approaching along `approach` (rotation about it free).
+    pub fn ik(
+        &mut self,
+        point: Vector,
+        approach: Vector,
+        seed: &Joints,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Joints, Failure> {
+        let t = Instant::now();
+        let r = self.ik.solve(&SuctionTarget { point, approach }, seed, rng).map_err(|_| Failure::NoIk);
+        self.times.ik_ms += t.elapsed().as_secs_f64() * 1e3;
+        self.times.ik_calls += 1;
+        r
+    }
+
+    /// IK for the whole tip frame.
+    pub fn ik_pose(&mut self, tip: &Pose, seed: &Joints, rng: &mut ChaCha8Rng) -> Result<Joints, Failure> {
+        let t = Instant::now();
+        let r = self.ik.solve_pose(tip, seed, rng).map_err(|_| Failure::NoIk);
+        self.times.ik_ms += t.elapsed().as_secs_f64() * 1e3;
+        self.times.ik_calls += 1;
+        r
+    }
+
+    /// Whether `q` is collision-free for a free motion (with clearance).
+    pub fn free_ok(&self, q: &Joints, world: &CollisionWorld, held: Option<&Attached>) -> bool {
+        self.free_checker.check(q, world, held).is_ok()
+    }
+
+    /// A free motion from `from` to `to` by RRT-Connect.
+    pub fn free(
+        &mut self,
+        from: &Joints,
+        to: &Joints,
+        world: &CollisionWorld,
+        held: Option<&Attached>,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Vec<Joints>, Failure> {
+        let t = Instant::now();
+        let checker = &self.free_checker;
+        let valid = |q: &Joints| checker.check(q, world, held).is_ok();
+        let r = robot::rrt_connect(from, to, valid, &panda::LIMITS, &self.resolution, &self.rrt, rng);
+        self.times.rrt_ms += t.elapsed().as_secs_f64() * 1e3;
+        self.times.rrt_calls += 1;
+        match r {
+            Ok(path) => Ok(path.waypoints),
+            Err(robot::RrtError::NoPath { .. }) => Err(Failure::NoPath),
+            Err(_) => Err(Failure::Collision),
+        }
+    }
+
+    /// A straight tool line from `q_start` (tip frame `from`) to the same rotation at `to`.
+    pub fn line(
+        &mut self,
+        q_start: &Joints,
+        from: &Pose,
+        to: Vector,
+        world: &CollisionWorld,
+        held: Option<&Attached>,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Vec<Joints>, Failure> {
+        let steps = ((to - from.translation).length() / LINE_STEP).ceil().max(1.0) as usize;
+        let mut path = vec![*q_start];
+        let mut q = *q_start;
+        for k in 1..=steps {
+            let p = from.translation.lerp(to, k as f32 / steps as f32);
+            let next = self.ik_pose(&Pose::from_parts(p, from.rotation), &q, rng)?;
+            let jump = (0..robot::DOF).map(|i| (next[i] - q[i]).abs()).fold(0.0, f32::max);
+            if jump > MAX_LINE_JUMP {
+                return Err(Failure::NoIk);
+            }
+            let checker = &self.contact_checker;
+            let mut valid = |c: &Joints| checker.check(c, world, held).is_ok();
+            if !edge_is_valid(&q, &next, &mut valid, &self.resolution) {
+                return Err(Failure::Collision);
+            }
+            path.push(next);
+            q = next;
+        }
+        Ok(path)
+    }
+
+    /// Pick with the tip frame at `tip`: free motion to the pre-grasp 0.1 m back along the
+    /// approach, approach, suction on, lift 0.2 m. `world` holds every obstacle,
+    /// `without_target` the same minus the object being picked (at `object_pose`). Returns the
+    /// plan and the held object.
+    #[allow(clippy::too_many_arguments)]
+    pub fn plan_pick(
+        &mut self,
+        q_now: &Joints,
+        tip: &Pose,
+        model: &ObjectModel,
+        object_pose: &Pose,
+        world: &CollisionWorld,
+        without_target: &CollisionWorld,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<(Plan, Attached), Failure> {
+        let approach = tip.rotation * Vector::Z;
+        let pre = Pose::from_parts(tip.translation - approach * PRE_GRASP, tip.rotation);
+        let q_pre = self.ik_pose(&pre, q_now, rng)?;
+        if !self.free_ok(&q_pre, world, None) {
+            return Err(Failure::Collision);
+        }
+        let to_pre = self.free(q_now, &q_pre, world, None, rng)?;
+        let approach_path = self.line(&q_pre, &pre, tip.translation, without_target, None, rng)?;
+        let q_grasp = *approach_path.last().unwrap_or(&q_pre);
+        let held = attached(model, object_pose, tip);
+        let up = tip.translation + Vector::Z * LIFT;
+        let lift = self.line(&q_grasp, tip, up, without_target, Some(&held), rng)?;
+        let end = *lift.last().unwrap_or(&q_grasp);
+        let segments =
+            vec![Segment::Path(to_pre), Segment::Path(approach_path), Segment::Attach, Segment::Path(lift)];
+        Ok((Plan { segments, end }, held))
+    }
+
+    /// Put the held object down: free motion to 0.1 m above the release tip frame `tip`, down,
+    /// suction off, back 0.1 m along the approach. `world` excludes the held object.
+    pub fn plan_put_down(
+        &mut self,
+        q_now: &Joints,
+        tip: &Pose,
+        held: &Attached,
+        world: &CollisionWorld,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Plan, Failure> {
+        let above = Pose::from_parts(tip.translation + Vector::Z * ABOVE_RELEASE, tip.rotation);
+        self.plan_insert(q_now, &above, tip, held, world, rng)
+    }
+
+    /// Place the held object in the shelf: free motion to the pre-place tip frame 0.3 m toward
+    /// the robot, insert along +y to `tip`, suction off, retreat. `world` excludes the held
+    /// object.
+    pub fn plan_shelf_place(
+        &mut self,
+        q_now: &Joints,
+        tip: &Pose,
+        held: &Attached,
+        world: &CollisionWorld,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Plan, Failure> {
+        let tip = Pose::from_parts(tip.translation + Vector::Z * INSERT_CLEARANCE, tip.rotation);
+        let pre = Pose::from_parts(tip.translation - Vector::Y * PRE_PLACE, tip.rotation);
+        self.plan_insert(q_now, &pre, &tip, held, world, rng)
+    }
+
+    /// Free motion to `pre`, straight line to `tip` holding `held`, release, retreat 0.1 m back
+    /// the way it came.
+    fn plan_insert(
+        &mut self,
+        q_now: &Joints,
+        pre: &Pose,
+        tip: &Pose,
+        held: &Attached,
+        world: &CollisionWorld,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Plan, Failure> {
+        let q_pre = self.ik_pose(pre, q_now, rng)?;
+        if !self.free_ok(&q_pre, world, Some(held)) {
+            return Err(Failure::Collision);
+        }
+        let to_pre = self.free(q_now, &q_pre, world, Some(held), rng)?;
+        let insert = self.line(&q_pre, pre, tip.translation, world, Some(held), rng)?;
+        let q_in = *insert.last().unwrap_or(&q_pre);
+        let back_dir = (pre.translation - tip.translation).normalize_or_zero();
+        let back = self.line(&q_in, tip, tip.translation + back_dir * PRE_GRASP, world, None, rng)?;
+        let end = *back.last().unwrap_or(&q_in);
+        Ok(Plan {
+            segments: vec![
+                Segment::Path(to_pre),
+                Segment::Path(insert),
+                Segment::Release,
+                Segment::Path(back),
+            ],
+            end,
+        })
+    }
+}

@@ -1,0 +1,110 @@
+//! Reorientation planners behind one trait: which intermediate poses to try, in which order.
+//!
+//! - [`RandomPlanner`]: ReorientBot grid candidates in random order; executes the first whose
+//!   motion plan succeeds (the paper's "Random" row).
+//! - [`SearchPlanner`]: an oracle. Candidates in a seeded order, each first checked with IK for
+//!   both the carry and the regrasp-and-place; it executes and, on failure, resets the world and
+//!   tries the next, until one succeeds or the budget is spent. It tells whether a task is
+//!   solvable at all; a real robot cannot reset the world.
+//!
+//! The learned planners (ReorientDiff, ReorientBot's feasibility ranking) implement the same
+//! trait.
+
+use math::Pose;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use world::{Catalogue, Scene, Task};
+
+use crate::candidates::candidates;
+
+/// What a planner may look at.
+pub struct PlanContext<'a> {
+    /// Object models.
+    pub catalogue: &'a Catalogue,
+    /// The scene (the pile as observed).
+    pub scene: &'a Scene,
+    /// The task.
+    pub task: &'a Task,
+}
+
+/// A source of reorientation poses.
+pub trait Planner {
+    /// The name used on the command line and in tables.
+    fn name(&self) -> &'static str;
+    /// Candidate object poses on the table, in the order to try them.
+    fn propose(&mut self, ctx: &PlanContext<'_>, rng: &mut ChaCha8Rng) -> Vec<Pose>;
+    /// How many candidates to consider at most.
+    fn budget(&self) -> usize;
+    /// Whether candidates are checked with IK (carry and regrasp) before motion planning.
+    fn prefilter(&self) -> bool {
+        false
+    }
+    /// Whether a failed execution resets the world and moves on to the next candidate.
+    fn resets(&self) -> bool {
+        false
+    }
+}
+
+/// Random candidates from the grid.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RandomPlanner;
+
+impl Planner for RandomPlanner {
+    fn name(&self) -> &'static str {
+        "random"
+    }
+
+    fn propose(&mut self, ctx: &PlanContext<'_>, rng: &mut ChaCha8Rng) -> Vec<Pose> {
+        let mut c = candidates(ctx.catalogue, &ctx.scene.objects, ctx.task.target_index);
+        c.shuffle(rng);
+        c
+    }
+
+    /// Motion planning is attempted on at most this many random candidates.
+    fn budget(&self) -> usize {
+        20
+    }
+}
+
+/// The IK-checked oracle search.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SearchPlanner;
+
+impl Planner for SearchPlanner {
+    fn name(&self) -> &'static str {
+        "search"
+    }
+
+    fn propose(&mut self, ctx: &PlanContext<'_>, rng: &mut ChaCha8Rng) -> Vec<Pose> {
+        RandomPlanner.propose(ctx, rng)
+    }
+
+    fn budget(&self) -> usize {
+        600
+    }
+
+    fn prefilter(&self) -> bool {
+        true
+    }
+
+    fn resets(&self) -> bool {
+        true
+    }
+}
+
+/// The planners by name.
+pub const PLANNERS: [&str; 2] = ["random", "search"];
+
+/// The planner called `name`.
+pub fn planner_by_name(name: &str) -> Result<Box<dyn Planner>, UnknownPlanner> {
+    match name {
+        "random" => Ok(Box::new(RandomPlanner)),
+        "search" => Ok(Box::new(SearchPlanner)),
+        _ => Err(UnknownPlanner(name.to_string())),
+    }
+}
+
+/// A planner name that is not one of [`PLANNERS`].
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[error("unknown planner {0:?}; planners: random, search")]
+pub struct UnknownPlanner(pub String);

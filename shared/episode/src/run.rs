@@ -1,0 +1,448 @@
+//! One episode: observe, plan, execute in physics, measure.
+//!
+//! 1. Observation: the camera frame; pick grasps on the target's segment (the true mask until
+//!    perception lands), place grasps on the object model at the placement.
+//! 2. A direct pick-and-place is tried first: a pick grasp that, carried unchanged to the
+//!    placement, is approachable through the shelf's front and has motion plans for both.
+//! 3. Otherwise the planner's candidate reorientation poses are tried in order: a pick grasp
+//!    whose release at the candidate has IK and motion plans; executed; the object settles; a
+//!    place grasp that serves both the settled pose and the placement is planned and executed.
+//! 4. Outcome (reference facts, section 9): reorient success (placement still possible from the
+//!    settled pose), place success (released inside the target compartment), overall success
+//!    (AUC > 0.9 and label within 20 deg of the commanded facing).
+//!
+//! Planning time runs from the observation to the first executable plan (the direct plan, or
+//! the first reorientation whose pick and carry are planned), as ReorientBot measures it.
+//! The episode's randomness comes from the scene seed's `Episode` stream, indexed by task index
+//! and episode seed, so an episode is reproducible from `(scene seed, task index, episode seed)`.
+
+use std::time::Instant;
+
+use grasp::{Grasp, GraspParams, mask_of_segment, pick_grasps, place_grasps};
+use math::Pose;
+use rand_chacha::ChaCha8Rng;
+use robot::{CollisionWorld, Joints, panda};
+use serde_json::{Value, json};
+use world::layout::over_table;
+use world::render::segment_of_pile_object;
+use world::seed::{Stream, rng_for};
+use world::{Catalogue, ObjectModel, PlacedObject, Scene, Task, WorldError, pose_json};
+
+use crate::execute::{ExecError, Executor};
+use crate::failure::Failure;
+use crate::metrics::{AUC_SUCCESS, FACING_TOLERANCE_DEG, facing_error_deg, model_points, pose_auc};
+use crate::motion::{Motion, Plan, PlanningTimes};
+use crate::planner::{PlanContext, Planner};
+use crate::scene_world::{PILE_BASE, collision_world};
+
+/// Smallest +y component of a shelf-placement approach (through the open front).
+const FRONT_APPROACH: f32 = std::f32::consts::FRAC_1_SQRT_2;
+
+/// What happened in an episode.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    /// Planner name.
+    pub planner: &'static str,
+    /// Scene seed.
+    pub seed: u64,
+    /// Task index.
+    pub task_index: usize,
+    /// Episode seed.
+    pub episode_seed: u64,
+    /// Whether no direct pick-and-place existed.
+    pub needs_reorientation: bool,
+    /// Placement was still possible from the settled pose (true for direct episodes).
+    pub reorient_success: bool,
+    /// The object was released inside the target compartment.
+    pub place_success: bool,
+    /// The final pose matches the target (AUC and facing).
+    pub success: bool,
+    /// Why it failed.
+    pub failure: Option<Failure>,
+    /// Observation to first executable plan, ms (None when no plan was found).
+    pub planning_ms: Option<f64>,
+    /// Time in IK, RRT and their counts.
+    pub times: PlanningTimes,
+    /// CPU time stepping physics, ms.
+    pub sim_ms: f64,
+    /// Whole episode, ms.
+    pub total_ms: f64,
+    /// Candidates considered.
+    pub candidates_tried: usize,
+    /// Nearest-neighbour AUC of the final pose against the target.
+    pub auc: Option<f32>,
+    /// Label facing error, degrees.
+    pub facing_error_deg: Option<f32>,
+    /// The reorientation pose executed.
+    pub reorientation_pose: Option<Pose>,
+    /// Where the object settled after the release.
+    pub settled_pose: Option<Pose>,
+    /// The object's final pose.
+    pub final_pose: Option<Pose>,
+    /// Target placement.
+    pub placement: Pose,
+}
+
+impl Outcome {
+    /// `{"planner", "seed", "task_index", "needs_reorientation", "reorient_success",
+    /// "place_success", "success", "failure", "planning_ms", "adds_auc", "facing_error_deg", ...}`.
+    pub fn to_json(&self) -> Value {
+        json!({
+            "planner": self.planner,
+            "seed": self.seed,
+            "task_index": self.task_index,
+            "episode_seed": self.episode_seed,
+            "needs_reorientation": self.needs_reorientation,
+            "reorient_success": self.reorient_success,
+            "place_success": self.place_success,
+            "success": self.success,
+            "failure": self.failure.map(|f| f.name()),
+            "planning_ms": self.planning_ms,
+            "ik_ms": self.times.ik_ms,
+            "rrt_ms": self.times.rrt_ms,
+            "ik_calls": self.times.ik_calls,
+            "rrt_calls": self.times.rrt_calls,
+            "sim_ms": self.sim_ms,
+            "total_ms": self.total_ms,
+            "candidates_tried": self.candidates_tried,
+            "adds_auc": self.auc,
+            "facing_error_deg": self.facing_error_deg,
+            "reorientation_pose": self.reorientation_pose.as_ref().map(pose_json),
+            "settled_pose": self.settled_pose.as_ref().map(pose_json),
+            "final_pose": self.final_pose.as_ref().map(pose_json),
+            "placement": pose_json(&self.placement),
+        })
+    }
+}
+
+/// Errors that are not outcomes: bad input or a broken world.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum EpisodeError {
+    /// Scene or simulation problem (e.g. a task index out of range).
+    #[error(transparent)]
+    World(#[from] WorldError),
+}
+
+/// Splits an execution result into an outcome failure (inner) or a broken world (outer).
+fn split(r: Result<(), ExecError>) -> Result<Result<(), Failure>, EpisodeError> {
+    match r {
+        Ok(()) => Ok(Ok(())),
+        Err(ExecError::Failed(f)) => Ok(Err(f)),
+        Err(ExecError::World(w)) => Err(w.into()),
+    }
+}
+
+struct Episode<'a> {
+    catalogue: &'a Catalogue,
+    scene: &'a Scene,
+    task: &'a Task,
+    model: &'a ObjectModel,
+    motion: Motion,
+    rng: ChaCha8Rng,
+    start: Instant,
+    planning_ms: Option<f64>,
+    sim_ms: f64,
+}
+
+/// Runs task `task_index` of `scene` with `planner`.
+pub fn run_episode(
+    catalogue: &Catalogue,
+    scene: &Scene,
+    task_index: usize,
+    planner: &mut dyn Planner,
+    episode_seed: u64,
+) -> Result<Outcome, EpisodeError> {
+    let task = scene.task(task_index)?;
+    let mut ep = Episode {
+        catalogue,
+        scene,
+        task,
+        model: catalogue.model(task.target_class),
+        motion: Motion::new(),
+        rng: rng_for(scene.seed, Stream::Episode, ((task_index as u64) << 32) | (episode_seed & 0xffff_ffff)),
+        start: Instant::now(),
+        planning_ms: None,
+        sim_ms: 0.0,
+    };
+    let mut outcome = Outcome {
+        planner: planner.name(),
+        seed: scene.seed,
+        task_index,
+        episode_seed,
+        needs_reorientation: false,
+        reorient_success: false,
+        place_success: false,
+        success: false,
+        failure: None,
+        planning_ms: None,
+        times: PlanningTimes::default(),
+        sim_ms: 0.0,
+        total_ms: 0.0,
+        candidates_tried: 0,
+        auc: None,
+        facing_error_deg: None,
+        reorientation_pose: None,
+        settled_pose: None,
+        final_pose: None,
+        placement: task.placement,
+    };
+    let result = ep.run(planner, &mut outcome);
+    outcome.failure = result?.err();
+    outcome.planning_ms = ep.planning_ms;
+    outcome.times = ep.motion.times;
+    outcome.sim_ms = ep.sim_ms;
+    outcome.total_ms = ep.start.elapsed().as_secs_f64() * 1e3;
+    Ok(outcome)
+}
+
+impl Episode<'_> {
+    /// The episode; the inner result is the failure reason, if any.
+    fn run(
+        &mut self,
+        planner: &mut dyn Planner,
+        out: &mut Outcome,
+    ) -> Result<Result<(), Failure>, EpisodeError> {
+        let target = self.task.target_index;
+        let frame = self.scene.camera_frame(self.catalogue);
+        let mask = mask_of_segment(&frame.segmentation, segment_of_pile_object(target));
+        let Ok(picks) =
+            pick_grasps(&frame.depth, &frame.camera, &mask, &GraspParams::default(), &mut self.rng)
+        else {
+            return Ok(Err(Failure::NoPickGrasp));
+        };
+        let Ok(places) =
+            place_grasps(self.model, &self.task.placement, &GraspParams::default(), &mut self.rng)
+        else {
+            return Ok(Err(Failure::NoPlaceGrasp));
+        };
+        let object = self.scene.objects[target].pose;
+        // Pick grasps in the object frame: they move with the object.
+        let picks: Vec<Grasp> = picks.iter().map(|g| g.transformed(&object.inverse())).collect();
+        let world = collision_world(self.catalogue, &self.scene.objects, &self.scene.shelf_objects);
+        let mut without = world.clone();
+        without.remove(PILE_BASE + target as u32);
+
+        // Direct pick-and-place.
+        match self.plan_transfer(&panda::HOME, &picks, &object, &world, &without) {
+            Ok((pick, place)) => {
+                self.planning_ms.get_or_insert(self.start.elapsed().as_secs_f64() * 1e3);
+                out.reorient_success = true;
+                let mut exec = Executor::new(self.catalogue, self.scene, target)?;
+                return self.execute_place(&mut exec, &pick, &place, out);
+            }
+            Err(Failure::NoIk | Failure::NoPath | Failure::Collision) => {}
+            Err(other) => return Ok(Err(other)),
+        }
+
+        out.needs_reorientation = true;
+        let ctx = PlanContext { catalogue: self.catalogue, scene: self.scene, task: self.task };
+        let candidates = planner.propose(&ctx, &mut self.rng);
+        let mut last = Failure::NoPath;
+        for pose in candidates.into_iter().take(planner.budget()) {
+            out.candidates_tried += 1;
+            if planner.prefilter() && !self.feasible(&picks, &places, &object, &pose, &without) {
+                continue;
+            }
+            let (pick, put_down) = match self.plan_reorientation(&picks, &object, &pose, &world, &without) {
+                Ok(p) => p,
+                Err(f) => {
+                    last = f;
+                    continue;
+                }
+            };
+            self.planning_ms.get_or_insert(self.start.elapsed().as_secs_f64() * 1e3);
+            out.reorientation_pose = Some(pose);
+            let mut exec = Executor::new(self.catalogue, self.scene, target)?;
+            let result = self.execute_reorientation(&mut exec, &pick, &put_down, &places, out)?;
+            match result {
+                Ok(()) if out.success => return Ok(Ok(())),
+                r if !planner.resets() => return Ok(r),
+                Ok(()) => last = Failure::NotPlaced,
+                Err(f) => last = f,
+            }
+            // The oracle starts over from the untouched scene.
+            out.reorient_success = false;
+            out.place_success = false;
+        }
+        Ok(Err(last))
+    }
+
+    /// Pick the object at `object` with one of `grasps` (object frame) and place it at the task's
+    /// placement: the grasp's tip frame is fixed by the placement (approach through the front),
+    /// the pick must then reach the same hold.
+    fn plan_transfer(
+        &mut self,
+        q: &Joints,
+        grasps: &[Grasp],
+        object: &Pose,
+        world: &CollisionWorld,
+        without: &CollisionWorld,
+    ) -> Result<(Plan, Plan), Failure> {
+        let placement = self.task.placement;
+        let mut last = Failure::NoIk;
+        for g in grasps {
+            let at_place = g.transformed(&placement);
+            if at_place.approach().y < FRONT_APPROACH {
+                continue;
+            }
+            let r = (|| {
+                let q_place =
+                    self.motion.ik(at_place.point, at_place.approach(), &panda::HOME, &mut self.rng)?;
+                let tip_place = panda::tip_pose(&q_place);
+                let tip_pick = *object * placement.inv_mul(&tip_place);
+                let (pick, held) =
+                    self.motion.plan_pick(q, &tip_pick, self.model, object, world, without, &mut self.rng)?;
+                let place =
+                    self.motion.plan_shelf_place(&pick.end, &tip_place, &held, without, &mut self.rng)?;
+                Ok((pick, place))
+            })();
+            match r {
+                Ok(plans) => return Ok(plans),
+                Err(f) => last = f,
+            }
+        }
+        Err(last)
+    }
+
+    /// Pick with one of `grasps` and put the object down at `pose`.
+    fn plan_reorientation(
+        &mut self,
+        grasps: &[Grasp],
+        object: &Pose,
+        pose: &Pose,
+        world: &CollisionWorld,
+        without: &CollisionWorld,
+    ) -> Result<(Plan, Plan), Failure> {
+        let mut last = Failure::NoIk;
+        for g in grasps {
+            let at_release = g.transformed(pose);
+            let r = (|| {
+                let q_release =
+                    self.motion.ik(at_release.point, at_release.approach(), &panda::HOME, &mut self.rng)?;
+                let tip_release = panda::tip_pose(&q_release);
+                let tip_pick = *object * pose.inv_mul(&tip_release);
+                let (pick, held) = self.motion.plan_pick(
+                    &panda::HOME,
+                    &tip_pick,
+                    self.model,
+                    object,
+                    world,
+                    without,
+                    &mut self.rng,
+                )?;
+                let down =
+                    self.motion.plan_put_down(&pick.end, &tip_release, &held, without, &mut self.rng)?;
+                Ok((pick, down))
+            })();
+            match r {
+                Ok(plans) => return Ok(plans),
+                Err(f) => last = f,
+            }
+        }
+        Err(last)
+    }
+
+    /// IK-only check of a candidate: some pick grasp reaches the object in the pile and at the
+    /// candidate with the same hold, and some place grasp reaches it at the candidate and at the
+    /// placement.
+    fn feasible(
+        &mut self,
+        picks: &[Grasp],
+        places: &[Grasp],
+        object: &Pose,
+        pose: &Pose,
+        world: &CollisionWorld,
+    ) -> bool {
+        let placement = self.task.placement;
+        let reachable = |motion: &mut Motion,
+                         rng: &mut ChaCha8Rng,
+                         grasps: &[Grasp],
+                         from: &Pose,
+                         to: &Pose,
+                         front: bool| {
+            grasps.iter().take(8).any(|g| {
+                let at_to = g.transformed(to);
+                if front && at_to.approach().y < FRONT_APPROACH {
+                    return false;
+                }
+                let Ok(q_to) = motion.ik(at_to.point, at_to.approach(), &panda::HOME, rng) else {
+                    return false;
+                };
+                let tip_from = *from * to.inv_mul(&panda::tip_pose(&q_to));
+                motion.ik_pose(&tip_from, &q_to, rng).is_ok_and(|q| motion.free_ok(&q, world, None))
+            })
+        };
+        reachable(&mut self.motion, &mut self.rng, picks, object, pose, false)
+            && reachable(&mut self.motion, &mut self.rng, places, pose, &placement, true)
+    }
+
+    fn execute_reorientation(
+        &mut self,
+        exec: &mut Executor,
+        pick: &Plan,
+        put_down: &Plan,
+        places: &[Grasp],
+        out: &mut Outcome,
+    ) -> Result<Result<(), Failure>, EpisodeError> {
+        let r = split(exec.run(pick).and_then(|_| exec.run(put_down)));
+        self.sim_ms = exec.sim_ms;
+        if let Err(f) = r? {
+            return Ok(Err(f));
+        }
+        let settled = exec.target_pose()?;
+        out.settled_pose = Some(settled);
+        if !over_table(settled.translation) {
+            return Ok(Err(Failure::LeftTable));
+        }
+        let pile: Vec<PlacedObject> = exec.pile_poses()?;
+        let world = collision_world(self.catalogue, &pile, &self.scene.shelf_objects);
+        let mut without = world.clone();
+        without.remove(PILE_BASE + self.task.target_index as u32);
+        let (regrasp, place) = match self.plan_transfer(&exec.joints(), places, &settled, &world, &without) {
+            Ok(p) => p,
+            Err(f) => return Ok(Err(f)),
+        };
+        out.reorient_success = true;
+        self.execute_place(exec, &regrasp, &place, out)
+    }
+
+    fn execute_place(
+        &mut self,
+        exec: &mut Executor,
+        pick: &Plan,
+        place: &Plan,
+        out: &mut Outcome,
+    ) -> Result<Result<(), Failure>, EpisodeError> {
+        let r = split(exec.run(pick).and_then(|_| exec.run(place)));
+        self.sim_ms = exec.sim_ms;
+        if let Err(f) = r? {
+            return Ok(Err(f));
+        }
+        let end = exec.target_pose()?;
+        out.final_pose = Some(end);
+        let room = self.task.level.interior();
+        let p = end.translation;
+        out.place_success = p.x > room.mins.x
+            && p.x < room.maxs.x
+            && p.y > room.mins.y
+            && p.y < room.maxs.y
+            && p.z > room.mins.z
+            && p.z < room.maxs.z;
+        let points = model_points(self.model, 400);
+        let auc = pose_auc(self.model, &points, &end, &self.task.placement);
+        let facing = facing_error_deg(&end, self.task.face.direction());
+        out.auc = Some(auc);
+        out.facing_error_deg = Some(facing);
+        out.success = out.place_success && auc > AUC_SUCCESS && facing <= FACING_TOLERANCE_DEG;
+        Ok(if out.success {
+            Ok(())
+        } else if !out.place_success {
+            Err(Failure::NotPlaced)
+        } else if facing > FACING_TOLERANCE_DEG {
+            Err(Failure::WrongFacing)
+        } else {
+            Err(Failure::NotPlaced)
+        })
+    }
+}

@@ -1,0 +1,31 @@
+//! `reorient episode`: one task run in physics with a planner.
+
+use anyhow::Context;
+
+use crate::cli::EpisodeArgs;
+
+pub fn run(args: &EpisodeArgs) -> anyhow::Result<()> {
+    let mut planner = episode::planner_by_name(&args.planner)?;
+    let catalogue = super::catalogue(&args.world)?;
+    let scene = super::scene(&args.world, &catalogue)?;
+    let outcome =
+        episode::run_episode(&catalogue, &scene, args.task_index, planner.as_mut(), args.episode_seed)
+            .with_context(|| format!("running task {} of scene {}", args.task_index, args.world.seed))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&outcome.to_json())?);
+        return Ok(());
+    }
+    let task = scene.task(args.task_index)?;
+    println!(
+        "scene {} task {} \"{}\": {} ({}{}), planning {} ms, total {:.0} ms",
+        outcome.seed,
+        outcome.task_index,
+        task.prompt,
+        if outcome.success { "success" } else { "failure" },
+        if outcome.needs_reorientation { "reoriented" } else { "direct" },
+        outcome.failure.map(|f| format!(", {f}")).unwrap_or_default(),
+        outcome.planning_ms.map(|t| format!("{t:.0}")).unwrap_or_else(|| "-".into()),
+        outcome.total_ms,
+    );
+    Ok(())
+}
