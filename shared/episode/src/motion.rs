@@ -133,6 +133,12 @@ impl Motion {
         self.free_checker.check(q, world, held).is_ok()
     }
 
+    /// Whether `q` is collision-free where contact is expected (no clearance; the held object
+    /// may rest on or slightly in its support).
+    pub fn contact_ok(&self, q: &Joints, world: &CollisionWorld, held: Option<&Attached>) -> bool {
+        self.contact_checker.check(q, world, held).is_ok()
+    }
+
     /// A free motion from `from` to `to` by RRT-Connect.
     pub fn free(
         &mut self,

@@ -19,7 +19,7 @@
 use std::time::Instant;
 
 use grasp::{Grasp, GraspParams, mask_of_segment, pick_grasps, place_grasps};
-use math::Pose;
+use math::{Pose, Rotation, Vector};
 use rand_chacha::ChaCha8Rng;
 use robot::{CollisionWorld, Joints, panda};
 use serde_json::{Value, json};
@@ -33,8 +33,10 @@ use crate::failure::Failure;
 use crate::metrics::{AUC_SUCCESS, FACING_TOLERANCE_DEG, facing_error_deg, model_points, pose_auc};
 use crate::motion::{Motion, Plan, PlanningTimes};
 use crate::planner::{PlanContext, Planner};
-use crate::scene_world::{PILE_BASE, collision_world};
+use crate::scene_world::{PILE_BASE, attached, collision_world};
 
+/// Rotations about the approach tried for a hold.
+const HOLD_YAWS: usize = 8;
 /// Smallest +y component of a shelf-placement approach (through the open front).
 const FRONT_APPROACH: f32 = std::f32::consts::FRAC_1_SQRT_2;
 
@@ -269,8 +271,9 @@ impl Episode<'_> {
     }
 
     /// Pick the object at `object` with one of `grasps` (object frame) and place it at the task's
-    /// placement: the grasp's tip frame is fixed by the placement (approach through the front),
-    /// the pick must then reach the same hold.
+    /// placement: the hold (tip frame in the object frame) is chosen where it is hardest, at the
+    /// placement (approach through the front, and a rotation about it that keeps the wrist clear
+    /// of the compartment), and the pick must then reach the same hold.
     fn plan_transfer(
         &mut self,
         q: &Joints,
@@ -286,11 +289,9 @@ impl Episode<'_> {
             if at_place.approach().y < FRONT_APPROACH {
                 continue;
             }
+            let Some(tip_place) = self.clear_hold(&at_place, &placement, without) else { continue };
+            let tip_pick = *object * placement.inv_mul(&tip_place);
             let r = (|| {
-                let q_place =
-                    self.motion.ik(at_place.point, at_place.approach(), &panda::HOME, &mut self.rng)?;
-                let tip_place = panda::tip_pose(&q_place);
-                let tip_pick = *object * placement.inv_mul(&tip_place);
                 let (pick, held) =
                     self.motion.plan_pick(q, &tip_pick, self.model, object, world, without, &mut self.rng)?;
                 let place =
@@ -317,11 +318,9 @@ impl Episode<'_> {
         let mut last = Failure::NoIk;
         for g in grasps {
             let at_release = g.transformed(pose);
+            let Some(tip_release) = self.clear_hold(&at_release, pose, without) else { continue };
+            let tip_pick = *object * pose.inv_mul(&tip_release);
             let r = (|| {
-                let q_release =
-                    self.motion.ik(at_release.point, at_release.approach(), &panda::HOME, &mut self.rng)?;
-                let tip_release = panda::tip_pose(&q_release);
-                let tip_pick = *object * pose.inv_mul(&tip_release);
                 let (pick, held) = self.motion.plan_pick(
                     &panda::HOME,
                     &tip_pick,
@@ -341,6 +340,21 @@ impl Episode<'_> {
             }
         }
         Err(last)
+    }
+
+    /// A tip frame on `grasp` (world) with the object at `pose` whose configuration is
+    /// collision-free with the object held: the rotation about the approach is free at grasp
+    /// time, so [`HOLD_YAWS`] rotations are tried.
+    fn clear_hold(&mut self, grasp: &Grasp, pose: &Pose, world: &CollisionWorld) -> Option<Pose> {
+        let base = Rotation::from_rotation_arc(Vector::Z, grasp.approach());
+        (0..HOLD_YAWS).find_map(|k| {
+            let yaw = Rotation::from_rotation_z(k as f32 * std::f32::consts::TAU / HOLD_YAWS as f32);
+            let tip = Pose::from_parts(grasp.point, base * yaw);
+            let q = self.motion.ik_pose(&tip, &panda::HOME, &mut self.rng).ok()?;
+            // The object rests (or is about to) at `pose`: contact with its support is expected.
+            let held = attached(self.model, pose, &tip);
+            self.motion.contact_ok(&q, world, Some(&held)).then_some(tip)
+        })
     }
 
     /// IK-only check of a candidate: some pick grasp reaches the object in the pile and at the

@@ -1,0 +1,99 @@
+//! Whole episodes on constructed scenes: outcomes and failure reasons.
+
+use math::{Pose, Rotation, Vector};
+use world::layout::TABLE_TOP_Z;
+use world::pile::PileReport;
+use world::task::phrase;
+use world::{Catalogue, Face, Level, ObjectClass, PlacedObject, Reference, Scene, Shelf, Task};
+
+use episode::{Failure, RandomPlanner, SearchPlanner, run_episode};
+
+/// A scene with one sugar box at `pose` and a task to put it on the middle shelf facing front.
+fn one_box(cat: &Catalogue, pose: Pose) -> Scene {
+    let class = ObjectClass::SugarBox;
+    let (level, face) = (Level::Middle, Face::Front);
+    let placement = Shelf::empty().find_placement(cat, class, level, face).unwrap();
+    let task = Task {
+        prompt: phrase(1, Reference::Name, class, level, face),
+        target_index: 0,
+        target_class: class,
+        reference: Reference::Name,
+        level,
+        face,
+        template: 1,
+        placement,
+        visible_fraction: 1.0,
+    };
+    Scene {
+        seed: 77,
+        pile_attempt: 0,
+        objects: vec![PlacedObject { class, pose }],
+        shelf_objects: vec![],
+        visible: vec![1.0],
+        tasks: vec![task],
+        pile_report: PileReport::default(),
+    }
+}
+
+/// Lying on its back: the label face (-y) points up, so a grasp on it, seen from above, is the
+/// grasp that pushes the box into the shelf label-first.
+fn label_up(x: f32, y: f32) -> Pose {
+    Pose::from_parts(
+        Vector::new(x, y, TABLE_TOP_Z + 0.019 + 0.001),
+        Rotation::from_rotation_x(-std::f32::consts::FRAC_PI_2),
+    )
+}
+
+#[test]
+fn a_directly_placeable_object_needs_no_reorientation() {
+    let cat = Catalogue::builtin();
+    let scene = one_box(&cat, label_up(0.5, -0.3));
+    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner, 0).unwrap();
+    assert!(!out.needs_reorientation, "{:?}", out.failure);
+    assert!(out.success, "{:?} auc {:?} facing {:?}", out.failure, out.auc, out.facing_error_deg);
+    assert!(out.auc.unwrap() > 0.9 && out.facing_error_deg.unwrap() < 20.0);
+    assert!(out.planning_ms.is_some() && out.candidates_tried == 0);
+}
+
+#[test]
+fn standing_upright_needs_a_reorientation_and_search_finds_one() {
+    let cat = Catalogue::builtin();
+    // Upright, the camera sees only the top: no top grasp goes into the shelf front-first.
+    let upright = Pose::from_translation(Vector::new(0.5, -0.3, TABLE_TOP_Z + 0.0875 + 0.001));
+    let scene = one_box(&cat, upright);
+    let out = run_episode(&cat, &scene, 0, &mut SearchPlanner, 0).unwrap();
+    assert!(out.needs_reorientation);
+    assert!(out.success, "{:?}", out.failure);
+    assert!(out.reorient_success && out.place_success);
+    assert!(out.reorientation_pose.is_some() && out.settled_pose.is_some());
+}
+
+#[test]
+fn an_unreachable_placement_fails_for_lack_of_ik() {
+    let cat = Catalogue::builtin();
+    let mut scene = one_box(&cat, label_up(0.5, -0.3));
+    // A placement 1.3 m away, behind the shelf: beyond the arm's reach.
+    scene.tasks[0].placement.translation = Vector::new(0.0, 1.3, 0.4);
+    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner, 0).unwrap();
+    assert!(!out.success && !out.reorient_success);
+    assert_eq!(out.failure, Some(Failure::NoIk));
+}
+
+#[test]
+fn episodes_are_deterministic() {
+    let cat = Catalogue::builtin();
+    let scene = one_box(&cat, label_up(0.45, -0.35));
+    let a = run_episode(&cat, &scene, 0, &mut RandomPlanner, 3).unwrap();
+    let b = run_episode(&cat, &scene, 0, &mut RandomPlanner, 3).unwrap();
+    assert_eq!(a.final_pose, b.final_pose);
+    assert_eq!(a.failure, b.failure);
+    assert_eq!(a.times.ik_calls, b.times.ik_calls);
+}
+
+#[test]
+fn task_index_out_of_range_is_an_error() {
+    let cat = Catalogue::builtin();
+    let scene = one_box(&cat, label_up(0.5, -0.3));
+    let err = run_episode(&cat, &scene, 3, &mut RandomPlanner, 0).unwrap_err();
+    assert!(err.to_string().contains("task index 3 is out of range"), "{err}");
+}
