@@ -47,6 +47,15 @@ pub struct RenderArgs {
     /// Output PNG file.
     #[arg(long)]
     pub out: PathBuf,
+    /// Also run the task (see `reorient episode`) and draw what it did.
+    #[arg(long)]
+    pub episode: bool,
+    /// Planner for `--episode`: random or search.
+    #[arg(long, default_value = "search")]
+    pub planner: String,
+    /// Episode seed for `--episode`.
+    #[arg(long, default_value_t = 0)]
+    pub episode_seed: u64,
 }
 
 /// `reorient scene`.

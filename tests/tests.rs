@@ -128,4 +128,61 @@ mod cli {
         assert!(o.status.success(), "{}", stderr(&o));
         assert!(std::fs::metadata(&out).unwrap().len() > 1000);
     }
+
+    #[test]
+    fn episode_json_reports_the_outcome() {
+        let o = reorient(&["episode", "--seed", "2", "--task-index", "1", "--planner", "random", "--json"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["planner"], "random");
+        assert_eq!(v["seed"], 2);
+        assert_eq!(v["task_index"], 1);
+        for key in ["needs_reorientation", "reorient_success", "place_success", "success"] {
+            assert!(v[key].is_boolean(), "{key}: {}", v[key]);
+        }
+        assert!(v["failure"].is_null() || v["failure"].is_string());
+        assert!(v["planning_ms"].is_null() || v["planning_ms"].as_f64().unwrap() >= 0.0);
+        // A successful episode has its metrics; a failed one says why.
+        if v["success"] == true {
+            assert!(v["adds_auc"].as_f64().unwrap() > 0.9 && v["facing_error_deg"].as_f64().unwrap() <= 20.0);
+        } else {
+            assert!(v["failure"].is_string());
+        }
+    }
+
+    #[test]
+    fn unknown_planner_is_a_clear_error() {
+        let o = reorient(&["episode", "--seed", "2", "--planner", "magic"]);
+        assert!(!o.status.success());
+        let e = stderr(&o);
+        assert!(e.contains("unknown planner \"magic\"") && e.contains("random, search"), "{e}");
+    }
+
+    #[test]
+    fn render_with_the_episode_adds_a_row() {
+        let dir = tempfile::tempdir().unwrap();
+        let plain = dir.path().join("plain.png");
+        let with = dir.path().join("episode.png");
+        let a = reorient(&["render", "--seed", "2", "--task-index", "1", "--out", plain.to_str().unwrap()]);
+        let b = reorient(&[
+            "render",
+            "--seed",
+            "2",
+            "--task-index",
+            "1",
+            "--episode",
+            "--planner",
+            "random",
+            "--out",
+            with.to_str().unwrap(),
+        ]);
+        assert!(a.status.success() && b.status.success(), "{}", stderr(&b));
+        // PNG height lives in bytes 20..24 of the IHDR chunk.
+        let height = |p: &std::path::Path| {
+            let bytes = std::fs::read(p).unwrap();
+            u32::from_be_bytes([bytes[20], bytes[21], bytes[22], bytes[23]])
+        };
+        assert_eq!(height(&plain), 496);
+        assert_eq!(height(&with), 736);
+    }
 }

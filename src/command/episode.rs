@@ -12,12 +12,11 @@ pub fn run(args: &EpisodeArgs) -> anyhow::Result<()> {
         episode::run_episode(&catalogue, &scene, args.task_index, planner.as_mut(), args.episode_seed)
             .with_context(|| format!("running task {} of scene {}", args.task_index, args.world.seed))?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&outcome.to_json())?);
-        return Ok(());
+        return super::print(&format!("{}\n", serde_json::to_string_pretty(&outcome.to_json())?));
     }
     let task = scene.task(args.task_index)?;
-    println!(
-        "scene {} task {} \"{}\": {} ({}{}), planning {} ms, total {:.0} ms",
+    super::print(&format!(
+        "scene {} task {} \"{}\": {} ({}{}), planning {} ms, total {:.0} ms\n",
         outcome.seed,
         outcome.task_index,
         task.prompt,
@@ -26,6 +25,5 @@ pub fn run(args: &EpisodeArgs) -> anyhow::Result<()> {
         outcome.failure.map(|f| format!(", {f}")).unwrap_or_default(),
         outcome.planning_ms.map(|t| format!("{t:.0}")).unwrap_or_else(|| "-".into()),
         outcome.total_ms,
-    );
-    Ok(())
+    ))
 }

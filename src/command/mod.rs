@@ -23,3 +23,12 @@ pub fn catalogue(args: &WorldArgs) -> anyhow::Result<Catalogue> {
 pub fn scene(args: &WorldArgs, catalogue: &Catalogue) -> anyhow::Result<world::Scene> {
     world::Scene::generate(catalogue, args.seed).with_context(|| format!("generating scene {}", args.seed))
 }
+
+/// Writes `text` to standard output; a closed pipe (`reorient scene | head`) ends quietly.
+pub fn print(text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => Ok(r?),
+    }
+}

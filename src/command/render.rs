@@ -1,4 +1,4 @@
-//! `reorient render`: one scene and task drawn to a PNG panel.
+//! `reorient render`: one scene and task drawn to a PNG panel, optionally with the episode.
 
 use anyhow::Context;
 
@@ -7,9 +7,21 @@ use crate::cli::RenderArgs;
 pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     let catalogue = super::catalogue(&args.world)?;
     let scene = super::scene(&args.world, &catalogue)?;
-    let panel = world::render_panel(&catalogue, &scene, args.task_index)?;
-    panel.write_png(&args.out).with_context(|| "writing the panel")?;
     let task = scene.task(args.task_index)?;
-    println!("{}: \"{}\" -> {}", args.out.display(), task.prompt, task.target_class);
-    Ok(())
+    let drawing = if args.episode {
+        let mut planner = episode::planner_by_name(&args.planner)?;
+        let o =
+            episode::run_episode(&catalogue, &scene, args.task_index, planner.as_mut(), args.episode_seed)?;
+        Some(world::EpisodeDrawing {
+            reorientation: o.reorientation_pose,
+            settled: o.settled_pose,
+            final_pose: o.final_pose,
+            success: o.success,
+        })
+    } else {
+        None
+    };
+    let panel = world::render_panel(&catalogue, &scene, args.task_index, drawing.as_ref())?;
+    panel.write_png(&args.out).with_context(|| "writing the panel")?;
+    super::print(&format!("{}: \"{}\" -> {}\n", args.out.display(), task.prompt, task.target_class))
 }

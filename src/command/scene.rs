@@ -1,37 +1,42 @@
 //! `reorient scene`: a generated scene, as JSON or as a short summary.
 
+use std::fmt::Write;
+
 use crate::cli::SceneArgs;
 
 pub fn run(args: &SceneArgs) -> anyhow::Result<()> {
     let catalogue = super::catalogue(&args.world)?;
     let scene = super::scene(&args.world, &catalogue)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&scene.to_json())?);
-        return Ok(());
+        return super::print(&format!("{}\n", serde_json::to_string_pretty(&scene.to_json())?));
     }
-    println!(
+    let mut out = String::new();
+    writeln!(
+        out,
         "scene {} (pile attempt {}, {} physics steps)",
         scene.seed, scene.pile_attempt, scene.pile_report.steps
-    );
+    )?;
     for (i, o) in scene.objects.iter().enumerate() {
         let p = o.pose.translation;
-        println!(
+        writeln!(
+            out,
             "  object {i}: {:<22} at ({:.3}, {:.3}, {:.3})  {:>5.1}% visible",
             o.class.ycb_id(),
             p.x,
             p.y,
             p.z,
             100.0 * scene.visible[i]
-        );
+        )?;
     }
     for o in &scene.shelf_objects {
-        println!("  on the shelf: {}", o.class.ycb_id());
+        writeln!(out, "  on the shelf: {}", o.class.ycb_id())?;
     }
     for (i, t) in scene.tasks.iter().enumerate() {
-        println!(
+        writeln!(
+            out,
             "  task {i}: \"{}\" -> object {} ({}), {} shelf, facing {}",
             t.prompt, t.target_index, t.target_class, t.level, t.face
-        );
+        )?;
     }
-    Ok(())
+    super::print(&out)
 }

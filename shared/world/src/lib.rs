@@ -36,7 +36,7 @@ pub mod task;
 
 pub use catalogue::{Catalogue, Colour, ObjectClass, ObjectModel};
 pub use error::WorldError;
-pub use panel::{Image, render_panel};
+pub use panel::{EpisodeDrawing, Image, render_panel};
 pub use render::{RgbdFrame, RgbdFrameMut, SceneRenderer};
 pub use scene::{PlacedObject, Scene, pose_json};
 pub use shelf::{Face, Level, Shelf};

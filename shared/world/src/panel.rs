@@ -9,6 +9,7 @@
 //! | (2x)      | mask      | placement    |
 //! +-----------+-----------+--------------+
 //! ```
+//! With an executed episode a third row follows (see [`EpisodeDrawing`]).
 //! Depth is grey from 0.30 m (white) to 0.72 m (dark); segments get fixed colours with the
 //! target outlined in white; heights run blue (table) to red (0.30 m), unobserved cells black;
 //! the placement target is drawn in magenta among the shelf's objects.
@@ -110,14 +111,39 @@ fn height_colour(h: f32) -> [u8; 3] {
     [0, 1, 2].map(|i| (c0[i] + a * (c1[i] - c0[i])).round() as u8)
 }
 
-/// Draws the panel for task `task_index` of `scene`.
-pub fn render_panel(catalogue: &Catalogue, scene: &Scene, task_index: usize) -> Result<Image, WorldError> {
+/// What an executed episode did, for the panel's third row.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EpisodeDrawing {
+    /// The reorientation pose the object was put down at (none for a direct pick-and-place).
+    pub reorientation: Option<math::Pose>,
+    /// Where it settled after the release.
+    pub settled: Option<math::Pose>,
+    /// Where it ended.
+    pub final_pose: Option<math::Pose>,
+    /// Whether the episode succeeded.
+    pub success: bool,
+}
+
+const PICK_COLOUR: [u8; 3] = [250, 210, 40];
+const SETTLED_COLOUR: [u8; 3] = [40, 200, 230];
+
+/// Draws the panel for task `task_index` of `scene`; with `episode`, a third row shows the
+/// executed episode: the target where it was picked (yellow), the reorientation pose (magenta)
+/// and where it settled (cyan) on the table; the final pose on the shelf with the target's
+/// outline in magenta; and a green (success) or red (failure) tile.
+pub fn render_panel(
+    catalogue: &Catalogue,
+    scene: &Scene,
+    task_index: usize,
+    episode: Option<&EpisodeDrawing>,
+) -> Result<Image, WorldError> {
     let task = scene.task(task_index)?;
     let camera = pile_camera();
     let frame = scene.renderer(catalogue).render(&camera);
     let heightmap = heightmap_from_depth(&frame.depth, &camera, &HeightmapGrid::pile())?;
     let target = segment_of_pile_object(task.target_index);
-    let mut img = Image::new(3 * TILE_W, TOP_H + BOTTOM_H);
+    let rows = if episode.is_some() { TOP_H + BOTTOM_H + TOP_H } else { TOP_H + BOTTOM_H };
+    let mut img = Image::new(3 * TILE_W, rows);
     let px = |x: usize, y: usize| y * TILE_W + x;
 
     img.blit(0, 0, TILE_W, TOP_H, |x, y| {
@@ -171,5 +197,75 @@ pub fn render_panel(catalogue: &Catalogue, scene: &Scene, task_index: usize) -> 
         let i = 3 * px(x, y);
         [shelf_frame.rgb[i], shelf_frame.rgb[i + 1], shelf_frame.rgb[i + 2]]
     });
+    if let Some(ep) = episode {
+        draw_episode(&mut img, catalogue, scene, task, ep);
+    }
     Ok(img)
+}
+
+fn draw_episode(
+    img: &mut Image,
+    catalogue: &Catalogue,
+    scene: &Scene,
+    task: &crate::Task,
+    ep: &EpisodeDrawing,
+) {
+    let y0 = TOP_H + BOTTOM_H;
+    let px = |x: usize, y: usize| y * TILE_W + x;
+    let model = catalogue.model(task.target_class);
+
+    let mut table = SceneRenderer::new();
+    table.add_static(&environment());
+    for (i, o) in scene.objects.iter().enumerate() {
+        let tint = (i == task.target_index).then_some(PICK_COLOUR);
+        table.add_object(catalogue.model(o.class), o.pose, segment_of_pile_object(i), tint);
+    }
+    for (pose, colour) in [(ep.reorientation, PREVIEW_COLOUR), (ep.settled, SETTLED_COLOUR)] {
+        if let Some(p) = pose {
+            table.add_object(model, p, SEGMENT_PREVIEW, Some(colour));
+        }
+    }
+    // The pile camera raised to take in the reorientation area too.
+    let camera = vision::CameraModel::looking_down(
+        vision::Intrinsics::from_fovy(TILE_W as u32, TOP_H as u32, 55f32.to_radians()),
+        math::Vector::new(0.5, -0.2, 0.85),
+    );
+    let f = table.render(&camera);
+    img.blit(0, y0, TILE_W, TOP_H, |x, y| {
+        let i = 3 * px(x, y);
+        [f.rgb[i], f.rgb[i + 1], f.rgb[i + 2]]
+    });
+
+    let mut shelf = SceneRenderer::new();
+    shelf.add_static(&environment());
+    for o in &scene.shelf_objects {
+        shelf.add_object(catalogue.model(o.class), o.pose, SEGMENT_SHELF_OBJECT, None);
+    }
+    if let Some(p) = ep.final_pose {
+        shelf.add_object(model, p, SEGMENT_PREVIEW, None);
+    }
+    let cam = shelf_camera();
+    let f = shelf.render(&cam);
+    let mut ghost = SceneRenderer::new();
+    ghost.add_object(model, task.placement, SEGMENT_PREVIEW, None);
+    let outline = ghost.render(&cam).segmentation;
+    img.blit(TILE_W, y0, TILE_W, TOP_H, |x, y| {
+        let inside = |x: i32, y: i32| {
+            x >= 0
+                && y >= 0
+                && x < TILE_W as i32
+                && y < TOP_H as i32
+                && outline[px(x as usize, y as usize)] == SEGMENT_PREVIEW
+        };
+        let (xi, yi) = (x as i32, y as i32);
+        if inside(xi, yi)
+            && [(1, 0), (-1, 0), (0, 1), (0, -1)].iter().any(|(dx, dy)| !inside(xi + dx, yi + dy))
+        {
+            return PREVIEW_COLOUR;
+        }
+        let i = 3 * px(x, y);
+        [f.rgb[i], f.rgb[i + 1], f.rgb[i + 2]]
+    });
+    let verdict = if ep.success { [40, 170, 70] } else { [190, 50, 40] };
+    img.blit(2 * TILE_W, y0, TILE_W, TOP_H, |_, _| verdict);
 }
