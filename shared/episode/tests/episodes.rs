@@ -97,3 +97,12 @@ fn task_index_out_of_range_is_an_error() {
     let err = run_episode(&cat, &scene, 3, &mut RandomPlanner, 0).unwrap_err();
     assert!(err.to_string().contains("task index 3 is out of range"), "{err}");
 }
+
+#[test]
+fn a_scene_without_a_visible_target_has_no_task_to_run() {
+    let cat = Catalogue::builtin();
+    let mut scene = one_box(&cat, label_up(0.5, -0.3));
+    scene.tasks.clear();
+    let err = run_episode(&cat, &scene, 0, &mut SearchPlanner, 0).unwrap_err();
+    assert!(err.to_string().contains("scene 77 has 0 tasks"), "{err}");
+}
