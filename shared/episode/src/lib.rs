@@ -4,12 +4,14 @@
 //! - [`Planner`]: where to put the object down in between ([`RandomPlanner`], [`SearchPlanner`]).
 //! - [`motion`]: pick, put-down and shelf-insertion plans (IK + RRT-Connect).
 //! - [`execute`]: the arm as kinematic bodies in rapier, suction, settling.
+//! - [`label`]: M1/M2 training labels for reorientation candidates.
 //! - [`metrics`]: ReorientBot's nearest-neighbour AUC and the facing error.
 #![warn(missing_docs)]
 
 pub mod candidates;
 pub mod execute;
 pub mod failure;
+pub mod label;
 pub mod metrics;
 pub mod motion;
 pub mod planner;

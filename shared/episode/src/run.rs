@@ -135,13 +135,14 @@ fn split(r: Result<(), ExecError>) -> Result<Result<(), Failure>, EpisodeError> 
     }
 }
 
-struct Episode<'a> {
-    catalogue: &'a Catalogue,
-    scene: &'a Scene,
-    task: &'a Task,
-    model: &'a ObjectModel,
-    motion: Motion,
-    rng: ChaCha8Rng,
+/// The state of one episode while it is planned and executed (shared with the labeller).
+pub(crate) struct Episode<'a> {
+    pub(crate) catalogue: &'a Catalogue,
+    pub(crate) scene: &'a Scene,
+    pub(crate) task: &'a Task,
+    pub(crate) model: &'a ObjectModel,
+    pub(crate) motion: Motion,
+    pub(crate) rng: ChaCha8Rng,
     start: Instant,
     planning_ms: Option<f64>,
     sim_ms: f64,
@@ -156,39 +157,10 @@ pub fn run_episode(
     episode_seed: u64,
 ) -> Result<Outcome, EpisodeError> {
     let task = scene.task(task_index)?;
-    let mut ep = Episode {
-        catalogue,
-        scene,
-        task,
-        model: catalogue.model(task.target_class),
-        motion: Motion::new(),
-        rng: rng_for(scene.seed, Stream::Episode, ((task_index as u64) << 32) | (episode_seed & 0xffff_ffff)),
-        start: Instant::now(),
-        planning_ms: None,
-        sim_ms: 0.0,
-    };
-    let mut outcome = Outcome {
-        planner: planner.name(),
-        seed: scene.seed,
-        task_index,
-        episode_seed,
-        needs_reorientation: false,
-        reorient_success: false,
-        place_success: false,
-        success: false,
-        failure: None,
-        planning_ms: None,
-        times: PlanningTimes::default(),
-        sim_ms: 0.0,
-        total_ms: 0.0,
-        candidates_tried: 0,
-        auc: None,
-        facing_error_deg: None,
-        reorientation_pose: None,
-        settled_pose: None,
-        final_pose: None,
-        placement: task.placement,
-    };
+    let rng =
+        rng_for(scene.seed, Stream::Episode, ((task_index as u64) << 32) | (episode_seed & 0xffff_ffff));
+    let mut ep = Episode::new(catalogue, scene, task, rng);
+    let mut outcome = Outcome::empty(planner.name(), scene, task_index, episode_seed);
     let result = ep.run(planner, &mut outcome);
     outcome.failure = result?.err();
     outcome.planning_ms = ep.planning_ms;
@@ -198,7 +170,50 @@ pub fn run_episode(
     Ok(outcome)
 }
 
-impl Episode<'_> {
+impl Outcome {
+    /// Nothing happened yet.
+    pub(crate) fn empty(planner: &'static str, scene: &Scene, task_index: usize, episode_seed: u64) -> Self {
+        let placement = scene.tasks.get(task_index).map(|t| t.placement).unwrap_or(Pose::IDENTITY);
+        Outcome {
+            planner,
+            seed: scene.seed,
+            task_index,
+            episode_seed,
+            needs_reorientation: false,
+            reorient_success: false,
+            place_success: false,
+            success: false,
+            failure: None,
+            planning_ms: None,
+            times: PlanningTimes::default(),
+            sim_ms: 0.0,
+            total_ms: 0.0,
+            candidates_tried: 0,
+            auc: None,
+            facing_error_deg: None,
+            reorientation_pose: None,
+            settled_pose: None,
+            final_pose: None,
+            placement,
+        }
+    }
+}
+
+impl<'a> Episode<'a> {
+    pub(crate) fn new(catalogue: &'a Catalogue, scene: &'a Scene, task: &'a Task, rng: ChaCha8Rng) -> Self {
+        Episode {
+            catalogue,
+            scene,
+            task,
+            model: catalogue.model(task.target_class),
+            motion: Motion::new(),
+            rng,
+            start: Instant::now(),
+            planning_ms: None,
+            sim_ms: 0.0,
+        }
+    }
+
     /// The episode; the inner result is the failure reason, if any.
     fn run(
         &mut self,
@@ -274,7 +289,7 @@ impl Episode<'_> {
     /// placement: the hold (tip frame in the object frame) is chosen where it is hardest, at the
     /// placement (approach through the front, and a rotation about it that keeps the wrist clear
     /// of the compartment), and the pick must then reach the same hold.
-    fn plan_transfer(
+    pub(crate) fn plan_transfer(
         &mut self,
         q: &Joints,
         grasps: &[Grasp],
@@ -307,7 +322,7 @@ impl Episode<'_> {
     }
 
     /// Pick with one of `grasps` and put the object down at `pose`.
-    fn plan_reorientation(
+    pub(crate) fn plan_reorientation(
         &mut self,
         grasps: &[Grasp],
         object: &Pose,
@@ -345,7 +360,7 @@ impl Episode<'_> {
     /// A tip frame on `grasp` (world) with the object at `pose` whose configuration is
     /// collision-free with the object held: the rotation about the approach is free at grasp
     /// time, so [`HOLD_YAWS`] rotations are tried.
-    fn clear_hold(&mut self, grasp: &Grasp, pose: &Pose, world: &CollisionWorld) -> Option<Pose> {
+    pub(crate) fn clear_hold(&mut self, grasp: &Grasp, pose: &Pose, world: &CollisionWorld) -> Option<Pose> {
         let base = Rotation::from_rotation_arc(Vector::Z, grasp.approach());
         (0..HOLD_YAWS).find_map(|k| {
             let yaw = Rotation::from_rotation_z(k as f32 * std::f32::consts::TAU / HOLD_YAWS as f32);
@@ -404,6 +419,17 @@ impl Episode<'_> {
         if let Err(f) = r? {
             return Ok(Err(f));
         }
+        self.regrasp_and_place(exec, places, out)
+    }
+
+    /// After a release on the table: regrasp the settled object with one of `places` (object
+    /// frame) and place it.
+    pub(crate) fn regrasp_and_place(
+        &mut self,
+        exec: &mut Executor,
+        places: &[Grasp],
+        out: &mut Outcome,
+    ) -> Result<Result<(), Failure>, EpisodeError> {
         let settled = exec.target_pose()?;
         out.settled_pose = Some(settled);
         if !over_table(settled.translation) {

@@ -20,6 +20,8 @@ pub enum Stream {
     /// Executing a task: grasp sampling, IK restarts, RRT, planner choices; indexed by
     /// `task_index << 32 | episode_seed`.
     Episode = 0x4550_4953,
+    /// Labelling a scene's candidates for training data, indexed by task.
+    Label = 0x4c41_4245,
 }
 
 /// SplitMix64 finaliser: a bijective mix of a 64-bit value.

@@ -1,0 +1,242 @@
+//! Training labels for reorientation candidates, as ReorientBot labels its data.
+//!
+//! For a scene's task, `candidates` poses are drawn from the ReorientBot grid (footprint-clear,
+//! without replacement); each gets one pick grasp eta_1 and one place grasp eta_2 (object
+//! frame, drawn from the sampled sets) and:
+//! - the settled pose: the object dropped at the candidate among the rest of the pile, simulated
+//!   for 480 steps (ReorientBot's wait);
+//! - M1: picking in the pile and carrying to the candidate is feasible: a hold (one of 8
+//!   rotations about the approach) with IK at release, pick, pre-grasp, lift and above-release,
+//!   every one of these configurations collision-free (with the held object where it is held);
+//! - M2: grasping the settled object and placing it is feasible: a front-first hold at the
+//!   placement with IK at regrasp, its pre-grasp, the lift, the pre-place and the placement,
+//!   all collision-free.
+//!
+//! Every `execute_every`-th candidate is also executed in full (motion planning and physics,
+//! with exactly these grasps), so that the cheap labels can be checked against execution.
+//! Randomness comes from the scene seed's `Label` stream, indexed by the task.
+
+use grasp::{Grasp, GraspParams, mask_of_segment, pick_grasps, place_grasps};
+use math::{Pose, Vector};
+use rand::RngExt;
+use rand::seq::SliceRandom;
+use robot::{CollisionWorld, Joints, panda};
+use vision::{Heightmap, HeightmapGrid, heightmap_from_depth};
+use world::layout::{environment, over_table};
+use world::render::segment_of_pile_object;
+use world::seed::{Stream, rng_for};
+use world::{Catalogue, PlacedObject, RgbdFrame, Scene, Simulation};
+
+use crate::candidates::candidates;
+use crate::execute::{ExecError, Executor, RELEASE_SETTLE_STEPS};
+use crate::motion::{ABOVE_RELEASE, INSERT_CLEARANCE, LIFT, PRE_GRASP, PRE_PLACE};
+use crate::run::{Episode, EpisodeError, Outcome};
+use crate::scene_world::{PILE_BASE, attached, collision_world};
+
+/// How much to label per scene.
+#[derive(Clone, Copy, Debug)]
+#[must_use]
+pub struct LabelParams {
+    /// Candidates per scene.
+    pub candidates: usize,
+    /// Execute every n-th candidate in full (0: never).
+    pub execute_every: usize,
+}
+
+impl Default for LabelParams {
+    fn default() -> Self {
+        Self { candidates: 64, execute_every: 16 }
+    }
+}
+
+/// What full execution said about a candidate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Executed {
+    /// The pick and carry were planned and executed, and the object came to rest on the table.
+    pub m1: bool,
+    /// The regrasp and placement were then planned and executed into the compartment.
+    pub m2: bool,
+}
+
+/// One labelled candidate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CandidateLabel {
+    /// Candidate object pose on the table.
+    pub pose: Pose,
+    /// Pick grasp eta_1, object frame.
+    pub pick: Grasp,
+    /// Place grasp eta_2, object frame.
+    pub place: Grasp,
+    /// Where the object came to rest after release at the candidate.
+    pub settled: Pose,
+    /// M1 label.
+    pub m1: bool,
+    /// M2 label.
+    pub m2: bool,
+    /// Full-execution labels, for the executed subset.
+    pub executed: Option<Executed>,
+}
+
+/// A scene's observation and its labelled candidates.
+pub struct SceneLabels {
+    /// Which task.
+    pub task_index: usize,
+    /// The camera frame (RGB, depth, true segmentation).
+    pub frame: RgbdFrame,
+    /// The heightmap over the pile.
+    pub heightmap: Heightmap,
+    /// The target's mask.
+    pub mask: Vec<bool>,
+    /// The target's pose in the pile.
+    pub object_pose: Pose,
+    /// The candidates.
+    pub candidates: Vec<CandidateLabel>,
+}
+
+/// Labels task `task_index` of `scene`.
+pub fn label_scene(
+    catalogue: &Catalogue,
+    scene: &Scene,
+    task_index: usize,
+    params: &LabelParams,
+) -> Result<SceneLabels, EpisodeError> {
+    let task = scene.task(task_index)?;
+    let mut ep = Episode::new(catalogue, scene, task, rng_for(scene.seed, Stream::Label, task_index as u64));
+    let target = task.target_index;
+    let frame = scene.camera_frame(catalogue);
+    let heightmap = heightmap_from_depth(&frame.depth, &frame.camera, &HeightmapGrid::pile())
+        .map_err(|e| EpisodeError::World(e.into()))?;
+    let mask = mask_of_segment(&frame.segmentation, segment_of_pile_object(target));
+    let object = scene.objects[target].pose;
+    let mut out = SceneLabels { task_index, frame, heightmap, mask, object_pose: object, candidates: Vec::new() };
+    let params_g = GraspParams::default();
+    let Ok(picks) = pick_grasps(&out.frame.depth, &out.frame.camera, &out.mask, &params_g, &mut ep.rng) else {
+        return Ok(out);
+    };
+    let Ok(places) = place_grasps(ep.model, &task.placement, &params_g, &mut ep.rng) else { return Ok(out) };
+    let picks: Vec<Grasp> = picks.iter().map(|g| g.transformed(&object.inverse())).collect();
+
+    let mut poses = candidates(catalogue, &scene.objects, target);
+    poses.shuffle(&mut ep.rng);
+    poses.truncate(params.candidates);
+    let world = collision_world(catalogue, &scene.objects, &scene.shelf_objects);
+    let mut without = world.clone();
+    without.remove(PILE_BASE + target as u32);
+    for (k, pose) in poses.into_iter().enumerate() {
+        let pick = picks[ep.rng.random_range(0..picks.len())];
+        let place = places[ep.rng.random_range(0..places.len())];
+        let m1 = cheap_m1(&mut ep, &pick, &object, &pose, &world, &without);
+        let pile = settle(catalogue, scene, target, &pose)?;
+        let settled = pile[target].pose;
+        let m2 = over_table(settled.translation) && cheap_m2(&mut ep, &place, &pile, &settled);
+        let executed = (params.execute_every > 0 && k % params.execute_every == 0)
+            .then(|| execute_candidate(&mut ep, task_index, [&pick, &place], &object, &pose, [&world, &without]))
+            .transpose()?;
+        out.candidates.push(CandidateLabel { pose, pick, place, settled, m1, m2, executed });
+    }
+    Ok(out)
+}
+
+/// The pile after the target is released at `pose` (the rest as it was) and 480 steps pass.
+fn settle(catalogue: &Catalogue, scene: &Scene, target: usize, pose: &Pose) -> Result<Vec<PlacedObject>, EpisodeError> {
+    let mut sim = Simulation::new();
+    sim.add_static(&environment());
+    let mut ids = Vec::with_capacity(scene.objects.len());
+    for (i, o) in scene.objects.iter().enumerate() {
+        let at = if i == target { *pose } else { o.pose };
+        ids.push((o.class, sim.add_object(catalogue.model(o.class), at)?));
+    }
+    for o in &scene.shelf_objects {
+        sim.add_object(catalogue.model(o.class), o.pose)?;
+    }
+    for _ in 0..RELEASE_SETTLE_STEPS {
+        sim.step();
+    }
+    ids.into_iter().map(|(class, id)| Ok(PlacedObject { class, pose: sim.pose(id)? })).collect()
+}
+
+/// IK and collision checks of the waypoints of picking with `grasp` and carrying to `pose`.
+fn cheap_m1(ep: &mut Episode<'_>, grasp: &Grasp, object: &Pose, pose: &Pose, world: &CollisionWorld, without: &CollisionWorld) -> bool {
+    let at_release = grasp.transformed(pose);
+    let Some(tip_release) = ep.clear_hold(&at_release, pose, without) else { return false };
+    let tip_pick = *object * pose.inv_mul(&tip_release);
+    let held = attached(ep.model, object, &tip_pick);
+    let approach = tip_pick.rotation * Vector::Z;
+    let shift = |t: &Pose, d: Vector| Pose::from_parts(t.translation + d, t.rotation);
+    let mut seed = panda::HOME;
+    // (tip frame, world, held?, contact expected?)
+    let steps: [(Pose, &CollisionWorld, bool, bool); 4] = [
+        (tip_pick, without, false, true),
+        (shift(&tip_pick, -approach * PRE_GRASP), world, false, false),
+        (shift(&tip_pick, Vector::Z * LIFT), without, true, true),
+        (shift(&tip_release, Vector::Z * ABOVE_RELEASE), without, true, false),
+    ];
+    steps.iter().all(|(tip, w, holding, contact)| reach(ep, tip, w, holding.then_some(&held), *contact, &mut seed))
+}
+
+/// IK and collision checks of the waypoints of regrasping the settled object with `grasp` and
+/// placing it.
+fn cheap_m2(ep: &mut Episode<'_>, grasp: &Grasp, pile: &[PlacedObject], settled: &Pose) -> bool {
+    let placement = ep.task.placement;
+    let at_place = grasp.transformed(&placement);
+    if at_place.approach().y < std::f32::consts::FRAC_1_SQRT_2 {
+        return false;
+    }
+    let world = collision_world(ep.catalogue, pile, &ep.scene.shelf_objects);
+    let mut without = world.clone();
+    without.remove(PILE_BASE + ep.task.target_index as u32);
+    let Some(tip_place) = ep.clear_hold(&at_place, &placement, &without) else { return false };
+    let tip_pick = *settled * placement.inv_mul(&tip_place);
+    let held = attached(ep.model, settled, &tip_pick);
+    let approach = tip_pick.rotation * Vector::Z;
+    let shift = |t: &Pose, d: Vector| Pose::from_parts(t.translation + d, t.rotation);
+    let raised = shift(&tip_place, Vector::Z * INSERT_CLEARANCE);
+    let mut seed = panda::HOME;
+    let steps: [(Pose, &CollisionWorld, bool, bool); 4] = [
+        (tip_pick, &without, false, true),
+        (shift(&tip_pick, -approach * PRE_GRASP), &world, false, false),
+        (shift(&tip_pick, Vector::Z * LIFT), &without, true, true),
+        (shift(&raised, -Vector::Y * PRE_PLACE), &without, true, false),
+    ];
+    steps.iter().all(|(tip, w, holding, contact)| reach(ep, tip, w, holding.then_some(&held), *contact, &mut seed))
+}
+
+/// Whether the tip frame `tip` has IK and the configuration is collision-free.
+fn reach(
+    ep: &mut Episode<'_>,
+    tip: &Pose,
+    world: &CollisionWorld,
+    held: Option<&robot::Attached>,
+    contact: bool,
+    seed: &mut Joints,
+) -> bool {
+    let Ok(q) = ep.motion.ik_pose(tip, seed, &mut ep.rng) else { return false };
+    *seed = q;
+    if contact { ep.motion.contact_ok(&q, world, held) } else { ep.motion.free_ok(&q, world, held) }
+}
+
+/// Plans and executes the candidate with exactly these grasps.
+fn execute_candidate(
+    ep: &mut Episode<'_>,
+    task_index: usize,
+    [pick, place]: [&Grasp; 2],
+    object: &Pose,
+    pose: &Pose,
+    [world, without]: [&CollisionWorld; 2],
+) -> Result<Executed, EpisodeError> {
+    let Ok((grasp_plan, put_down)) = ep.plan_reorientation(std::slice::from_ref(pick), object, pose, world, without) else {
+        return Ok(Executed { m1: false, m2: false });
+    };
+    let mut exec = Executor::new(ep.catalogue, ep.scene, ep.task.target_index)?;
+    match exec.run(&grasp_plan).and_then(|_| exec.run(&put_down)) {
+        Ok(()) => {}
+        Err(ExecError::Failed(_)) => return Ok(Executed { m1: false, m2: false }),
+        Err(ExecError::World(w)) => return Err(w.into()),
+    }
+    if !over_table(exec.target_pose()?.translation) {
+        return Ok(Executed { m1: false, m2: false });
+    }
+    let mut outcome = Outcome::empty("label", ep.scene, task_index, 0);
+    let placed = ep.regrasp_and_place(&mut exec, std::slice::from_ref(place), &mut outcome)?;
+    Ok(Executed { m1: true, m2: placed.is_ok() && outcome.place_success })
+}
