@@ -22,6 +22,8 @@ pub enum Command {
     Scene(SceneArgs),
     /// Run one task of a scene with a planner, in physics, and report the outcome.
     Episode(EpisodeArgs),
+    /// Generate training data: scenes, observations and labelled reorientation candidates.
+    Datagen(DatagenArgs),
 }
 
 /// Which scene and which object models.
@@ -86,4 +88,41 @@ pub struct EpisodeArgs {
     /// Print the outcome as JSON instead of a summary line.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `reorient datagen`.
+#[derive(Debug, Args)]
+pub struct DatagenArgs {
+    /// Scenes in the whole data set.
+    #[arg(long)]
+    pub scenes: usize,
+    /// Output directory (created; shards already finished there are skipped).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Generate only the shards `k` with `k % N == I`, given as `I/N`, to split one data set
+    /// across machines.
+    #[arg(long, value_parser = parse_shard)]
+    pub shard: Option<(usize, usize)>,
+    /// Seed of the first scene.
+    #[arg(long, default_value_t = 0)]
+    pub seed_base: u64,
+    /// Candidates labelled per scene.
+    #[arg(long, default_value_t = 64)]
+    pub candidates: usize,
+    /// Execute every n-th candidate in full to check the labels (0: never).
+    #[arg(long, default_value_t = 16)]
+    pub execute_every: usize,
+    /// Worker threads (default: every core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let (i, n) = s.split_once('/').ok_or_else(|| format!("--shard {s:?}: expected I/N, e.g. 0/4"))?;
+    let i: usize = i.trim().parse().map_err(|e| format!("--shard {s:?}: shard index: {e}"))?;
+    let n: usize = n.trim().parse().map_err(|e| format!("--shard {s:?}: shard count: {e}"))?;
+    if n == 0 || i >= n {
+        return Err(format!("--shard {s:?}: need 0 <= I < N"));
+    }
+    Ok((i, n))
 }

@@ -11,6 +11,7 @@ fn main() -> std::process::ExitCode {
         cli::Command::Render(args) => command::render::run(&args),
         cli::Command::Scene(args) => command::scene::run(&args),
         cli::Command::Episode(args) => command::episode::run(&args),
+        cli::Command::Datagen(args) => command::datagen::run(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -185,4 +185,47 @@ mod cli {
         assert_eq!(height(&plain), 496);
         assert_eq!(height(&with), 736);
     }
+
+    #[test]
+    fn datagen_writes_resumable_shards_and_an_index() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().to_str().unwrap();
+        let args = [
+            "datagen",
+            "--scenes",
+            "2",
+            "--out",
+            out,
+            "--candidates",
+            "2",
+            "--execute-every",
+            "0",
+            "--seed-base",
+            "5",
+        ];
+        let first = reorient(&args);
+        assert!(first.status.success(), "{}", stderr(&first));
+        let table = String::from_utf8_lossy(&first.stdout).into_owned();
+        assert!(table.contains("| 1 | 2 | 4 |"), "{table}");
+        let index: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.path().join("index.json")).unwrap()).unwrap();
+        assert_eq!(index["complete"], true);
+        assert_eq!(index["shards"][0]["file"], "shard-00000.npz");
+        let again = reorient(&args);
+        assert!(stderr(&again).contains("1 finished already, 0 to do"), "{}", stderr(&again));
+    }
+
+    #[test]
+    fn datagen_bad_arguments_are_clear_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().to_str().unwrap();
+        let o = reorient(&["datagen", "--scenes", "4", "--out", out, "--shard", "3/2"]);
+        assert!(
+            !o.status.success() && stderr(&o).contains("--shard \"3/2\": need 0 <= I < N"),
+            "{}",
+            stderr(&o)
+        );
+        let o = reorient(&["datagen", "--scenes", "0", "--out", out]);
+        assert!(!o.status.success() && stderr(&o).contains("--scenes 0"), "{}", stderr(&o));
+    }
 }

@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod datagen;
 pub mod episode;
 pub mod render;
 pub mod scene;

@@ -93,14 +93,20 @@ impl Array {
 
     /// The values as `f32` (for `F32` arrays).
     pub fn as_f32(&self) -> Option<Vec<f32>> {
-        (self.dtype == Dtype::F32)
-            .then(|| self.data.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+        (self.dtype == Dtype::F32).then(|| {
+            self.data.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
+        })
     }
 
     fn check(&self, name: &str) -> Result<(), DatasetError> {
         let got = self.data.len() / self.dtype.size();
-        if got != self.len() || self.data.len() % self.dtype.size() != 0 {
-            return Err(DatasetError::Shape { name: name.to_string(), shape: self.shape.clone(), expected: self.len(), got });
+        if got != self.len() || !self.data.len().is_multiple_of(self.dtype.size()) {
+            return Err(DatasetError::Shape {
+                name: name.to_string(),
+                shape: self.shape.clone(),
+                expected: self.len(),
+                got,
+            });
         }
         Ok(())
     }
@@ -111,7 +117,8 @@ impl Array {
             1 => format!("({},)", self.shape[0]),
             _ => format!("({})", self.shape.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")),
         };
-        let mut header = format!("{{'descr': '{}', 'fortran_order': False, 'shape': {}, }}", self.dtype.descr(), shape);
+        let mut header =
+            format!("{{'descr': '{}', 'fortran_order': False, 'shape': {}, }}", self.dtype.descr(), shape);
         // magic (6) + version (2) + length (2) + header + '\n', padded to 64.
         let total = 10 + header.len() + 1;
         header.push_str(&" ".repeat((64 - total % 64) % 64));
@@ -130,7 +137,8 @@ impl Array {
             return Err("not a version 1 .npy array".into());
         }
         let hlen = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
-        let header = std::str::from_utf8(bytes.get(10..10 + hlen).ok_or("truncated header")?).map_err(|e| e.to_string())?;
+        let header = std::str::from_utf8(bytes.get(10..10 + hlen).ok_or("truncated header")?)
+            .map_err(|e| e.to_string())?;
         let field = |key: &str| -> Result<&str, String> {
             let start = header.find(key).ok_or(format!("header has no {key}"))? + key.len();
             Ok(header[start..].trim_start_matches([':', ' ', '\'']))
@@ -142,7 +150,8 @@ impl Array {
             return Err("Fortran-order arrays are not supported".into());
         }
         let shape_text = field("'shape'")?;
-        let shape_text = &shape_text[shape_text.find('(').ok_or("bad shape")? + 1..shape_text.find(')').ok_or("bad shape")?];
+        let shape_text = &shape_text
+            [shape_text.find('(').ok_or("bad shape")? + 1..shape_text.find(')').ok_or("bad shape")?];
         let shape = shape_text
             .split(',')
             .map(str::trim)
@@ -152,7 +161,12 @@ impl Array {
         let data = bytes[10 + hlen..].to_vec();
         let a = Array { dtype, shape, data };
         if a.data.len() != a.len() * dtype.size() {
-            return Err(format!("data holds {} bytes, shape {:?} needs {}", a.data.len(), a.shape, a.len() * dtype.size()));
+            return Err(format!(
+                "data holds {} bytes, shape {:?} needs {}",
+                a.data.len(),
+                a.shape,
+                a.len() * dtype.size()
+            ));
         }
         Ok(a)
     }
@@ -178,18 +192,31 @@ impl NpzWriter {
     /// Adds `name.npy`.
     pub fn add(&mut self, name: &str, array: &Array) -> Result<(), DatasetError> {
         array.check(name)?;
-        let options = SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated).large_file(true);
-        let corrupt = |e: zip::result::ZipError| DatasetError::Corrupt { path: self.tmp.clone(), message: e.to_string() };
+        // A fixed timestamp (1980-01-01) keeps a shard's bytes a function of its contents alone.
+        let options = SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Deflated)
+            .last_modified_time(zip::DateTime::default())
+            .large_file(true);
+        let corrupt = |e: zip::result::ZipError| DatasetError::Corrupt {
+            path: self.tmp.clone(),
+            message: e.to_string(),
+        };
         self.zip.start_file(format!("{name}.npy"), options).map_err(corrupt)?;
-        self.zip.write_all(&array.to_npy()).map_err(|source| DatasetError::Io { path: self.tmp.clone(), source })
+        self.zip
+            .write_all(&array.to_npy())
+            .map_err(|source| DatasetError::Io { path: self.tmp.clone(), source })
     }
 
     /// Completes the archive and moves it to its final name.
     pub fn finish(self) -> Result<PathBuf, DatasetError> {
         let tmp = self.tmp.clone();
-        let writer = self.zip.finish().map_err(|e| DatasetError::Corrupt { path: tmp.clone(), message: e.to_string() })?;
+        let writer = self
+            .zip
+            .finish()
+            .map_err(|e| DatasetError::Corrupt { path: tmp.clone(), message: e.to_string() })?;
         writer.into_inner().map_err(|e| DatasetError::Io { path: tmp.clone(), source: e.into_error() })?;
-        std::fs::rename(&tmp, &self.path).map_err(|source| DatasetError::Io { path: self.path.clone(), source })?;
+        std::fs::rename(&tmp, &self.path)
+            .map_err(|source| DatasetError::Io { path: self.path.clone(), source })?;
         Ok(self.path)
     }
 }
@@ -198,7 +225,8 @@ impl NpzWriter {
 pub fn read_npz(path: &Path) -> Result<BTreeMap<String, Array>, DatasetError> {
     let corrupt = |message: String| DatasetError::Corrupt { path: path.to_path_buf(), message };
     let file = File::open(path).map_err(|source| DatasetError::Io { path: path.to_path_buf(), source })?;
-    let mut archive = zip::ZipArchive::new(file).map_err(|e| corrupt(format!("not a complete npz archive: {e}")))?;
+    let mut archive =
+        zip::ZipArchive::new(file).map_err(|e| corrupt(format!("not a complete npz archive: {e}")))?;
     let mut out = BTreeMap::new();
     for i in 0..archive.len() {
         let mut entry = archive.by_index(i).map_err(|e| corrupt(e.to_string()))?;

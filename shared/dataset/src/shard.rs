@@ -50,11 +50,18 @@ pub struct ShardMeta {
 impl ShardMeta {
     /// Reads a sidecar, checking its version.
     pub fn read(path: &Path) -> Result<Self, DatasetError> {
-        let text = std::fs::read_to_string(path).map_err(|source| DatasetError::Io { path: path.to_path_buf(), source })?;
-        let meta: ShardMeta = serde_json::from_str(&text)
-            .map_err(|e| DatasetError::Corrupt { path: path.to_path_buf(), message: format!("not a shard sidecar: {e}") })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| DatasetError::Io { path: path.to_path_buf(), source })?;
+        let meta: ShardMeta = serde_json::from_str(&text).map_err(|e| DatasetError::Corrupt {
+            path: path.to_path_buf(),
+            message: format!("not a shard sidecar: {e}"),
+        })?;
         if meta.version != DATASET_VERSION {
-            return Err(DatasetError::Version { path: path.to_path_buf(), found: meta.version, expected: DATASET_VERSION });
+            return Err(DatasetError::Version {
+                path: path.to_path_buf(),
+                found: meta.version,
+                expected: DATASET_VERSION,
+            });
         }
         Ok(meta)
     }

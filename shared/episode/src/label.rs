@@ -108,9 +108,11 @@ pub fn label_scene(
         .map_err(|e| EpisodeError::World(e.into()))?;
     let mask = mask_of_segment(&frame.segmentation, segment_of_pile_object(target));
     let object = scene.objects[target].pose;
-    let mut out = SceneLabels { task_index, frame, heightmap, mask, object_pose: object, candidates: Vec::new() };
+    let mut out =
+        SceneLabels { task_index, frame, heightmap, mask, object_pose: object, candidates: Vec::new() };
     let params_g = GraspParams::default();
-    let Ok(picks) = pick_grasps(&out.frame.depth, &out.frame.camera, &out.mask, &params_g, &mut ep.rng) else {
+    let Ok(picks) = pick_grasps(&out.frame.depth, &out.frame.camera, &out.mask, &params_g, &mut ep.rng)
+    else {
         return Ok(out);
     };
     let Ok(places) = place_grasps(ep.model, &task.placement, &params_g, &mut ep.rng) else { return Ok(out) };
@@ -130,7 +132,9 @@ pub fn label_scene(
         let settled = pile[target].pose;
         let m2 = over_table(settled.translation) && cheap_m2(&mut ep, &place, &pile, &settled);
         let executed = (params.execute_every > 0 && k % params.execute_every == 0)
-            .then(|| execute_candidate(&mut ep, task_index, [&pick, &place], &object, &pose, [&world, &without]))
+            .then(|| {
+                execute_candidate(&mut ep, task_index, [&pick, &place], &object, &pose, [&world, &without])
+            })
             .transpose()?;
         out.candidates.push(CandidateLabel { pose, pick, place, settled, m1, m2, executed });
     }
@@ -138,7 +142,12 @@ pub fn label_scene(
 }
 
 /// The pile after the target is released at `pose` (the rest as it was) and 480 steps pass.
-fn settle(catalogue: &Catalogue, scene: &Scene, target: usize, pose: &Pose) -> Result<Vec<PlacedObject>, EpisodeError> {
+fn settle(
+    catalogue: &Catalogue,
+    scene: &Scene,
+    target: usize,
+    pose: &Pose,
+) -> Result<Vec<PlacedObject>, EpisodeError> {
     let mut sim = Simulation::new();
     sim.add_static(&environment());
     let mut ids = Vec::with_capacity(scene.objects.len());
@@ -156,7 +165,14 @@ fn settle(catalogue: &Catalogue, scene: &Scene, target: usize, pose: &Pose) -> R
 }
 
 /// IK and collision checks of the waypoints of picking with `grasp` and carrying to `pose`.
-fn cheap_m1(ep: &mut Episode<'_>, grasp: &Grasp, object: &Pose, pose: &Pose, world: &CollisionWorld, without: &CollisionWorld) -> bool {
+fn cheap_m1(
+    ep: &mut Episode<'_>,
+    grasp: &Grasp,
+    object: &Pose,
+    pose: &Pose,
+    world: &CollisionWorld,
+    without: &CollisionWorld,
+) -> bool {
     let at_release = grasp.transformed(pose);
     let Some(tip_release) = ep.clear_hold(&at_release, pose, without) else { return false };
     let tip_pick = *object * pose.inv_mul(&tip_release);
@@ -171,7 +187,9 @@ fn cheap_m1(ep: &mut Episode<'_>, grasp: &Grasp, object: &Pose, pose: &Pose, wor
         (shift(&tip_pick, Vector::Z * LIFT), without, true, true),
         (shift(&tip_release, Vector::Z * ABOVE_RELEASE), without, true, false),
     ];
-    steps.iter().all(|(tip, w, holding, contact)| reach(ep, tip, w, holding.then_some(&held), *contact, &mut seed))
+    steps
+        .iter()
+        .all(|(tip, w, holding, contact)| reach(ep, tip, w, holding.then_some(&held), *contact, &mut seed))
 }
 
 /// IK and collision checks of the waypoints of regrasping the settled object with `grasp` and
@@ -198,7 +216,9 @@ fn cheap_m2(ep: &mut Episode<'_>, grasp: &Grasp, pile: &[PlacedObject], settled:
         (shift(&tip_pick, Vector::Z * LIFT), &without, true, true),
         (shift(&raised, -Vector::Y * PRE_PLACE), &without, true, false),
     ];
-    steps.iter().all(|(tip, w, holding, contact)| reach(ep, tip, w, holding.then_some(&held), *contact, &mut seed))
+    steps
+        .iter()
+        .all(|(tip, w, holding, contact)| reach(ep, tip, w, holding.then_some(&held), *contact, &mut seed))
 }
 
 /// Whether the tip frame `tip` has IK and the configuration is collision-free.
@@ -224,7 +244,9 @@ fn execute_candidate(
     pose: &Pose,
     [world, without]: [&CollisionWorld; 2],
 ) -> Result<Executed, EpisodeError> {
-    let Ok((grasp_plan, put_down)) = ep.plan_reorientation(std::slice::from_ref(pick), object, pose, world, without) else {
+    let Ok((grasp_plan, put_down)) =
+        ep.plan_reorientation(std::slice::from_ref(pick), object, pose, world, without)
+    else {
         return Ok(Executed { m1: false, m2: false });
     };
     let mut exec = Executor::new(ep.catalogue, ep.scene, ep.task.target_index)?;

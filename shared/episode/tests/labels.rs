@@ -14,7 +14,10 @@ fn labels_are_deterministic_and_complete() {
     assert_eq!(a.candidates.len(), 12);
     assert_eq!(a.candidates.iter().filter(|c| c.executed.is_some()).count(), 2);
     assert_eq!(a.heightmap.heights.len(), 128 * 128);
-    assert_eq!(a.mask.iter().filter(|&&m| m).count(), a.frame.segmentation.iter().filter(|&&s| s == 1 + scene.tasks[0].target_index as u16).count());
+    assert_eq!(
+        a.mask.iter().filter(|&&m| m).count(),
+        a.frame.segmentation.iter().filter(|&&s| s == 1 + scene.tasks[0].target_index as u16).count()
+    );
     for c in &a.candidates {
         // Grasps are in the object frame: on the model's surface, within its bounding box.
         let bb = cat.model(scene.tasks[0].target_class).local_aabb;
