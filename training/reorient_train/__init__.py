@@ -1,0 +1,1 @@
+"""Training package for the reorient project."""

@@ -1,0 +1,112 @@
+"""Command line: `reorient-train feasibility ...` and `reorient-train all ...`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+# Models of the full pipeline that this package does not train yet. `all` lists them, and
+# does not pretend they exist.
+NOT_IMPLEMENTED = [
+    ("scene-task network", "image + language -> Phi, target object / segmentation / placement heads"),
+    ("diffusion score network", "eps_theta(q_k, k, Phi) transformer"),
+    ("text encoder", "sentence encoder export (all-MiniLM-L6-v2)"),
+]
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="reorient-train", description="Train the reorient models and export them to ONNX.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def common(sp):
+        sp.add_argument("--data", required=True, type=Path, help="data set directory (with index.json)")
+        sp.add_argument("--out", required=True, type=Path, help="output directory for .onnx / .json / .pt")
+        sp.add_argument("--epochs", type=int, default=200, help="training epochs per model (default 200)")
+        sp.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+        sp.add_argument("--batch-size", type=int, default=256)
+        sp.add_argument("--lr", type=float, default=1e-3)
+        sp.add_argument("--val-fraction", type=float, default=0.1, help="fraction of scenes (highest seeds) for validation")
+        sp.add_argument("--scene-group", type=int, default=8,
+                        help="shuffle candidates in runs of up to N per scene (CNN runs once per scene in a batch); 1 = uniform")
+        sp.add_argument("--models", default="m1,m2", help="comma-separated subset of m1,m2")
+
+    common(sub.add_parser("feasibility", help="train the feasibility models M1 (pick) and M2 (place)"))
+    common(sub.add_parser("all", help="train every implemented model (for now: M1 and M2 only)"))
+    return p
+
+
+def run_feasibility(args) -> list[dict]:
+    import torch
+
+    from .data import open_dataset
+    from .feasibility import (MODELS, TrainConfig, check_onnx, export_onnx, full_inputs, model_tensors,
+                              split_by_scene, train_model, write_model_json, EXPORT_BATCH)
+
+    torch.set_num_threads(2)
+    ds = open_dataset(args.data)
+    print(f"data set {args.data}: {ds.num_scenes} scenes, {ds.num_candidates} candidates, "
+          f"{len(ds.sidecars)} shards", flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    cfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
+                      val_fraction=args.val_fraction, scene_group=args.scene_group)
+    rows = []
+    models = [m.strip() for m in args.models.split(",") if m.strip()]
+    for name in models:
+        if name not in MODELS:
+            raise SystemExit(f"unknown model {name!r}; choose from {', '.join(MODELS)}")
+        res = train_model(ds, name, cfg, log=lambda s: print(s, flush=True))
+        onnx_path = args.out / f"{name}.onnx"
+        t0 = time.perf_counter()
+        method = export_onnx(res.model, onnx_path, log=lambda s: print(s, flush=True))
+        # Check the export on real validation rows (or training rows if there is no validation set).
+        _, val_idx = split_by_scene(ds, cfg.val_fraction)
+        idx = val_idx if len(val_idx) else list(range(ds.num_candidates))
+        idx = [idx[i % len(idx)] for i in range(EXPORT_BATCH)]
+        check = check_onnx(res.model, onnx_path, full_inputs(model_tensors(ds, name), idx))
+        torch.save(res.model.state_dict(), args.out / f"{name}.pt")
+        write_model_json(args.out / f"{name}.json", name, res, ds.classes, method, cfg, check=check)
+        (args.out / f"{name}.history.json").write_text(json.dumps(res.history, indent=1) + "\n")
+        print(f"[{name}] exported {onnx_path} ({method}) in {time.perf_counter() - t0:.1f}s; "
+              f"ONNX vs torch: score {check['max_abs_score_diff']:.2e}, grad_q {check['max_abs_grad_diff']:.2e}",
+              flush=True)
+        rows.append({"model": name, "best_epoch": res.best_epoch, "seconds": res.seconds,
+                     "n_train": res.n_train, "n_val": res.n_val, **res.metrics, "gradient": method})
+    return rows
+
+
+def _summary(rows: list[dict]) -> None:
+    print()
+    print("summary (validation metrics of the kept best-F1 checkpoint)")
+    hdr = f"{'model':<6} {'train':>7} {'val':>6} {'pos':>5} {'epoch':>5} {'acc':>6} {'prec':>6} {'rec':>6} {'F1':>6} {'time s':>8}  gradient"
+    print(hdr)
+    print("-" * len(hdr))
+    for r in rows:
+        print(f"{r['model']:<6} {r['n_train']:>7} {r['n_val']:>6} {r['positives']:>5} {r['best_epoch']:>5} "
+              f"{r['accuracy']:>6.3f} {r['precision']:>6.3f} {r['recall']:>6.3f} {r['f1']:>6.3f} "
+              f"{r['seconds']:>8.1f}  {r['gradient']}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    from .data import DatasetError
+
+    try:
+        rows = run_feasibility(args)
+    except DatasetError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    _summary(rows)
+    if args.command == "all":
+        print()
+        print("NOT IMPLEMENTED YET (nothing was trained or exported for these):")
+        for name, what in NOT_IMPLEMENTED:
+            print(f"  - {name}: {what}")
+        print(f"only {', '.join(r['model'] + '.onnx' for r in rows)} were written to {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
