@@ -1,4 +1,4 @@
-"""Command line: `reorient-train feasibility ...` and `reorient-train all ...`."""
+"""Command line: `reorient-train feasibility ...`, `reorient-train all ...`, `reorient-train text-encoder ...`."""
 
 from __future__ import annotations
 
@@ -13,7 +13,6 @@ from pathlib import Path
 NOT_IMPLEMENTED = [
     ("scene-task network", "image + language -> Phi, target object / segmentation / placement heads"),
     ("diffusion score network", "eps_theta(q_k, k, Phi) transformer"),
-    ("text encoder", "sentence encoder export (all-MiniLM-L6-v2)"),
 ]
 
 
@@ -35,7 +34,27 @@ def _parser() -> argparse.ArgumentParser:
 
     common(sub.add_parser("feasibility", help="train the feasibility models M1 (pick) and M2 (place)"))
     common(sub.add_parser("all", help="train every implemented model (for now: M1 and M2 only)"))
+    te = sub.add_parser("text-encoder",
+                        help="export the frozen all-MiniLM-L6-v2 sentence encoder to ONNX (int8) + tokenizer.json")
+    te.add_argument("--out", required=True, type=Path, help="output directory (the repo's models/)")
+    te.add_argument("--quantization", choices=["weight-int8", "dynamic-int8", "none"], default="weight-int8",
+                    help="weight-int8 (default, ~23 MB, cos ~0.999, batch-independent); dynamic-int8 "
+                         "(onnxruntime quantize_dynamic, ~23 MB, cos ~0.96, one sentence per call); none (fp32, ~91 MB)")
+    te.add_argument("--keep-fp32", action="store_true", help="also write text_encoder_fp32.onnx (not for committing)")
+    te.add_argument("--sentence", action="append", default=None,
+                    help="sentence for the fp32-vs-int8 cosine check (repeatable; default: built-in list)")
     return p
+
+
+def run_text_encoder(args) -> int:
+    from .text_encoder import EXAMPLE_SENTENCES, build
+
+    t0 = time.perf_counter()
+    res = build(args.out, sentences=args.sentence or EXAMPLE_SENTENCES, quantization=args.quantization,
+                keep_fp32=args.keep_fp32, log=lambda s: print(s, flush=True))
+    print(f"text encoder written to {args.out} in {time.perf_counter() - t0:.1f}s "
+          f"(timings {res['timings']})", flush=True)
+    return 0
 
 
 def run_feasibility(args) -> list[dict]:
@@ -91,6 +110,8 @@ def _summary(rows: list[dict]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if args.command == "text-encoder":
+        return run_text_encoder(args)
     from .data import DatasetError
 
     try:
@@ -105,6 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         for name, what in NOT_IMPLEMENTED:
             print(f"  - {name}: {what}")
         print(f"only {', '.join(r['model'] + '.onnx' for r in rows)} were written to {args.out}")
+        print("(the frozen text encoder is exported separately: `reorient-train text-encoder --out models/`)")
     return 0
 
 

@@ -140,8 +140,10 @@ def test_cli_all_reports_missing_models(tiny_dir, tmp_path, capsys):
     for f in ("m1.onnx", "m2.onnx", "m1.json", "m2.json"):
         assert (out / f).is_file(), f
     assert "NOT IMPLEMENTED" in text
-    for name in ("scene-task network", "diffusion score network", "text encoder"):
+    for name in ("scene-task network", "diffusion score network"):
         assert name in text
+    # The text encoder is frozen and exported by its own command, not by `all`.
+    assert "reorient-train text-encoder" in text
     assert not any(p.name.startswith(("scene", "score", "text")) for p in out.iterdir())
 
 
