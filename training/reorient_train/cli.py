@@ -1,4 +1,5 @@
-"""Command line: `reorient-train feasibility ...`, `reorient-train all ...`, `reorient-train text-encoder ...`."""
+"""Command line: `reorient-train feasibility ...`, `reorient-train all ...`, `reorient-train scene-task ...`,
+`reorient-train text-encoder ...`."""
 
 from __future__ import annotations
 
@@ -34,6 +35,18 @@ def _parser() -> argparse.ArgumentParser:
 
     common(sub.add_parser("feasibility", help="train the feasibility models M1 (pick) and M2 (place)"))
     common(sub.add_parser("all", help="train every implemented model (for now: M1 and M2 only)"))
+    st = sub.add_parser("scene-task", help="train the scene-task network (RGB-D + sentence -> Phi + heads), from scratch")
+    st.add_argument("--data", required=True, type=Path, help="data set directory (with index.json)")
+    st.add_argument("--out", required=True, type=Path, help="output directory (scene_task.onnx / .json / .pt)")
+    st.add_argument("--epochs", type=int, default=20, help="training epochs (default 20)")
+    st.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    st.add_argument("--batch-size", type=int, default=16)
+    st.add_argument("--lr", type=float, default=2e-3)
+    st.add_argument("--val-fraction", type=float, default=0.1, help="fraction of scenes (highest seeds) for validation")
+    st.add_argument("--holdout-template", type=int, default=7,
+                    help="prompt template never trained on, reported separately on validation (-1: none)")
+    st.add_argument("--time-limit", type=float, default=None,
+                    help="stop after the epoch in which this many seconds of training have passed")
     te = sub.add_parser("text-encoder",
                         help="export the frozen all-MiniLM-L6-v2 sentence encoder to ONNX (int8) + tokenizer.json")
     te.add_argument("--out", required=True, type=Path, help="output directory (the repo's models/)")
@@ -54,6 +67,46 @@ def run_text_encoder(args) -> int:
                 keep_fp32=args.keep_fp32, log=lambda s: print(s, flush=True))
     print(f"text encoder written to {args.out} in {time.perf_counter() - t0:.1f}s "
           f"(timings {res['timings']})", flush=True)
+    return 0
+
+
+def run_scene_task(args) -> int:
+    import torch
+
+    from .data import open_dataset
+    from .scene_task import (SceneTaskConfig, check_onnx, export_onnx, sentence_embeddings, split_scenes,
+                             train_scene_task, write_metrics_json, _image_batch)
+
+    torch.set_num_threads(2)
+    ds = open_dataset(args.data)
+    print(f"data set {args.data}: {ds.num_scenes} scenes, {len(ds.sidecars)} shards", flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    emb = sentence_embeddings(ds, args.out, log=lambda s: print(s, flush=True))
+    cfg = SceneTaskConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
+                          val_fraction=args.val_fraction,
+                          holdout_template=None if args.holdout_template < 0 else args.holdout_template,
+                          time_limit_s=args.time_limit)
+    res = train_scene_task(ds, emb, cfg, log=lambda s: print(s, flush=True))
+    onnx_path = args.out / "scene_task.onnx"
+    t0 = time.perf_counter()
+    _, val_idx = split_scenes(ds, cfg.val_fraction, cfg.holdout_template)
+    i = int(val_idx[0]) if len(val_idx) else 0
+    example = (_image_batch(ds, [i]), torch.from_numpy(emb[[i]]))
+    export_onnx(res.model, onnx_path, example)
+    check = check_onnx(res.model, onnx_path, example)
+    torch.save(res.model.state_dict(), args.out / "scene_task.pt")
+    write_metrics_json(args.out / "scene_task.json", res, ds.classes, cfg, check=check)
+    (args.out / "scene_task.history.json").write_text(json.dumps(res.history, indent=1) + "\n")
+    print(f"[scene-task] exported {onnx_path} ({onnx_path.stat().st_size / 1e6:.2f} MB) in "
+          f"{time.perf_counter() - t0:.1f}s; ONNX vs torch max abs diff {max(check.values()):.2e}", flush=True)
+    print(f"[scene-task] {res.n_train} train / {res.n_val} val scenes, {res.epochs_run} epochs, "
+          f"{res.seconds:.1f}s", flush=True)
+    for split, m in res.metrics.items():
+        if m is None:
+            print(f"  {split}: (no scenes)")
+            continue
+        print(f"  {split:<20} n={m['n']:>4} class {m['class_accuracy']:.3f}  mask px err {m['mask_pixel_error']:.4f}  "
+              f"level {m['level_accuracy']:.3f}  face {m['face_accuracy']:.3f}  xy {m['xy_error_m'] * 1000:.1f} mm")
     return 0
 
 
@@ -113,6 +166,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "text-encoder":
         return run_text_encoder(args)
     from .data import DatasetError
+
+    if args.command == "scene-task":
+        try:
+            return run_scene_task(args)
+        except DatasetError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
 
     try:
         rows = run_feasibility(args)
