@@ -25,6 +25,7 @@ from torch import nn
 import torch.nn.functional as F
 
 from .data import Dataset, heightmap_input
+from .onnx_io import export_checked
 
 NUM_CLASSES = 12
 EXPORT_BATCH = 40
@@ -346,23 +347,7 @@ def export_onnx(net: FeasibilityNet, path: str | Path, batch: int = EXPORT_BATCH
 
 
 def _export_module(module, args, path: Path) -> None:
-    import logging
-
-    import onnx
-
-    # The exporter warns that torchvision is absent (it only matters for torchvision ops).
-    logging.getLogger("torch.onnx._internal.exporter._registration").setLevel(logging.ERROR)
-
-    torch.onnx.export(
-        module, args, str(path), input_names=INPUT_NAMES, output_names=OUTPUT_NAMES,
-        dynamo=True, external_data=False, verbose=False,
-    )
-    model = onnx.load(str(path))
-    onnx.checker.check_model(model)
-    got_in = [i.name for i in model.graph.input]
-    got_out = [o.name for o in model.graph.output]
-    if got_in != INPUT_NAMES or got_out != OUTPUT_NAMES:
-        raise RuntimeError(f"exported names {got_in} -> {got_out}, expected {INPUT_NAMES} -> {OUTPUT_NAMES}")
+    export_checked(module, args, path, INPUT_NAMES, OUTPUT_NAMES)
 
 
 def io_spec(batch: int = EXPORT_BATCH, num_classes: int = NUM_CLASSES) -> dict:

@@ -46,6 +46,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from .data import Dataset
+from .onnx_io import export_checked
 
 H, W = 240, 320
 FH, FW = 15, 20
@@ -386,24 +387,8 @@ def example_inputs(seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def export_onnx(net: SceneTaskNet, path: str | Path, inputs=None) -> Path:
-    import logging
-
-    import onnx
-
-    logging.getLogger("torch.onnx._internal.exporter._registration").setLevel(logging.ERROR)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    net = net.eval()
     args = inputs if inputs is not None else example_inputs()
-    torch.onnx.export(net, tuple(args), str(path), input_names=INPUT_NAMES, output_names=OUTPUT_NAMES,
-                      dynamo=True, external_data=False, verbose=False)
-    model = onnx.load(str(path))
-    onnx.checker.check_model(model)
-    got_in = [i.name for i in model.graph.input]
-    got_out = [o.name for o in model.graph.output]
-    if got_in != INPUT_NAMES or got_out != OUTPUT_NAMES:
-        raise RuntimeError(f"exported names {got_in} -> {got_out}, expected {INPUT_NAMES} -> {OUTPUT_NAMES}")
-    return path
+    return export_checked(net.eval(), args, path, INPUT_NAMES, OUTPUT_NAMES)
 
 
 def check_onnx(net: SceneTaskNet, onnx_path: str | Path, inputs) -> dict:
