@@ -1,5 +1,9 @@
-"""Command line: `reorient-train feasibility ...`, `reorient-train all ...`, `reorient-train scene-task ...`,
-`reorient-train text-encoder ...`."""
+"""Command line: `reorient-train all | scene-task | feasibility | diffusion | sampler | manifest | text-encoder`.
+
+`all` runs, in order: the text encoder export (only when `--out` has none), the scene-task
+network, M1 and M2, the diffusion model (conditioned on the exported scene-task network's Phi),
+the sampler evaluation with its parity fixture, and the manifest.
+"""
 
 from __future__ import annotations
 
@@ -9,13 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-# Models of the full pipeline that this package does not train yet. `all` lists them, and
-# does not pretend they exist.
-NOT_IMPLEMENTED = [
-    ("scene-task network", "image + language -> Phi, target object / segmentation / placement heads"),
-    ("diffusion score network", "eps_theta(q_k, k, Phi) transformer"),
-]
-
+import numpy as np
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="reorient-train", description="Train the reorient models and export them to ONNX.")
@@ -34,19 +32,45 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--models", default="m1,m2", help="comma-separated subset of m1,m2")
 
     common(sub.add_parser("feasibility", help="train the feasibility models M1 (pick) and M2 (place)"))
-    common(sub.add_parser("all", help="train every implemented model (for now: M1 and M2 only)"))
+
+    def scene_task_args(sp, prefix=""):
+        sp.add_argument(f"--{prefix}epochs", type=int, default=20, help="scene-task training epochs (default 20)")
+        sp.add_argument(f"--{prefix}batch-size", type=int, default=16)
+        sp.add_argument(f"--{prefix}lr", type=float, default=2e-3)
+        sp.add_argument("--holdout-template", type=int, default=7,
+                        help="prompt template never trained on, reported separately on validation (-1: none)")
+        sp.add_argument("--time-limit", type=float, default=None,
+                        help="stop scene-task training after the epoch in which this many seconds have passed")
+
+    def diffusion_args(sp):
+        sp.add_argument("--diffusion-steps", type=int, default=4000, help="diffusion optimiser steps (default 4000)")
+        sp.add_argument("--eval-scenes", type=int, default=32, help="validation scenes for the sampler evaluation")
+
+    al = sub.add_parser("all", help="train every model and write the manifest (see the module doc)")
+    common(al)
+    al.set_defaults(epochs=20)
+    scene_task_args(al, "scene-task-")
+    diffusion_args(al)
     st = sub.add_parser("scene-task", help="train the scene-task network (RGB-D + sentence -> Phi + heads), from scratch")
     st.add_argument("--data", required=True, type=Path, help="data set directory (with index.json)")
     st.add_argument("--out", required=True, type=Path, help="output directory (scene_task.onnx / .json / .pt)")
-    st.add_argument("--epochs", type=int, default=20, help="training epochs (default 20)")
     st.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    st.add_argument("--batch-size", type=int, default=16)
-    st.add_argument("--lr", type=float, default=2e-3)
     st.add_argument("--val-fraction", type=float, default=0.1, help="fraction of scenes (highest seeds) for validation")
-    st.add_argument("--holdout-template", type=int, default=7,
-                    help="prompt template never trained on, reported separately on validation (-1: none)")
-    st.add_argument("--time-limit", type=float, default=None,
-                    help="stop after the epoch in which this many seconds of training have passed")
+    scene_task_args(st)
+    df = sub.add_parser("diffusion", help="train the diffusion score network on Phi of OUT/scene_task.onnx")
+    df.add_argument("--data", required=True, type=Path, help="data set directory (with index.json)")
+    df.add_argument("--out", required=True, type=Path, help="models directory: reads scene_task.onnx, writes diffusion.*")
+    df.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    df.add_argument("--val-fraction", type=float, default=0.1, help="fraction of scenes (highest seeds) for validation")
+    diffusion_args(df)
+    sm = sub.add_parser("sampler", help="evaluate the reference sampler on validation scenes, write the parity fixture")
+    sm.add_argument("--data", required=True, type=Path, help="data set directory (with index.json)")
+    sm.add_argument("--out", required=True, type=Path, help="models directory (all ONNX files)")
+    sm.add_argument("--val-fraction", type=float, default=0.1, help="fraction of scenes (highest seeds) for validation")
+    sm.add_argument("--eval-scenes", type=int, default=32, help="validation scenes for the sampler evaluation")
+    mf = sub.add_parser("manifest", help="write OUT/manifest.toml from the model files and their JSON")
+    mf.add_argument("--data", required=True, type=Path, help="the data set the models were trained on")
+    mf.add_argument("--out", required=True, type=Path, help="models directory")
     te = sub.add_parser("text-encoder",
                         help="export the frozen all-MiniLM-L6-v2 sentence encoder to ONNX (int8) + tokenizer.json")
     te.add_argument("--out", required=True, type=Path, help="output directory (the repo's models/)")
@@ -70,7 +94,30 @@ def run_text_encoder(args) -> int:
     return 0
 
 
-def run_scene_task(args) -> int:
+def _command() -> str:
+    return "reorient-train " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("reorient-train") else ""
+
+
+def _stamp(json_path: Path, **extra) -> None:
+    """Add the command line and the data set to a model's JSON (the manifest collects them)."""
+    doc = json.loads(json_path.read_text())
+    cmd = _command()
+    if cmd:
+        doc["command"] = cmd
+    doc.update(extra)
+    json_path.write_text(json.dumps(doc, indent=2) + "\n")
+
+
+def _encoder(out: Path):
+    """The text encoder in `out` when it has one (the models the manifest will describe), else the repo's."""
+    from .text_encoder import ONNX_NAME, TOKENIZER_NAME, TextEncoder
+
+    if (out / ONNX_NAME).is_file() and (out / TOKENIZER_NAME).is_file():
+        return TextEncoder(out / ONNX_NAME, out / TOKENIZER_NAME)
+    return TextEncoder()
+
+
+def run_scene_task(args, epochs: int, batch_size: int, lr: float) -> int:
     import torch
 
     from .data import open_dataset
@@ -81,8 +128,8 @@ def run_scene_task(args) -> int:
     ds = open_dataset(args.data)
     print(f"data set {args.data}: {ds.num_scenes} scenes, {len(ds.sidecars)} shards", flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
-    emb = sentence_embeddings(ds, args.out, log=lambda s: print(s, flush=True))
-    cfg = SceneTaskConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
+    emb = sentence_embeddings(ds, args.out, encoder=_encoder(args.out), log=lambda s: print(s, flush=True))
+    cfg = SceneTaskConfig(epochs=epochs, batch_size=batch_size, lr=lr, seed=args.seed,
                           val_fraction=args.val_fraction,
                           holdout_template=None if args.holdout_template < 0 else args.holdout_template,
                           time_limit_s=args.time_limit)
@@ -96,6 +143,7 @@ def run_scene_task(args) -> int:
     check = check_onnx(res.model, onnx_path, example)
     torch.save(res.model.state_dict(), args.out / "scene_task.pt")
     write_metrics_json(args.out / "scene_task.json", res, ds.classes, cfg, check=check)
+    _stamp(args.out / "scene_task.json")
     (args.out / "scene_task.history.json").write_text(json.dumps(res.history, indent=1) + "\n")
     print(f"[scene-task] exported {onnx_path} ({onnx_path.stat().st_size / 1e6:.2f} MB) in "
           f"{time.perf_counter() - t0:.1f}s; ONNX vs torch max abs diff {max(check.values()):.2e}", flush=True)
@@ -106,7 +154,89 @@ def run_scene_task(args) -> int:
             print(f"  {split}: (no scenes)")
             continue
         print(f"  {split:<20} n={m['n']:>4} class {m['class_accuracy']:.3f}  mask px err {m['mask_pixel_error']:.4f}  "
-              f"level {m['level_accuracy']:.3f}  face {m['face_accuracy']:.3f}  xy {m['xy_error_m'] * 1000:.1f} mm")
+              f"level {m['level_accuracy']:.3f}  face {m['face_accuracy']:.3f}  "
+              f"height err {m['height_error_m'] * 1000:.1f} mm  yaw err {m['yaw_error_rad']:.3f} rad")
+    return 0
+
+
+def _scene_phi(ds, out: Path):
+    from .diffusion import scene_phi
+    from .scene_task import sentence_embeddings
+
+    st = out / "scene_task.onnx"
+    if not st.is_file():
+        raise SystemExit(f"{st}: missing; the diffusion model is conditioned on the scene-task network's Phi "
+                         "(run `reorient-train scene-task` first)")
+    emb = sentence_embeddings(ds, out, encoder=_encoder(out), log=lambda s: print(s, flush=True))
+    return scene_phi(ds, st, emb, log=lambda s: print(s, flush=True))
+
+
+def run_diffusion(args) -> int:
+    import torch
+
+    from .data import open_dataset
+    from .diffusion import (DiffusionConfig, check_onnx, example_inputs, export_onnx, pose_data, train_diffusion,
+                            write_metrics_json)
+
+    torch.set_num_threads(2)
+    ds = open_dataset(args.data)
+    args.out.mkdir(parents=True, exist_ok=True)
+    data = pose_data(ds, _scene_phi(ds, args.out), args.val_fraction)
+    print(f"[diffusion] {len(data.x)} successful poses in {len(np.unique(data.scene))} scenes "
+          f"({len(data.train_scenes)} train, {len(data.val_scenes)} val)", flush=True)
+    cfg = DiffusionConfig(steps=args.diffusion_steps, seed=args.seed, val_fraction=args.val_fraction,
+                          eval_every=max(1, min(500, args.diffusion_steps)))
+    res = train_diffusion(data, cfg, log=lambda s: print(s, flush=True))
+    path = args.out / "diffusion.onnx"
+    inputs = example_inputs()
+    export_onnx(res.model, path, inputs)
+    check = check_onnx(res.model, path, inputs)
+    torch.save(res.model.state_dict(), args.out / "diffusion.pt")
+    write_metrics_json(args.out / "diffusion.json", res, res.norm, cfg, check=check)
+    _stamp(args.out / "diffusion.json")
+    (args.out / "diffusion.history.json").write_text(json.dumps(res.history, indent=1) + "\n")
+    print(f"[diffusion] exported {path} ({path.stat().st_size / 1e6:.2f} MB); ONNX vs torch max abs diff {check:.2e}; "
+          f"{res.n_train_poses} train poses, {res.seconds:.1f}s", flush=True)
+    return 0
+
+
+def run_sampler(args) -> int:
+    from .data import open_dataset
+    from .diffusion import scene_split
+    from .sampler import OnnxModels, SamplerConfig, evaluate, request_from_dataset, write_fixture
+
+    ds = open_dataset(args.data)
+    phi = _scene_phi(ds, args.out)
+    models = OnnxModels(args.out)
+    _, val = scene_split(ds, args.val_fraction)
+    scenes = val[:args.eval_scenes]
+    base = SamplerConfig()
+    configs = {
+        "unguided": SamplerConfig(w_c=base.w_c, guidance=False),
+        "guided": base,
+    }
+    t0 = time.perf_counter()
+    res = evaluate(models, ds, phi, scenes, configs, log=lambda s: print(s, flush=True))
+    res["seconds"] = round(time.perf_counter() - t0, 1)
+    fixture = write_fixture(models, request_from_dataset(ds, phi, int(scenes[0]) if len(scenes) else 0, base.samples),
+                            base, seed=7, path=args.out / "fixtures" / "sampler.npz")
+    meta_path = args.out / "diffusion.json"
+    doc = json.loads(meta_path.read_text())
+    doc["sampler"] = {k: (v if not isinstance(v, dict) or "config" not in v else
+                          {kk: vv for kk, vv in v.items() if kk != "config"}) for k, v in res.items()}
+    doc["sampler_defaults"] = configs["guided"].__dict__
+    doc["parity_fixture"] = fixture
+    meta_path.write_text(json.dumps(doc, indent=2) + "\n")
+    print(f"[sampler] {res['scenes']} validation scenes, grid candidates mean M1*M2 {res['grid']['mean_m1m2']:.3f}; "
+          f"fixture {args.out / 'fixtures' / 'sampler.npz'} ({res['seconds']}s)", flush=True)
+    return 0
+
+
+def run_manifest(args) -> int:
+    from .manifest import write_manifest
+
+    path = write_manifest(args.out, args.data, Path(__file__).resolve().parents[2])
+    print(f"manifest written to {path}", flush=True)
     return 0
 
 
@@ -140,6 +270,7 @@ def run_feasibility(args) -> list[dict]:
         check = check_onnx(res.model, onnx_path, full_inputs(model_tensors(ds, name), idx))
         torch.save(res.model.state_dict(), args.out / f"{name}.pt")
         write_model_json(args.out / f"{name}.json", name, res, ds.classes, method, cfg, check=check)
+        _stamp(args.out / f"{name}.json")
         (args.out / f"{name}.history.json").write_text(json.dumps(res.history, indent=1) + "\n")
         print(f"[{name}] exported {onnx_path} ({method}) in {time.perf_counter() - t0:.1f}s; "
               f"ONNX vs torch: score {check['max_abs_score_diff']:.2e}, grad_q {check['max_abs_grad_diff']:.2e}",
@@ -166,28 +297,49 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "text-encoder":
         return run_text_encoder(args)
     from .data import DatasetError
-
-    if args.command == "scene-task":
-        try:
-            return run_scene_task(args)
-        except DatasetError as e:
-            print(f"error: {e}", file=sys.stderr)
-            return 2
+    from .manifest import ManifestError
 
     try:
-        rows = run_feasibility(args)
-    except DatasetError as e:
+        if args.command == "scene-task":
+            return run_scene_task(args, args.epochs, args.batch_size, args.lr)
+        if args.command == "diffusion":
+            return run_diffusion(args)
+        if args.command == "sampler":
+            return run_sampler(args)
+        if args.command == "manifest":
+            return run_manifest(args)
+        if args.command == "feasibility":
+            _summary(run_feasibility(args))
+            return 0
+        # all
+        t0 = time.perf_counter()
+        times = {}
+        if not (args.out / "text_encoder.onnx").is_file():
+            from .text_encoder import EXAMPLE_SENTENCES, build
+
+            build(args.out, sentences=EXAMPLE_SENTENCES, log=lambda s: print(s, flush=True))
+            times["text encoder export"] = time.perf_counter() - t0
+        for name, step in [
+            ("scene-task", lambda: run_scene_task(args, args.scene_task_epochs, args.scene_task_batch_size,
+                                                  args.scene_task_lr)),
+            ("feasibility M1, M2", lambda: _summary(run_feasibility(args))),
+            ("diffusion", lambda: run_diffusion(args)),
+            ("sampler evaluation", lambda: run_sampler(args)),
+            ("manifest", lambda: run_manifest(args)),
+        ]:
+            t = time.perf_counter()
+            step()
+            times[name] = time.perf_counter() - t
+        print()
+        print(f"{'step':<24} {'seconds':>8}")
+        print("-" * 33)
+        for k, v in times.items():
+            print(f"{k:<24} {v:>8.1f}")
+        print(f"{'total':<24} {time.perf_counter() - t0:>8.1f}")
+        return 0
+    except (DatasetError, ManifestError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    _summary(rows)
-    if args.command == "all":
-        print()
-        print("NOT IMPLEMENTED YET (nothing was trained or exported for these):")
-        for name, what in NOT_IMPLEMENTED:
-            print(f"  - {name}: {what}")
-        print(f"only {', '.join(r['model'] + '.onnx' for r in rows)} were written to {args.out}")
-        print("(the frozen text encoder is exported separately: `reorient-train text-encoder --out models/`)")
-    return 0
 
 
 if __name__ == "__main__":

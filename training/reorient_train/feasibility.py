@@ -29,8 +29,11 @@ from .onnx_io import export_checked
 
 NUM_CLASSES = 12
 EXPORT_BATCH = 40
-INPUT_NAMES = ["heightmap", "class_onehot", "object_pose", "grasp", "q"]
+FEATURE_DIM = 64
+INPUT_NAMES = ["feature", "class_onehot", "object_pose", "grasp", "q"]
 OUTPUT_NAMES = ["score", "grad_q"]
+ENCODER_INPUTS = ["heightmap"]
+ENCODER_OUTPUTS = ["feature"]
 
 # model name -> (grasp array, label array)
 MODELS = {
@@ -267,24 +270,49 @@ def train_model(ds: Dataset, model: str, cfg: TrainConfig, log=print) -> TrainRe
 
 
 # ---------------------------------------------------------------------------------------------
-# ONNX export: score and d score / d q in one graph
+# ONNX export: three graphs per model
+#
+# The heightmap is the same for every candidate of one request, and the CNN is by far the
+# largest part of the network, so the export splits it off:
+#   <name>_encoder.onnx  heightmap [1,1,128,128] -> feature [1,64]           (once per request)
+#   <name>.onnx          (feature, class_onehot, object_pose, grasp, q) -> (score, grad_q)
+#                        for a fixed batch of EXPORT_BATCH rows (the sampler's guidance)
+#   <name>_score.onnx    the same inputs -> score, any batch size (grid scoring, no gradient)
+
+
+class Encoder(nn.Module):
+    def __init__(self, net: FeasibilityNet):
+        super().__init__()
+        self.net = net
+
+    def forward(self, heightmap):
+        return self.net.encode(heightmap)
+
+
+class ScoreHead(nn.Module):
+    def __init__(self, net: FeasibilityNet):
+        super().__init__()
+        self.net = net
+
+    def forward(self, feature, class_onehot, object_pose, grasp, q):
+        return torch.sigmoid(self.net.head(feature, class_onehot, object_pose, grasp, q))
 
 
 def score_and_grad_fn(net: FeasibilityNet):
-    """(heightmap, class_onehot, object_pose, grasp, q) -> (score [B], grad_q [B,7]).
+    """(feature, class_onehot, object_pose, grasp, q) -> (score [B], grad_q [B,7]).
 
     Rows are independent, so the gradient of sum(score) with respect to q is the per-row
     gradient of each row's score.
     """
 
-    def total_score(q, heightmap, class_onehot, object_pose, grasp):
-        s = torch.sigmoid(net(heightmap, class_onehot, object_pose, grasp, q))
+    def total_score(q, feature, class_onehot, object_pose, grasp):
+        s = torch.sigmoid(net.head(feature, class_onehot, object_pose, grasp, q))
         return s.sum(), s
 
     gv = torch.func.grad_and_value(total_score, argnums=0, has_aux=True)
 
-    def f(heightmap, class_onehot, object_pose, grasp, q):
-        grad_q, (_, score) = gv(q, heightmap, class_onehot, object_pose, grasp)
+    def f(feature, class_onehot, object_pose, grasp, q):
+        grad_q, (_, score) = gv(q, feature, class_onehot, object_pose, grasp)
         return score, grad_q
 
     return f
@@ -298,13 +326,13 @@ class _FiniteDifference(nn.Module):
         self.net = net
         self.h = h
 
-    def forward(self, heightmap, class_onehot, object_pose, grasp, q):
+    def forward(self, feature, class_onehot, object_pose, grasp, q):
         b = q.shape[0]
         eye = torch.eye(7, dtype=q.dtype) * self.h
         dq = torch.cat([eye, -eye], 0)  # [14,7]
         qs = torch.cat([q, (q[:, None, :] + dq[None]).reshape(b * 14, 7)], 0)
         rep = lambda x: torch.cat([x, x.repeat_interleave(14, dim=0)], 0)
-        s = torch.sigmoid(self.net(rep(heightmap), rep(class_onehot), rep(object_pose), rep(grasp), qs))
+        s = torch.sigmoid(self.net.head(rep(feature), rep(class_onehot), rep(object_pose), rep(grasp), qs))
         score = s[:b]
         d = s[b:].reshape(b, 14)
         grad = (d[:, :7] - d[:, 7:]) / (2 * self.h)
@@ -312,6 +340,7 @@ class _FiniteDifference(nn.Module):
 
 
 def example_inputs(batch: int = EXPORT_BATCH, num_classes: int = NUM_CLASSES, seed: int = 0):
+    """Full-network inputs (heightmap, class_onehot, object_pose, grasp, q) for tests and export."""
     g = torch.Generator().manual_seed(seed)
     hm = torch.rand(batch, 1, 128, 128, generator=g) * 0.2
     cls = F.one_hot(torch.randint(0, num_classes, (batch,), generator=g), num_classes).float()
@@ -323,36 +352,50 @@ def example_inputs(batch: int = EXPORT_BATCH, num_classes: int = NUM_CLASSES, se
     return (hm, cls, pose, grasp, q)
 
 
+@torch.no_grad()
+def head_inputs(net: FeasibilityNet, inputs) -> tuple[torch.Tensor, ...]:
+    """Full-network inputs -> head inputs (the heightmap replaced by its CNN feature)."""
+    hm, *rest = inputs
+    return (net.encode(hm), *rest)
+
+
+def export_paths(path: str | Path) -> dict[str, Path]:
+    """`.../m1.onnx` -> the three files of model m1."""
+    path = Path(path)
+    stem = path.with_suffix("")
+    return {"grad": path, "encoder": Path(f"{stem}_encoder.onnx"), "score": Path(f"{stem}_score.onnx")}
+
+
 def export_onnx(net: FeasibilityNet, path: str | Path, batch: int = EXPORT_BATCH,
                 method: str = "make_fx", log=print) -> str:
-    """Export score and grad_q for a fixed batch; returns the gradient method actually used."""
+    """Export the three graphs (see above); returns the gradient method actually used."""
     from torch.fx.experimental.proxy_tensor import make_fx
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    paths = export_paths(path)
     net = net.eval()
     for p in net.parameters():
         p.requires_grad_(False)
-    args = example_inputs(batch, net.num_classes)
+    full = example_inputs(batch, net.num_classes)
+    export_checked(Encoder(net).eval(), (full[0][:1],), paths["encoder"], ENCODER_INPUTS, ENCODER_OUTPUTS)
+    args = head_inputs(net, full)
+    export_checked(ScoreHead(net).eval(), args, paths["score"], INPUT_NAMES, ["score"],
+                   dynamic_shapes=[{0: "batch"}] * len(INPUT_NAMES))
     if method == "make_fx":
         try:
             gm = make_fx(score_and_grad_fn(net), tracing_mode="real")(*args)
             gm.eval()
-            _export_module(gm, args, path)
+            export_checked(gm, args, paths["grad"], INPUT_NAMES, OUTPUT_NAMES)
             return "make_fx(grad_and_value)"
         except Exception as e:  # pragma: no cover - only if the recipe breaks
             log(f"make_fx export failed ({type(e).__name__}: {e}); falling back to finite differences")
-    _export_module(_FiniteDifference(net).eval(), args, path)
+    export_checked(_FiniteDifference(net).eval(), args, paths["grad"], INPUT_NAMES, OUTPUT_NAMES)
     return "finite_differences"
 
 
-def _export_module(module, args, path: Path) -> None:
-    export_checked(module, args, path, INPUT_NAMES, OUTPUT_NAMES)
-
-
 def io_spec(batch: int = EXPORT_BATCH, num_classes: int = NUM_CLASSES) -> dict:
+    """Inputs and outputs of the gradient graph (`<name>.onnx`); see `graphs_spec` for all three."""
     shapes = {
-        "heightmap": [batch, 1, 128, 128], "class_onehot": [batch, num_classes],
+        "feature": [batch, FEATURE_DIM], "class_onehot": [batch, num_classes],
         "object_pose": [batch, 7], "grasp": [batch, 6], "q": [batch, 7],
         "score": [batch], "grad_q": [batch, 7],
     }
@@ -362,19 +405,29 @@ def io_spec(batch: int = EXPORT_BATCH, num_classes: int = NUM_CLASSES) -> dict:
     }
 
 
+def graphs_spec(model: str, batch: int = EXPORT_BATCH, num_classes: int = NUM_CLASSES) -> dict:
+    """file name -> inputs/outputs with shapes ("batch" = any size) of the three graphs."""
+    grad = io_spec(batch, num_classes)
+    score = io_spec("batch", num_classes)
+    score["outputs"] = [o for o in score["outputs"] if o["name"] == "score"]
+    enc = {"inputs": [{"name": "heightmap", "shape": [1, 1, 128, 128], "dtype": "float32"}],
+           "outputs": [{"name": "feature", "shape": [1, FEATURE_DIM], "dtype": "float32"}]}
+    return {f"{model}_encoder.onnx": enc, f"{model}.onnx": grad, f"{model}_score.onnx": score}
+
+
 def write_model_json(path: str | Path, model: str, result: TrainResult | None, classes: list[str],
                      grad_method: str, cfg: TrainConfig | None, batch: int = EXPORT_BATCH,
                      check: dict | None = None) -> dict:
     grasp_key, label_key = MODELS[model]
     doc = {
         "model": model,
-        "onnx": Path(path).with_suffix(".onnx").name,
+        "graphs": graphs_spec(model, batch, len(classes)),
         "batch": batch,
-        **io_spec(batch, len(classes)),
         "score": "sigmoid probability that the candidate succeeds",
         "gradient": grad_method,
         "conventions": {
-            "heightmap": "metres above the table, NaN (unobserved) replaced by 0, [B,1,128,128]",
+            "heightmap": "metres above the table, NaN (unobserved) replaced by 0, [1,1,128,128]",
+            "feature": f"{model}_encoder.onnx output for the request's heightmap, repeated per row",
             "class_onehot": "one-hot of the target object's class in the order of `classes`",
             "object_pose": "object pose in the pile, x,y,z,qx,qy,qz,qw",
             "grasp": f"raw `{grasp_key}` row: object-frame grasp point xyz + outward normal xyz "
@@ -399,19 +452,30 @@ def write_model_json(path: str | Path, model: str, result: TrainResult | None, c
 
 
 def check_onnx(net: FeasibilityNet, onnx_path: str | Path, inputs: tuple[torch.Tensor, ...]) -> dict:
-    """Run ONNX Runtime on `inputs` and compare with PyTorch score and autograd gradient."""
+    """Run ONNX Runtime's three graphs on full-network `inputs` (batch EXPORT_BATCH) and compare
+    with PyTorch's score and autograd gradient."""
     import onnxruntime as ort
 
-    sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
-    feeds = {n: x.detach().numpy().astype(np.float32) for n, x in zip(INPUT_NAMES, inputs)}
-    score_o, grad_o = sess.run(OUTPUT_NAMES, feeds)
+    paths = export_paths(onnx_path)
+    sess = lambda p: ort.InferenceSession(str(p), providers=["CPUExecutionProvider"])
+    hm = inputs[0].detach().numpy().astype(np.float32)
+    enc = sess(paths["encoder"])
+    feat_o = np.concatenate([enc.run(ENCODER_OUTPUTS, {"heightmap": hm[i:i + 1]})[0] for i in range(len(hm))])
+    feeds = {"feature": feat_o, **{n: x.detach().numpy().astype(np.float32)
+                                   for n, x in zip(INPUT_NAMES[1:], inputs[1:])}}
+    score_o, grad_o = sess(paths["grad"]).run(OUTPUT_NAMES, feeds)
+    (score_only,) = sess(paths["score"]).run(["score"], feeds)
     q = inputs[4].detach().clone().requires_grad_(True)
-    s = torch.sigmoid(net(*inputs[:4], q))
+    with torch.no_grad():
+        feat_t = net.encode(inputs[0])
+    s = torch.sigmoid(net.head(feat_t, *inputs[1:4], q))
     (g,) = torch.autograd.grad(s.sum(), q)
     score_t, grad_t = s.detach().numpy(), g.numpy()
     scale = max(float(np.abs(grad_t).max()), 1e-6)
     return {
+        "max_abs_feature_diff": float(np.abs(feat_o - feat_t.numpy()).max()),
         "max_abs_score_diff": float(np.abs(score_o - score_t).max()),
+        "max_abs_score_only_diff": float(np.abs(score_only - score_t).max()),
         "max_abs_grad_diff": float(np.abs(grad_o - grad_t).max()),
         "max_rel_grad_diff": float(np.abs(grad_o - grad_t).max() / scale),
         "max_abs_grad": scale,

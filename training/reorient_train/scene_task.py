@@ -22,11 +22,14 @@ Outputs:
     class_logits  [B, 12]  target object class (order of the data set's `classes`)
     level_logits  [B, 3]   shelf level ("height snapped to the shelf")
     face_logits   [B, 4]   face ("yaw snapped to the face")
-    xy            [B, 2]   placement position x, y in metres (de-normalised inside the network)
-The class / level / face / xy heads read an attention pool over the 300 spatial tokens (query from
+The placement's position inside the compartment is not predicted: the shelf is outside the
+camera's view, and the free spot depends on what already stands there, so it comes from the
+shelf map (the world crate's placement search), not from the image. A first version had an xy
+head; it learned nothing better than the mean (57 mm error), so it was removed.
+The class / level / face heads read an attention pool over the 300 spatial tokens (query from
 the language token) concatenated with the language token.
 
-Losses: mask BCE + dice, class CE, level CE, face CE, xy MSE on standardised xy.
+Losses: mask BCE + dice, class CE, level CE, face CE.
 Split: the scenes with the highest seeds (last `val_fraction`) are validation; scenes whose prompt
 template is `holdout_template` (default 7) are never trained on, and validation metrics are also
 reported separately for that template (unseen phrasing) and the others.
@@ -58,7 +61,11 @@ NUM_FACES = 4
 RGB_MEAN, RGB_STD = 0.5, 0.25
 DEPTH_MEAN, DEPTH_STD = 0.5, 0.1
 INPUT_NAMES = ["image", "text_embedding"]
-OUTPUT_NAMES = ["phi", "mask_logits", "class_logits", "level_logits", "face_logits", "xy"]
+OUTPUT_NAMES = ["phi", "mask_logits", "class_logits", "level_logits", "face_logits"]
+# Shelf compartment floors (bottom, middle, top; world z, m) and face yaws (front, back, left,
+# right; rad), as in shared/world: the placement height and yaw each head snaps to.
+LEVEL_FLOOR_Z = (0.02, 0.33, 0.64)
+FACE_YAW = (0.0, np.pi, -np.pi / 2, np.pi / 2)
 EMB_CACHE = "text_embeddings.npy"
 
 
@@ -165,9 +172,6 @@ class SceneTaskNet(nn.Module):
         self.class_head = nn.Linear(128, num_classes)
         self.level_head = nn.Linear(128, NUM_LEVELS)
         self.face_head = nn.Linear(128, NUM_FACES)
-        self.xy_head = nn.Linear(128, 2)
-        self.register_buffer("xy_mean", torch.zeros(2))
-        self.register_buffer("xy_std", torch.ones(2))
 
     def forward(self, image, text_embedding):
         e = text_embedding
@@ -188,8 +192,7 @@ class SceneTaskNet(nn.Module):
         att = torch.softmax(att, dim=1)
         pooled = (att[:, :, None] * tokens).sum(1)
         h = self.trunk(torch.cat([pooled, lang], dim=1))
-        xy = self.xy_head(h) * self.xy_std + self.xy_mean
-        return (phi, mask_logits, self.class_head(h), self.level_head(h), self.face_head(h), xy)
+        return (phi, mask_logits, self.class_head(h), self.level_head(h), self.face_head(h))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -243,12 +246,11 @@ def _targets(ds: Dataset, idx: np.ndarray) -> dict[str, torch.Tensor]:
         "cls": torch.from_numpy(s["target_class"][idx].astype(np.int64)),
         "level": torch.from_numpy(s["level"][idx].astype(np.int64)),
         "face": torch.from_numpy(s["face"][idx].astype(np.int64)),
-        "xy": torch.from_numpy(s["placement"][idx, :2].astype(np.float32)),
     }
 
 
 def losses(net: SceneTaskNet, out, t, dice: bool = True) -> dict[str, torch.Tensor]:
-    _, mask_logits, cls, level, face, xy = out
+    _, mask_logits, cls, level, face = out
     l_mask = F.binary_cross_entropy_with_logits(mask_logits, t["mask"])
     if dice:
         p = torch.sigmoid(mask_logits).flatten(1)
@@ -256,13 +258,11 @@ def losses(net: SceneTaskNet, out, t, dice: bool = True) -> dict[str, torch.Tens
         l_dice = 1.0 - ((2 * (p * g).sum(1) + 1.0) / (p.sum(1) + g.sum(1) + 1.0)).mean()
     else:
         l_dice = torch.zeros(())
-    l_xy = F.mse_loss((xy - net.xy_mean) / net.xy_std, (t["xy"] - net.xy_mean) / net.xy_std)
     parts = {
         "mask": l_mask, "dice": l_dice,
         "cls": F.cross_entropy(cls, t["cls"]),
         "level": F.cross_entropy(level, t["level"]),
         "face": F.cross_entropy(face, t["face"]),
-        "xy": l_xy,
     }
     parts["total"] = sum(parts.values())
     return parts
@@ -271,16 +271,15 @@ def losses(net: SceneTaskNet, out, t, dice: bool = True) -> dict[str, torch.Tens
 @torch.no_grad()
 def predict(net: SceneTaskNet, ds: Dataset, emb: np.ndarray, idx: np.ndarray, batch: int = 32) -> dict:
     net.eval()
-    outs = {k: [] for k in ("mask_err", "cls", "level", "face", "xy")}
+    outs = {k: [] for k in ("mask_err", "cls", "level", "face")}
     for i in range(0, len(idx), batch):
         b = idx[i:i + batch]
-        _, ml, cl, lv, fc, xy = net(_image_batch(ds, b), torch.from_numpy(emb[b]))
+        _, ml, cl, lv, fc = net(_image_batch(ds, b), torch.from_numpy(emb[b]))
         gt = ds.scenes["mask"][b] > 0
         outs["mask_err"].append(((ml.numpy() > 0) != gt).reshape(len(b), -1).mean(1))
         outs["cls"].append(cl.argmax(1).numpy())
         outs["level"].append(lv.argmax(1).numpy())
         outs["face"].append(fc.argmax(1).numpy())
-        outs["xy"].append(xy.numpy())
     return {k: np.concatenate(v) for k, v in outs.items()}
 
 
@@ -291,15 +290,19 @@ def metrics_from(ds: Dataset, idx: np.ndarray, pred: dict, sel: np.ndarray | Non
     if len(idx) == 0:
         return None
     s = ds.scenes
-    xy_err = np.linalg.norm(pred["xy"] - s["placement"][idx, :2], axis=1)
+    floor = np.asarray(LEVEL_FLOOR_Z)
+    yaw = np.asarray(FACE_YAW)
+    height_err = np.abs(floor[pred["level"]] - floor[s["level"][idx]])
+    d = yaw[pred["face"]] - yaw[s["face"][idx]]
+    yaw_err = np.abs(np.arctan2(np.sin(d), np.cos(d)))
     return {
         "n": int(len(idx)),
         "class_accuracy": float((pred["cls"] == s["target_class"][idx]).mean()),
         "mask_pixel_error": float(pred["mask_err"].mean()),
         "level_accuracy": float((pred["level"] == s["level"][idx]).mean()),
         "face_accuracy": float((pred["face"] == s["face"][idx]).mean()),
-        "xy_error_m": float(xy_err.mean()),
-        "xy_error_median_m": float(np.median(xy_err)),
+        "height_error_m": float(height_err.mean()),
+        "yaw_error_rad": float(yaw_err.mean()),
     }
 
 
@@ -323,9 +326,6 @@ def train_scene_task(ds: Dataset, emb: np.ndarray, cfg: SceneTaskConfig, log=pri
     if len(train_idx) == 0:
         raise ValueError("no training scenes (data set too small for the split / template hold-out)")
     net = SceneTaskNet(num_classes=max(NUM_CLASSES, ds.num_classes))
-    xy = ds.scenes["placement"][train_idx, :2].astype(np.float64)
-    net.xy_mean.copy_(torch.from_numpy(xy.mean(0).astype(np.float32)))
-    net.xy_std.copy_(torch.from_numpy(np.maximum(xy.std(0), 1e-2).astype(np.float32)))
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     steps_per_epoch = (len(train_idx) + cfg.batch_size - 1) // cfg.batch_size
     total = cfg.epochs * steps_per_epoch
@@ -406,7 +406,7 @@ def check_onnx(net: SceneTaskNet, onnx_path: str | Path, inputs) -> dict:
 def io_spec(num_classes: int = NUM_CLASSES) -> dict:
     shapes = {"image": [1, 4, H, W], "text_embedding": [1, EMBED_DIM], "phi": [1, FH * FW + 1, D],
               "mask_logits": [1, H, W], "class_logits": [1, num_classes], "level_logits": [1, NUM_LEVELS],
-              "face_logits": [1, NUM_FACES], "xy": [1, 2]}
+              "face_logits": [1, NUM_FACES]}
     return {"inputs": [{"name": n, "shape": shapes[n], "dtype": "float32"} for n in INPUT_NAMES],
             "outputs": [{"name": n, "shape": shapes[n], "dtype": "float32"} for n in OUTPUT_NAMES]}
 
@@ -424,7 +424,8 @@ def write_metrics_json(path: str | Path, result: SceneTaskResult | None, classes
             "text_embedding": "models/text_encoder.onnx embedding of the prompt (unit norm, 384-d)",
             "phi": f"{FH}x{FW} feature map flattened row-major (+ learned positional embedding), then one language token",
             "mask_logits": "target segmentation logits, > 0 = target pixel",
-            "xy": "placement position x, y in metres",
+            "level_logits": "bottom, middle, top",
+            "face_logits": "front, back, left, right",
         },
         "classes": classes,
     }

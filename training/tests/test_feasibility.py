@@ -10,8 +10,8 @@ import torch
 
 from reorient_train.data import open_dataset
 from reorient_train.feasibility import (EXPORT_BATCH, INPUT_NAMES, OUTPUT_NAMES, FeasibilityNet, TrainConfig,
-                                        check_onnx, export_onnx, full_inputs, model_tensors, split_by_scene,
-                                        train_model, write_model_json)
+                                        check_onnx, export_onnx, export_paths, full_inputs, head_inputs,
+                                        model_tensors, split_by_scene, train_model, write_model_json)
 
 
 def _quiet(_msg):
@@ -75,18 +75,24 @@ def test_onnx_score_and_grad_match_torch(trained_m1, tmp_path):
     path = tmp_path / "m1.onnx"
     method = export_onnx(res.model, path, log=_quiet)
     assert method == "make_fx(grad_and_value)"
-    assert not (tmp_path / "m1.onnx.data").exists()  # weights inside the file
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m1.onnx", "m1_encoder.onnx", "m1_score.onnx"]
+    assert export_paths(path)["encoder"] == tmp_path / "m1_encoder.onnx"
 
-    model = onnx.load(str(path))
-    assert [i.name for i in model.graph.input] == INPUT_NAMES
-    assert [o.name for o in model.graph.output] == OUTPUT_NAMES
-    dims = {v.name: [d.dim_value for d in v.type.tensor_type.shape.dim] for v in [*model.graph.input, *model.graph.output]}
-    assert dims == {"heightmap": [40, 1, 128, 128], "class_onehot": [40, 12], "object_pose": [40, 7],
-                    "grasp": [40, 6], "q": [40, 7], "score": [40], "grad_q": [40, 7]}
+    def dims(p):
+        model = onnx.load(str(p))
+        return {v.name: [d.dim_value or d.dim_param for d in v.type.tensor_type.shape.dim]
+                for v in [*model.graph.input, *model.graph.output]}
+
+    assert dims(path) == {"feature": [40, 64], "class_onehot": [40, 12], "object_pose": [40, 7],
+                          "grasp": [40, 6], "q": [40, 7], "score": [40], "grad_q": [40, 7]}
+    assert dims(tmp_path / "m1_encoder.onnx") == {"heightmap": [1, 1, 128, 128], "feature": [1, 64]}
+    score_dims = dims(tmp_path / "m1_score.onnx")
+    assert all(isinstance(v[0], str) for v in score_dims.values())  # any batch size
 
     inputs = _real_batch(ds, "m1")
+    head = head_inputs(res.model, inputs)
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    score_o, grad_o = sess.run(OUTPUT_NAMES, {n: x.numpy() for n, x in zip(INPUT_NAMES, inputs)})
+    score_o, grad_o = sess.run(OUTPUT_NAMES, {n: x.numpy() for n, x in zip(INPUT_NAMES, head)})
 
     q = inputs[4].clone().requires_grad_(True)
     s = torch.sigmoid(res.model(*inputs[:4], q))
@@ -99,11 +105,16 @@ def test_onnx_score_and_grad_match_torch(trained_m1, tmp_path):
     # a per-row gradient: changing one row's q leaves the others' gradients alone
     check = check_onnx(res.model, path, inputs)
     assert check["max_abs_score_diff"] < 1e-4 and check["max_rel_grad_diff"] < 1e-4
+    assert check["max_abs_feature_diff"] < 1e-4 and check["max_abs_score_only_diff"] < 1e-4
+    # the score-only graph at another batch size
+    sess_s = ort.InferenceSession(str(tmp_path / "m1_score.onnx"), providers=["CPUExecutionProvider"])
+    (s7,) = sess_s.run(["score"], {n: x[:7].numpy() for n, x in zip(INPUT_NAMES, head)})
+    np.testing.assert_allclose(s7, s.detach().numpy()[:7], atol=1e-4, rtol=0)
 
     meta = write_model_json(tmp_path / "m1.json", "m1", res, ds.classes, method, None, check=check)
     doc = json.loads((tmp_path / "m1.json").read_text())
     assert doc == json.loads(json.dumps(meta))
-    assert [i["name"] for i in doc["inputs"]] == INPUT_NAMES and "f1" in doc["validation"]
+    assert [i["name"] for i in doc["graphs"]["m1.onnx"]["inputs"]] == INPUT_NAMES and "f1" in doc["validation"]
 
 
 def test_finite_difference_fallback(trained_m1, tmp_path):
@@ -131,20 +142,14 @@ def test_same_seed_same_weights(tiny_dir):
     assert any(not torch.equal(a[k], c[k]) for k in a)
 
 
-def test_cli_all_reports_missing_models(tiny_dir, tmp_path, capsys):
+def test_cli_feasibility_writes_three_graphs(tiny_dir, tmp_path, capsys):
     from reorient_train.cli import main
 
     out = tmp_path / "models"
-    assert main(["all", "--data", str(tiny_dir), "--out", str(out), "--epochs", "1"]) == 0
-    text = capsys.readouterr().out
-    for f in ("m1.onnx", "m2.onnx", "m1.json", "m2.json"):
-        assert (out / f).is_file(), f
-    assert "NOT IMPLEMENTED" in text
-    for name in ("scene-task network", "diffusion score network"):
-        assert name in text
-    # The text encoder is frozen and exported by its own command, not by `all`.
-    assert "reorient-train text-encoder" in text
-    assert not any(p.name.startswith(("scene", "score", "text")) for p in out.iterdir())
+    assert main(["feasibility", "--data", str(tiny_dir), "--out", str(out), "--epochs", "1", "--models", "m2"]) == 0
+    assert "summary" in capsys.readouterr().out
+    assert sorted(p.name for p in out.iterdir()) == ["m2.history.json", "m2.json", "m2.onnx", "m2.pt",
+                                                     "m2_encoder.onnx", "m2_score.onnx"]
 
 
 def test_cli_bad_data(tmp_path, capsys):

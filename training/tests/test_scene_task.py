@@ -108,5 +108,5 @@ def test_cli_scene_task(tiny_dir, tmp_path):
     assert doc["n_train"] == 1 and doc["n_val"] == 1
     assert max(doc["onnx_check_max_abs_diff"].values()) < 1e-4
     assert set(doc["validation"]["all"]) >= {"class_accuracy", "mask_pixel_error", "level_accuracy",
-                                             "face_accuracy", "xy_error_m"}
+                                             "face_accuracy", "height_error_m", "yaw_error_rad"}
     assert (out / "scene_task.onnx").is_file() and (out / "text_embeddings.npy").is_file()
