@@ -95,7 +95,14 @@ def run_text_encoder(args) -> int:
 
 
 def _command() -> str:
-    return "reorient-train " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("reorient-train") else ""
+    """This run's command line, with the data and output paths as placeholders (no machine paths)."""
+    if not sys.argv[0].endswith("reorient-train"):
+        return ""
+    args, out = sys.argv[1:], []
+    for i, a in enumerate(args):
+        prev = args[i - 1] if i else ""
+        out.append("DATA" if prev == "--data" else "models/" if prev == "--out" else a)
+    return "reorient-train " + " ".join(out)
 
 
 def _stamp(json_path: Path, **extra) -> None:
@@ -233,8 +240,20 @@ def run_sampler(args) -> int:
 
 
 def run_manifest(args) -> int:
+    from .data import open_dataset
+    from .diffusion import scene_split
+    from .fixtures import write_scene_task_fixture, write_text_fixture
     from .manifest import write_manifest
+    from .scene_task import sentence_embeddings
 
+    ds = open_dataset(args.data)
+    enc = _encoder(args.out)
+    write_text_fixture(enc, args.out / "fixtures" / "text_encoder.json")
+    emb = sentence_embeddings(ds, args.out, encoder=enc, log=lambda s: print(s, flush=True))
+    _, val = scene_split(ds, 0.1)
+    scene = int(val[0]) if len(val) else 0
+    write_scene_task_fixture(ds, scene, emb[scene], args.out / "scene_task.onnx",
+                             args.out / "fixtures" / "scene_task.npz")
     path = write_manifest(args.out, args.data, Path(__file__).resolve().parents[2])
     print(f"manifest written to {path}", flush=True)
     return 0

@@ -233,11 +233,12 @@ def write_fixture(models: OnnxModels, req: Request, cfg: SamplerConfig, seed: in
         "eta1": req.eta1.astype(np.float32), "eta2": req.eta2.astype(np.float32),
         "x_init": x_init, "z": z, "x_steps": np.stack(trace),
         "poses": r.poses, "m1": r.m1, "m2": r.m2, "order": r.order.astype(np.int32),
+        # float32: the Rust npz reader takes u1 / i4 / u8 / f4
         "config": np.asarray([cfg.steps, cfg.samples, cfg.keep, cfg.w_c, cfg.w1, cfg.w2, cfg.sigma_g,
-                              float(cfg.guidance)], np.float64),
+                              float(cfg.guidance)], np.float32),
     }
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez(path, **arrays)
+    np.savez_compressed(path, **arrays)
     return {"file": path.name, "config": asdict(cfg), "seed": seed,
             "config_array": "steps, samples, keep, w_c, w1, w2, sigma_g, guidance"}

@@ -1,0 +1,190 @@
+//! `models/manifest.toml`, written by `reorient-train manifest`.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use sha2::{Digest, Sha256};
+
+use crate::ModelError;
+
+/// The manifest schema this code reads.
+pub const MANIFEST_SCHEMA: u32 = 1;
+
+/// One input or output: name, shape (-1 = any size), element type.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+pub struct TensorSpec {
+    pub name: String,
+    pub shape: Vec<i64>,
+    pub dtype: String,
+}
+
+/// One ONNX file.
+#[derive(Debug, Clone, Deserialize)]
+pub struct ModelEntry {
+    pub name: String,
+    pub file: String,
+    pub sha256: String,
+    pub bytes: u64,
+    pub metadata: String,
+    #[serde(default)]
+    pub command: Option<String>,
+    pub inputs: Vec<TensorSpec>,
+    pub outputs: Vec<TensorSpec>,
+}
+
+#[derive(Debug, Deserialize)]
+struct Document {
+    schema: u32,
+    training_commit: String,
+    #[serde(default)]
+    dataset: Option<toml::Table>,
+    model: Vec<ModelEntry>,
+    #[serde(default)]
+    metrics: Option<toml::Table>,
+}
+
+/// The parsed manifest and the directory its files live in.
+#[derive(Debug)]
+pub struct Manifest {
+    pub dir: PathBuf,
+    pub path: PathBuf,
+    pub training_commit: String,
+    pub dataset: toml::Table,
+    pub models: Vec<ModelEntry>,
+    pub metrics: toml::Table,
+}
+
+impl Manifest {
+    /// Reads `dir/manifest.toml`. Syntax errors name the line and column.
+    pub fn load(dir: &Path) -> Result<Self, ModelError> {
+        let path = dir.join("manifest.toml");
+        let text =
+            std::fs::read_to_string(&path).map_err(|source| ModelError::Io { path: path.clone(), source })?;
+        Self::parse(dir, &path, &text)
+    }
+
+    fn parse(dir: &Path, path: &Path, text: &str) -> Result<Self, ModelError> {
+        let err = |message: String| ModelError::Manifest { path: path.to_path_buf(), message };
+        let doc: Document = toml::from_str(text).map_err(|e| err(e.to_string().trim_end().to_string()))?;
+        if doc.schema != MANIFEST_SCHEMA {
+            return Err(err(format!("schema {} (this build reads schema {MANIFEST_SCHEMA})", doc.schema)));
+        }
+        for (i, m) in doc.model.iter().enumerate() {
+            if doc.model[..i].iter().any(|o| o.name == m.name) {
+                return Err(err(format!("model {:?} listed twice", m.name)));
+            }
+        }
+        Ok(Manifest {
+            dir: dir.to_path_buf(),
+            path: path.to_path_buf(),
+            training_commit: doc.training_commit,
+            dataset: doc.dataset.unwrap_or_default(),
+            models: doc.model,
+            metrics: doc.metrics.unwrap_or_default(),
+        })
+    }
+
+    /// The entry called `name`.
+    pub fn entry(&self, name: &str) -> Result<&ModelEntry, ModelError> {
+        self.models.iter().find(|m| m.name == name).ok_or_else(|| ModelError::Manifest {
+            path: self.path.clone(),
+            message: format!(
+                "no model {name:?} (listed: {})",
+                self.models.iter().map(|m| m.name.as_str()).collect::<Vec<_>>().join(", ")
+            ),
+        })
+    }
+
+    /// The file of `entry`, checked to exist and to have the manifest's size and hash.
+    pub fn verified_file(&self, entry: &ModelEntry) -> Result<PathBuf, ModelError> {
+        let path = self.dir.join(&entry.file);
+        let bytes = match std::fs::read(&path) {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Err(ModelError::FileMissing {
+                    path,
+                    manifest: self.path.clone(),
+                    name: entry.name.clone(),
+                });
+            }
+            Err(source) => return Err(ModelError::Io { path, source }),
+        };
+        let actual = hex(&Sha256::digest(&bytes));
+        if actual != entry.sha256 || bytes.len() as u64 != entry.bytes {
+            return Err(ModelError::HashMismatch { path, expected: entry.sha256.clone(), actual });
+        }
+        Ok(path)
+    }
+
+    /// Metadata JSON of a model (e.g. `diffusion.json`), read from the manifest's directory.
+    pub fn metadata(&self, entry: &ModelEntry) -> Result<serde_json::Value, ModelError> {
+        let path = self.dir.join(&entry.metadata);
+        let text =
+            std::fs::read_to_string(&path).map_err(|source| ModelError::Io { path: path.clone(), source })?;
+        serde_json::from_str(&text).map_err(|e| ModelError::Manifest { path, message: e.to_string() })
+    }
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+schema = 1
+training_commit = "abc"
+[[model]]
+name = "m1"
+file = "m1.onnx"
+sha256 = "00"
+bytes = 1
+metadata = "m1.json"
+inputs = [{ name = "q", shape = [40, 7], dtype = "float32" }]
+outputs = [{ name = "score", shape = [-1], dtype = "float32" }]
+"#;
+
+    #[test]
+    fn parses_and_finds_entries() {
+        let m = Manifest::parse(Path::new("."), Path::new("manifest.toml"), GOOD).expect("parses");
+        let e = m.entry("m1").expect("listed");
+        assert_eq!(e.inputs[0].shape, vec![40, 7]);
+        assert_eq!(e.outputs[0].shape, vec![-1]);
+        let err = m.entry("m3").expect_err("not listed").to_string();
+        assert!(err.contains("no model \"m3\"") && err.contains("m1"), "{err}");
+    }
+
+    #[test]
+    fn syntax_errors_name_the_line() {
+        let bad = GOOD.replace("bytes = 1", "bytes = one");
+        let err =
+            Manifest::parse(Path::new("."), Path::new("manifest.toml"), &bad).expect_err("bad").to_string();
+        assert!(err.contains("manifest.toml") && err.contains("line 8"), "{err}");
+    }
+
+    #[test]
+    fn wrong_schema_and_duplicates_are_errors() {
+        let v2 = GOOD.replace("schema = 1", "schema = 2");
+        let err = Manifest::parse(Path::new("."), Path::new("m.toml"), &v2).expect_err("schema").to_string();
+        assert!(err.contains("schema 2"), "{err}");
+        let dup = format!("{GOOD}{}", &GOOD[GOOD.find("[[model]]").unwrap_or(0)..]);
+        let err = Manifest::parse(Path::new("."), Path::new("m.toml"), &dup).expect_err("dup").to_string();
+        assert!(err.contains("listed twice"), "{err}");
+    }
+
+    #[test]
+    fn missing_file_and_hash_mismatch() {
+        let dir = std::env::temp_dir().join(format!("reorient-manifest-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("tmp dir");
+        let m = Manifest::parse(&dir, &dir.join("manifest.toml"), GOOD).expect("parses");
+        let e = m.entry("m1").expect("listed");
+        let err = m.verified_file(e).expect_err("missing").to_string();
+        assert!(err.contains("m1.onnx: missing"), "{err}");
+        std::fs::write(dir.join("m1.onnx"), b"x").expect("write");
+        let err = m.verified_file(e).expect_err("hash").to_string();
+        assert!(err.contains("sha256") && err.contains("does not match"), "{err}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

@@ -1,0 +1,192 @@
+//! Rust against Python on the committed models: the fixtures in `models/fixtures/` hold inputs
+//! and the outputs of the Python side (`reorient-train manifest` / `sampler` write them).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use dataset::Array;
+use models::sampler::{Noise, Request, SamplerConfig, SamplerModels, sample};
+use models::{Feasibility, FeasibilityInput, Input, Manifest, SceneTask, ScoreModel, Signature, TextEncoder};
+
+fn models_dir() -> PathBuf {
+    std::env::var_os("REORIENT_MODELS_DIR").map(PathBuf::from).unwrap_or_else(models::default_models_dir)
+}
+
+fn manifest() -> Manifest {
+    Manifest::load(&models_dir()).expect("models/manifest.toml loads")
+}
+
+fn npz(name: &str) -> BTreeMap<String, Array> {
+    dataset::read_npz(&models_dir().join("fixtures").join(name)).expect("fixture reads")
+}
+
+fn f32s(a: &BTreeMap<String, Array>, key: &str) -> Vec<f32> {
+    a.get(key).and_then(|v| v.as_f32()).unwrap_or_else(|| panic!("fixture array {key} (f32)"))
+}
+
+fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
+    assert_eq!(a.len(), b.len());
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+}
+
+#[test]
+fn text_embeddings_match_python() {
+    let m = manifest();
+    let mut enc = TextEncoder::open(&m, 1).expect("text encoder opens");
+    let path = models_dir().join("fixtures/text_encoder.json");
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).expect("fixture")).expect("json");
+    let sentences = doc["sentences"].as_array().expect("sentences");
+    assert!(sentences.len() >= 3);
+    for (i, s) in sentences.iter().enumerate() {
+        let s = s.as_str().expect("string");
+        let ids: Vec<i64> =
+            doc["ids"][i].as_array().expect("ids").iter().map(|v| v.as_i64().expect("id")).collect();
+        assert_eq!(enc.tokenize(s).expect("tokenizes"), ids, "token ids of {s:?}");
+        let want: Vec<f32> = doc["embeddings"][i]
+            .as_array()
+            .expect("row")
+            .iter()
+            .map(|v| v.as_f64().expect("f") as f32)
+            .collect();
+        let got = enc.embed(s).expect("embeds");
+        let d = max_abs_diff(&got, &want);
+        assert!(d < 1e-4, "embedding of {s:?} differs by {d}");
+    }
+}
+
+#[test]
+fn scene_task_outputs_match_python() {
+    let m = manifest();
+    let mut st = SceneTask::open(&m, 1).expect("scene-task opens");
+    let fx = npz("scene_task.npz");
+    let rgb = fx["rgb"].data.clone();
+    let out = st.run(&rgb, &f32s(&fx, "depth"), &f32s(&fx, "embedding")).expect("runs");
+    for (name, got) in [
+        ("phi", &out.phi),
+        ("mask_logits", &out.mask_logits),
+        ("class_logits", &out.class_logits),
+        ("level_logits", &out.level_logits),
+        ("face_logits", &out.face_logits),
+    ] {
+        let d = max_abs_diff(got, &f32s(&fx, name));
+        assert!(d < 1e-4, "{name} differs from Python by {d}");
+    }
+}
+
+fn rows<const N: usize>(v: &[f32]) -> Vec<[f32; N]> {
+    v.chunks_exact(N).map(|c| std::array::from_fn(|j| c[j])).collect()
+}
+
+#[test]
+fn sampler_matches_the_python_reference_on_fixed_noise() {
+    let m = manifest();
+    let mut diffusion = ScoreModel::open(&m, 1).expect("diffusion opens");
+    let mut m1 = Feasibility::open(&m, "m1", 1).expect("m1 opens");
+    let mut m2 = Feasibility::open(&m, "m2", 1).expect("m2 opens");
+    let fx = npz("sampler.npz");
+    let c = f32s(&fx, "config");
+    let cfg = SamplerConfig {
+        steps: c[0] as usize,
+        samples: c[1] as usize,
+        keep: c[2] as usize,
+        w_c: f64::from(c[3]),
+        w1: f64::from(c[4]),
+        w2: f64::from(c[5]),
+        sigma_g: f64::from(c[6]),
+        guidance: c[7] > 0.5,
+    };
+    let heightmap = f32s(&fx, "heightmap");
+    let class_index = fx["class_index"].data[0] as usize;
+    let object_pose: [f32; 7] = rows::<7>(&f32s(&fx, "object_pose"))[0];
+    let in1 = FeasibilityInput { feature: m1.encode(&heightmap).expect("encodes"), class_index, object_pose };
+    let in2 = FeasibilityInput { feature: m2.encode(&heightmap).expect("encodes"), class_index, object_pose };
+    let to64 = |v: Vec<[f32; 7]>| v.into_iter().map(|r| r.map(f64::from)).collect::<Vec<_>>();
+    let x_init = to64(rows::<7>(&f32s(&fx, "x_init")));
+    let z_all = to64(rows::<7>(&f32s(&fx, "z")));
+    let noise = Noise { x_init, z: z_all.chunks(cfg.samples).map(|c| c.to_vec()).collect() };
+    let eta1 = rows::<6>(&f32s(&fx, "eta1"));
+    let eta2 = rows::<6>(&f32s(&fx, "eta2"));
+    let phi = f32s(&fx, "phi");
+    let req = Request { phi: &phi, m1: &in1, m2: &in2, eta1: &eta1, eta2: &eta2 };
+    let mut sm = SamplerModels { diffusion: &mut diffusion, m1: &mut m1, m2: &mut m2 };
+    let got = sample(&mut sm, &req, &cfg, &noise).expect("samples");
+    let want_steps = f32s(&fx, "x_steps");
+    let got_steps: Vec<f32> = got.trace.iter().flatten().flatten().map(|&v| v as f32).collect();
+    let d_steps = max_abs_diff(&got_steps, &want_steps);
+    let got_poses: Vec<f32> = got.poses.iter().flatten().copied().collect();
+    let d_poses = max_abs_diff(&got_poses, &f32s(&fx, "poses"));
+    assert!(d_steps < 1e-4 && d_poses < 1e-4, "x per step differs by {d_steps}, poses by {d_poses}");
+    assert!(max_abs_diff(&got.m1, &f32s(&fx, "m1")) < 1e-4 && max_abs_diff(&got.m2, &f32s(&fx, "m2")) < 1e-4);
+    let order: Vec<usize> = fx["order"]
+        .data
+        .chunks_exact(4)
+        .map(|b| i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
+        .collect();
+    assert_eq!(got.order, order);
+    // same noise, same samples, bit for bit
+    let again = sample(&mut sm, &req, &cfg, &noise).expect("samples");
+    assert_eq!(again.poses, got.poses);
+}
+
+#[test]
+fn wrong_input_shape_is_an_error_naming_the_file() {
+    let m = manifest();
+    let mut f = Feasibility::open(&m, "m1", 1).expect("opens");
+    let err = f.encode(&[0.0; 100]).expect_err("wrong size").to_string();
+    assert!(err.contains("heightmap of 100 cells"), "{err}");
+    let sig = Signature { inputs: &[("heightmap", &[1, 1, 128, 128])], outputs: &[("feature", &[1, 64])] };
+    let mut g = models::Graph::open(&m, "m1_encoder", &sig, 1).expect("opens");
+    let err = g.run(&[Input::F32(vec![1, 1, 64, 64], &[0.0; 64 * 64])]).expect_err("shape").to_string();
+    assert!(err.contains("m1_encoder.onnx") && err.contains("[1, 1, 64, 64]"), "{err}");
+}
+
+/// A copy of the manifest directory's `m1_encoder` with the manifest edited by `edit`.
+fn edited_copy(tag: &str, edit: impl Fn(&str) -> String) -> PathBuf {
+    let src = models_dir();
+    let dir = std::env::temp_dir().join(format!("reorient-models-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    for f in ["m1_encoder.onnx", "m1.json"] {
+        std::fs::copy(src.join(f), dir.join(f)).expect("copy");
+    }
+    let text = std::fs::read_to_string(src.join("manifest.toml")).expect("manifest");
+    std::fs::write(dir.join("manifest.toml"), edit(&text)).expect("write");
+    dir
+}
+
+fn open_encoder(dir: &Path) -> Result<models::Graph, models::ModelError> {
+    let m = Manifest::load(dir)?;
+    let sig = Signature { inputs: &[("heightmap", &[1, 1, 128, 128])], outputs: &[("feature", &[1, 64])] };
+    models::Graph::open(&m, "m1_encoder", &sig, 1)
+}
+
+#[test]
+fn missing_file_hash_mismatch_and_signature_mismatch_are_clear_errors() {
+    // missing: scene_task.onnx is listed but not copied
+    let dir = edited_copy("missing", |t| t.to_string());
+    let m = Manifest::load(&dir).expect("loads");
+    let err = SceneTask::open(&m, 1).err().expect("missing file").to_string();
+    assert!(err.contains("scene_task.onnx: missing"), "{err}");
+    // a changed byte
+    let path = dir.join("m1_encoder.onnx");
+    let mut bytes = std::fs::read(&path).expect("read");
+    let last = bytes.len() - 1;
+    bytes[last] ^= 1;
+    std::fs::write(&path, bytes).expect("write");
+    let err = open_encoder(&dir).err().expect("hash").to_string();
+    assert!(err.contains("m1_encoder.onnx") && err.contains("does not match"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+
+    // the manifest says another shape than the code feeds
+    let dir = edited_copy("shape", |t| {
+        let at = t.find("name = \"m1_encoder\"").expect("entry");
+        let (head, tail) = t.split_at(at);
+        format!("{head}{}", tail.replacen("shape = [1, 1, 128, 128]", "shape = [1, 1, 64, 64]", 1))
+    });
+    let err = open_encoder(&dir).err().expect("signature").to_string();
+    assert!(
+        err.contains("m1_encoder.onnx") && err.contains("heightmap") && err.contains("[1, 1, 64, 64]"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
