@@ -24,6 +24,38 @@ pub enum Command {
     Episode(EpisodeArgs),
     /// Generate training data: scenes, observations and labelled reorientation candidates.
     Datagen(DatagenArgs),
+    /// Run perception alone (text encoder + scene-task network) on a scene's camera frame.
+    Perceive(PerceiveArgs),
+}
+
+/// Where the learned models are and how many threads each ONNX Runtime session gets.
+#[derive(Debug, Args)]
+pub struct ModelArgs {
+    /// Models directory with `manifest.toml` (default: the repository's `models/`, or
+    /// `$REORIENT_MODELS_DIR`).
+    #[arg(long)]
+    pub models: Option<PathBuf>,
+    /// Intra-op threads per ONNX Runtime session.
+    #[arg(long, default_value_t = 1)]
+    pub model_threads: usize,
+}
+
+/// `reorient perceive`.
+#[derive(Debug, Args)]
+pub struct PerceiveArgs {
+    #[command(flatten)]
+    pub world: WorldArgs,
+    /// Which of the scene's tasks supplies the sentence.
+    #[arg(long, default_value_t = 0)]
+    pub task_index: usize,
+    /// A sentence to use instead of the task's.
+    #[arg(long)]
+    pub prompt: Option<String>,
+    #[command(flatten)]
+    pub models: ModelArgs,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Which scene and which object models.
@@ -52,9 +84,11 @@ pub struct RenderArgs {
     /// Also run the task (see `reorient episode`) and draw what it did.
     #[arg(long)]
     pub episode: bool,
-    /// Planner for `--episode`: random or search.
+    /// Planner for `--episode`: random, search, reorientdiff, reorientdiff-noguide, reorientbot.
     #[arg(long, default_value = "search")]
     pub planner: String,
+    #[command(flatten)]
+    pub models: ModelArgs,
     /// Episode seed for `--episode`.
     #[arg(long, default_value_t = 0)]
     pub episode_seed: u64,
@@ -78,9 +112,11 @@ pub struct EpisodeArgs {
     /// Which of the scene's tasks to run.
     #[arg(long, default_value_t = 0)]
     pub task_index: usize,
-    /// Reorientation planner: random or search.
+    /// Reorientation planner: random, search, reorientdiff, reorientdiff-noguide, reorientbot.
     #[arg(long, default_value = "search")]
     pub planner: String,
+    #[command(flatten)]
+    pub models: ModelArgs,
     /// Episode seed (grasp draws, IK restarts, RRT, the planner's choices); with the scene seed
     /// and the task index it determines the episode.
     #[arg(long, default_value_t = 0)]

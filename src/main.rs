@@ -12,6 +12,7 @@ fn main() -> std::process::ExitCode {
         cli::Command::Scene(args) => command::scene::run(&args),
         cli::Command::Episode(args) => command::episode::run(&args),
         cli::Command::Datagen(args) => command::datagen::run(&args),
+        cli::Command::Perceive(args) => command::perceive::run(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -5,7 +5,7 @@ use anyhow::Context;
 use crate::cli::EpisodeArgs;
 
 pub fn run(args: &EpisodeArgs) -> anyhow::Result<()> {
-    let mut planner = episode::planner_by_name(&args.planner)?;
+    let mut planner = super::planner(&args.planner, &args.models)?;
     let catalogue = super::catalogue(&args.world)?;
     let scene = super::scene(&args.world, &catalogue)?;
     let outcome =
@@ -15,8 +15,21 @@ pub fn run(args: &EpisodeArgs) -> anyhow::Result<()> {
         return super::print(&format!("{}\n", serde_json::to_string_pretty(&outcome.to_json())?));
     }
     let task = scene.task(args.task_index)?;
+    let stages = outcome
+        .stages
+        .map(|s| {
+            format!(
+                " (perception {:.0}, grasps {:.0}, sampling {:.0}, motion planning {:.0})",
+                s.perception_ms,
+                s.grasps_ms,
+                s.sampling_ms,
+                outcome.times.ik_ms + outcome.times.rrt_ms
+            )
+        })
+        .unwrap_or_default();
+    let note = outcome.planner_note.as_ref().map(|n| format!("\n  planner: {n}")).unwrap_or_default();
     super::print(&format!(
-        "scene {} task {} \"{}\": {} ({}{}), planning {} ms, total {:.0} ms\n",
+        "scene {} task {} \"{}\": {} ({}{}), planning {} ms{stages}, total {:.0} ms{note}\n",
         outcome.seed,
         outcome.task_index,
         task.prompt,

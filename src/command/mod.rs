@@ -2,13 +2,37 @@
 
 pub mod datagen;
 pub mod episode;
+pub mod perceive;
 pub mod render;
 pub mod scene;
 
 use anyhow::Context;
 use world::Catalogue;
 
-use crate::cli::WorldArgs;
+use crate::cli::{ModelArgs, WorldArgs};
+
+/// Every planner name the tool accepts.
+pub const PLANNER_NAMES: &str = "random, search, reorientdiff, reorientdiff-noguide, reorientbot";
+
+/// The models directory: `--models`, else `$REORIENT_MODELS_DIR`, else the repository's.
+pub fn models_dir(args: &ModelArgs) -> std::path::PathBuf {
+    args.models
+        .clone()
+        .or_else(|| std::env::var_os("REORIENT_MODELS_DIR").map(Into::into))
+        .unwrap_or_else(models::default_models_dir)
+}
+
+/// The planner called `name`; the learned ones load their models.
+pub fn planner(name: &str, args: &ModelArgs) -> anyhow::Result<Box<dyn ::episode::Planner>> {
+    if let Some(kind) = planner::Kind::by_name(name) {
+        let dir = models_dir(args);
+        let p = planner::LearnedPlanner::open(kind, &dir, args.model_threads)
+            .with_context(|| format!("loading the models of planner {name} from {}", dir.display()))?;
+        return Ok(Box::new(p));
+    }
+    ::episode::planner_by_name(name)
+        .map_err(|_| anyhow::anyhow!("unknown planner {name:?}; planners: {PLANNER_NAMES}"))
+}
 
 /// The object models the arguments ask for: built-in, or with real YCB meshes.
 pub fn catalogue(args: &WorldArgs) -> anyhow::Result<Catalogue> {

@@ -24,6 +24,8 @@ pub enum Failure {
     WrongFacing,
     /// The object did not end at the placement target.
     NotPlaced,
+    /// The planner proposed no reorientation pose (e.g. perception found no target).
+    NoCandidate,
 }
 
 impl Failure {
@@ -39,6 +41,7 @@ impl Failure {
             Failure::LeftTable => "left_table",
             Failure::WrongFacing => "wrong_facing",
             Failure::NotPlaced => "not_placed",
+            Failure::NoCandidate => "no_candidate",
         }
     }
 }

@@ -27,6 +27,17 @@ pub struct PlanContext<'a> {
     pub task: &'a Task,
 }
 
+/// Where a learned planner's proposal time went, ms.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageTimes {
+    /// Heightmap, text encoder, scene-task network, pose estimate.
+    pub perception_ms: f64,
+    /// Pick and place grasps.
+    pub grasps_ms: f64,
+    /// Diffusion sampling or grid scoring.
+    pub sampling_ms: f64,
+}
+
 /// A source of reorientation poses.
 pub trait Planner {
     /// The name used on the command line and in tables.
@@ -42,6 +53,14 @@ pub trait Planner {
     /// Whether a failed execution resets the world and moves on to the next candidate.
     fn resets(&self) -> bool {
         false
+    }
+    /// Time split of the last `propose` (learned planners).
+    fn stages(&self) -> Option<StageTimes> {
+        None
+    }
+    /// Why the last `propose` returned nothing, or other news worth reporting.
+    fn note(&self) -> Option<String> {
+        None
     }
 }
 

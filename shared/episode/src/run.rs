@@ -32,7 +32,7 @@ use crate::execute::{ExecError, Executor};
 use crate::failure::Failure;
 use crate::metrics::{AUC_SUCCESS, FACING_TOLERANCE_DEG, facing_error_deg, model_points, pose_auc};
 use crate::motion::{Motion, Plan, PlanningTimes};
-use crate::planner::{PlanContext, Planner};
+use crate::planner::{PlanContext, Planner, StageTimes};
 use crate::scene_world::{PILE_BASE, attached, collision_world};
 
 /// Rotations about the approach tried for a hold.
@@ -83,6 +83,10 @@ pub struct Outcome {
     pub final_pose: Option<Pose>,
     /// Target placement.
     pub placement: Pose,
+    /// A learned planner's time split (perception, grasps, sampling).
+    pub stages: Option<StageTimes>,
+    /// The planner's note (e.g. why it proposed nothing).
+    pub planner_note: Option<String>,
 }
 
 impl Outcome {
@@ -113,6 +117,11 @@ impl Outcome {
             "settled_pose": self.settled_pose.as_ref().map(pose_json),
             "final_pose": self.final_pose.as_ref().map(pose_json),
             "placement": pose_json(&self.placement),
+            "perception_ms": self.stages.map(|s| s.perception_ms),
+            "grasps_ms": self.stages.map(|s| s.grasps_ms),
+            "sampling_ms": self.stages.map(|s| s.sampling_ms),
+            "motion_planning_ms": self.times.ik_ms + self.times.rrt_ms,
+            "planner_note": self.planner_note,
         })
     }
 }
@@ -195,6 +204,8 @@ impl Outcome {
             settled_pose: None,
             final_pose: None,
             placement,
+            stages: None,
+            planner_note: None,
         }
     }
 }
@@ -255,7 +266,9 @@ impl<'a> Episode<'a> {
         out.needs_reorientation = true;
         let ctx = PlanContext { catalogue: self.catalogue, scene: self.scene, task: self.task };
         let candidates = planner.propose(&ctx, &mut self.rng);
-        let mut last = Failure::NoPath;
+        out.stages = planner.stages();
+        out.planner_note = planner.note();
+        let mut last = if candidates.is_empty() { Failure::NoCandidate } else { Failure::NoPath };
         for pose in candidates.into_iter().take(planner.budget()) {
             out.candidates_tried += 1;
             if planner.prefilter() && !self.feasible(&picks, &places, &object, &pose, &without) {

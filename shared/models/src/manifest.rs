@@ -59,7 +59,7 @@ impl Manifest {
     pub fn load(dir: &Path) -> Result<Self, ModelError> {
         let path = dir.join("manifest.toml");
         let text =
-            std::fs::read_to_string(&path).map_err(|source| ModelError::Io { path: path.clone(), source })?;
+            std::fs::read_to_string(&path).map_err(|error| ModelError::Io { path: path.clone(), error })?;
         Self::parse(dir, &path, &text)
     }
 
@@ -107,7 +107,7 @@ impl Manifest {
                     name: entry.name.clone(),
                 });
             }
-            Err(source) => return Err(ModelError::Io { path, source }),
+            Err(error) => return Err(ModelError::Io { path, error }),
         };
         let actual = hex(&Sha256::digest(&bytes));
         if actual != entry.sha256 || bytes.len() as u64 != entry.bytes {
@@ -120,7 +120,7 @@ impl Manifest {
     pub fn metadata(&self, entry: &ModelEntry) -> Result<serde_json::Value, ModelError> {
         let path = self.dir.join(&entry.metadata);
         let text =
-            std::fs::read_to_string(&path).map_err(|source| ModelError::Io { path: path.clone(), source })?;
+            std::fs::read_to_string(&path).map_err(|error| ModelError::Io { path: path.clone(), error })?;
         serde_json::from_str(&text).map_err(|e| ModelError::Manifest { path, message: e.to_string() })
     }
 }

@@ -1,0 +1,29 @@
+//! The learned planners behind `episode::Planner`, and the perception they start from.
+//!
+//! - `reorientdiff`: perception -> grasps -> guided diffusion sampling (40 drawn, 10 kept,
+//!   ranked by M1 * M2) -> the episode plans the motions of the ranked poses in order.
+//! - `reorientdiff-noguide`: the same sampler without feasibility guidance (the paper's ablation).
+//! - `reorientbot`: ReorientBot's rejection sampling: the full candidate grid scored with M1 and
+//!   M2, best first.
+//!
+//! What the planners see is what a robot sees: the camera frame, the prompt and the shelf map.
+//! The target's pile pose comes from the `pose` crate's estimate on the predicted mask, not from
+//! the simulator. The episode's executor (the stand-in for the real robot and world) still plans
+//! and executes the motions with the simulator's poses.
+
+mod perception;
+
+pub use perception::{MIN_CONFIDENCE, MIN_MASK_PIXELS, Perceived, Perceiver, named_classes};
+
+/// Why perception or a planner could not run (not "no target": that is a result).
+#[derive(Debug, thiserror::Error)]
+pub enum PlannerError {
+    #[error(transparent)]
+    Model(#[from] models::ModelError),
+    #[error("{0}")]
+    Input(String),
+}
+
+mod learned;
+
+pub use learned::{Kind, LearnedPlanner, Proposal, REORIENTBOT_BUDGET};

@@ -1,0 +1,182 @@
+//! Perception: an RGB-D frame and a sentence -> the target, its mask, the placement, Phi.
+//!
+//! Only what a real robot has goes in: the camera frame, the prompt, and the shelf map (the
+//! shelf is a mapped fixture outside the camera's view; where an object fits on it comes from
+//! the map, not from the image). The scene-task network picks the target; it always outputs
+//! some class, so its answer is accepted only when
+//! - the prompt is not empty and names a catalogue object or a relative reference
+//!   ("heaviest", "lightest"),
+//! - an object the prompt names is the class the network picked,
+//! - the class probability is at least [`MIN_CONFIDENCE`], and
+//! - the predicted mask has at least [`MIN_MASK_PIXELS`] pixels.
+//!
+//! Otherwise the result is "no target" with the reason.
+
+use models::{ModelError, SceneTask, TextEncoder};
+use vision::{CameraModel, HeightmapGrid, heightmap_from_depth};
+use world::{Catalogue, Face, Level, ObjectClass, Shelf};
+
+use crate::PlannerError;
+
+/// Lowest softmax probability of the chosen class.
+pub const MIN_CONFIDENCE: f32 = 0.5;
+/// Fewest predicted target pixels (the smallest target, seen end-on, covers ~300).
+pub const MIN_MASK_PIXELS: usize = 50;
+
+/// Perception's answer.
+#[derive(Debug, Clone)]
+pub struct Perceived {
+    /// The target's class, or None with `reason` set.
+    pub target: Option<ObjectClass>,
+    /// Softmax probability of the predicted class.
+    pub confidence: f32,
+    /// The predicted class even when rejected (for reports).
+    pub predicted: ObjectClass,
+    pub level: Level,
+    pub face: Face,
+    /// Predicted target pixels.
+    pub mask: Vec<bool>,
+    pub mask_pixels: usize,
+    /// Phi, [301 x 64].
+    pub phi: Vec<f32>,
+    /// 128 x 128 heightmap (m above the table, NaN unobserved).
+    pub heightmap: Vec<f32>,
+    /// The placement pose on the shelf (target class, level and face, the first free spot of
+    /// the shelf map); None when there is no target or no free spot.
+    pub placement: Option<math::Pose>,
+    /// Why there is no target.
+    pub reason: Option<String>,
+}
+
+/// The text encoder and the scene-task network.
+pub struct Perceiver {
+    pub text: TextEncoder,
+    pub scene_task: SceneTask,
+}
+
+fn softmax_argmax(logits: &[f32]) -> (usize, f32) {
+    let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let exp: Vec<f32> = logits.iter().map(|l| (l - max).exp()).collect();
+    let sum: f32 = exp.iter().sum();
+    let (i, e) =
+        exp.iter().enumerate().fold((0, f32::NEG_INFINITY), |b, (i, &e)| if e > b.1 { (i, e) } else { b });
+    (i, e / sum)
+}
+
+/// Catalogue objects the sentence names (spoken names and ids, e.g. "sugar box", "004_sugar_box").
+pub fn named_classes(prompt: &str) -> Vec<ObjectClass> {
+    let text = prompt.to_ascii_lowercase().replace('_', " ");
+    ObjectClass::ALL
+        .into_iter()
+        .filter(|c| {
+            let spoken = c.spoken_name().to_ascii_lowercase();
+            let id = c.ycb_id()[4..].replace('_', " ");
+            text.contains(&spoken) || text.contains(&id)
+        })
+        .collect()
+}
+
+fn has_relative_reference(prompt: &str) -> bool {
+    let t = prompt.to_ascii_lowercase();
+    t.contains("heaviest") || t.contains("lightest")
+}
+
+impl Perceiver {
+    pub fn new(text: TextEncoder, scene_task: SceneTask) -> Self {
+        Perceiver { text, scene_task }
+    }
+
+    pub fn perceive(
+        &mut self,
+        rgb: &[u8],
+        depth: &[f32],
+        camera: &CameraModel,
+        prompt: &str,
+        shelf: &Shelf,
+        catalogue: &Catalogue,
+    ) -> Result<Perceived, PlannerError> {
+        let heightmap = heightmap_from_depth(depth, camera, &HeightmapGrid::pile())
+            .map_err(|e| PlannerError::Input(format!("heightmap: {e}")))?
+            .heights;
+        let embedding = self.text.embed(prompt)?;
+        let out = self.scene_task.run(rgb, depth, &embedding)?;
+        let (ci, confidence) = softmax_argmax(&out.class_logits);
+        let predicted = *ObjectClass::ALL.get(ci).ok_or_else(|| {
+            PlannerError::Model(ModelError::Input(format!(
+                "scene-task class index {ci} outside the catalogue"
+            )))
+        })?;
+        let level = Level::ALL[softmax_argmax(&out.level_logits).0.min(2)];
+        let face = Face::ALL[softmax_argmax(&out.face_logits).0.min(3)];
+        let mask: Vec<bool> = out.mask_logits.iter().map(|&l| l > 0.0).collect();
+        let mask_pixels = mask.iter().filter(|&&m| m).count();
+        let named = named_classes(prompt);
+        let reason = if prompt.trim().is_empty() {
+            Some("the prompt is empty".to_string())
+        } else if named.is_empty() && !has_relative_reference(prompt) {
+            Some(format!(
+                "the prompt {prompt:?} names no known object (and no heaviest / lightest reference)"
+            ))
+        } else if !named.is_empty() && !named.contains(&predicted) {
+            let names: Vec<&str> = named.iter().map(|c| c.ycb_id()).collect();
+            Some(format!(
+                "the prompt names {} but the scene-task network found {} (p = {confidence:.2}): not in view",
+                names.join(", "),
+                predicted.ycb_id()
+            ))
+        } else if confidence < MIN_CONFIDENCE {
+            Some(format!(
+                "uncertain target: {} with p = {confidence:.2} < {MIN_CONFIDENCE}",
+                predicted.ycb_id()
+            ))
+        } else if mask_pixels < MIN_MASK_PIXELS {
+            Some(format!("no visible target: {mask_pixels} mask pixels < {MIN_MASK_PIXELS}"))
+        } else {
+            None
+        };
+        let target = reason.is_none().then_some(predicted);
+        let placement = target.and_then(|c| shelf.find_placement(catalogue, c, level, face).ok());
+        let reason = match (reason, target, placement) {
+            (None, Some(c), None) => Some(format!(
+                "no free spot for {} on the {} shelf facing {}",
+                c.ycb_id(),
+                level.name(),
+                face.name()
+            )),
+            (r, _, _) => r,
+        };
+        let target = if reason.is_none() { target } else { None };
+        Ok(Perceived {
+            target,
+            confidence,
+            predicted,
+            level,
+            face,
+            mask,
+            mask_pixels,
+            phi: out.phi,
+            heightmap,
+            placement,
+            reason,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_in_prompts() {
+        assert_eq!(named_classes("Reorient the sugar box to face right"), vec![ObjectClass::SugarBox]);
+        assert!(named_classes("place the banana on the top shelf").is_empty());
+        assert!(has_relative_reference("the HEAVIEST object"));
+    }
+
+    #[test]
+    fn softmax_picks_the_largest() {
+        let (i, p) = softmax_argmax(&[0.0, 2.0, 1.0]);
+        assert_eq!(i, 1);
+        assert!((p - 0.665).abs() < 1e-3);
+    }
+}
