@@ -26,6 +26,52 @@ pub enum Command {
     Datagen(DatagenArgs),
     /// Run perception alone (text encoder + scene-task network) on a scene's camera frame.
     Perceive(PerceiveArgs),
+    /// Success rates and planning times of planners on many held-out tasks, in-process.
+    Eval(EvalArgs),
+}
+
+/// Settings of the learned samplers (ignored by the other planners).
+#[derive(Debug, Args, Clone)]
+pub struct SamplerArgs {
+    /// DDIM steps K.
+    #[arg(long, default_value_t = 20)]
+    pub steps: usize,
+    /// Classifier-free guidance weight w_c (default: the model card's choice).
+    #[arg(long)]
+    pub w_c: Option<f64>,
+    /// Feasibility guidance weight, w_1 = w_2 (default: the model card's choice).
+    #[arg(long)]
+    pub w_feas: Option<f64>,
+    /// Noise scale on the guidance term (default: the model card's choice).
+    #[arg(long)]
+    pub sigma_g: Option<f64>,
+}
+
+/// `reorient eval`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// Comma-separated planners.
+    #[arg(long, default_value = "random,reorientbot,reorientdiff-noguide,reorientdiff")]
+    pub planners: String,
+    /// Scene-task settings, balanced over target objects and faces.
+    #[arg(long, default_value_t = 120)]
+    pub tasks: usize,
+    /// Episode seeds per task (a task succeeds if any seed does).
+    #[arg(long, default_value_t = 3)]
+    pub seeds: u64,
+    /// First scene seed (held out: the committed models saw seeds below 1280).
+    #[arg(long, default_value_t = 100_000)]
+    pub seed_base: u64,
+    /// Output directory: episodes.jsonl (resumable), table.md, table.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Worker threads (default: every core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    #[command(flatten)]
+    pub models: ModelArgs,
+    #[command(flatten)]
+    pub sampler: SamplerArgs,
 }
 
 /// Where the learned models are and how many threads each ONNX Runtime session gets.
@@ -89,6 +135,8 @@ pub struct RenderArgs {
     pub planner: String,
     #[command(flatten)]
     pub models: ModelArgs,
+    #[command(flatten)]
+    pub sampler: SamplerArgs,
     /// Episode seed for `--episode`.
     #[arg(long, default_value_t = 0)]
     pub episode_seed: u64,
@@ -117,6 +165,8 @@ pub struct EpisodeArgs {
     pub planner: String,
     #[command(flatten)]
     pub models: ModelArgs,
+    #[command(flatten)]
+    pub sampler: SamplerArgs,
     /// Episode seed (grasp draws, IK restarts, RRT, the planner's choices); with the scene seed
     /// and the task index it determines the episode.
     #[arg(long, default_value_t = 0)]

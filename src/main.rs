@@ -13,6 +13,7 @@ fn main() -> std::process::ExitCode {
         cli::Command::Episode(args) => command::episode::run(&args),
         cli::Command::Datagen(args) => command::datagen::run(&args),
         cli::Command::Perceive(args) => command::perceive::run(&args),
+        cli::Command::Eval(args) => command::eval::run(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -2,6 +2,7 @@
 
 pub mod datagen;
 pub mod episode;
+pub mod eval;
 pub mod perceive;
 pub mod render;
 pub mod scene;
@@ -9,7 +10,7 @@ pub mod scene;
 use anyhow::Context;
 use world::Catalogue;
 
-use crate::cli::{ModelArgs, WorldArgs};
+use crate::cli::{ModelArgs, SamplerArgs, WorldArgs};
 
 /// Every planner name the tool accepts.
 pub const PLANNER_NAMES: &str = "random, search, reorientdiff, reorientdiff-noguide, reorientbot";
@@ -23,11 +24,27 @@ pub fn models_dir(args: &ModelArgs) -> std::path::PathBuf {
 }
 
 /// The planner called `name`; the learned ones load their models.
-pub fn planner(name: &str, args: &ModelArgs) -> anyhow::Result<Box<dyn ::episode::Planner>> {
+pub fn planner(
+    name: &str,
+    args: &ModelArgs,
+    sampler: &SamplerArgs,
+) -> anyhow::Result<Box<dyn ::episode::Planner>> {
     if let Some(kind) = planner::Kind::by_name(name) {
         let dir = models_dir(args);
-        let p = planner::LearnedPlanner::open(kind, &dir, args.model_threads)
+        let mut p = planner::LearnedPlanner::open(kind, &dir, args.model_threads)
             .with_context(|| format!("loading the models of planner {name} from {}", dir.display()))?;
+        let cfg = &mut p.sampler;
+        cfg.steps = sampler.steps;
+        if let Some(w) = sampler.w_c {
+            cfg.w_c = w;
+        }
+        if let Some(w) = sampler.w_feas {
+            cfg.w1 = w;
+            cfg.w2 = w;
+        }
+        if let Some(s) = sampler.sigma_g {
+            cfg.sigma_g = s;
+        }
         return Ok(Box::new(p));
     }
     ::episode::planner_by_name(name)

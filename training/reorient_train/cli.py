@@ -30,6 +30,7 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--scene-group", type=int, default=8,
                         help="shuffle candidates in runs of up to N per scene (CNN runs once per scene in a batch); 1 = uniform")
         sp.add_argument("--models", default="m1,m2", help="comma-separated subset of m1,m2")
+        sp.add_argument("--threads", type=int, default=2, help="PyTorch threads (default 2)")
 
     common(sub.add_parser("feasibility", help="train the feasibility models M1 (pick) and M2 (place)"))
 
@@ -62,12 +63,16 @@ def _parser() -> argparse.ArgumentParser:
     df.add_argument("--out", required=True, type=Path, help="models directory: reads scene_task.onnx, writes diffusion.*")
     df.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     df.add_argument("--val-fraction", type=float, default=0.1, help="fraction of scenes (highest seeds) for validation")
+    df.add_argument("--threads", type=int, default=2, help="PyTorch threads (default 2)")
     diffusion_args(df)
     sm = sub.add_parser("sampler", help="evaluate the reference sampler on validation scenes, write the parity fixture")
     sm.add_argument("--data", required=True, type=Path, help="data set directory (with index.json)")
     sm.add_argument("--out", required=True, type=Path, help="models directory (all ONNX files)")
     sm.add_argument("--val-fraction", type=float, default=0.1, help="fraction of scenes (highest seeds) for validation")
     sm.add_argument("--eval-scenes", type=int, default=32, help="validation scenes for the sampler evaluation")
+    sm.add_argument("--w-c", type=float, default=1.0, help="classifier-free guidance weight to record as the default")
+    sm.add_argument("--w-feas", type=float, default=1.0, help="feasibility guidance weight w1 = w2 to record")
+    sm.add_argument("--sigma-g", type=float, default=0.0, help="guidance noise scale to record")
     mf = sub.add_parser("manifest", help="write OUT/manifest.toml from the model files and their JSON")
     mf.add_argument("--data", required=True, type=Path, help="the data set the models were trained on")
     mf.add_argument("--out", required=True, type=Path, help="models directory")
@@ -185,7 +190,7 @@ def run_diffusion(args) -> int:
     from .diffusion import (DiffusionConfig, check_onnx, example_inputs, export_onnx, pose_data, train_diffusion,
                             write_metrics_json)
 
-    torch.set_num_threads(2)
+    torch.set_num_threads(getattr(args, "threads", 2))
     ds = open_dataset(args.data)
     args.out.mkdir(parents=True, exist_ok=True)
     data = pose_data(ds, _scene_phi(ds, args.out), args.val_fraction)
@@ -217,7 +222,8 @@ def run_sampler(args) -> int:
     models = OnnxModels(args.out)
     _, val = scene_split(ds, args.val_fraction)
     scenes = val[:args.eval_scenes]
-    base = SamplerConfig()
+    base = SamplerConfig(w_c=getattr(args, "w_c", 1.0), w1=getattr(args, "w_feas", 1.0),
+                         w2=getattr(args, "w_feas", 1.0), sigma_g=getattr(args, "sigma_g", 0.0))
     configs = {
         "unguided": SamplerConfig(w_c=base.w_c, guidance=False),
         "guided": base,
@@ -266,13 +272,14 @@ def run_feasibility(args) -> list[dict]:
     from .feasibility import (MODELS, TrainConfig, check_onnx, export_onnx, full_inputs, model_tensors,
                               split_by_scene, train_model, write_model_json, EXPORT_BATCH)
 
-    torch.set_num_threads(2)
+    torch.set_num_threads(getattr(args, "threads", 2))
     ds = open_dataset(args.data)
     print(f"data set {args.data}: {ds.num_scenes} scenes, {ds.num_candidates} candidates, "
           f"{len(ds.sidecars)} shards", flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     cfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
-                      val_fraction=args.val_fraction, scene_group=args.scene_group)
+                      val_fraction=args.val_fraction, scene_group=args.scene_group,
+                      threads=getattr(args, "threads", 2))
     rows = []
     models = [m.strip() for m in args.models.split(",") if m.strip()]
     for name in models:

@@ -57,6 +57,17 @@ pub struct Proposal {
     pub poses: Vec<Pose>,
 }
 
+/// One task's perception, pose estimate, grasps and feasibility inputs.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    pub perceived: Perceived,
+    pub estimate: pose::PoseEstimate,
+    pub picks: Vec<Grasp>,
+    pub places: Vec<Grasp>,
+    pub in1: FeasibilityInput,
+    pub in2: FeasibilityInput,
+}
+
 /// A learned planner with its models.
 pub struct LearnedPlanner {
     pub kind: Kind,
@@ -86,6 +97,26 @@ fn on_table(model: &ObjectModel, q: &[f32; 7]) -> Option<Pose> {
     Some(resting_pose(model, [q[0], q[1]], rotation))
 }
 
+/// The sampler settings the model card records (`diffusion.json`'s `sampler_defaults`, chosen
+/// by the sweep there); the built-in defaults where it has none.
+pub fn sampler_defaults(manifest: &Manifest) -> Result<SamplerConfig, PlannerError> {
+    let meta = manifest.metadata(manifest.entry("diffusion")?)?;
+    let d = &meta["sampler_defaults"];
+    let base = SamplerConfig::default();
+    let f = |k: &str, v: f64| d[k].as_f64().unwrap_or(v);
+    let u = |k: &str, v: usize| d[k].as_u64().map_or(v, |x| x as usize);
+    Ok(SamplerConfig {
+        steps: u("steps", base.steps),
+        samples: u("samples", base.samples),
+        keep: u("keep", base.keep),
+        w_c: f("w_c", base.w_c),
+        w1: f("w1", base.w1),
+        w2: f("w2", base.w2),
+        sigma_g: f("sigma_g", base.sigma_g),
+        guidance: base.guidance,
+    })
+}
+
 impl LearnedPlanner {
     /// Opens the models of `dir` (its `manifest.toml`) with `threads` intra-op threads each.
     pub fn open(kind: Kind, dir: &Path, threads: usize) -> Result<Self, PlannerError> {
@@ -94,7 +125,7 @@ impl LearnedPlanner {
             Perceiver::new(TextEncoder::open(&manifest, threads)?, SceneTask::open(&manifest, threads)?);
         let sampler = SamplerConfig {
             guidance: matches!(kind, Kind::ReorientDiff { guided: true }),
-            ..Default::default()
+            ..sampler_defaults(&manifest)?
         };
         Ok(LearnedPlanner {
             kind,
@@ -116,38 +147,42 @@ impl LearnedPlanner {
     }
 
     fn try_propose(&mut self, ctx: &PlanContext<'_>, rng: &mut ChaCha8Rng) -> Result<Vec<Pose>, String> {
-        let t0 = Instant::now();
         let mut stages = StageTimes::default();
-        let frame = ctx.scene.camera_frame(ctx.catalogue);
-        let shelf = Shelf::with_objects(ctx.catalogue, &ctx.scene.shelf_objects);
-        let perceived = self
-            .perceiver
-            .perceive(&frame.rgb, &frame.depth, &frame.camera, &ctx.task.prompt, &shelf, ctx.catalogue)
-            .map_err(|e| format!("perception: {e}"))?;
-        let mut proposal = Proposal {
-            perceived,
-            estimate: None,
-            picks: vec![],
-            places: vec![],
-            samples: None,
-            poses: vec![],
-        };
-        let result = self.fill(ctx, rng, &frame, &mut proposal, &mut stages, t0);
+        let prepared = self.prepare(ctx, rng, &mut stages);
+        let result = prepared.and_then(|prep| {
+            let t = Instant::now();
+            let ranked = self.rank(&prep, ctx.catalogue, rng);
+            stages.sampling_ms = t.elapsed().as_secs_f64() * 1e3;
+            let (poses, samples) = ranked?;
+            self.last = Some(Proposal {
+                perceived: prep.perceived,
+                estimate: Some(prep.estimate),
+                picks: prep.picks,
+                places: prep.places,
+                samples,
+                poses: poses.clone(),
+            });
+            Ok(poses)
+        });
         self.stages = Some(stages);
-        self.last = Some(proposal);
         result
     }
 
-    fn fill(
+    /// Perception, the pose estimate, grasps and the feasibility features of one task.
+    pub fn prepare(
         &mut self,
         ctx: &PlanContext<'_>,
         rng: &mut ChaCha8Rng,
-        frame: &world::RgbdFrame,
-        proposal: &mut Proposal,
         stages: &mut StageTimes,
-        t0: Instant,
-    ) -> Result<Vec<Pose>, String> {
-        let p = &proposal.perceived;
+    ) -> Result<Prepared, String> {
+        let t0 = Instant::now();
+        self.last = None;
+        let frame = ctx.scene.camera_frame(ctx.catalogue);
+        let shelf = Shelf::with_objects(ctx.catalogue, &ctx.scene.shelf_objects);
+        let p = self
+            .perceiver
+            .perceive(&frame.rgb, &frame.depth, &frame.camera, &ctx.task.prompt, &shelf, ctx.catalogue)
+            .map_err(|e| format!("perception: {e}"))?;
         let Some(class) = p.target else {
             return Err(format!("no target: {}", p.reason.clone().unwrap_or_default()));
         };
@@ -164,53 +199,52 @@ impl LearnedPlanner {
             .estimator
             .estimate(model, &frame.rgb, &frame.depth, &p.mask, &frame.camera)
             .map_err(|e| format!("pose estimate: {e}"))?;
-        proposal.estimate = Some(estimate);
         stages.perception_ms = t0.elapsed().as_secs_f64() * 1e3;
 
         let t1 = Instant::now();
         let to_object = estimate.pose.inverse();
-        let picks: Vec<Grasp> =
-            pick_grasps(&frame.depth, &frame.camera, &p.mask, &GraspParams::default(), rng)
-                .map_err(|e| format!("pick grasps: {e}"))?
-                .iter()
-                .map(|g| g.transformed(&to_object))
-                .collect();
+        let picks: Vec<Grasp> = pick_grasps(&frame.depth, &frame.camera, &p.mask, &GraspParams::default(), rng)
+            .map_err(|e| format!("pick grasps: {e}"))?
+            .iter()
+            .map(|g| g.transformed(&to_object))
+            .collect();
         let places = place_grasps(model, &placement, &GraspParams::default(), rng)
             .map_err(|e| format!("place grasps: {e}"))?;
         stages.grasps_ms = t1.elapsed().as_secs_f64() * 1e3;
-        proposal.picks = picks.clone();
-        proposal.places = places.clone();
         if picks.is_empty() || places.is_empty() {
             return Err("no grasps".into());
         }
-
-        let t2 = Instant::now();
         let err = |e: models::ModelError| e.to_string();
         let object_pose = pose7(&estimate.pose);
-        let in1 = FeasibilityInput {
-            feature: self.m1.encode(&p.heightmap).map_err(err)?,
-            class_index: class.index(),
-            object_pose,
-        };
-        let in2 = FeasibilityInput {
-            feature: self.m2.encode(&p.heightmap).map_err(err)?,
-            class_index: class.index(),
-            object_pose,
-        };
-        let poses = match self.kind {
+        let class_index = class.index();
+        let in1 = FeasibilityInput { feature: self.m1.encode(&p.heightmap).map_err(err)?, class_index, object_pose };
+        let in2 = FeasibilityInput { feature: self.m2.encode(&p.heightmap).map_err(err)?, class_index, object_pose };
+        Ok(Prepared { perceived: p, estimate, picks, places, in1, in2 })
+    }
+
+    /// The reorientation poses to try, best first: sampled (ReorientDiff) or the scored grid
+    /// (ReorientBot).
+    pub fn rank(
+        &mut self,
+        prep: &Prepared,
+        catalogue: &world::Catalogue,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<(Vec<Pose>, Option<Samples>), String> {
+        let err = |e: models::ModelError| e.to_string();
+        let class = prep.perceived.target.ok_or("no target")?;
+        let model = catalogue.model(class);
+        let (picks, places) = (&prep.picks, &prep.places);
+        match self.kind {
             Kind::ReorientDiff { .. } => {
                 let n = self.sampler.samples;
                 let eta1: Vec<[f32; 6]> = (0..n).map(|i| grasp6(&picks[i % picks.len()])).collect();
                 let eta2: Vec<[f32; 6]> = (0..n).map(|i| grasp6(&places[i % places.len()])).collect();
                 let noise = Noise::draw(&self.sampler, rng.next_u64());
-                let req = Request { phi: &p.phi, m1: &in1, m2: &in2, eta1: &eta1, eta2: &eta2 };
-                let mut sm =
-                    SamplerModels { diffusion: &mut self.diffusion, m1: &mut self.m1, m2: &mut self.m2 };
+                let req = Request { phi: &prep.perceived.phi, m1: &prep.in1, m2: &prep.in2, eta1: &eta1, eta2: &eta2 };
+                let mut sm = SamplerModels { diffusion: &mut self.diffusion, m1: &mut self.m1, m2: &mut self.m2 };
                 let samples = sample(&mut sm, &req, &self.sampler, &noise).map_err(err)?;
-                let poses =
-                    samples.order.iter().filter_map(|&i| on_table(model, &samples.poses[i])).collect();
-                proposal.samples = Some(samples);
-                poses
+                let poses = samples.order.iter().filter_map(|&i| on_table(model, &samples.poses[i])).collect();
+                Ok((poses, Some(samples)))
             }
             Kind::ReorientBot => {
                 let mut grid = Vec::new();
@@ -222,14 +256,12 @@ impl LearnedPlanner {
                 let q: Vec<[f32; 7]> = grid.iter().map(pose7).collect();
                 let eta1: Vec<[f32; 6]> = (0..q.len()).map(|i| grasp6(&picks[i % picks.len()])).collect();
                 let eta2: Vec<[f32; 6]> = (0..q.len()).map(|i| grasp6(&places[i % places.len()])).collect();
-                let s1 = self.m1.score(&in1, &eta1, &q).map_err(err)?;
-                let s2 = self.m2.score(&in2, &eta2, &q).map_err(err)?;
-                models::sampler::rank(&s1, &s2, REORIENTBOT_BUDGET).into_iter().map(|i| grid[i]).collect()
+                let s1 = self.m1.score(&prep.in1, &eta1, &q).map_err(err)?;
+                let s2 = self.m2.score(&prep.in2, &eta2, &q).map_err(err)?;
+                let best = models::sampler::rank(&s1, &s2, REORIENTBOT_BUDGET);
+                Ok((best.into_iter().map(|i| grid[i]).collect(), None))
             }
-        };
-        stages.sampling_ms = t2.elapsed().as_secs_f64() * 1e3;
-        proposal.poses = poses;
-        Ok(proposal.poses.clone())
+        }
     }
 }
 

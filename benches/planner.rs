@@ -1,0 +1,62 @@
+//! The learned planners' stages on one held-out task, single-threaded ONNX Runtime sessions.
+//!
+//! - `planner/perception`: heightmap, text encoder, scene-task network (one frame + sentence).
+//! - `planner/prepare`: perception + pose estimate + grasps + the two heightmap encodings.
+//! - `planner/sample_guided`: 40 poses, K = 20, classifier-free + feasibility guidance, ranked.
+//! - `planner/sample_unguided`: the same without feasibility guidance.
+//! - `planner/reorientbot_grid`: ReorientBot's rejection sampling: the 80 x 512 grid scored
+//!   with M1 and M2 and ranked, the baseline the samplers are compared with.
+//!
+//! Run: `cargo bench --bench planner` (needs the ONNX Runtime library: `scripts/setup-ort`).
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use episode::{PlanContext, StageTimes};
+use planner::{Kind, LearnedPlanner};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use world::{Catalogue, Scene, Shelf};
+
+/// A held-out scene (training used seeds below 1280) whose task 0 perception accepts.
+const SEED: u64 = 50_000;
+
+fn stages(c: &mut Criterion) {
+    let cat = Catalogue::builtin();
+    let dir = models::default_models_dir();
+    let scene = Scene::generate(&cat, SEED).expect("scene");
+    let task = &scene.tasks[0];
+    let ctx = PlanContext { catalogue: &cat, scene: &scene, task };
+    let mut diff = LearnedPlanner::open(Kind::ReorientDiff { guided: true }, &dir, 1).expect("models");
+    let mut plain = LearnedPlanner::open(Kind::ReorientDiff { guided: false }, &dir, 1).expect("models");
+    let mut bot = LearnedPlanner::open(Kind::ReorientBot, &dir, 1).expect("models");
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let prep = diff.prepare(&ctx, &mut rng, &mut StageTimes::default()).expect("perception accepts the task");
+    let frame = scene.camera_frame(&cat);
+    let shelf = Shelf::with_objects(&cat, &scene.shelf_objects);
+
+    let mut group = c.benchmark_group("planner");
+    group.sample_size(20);
+    group.bench_function("perception", |b| {
+        b.iter(|| {
+            diff.perceiver()
+                .perceive(&frame.rgb, &frame.depth, &frame.camera, &task.prompt, &shelf, &cat)
+                .expect("perceives")
+        })
+    });
+    group.bench_function("prepare", |b| {
+        b.iter(|| diff.prepare(&ctx, &mut ChaCha8Rng::seed_from_u64(0), &mut StageTimes::default()).expect("ok"))
+    });
+    group.bench_function("sample_guided", |b| {
+        b.iter(|| diff.rank(&prep, &cat, &mut ChaCha8Rng::seed_from_u64(1)).expect("samples"))
+    });
+    group.bench_function("sample_unguided", |b| {
+        b.iter(|| plain.rank(&prep, &cat, &mut ChaCha8Rng::seed_from_u64(1)).expect("samples"))
+    });
+    group.sample_size(10);
+    group.bench_function("reorientbot_grid", |b| {
+        b.iter(|| bot.rank(&prep, &cat, &mut ChaCha8Rng::seed_from_u64(1)).expect("scores"))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, stages);
+criterion_main!(benches);

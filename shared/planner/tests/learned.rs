@@ -1,0 +1,149 @@
+//! The learned planners on the committed models, on held-out scenes (seeds far above the
+//! training data's).
+
+use std::path::PathBuf;
+
+use episode::{PlanContext, Planner};
+use planner::{Kind, LearnedPlanner, Perceiver};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use world::task::{eligible_targets, phrase};
+use world::{Catalogue, Face, Level, Reference, Scene, Shelf};
+
+/// Held-out scene seeds: the committed models were trained on seeds below 1280.
+const HELD_OUT: u64 = 50_000;
+
+fn models_dir() -> PathBuf {
+    std::env::var_os("REORIENT_MODELS_DIR").map(PathBuf::from).unwrap_or_else(models::default_models_dir)
+}
+
+fn perceiver() -> Perceiver {
+    let m = models::Manifest::load(&models_dir()).expect("manifest");
+    Perceiver::new(models::TextEncoder::open(&m, 1).expect("text"), models::SceneTask::open(&m, 1).expect("scene-task"))
+}
+
+#[test]
+fn prompts_without_a_target_say_why() {
+    let catalogue = Catalogue::builtin();
+    let scene = Scene::generate(&catalogue, HELD_OUT).expect("scene");
+    let frame = scene.camera_frame(&catalogue);
+    let shelf = Shelf::with_objects(&catalogue, &scene.shelf_objects);
+    let mut p = perceiver();
+    for (prompt, why) in [
+        ("", "empty"),
+        ("place the banana on the top shelf", "names no known object"),
+        ("put it somewhere nice", "names no known object"),
+    ] {
+        let r = p.perceive(&frame.rgb, &frame.depth, &frame.camera, prompt, &shelf, &catalogue).expect("runs");
+        assert!(r.target.is_none(), "{prompt:?} chose {:?}", r.target);
+        assert!(r.reason.as_deref().is_some_and(|s| s.contains(why)), "{prompt:?}: {:?}", r.reason);
+    }
+    // a frame with nothing on the table: no target object is visible
+    let empty = Scene { objects: vec![], visible: vec![], ..scene.clone() };
+    let frame = empty.camera_frame(&catalogue);
+    let r = p
+        .perceive(&frame.rgb, &frame.depth, &frame.camera, &scene.tasks[0].prompt, &shelf, &catalogue)
+        .expect("runs");
+    assert!(r.target.is_none(), "empty table chose {:?} ({} px)", r.target, r.mask_pixels);
+}
+
+#[test]
+fn a_sentence_naming_another_object_selects_that_object() {
+    let catalogue = Catalogue::builtin();
+    let mut p = perceiver();
+    let (mut tried, mut right) = (0, 0);
+    for seed in HELD_OUT..HELD_OUT + 40 {
+        let scene = Scene::generate(&catalogue, seed).expect("scene");
+        let eligible = eligible_targets(&scene.objects, &scene.visible);
+        let classes: Vec<_> = eligible.iter().map(|&i| scene.objects[i].class).collect();
+        // two different named targets, each unique in the pile
+        let unique: Vec<_> = classes
+            .iter()
+            .copied()
+            .filter(|c| scene.objects.iter().filter(|o| o.class == *c).count() == 1)
+            .collect();
+        if unique.len() < 2 || unique[0] == unique[1] {
+            continue;
+        }
+        let frame = scene.camera_frame(&catalogue);
+        let shelf = Shelf::with_objects(&catalogue, &scene.shelf_objects);
+        for &c in &unique[..2] {
+            let prompt = phrase(0, Reference::Name, c, Level::Middle, Face::Left);
+            let r = p.perceive(&frame.rgb, &frame.depth, &frame.camera, &prompt, &shelf, &catalogue).expect("runs");
+            tried += 1;
+            right += usize::from(r.predicted == c);
+        }
+        if tried >= 20 {
+            break;
+        }
+    }
+    assert!(tried >= 10, "only {tried} prompts");
+    // scene-task validation accuracy is ~97%; demand a clear majority, not luck
+    assert!(right * 10 >= tried * 8, "{right} of {tried} prompts selected the named object");
+}
+
+/// Mean M1 * M2 of the 40 samples for one task, with or without guidance, same noise.
+fn sample_scores(planner: &mut LearnedPlanner, catalogue: &Catalogue, scene: &Scene, task: usize) -> Option<f64> {
+    let ctx = PlanContext { catalogue, scene, task: &scene.tasks[task] };
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    planner.propose(&ctx, &mut rng);
+    let s = planner.last.as_ref()?.samples.as_ref()?;
+    Some(s.m1.iter().zip(&s.m2).map(|(a, b)| f64::from(a * b)).sum::<f64>() / s.m1.len() as f64)
+}
+
+#[test]
+fn guidance_raises_the_feasibility_of_the_samples() {
+    let catalogue = Catalogue::builtin();
+    let dir = models_dir();
+    let mut guided = LearnedPlanner::open(Kind::ReorientDiff { guided: true }, &dir, 1).expect("opens");
+    let mut plain = LearnedPlanner::open(Kind::ReorientDiff { guided: false }, &dir, 1).expect("opens");
+    let (mut pairs, mut wins, mut gain) = (0, 0, 0.0);
+    for seed in HELD_OUT..HELD_OUT + 12 {
+        let scene = Scene::generate(&catalogue, seed).expect("scene");
+        let (Some(g), Some(u)) =
+            (sample_scores(&mut guided, &catalogue, &scene, 0), sample_scores(&mut plain, &catalogue, &scene, 0))
+        else {
+            continue;
+        };
+        pairs += 1;
+        wins += usize::from(g > u);
+        gain += g - u;
+    }
+    assert!(pairs >= 6, "only {pairs} scenes were perceived and sampled");
+    // a one-sided sign test at ~5%: with 6..12 pairs this needs all but 0..2 to favour guidance
+    let needed = match pairs {
+        6 => 6,
+        7 => 7,
+        8 => 7,
+        9 => 8,
+        10 => 9,
+        11 => 9,
+        _ => 10,
+    };
+    assert!(wins >= needed && gain > 0.0, "guidance won {wins} of {pairs} scenes, mean gain {}", gain / pairs as f64);
+}
+
+#[test]
+fn samples_are_valid_poses_in_the_reorientation_area() {
+    let catalogue = Catalogue::builtin();
+    let mut planner = LearnedPlanner::open(Kind::ReorientDiff { guided: true }, &models_dir(), 1).expect("opens");
+    let [[x0, x1], [y0, y1]] = world::layout::REORIENT_AREA;
+    let (mut n, mut inside) = (0, 0);
+    for seed in HELD_OUT..HELD_OUT + 6 {
+        let scene = Scene::generate(&catalogue, seed).expect("scene");
+        let ctx = PlanContext { catalogue: &catalogue, scene: &scene, task: &scene.tasks[0] };
+        let poses = planner.propose(&ctx, &mut ChaCha8Rng::seed_from_u64(1));
+        let Some(s) = planner.last.as_ref().and_then(|l| l.samples.as_ref()) else { continue };
+        assert_eq!(s.poses.len(), 40);
+        assert!(poses.len() <= 10);
+        for q in &s.poses {
+            let norm = (q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6]).sqrt();
+            assert!((norm - 1.0).abs() < 1e-4 && q[6] >= 0.0 && q.iter().all(|v| v.is_finite()), "{q:?}");
+            n += 1;
+            let m = 0.05;
+            inside += usize::from(q[0] >= x0 - m && q[0] <= x1 + m && q[1] >= y0 - m && q[1] <= y1 + m);
+        }
+    }
+    assert!(n >= 120, "{n} samples");
+    assert!(inside * 10 >= n * 9, "{inside} of {n} samples in the reorientation area (5 cm margin)");
+}

@@ -1,0 +1,266 @@
+//! `reorient eval`: the paper's protocol in-process (facts.md section 9). Held-out scene-task
+//! settings balanced over target objects and faces, each run with several episode seeds; a task
+//! succeeds when any seed does. Episodes run in parallel (one planner per worker); every
+//! episode is deterministic from (scene seed, task index, episode seed), and results are
+//! appended to `episodes.jsonl` as they finish, so an interrupted run resumes where it stopped.
+
+use std::collections::{BTreeMap, HashSet};
+use std::io::Write;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::{Value, json};
+use world::{Catalogue, ObjectClass, Scene};
+
+use crate::cli::EvalArgs;
+
+/// One scene-task setting.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Setting {
+    pub seed: u64,
+    pub task: usize,
+}
+
+/// `n` settings from scenes `seed_base..`: a task is taken while its target class and its face
+/// are both under their even share (ceil(n / 6) per class, ceil(n / 4) per face).
+pub fn balanced_settings(catalogue: &Catalogue, seed_base: u64, n: usize) -> anyhow::Result<Vec<Setting>> {
+    let per_class = n.div_ceil(ObjectClass::TARGETS.len());
+    let per_face = n.div_ceil(world::Face::ALL.len());
+    let mut by_class: BTreeMap<ObjectClass, usize> = BTreeMap::new();
+    let mut by_face: BTreeMap<&'static str, usize> = BTreeMap::new();
+    let mut out = Vec::with_capacity(n);
+    let mut seed = seed_base;
+    while out.len() < n {
+        if seed > seed_base + 100 * n as u64 + 1000 {
+            anyhow::bail!("found only {} of {n} balanced settings in scenes {seed_base}..{seed}", out.len());
+        }
+        let scene = Scene::generate(catalogue, seed).with_context(|| format!("scene {seed}"))?;
+        for (i, t) in scene.tasks.iter().enumerate() {
+            let c = by_class.entry(t.target_class).or_default();
+            let f = by_face.entry(t.face.name()).or_default();
+            if *c < per_class && *f < per_face && out.len() < n {
+                *c += 1;
+                *f += 1;
+                out.push(Setting { seed, task: i });
+            }
+        }
+        seed += 1;
+    }
+    Ok(out)
+}
+
+fn key(planner: &str, s: Setting, k: u64) -> String {
+    format!("{planner}/{}/{}/{k}", s.seed, s.task)
+}
+
+fn percentile(sorted: &[f64], p: f64) -> Option<f64> {
+    if sorted.is_empty() {
+        return None;
+    }
+    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
+    Some(sorted[i])
+}
+
+pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
+    let planners: Vec<String> =
+        args.planners.split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect();
+    if planners.is_empty() || args.tasks == 0 || args.seeds == 0 {
+        anyhow::bail!("--planners, --tasks and --seeds must each be non-empty / positive");
+    }
+    // Every planner loads before any work starts: an unknown name or missing model fails now.
+    for p in &planners {
+        super::planner(p, &args.models, &args.sampler)?;
+    }
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let catalogue = Catalogue::builtin();
+    let settings = balanced_settings(&catalogue, args.seed_base, args.tasks)?;
+    let log_path = args.out.join("episodes.jsonl");
+    let mut rows: Vec<Value> = Vec::new();
+    if let Ok(text) = std::fs::read_to_string(&log_path) {
+        for (i, line) in text.lines().enumerate() {
+            if line.trim().is_empty() {
+                continue;
+            }
+            // A line cut off by an interrupted run is dropped and redone, not trusted.
+            match serde_json::from_str::<Value>(line) {
+                Ok(v) if v.get("key").is_some() => rows.push(v),
+                _ => eprintln!("{}:{}: incomplete line, episode will be rerun", log_path.display(), i + 1),
+            }
+        }
+    }
+    let done: HashSet<String> = rows.iter().filter_map(|v| v["key"].as_str().map(String::from)).collect();
+    let mut todo = Vec::new();
+    for p in &planners {
+        for &s in &settings {
+            for k in 0..args.seeds {
+                if !done.contains(&key(p, s, k)) {
+                    todo.push((p.clone(), s, k));
+                }
+            }
+        }
+    }
+    let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+    eprintln!(
+        "eval: {} planners x {} tasks x {} seeds = {} episodes, {} done, {} to run on {threads} threads",
+        planners.len(),
+        settings.len(),
+        args.seeds,
+        planners.len() * settings.len() * args.seeds as usize,
+        done.len(),
+        todo.len()
+    );
+    let bar = ProgressBar::new(todo.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} episodes {elapsed} (eta {eta}) {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let log = Mutex::new(
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log_path)
+            .with_context(|| format!("opening {}", log_path.display()))?,
+    );
+    let next = AtomicUsize::new(0);
+    let new_rows = Mutex::new(Vec::new());
+    let scenes: Mutex<BTreeMap<u64, std::sync::Arc<Scene>>> = Mutex::new(BTreeMap::new());
+    std::thread::scope(|scope| -> anyhow::Result<()> {
+        let mut handles = Vec::new();
+        for _ in 0..threads {
+            handles.push(scope.spawn(|| -> anyhow::Result<()> {
+                let mut loaded: BTreeMap<String, Box<dyn ::episode::Planner>> = BTreeMap::new();
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some((name, s, k)) = todo.get(i) else { return Ok(()) };
+                    if !loaded.contains_key(name) {
+                        loaded.insert(name.clone(), super::planner(name, &args.models, &args.sampler)?);
+                    }
+                    let planner = loaded.get_mut(name).context("planner loaded")?;
+                    let scene = {
+                        let cached = scenes.lock().map_err(|_| anyhow::anyhow!("poisoned"))?.get(&s.seed).cloned();
+                        match cached {
+                            Some(sc) => sc,
+                            None => {
+                                let sc = std::sync::Arc::new(Scene::generate(&catalogue, s.seed)?);
+                                scenes.lock().map_err(|_| anyhow::anyhow!("poisoned"))?.insert(s.seed, sc.clone());
+                                sc
+                            }
+                        }
+                    };
+                    let o = episode::run_episode(&catalogue, &scene, s.task, planner.as_mut(), *k)
+                        .with_context(|| format!("scene {} task {}", s.seed, s.task))?;
+                    let task = &scene.tasks[s.task];
+                    let mut row = o.to_json();
+                    row["key"] = json!(key(name, *s, *k));
+                    row["planner"] = json!(name);
+                    row["target_class"] = json!(task.target_class.ycb_id());
+                    row["face"] = json!(task.face.name());
+                    let line = serde_json::to_string(&row)?;
+                    {
+                        let mut f = log.lock().map_err(|_| anyhow::anyhow!("poisoned"))?;
+                        writeln!(f, "{line}").context("writing episodes.jsonl")?;
+                        f.flush().context("writing episodes.jsonl")?;
+                    }
+                    new_rows.lock().map_err(|_| anyhow::anyhow!("poisoned"))?.push(row);
+                    bar.inc(1);
+                }
+            }));
+        }
+        for h in handles {
+            h.join().map_err(|_| anyhow::anyhow!("an eval worker panicked"))??;
+        }
+        Ok(())
+    })?;
+    bar.finish_and_clear();
+    rows.extend(new_rows.into_inner().map_err(|_| anyhow::anyhow!("poisoned"))?);
+    let keep: HashSet<String> = planners
+        .iter()
+        .flat_map(|p| settings.iter().flat_map(move |&s| (0..args.seeds).map(move |k| key(p, s, k))))
+        .collect();
+    rows.retain(|r| r["key"].as_str().is_some_and(|k| keep.contains(k)));
+    let table = summarise(&planners, &settings, &rows);
+    std::fs::write(args.out.join("table.json"), serde_json::to_string_pretty(&table)? + "\n")?;
+    let md = markdown(&table, args);
+    std::fs::write(args.out.join("table.md"), &md)?;
+    super::print(&md)
+}
+
+/// Per planner: task-level (any seed) and single-seed success, planning-time statistics.
+pub fn summarise(planners: &[String], settings: &[Setting], rows: &[Value]) -> Value {
+    let mut out = Vec::new();
+    for p in planners {
+        let mine: Vec<&Value> = rows.iter().filter(|r| r["planner"] == json!(p)).collect();
+        let mut by_task: BTreeMap<(u64, u64), [bool; 3]> = BTreeMap::new();
+        for r in &mine {
+            let t = by_task.entry((r["seed"].as_u64().unwrap_or(0), r["task_index"].as_u64().unwrap_or(0))).or_default();
+            for (j, f) in ["reorient_success", "place_success", "success"].iter().enumerate() {
+                t[j] |= r[*f].as_bool().unwrap_or(false);
+            }
+        }
+        let n_tasks = by_task.len().max(1) as f64;
+        let rate = |j: usize| 100.0 * by_task.values().filter(|t| t[j]).count() as f64 / n_tasks;
+        let single = 100.0 * mine.iter().filter(|r| r["success"].as_bool() == Some(true)).count() as f64
+            / mine.len().max(1) as f64;
+        let mut plan: Vec<f64> = mine.iter().filter_map(|r| r["planning_ms"].as_f64()).collect();
+        plan.sort_by(f64::total_cmp);
+        let mean = |key: &str| {
+            let v: Vec<f64> = mine.iter().filter_map(|r| r[key].as_f64()).collect();
+            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        };
+        out.push(json!({
+            "planner": p,
+            "tasks": by_task.len(),
+            "episodes": mine.len(),
+            "reorient_pct": rate(0),
+            "place_pct": rate(1),
+            "overall_pct": rate(2),
+            "single_seed_pct": single,
+            "needs_reorientation_pct": 100.0 * mine.iter().filter(|r| r["needs_reorientation"].as_bool() == Some(true)).count() as f64 / mine.len().max(1) as f64,
+            "planning_ms": {
+                "mean": (!plan.is_empty()).then(|| plan.iter().sum::<f64>() / plan.len() as f64),
+                "p50": percentile(&plan, 0.5),
+                "p99": percentile(&plan, 0.99),
+                "n": plan.len(),
+            },
+            "stage_ms_mean": {
+                "perception": mean("perception_ms"),
+                "grasps": mean("grasps_ms"),
+                "sampling": mean("sampling_ms"),
+                "motion_planning": mean("motion_planning_ms"),
+            },
+        }));
+    }
+    json!({ "settings": settings.len(), "planners": out })
+}
+
+fn markdown(table: &Value, args: &EvalArgs) -> String {
+    let f = |v: &Value| v.as_f64().map(|x| format!("{x:.1}")).unwrap_or_else(|| "-".into());
+    let mut s = format!(
+        "Held-out scene seeds from {}, {} settings x {} seeds, K = {}.\n\n",
+        args.seed_base, table["settings"], args.seeds, args.sampler.steps
+    );
+    s += "| planner | reorient % | place % | overall % | single-seed % | planning ms mean | p50 | p99 | perception | grasps | sampling | motion planning |\n";
+    s += "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for p in table["planners"].as_array().into_iter().flatten() {
+        let t = &p["planning_ms"];
+        let st = &p["stage_ms_mean"];
+        s += &format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            p["planner"].as_str().unwrap_or("?"),
+            f(&p["reorient_pct"]),
+            f(&p["place_pct"]),
+            f(&p["overall_pct"]),
+            f(&p["single_seed_pct"]),
+            f(&t["mean"]),
+            f(&t["p50"]),
+            f(&t["p99"]),
+            f(&st["perception"]),
+            f(&st["grasps"]),
+            f(&st["sampling"]),
+            f(&st["motion_planning"]),
+        );
+    }
+    s
+}
