@@ -1,4 +1,4 @@
-//! The learned planners' stages on one held-out task, single-threaded ONNX Runtime sessions.
+//! The learned planners' stages on one task, single-threaded ONNX Runtime sessions.
 //!
 //! - `planner/perception`: heightmap, text encoder, scene-task network (one frame + sentence).
 //! - `planner/prepare`: perception + pose estimate + grasps + the two heightmap encodings.
@@ -16,8 +16,9 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use world::{Catalogue, Scene, Shelf};
 
-/// A held-out scene (training used seeds below 1280) whose task 0 perception accepts.
-const SEED: u64 = 50_000;
+/// The demo scene (README's main job): task 0 needs a reorientation and perception accepts it.
+/// (A training scene; for timing that does not matter.)
+const SEED: u64 = 3;
 
 fn stages(c: &mut Criterion) {
     let cat = Catalogue::builtin();
@@ -43,7 +44,9 @@ fn stages(c: &mut Criterion) {
         })
     });
     group.bench_function("prepare", |b| {
-        b.iter(|| diff.prepare(&ctx, &mut ChaCha8Rng::seed_from_u64(0), &mut StageTimes::default()).expect("ok"))
+        b.iter(|| {
+            diff.prepare(&ctx, &mut ChaCha8Rng::seed_from_u64(0), &mut StageTimes::default()).expect("ok")
+        })
     });
     group.bench_function("sample_guided", |b| {
         b.iter(|| diff.rank(&prep, &cat, &mut ChaCha8Rng::seed_from_u64(1)).expect("samples"))

@@ -228,4 +228,63 @@ mod cli {
         let o = reorient(&["datagen", "--scenes", "0", "--out", out]);
         assert!(!o.status.success() && stderr(&o).contains("--scenes 0"), "{}", stderr(&o));
     }
+
+    #[test]
+    fn eval_is_deterministic_and_resumes() {
+        let dir = tempfile::tempdir().unwrap();
+        let eval = |out: &Path| {
+            let o = reorient(&[
+                "eval",
+                "--planners",
+                "random",
+                "--tasks",
+                "4",
+                "--seeds",
+                "2",
+                "--seed-base",
+                "300",
+                "--threads",
+                "2",
+                "--out",
+                out.to_str().unwrap(),
+            ]);
+            assert!(o.status.success(), "{}", stderr(&o));
+            let v: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(out.join("table.json")).unwrap()).unwrap();
+            // Outcomes are deterministic; planning times are wall clock and are not compared.
+            let p = &v["planners"][0];
+            let keys = ["episodes", "tasks", "reorient_pct", "place_pct", "overall_pct", "single_seed_pct"];
+            (v["settings"].clone(), keys.map(|k| p[k].clone()))
+        };
+        let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+        let first = eval(&a);
+        assert_eq!(first, eval(&b), "same seeds, same table");
+        assert_eq!(first.0, 4);
+        assert_eq!(first.1[0], 8);
+        // An interrupted run: the last episode lost and the one before cut in half.
+        let log = a.join("episodes.jsonl");
+        let text = std::fs::read_to_string(&log).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        let kept = format!("{}\n{}", lines[..6].join("\n"), &lines[6][..lines[6].len() / 2]);
+        std::fs::write(&log, kept).unwrap();
+        assert_eq!(eval(&a), first, "a resumed run gives the uninterrupted table");
+    }
+
+    #[test]
+    fn eval_and_episode_reject_unknown_planners() {
+        let dir = tempfile::tempdir().unwrap();
+        let o = reorient(&[
+            "eval",
+            "--planners",
+            "random,magic",
+            "--tasks",
+            "2",
+            "--out",
+            dir.path().to_str().unwrap(),
+        ]);
+        assert!(!o.status.success());
+        assert!(stderr(&o).contains("unknown planner \"magic\""), "{}", stderr(&o));
+        let o = reorient(&["episode", "--seed", "1", "--planner", "magic"]);
+        assert!(!o.status.success() && stderr(&o).contains("reorientdiff"), "{}", stderr(&o));
+    }
 }

@@ -101,7 +101,8 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
             }
         }
     }
-    let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+    let threads =
+        args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
     eprintln!(
         "eval: {} planners x {} tasks x {} seeds = {} episodes, {} done, {} to run on {threads} threads",
         planners.len(),
@@ -139,12 +140,16 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
                     }
                     let planner = loaded.get_mut(name).context("planner loaded")?;
                     let scene = {
-                        let cached = scenes.lock().map_err(|_| anyhow::anyhow!("poisoned"))?.get(&s.seed).cloned();
+                        let cached =
+                            scenes.lock().map_err(|_| anyhow::anyhow!("poisoned"))?.get(&s.seed).cloned();
                         match cached {
                             Some(sc) => sc,
                             None => {
                                 let sc = std::sync::Arc::new(Scene::generate(&catalogue, s.seed)?);
-                                scenes.lock().map_err(|_| anyhow::anyhow!("poisoned"))?.insert(s.seed, sc.clone());
+                                scenes
+                                    .lock()
+                                    .map_err(|_| anyhow::anyhow!("poisoned"))?
+                                    .insert(s.seed, sc.clone());
                                 sc
                             }
                         }
@@ -194,7 +199,9 @@ pub fn summarise(planners: &[String], settings: &[Setting], rows: &[Value]) -> V
         let mine: Vec<&Value> = rows.iter().filter(|r| r["planner"] == json!(p)).collect();
         let mut by_task: BTreeMap<(u64, u64), [bool; 3]> = BTreeMap::new();
         for r in &mine {
-            let t = by_task.entry((r["seed"].as_u64().unwrap_or(0), r["task_index"].as_u64().unwrap_or(0))).or_default();
+            let t = by_task
+                .entry((r["seed"].as_u64().unwrap_or(0), r["task_index"].as_u64().unwrap_or(0)))
+                .or_default();
             for (j, f) in ["reorient_success", "place_success", "success"].iter().enumerate() {
                 t[j] |= r[*f].as_bool().unwrap_or(false);
             }

@@ -24,12 +24,15 @@ Noise schedule: cosine (Nichol & Dhariwal), T = 200 training steps, abar_0 = 1.
 
 Reference sampler, exactly the paper's equations on a DDIM subsequence tau_K > ... > tau_1
 (tau_i = round(i T / K)), with a = abar(tau_i), a' = abar(tau_{i-1}), beta = 1 - a / a':
-    eps~   = eps(x, k, Phi) + w_c (eps(x, k, Phi) - eps(x, k, empty))
+    eps~   = clip(eps(x, k, Phi) + w_c (eps(x, k, Phi) - eps(x, k, empty)))
     x0^    = (x - sqrt(1 - a) eps~) / sqrt(a)
     g      = -beta * sum_i w_i grad_{x_k} [1 - M_i(eta_i, q(x0^))]^2  + beta * sigma_g * z_k
            =  beta * (sum_i w_i 2 (1 - M_i) grad_{x0^} M_i / sqrt(a)  + sigma_g * z_k)
-    eps_k  = eps~ - sqrt(1 - a) g
+    eps_k  = clip(eps~ - sqrt(1 - a) g)
     x      <- sqrt(a') (x - sqrt(1 - a) eps_k) / sqrt(a) + sqrt(1 - a') eps_k     (DDIM, eta = 0)
+clip(eps) clips the x0^ that eps implies to +-3 (position, standardised) and +-1 (quaternion)
+and re-derives eps from it (`sampler.clipped_eps`), the usual "clip denoised" of DDIM: with
+abar_T ~ 6e-8 the first steps would otherwise amplify errors ~4000-fold.
 grad_{x_k} goes through x0^ with eps~ held constant (dx0^/dx_k = 1/sqrt(a)), and
 grad_{x0^} M = grad_q M * d q / d x0^ (POS_SCALE on the position, 1 on the quaternion), with
 grad_q M from the exported feasibility graphs. z_k is standard normal noise given to the sampler
@@ -276,9 +279,9 @@ class DiffusionConfig:
     seed: int = 0
     val_fraction: float = 0.1
     cond_dropout: float = COND_DROPOUT
-    d: int = 128
+    d: int = 64
     heads: int = 4
-    layers: int = 3
+    layers: int = 2
     eval_every: int = 500
 
 

@@ -95,6 +95,20 @@ class OnnxModels:
         return self.feas[model][2].run(["score"], self._feeds(feature, class_index, object_pose, grasp, q))[0]
 
 
+# Bounds of x0^ in the normalised space: +-3 standard deviations of the position, the unit
+# quaternion's components. See `clipped_eps`.
+X0_CLIP = np.array([3.0, 3.0, 3.0, 1.0, 1.0, 1.0, 1.0])
+
+
+def clipped_eps(x: np.ndarray, eps: np.ndarray, a: float) -> np.ndarray:
+    """eps with its implied x0^ = (x - sqrt(1-a) eps) / sqrt(a) clipped to X0_CLIP, re-derived as
+    (x - sqrt(a) x0^) / sqrt(1-a). Standard DDIM practice ("clip denoised"): at the first steps
+    of the cosine schedule abar ~ 6e-8, so x0^ amplifies any error in eps ~4000-fold (and the
+    guidance term, which carries 1 / sqrt(a), more); unclipped, samples leave the table."""
+    x0 = np.clip((x - np.sqrt(1 - a) * eps) / np.sqrt(a), -X0_CLIP, X0_CLIP)
+    return (x - np.sqrt(a) * x0) / np.sqrt(1 - a)
+
+
 @dataclass
 class SampleResult:
     poses: np.ndarray      # [N,7] every sample, quaternion normalised, qw >= 0
@@ -132,7 +146,7 @@ def sample(models: OnnxModels, req: Request, cfg: SamplerConfig, x_init: np.ndar
         a_prev = abar[taus[i - 2]] if i > 1 else 1.0
         t = np.full(2 * n, float(k), np.float32)
         e = models.eps(np.concatenate([x, x]).astype(np.float32), t, req.phi, cond).astype(np.float64)
-        eps = e[:n] + cfg.w_c * (e[:n] - e[n:])
+        eps = clipped_eps(x, e[:n] + cfg.w_c * (e[:n] - e[n:]), a)
         if cfg.guidance:
             x0 = (x - np.sqrt(1 - a) * eps) / np.sqrt(a)
             q0 = models.norm.decode(x0).astype(np.float32)
@@ -142,7 +156,7 @@ def sample(models: OnnxModels, req: Request, cfg: SamplerConfig, x_init: np.ndar
                 s, grad_q = models.score_and_grad(m, feats[m], req.class_index, req.object_pose, etas[m], q0)
                 acc += weights[m] * 2.0 * (1.0 - s.astype(np.float64))[:, None] * grad_q.astype(np.float64) * dq_dx
             g = beta * (acc / np.sqrt(a) + cfg.sigma_g * z[cfg.steps - i].astype(np.float64))
-            eps = eps - np.sqrt(1 - a) * g
+            eps = clipped_eps(x, eps - np.sqrt(1 - a) * g, a)
         x0 = (x - np.sqrt(1 - a) * eps) / np.sqrt(a)
         x = np.sqrt(a_prev) * x0 + np.sqrt(1 - a_prev) * eps
         if trace is not None:

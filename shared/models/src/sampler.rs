@@ -2,14 +2,16 @@
 //! operations as the reference in `training/reorient_train/sampler.py`:
 //!
 //! ```text
-//! eps~  = eps(x, k, Phi) + w_c (eps(x, k, Phi) - eps(x, k, empty))        one call, 2N rows
+//! eps~  = clip(eps(x, k, Phi) + w_c (eps(x, k, Phi) - eps(x, k, empty)))  one call, 2N rows
 //! x0^   = (x - sqrt(1 - a) eps~) / sqrt(a)
 //! g     = beta (sum_i w_i 2 (1 - M_i(q(x0^))) dM_i/dq * dq/dx / sqrt(a) + sigma_g z_k)
 //!       = -beta grad_{x_k} sum_i w_i [1 - M_i]^2 + noise   (eps~ held fixed)
-//! eps_k = eps~ - sqrt(1 - a) g
+//! eps_k = clip(eps~ - sqrt(1 - a) g)
 //! x     = sqrt(a') (x - sqrt(1 - a) eps_k) / sqrt(a) + sqrt(1 - a') eps_k      (DDIM, eta 0)
 //! ```
 //! with a = abar(tau_i), a' = abar(tau_{i-1}) (1 after the last step), beta = 1 - a / a'.
+//! clip(eps) clips the x0^ that eps implies to [`X0_CLIP`] and re-derives eps ("clip denoised":
+//! abar_T ~ 6e-8 would otherwise amplify every error ~4000-fold at the first steps).
 //! Arithmetic between graph calls is f64; graphs take f32. All randomness is in [`Noise`],
 //! drawn from a seed ([`Noise::draw`]) or given (the parity fixture).
 
@@ -18,6 +20,18 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::diffusion::{alpha_bar, ddim_timesteps};
 use crate::{Feasibility, FeasibilityInput, ModelError, ScoreModel};
+
+/// Bounds of x0^ in the normalised space: +-3 standard deviations of the position, the unit
+/// quaternion's components (as `training/reorient_train/sampler.py`).
+pub const X0_CLIP: [f64; 7] = [3.0, 3.0, 3.0, 1.0, 1.0, 1.0, 1.0];
+
+/// eps with its implied x0^ clipped to [`X0_CLIP`], re-derived from the clipped x0^.
+fn clip_eps(x: &[f64; 7], eps: &mut [f64; 7], a: f64) {
+    for j in 0..7 {
+        let x0 = ((x[j] - (1.0 - a).sqrt() * eps[j]) / a.sqrt()).clamp(-X0_CLIP[j], X0_CLIP[j]);
+        eps[j] = (x[j] - a.sqrt() * x0) / (1.0 - a).sqrt();
+    }
+}
 
 /// Sampler settings (defaults: the paper's K = 20, 40 drawn, 10 kept).
 #[derive(Debug, Clone, PartialEq)]
@@ -147,6 +161,9 @@ pub fn sample(
         let e = models.diffusion.eps(&both, k as f32, req.phi, &cond)?;
         let mut eps: Vec<[f64; 7]> =
             (0..n).map(|r| std::array::from_fn(|j| e[r][j] + cfg.w_c * (e[r][j] - e[n + r][j]))).collect();
+        for r in 0..n {
+            clip_eps(&x[r], &mut eps[r], a);
+        }
         if cfg.guidance {
             let q0: Vec<[f32; 7]> = (0..n)
                 .map(|r| {
@@ -174,6 +191,7 @@ pub fn sample(
                     let g = beta * (acc[r][j] / a.sqrt() + cfg.sigma_g * z[r][j]);
                     eps[r][j] -= (1.0 - a).sqrt() * g;
                 }
+                clip_eps(&x[r], &mut eps[r], a);
             }
         }
         for r in 0..n {

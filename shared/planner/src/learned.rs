@@ -203,11 +203,12 @@ impl LearnedPlanner {
 
         let t1 = Instant::now();
         let to_object = estimate.pose.inverse();
-        let picks: Vec<Grasp> = pick_grasps(&frame.depth, &frame.camera, &p.mask, &GraspParams::default(), rng)
-            .map_err(|e| format!("pick grasps: {e}"))?
-            .iter()
-            .map(|g| g.transformed(&to_object))
-            .collect();
+        let picks: Vec<Grasp> =
+            pick_grasps(&frame.depth, &frame.camera, &p.mask, &GraspParams::default(), rng)
+                .map_err(|e| format!("pick grasps: {e}"))?
+                .iter()
+                .map(|g| g.transformed(&to_object))
+                .collect();
         let places = place_grasps(model, &placement, &GraspParams::default(), rng)
             .map_err(|e| format!("place grasps: {e}"))?;
         stages.grasps_ms = t1.elapsed().as_secs_f64() * 1e3;
@@ -217,8 +218,16 @@ impl LearnedPlanner {
         let err = |e: models::ModelError| e.to_string();
         let object_pose = pose7(&estimate.pose);
         let class_index = class.index();
-        let in1 = FeasibilityInput { feature: self.m1.encode(&p.heightmap).map_err(err)?, class_index, object_pose };
-        let in2 = FeasibilityInput { feature: self.m2.encode(&p.heightmap).map_err(err)?, class_index, object_pose };
+        let in1 = FeasibilityInput {
+            feature: self.m1.encode(&p.heightmap).map_err(err)?,
+            class_index,
+            object_pose,
+        };
+        let in2 = FeasibilityInput {
+            feature: self.m2.encode(&p.heightmap).map_err(err)?,
+            class_index,
+            object_pose,
+        };
         Ok(Prepared { perceived: p, estimate, picks, places, in1, in2 })
     }
 
@@ -240,10 +249,18 @@ impl LearnedPlanner {
                 let eta1: Vec<[f32; 6]> = (0..n).map(|i| grasp6(&picks[i % picks.len()])).collect();
                 let eta2: Vec<[f32; 6]> = (0..n).map(|i| grasp6(&places[i % places.len()])).collect();
                 let noise = Noise::draw(&self.sampler, rng.next_u64());
-                let req = Request { phi: &prep.perceived.phi, m1: &prep.in1, m2: &prep.in2, eta1: &eta1, eta2: &eta2 };
-                let mut sm = SamplerModels { diffusion: &mut self.diffusion, m1: &mut self.m1, m2: &mut self.m2 };
+                let req = Request {
+                    phi: &prep.perceived.phi,
+                    m1: &prep.in1,
+                    m2: &prep.in2,
+                    eta1: &eta1,
+                    eta2: &eta2,
+                };
+                let mut sm =
+                    SamplerModels { diffusion: &mut self.diffusion, m1: &mut self.m1, m2: &mut self.m2 };
                 let samples = sample(&mut sm, &req, &self.sampler, &noise).map_err(err)?;
-                let poses = samples.order.iter().filter_map(|&i| on_table(model, &samples.poses[i])).collect();
+                let poses =
+                    samples.order.iter().filter_map(|&i| on_table(model, &samples.poses[i])).collect();
                 Ok((poses, Some(samples)))
             }
             Kind::ReorientBot => {

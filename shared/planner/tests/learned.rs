@@ -19,7 +19,10 @@ fn models_dir() -> PathBuf {
 
 fn perceiver() -> Perceiver {
     let m = models::Manifest::load(&models_dir()).expect("manifest");
-    Perceiver::new(models::TextEncoder::open(&m, 1).expect("text"), models::SceneTask::open(&m, 1).expect("scene-task"))
+    Perceiver::new(
+        models::TextEncoder::open(&m, 1).expect("text"),
+        models::SceneTask::open(&m, 1).expect("scene-task"),
+    )
 }
 
 #[test]
@@ -34,7 +37,8 @@ fn prompts_without_a_target_say_why() {
         ("place the banana on the top shelf", "names no known object"),
         ("put it somewhere nice", "names no known object"),
     ] {
-        let r = p.perceive(&frame.rgb, &frame.depth, &frame.camera, prompt, &shelf, &catalogue).expect("runs");
+        let r =
+            p.perceive(&frame.rgb, &frame.depth, &frame.camera, prompt, &shelf, &catalogue).expect("runs");
         assert!(r.target.is_none(), "{prompt:?} chose {:?}", r.target);
         assert!(r.reason.as_deref().is_some_and(|s| s.contains(why)), "{prompt:?}: {:?}", r.reason);
     }
@@ -69,7 +73,9 @@ fn a_sentence_naming_another_object_selects_that_object() {
         let shelf = Shelf::with_objects(&catalogue, &scene.shelf_objects);
         for &c in &unique[..2] {
             let prompt = phrase(0, Reference::Name, c, Level::Middle, Face::Left);
-            let r = p.perceive(&frame.rgb, &frame.depth, &frame.camera, &prompt, &shelf, &catalogue).expect("runs");
+            let r = p
+                .perceive(&frame.rgb, &frame.depth, &frame.camera, &prompt, &shelf, &catalogue)
+                .expect("runs");
             tried += 1;
             right += usize::from(r.predicted == c);
         }
@@ -83,7 +89,12 @@ fn a_sentence_naming_another_object_selects_that_object() {
 }
 
 /// Mean M1 * M2 of the 40 samples for one task, with or without guidance, same noise.
-fn sample_scores(planner: &mut LearnedPlanner, catalogue: &Catalogue, scene: &Scene, task: usize) -> Option<f64> {
+fn sample_scores(
+    planner: &mut LearnedPlanner,
+    catalogue: &Catalogue,
+    scene: &Scene,
+    task: usize,
+) -> Option<f64> {
     let ctx = PlanContext { catalogue, scene, task: &scene.tasks[task] };
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     planner.propose(&ctx, &mut rng);
@@ -100,9 +111,10 @@ fn guidance_raises_the_feasibility_of_the_samples() {
     let (mut pairs, mut wins, mut gain) = (0, 0, 0.0);
     for seed in HELD_OUT..HELD_OUT + 12 {
         let scene = Scene::generate(&catalogue, seed).expect("scene");
-        let (Some(g), Some(u)) =
-            (sample_scores(&mut guided, &catalogue, &scene, 0), sample_scores(&mut plain, &catalogue, &scene, 0))
-        else {
+        let (Some(g), Some(u)) = (
+            sample_scores(&mut guided, &catalogue, &scene, 0),
+            sample_scores(&mut plain, &catalogue, &scene, 0),
+        ) else {
             continue;
         };
         pairs += 1;
@@ -120,13 +132,18 @@ fn guidance_raises_the_feasibility_of_the_samples() {
         11 => 9,
         _ => 10,
     };
-    assert!(wins >= needed && gain > 0.0, "guidance won {wins} of {pairs} scenes, mean gain {}", gain / pairs as f64);
+    assert!(
+        wins >= needed && gain > 0.0,
+        "guidance won {wins} of {pairs} scenes, mean gain {}",
+        gain / pairs as f64
+    );
 }
 
 #[test]
 fn samples_are_valid_poses_in_the_reorientation_area() {
     let catalogue = Catalogue::builtin();
-    let mut planner = LearnedPlanner::open(Kind::ReorientDiff { guided: true }, &models_dir(), 1).expect("opens");
+    let mut planner =
+        LearnedPlanner::open(Kind::ReorientDiff { guided: true }, &models_dir(), 1).expect("opens");
     let [[x0, x1], [y0, y1]] = world::layout::REORIENT_AREA;
     let (mut n, mut inside) = (0, 0);
     for seed in HELD_OUT..HELD_OUT + 6 {
