@@ -1,4 +1,4 @@
-//! The learned planners' stages on one task, single-threaded ONNX Runtime sessions.
+//! The learned planners' stages on one task.
 //!
 //! - `planner/perception`: heightmap, text encoder, scene-task network (one frame + sentence).
 //! - `planner/prepare`: perception + pose estimate + grasps + the two heightmap encodings.
@@ -7,7 +7,8 @@
 //! - `planner/reorientbot_grid`: ReorientBot's rejection sampling: the 80 x 512 grid scored
 //!   with M1 and M2 and ranked, the baseline the samplers are compared with.
 //!
-//! Run: `cargo bench --bench planner` (needs the ONNX Runtime library: `scripts/setup-ort`).
+//! Run: `cargo bench --bench planner` (needs the ONNX Runtime library: `scripts/setup-ort`);
+//! `REORIENT_BENCH_THREADS=2` gives every ONNX Runtime session two intra-op threads.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use episode::{PlanContext, StageTimes};
@@ -26,9 +27,11 @@ fn stages(c: &mut Criterion) {
     let scene = Scene::generate(&cat, SEED).expect("scene");
     let task = &scene.tasks[0];
     let ctx = PlanContext { catalogue: &cat, scene: &scene, task };
-    let mut diff = LearnedPlanner::open(Kind::ReorientDiff { guided: true }, &dir, 1).expect("models");
-    let mut plain = LearnedPlanner::open(Kind::ReorientDiff { guided: false }, &dir, 1).expect("models");
-    let mut bot = LearnedPlanner::open(Kind::ReorientBot, &dir, 1).expect("models");
+    // REORIENT_BENCH_THREADS: intra-op threads per session (default 1; the machine has 2 cores).
+    let threads = std::env::var("REORIENT_BENCH_THREADS").ok().and_then(|t| t.parse().ok()).unwrap_or(1);
+    let mut diff = LearnedPlanner::open(Kind::ReorientDiff { guided: true }, &dir, threads).expect("models");
+    let mut plain = LearnedPlanner::open(Kind::ReorientDiff { guided: false }, &dir, threads).expect("models");
+    let mut bot = LearnedPlanner::open(Kind::ReorientBot, &dir, threads).expect("models");
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let prep = diff.prepare(&ctx, &mut rng, &mut StageTimes::default()).expect("perception accepts the task");
     let frame = scene.camera_frame(&cat);
