@@ -30,7 +30,8 @@ fn stages(c: &mut Criterion) {
     // REORIENT_BENCH_THREADS: intra-op threads per session (default 1; the machine has 2 cores).
     let threads = std::env::var("REORIENT_BENCH_THREADS").ok().and_then(|t| t.parse().ok()).unwrap_or(1);
     let mut diff = LearnedPlanner::open(Kind::ReorientDiff { guided: true }, &dir, threads).expect("models");
-    let mut plain = LearnedPlanner::open(Kind::ReorientDiff { guided: false }, &dir, threads).expect("models");
+    let mut plain =
+        LearnedPlanner::open(Kind::ReorientDiff { guided: false }, &dir, threads).expect("models");
     let mut bot = LearnedPlanner::open(Kind::ReorientBot, &dir, threads).expect("models");
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let prep = diff.prepare(&ctx, &mut rng, &mut StageTimes::default()).expect("perception accepts the task");
