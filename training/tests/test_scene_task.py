@@ -69,7 +69,7 @@ def test_training_steps_finite(tiny, trained):
         assert np.isfinite(row["loss_total"])
     out = trained.model.eval()(_image_batch(ds, np.array([0])), torch.from_numpy(emb[:1]))
     shapes = [tuple(o.shape) for o in out]
-    assert shapes == [(1, 301, 64), (1, 240, 320), (1, 12), (1, 3), (1, 4), (1, 2)]
+    assert shapes == [(1, 301, 64), (1, 240, 320), (1, 12), (1, 3), (1, 4)]
     assert all(torch.isfinite(o).all() for o in out)
 
 
