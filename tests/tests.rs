@@ -261,6 +261,8 @@ mod cli {
         assert_eq!(first, eval(&b), "same seeds, same table");
         assert_eq!(first.0, 4);
         assert_eq!(first.1[0], 8);
+        let svg = std::fs::read_to_string(a.join("success_vs_time.svg")).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("random") && svg.trim_end().ends_with("</svg>"));
         // An interrupted run: the last episode lost and the one before cut in half.
         let log = a.join("episodes.jsonl");
         let text = std::fs::read_to_string(&log).unwrap();

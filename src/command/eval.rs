@@ -3,6 +3,7 @@
 //! succeeds when any seed does. Episodes run in parallel (one planner per worker); every
 //! episode is deterministic from (scene seed, task index, episode seed), and results are
 //! appended to `episodes.jsonl` as they finish, so an interrupted run resumes where it stopped.
+//! Writes `table.md`, `table.json` and `success_vs_time.svg`.
 
 use std::collections::{BTreeMap, HashSet};
 use std::io::Write;
@@ -189,6 +190,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     std::fs::write(args.out.join("table.json"), serde_json::to_string_pretty(&table)? + "\n")?;
     let md = markdown(&table, args);
     std::fs::write(args.out.join("table.md"), &md)?;
+    std::fs::write(args.out.join("success_vs_time.svg"), plot_svg(&table))?;
     super::print(&md)
 }
 
@@ -240,6 +242,56 @@ pub fn summarise(planners: &[String], settings: &[Setting], rows: &[Value]) -> V
         }));
     }
     json!({ "settings": settings.len(), "planners": out })
+}
+
+/// Overall success against planning time (p50 dot, bar to p99), one colour per planner.
+fn plot_svg(table: &Value) -> String {
+    let (w, h, m) = (640.0, 400.0, 60.0);
+    let rows: Vec<&Value> = table["planners"].as_array().map(|a| a.iter().collect()).unwrap_or_default();
+    let t_max = rows.iter().filter_map(|p| p["planning_ms"]["p99"].as_f64()).fold(100.0f64, f64::max) * 1.1;
+    let x = |ms: f64| m + (w - 2.0 * m) * ms / t_max;
+    let y = |pct: f64| h - m - (h - 2.0 * m) * pct / 100.0;
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n\
+         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
+         <line x1=\"{m}\" y1=\"{b}\" x2=\"{r}\" y2=\"{b}\" stroke=\"black\"/>\n\
+         <line x1=\"{m}\" y1=\"{m}\" x2=\"{m}\" y2=\"{b}\" stroke=\"black\"/>\n\
+         <text x=\"{cx}\" y=\"{xl}\" text-anchor=\"middle\">planning time, ms (dot p50, bar to p99)</text>\n\
+         <text x=\"16\" y=\"{cy}\" transform=\"rotate(-90 16 {cy})\" text-anchor=\"middle\">overall success, %</text>\n",
+        b = h - m,
+        r = w - m,
+        cx = w / 2.0,
+        xl = h - 20.0,
+        cy = h / 2.0
+    );
+    for k in 0..=4 {
+        let pct = 25.0 * k as f64;
+        s += &format!("<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{pct:.0}</text>\n", m - 6.0, y(pct) + 4.0);
+        let ms = t_max * k as f64 / 4.0;
+        s += &format!("<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{ms:.0}</text>\n", x(ms), h - m + 16.0);
+    }
+    const COLOURS: [&str; 6] = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"];
+    for (i, p) in rows.iter().enumerate() {
+        let (Some(p50), Some(p99), Some(pct)) =
+            (p["planning_ms"]["p50"].as_f64(), p["planning_ms"]["p99"].as_f64(), p["overall_pct"].as_f64())
+        else {
+            continue;
+        };
+        let c = COLOURS[i % COLOURS.len()];
+        let name = p["planner"].as_str().unwrap_or("?");
+        s += &format!(
+            "<line x1=\"{}\" y1=\"{yy}\" x2=\"{}\" y2=\"{yy}\" stroke=\"{c}\" stroke-width=\"2\"/>\n\
+             <circle cx=\"{}\" cy=\"{yy}\" r=\"5\" fill=\"{c}\"/>\n\
+             <text x=\"{}\" y=\"{}\" fill=\"{c}\">{name} {pct:.1}%</text>\n",
+            x(p50),
+            x(p99),
+            x(p50),
+            x(p50) + 8.0,
+            y(pct) - 8.0,
+            yy = y(pct)
+        );
+    }
+    s + "</svg>\n"
 }
 
 fn markdown(table: &Value, args: &EvalArgs) -> String {
