@@ -86,6 +86,26 @@ pub enum MsgError {
     NotUtf8 { what: &'static str },
 }
 
+/// A message type for which all-zero bytes are a valid value (plain numbers and arrays of
+/// them, no references, no enums with gaps), so a loaned sample can be zeroed in place and
+/// then filled field by field without ever building the message on the stack.
+///
+/// # Safety
+/// Implement only for `#[repr(C)]` types whose every field is an integer, a float, or an
+/// array or struct of those.
+pub unsafe trait Zeroable {}
+
+// SAFETY: each type below holds only integers, floats and arrays / structs of them.
+unsafe impl Zeroable for Header {}
+unsafe impl Zeroable for Text {}
+unsafe impl Zeroable for RgbdFrame {}
+unsafe impl Zeroable for TaskPrompt {}
+unsafe impl Zeroable for SceneTruth {}
+unsafe impl Zeroable for SceneTask {}
+unsafe impl Zeroable for GraspSet {}
+unsafe impl Zeroable for PoseBatch {}
+unsafe impl Zeroable for Outcome {}
+
 /// The common header of every message.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
