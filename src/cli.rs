@@ -47,6 +47,18 @@ pub struct SamplerArgs {
     pub sigma_g: Option<f64>,
 }
 
+/// One planner and its settings (`render --episode`, `episode`).
+#[derive(Debug, Args)]
+pub struct PlannerArgs {
+    /// Reorientation planner: random, search, reorientdiff, reorientdiff-noguide, reorientbot.
+    #[arg(long, default_value = "search")]
+    pub planner: String,
+    #[command(flatten)]
+    pub models: ModelArgs,
+    #[command(flatten)]
+    pub sampler: SamplerArgs,
+}
+
 /// `reorient eval`.
 #[derive(Debug, Args)]
 pub struct EvalArgs {
@@ -130,13 +142,8 @@ pub struct RenderArgs {
     /// Also run the task (see `reorient episode`) and draw what it did.
     #[arg(long)]
     pub episode: bool,
-    /// Planner for `--episode`: random, search, reorientdiff, reorientdiff-noguide, reorientbot.
-    #[arg(long, default_value = "search")]
-    pub planner: String,
     #[command(flatten)]
-    pub models: ModelArgs,
-    #[command(flatten)]
-    pub sampler: SamplerArgs,
+    pub plan: PlannerArgs,
     /// Episode seed for `--episode`.
     #[arg(long, default_value_t = 0)]
     pub episode_seed: u64,
@@ -160,13 +167,8 @@ pub struct EpisodeArgs {
     /// Which of the scene's tasks to run.
     #[arg(long, default_value_t = 0)]
     pub task_index: usize,
-    /// Reorientation planner: random, search, reorientdiff, reorientdiff-noguide, reorientbot.
-    #[arg(long, default_value = "search")]
-    pub planner: String,
     #[command(flatten)]
-    pub models: ModelArgs,
-    #[command(flatten)]
-    pub sampler: SamplerArgs,
+    pub plan: PlannerArgs,
     /// Episode seed (grasp draws, IK restarts, RRT, the planner's choices); with the scene seed
     /// and the task index it determines the episode.
     #[arg(long, default_value_t = 0)]

@@ -5,7 +5,7 @@ use anyhow::Context;
 use crate::cli::EpisodeArgs;
 
 pub fn run(args: &EpisodeArgs) -> anyhow::Result<()> {
-    let mut planner = super::planner(&args.planner, &args.models, &args.sampler)?;
+    let mut planner = super::planner(&args.plan.planner, &args.plan.models, &args.plan.sampler)?;
     let catalogue = super::catalogue(&args.world)?;
     let scene = super::scene(&args.world, &catalogue)?;
     let outcome =

@@ -9,7 +9,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     let scene = super::scene(&args.world, &catalogue)?;
     let task = scene.task(args.task_index)?;
     let drawing = if args.episode {
-        let mut planner = super::planner(&args.planner, &args.models, &args.sampler)?;
+        let mut planner = super::planner(&args.plan.planner, &args.plan.models, &args.plan.sampler)?;
         let o =
             episode::run_episode(&catalogue, &scene, args.task_index, planner.as_mut(), args.episode_seed)?;
         Some(world::EpisodeDrawing {

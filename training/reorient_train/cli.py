@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .sampler import CHOSEN_SAMPLER
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="reorient-train", description="Train the reorient models and export them to ONNX.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -54,27 +56,35 @@ def _parser() -> argparse.ArgumentParser:
     al.set_defaults(epochs=20)
     scene_task_args(al, "scene-task-")
     diffusion_args(al)
+    def data_out(sp, out_help, seed=True):
+        sp.add_argument("--data", required=True, type=Path, help="data set directory (with index.json)")
+        sp.add_argument("--out", required=True, type=Path, help=out_help)
+        if seed:
+            sp.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+        sp.add_argument("--val-fraction", type=float, default=0.1,
+                        help="fraction of scenes (highest seeds) for validation")
+
+    def sampler_args(sp):
+        d = CHOSEN_SAMPLER
+        sp.add_argument("--w-c", type=float, default=d.w_c,
+                        help=f"classifier-free guidance weight to record as the default (default {d.w_c}, the sweep's)")
+        sp.add_argument("--w-feas", type=float, default=d.w1,
+                        help=f"feasibility guidance weight w1 = w2 to record (default {d.w1})")
+        sp.add_argument("--sigma-g", type=float, default=d.sigma_g,
+                        help=f"guidance noise scale to record (default {d.sigma_g})")
+
+    sampler_args(al)
     st = sub.add_parser("scene-task", help="train the scene-task network (RGB-D + sentence -> Phi + heads), from scratch")
-    st.add_argument("--data", required=True, type=Path, help="data set directory (with index.json)")
-    st.add_argument("--out", required=True, type=Path, help="output directory (scene_task.onnx / .json / .pt)")
-    st.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    st.add_argument("--val-fraction", type=float, default=0.1, help="fraction of scenes (highest seeds) for validation")
+    data_out(st, "output directory (scene_task.onnx / .json / .pt)")
     scene_task_args(st)
     df = sub.add_parser("diffusion", help="train the diffusion score network on Phi of OUT/scene_task.onnx")
-    df.add_argument("--data", required=True, type=Path, help="data set directory (with index.json)")
-    df.add_argument("--out", required=True, type=Path, help="models directory: reads scene_task.onnx, writes diffusion.*")
-    df.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    df.add_argument("--val-fraction", type=float, default=0.1, help="fraction of scenes (highest seeds) for validation")
+    data_out(df, "models directory: reads scene_task.onnx, writes diffusion.*")
     df.add_argument("--threads", type=int, default=2, help="PyTorch threads (default 2)")
     diffusion_args(df)
     sm = sub.add_parser("sampler", help="evaluate the reference sampler on validation scenes, write the parity fixture")
-    sm.add_argument("--data", required=True, type=Path, help="data set directory (with index.json)")
-    sm.add_argument("--out", required=True, type=Path, help="models directory (all ONNX files)")
-    sm.add_argument("--val-fraction", type=float, default=0.1, help="fraction of scenes (highest seeds) for validation")
+    data_out(sm, "models directory (all ONNX files)", seed=False)
     sm.add_argument("--eval-scenes", type=int, default=32, help="validation scenes for the sampler evaluation")
-    sm.add_argument("--w-c", type=float, default=1.0, help="classifier-free guidance weight to record as the default")
-    sm.add_argument("--w-feas", type=float, default=1.0, help="feasibility guidance weight w1 = w2 to record")
-    sm.add_argument("--sigma-g", type=float, default=0.0, help="guidance noise scale to record")
+    sampler_args(sm)
     mf = sub.add_parser("manifest", help="write OUT/manifest.toml from the model files and their JSON")
     mf.add_argument("--data", required=True, type=Path, help="the data set the models were trained on")
     mf.add_argument("--out", required=True, type=Path, help="models directory")
@@ -225,8 +235,7 @@ def run_sampler(args) -> int:
     models = OnnxModels(args.out)
     _, val = scene_split(ds, args.val_fraction)
     scenes = val[:args.eval_scenes]
-    base = SamplerConfig(w_c=getattr(args, "w_c", 1.0), w1=getattr(args, "w_feas", 1.0),
-                         w2=getattr(args, "w_feas", 1.0), sigma_g=getattr(args, "sigma_g", 0.0))
+    base = SamplerConfig(w_c=args.w_c, w1=args.w_feas, w2=args.w_feas, sigma_g=args.sigma_g)
     configs = {
         "unguided": SamplerConfig(w_c=base.w_c, guidance=False),
         "guided": base,

@@ -31,6 +31,11 @@ class SamplerConfig:
     guidance: bool = True      # feasibility guidance on/off (off: the paper's "without guidance")
 
 
+# The setting the validation sweep chose (models/README.md); `reorient-train sampler` and `all`
+# record it in diffusion.json's `sampler_defaults`, which the Rust planners read.
+CHOSEN_SAMPLER = SamplerConfig(w_c=1.0, w1=10.0, w2=10.0, sigma_g=1.0)
+
+
 @dataclass
 class Request:
     """Everything one sampling request conditions on (one scene, one task)."""

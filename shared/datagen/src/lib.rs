@@ -22,7 +22,7 @@ use std::time::Instant;
 
 use dataset::{Array, DATASET_VERSION, NpzWriter, ShardMeta, read_npz, shard_file_stem};
 use episode::label::{LabelParams, SceneLabels, label_scene};
-use math::{Pose, quat_to_xyzw};
+use math::pose_to_array;
 use world::{Catalogue, ObjectClass, Scene};
 
 /// Scenes per shard.
@@ -128,11 +128,6 @@ pub fn generate_shard(
     Ok(meta)
 }
 
-fn pose7(p: &Pose) -> [f32; 7] {
-    let q = quat_to_xyzw(p.rotation);
-    [p.translation.x, p.translation.y, p.translation.z, q[0], q[1], q[2], q[3]]
-}
-
 fn write_arrays(path: &Path, rows: &[(Scene, SceneLabels)]) -> Result<ShardMeta, DatagenError> {
     let s = rows.len();
     let mut w = NpzWriter::create(path)?;
@@ -147,11 +142,14 @@ fn write_arrays(path: &Path, rows: &[(Scene, SceneLabels)]) -> Result<ShardMeta,
     w.add("template", &per_scene_i32(&|sc| sc.tasks[0].template as i32))?;
     w.add(
         "object_pose",
-        &Array::f32(vec![s, 7], rows.iter().flat_map(|(_, l)| pose7(&l.object_pose)).collect()),
+        &Array::f32(vec![s, 7], rows.iter().flat_map(|(_, l)| pose_to_array(&l.object_pose)).collect()),
     )?;
     w.add(
         "placement",
-        &Array::f32(vec![s, 7], rows.iter().flat_map(|(sc, _)| pose7(&sc.tasks[0].placement)).collect()),
+        &Array::f32(
+            vec![s, 7],
+            rows.iter().flat_map(|(sc, _)| pose_to_array(&sc.tasks[0].placement)).collect(),
+        ),
     )?;
     let (h, wd) = rows
         .first()
@@ -194,21 +192,26 @@ fn write_arrays(path: &Path, rows: &[(Scene, SceneLabels)]) -> Result<ShardMeta,
         "camera_pose",
         &Array::f32(
             vec![s, 7],
-            rows.iter().flat_map(|(_, l)| pose7(&l.frame.camera.camera_to_world)).collect(),
+            rows.iter().flat_map(|(_, l)| pose_to_array(&l.frame.camera.camera_to_world)).collect(),
         ),
     )?;
 
     let cands: Vec<(usize, &episode::label::CandidateLabel)> =
         rows.iter().enumerate().flat_map(|(i, (_, l))| l.candidates.iter().map(move |c| (i, c))).collect();
     let c = cands.len();
-    let grasp6 = |g: &grasp::Grasp| [g.point.x, g.point.y, g.point.z, g.normal.x, g.normal.y, g.normal.z];
     w.add("cand_scene", &Array::i32(vec![c], cands.iter().map(|(i, _)| *i as i32).collect()))?;
-    w.add("cand_pose", &Array::f32(vec![c, 7], cands.iter().flat_map(|(_, x)| pose7(&x.pose)).collect()))?;
-    w.add("cand_pick", &Array::f32(vec![c, 6], cands.iter().flat_map(|(_, x)| grasp6(&x.pick)).collect()))?;
-    w.add("cand_place", &Array::f32(vec![c, 6], cands.iter().flat_map(|(_, x)| grasp6(&x.place)).collect()))?;
+    w.add(
+        "cand_pose",
+        &Array::f32(vec![c, 7], cands.iter().flat_map(|(_, x)| pose_to_array(&x.pose)).collect()),
+    )?;
+    w.add("cand_pick", &Array::f32(vec![c, 6], cands.iter().flat_map(|(_, x)| x.pick.to_array()).collect()))?;
+    w.add(
+        "cand_place",
+        &Array::f32(vec![c, 6], cands.iter().flat_map(|(_, x)| x.place.to_array()).collect()),
+    )?;
     w.add(
         "cand_settled",
-        &Array::f32(vec![c, 7], cands.iter().flat_map(|(_, x)| pose7(&x.settled)).collect()),
+        &Array::f32(vec![c, 7], cands.iter().flat_map(|(_, x)| pose_to_array(&x.settled)).collect()),
     )?;
     let flag = |f: &dyn Fn(&episode::label::CandidateLabel) -> bool| {
         Array::u8(vec![c], cands.iter().map(|(_, x)| f(x) as u8).collect())

@@ -55,6 +55,20 @@ pub fn resting_pose(model: &ObjectModel, xy: [f32; 2], rotation: Rotation) -> Po
     Pose::from_parts(Vector::new(xy[0], xy[1], TABLE_TOP_Z + 0.002 - low), rotation)
 }
 
+/// Every grid position x every rotation (positions outer), resting on the table: the 40,960
+/// slots of the grid. The rest height depends on the rotation only, so it is found once per
+/// rotation (512 bounding boxes, not 40,960).
+pub fn table_grid(model: &ObjectModel) -> Vec<Pose> {
+    let rests: Vec<Pose> =
+        candidate_rotations().into_iter().map(|r| resting_pose(model, [0.0, 0.0], r)).collect();
+    grid_positions()
+        .into_iter()
+        .flat_map(|[x, y]| {
+            rests.iter().map(move |p| Pose::from_parts(p.translation + Vector::new(x, y, 0.0), p.rotation))
+        })
+        .collect()
+}
+
 /// Every candidate pose for pile object `target` whose footprint is clear of the other objects.
 pub fn candidates(catalogue: &Catalogue, pile: &[PlacedObject], target: usize) -> Vec<Pose> {
     let model = catalogue.model(pile[target].class);
@@ -64,27 +78,35 @@ pub fn candidates(catalogue: &Catalogue, pile: &[PlacedObject], target: usize) -
         .filter(|&(i, _)| i != target)
         .map(|(_, o)| catalogue.model(o.class).world_aabb(o.pose).loosened(0.01))
         .collect();
-    let rotations = candidate_rotations();
-    let mut out = Vec::new();
-    for xy in grid_positions() {
-        for r in &rotations {
-            let pose = resting_pose(model, xy, *r);
-            let fp = model.world_aabb(pose);
-            let clear = others.iter().all(|o| {
+    table_grid(model)
+        .into_iter()
+        .filter(|pose| {
+            let fp = model.world_aabb(*pose);
+            others.iter().all(|o| {
                 fp.maxs.x < o.mins.x || fp.mins.x > o.maxs.x || fp.maxs.y < o.mins.y || fp.mins.y > o.maxs.y
-            });
-            if clear {
-                out.push(pose);
-            }
-        }
-    }
-    out
+            })
+        })
+        .collect()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use world::ObjectClass;
+
+    #[test]
+    fn table_grid_is_resting_pose_at_every_slot() {
+        let cat = Catalogue::builtin();
+        let m = cat.model(ObjectClass::SugarBox);
+        let grid = table_grid(m);
+        let rotations = candidate_rotations();
+        assert_eq!(grid.len(), 40_960);
+        for (i, xy) in grid_positions().into_iter().enumerate().step_by(7) {
+            for (j, r) in rotations.iter().enumerate().step_by(29) {
+                assert_eq!(grid[i * rotations.len() + j], resting_pose(m, xy, *r));
+            }
+        }
+    }
 
     #[test]
     fn grid_has_40960_slots_and_rests_on_the_table() {

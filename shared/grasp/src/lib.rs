@@ -64,6 +64,11 @@ pub struct Grasp {
 }
 
 impl Grasp {
+    /// `[point xyz, normal xyz]`, the layout of the data set and the feasibility models.
+    pub fn to_array(&self) -> [f32; 6] {
+        [self.point.x, self.point.y, self.point.z, self.normal.x, self.normal.y, self.normal.z]
+    }
+
     /// The direction the tool moves in to make contact (its z axis): `-normal`.
     pub fn approach(&self) -> Vector {
         -self.normal

@@ -19,6 +19,12 @@ pub fn quat_to_xyzw(q: Rotation) -> [f32; 4] {
     [q.x, q.y, q.z, q.w]
 }
 
+/// A pose as `[x, y, z, qx, qy, qz, qw]`, the layout of the data set and the learned models.
+pub fn pose_to_array(p: &Pose) -> [f32; 7] {
+    let q = quat_to_xyzw(p.rotation);
+    [p.translation.x, p.translation.y, p.translation.z, q[0], q[1], q[2], q[3]]
+}
+
 /// Unit quaternion from `[x, y, z, w]`; `None` when the input is not finite or has zero norm.
 pub fn quat_from_xyzw(q: [f32; 4]) -> Option<Rotation> {
     let r = Rotation::from_xyzw(q[0], q[1], q[2], q[3]);

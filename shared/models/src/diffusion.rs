@@ -2,6 +2,7 @@
 //! (as `training/reorient_train/diffusion.py`).
 
 use crate::graph::{Graph, Input, Signature};
+use crate::sampler::SamplerConfig;
 use crate::scene_task::{PHI_DIM, PHI_TOKENS};
 use crate::{Manifest, ModelError};
 
@@ -67,6 +68,8 @@ pub struct ScoreModel {
     pub norm: PoseNorm,
     /// Training diffusion steps T.
     pub t_steps: usize,
+    /// The sampler settings the model card chose (see [`SamplerConfig::from_json`]).
+    pub defaults: SamplerConfig,
     x: Vec<f32>,
 }
 
@@ -86,7 +89,9 @@ impl ScoreModel {
         };
         let norm = PoseNorm { offset: vec3("offset")?, scale: vec3("scale")? };
         let t_steps = meta["T"].as_u64().filter(|&t| t > 0).ok_or_else(|| bad("T"))? as usize;
-        Ok(ScoreModel { graph, norm, t_steps, x: Vec::new() })
+        let defaults = SamplerConfig::from_json(&meta["sampler_defaults"])
+            .map_err(|message| ModelError::Manifest { path: path.clone(), message })?;
+        Ok(ScoreModel { graph, norm, t_steps, defaults, x: Vec::new() })
     }
 
     /// eps for rows `x` at step `t` (one step for every row), conditioned where `cond` is 1.

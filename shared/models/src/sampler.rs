@@ -61,6 +61,34 @@ impl Default for SamplerConfig {
     }
 }
 
+impl SamplerConfig {
+    /// The settings a model card records (`diffusion.json`'s `sampler_defaults`, written by
+    /// `reorient-train sampler`): every key required; `null` (not recorded) gives the built-in
+    /// defaults. `guidance` stays on: the planner decides it. Errors name the bad key.
+    pub fn from_json(v: &serde_json::Value) -> Result<Self, String> {
+        if v.is_null() {
+            return Ok(SamplerConfig::default());
+        }
+        let f =
+            |k: &str| v[k].as_f64().ok_or_else(|| format!("sampler_defaults.{k} missing or not a number"));
+        let u = |k: &str| {
+            v[k].as_u64()
+                .map(|x| x as usize)
+                .ok_or_else(|| format!("sampler_defaults.{k} missing or not a count"))
+        };
+        Ok(SamplerConfig {
+            steps: u("steps")?,
+            samples: u("samples")?,
+            keep: u("keep")?,
+            w_c: f("w_c")?,
+            w1: f("w1")?,
+            w2: f("w2")?,
+            sigma_g: f("sigma_g")?,
+            guidance: true,
+        })
+    }
+}
+
 /// x_K and the guidance noise z_k (standard normal).
 #[derive(Debug, Clone)]
 pub struct Noise {
@@ -244,6 +272,17 @@ mod tests {
         let mean = v.iter().sum::<f64>() / v.len() as f64;
         let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64;
         assert!(mean.abs() < 0.03 && (var - 1.0).abs() < 0.05, "mean {mean} var {var}");
+    }
+
+    #[test]
+    fn settings_from_the_model_card() {
+        let v = serde_json::json!({"steps": 10, "samples": 40, "keep": 5, "w_c": 1.5, "w1": 10.0, "w2": 9.0,
+                                   "sigma_g": 1.0, "guidance": true});
+        let c = SamplerConfig::from_json(&v).expect("complete");
+        assert_eq!((c.steps, c.keep, c.w_c, c.w2), (10, 5, 1.5, 9.0));
+        assert_eq!(SamplerConfig::from_json(&serde_json::Value::Null), Ok(SamplerConfig::default()));
+        let err = SamplerConfig::from_json(&serde_json::json!({"steps": 10})).expect_err("incomplete");
+        assert!(err.contains("sampler_defaults.samples"), "{err}");
     }
 
     #[test]

@@ -3,10 +3,10 @@
 use std::path::Path;
 use std::time::Instant;
 
-use episode::candidates::{candidate_rotations, grid_positions, resting_pose};
+use episode::candidates::{resting_pose, table_grid};
 use episode::{PlanContext, Planner, StageTimes};
 use grasp::{Grasp, GraspParams, pick_grasps, place_grasps};
-use math::{Pose, quat_from_xyzw, quat_to_xyzw};
+use math::{Pose, pose_to_array, quat_from_xyzw};
 use models::sampler::{Noise, Request, SamplerConfig, SamplerModels, Samples, sample};
 use models::{Feasibility, FeasibilityInput, Manifest, SceneTask, ScoreModel, TextEncoder};
 use rand::Rng;
@@ -48,7 +48,7 @@ pub const REORIENTBOT_BUDGET: usize = 20;
 #[derive(Debug, Clone)]
 pub struct Proposal {
     pub perceived: Perceived,
-    pub estimate: Option<pose::PoseEstimate>,
+    pub estimate: pose::PoseEstimate,
     pub picks: Vec<Grasp>,
     pub places: Vec<Grasp>,
     /// Every sample (ReorientDiff) with its scores; None for ReorientBot.
@@ -82,39 +82,10 @@ pub struct LearnedPlanner {
     pub last: Option<Proposal>,
 }
 
-fn grasp6(g: &Grasp) -> [f32; 6] {
-    [g.point.x, g.point.y, g.point.z, g.normal.x, g.normal.y, g.normal.z]
-}
-
-fn pose7(p: &Pose) -> [f32; 7] {
-    let q = quat_to_xyzw(p.rotation);
-    [p.translation.x, p.translation.y, p.translation.z, q[0], q[1], q[2], q[3]]
-}
-
 /// A sampled pose made physical: its rotation and xy, resting on the table.
 fn on_table(model: &ObjectModel, q: &[f32; 7]) -> Option<Pose> {
     let rotation = quat_from_xyzw([q[3], q[4], q[5], q[6]])?;
     Some(resting_pose(model, [q[0], q[1]], rotation))
-}
-
-/// The sampler settings the model card records (`diffusion.json`'s `sampler_defaults`, chosen
-/// by the sweep there); the built-in defaults where it has none.
-pub fn sampler_defaults(manifest: &Manifest) -> Result<SamplerConfig, PlannerError> {
-    let meta = manifest.metadata(manifest.entry("diffusion")?)?;
-    let d = &meta["sampler_defaults"];
-    let base = SamplerConfig::default();
-    let f = |k: &str, v: f64| d[k].as_f64().unwrap_or(v);
-    let u = |k: &str, v: usize| d[k].as_u64().map_or(v, |x| x as usize);
-    Ok(SamplerConfig {
-        steps: u("steps", base.steps),
-        samples: u("samples", base.samples),
-        keep: u("keep", base.keep),
-        w_c: f("w_c", base.w_c),
-        w1: f("w1", base.w1),
-        w2: f("w2", base.w2),
-        sigma_g: f("sigma_g", base.sigma_g),
-        guidance: base.guidance,
-    })
 }
 
 impl LearnedPlanner {
@@ -123,16 +94,17 @@ impl LearnedPlanner {
         let manifest = Manifest::load(dir)?;
         let perceiver =
             Perceiver::new(TextEncoder::open(&manifest, threads)?, SceneTask::open(&manifest, threads)?);
+        let diffusion = ScoreModel::open(&manifest, threads)?;
         let sampler = SamplerConfig {
             guidance: matches!(kind, Kind::ReorientDiff { guided: true }),
-            ..sampler_defaults(&manifest)?
+            ..diffusion.defaults.clone()
         };
         Ok(LearnedPlanner {
             kind,
             perceiver,
             m1: Feasibility::open(&manifest, "m1", threads)?,
             m2: Feasibility::open(&manifest, "m2", threads)?,
-            diffusion: ScoreModel::open(&manifest, threads)?,
+            diffusion,
             sampler,
             estimator: pose::Estimator::new(),
             stages: None,
@@ -156,7 +128,7 @@ impl LearnedPlanner {
             let (poses, samples) = ranked?;
             self.last = Some(Proposal {
                 perceived: prep.perceived,
-                estimate: Some(prep.estimate),
+                estimate: prep.estimate,
                 picks: prep.picks,
                 places: prep.places,
                 samples,
@@ -216,7 +188,7 @@ impl LearnedPlanner {
             return Err("no grasps".into());
         }
         let err = |e: models::ModelError| e.to_string();
-        let object_pose = pose7(&estimate.pose);
+        let object_pose = pose_to_array(&estimate.pose);
         let class_index = class.index();
         let in1 = FeasibilityInput {
             feature: self.m1.encode(&p.heightmap).map_err(err)?,
@@ -246,8 +218,8 @@ impl LearnedPlanner {
         match self.kind {
             Kind::ReorientDiff { .. } => {
                 let n = self.sampler.samples;
-                let eta1: Vec<[f32; 6]> = (0..n).map(|i| grasp6(&picks[i % picks.len()])).collect();
-                let eta2: Vec<[f32; 6]> = (0..n).map(|i| grasp6(&places[i % places.len()])).collect();
+                let eta1: Vec<[f32; 6]> = (0..n).map(|i| picks[i % picks.len()].to_array()).collect();
+                let eta2: Vec<[f32; 6]> = (0..n).map(|i| places[i % places.len()].to_array()).collect();
                 let noise = Noise::draw(&self.sampler, rng.next_u64());
                 let req = Request {
                     phi: &prep.perceived.phi,
@@ -264,15 +236,10 @@ impl LearnedPlanner {
                 Ok((poses, Some(samples)))
             }
             Kind::ReorientBot => {
-                let mut grid = Vec::new();
-                for xy in grid_positions() {
-                    for r in candidate_rotations() {
-                        grid.push(resting_pose(model, xy, r));
-                    }
-                }
-                let q: Vec<[f32; 7]> = grid.iter().map(pose7).collect();
-                let eta1: Vec<[f32; 6]> = (0..q.len()).map(|i| grasp6(&picks[i % picks.len()])).collect();
-                let eta2: Vec<[f32; 6]> = (0..q.len()).map(|i| grasp6(&places[i % places.len()])).collect();
+                let grid = table_grid(model);
+                let q: Vec<[f32; 7]> = grid.iter().map(pose_to_array).collect();
+                let eta1: Vec<[f32; 6]> = (0..q.len()).map(|i| picks[i % picks.len()].to_array()).collect();
+                let eta2: Vec<[f32; 6]> = (0..q.len()).map(|i| places[i % places.len()].to_array()).collect();
                 let s1 = self.m1.score(&prep.in1, &eta1, &q).map_err(err)?;
                 let s2 = self.m2.score(&prep.in2, &eta2, &q).map_err(err)?;
                 let best = models::sampler::rank(&s1, &s2, REORIENTBOT_BUDGET);

@@ -26,4 +26,4 @@ pub enum PlannerError {
 
 mod learned;
 
-pub use learned::{Kind, LearnedPlanner, Prepared, Proposal, REORIENTBOT_BUDGET, sampler_defaults};
+pub use learned::{Kind, LearnedPlanner, Prepared, Proposal, REORIENTBOT_BUDGET};

@@ -134,18 +134,23 @@ impl Perceiver {
         } else {
             None
         };
-        let target = reason.is_none().then_some(predicted);
-        let placement = target.and_then(|c| shelf.find_placement(catalogue, c, level, face).ok());
-        let reason = match (reason, target, placement) {
-            (None, Some(c), None) => Some(format!(
-                "no free spot for {} on the {} shelf facing {}",
-                c.ycb_id(),
-                level.name(),
-                face.name()
-            )),
-            (r, _, _) => r,
+        // The placement is looked up only for an accepted target; without a free spot there is
+        // nothing to plan for either.
+        let placement = match reason {
+            None => shelf.find_placement(catalogue, predicted, level, face).ok(),
+            Some(_) => None,
         };
-        let target = if reason.is_none() { target } else { None };
+        let reason = reason.or_else(|| {
+            placement.is_none().then(|| {
+                format!(
+                    "no free spot for {} on the {} shelf facing {}",
+                    predicted.ycb_id(),
+                    level.name(),
+                    face.name()
+                )
+            })
+        });
+        let target = reason.is_none().then_some(predicted);
         Ok(Perceived {
             target,
             confidence,
