@@ -82,6 +82,8 @@ pub enum MsgError {
     TextTooLong { what: &'static str, len: usize, max: usize },
     #[error("{what}: {len} items, at most {max} fit")]
     TooMany { what: &'static str, len: usize, max: usize },
+    #[error("{topic}: {got} bytes, a message of this schema is {expected}")]
+    Size { topic: &'static str, got: usize, expected: usize },
     #[error("{what}: the text is not UTF-8")]
     NotUtf8 { what: &'static str },
 }
@@ -297,6 +299,104 @@ pub struct Outcome {
     pub _pad: u32,
 }
 
+/// The bytes of a message as they lie in shared memory (and in a recording).
+pub fn bytes_of<T: Zeroable>(msg: &T) -> &[u8] {
+    // SAFETY: `T: Zeroable` types are `#[repr(C)]` plain numbers without hidden padding (the
+    // layout tests below check every message), so every byte is initialised.
+    unsafe { std::slice::from_raw_parts((msg as *const T).cast::<u8>(), std::mem::size_of::<T>()) }
+}
+
+/// A message decoded from its bytes (a recording's payload), checked: the size must be the
+/// type's and the header's schema version and topic must be `topic`'s. Heap-allocated, because
+/// frames are 537 KB.
+pub fn from_bytes<T: Zeroable + Message>(bytes: &[u8]) -> Result<Box<T>, MsgError> {
+    let size = std::mem::size_of::<T>();
+    if bytes.len() != size {
+        return Err(MsgError::Size { topic: T::TOPIC.service_name(), got: bytes.len(), expected: size });
+    }
+    let layout = std::alloc::Layout::new::<T>();
+    // SAFETY: the layout is T's and non-zero-sized; all-zero bytes and then any bytes are a valid
+    // `T` (`Zeroable`: integers and floats only); the copy covers exactly `size` bytes.
+    let msg = unsafe {
+        let ptr = std::alloc::alloc_zeroed(layout).cast::<T>();
+        if ptr.is_null() {
+            std::alloc::handle_alloc_error(layout);
+        }
+        std::ptr::copy_nonoverlapping(bytes.as_ptr(), ptr.cast::<u8>(), size);
+        Box::from_raw(ptr)
+    };
+    msg.header().check(T::TOPIC)?;
+    Ok(msg)
+}
+
+/// A zeroed message on the heap (for building one outside shared memory, e.g. in tests).
+pub fn zeroed<T: Zeroable>() -> Box<T> {
+    let layout = std::alloc::Layout::new::<T>();
+    // SAFETY: as in `from_bytes`: all-zero bytes are a valid `T`.
+    unsafe {
+        let ptr = std::alloc::alloc_zeroed(layout).cast::<T>();
+        if ptr.is_null() {
+            std::alloc::handle_alloc_error(layout);
+        }
+        Box::from_raw(ptr)
+    }
+}
+
+/// A topic's message type.
+pub trait Message: Zeroable {
+    const TOPIC: Topic;
+    fn header(&self) -> &Header;
+    fn header_mut(&mut self) -> &mut Header;
+}
+
+macro_rules! message {
+    ($t:ty, $topic:expr) => {
+        impl Message for $t {
+            const TOPIC: Topic = $topic;
+            fn header(&self) -> &Header {
+                &self.header
+            }
+            fn header_mut(&mut self) -> &mut Header {
+                &mut self.header
+            }
+        }
+    };
+}
+
+message!(RgbdFrame, Topic::RgbdFrame);
+message!(TaskPrompt, Topic::TaskPrompt);
+message!(SceneTruth, Topic::SceneTruth);
+message!(SceneTask, Topic::SceneTask);
+message!(GraspSet, Topic::GraspSet);
+message!(PoseBatch, Topic::PoseBatch);
+message!(Outcome, Topic::Outcome);
+
+/// The header at the start of any message's bytes (every message begins with one).
+pub fn header_of(bytes: &[u8]) -> Result<Header, MsgError> {
+    let size = std::mem::size_of::<Header>();
+    if bytes.len() < size {
+        return Err(MsgError::Size { topic: "header", got: bytes.len(), expected: size });
+    }
+    let mut h = Header::new(Topic::RgbdFrame, 0, 0, 0, 0);
+    // SAFETY: Header is repr(C) integers only; exactly its size is copied.
+    unsafe { std::ptr::copy_nonoverlapping(bytes.as_ptr(), (&mut h as *mut Header).cast::<u8>(), size) };
+    Ok(h)
+}
+
+/// Size in bytes of `topic`'s message.
+pub fn size_of_topic(topic: Topic) -> usize {
+    use std::mem::size_of;
+    match topic {
+        Topic::RgbdFrame => size_of::<RgbdFrame>(),
+        Topic::TaskPrompt => size_of::<TaskPrompt>(),
+        Topic::SceneTruth => size_of::<SceneTruth>(),
+        Topic::SceneTask => size_of::<SceneTask>(),
+        Topic::GraspSet => size_of::<GraspSet>(),
+        Topic::PoseBatch => size_of::<PoseBatch>(),
+        Topic::Outcome => size_of::<Outcome>(),
+    }
+}
+
 /// Copies `items` into a fixed array, or says how many fit.
 pub fn fill<T: Copy, const N: usize>(
     what: &'static str,
@@ -387,6 +487,25 @@ mod tests {
         is::<GraspSet>();
         is::<PoseBatch>();
         is::<Outcome>();
+    }
+
+    #[test]
+    fn bytes_round_trip_and_are_checked() {
+        let mut b = zeroed::<PoseBatch>();
+        b.header = Header::new(Topic::PoseBatch, 7, 1, 5, 99);
+        b.count = 2;
+        b.poses[1] = [1.0, 2.0, 3.0, 0.0, 0.0, 0.0, 1.0];
+        let bytes = bytes_of(&*b).to_vec();
+        assert_eq!(bytes.len(), size_of_topic(Topic::PoseBatch));
+        let back = from_bytes::<PoseBatch>(&bytes).expect("round trip");
+        assert_eq!(back.poses(), b.poses());
+        assert_eq!(header_of(&bytes).expect("header").episode, 7);
+        let err = from_bytes::<PoseBatch>(&bytes[1..]).expect_err("short").to_string();
+        assert!(err.contains("reorient/pose_batch"), "{err}");
+        assert!(matches!(from_bytes::<GraspSet>(&bytes), Err(MsgError::Size { .. })));
+        let mut old = bytes.clone();
+        old[0] = 0;
+        assert!(matches!(from_bytes::<PoseBatch>(&old), Err(MsgError::Version { got: 0, .. })));
     }
 
     #[test]
