@@ -33,7 +33,7 @@ pub fn planner(
         let dir = models_dir(args);
         let mut p = planner::LearnedPlanner::open(kind, &dir, args.model_threads)
             .with_context(|| format!("loading the models of planner {name} from {}", dir.display()))?;
-        let cfg = &mut p.sampler;
+        let cfg = &mut p.ranker.sampler;
         cfg.steps = sampler.steps;
         if let Some(w) = sampler.w_c {
             cfg.w_c = w;

@@ -111,6 +111,43 @@ impl Planner for SearchPlanner {
     }
 }
 
+/// Poses chosen elsewhere (the sampler process of the graph), tried in the given order.
+#[derive(Clone, Debug)]
+pub struct GivenPlanner {
+    /// The planner that chose them.
+    pub name: &'static str,
+    /// Candidates, best first.
+    pub poses: Vec<Pose>,
+    /// How many to try at most.
+    pub budget: usize,
+    /// How long the upstream stages took.
+    pub stages: Option<StageTimes>,
+    /// Why upstream proposed nothing, if it said.
+    pub note: Option<String>,
+}
+
+impl Planner for GivenPlanner {
+    fn name(&self) -> &'static str {
+        self.name
+    }
+
+    fn propose(&mut self, _ctx: &PlanContext<'_>, _rng: &mut ChaCha8Rng) -> Vec<Pose> {
+        std::mem::take(&mut self.poses)
+    }
+
+    fn budget(&self) -> usize {
+        self.budget
+    }
+
+    fn stages(&self) -> Option<StageTimes> {
+        self.stages
+    }
+
+    fn note(&self) -> Option<String> {
+        self.note.clone()
+    }
+}
+
 /// The planners by name.
 pub const PLANNERS: [&str; 2] = ["random", "search"];
 

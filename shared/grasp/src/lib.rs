@@ -69,6 +69,11 @@ impl Grasp {
         [self.point.x, self.point.y, self.point.z, self.normal.x, self.normal.y, self.normal.z]
     }
 
+    /// The inverse of [`Grasp::to_array`].
+    pub fn from_array(a: [f32; 6]) -> Grasp {
+        Grasp { point: Vector::new(a[0], a[1], a[2]), normal: Vector::new(a[3], a[4], a[5]) }
+    }
+
     /// The direction the tool moves in to make contact (its z axis): `-normal`.
     pub fn approach(&self) -> Vector {
         -self.normal

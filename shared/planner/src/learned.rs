@@ -11,7 +11,8 @@ use models::sampler::{Noise, Request, SamplerConfig, SamplerModels, Samples, sam
 use models::{Feasibility, FeasibilityInput, Manifest, SceneTask, ScoreModel, TextEncoder};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use world::{ObjectModel, Shelf};
+use vision::CameraModel;
+use world::{Catalogue, ObjectClass, ObjectModel, Shelf};
 
 use crate::{Perceived, Perceiver, PlannerError};
 
@@ -68,15 +69,208 @@ pub struct Prepared {
     pub in2: FeasibilityInput,
 }
 
-/// A learned planner with its models.
-pub struct LearnedPlanner {
+/// The feasibility models and the diffusion sampler: reorientation poses for a perceived
+/// target and its grasps (the sampler process; the last stage of a learned planner).
+pub struct Ranker {
     pub kind: Kind,
-    perceiver: Perceiver,
     m1: Feasibility,
     m2: Feasibility,
     diffusion: ScoreModel,
     pub sampler: SamplerConfig,
+}
+
+/// Poses to try, best first, with their M1 and M2 scores.
+#[derive(Debug, Clone)]
+pub struct Ranked {
+    pub poses: Vec<Pose>,
+    pub m1: Vec<f32>,
+    pub m2: Vec<f32>,
+    /// Every sample (ReorientDiff); None for ReorientBot.
+    pub samples: Option<Samples>,
+}
+
+/// What the ranker needs of one task.
+pub struct RankInput<'a> {
+    pub class: ObjectClass,
+    /// Phi, [301 x 64].
+    pub phi: &'a [f32],
+    /// Object-frame grasps.
+    pub picks: &'a [Grasp],
+    pub places: &'a [Grasp],
+    pub in1: &'a FeasibilityInput,
+    pub in2: &'a FeasibilityInput,
+}
+
+impl Ranker {
+    /// The models of `manifest`, `threads` intra-op threads each; the sampler's defaults come
+    /// from the diffusion model's card, guidance on for `reorientdiff` only.
+    pub fn open(kind: Kind, manifest: &Manifest, threads: usize) -> Result<Self, PlannerError> {
+        let diffusion = ScoreModel::open(manifest, threads)?;
+        let sampler = SamplerConfig {
+            guidance: matches!(kind, Kind::ReorientDiff { guided: true }),
+            ..diffusion.defaults.clone()
+        };
+        Ok(Ranker {
+            kind,
+            m1: Feasibility::open(manifest, "m1", threads)?,
+            m2: Feasibility::open(manifest, "m2", threads)?,
+            diffusion,
+            sampler,
+        })
+    }
+
+    /// M1's and M2's encodings of the heightmap, with the target's class and pile pose.
+    pub fn features(
+        &mut self,
+        heightmap: &[f32],
+        class: ObjectClass,
+        object_pose: &Pose,
+    ) -> Result<(FeasibilityInput, FeasibilityInput), String> {
+        let err = |e: models::ModelError| e.to_string();
+        let object_pose = pose_to_array(object_pose);
+        let class_index = class.index();
+        let in1 =
+            FeasibilityInput { feature: self.m1.encode(heightmap).map_err(err)?, class_index, object_pose };
+        let in2 =
+            FeasibilityInput { feature: self.m2.encode(heightmap).map_err(err)?, class_index, object_pose };
+        Ok((in1, in2))
+    }
+
+    /// How many ranked poses motion planning tries.
+    pub fn budget(&self) -> usize {
+        match self.kind {
+            Kind::ReorientDiff { .. } => self.sampler.keep,
+            Kind::ReorientBot => REORIENTBOT_BUDGET,
+        }
+    }
+
+    /// The reorientation poses to try, best first: sampled (ReorientDiff, noise from `seed`) or
+    /// the scored grid (ReorientBot).
+    pub fn rank(
+        &mut self,
+        input: &RankInput<'_>,
+        catalogue: &Catalogue,
+        seed: u64,
+    ) -> Result<Ranked, String> {
+        let err = |e: models::ModelError| e.to_string();
+        let model = catalogue.model(input.class);
+        let (picks, places) = (input.picks, input.places);
+        if picks.is_empty() || places.is_empty() {
+            return Err("no grasps".into());
+        }
+        match self.kind {
+            Kind::ReorientDiff { .. } => {
+                let n = self.sampler.samples;
+                let eta1: Vec<[f32; 6]> = (0..n).map(|i| picks[i % picks.len()].to_array()).collect();
+                let eta2: Vec<[f32; 6]> = (0..n).map(|i| places[i % places.len()].to_array()).collect();
+                let noise = Noise::draw(&self.sampler, seed);
+                let req = Request { phi: input.phi, m1: input.in1, m2: input.in2, eta1: &eta1, eta2: &eta2 };
+                let mut sm =
+                    SamplerModels { diffusion: &mut self.diffusion, m1: &mut self.m1, m2: &mut self.m2 };
+                let samples = sample(&mut sm, &req, &self.sampler, &noise).map_err(err)?;
+                let mut ranked = Ranked { poses: Vec::new(), m1: Vec::new(), m2: Vec::new(), samples: None };
+                for &i in &samples.order {
+                    if let Some(p) = on_table(model, &samples.poses[i]) {
+                        ranked.poses.push(p);
+                        ranked.m1.push(samples.m1[i]);
+                        ranked.m2.push(samples.m2[i]);
+                    }
+                }
+                ranked.samples = Some(samples);
+                Ok(ranked)
+            }
+            Kind::ReorientBot => {
+                let grid = table_grid(model);
+                let q: Vec<[f32; 7]> = grid.iter().map(pose_to_array).collect();
+                let eta1: Vec<[f32; 6]> = (0..q.len()).map(|i| picks[i % picks.len()].to_array()).collect();
+                let eta2: Vec<[f32; 6]> = (0..q.len()).map(|i| places[i % places.len()].to_array()).collect();
+                let s1 = self.m1.score(input.in1, &eta1, &q).map_err(err)?;
+                let s2 = self.m2.score(input.in2, &eta2, &q).map_err(err)?;
+                let best = models::sampler::rank(&s1, &s2, REORIENTBOT_BUDGET);
+                Ok(Ranked {
+                    poses: best.iter().map(|&i| grid[i]).collect(),
+                    m1: best.iter().map(|&i| s1[i]).collect(),
+                    m2: best.iter().map(|&i| s2[i]).collect(),
+                    samples: None,
+                })
+            }
+        }
+    }
+}
+
+/// Perception followed by the target's pose estimate (the perception process).
+pub struct Sight {
+    pub perceiver: Perceiver,
     estimator: pose::Estimator,
+}
+
+/// What perception and the pose estimate made of a frame.
+#[derive(Debug, Clone)]
+pub struct Seen {
+    pub perceived: Perceived,
+    /// The target's pile pose; None when there is no target or the estimate failed (then
+    /// `reason` says why).
+    pub estimate: Option<pose::PoseEstimate>,
+    /// Why there is nothing to plan for: perception's reason or the estimate's failure.
+    pub reason: Option<String>,
+}
+
+impl Sight {
+    pub fn open(manifest: &Manifest, threads: usize) -> Result<Self, PlannerError> {
+        let perceiver =
+            Perceiver::new(TextEncoder::open(manifest, threads)?, SceneTask::open(manifest, threads)?);
+        Ok(Sight { perceiver, estimator: pose::Estimator::new() })
+    }
+
+    pub fn see(
+        &mut self,
+        rgb: &[u8],
+        depth: &[f32],
+        camera: &CameraModel,
+        prompt: &str,
+        shelf: &Shelf,
+        catalogue: &Catalogue,
+    ) -> Result<Seen, PlannerError> {
+        let perceived = self.perceiver.perceive(rgb, depth, camera, prompt, shelf, catalogue)?;
+        let Some(class) = perceived.target else {
+            let reason = Some(format!("no target: {}", perceived.reason.clone().unwrap_or_default()));
+            return Ok(Seen { perceived, estimate: None, reason });
+        };
+        let (estimate, reason) =
+            match self.estimator.estimate(catalogue.model(class), rgb, depth, &perceived.mask, camera) {
+                Ok(e) => (Some(e), None),
+                Err(e) => (None, Some(format!("pose estimate: {e}"))),
+            };
+        Ok(Seen { perceived, estimate, reason })
+    }
+}
+
+/// Pick grasps on the masked depth (moved into the object frame of the estimated pile pose)
+/// and place grasps on the object model at the placement (the grasp process).
+pub fn grasps_for(
+    depth: &[f32],
+    camera: &CameraModel,
+    mask: &[bool],
+    model: &ObjectModel,
+    object_pose: &Pose,
+    placement: &Pose,
+    rng: &mut ChaCha8Rng,
+) -> Result<(Vec<Grasp>, Vec<Grasp>), String> {
+    let to_object = object_pose.inverse();
+    let picks: Vec<Grasp> = pick_grasps(depth, camera, mask, &GraspParams::default(), rng)
+        .map_err(|e| format!("pick grasps: {e}"))?
+        .iter()
+        .map(|g| g.transformed(&to_object))
+        .collect();
+    let places = place_grasps(model, placement, &GraspParams::default(), rng)
+        .map_err(|e| format!("place grasps: {e}"))?;
+    Ok((picks, places))
+}
+
+/// A learned planner with its models: [`Sight`], [`grasps_for`], [`Ranker`] in one process.
+pub struct LearnedPlanner {
+    pub sight: Sight,
+    pub ranker: Ranker,
     stages: Option<StageTimes>,
     note: Option<String>,
     pub last: Option<Proposal>,
@@ -92,30 +286,22 @@ impl LearnedPlanner {
     /// Opens the models of `dir` (its `manifest.toml`) with `threads` intra-op threads each.
     pub fn open(kind: Kind, dir: &Path, threads: usize) -> Result<Self, PlannerError> {
         let manifest = Manifest::load(dir)?;
-        let perceiver =
-            Perceiver::new(TextEncoder::open(&manifest, threads)?, SceneTask::open(&manifest, threads)?);
-        let diffusion = ScoreModel::open(&manifest, threads)?;
-        let sampler = SamplerConfig {
-            guidance: matches!(kind, Kind::ReorientDiff { guided: true }),
-            ..diffusion.defaults.clone()
-        };
         Ok(LearnedPlanner {
-            kind,
-            perceiver,
-            m1: Feasibility::open(&manifest, "m1", threads)?,
-            m2: Feasibility::open(&manifest, "m2", threads)?,
-            diffusion,
-            sampler,
-            estimator: pose::Estimator::new(),
+            sight: Sight::open(&manifest, threads)?,
+            ranker: Ranker::open(kind, &manifest, threads)?,
             stages: None,
             note: None,
             last: None,
         })
     }
 
+    pub fn kind(&self) -> Kind {
+        self.ranker.kind
+    }
+
     /// Perception alone on a frame (the `perceive` command).
     pub fn perceiver(&mut self) -> &mut Perceiver {
-        &mut self.perceiver
+        &mut self.sight.perceiver
     }
 
     fn try_propose(&mut self, ctx: &PlanContext<'_>, rng: &mut ChaCha8Rng) -> Result<Vec<Pose>, String> {
@@ -125,16 +311,16 @@ impl LearnedPlanner {
             let t = Instant::now();
             let ranked = self.rank(&prep, ctx.catalogue, rng);
             stages.sampling_ms = t.elapsed().as_secs_f64() * 1e3;
-            let (poses, samples) = ranked?;
+            let ranked = ranked?;
             self.last = Some(Proposal {
                 perceived: prep.perceived,
                 estimate: prep.estimate,
                 picks: prep.picks,
                 places: prep.places,
-                samples,
-                poses: poses.clone(),
+                samples: ranked.samples,
+                poses: ranked.poses.clone(),
             });
-            Ok(poses)
+            Ok(ranked.poses)
         });
         self.stages = Some(stages);
         result
@@ -151,12 +337,16 @@ impl LearnedPlanner {
         self.last = None;
         let frame = ctx.scene.camera_frame(ctx.catalogue);
         let shelf = Shelf::with_objects(ctx.catalogue, &ctx.scene.shelf_objects);
-        let p = self
-            .perceiver
-            .perceive(&frame.rgb, &frame.depth, &frame.camera, &ctx.task.prompt, &shelf, ctx.catalogue)
+        let seen = self
+            .sight
+            .see(&frame.rgb, &frame.depth, &frame.camera, &ctx.task.prompt, &shelf, ctx.catalogue)
             .map_err(|e| format!("perception: {e}"))?;
-        let Some(class) = p.target else {
-            return Err(format!("no target: {}", p.reason.clone().unwrap_or_default()));
+        if let Some(reason) = seen.reason {
+            return Err(reason);
+        }
+        let p = seen.perceived;
+        let (Some(class), Some(estimate)) = (p.target, seen.estimate) else {
+            return Err("no target".into());
         };
         if class != ctx.task.target_class {
             return Err(format!(
@@ -166,92 +356,43 @@ impl LearnedPlanner {
             ));
         }
         let placement = p.placement.ok_or("no placement on the shelf map")?;
-        let model = ctx.catalogue.model(class);
-        let estimate = self
-            .estimator
-            .estimate(model, &frame.rgb, &frame.depth, &p.mask, &frame.camera)
-            .map_err(|e| format!("pose estimate: {e}"))?;
         stages.perception_ms = t0.elapsed().as_secs_f64() * 1e3;
 
         let t1 = Instant::now();
-        let to_object = estimate.pose.inverse();
-        let picks: Vec<Grasp> =
-            pick_grasps(&frame.depth, &frame.camera, &p.mask, &GraspParams::default(), rng)
-                .map_err(|e| format!("pick grasps: {e}"))?
-                .iter()
-                .map(|g| g.transformed(&to_object))
-                .collect();
-        let places = place_grasps(model, &placement, &GraspParams::default(), rng)
-            .map_err(|e| format!("place grasps: {e}"))?;
+        let model = ctx.catalogue.model(class);
+        let (picks, places) =
+            grasps_for(&frame.depth, &frame.camera, &p.mask, model, &estimate.pose, &placement, rng)?;
         stages.grasps_ms = t1.elapsed().as_secs_f64() * 1e3;
         if picks.is_empty() || places.is_empty() {
             return Err("no grasps".into());
         }
-        let err = |e: models::ModelError| e.to_string();
-        let object_pose = pose_to_array(&estimate.pose);
-        let class_index = class.index();
-        let in1 = FeasibilityInput {
-            feature: self.m1.encode(&p.heightmap).map_err(err)?,
-            class_index,
-            object_pose,
-        };
-        let in2 = FeasibilityInput {
-            feature: self.m2.encode(&p.heightmap).map_err(err)?,
-            class_index,
-            object_pose,
-        };
+        let (in1, in2) = self.ranker.features(&p.heightmap, class, &estimate.pose)?;
         Ok(Prepared { perceived: p, estimate, picks, places, in1, in2 })
     }
 
-    /// The reorientation poses to try, best first: sampled (ReorientDiff) or the scored grid
-    /// (ReorientBot).
+    /// The reorientation poses to try for a prepared task, best first.
     pub fn rank(
         &mut self,
         prep: &Prepared,
-        catalogue: &world::Catalogue,
+        catalogue: &Catalogue,
         rng: &mut ChaCha8Rng,
-    ) -> Result<(Vec<Pose>, Option<Samples>), String> {
-        let err = |e: models::ModelError| e.to_string();
+    ) -> Result<Ranked, String> {
         let class = prep.perceived.target.ok_or("no target")?;
-        let model = catalogue.model(class);
-        let (picks, places) = (&prep.picks, &prep.places);
-        match self.kind {
-            Kind::ReorientDiff { .. } => {
-                let n = self.sampler.samples;
-                let eta1: Vec<[f32; 6]> = (0..n).map(|i| picks[i % picks.len()].to_array()).collect();
-                let eta2: Vec<[f32; 6]> = (0..n).map(|i| places[i % places.len()].to_array()).collect();
-                let noise = Noise::draw(&self.sampler, rng.next_u64());
-                let req = Request {
-                    phi: &prep.perceived.phi,
-                    m1: &prep.in1,
-                    m2: &prep.in2,
-                    eta1: &eta1,
-                    eta2: &eta2,
-                };
-                let mut sm =
-                    SamplerModels { diffusion: &mut self.diffusion, m1: &mut self.m1, m2: &mut self.m2 };
-                let samples = sample(&mut sm, &req, &self.sampler, &noise).map_err(err)?;
-                let poses =
-                    samples.order.iter().filter_map(|&i| on_table(model, &samples.poses[i])).collect();
-                Ok((poses, Some(samples)))
-            }
-            Kind::ReorientBot => {
-                let grid = table_grid(model);
-                let q: Vec<[f32; 7]> = grid.iter().map(pose_to_array).collect();
-                let eta1: Vec<[f32; 6]> = (0..q.len()).map(|i| picks[i % picks.len()].to_array()).collect();
-                let eta2: Vec<[f32; 6]> = (0..q.len()).map(|i| places[i % places.len()].to_array()).collect();
-                let s1 = self.m1.score(&prep.in1, &eta1, &q).map_err(err)?;
-                let s2 = self.m2.score(&prep.in2, &eta2, &q).map_err(err)?;
-                let best = models::sampler::rank(&s1, &s2, REORIENTBOT_BUDGET);
-                Ok((best.into_iter().map(|i| grid[i]).collect(), None))
-            }
-        }
+        let input = RankInput {
+            class,
+            phi: &prep.perceived.phi,
+            picks: &prep.picks,
+            places: &prep.places,
+            in1: &prep.in1,
+            in2: &prep.in2,
+        };
+        self.ranker.rank(&input, catalogue, rng.next_u64())
     }
 }
 
 impl Planner for LearnedPlanner {
     fn name(&self) -> &'static str {
-        self.kind.name()
+        self.ranker.kind.name()
     }
 
     fn propose(&mut self, ctx: &PlanContext<'_>, rng: &mut ChaCha8Rng) -> Vec<Pose> {
@@ -267,10 +408,7 @@ impl Planner for LearnedPlanner {
     }
 
     fn budget(&self) -> usize {
-        match self.kind {
-            Kind::ReorientDiff { .. } => self.sampler.keep,
-            Kind::ReorientBot => REORIENTBOT_BUDGET,
-        }
+        self.ranker.budget()
     }
 
     fn stages(&self) -> Option<StageTimes> {

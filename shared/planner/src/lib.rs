@@ -26,4 +26,7 @@ pub enum PlannerError {
 
 mod learned;
 
-pub use learned::{Kind, LearnedPlanner, Prepared, Proposal, REORIENTBOT_BUDGET};
+pub use learned::{
+    Kind, LearnedPlanner, Prepared, Proposal, REORIENTBOT_BUDGET, RankInput, Ranked, Ranker, Seen, Sight,
+    grasps_for,
+};

@@ -1,0 +1,31 @@
+//! The process graph's stages as library code, callable and testable without any transport
+//! (the processes under `processes/` subscribe, call these and publish).
+//!
+//! - [`camera`]: a scene rendered straight into a frame message, its prompt and truth.
+//! - [`stages`]: the work of perception, grasp, sampler and executor on wire messages.
+//! - [`convert`]: wire types to library types and back, every field checked.
+//! - [`join`]: gathering an episode's messages from several topics.
+//! - [`clock`]: the shared monotonic clock of the headers.
+
+pub mod camera;
+pub mod clock;
+pub mod convert;
+pub mod join;
+pub mod stages;
+
+/// Why a stage could not do its work on a message.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    #[error("{field}: {problem}")]
+    Field { field: &'static str, problem: String },
+    #[error(transparent)]
+    Msg(#[from] msgs::MsgError),
+    #[error(transparent)]
+    Planner(#[from] planner::PlannerError),
+    #[error(transparent)]
+    World(#[from] world::WorldError),
+    #[error(transparent)]
+    Episode(#[from] episode::EpisodeError),
+    #[error("{0}")]
+    Stage(String),
+}
