@@ -1,0 +1,61 @@
+//! camera-replay: publishes a scene set's `rgbd_frame`, `task_prompt` and `scene_truth`
+//! episode by episode (`graph::replay`), then exits: its end is the run's end.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::Parser;
+use graph::replay::{Mode, Options, replay};
+use graph::{GraphError, Process};
+
+#[derive(Parser)]
+#[command(about = "The camera-replay process (started by `reorient launch`)")]
+struct Args {
+    /// A scene set (`reorient scenes`) or a recorded run.
+    #[arg(long)]
+    scenes: PathBuf,
+    /// lock-step, rate:HZ or recorded:SPEED.
+    #[arg(long, default_value = "lock-step")]
+    mode: Mode,
+    /// Episodes to publish (0: the whole set).
+    #[arg(long, default_value_t = 0)]
+    episodes: usize,
+    /// Passes over the set (when --episodes is 0).
+    #[arg(long, default_value_t = 1)]
+    repeat: usize,
+    /// Lock-step: give up on an episode's outcome after this many ms.
+    #[arg(long, default_value_t = 120_000)]
+    episode_timeout_ms: u64,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    graph::main_with("camera-replay", || run(&args))
+}
+
+fn run(args: &Args) -> Result<(), GraphError> {
+    let entries = record::read_scene_set(&args.scenes)?;
+    let process = Process::from_env()?;
+    let opts = Options {
+        mode: args.mode,
+        episodes: args.episodes,
+        repeat: args.repeat,
+        episode_timeout: Duration::from_millis(args.episode_timeout_ms),
+        first_episode: 1,
+    };
+    let s = replay(&process, &entries, &opts)?;
+    println!(
+        "camera-replay: {} episodes published, {} outcomes, {} timed out {:?}, {} interrupted {:?}",
+        s.published,
+        s.outcomes,
+        s.timed_out.len(),
+        s.timed_out,
+        s.interrupted.len(),
+        s.interrupted
+    );
+    if s.terminated {
+        return Err(GraphError::Other("stopped by a signal before the scene set was done".into()));
+    }
+    Ok(())
+}

@@ -1,0 +1,126 @@
+//! executor: the simulated robot and world. `scene_truth` + `scene_task` + `pose_batch` ->
+//! `outcome`: the scene is regenerated from the truth's seed as soon as the truth arrives (while
+//! perception and the sampler work), then the batch's poses are planned and executed in order
+//! (`pipeline::stages::Executor`).
+
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::Parser;
+use graph::{GraphError, Process, stamp};
+use msgs::{GraspSet, Header, Outcome, PoseBatch, SceneTask, SceneTruth, Topic};
+use pipeline::clock::now_ns;
+use pipeline::convert::text_lossy;
+use pipeline::join::Gather;
+use pipeline::stages::{Executor, Upstream};
+use planner::Kind;
+use world::Scene;
+
+#[derive(Parser)]
+#[command(about = "The executor process (started by `reorient launch`)")]
+struct Args {
+    /// The planner whose poses arrive (named in outcomes).
+    #[arg(long, default_value = "reorientdiff")]
+    planner: String,
+}
+
+#[derive(Default)]
+struct Parts {
+    truth: Option<SceneTruth>,
+    scene: Option<Result<Scene, String>>,
+    task: Option<(Header, Option<String>)>,
+    grasps: Option<Header>,
+    batch: Option<PoseBatch>,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    graph::main_with("executor", || run(&args))
+}
+
+fn run(args: &Args) -> Result<(), GraphError> {
+    let kind = Kind::by_name(&args.planner)
+        .ok_or_else(|| GraphError::Other(format!("--planner {:?} is not a learned planner", args.planner)))?;
+    let process = Process::from_env()?;
+    // The sampler already cut its batch to its planner's budget.
+    let exec =
+        Executor { catalogue: world::Catalogue::builtin(), planner: kind.name(), budget: msgs::MAX_POSES };
+    let truths = process.subscriber::<SceneTruth>(Topic::SceneTruth)?;
+    let tasks = process.subscriber::<SceneTask>(Topic::SceneTask)?;
+    let grasps = process.subscriber::<GraspSet>(Topic::GraspSet)?;
+    let batches = process.subscriber::<PoseBatch>(Topic::PoseBatch)?;
+    let outcomes = process.publisher::<Outcome>(Topic::Outcome)?;
+    let _a = process.waiter.attach(&truths)?;
+    let _b = process.waiter.attach(&tasks)?;
+    let _c = process.waiter.attach(&batches)?;
+    let _d = process.waiter.attach(&grasps)?;
+    process.ready()?;
+    let mut gather = Gather::<Parts>::default();
+    let mut sequence = 0;
+    loop {
+        if process.wait(Duration::from_secs(1))? == graph::Wake::Terminate {
+            eprintln!("executor: {sequence} episodes executed");
+            return Ok(());
+        }
+        while let Some(t) = truths.receive()? {
+            t.header.check(Topic::SceneTruth)?;
+            if let Some(p) = gather.parts(t.header.episode) {
+                p.truth = Some(*t);
+                p.scene = Some(exec.scene(&t).map_err(|e| e.to_string()));
+            }
+        }
+        while let Some(t) = tasks.receive()? {
+            t.header.check(Topic::SceneTask)?;
+            let reason = (t.target_class < 0).then(|| t.reason.as_str("reason").unwrap_or("?").to_string());
+            if let Some(p) = gather.parts(t.header.episode) {
+                p.task = Some((t.header, reason));
+            }
+        }
+        while let Some(g) = grasps.receive()? {
+            g.header.check(Topic::GraspSet)?;
+            if let Some(p) = gather.parts(g.header.episode) {
+                p.grasps = Some(g.header);
+            }
+        }
+        while let Some(b) = batches.receive()? {
+            b.header.check(Topic::PoseBatch)?;
+            if let Some(p) = gather.parts(b.header.episode) {
+                p.batch = Some(*b);
+            }
+        }
+        for e in gather.abandoned.drain(..) {
+            eprintln!("executor: episode {e} abandoned: a newer episode arrived before all its inputs");
+        }
+        for e in gather.late.drain(..) {
+            eprintln!("executor: episode {e}: late input dropped");
+        }
+        let Some((episode, parts)) = gather
+            .take_if(|p| p.truth.is_some() && p.task.is_some() && p.grasps.is_some() && p.batch.is_some())
+        else {
+            continue;
+        };
+        let (Some(truth), Some(scene), Some((task_header, reason)), Some(grasp_header), Some(batch)) =
+            (parts.truth, parts.scene, parts.task, parts.grasps, parts.batch)
+        else {
+            continue;
+        };
+        let start = now_ns();
+        let up = Upstream { scene_task: task_header, grasp_set: grasp_header, pose_batch: batch, reason };
+        let mut failed = None;
+        outcomes.publish_in_place(|o| {
+            let result = scene.map_err(GraphError::Other).and_then(|scene| {
+                exec.run(&scene, &truth, &up, truth.header.capture_ns, start, o).map_err(GraphError::from)
+            });
+            if let Err(e) = result {
+                o.failure = text_lossy(&format!("executor: {e}"));
+                o.planning_ms = f64::NAN;
+                failed = Some(e);
+            }
+            o.header = stamp(Topic::Outcome, &truth.header, sequence, start);
+        })?;
+        if let Some(e) = failed {
+            eprintln!("executor: episode {episode}: {e}");
+        }
+        sequence += 1;
+    }
+}

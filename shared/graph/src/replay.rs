@@ -1,0 +1,221 @@
+//! camera-replay: publishes a scene set's frames, prompts and scene truths episode by episode.
+//!
+//! Modes: lock-step (the next episode when the outcome of this one arrives, the default), a
+//! fixed rate, or the recorded capture times scaled by a speed factor. In lock-step an episode
+//! whose outcome does not come within the timeout, or during which the launcher restarted a
+//! process (a restart loses the work in flight), is abandoned and the replay moves on; the
+//! summary lists such episodes, and so does the launcher's report.
+
+use std::time::{Duration, Instant};
+
+use bus::{LifecycleListener, Signal, Wake};
+use msgs::{Header, Outcome, RgbdFrame, SceneTruth, TaskPrompt, Topic};
+use pipeline::clock::now_ns;
+use record::SceneSetEntry;
+
+use crate::{GraphError, Process, stamp};
+
+/// When the next episode is published.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Mode {
+    /// When the current episode's outcome arrives.
+    LockStep,
+    /// Episodes per second.
+    Rate(f64),
+    /// The recorded capture times divided by this factor.
+    Recorded(f64),
+}
+
+impl std::str::FromStr for Mode {
+    type Err = String;
+
+    /// `lock-step`, `rate:HZ` or `recorded:SPEED`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        let number = |v: &str, what: &str| {
+            v.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite() && *x > 0.0)
+                .ok_or_else(|| format!("mode {s:?}: {what} {v:?} is not a positive number"))
+        };
+        match s.split_once(':') {
+            None if s == "lock-step" => Ok(Mode::LockStep),
+            Some(("rate", v)) => Ok(Mode::Rate(number(v, "rate")?)),
+            Some(("recorded", v)) => Ok(Mode::Recorded(number(v, "speed")?)),
+            _ => Err(format!("mode {s:?}: expected lock-step, rate:HZ or recorded:SPEED")),
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Options {
+    pub mode: Mode,
+    /// Episodes to publish (0: the whole set once per repeat).
+    pub episodes: usize,
+    /// Passes over the set.
+    pub repeat: usize,
+    /// In lock-step, give up on an episode's outcome after this.
+    pub episode_timeout: Duration,
+    /// Numbering starts here (a replay into a running graph continues its numbering).
+    pub first_episode: u64,
+}
+
+/// What a replay did.
+#[derive(Clone, Debug, Default)]
+pub struct Summary {
+    pub published: u64,
+    pub outcomes: u64,
+    /// Episodes abandoned: no outcome within the timeout.
+    pub timed_out: Vec<u64>,
+    /// Episodes abandoned because a process was restarted while they ran.
+    pub interrupted: Vec<u64>,
+    /// Set when a termination signal stopped the replay early.
+    pub terminated: bool,
+}
+
+/// The entries in publishing order: `episodes` of them (0: all), over `repeat` passes.
+fn schedule(entries: &[SceneSetEntry], opts: &Options) -> Vec<usize> {
+    let per_pass = if opts.episodes == 0 { entries.len() } else { opts.episodes };
+    let total = if opts.episodes == 0 { per_pass * opts.repeat.max(1) } else { per_pass };
+    (0..total).map(|i| i % entries.len().max(1)).collect()
+}
+
+/// Publishes `entries` into the graph of `process`.
+pub fn replay(process: &Process, entries: &[SceneSetEntry], opts: &Options) -> Result<Summary, GraphError> {
+    if entries.is_empty() {
+        return Err(GraphError::Other("the scene set is empty".into()));
+    }
+    let frames = process.publisher::<RgbdFrame>(Topic::RgbdFrame)?;
+    let prompts = process.publisher::<TaskPrompt>(Topic::TaskPrompt)?;
+    let truths = process.publisher::<SceneTruth>(Topic::SceneTruth)?;
+    let outcomes = process.subscriber::<Outcome>(Topic::Outcome)?;
+    let _attached = process.waiter.attach(&outcomes)?;
+    let lifecycle = LifecycleListener::new(&process.domain, &process.node)?;
+    process.ready()?;
+
+    let mut summary = Summary::default();
+    let start = Instant::now();
+    let first_capture = entries[0].frame.header.capture_ns;
+    for (n, &i) in schedule(entries, opts).iter().enumerate() {
+        let entry = &entries[i];
+        let episode = opts.first_episode + n as u64;
+        // Pacing before publishing: the rate or the recorded timing.
+        let due = match opts.mode {
+            Mode::LockStep => None,
+            Mode::Rate(hz) => Some(Duration::from_secs_f64(n as f64 / hz)),
+            Mode::Recorded(speed) => {
+                let dt = entry.frame.header.capture_ns.saturating_sub(first_capture) as f64 / 1e9;
+                Some(Duration::from_secs_f64(dt / speed))
+            }
+        };
+        if let Some(due) = due {
+            while start.elapsed() < due {
+                if process.wait(due - start.elapsed())? == Wake::Terminate {
+                    summary.terminated = true;
+                    return Ok(summary);
+                }
+                summary.outcomes += drain(&outcomes, None)?.0;
+            }
+        }
+        publish(entry, episode, n as u64, &frames, &prompts, &truths)?;
+        summary.published += 1;
+        if opts.mode != Mode::LockStep {
+            continue;
+        }
+        // Lock-step: wait for this episode's outcome.
+        let deadline = Instant::now() + opts.episode_timeout;
+        lifecycle.wait(Duration::ZERO)?;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                summary.timed_out.push(episode);
+                break;
+            }
+            let wake = process.wait(left.min(Duration::from_millis(200)))?;
+            if wake == Wake::Terminate {
+                summary.terminated = true;
+                return Ok(summary);
+            }
+            let (got, found) = drain(&outcomes, Some(episode))?;
+            summary.outcomes += got;
+            if found {
+                break;
+            }
+            if lifecycle.wait(Duration::ZERO)?.iter().any(|e| e.signal == Signal::Restarted) {
+                summary.interrupted.push(episode);
+                break;
+            }
+        }
+    }
+    // At a fixed rate the last outcomes are still on their way: wait for them (bounded).
+    if opts.mode != Mode::LockStep {
+        let deadline = Instant::now() + opts.episode_timeout;
+        while summary.outcomes < summary.published && Instant::now() < deadline {
+            if process.wait(Duration::from_millis(200))? == Wake::Terminate {
+                summary.terminated = true;
+                break;
+            }
+            summary.outcomes += drain(&outcomes, None)?.0;
+        }
+    }
+    Ok(summary)
+}
+
+/// Reads every waiting outcome: how many, and whether `episode`'s was among them.
+fn drain(outcomes: &bus::Subscriber<Outcome>, episode: Option<u64>) -> Result<(u64, bool), GraphError> {
+    let mut n = 0;
+    let mut found = false;
+    while let Some(o) = outcomes.receive()? {
+        o.header.check(Topic::Outcome)?;
+        n += 1;
+        found |= Some(o.header.episode) == episode;
+    }
+    Ok((n, found))
+}
+
+fn publish(
+    entry: &SceneSetEntry,
+    episode: u64,
+    sequence: u64,
+    frames: &bus::Publisher<RgbdFrame>,
+    prompts: &bus::Publisher<TaskPrompt>,
+    truths: &bus::Publisher<SceneTruth>,
+) -> Result<(), GraphError> {
+    let capture_ns = now_ns();
+    let seed = entry.truth.header.seed;
+    let header = |topic| {
+        let input = Header::new(topic, episode, sequence, seed, capture_ns);
+        stamp(topic, &input, sequence, capture_ns)
+    };
+    // The prompt and the truth go first: a subscriber holding a frame finds its prompt waiting.
+    prompts.publish_in_place(|p| {
+        *p = entry.prompt;
+        p.header = header(Topic::TaskPrompt);
+    })?;
+    truths.publish_in_place(|t| {
+        *t = entry.truth;
+        t.header = header(Topic::SceneTruth);
+    })?;
+    frames.publish_in_place(|f| {
+        f.intrinsics = entry.frame.intrinsics;
+        f.camera_pose = entry.frame.camera_pose;
+        f.rgb.copy_from_slice(&entry.frame.rgb);
+        f.depth.copy_from_slice(&entry.frame.depth);
+        f.header = header(Topic::RgbdFrame);
+    })?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn modes_parse_and_bad_ones_are_named() {
+        assert_eq!("lock-step".parse::<Mode>(), Ok(Mode::LockStep));
+        assert_eq!("rate:2.5".parse::<Mode>(), Ok(Mode::Rate(2.5)));
+        assert_eq!("recorded:0.5".parse::<Mode>(), Ok(Mode::Recorded(0.5)));
+        let err = "rate:-1".parse::<Mode>().expect_err("negative");
+        assert!(err.contains("rate") && err.contains("-1"), "{err}");
+        assert!("fast".parse::<Mode>().is_err());
+    }
+}

@@ -1,0 +1,63 @@
+//! MCAP recording and reading of runs and scene sets.
+//!
+//! A [`Recorder`] writes every message of the graph to an MCAP file on its own thread, behind a
+//! bounded queue that blocks rather than drops; [`read`] gives a [`Recording`] back, also from a
+//! file whose writer was killed; [`write_scene_set`] and [`read_scene_set`] store the camera
+//! replay's input; [`compare`] checks a replay against its recording byte for byte.
+//!
+//! # File layout
+//!
+//! - **Metadata** record `reorient`: `kind` (`run` or `scene_set`), `schema_version`
+//!   (`msgs::SCHEMA_VERSION`) and the caller's key/values. Written first, before any message.
+//! - **Lossless channels**, one per `msgs::Topic`: topic `topic.service_name()` (e.g.
+//!   `reorient/rgbd_frame`), message encoding `reorient-repr-c`, schema `reorient.msgs.<Type>`
+//!   (encoding `reorient-repr-c`, data: a sentence naming the struct, schema version and size).
+//!   The payload is exactly `msgs::bytes_of(&msg)`; `log_time` is when the recorder received
+//!   it, `publish_time` its stage's end, `sequence` counts per channel from 0.
+//! - **Foxglove views** (optional), JSON of Foxglove's well-known schemas with `jsonschema`
+//!   schemas: `/camera/rgb`, `/camera/depth`, `/perception/mask` (RawImage), `/perception/heightmap`
+//!   (Grid), `/grasps/pick`, `/grasps/place` (PointCloud, frame `object`), `/sampler/poses`
+//!   (PosesInFrame, frame `world`), `/tf` (FrameTransform world -> camera and world -> object)
+//!   and `/outcome` (`reorient.Outcome`, our own schema). Reading ignores them.
+//! - zstd chunks of about 1 MiB, message indexes and the summary, as mcap writes them by default.
+//!
+//! # Example
+//!
+//! ```
+//! use msgs::{Header, PoseBatch, Topic};
+//! use record::{Kind, Message, Recorder, RecorderOptions};
+//!
+//! let dir = tempfile::tempdir().unwrap();
+//! let path = dir.path().join("run.mcap");
+//! let options = RecorderOptions { foxglove: false, ..RecorderOptions::default() };
+//! let mut recorder = Recorder::create(&path, options).unwrap();
+//! let mut batch = msgs::zeroed::<PoseBatch>();
+//! batch.header = Header::new(Topic::PoseBatch, 0, 0, 7, 1_000);
+//! recorder.record(Message::encode(&*batch, 2_000)).unwrap();
+//! let counts = recorder.finish().unwrap();
+//! assert_eq!(counts.get(Topic::PoseBatch).written, 1);
+//!
+//! let run = record::read(&path).unwrap();
+//! assert_eq!(run.kind, Kind::Run);
+//! assert_eq!(run.of::<PoseBatch>().unwrap()[0].header.seed, 7);
+//! ```
+
+mod compare;
+mod counts;
+mod error;
+mod foxglove;
+mod layout;
+mod message;
+mod reader;
+mod recorder;
+mod scene_set;
+mod writer;
+
+pub use compare::{Difference, TopicDiff, compare, compare_masked, mask_planning_ms};
+pub use counts::{Counts, TopicCounts};
+pub use error::{Error, Result};
+pub use layout::{Kind, MESSAGE_ENCODING, METADATA_NAME, schema_name, schema_text};
+pub use message::Message;
+pub use reader::{Recording, read};
+pub use recorder::{Recorder, RecorderOptions};
+pub use scene_set::{SceneSetEntry, read_scene_set, write_scene_set};

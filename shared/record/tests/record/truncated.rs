@@ -1,0 +1,136 @@
+//! A killed writer: the file ends mid-chunk, without a summary; every complete chunk is read.
+
+use std::time::{Duration, Instant};
+
+use record::{Message, Recorder, RecorderOptions};
+
+use crate::common;
+
+/// Twelve distinct frames, about 6.5 MB: several 1 MiB chunks.
+fn frames() -> Vec<Message> {
+    (0..12).map(|e| Message::encode(&*common::frame(e, 1_000 + e), 2_000 + e)).collect()
+}
+
+fn write(path: &std::path::Path, sent: &[Message]) {
+    let options = RecorderOptions { foxglove: false, ..RecorderOptions::default() };
+    let mut recorder = Recorder::create(path, options).expect("create");
+    for m in sent {
+        recorder.record(m.clone()).expect("record");
+    }
+    recorder.finish().expect("finish");
+}
+
+fn assert_prefix(got: &[Message], sent: &[Message]) {
+    for (i, (g, s)) in got.iter().zip(sent).enumerate() {
+        assert!(g == s, "message {i} differs from the one sent");
+    }
+}
+
+#[test]
+fn a_file_cut_inside_a_later_chunk_keeps_every_complete_chunk() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("run.mcap");
+    let sent = frames();
+    write(&path, &sent);
+    let bytes = std::fs::read(&path).expect("file");
+    let summary = mcap::Summary::read(&bytes).expect("summary").expect("has a summary");
+    let chunks = &summary.chunk_indexes;
+    assert!(chunks.len() >= 4, "{} chunks: too few to cut one in the middle", chunks.len());
+
+    for cut_chunk in [2, chunks.len() - 1] {
+        let chunk = &chunks[cut_chunk];
+        // What the complete chunks before the cut hold, by the file's own index.
+        let expected: usize =
+            chunks[..cut_chunk].iter().map(|c| summary.stream_chunk(&bytes, c).expect("chunk").count()).sum();
+        assert!(expected > 0 && expected < sent.len());
+        let cut = (chunk.chunk_start_offset + chunk.chunk_length / 2) as usize;
+        let torn = dir.path().join(format!("torn-{cut_chunk}.mcap"));
+        std::fs::write(&torn, &bytes[..cut]).expect("write");
+
+        let run = record::read(&torn).expect("a torn file is not an error");
+        assert!(run.truncated);
+        assert_eq!(run.messages.len(), expected, "cut in chunk {cut_chunk}");
+        assert_prefix(&run.messages, &sent);
+        assert_eq!(run.metadata.get("kind").map(String::as_str), Some("run"));
+    }
+}
+
+#[test]
+fn a_file_cut_in_its_summary_keeps_every_message() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("run.mcap");
+    let sent = frames();
+    write(&path, &sent);
+    let bytes = std::fs::read(&path).expect("file");
+    let torn = dir.path().join("torn.mcap");
+    std::fs::write(&torn, &bytes[..bytes.len() - 20]).expect("write");
+    let run = record::read(&torn).expect("read");
+    assert!(run.truncated);
+    assert_eq!(run.messages.len(), sent.len());
+    assert!(!record::read(&path).expect("whole file").truncated);
+}
+
+#[test]
+fn a_recorder_that_never_finishes_leaves_a_readable_file() {
+    // A killed process: the recorder is leaked, so its writer thread waits forever with the
+    // last chunk unwritten and no summary, as a killed writer would leave it.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("killed.mcap");
+    let sent = frames();
+    let options = RecorderOptions { foxglove: false, ..RecorderOptions::default() };
+    let mut recorder = Recorder::create(&path, options).expect("create");
+    for m in &sent {
+        recorder.record(m.clone()).expect("record");
+    }
+    std::mem::forget(recorder);
+
+    // The writer thread catches up on its own; wait until the file stops growing.
+    let (start, mut last, mut still_since) = (Instant::now(), 0, Instant::now());
+    while still_since.elapsed() < Duration::from_millis(500) && start.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(50));
+        let len = std::fs::metadata(&path).expect("file").len();
+        if len != last {
+            (last, still_since) = (len, Instant::now());
+        }
+    }
+    let run = record::read(&path).expect("a killed writer's file is not an error");
+    assert!(run.truncated);
+    assert!(run.messages.len() >= 2, "complete chunks hold {} frames", run.messages.len());
+    assert!(run.messages.len() < sent.len(), "the open chunk was never written");
+    assert_prefix(&run.messages, &sent);
+}
+
+#[test]
+fn a_seeking_writer_killed_mid_chunk_leaves_a_readable_file() {
+    // mcap's default writer (not ours) streams a chunk behind a placeholder header and fills the
+    // header in when the chunk ends; killed before that, the last chunk claims u64::MAX bytes.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("seeking.mcap");
+    let sent = frames();
+    // No BufWriter: every write reaches the file, as at a kill.
+    let mut w = mcap::Writer::new(std::fs::File::create(&path).expect("create")).expect("writer");
+    let metadata = [("kind", "run"), ("schema_version", "1")].map(|(k, v)| (k.to_string(), v.to_string()));
+    w.write_metadata(&mcap::records::Metadata { name: "reorient".into(), metadata: metadata.into() })
+        .expect("metadata");
+    let schema = w.add_schema("reorient.msgs.RgbdFrame", "reorient-repr-c", b"RgbdFrame").expect("schema");
+    let channel =
+        w.add_channel(schema, "reorient/rgbd_frame", "reorient-repr-c", &Default::default()).expect("ch");
+    for (i, m) in sent[..5].iter().enumerate() {
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: i as u32,
+            log_time: m.log_time_ns,
+            publish_time: m.publish_time_ns,
+        };
+        w.write_to_known_channel(&header, &m.data).expect("message");
+        if i == 2 {
+            w.flush().expect("end the chunk");
+        }
+    }
+    std::mem::forget(w);
+
+    let run = record::read(&path).expect("a placeholder chunk is a tear, not an error");
+    assert!(run.truncated);
+    assert_eq!(run.messages.len(), 3, "frames 3 and 4 were in the open chunk");
+    assert_prefix(&run.messages, &sent);
+}
