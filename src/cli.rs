@@ -28,6 +28,47 @@ pub enum Command {
     Perceive(PerceiveArgs),
     /// Success rates and planning times of planners on many held-out tasks, in-process.
     Eval(EvalArgs),
+    /// Write a scene set (frames, task prompts, scene truths) to MCAP for camera-replay.
+    Scenes(ScenesArgs),
+    /// Run the process graph of a launch file, record it, report outcomes and latency.
+    Launch(LaunchArgs),
+}
+
+/// `reorient launch`.
+#[derive(Debug, Args)]
+pub struct LaunchArgs {
+    /// The launch file.
+    #[arg(default_value = "launch.toml")]
+    pub file: PathBuf,
+    /// Episodes to run (0: the whole scene set).
+    #[arg(long, default_value_t = 0)]
+    pub episodes: usize,
+    /// Record to this MCAP file [default: the launch file's `[record] path`].
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Do not record (the recorder process is left out).
+    #[arg(long, conflicts_with = "record")]
+    pub no_record: bool,
+    /// The planner of the sampler process: reorientdiff, reorientdiff-noguide, reorientbot.
+    #[arg(long, default_value = "reorientdiff")]
+    pub planner: String,
+}
+
+/// `reorient scenes`.
+#[derive(Debug, Args)]
+pub struct ScenesArgs {
+    /// Scene-task settings, balanced over target objects and faces.
+    #[arg(long, default_value_t = 8)]
+    pub count: usize,
+    /// Episode seeds per setting (each its own episode in the set).
+    #[arg(long, default_value_t = 1)]
+    pub seeds: u64,
+    /// First scene seed (held out: the committed models saw seeds below 1280).
+    #[arg(long, default_value_t = 200_000)]
+    pub seed_base: u64,
+    /// Output MCAP file.
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 /// Settings of the learned samplers (ignored by the other planners).

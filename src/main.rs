@@ -14,6 +14,8 @@ fn main() -> std::process::ExitCode {
         cli::Command::Datagen(args) => command::datagen::run(&args),
         cli::Command::Perceive(args) => command::perceive::run(&args),
         cli::Command::Eval(args) => command::eval::run(&args),
+        cli::Command::Scenes(args) => command::scenes::run(&args),
+        cli::Command::Launch(args) => command::launch::run(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -3,9 +3,11 @@
 pub mod datagen;
 pub mod episode;
 pub mod eval;
+pub mod launch;
 pub mod perceive;
 pub mod render;
 pub mod scene;
+pub mod scenes;
 
 use anyhow::Context;
 use world::Catalogue;

@@ -7,11 +7,29 @@
 //!   (iceoryx2's defaults, 2 publishers and a buffer of 2, are too small for a graph).
 //! - [`publish_in_place`]: loans a sample, zeroes it where it lies, lets the caller fill it
 //!   through `&mut T`, sends it. A 537 KB frame is never built on the stack or copied.
+//! - [`Publisher`] / [`Subscriber`] / [`Waiter`]: the same ports paired with an event service
+//!   per topic (`reorient/<topic>/ready`), so a process sleeps in [`Waiter::wait`] until data
+//!   may be there instead of spinning (six processes share two cores).
+//! - [`Lifecycle`] / [`LifecycleListener`]: ready, heartbeat and restarted signals between the
+//!   processes and the launcher over one event service, `reorient/lifecycle`.
+//! - [`Domain::cleanup_dead_nodes`] / [`Domain::leftovers`]: removal of what a crashed process
+//!   left behind, and a read-only check that a finished run left nothing.
 
+use std::cell::RefCell;
+use std::collections::BTreeMap;
 use std::fmt::Debug;
+use std::path::{Path as StdPath, PathBuf};
+use std::rc::Rc;
+use std::time::Duration;
 
+use iceoryx2::node::NodeCleanupFailure;
+use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
 use msgs::{Topic, Zeroable};
+
+/// A node of a domain (what [`Domain::node`] returns).
+pub type IpcNode = Node<ipc::Service>;
 
 /// Transport errors, each naming the topic or domain.
 #[derive(Debug, thiserror::Error)]
@@ -20,6 +38,8 @@ pub enum BusError {
     Domain { domain: String, message: String },
     #[error("{topic}: {message}")]
     Topic { topic: &'static str, message: String },
+    #[error("environment variable {variable}: {message}")]
+    Env { variable: &'static str, message: String },
 }
 
 /// Service sizes of one topic.
@@ -65,6 +85,53 @@ impl Domain {
 
     pub fn name(&self) -> &str {
         &self.name
+    }
+
+    fn err(&self, message: String) -> BusError {
+        BusError::Domain { domain: self.name.clone(), message }
+    }
+
+    /// Removes the stale resources of every dead node of this domain; returns how many nodes were
+    /// cleaned. iceoryx2 sees a node as dead only once its process is gone *and reaped*, so a
+    /// launcher calls this after `wait` on the child, before restarting it.
+    pub fn cleanup_dead_nodes(&self) -> Result<usize, BusError> {
+        let mut cleaned = 0;
+        let mut failures = Vec::new();
+        Node::<ipc::Service>::list(&self.config, |state| {
+            if let NodeState::Dead(view) = state {
+                match view.try_remove_stale_resources() {
+                    Ok(()) => cleaned += 1,
+                    // Someone else (another launcher, a node's own cleanup) got there first.
+                    Err(NodeCleanupFailure::ResourcesAlreadyCleanedUp)
+                    | Err(NodeCleanupFailure::AnotherInstanceIsCleaningUpTheNode) => {}
+                    Err(e) => failures.push(format!("{e:?}")),
+                }
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| self.err(format!("listing nodes: {e:?}")))?;
+        if failures.is_empty() {
+            Ok(cleaned)
+        } else {
+            Err(self.err(format!("removing stale resources of dead nodes: {}", failures.join(", "))))
+        }
+    }
+
+    /// Files of this domain still present in `/dev/shm` and under iceoryx2's root directory
+    /// (`/tmp/iceoryx2/` on Linux), found by the `rx_<name>_` prefix. Read-only: deleting these by
+    /// hand corrupts the services of a live run, so this only reports. Not counted: the 16-byte
+    /// `*.global_mgmt` segment, iceoryx2's node counter of the domain, which it keeps on purpose
+    /// after every node is gone. (A domain `a` also sees the files of a domain `a_b`; name
+    /// parallel runs so that neither prefixes the other.)
+    pub fn leftovers(&self) -> Vec<PathBuf> {
+        let prefix = format!("rx_{}_", self.name);
+        let root = String::from_utf8_lossy(self.config.global.root_path().as_bytes()).into_owned();
+        let mut found = Vec::new();
+        for dir in [StdPath::new("/dev/shm"), StdPath::new(&root)] {
+            collect_prefixed(dir, &prefix, &mut found);
+        }
+        found.sort();
+        found
     }
 
     /// A node of this domain.
@@ -141,4 +208,371 @@ pub fn publish_in_place<T: Debug + ZeroCopySend + Zeroable>(
     };
     fill(sample.payload_mut());
     sample.send().map_err(|e| err(format!("send: {e:?}")))
+}
+
+/// Appends every file under `dir` (recursively) whose name starts with `prefix`. Unreadable or
+/// missing directories contribute nothing: the check is best effort and must not fail a run.
+fn collect_prefixed(dir: &StdPath, prefix: &str, found: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if entry.file_type().is_ok_and(|t| t.is_dir()) {
+            collect_prefixed(&path, prefix, found);
+        } else if let name = entry.file_name().to_string_lossy()
+            && name.starts_with(prefix)
+            && !name.ends_with(".global_mgmt")
+        {
+            found.push(path);
+        }
+    }
+}
+
+type Listener = iceoryx2::port::listener::Listener<ipc::Service>;
+type Notifier = iceoryx2::port::notifier::Notifier<ipc::Service>;
+type EventService = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+
+/// A received sample; derefs to the message in shared memory.
+pub type Sample<T> = iceoryx2::sample::Sample<ipc::Service, T, ()>;
+
+/// The wake-up event service of `topic`, sized like its publish-subscribe service.
+fn topic_event(node: &Node<ipc::Service>, topic: Topic, sizes: Sizes) -> Result<EventService, BusError> {
+    let t = topic.service_name();
+    let err = |message: String| BusError::Topic { topic: t, message };
+    let name: ServiceName =
+        format!("{t}/ready").as_str().try_into().map_err(|e| err(format!("event service name: {e:?}")))?;
+    node.service_builder(&name)
+        .event()
+        .max_notifiers(sizes.publishers)
+        .max_listeners(sizes.subscribers)
+        .max_nodes(sizes.nodes)
+        .open_or_create()
+        .map_err(|e| err(format!("opening the wake-up event service: {e:?}")))
+}
+
+/// A publisher that wakes the subscribers' [`Waiter`]s after each send. Samples not yet received
+/// are gone once the publisher is dropped (its data segment goes with it): keep it alive until
+/// the readers are done, e.g. until shutdown.
+pub struct Publisher<T: Debug + ZeroCopySend + 'static> {
+    publisher: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
+    notifier: Notifier,
+    topic: Topic,
+}
+
+impl<T: Debug + ZeroCopySend + Zeroable + 'static> Publisher<T> {
+    pub fn new(node: &Node<ipc::Service>, topic: Topic, sizes: Sizes) -> Result<Self, BusError> {
+        let publisher = publisher::<T>(node, topic, sizes)?;
+        let notifier = topic_event(node, topic, sizes)?.notifier_builder().create().map_err(|e| {
+            BusError::Topic { topic: topic.service_name(), message: format!("notifier: {e:?}") }
+        })?;
+        Ok(Publisher { publisher, notifier, topic })
+    }
+
+    /// [`publish_in_place`], then a wake-up; returns how many subscribers received the sample.
+    pub fn publish_in_place(&self, fill: impl FnOnce(&mut T)) -> Result<usize, BusError> {
+        let receivers = publish_in_place(&self.publisher, self.topic, fill)?;
+        // Notify after the send: a woken subscriber must find the sample already there.
+        self.notifier.notify().map_err(|e| BusError::Topic {
+            topic: self.topic.service_name(),
+            message: format!("notify: {e:?}"),
+        })?;
+        Ok(receivers)
+    }
+}
+
+/// Something a [`Waiter`] can sleep on: a [`Subscriber`] or a [`LifecycleListener`].
+pub trait Attachable {
+    #[doc(hidden)]
+    fn listener(&self) -> &Rc<Listener>;
+}
+
+/// A subscriber paired with the listener of its topic's wake-up events.
+pub struct Subscriber<T: Debug + ZeroCopySend + 'static> {
+    subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
+    // Shared with the `Waiter` it is attached to, which drains it after each wake-up.
+    listener: Rc<Listener>,
+    topic: Topic,
+}
+
+impl<T: Debug + ZeroCopySend + 'static> Subscriber<T> {
+    pub fn new(node: &Node<ipc::Service>, topic: Topic, sizes: Sizes) -> Result<Self, BusError> {
+        let subscriber = subscriber::<T>(node, topic, sizes)?;
+        let listener = topic_event(node, topic, sizes)?.listener_builder().create().map_err(|e| {
+            BusError::Topic { topic: topic.service_name(), message: format!("listener: {e:?}") }
+        })?;
+        Ok(Subscriber { subscriber, listener: Rc::new(listener), topic })
+    }
+
+    /// The next unread sample, if any. After a [`Wake::Data`], call until `None`.
+    pub fn receive(&self) -> Result<Option<Sample<T>>, BusError> {
+        self.subscriber.receive().map_err(|e| BusError::Topic {
+            topic: self.topic.service_name(),
+            message: format!("receive: {e:?}"),
+        })
+    }
+}
+
+impl<T: Debug + ZeroCopySend + 'static> Attachable for Subscriber<T> {
+    fn listener(&self) -> &Rc<Listener> {
+        &self.listener
+    }
+}
+
+/// Why [`Waiter::wait`] returned.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wake {
+    /// An attached subscriber or listener was notified: drain them.
+    Data,
+    Timeout,
+    /// SIGINT or SIGTERM arrived. Reported once per signal: act on it.
+    Terminate,
+}
+
+type AttachmentId = WaitSetAttachmentId<ipc::Service>;
+
+/// Sleeps until one of the attached ports is notified, a timeout passes or a termination signal
+/// arrives (iceoryx2's `WaitSet`).
+pub struct Waiter {
+    waitset: WaitSet<ipc::Service>,
+    listeners: RefCell<BTreeMap<AttachmentId, Rc<Listener>>>,
+    domain: String,
+}
+
+/// Keeps a port attached to its [`Waiter`]; dropping it detaches the port.
+pub struct Attachment<'w, 'a> {
+    guard: WaitSetGuard<'w, 'a, ipc::Service>,
+    waiter: &'w Waiter,
+}
+
+impl Drop for Attachment<'_, '_> {
+    fn drop(&mut self) {
+        self.waiter.listeners.borrow_mut().remove(&WaitSetAttachmentId::from_guard(&self.guard));
+    }
+}
+
+impl Waiter {
+    pub fn new(domain: &Domain) -> Result<Self, BusError> {
+        let waitset = WaitSetBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(|e| domain.err(format!("creating a wait set: {e:?}")))?;
+        Ok(Waiter { waitset, listeners: RefCell::new(BTreeMap::new()), domain: domain.name.clone() })
+    }
+
+    /// Attaches `port`; it stays attached while the returned [`Attachment`] lives.
+    pub fn attach<'w, 'a>(&'w self, port: &'a impl Attachable) -> Result<Attachment<'w, 'a>, BusError> {
+        let listener = port.listener();
+        let guard = self.waitset.attach_notification(listener.as_ref()).map_err(|e| BusError::Domain {
+            domain: self.domain.clone(),
+            message: format!("attaching a listener to the wait set: {e:?}"),
+        })?;
+        self.listeners.borrow_mut().insert(WaitSetAttachmentId::from_guard(&guard), Rc::clone(listener));
+        Ok(Attachment { guard, waiter: self })
+    }
+
+    /// Blocks until an attached port is notified, `timeout` passes, or SIGINT/SIGTERM.
+    pub fn wait(&self, timeout: Duration) -> Result<Wake, BusError> {
+        let listeners = self.listeners.borrow();
+        let mut notified = false;
+        let result = self
+            .waitset
+            .wait_and_process_once_with_timeout(
+                |id| {
+                    if let Some(listener) = listeners.get(&id) {
+                        // Drain the notifications: the reactor is level-triggered and would wake
+                        // at once again. Data sent after this drain notifies anew, data sent
+                        // before it is found by the caller's receive loop: no wake-up is lost.
+                        let _ = listener.try_wait(|_| {});
+                        notified = true;
+                    }
+                    CallbackProgression::Continue
+                },
+                timeout,
+            )
+            .map_err(|e| BusError::Domain {
+                domain: self.domain.clone(),
+                message: format!("waiting: {e:?}"),
+            })?;
+        Ok(match result {
+            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt => Wake::Terminate,
+            _ if notified => Wake::Data,
+            _ => Wake::Timeout,
+        })
+    }
+}
+
+/// Names of the environment variables the launcher sets for each child.
+pub const ENV_RUN: &str = "REORIENT_RUN";
+pub const ENV_PROCESS: &str = "REORIENT_PROCESS";
+pub const ENV_PROCESS_INDEX: &str = "REORIENT_PROCESS_INDEX";
+
+/// At most this many processes per launch file: the lifecycle event ids encode the index.
+pub const MAX_PROCESSES: usize = 32;
+
+/// What the launcher tells a child about itself.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ProcessEnv {
+    /// The domain name of the run.
+    pub run: String,
+    pub name: String,
+    /// Position in the launch file; the lifecycle index.
+    pub index: usize,
+}
+
+impl ProcessEnv {
+    pub fn from_env() -> Result<Self, BusError> {
+        Self::from_lookup(|k| std::env::var(k).ok())
+    }
+
+    /// As [`ProcessEnv::from_env`], reading variables through `lookup` (tests need not mutate
+    /// their own environment).
+    pub fn from_lookup(lookup: impl Fn(&str) -> Option<String>) -> Result<Self, BusError> {
+        let get = |variable: &'static str| {
+            lookup(variable).filter(|v| !v.is_empty()).ok_or_else(|| BusError::Env {
+                variable,
+                message: "not set; this process is started by `reorient launch`".into(),
+            })
+        };
+        let (run, name, index) = (get(ENV_RUN)?, get(ENV_PROCESS)?, get(ENV_PROCESS_INDEX)?);
+        let index =
+            index.parse::<usize>().ok().filter(|i| *i < MAX_PROCESSES).ok_or_else(|| BusError::Env {
+                variable: ENV_PROCESS_INDEX,
+                message: format!("{index:?} is not an index below {MAX_PROCESSES}"),
+            })?;
+        Ok(ProcessEnv { run, name, index })
+    }
+}
+
+/// A lifecycle signal; encoded with the process index as `index * 4 + signal`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Signal {
+    Ready = 0,
+    Heartbeat = 1,
+    /// Sent by the launcher once a restarted process is ready again.
+    Restarted = 2,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LifecycleEvent {
+    pub index: usize,
+    pub signal: Signal,
+}
+
+const LIFECYCLE: &str = "reorient/lifecycle";
+
+fn lifecycle_event(domain: &Domain, node: &Node<ipc::Service>) -> Result<EventService, BusError> {
+    let name: ServiceName =
+        LIFECYCLE.try_into().map_err(|e| domain.err(format!("{LIFECYCLE}: service name: {e:?}")))?;
+    // Every process, the launcher, camera-replay and tests hold ports here; restarts of crashed
+    // processes add nodes until they are cleaned, hence the margin.
+    node.service_builder(&name)
+        .event()
+        .max_notifiers(2 * MAX_PROCESSES)
+        .max_listeners(16)
+        .max_nodes(3 * MAX_PROCESSES)
+        .event_id_max_value(MAX_PROCESSES * 4 - 1)
+        .open_or_create()
+        .map_err(|e| domain.err(format!("{LIFECYCLE}: opening the event service: {e:?}")))
+}
+
+fn notify(notifier: &Notifier, domain: &str, index: usize, signal: Signal) -> Result<(), BusError> {
+    if index >= MAX_PROCESSES {
+        return Err(BusError::Domain {
+            domain: domain.into(),
+            message: format!("{LIFECYCLE}: process index {index} is not below {MAX_PROCESSES}"),
+        });
+    }
+    notifier.notify_with_custom_event_id(EventId::new(index * 4 + signal as usize)).map(|_| ()).map_err(|e| {
+        BusError::Domain {
+            domain: domain.into(),
+            message: format!("{LIFECYCLE}: {signal:?} of {index}: {e:?}"),
+        }
+    })
+}
+
+/// A process's side of the lifecycle protocol.
+pub struct Lifecycle {
+    notifier: Notifier,
+    index: usize,
+    domain: String,
+}
+
+impl Lifecycle {
+    pub fn new(domain: &Domain, node: &Node<ipc::Service>, index: usize) -> Result<Self, BusError> {
+        let notifier = lifecycle_event(domain, node)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| domain.err(format!("{LIFECYCLE}: notifier: {e:?}")))?;
+        Ok(Lifecycle { notifier, index, domain: domain.name.clone() })
+    }
+
+    /// Subscribed, loaded, able to work: dependents may start.
+    pub fn ready(&self) -> Result<(), BusError> {
+        notify(&self.notifier, &self.domain, self.index, Signal::Ready)
+    }
+
+    pub fn heartbeat(&self) -> Result<(), BusError> {
+        notify(&self.notifier, &self.domain, self.index, Signal::Heartbeat)
+    }
+}
+
+/// The launcher's (or any observer's) side: receives every process's signals.
+pub struct LifecycleListener {
+    listener: Rc<Listener>,
+    notifier: Notifier,
+    domain: String,
+}
+
+impl LifecycleListener {
+    pub fn new(domain: &Domain, node: &Node<ipc::Service>) -> Result<Self, BusError> {
+        let service = lifecycle_event(domain, node)?;
+        let listener = service
+            .listener_builder()
+            .create()
+            .map_err(|e| domain.err(format!("{LIFECYCLE}: listener: {e:?}")))?;
+        let notifier = service
+            .notifier_builder()
+            .create()
+            .map_err(|e| domain.err(format!("{LIFECYCLE}: notifier: {e:?}")))?;
+        Ok(LifecycleListener { listener: Rc::new(listener), notifier, domain: domain.name.clone() })
+    }
+
+    /// Waits up to `timeout` for signals and returns all that arrived (none on timeout or when a
+    /// signal interrupted the wait). Repeats of one signal by one process since the last call
+    /// arrive as one event.
+    pub fn wait(&self, timeout: Duration) -> Result<Vec<LifecycleEvent>, BusError> {
+        let mut events = Vec::new();
+        let decode = |a: EventActivation| {
+            let id = a.id.as_value();
+            let signal = match id % 4 {
+                0 => Signal::Ready,
+                1 => Signal::Heartbeat,
+                2 => Signal::Restarted,
+                // No sender encodes 3; ignore rather than fail a run on a stray id.
+                _ => return,
+            };
+            events.push(LifecycleEvent { index: id / 4, signal });
+        };
+        let result = if timeout.is_zero() {
+            self.listener.try_wait(decode)
+        } else {
+            self.listener.timed_wait(decode, timeout)
+        };
+        match result {
+            Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(events),
+            Err(e) => Err(BusError::Domain {
+                domain: self.domain.clone(),
+                message: format!("{LIFECYCLE}: wait: {e:?}"),
+            }),
+        }
+    }
+
+    /// Tells every lifecycle listener that process `index` was restarted and is ready again.
+    pub fn notify_restarted(&self, index: usize) -> Result<(), BusError> {
+        notify(&self.notifier, &self.domain, index, Signal::Restarted)
+    }
+}
+
+impl Attachable for LifecycleListener {
+    fn listener(&self) -> &Rc<Listener> {
+        &self.listener
+    }
 }

@@ -1,0 +1,421 @@
+//! `launch.toml`: parsing and validation. Every error names the file, the line and the field.
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use msgs::Topic;
+use serde::de::{self, MapAccess, Visitor};
+use serde::{Deserialize, Deserializer};
+use toml::Spanned;
+use toml::de::{DeTable, DeValue};
+
+/// A launch file that could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{file}:{line}: field `{field}`: {message}")]
+    Field { file: String, line: usize, field: String, message: String },
+    #[error("{file}:{line}: {message}")]
+    Syntax { file: String, line: usize, message: String },
+    #[error("reading {path}: {source}")]
+    Read { path: PathBuf, source: std::io::Error },
+}
+
+/// The placeholders that `args`, `env` values and `record.path` may contain.
+pub const PLACEHOLDERS: [&str; 4] = ["run", "record", "episodes", "planner"];
+
+/// A validated launch file.
+#[derive(Clone, Debug)]
+pub struct Config {
+    /// Directory of the launch file: commands containing a `/` are relative to it.
+    pub base_dir: PathBuf,
+    pub run: RunSettings,
+    pub record: RecordSettings,
+    /// In file order; a process's index here is its lifecycle index.
+    pub processes: Vec<ProcessSpec>,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSettings {
+    pub budget_ms: u64,
+    #[serde(default = "default_startup_ms")]
+    pub startup_timeout_ms: u64,
+    #[serde(default = "default_episode_ms")]
+    pub episode_timeout_ms: u64,
+    #[serde(default = "default_shutdown_ms")]
+    pub shutdown_timeout_ms: u64,
+}
+
+fn default_startup_ms() -> u64 {
+    60_000
+}
+fn default_episode_ms() -> u64 {
+    120_000
+}
+fn default_shutdown_ms() -> u64 {
+    10_000
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct RecordSettings {
+    /// May contain `{run}`; empty means: do not record unless asked to.
+    pub path: String,
+    pub foxglove: bool,
+}
+
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Restart {
+    Never,
+    /// Restart after a non-zero exit, waiting `backoff_ms`, doubled each attempt, at most
+    /// `max_restarts` times; then the process has failed for good.
+    OnFailure {
+        max_restarts: u32,
+        backoff_ms: u64,
+    },
+}
+
+#[derive(Clone, Debug)]
+pub struct ProcessSpec {
+    pub name: String,
+    pub command: String,
+    /// May contain placeholders; see [`expand`].
+    pub args: Vec<String>,
+    pub subscribes: Vec<Topic>,
+    pub publishes: Vec<Topic>,
+    pub after: Vec<String>,
+    pub restart: Restart,
+    pub required: bool,
+    pub ends_run: bool,
+    pub env: BTreeMap<String, String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFile {
+    run: RunSettings,
+    #[serde(default)]
+    record: RawRecord,
+    #[serde(default)]
+    process: Vec<Spanned<RawProcess>>,
+}
+
+#[derive(Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRecord {
+    #[serde(default)]
+    path: Option<Spanned<String>>,
+    #[serde(default)]
+    foxglove: bool,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawProcess {
+    name: Spanned<String>,
+    command: Spanned<String>,
+    #[serde(default)]
+    args: Vec<Spanned<String>>,
+    #[serde(default)]
+    subscribes: Vec<Spanned<String>>,
+    #[serde(default)]
+    publishes: Vec<Spanned<String>>,
+    #[serde(default)]
+    after: Vec<Spanned<String>>,
+    #[serde(default)]
+    restart: Option<Restart>,
+    #[serde(default)]
+    required: bool,
+    #[serde(default)]
+    ends_run: Option<Spanned<bool>>,
+    #[serde(default)]
+    env: BTreeMap<String, Spanned<String>>,
+}
+
+const RESTART_FORMS: &str =
+    "\"never\", \"on-failure\" or { policy = \"on-failure\", max_restarts = N, backoff_ms = MS }";
+
+// A hand-written visitor rather than an untagged enum: untagged enums replace every inner
+// message with "did not match any variant", and the user needs to know which key was wrong.
+impl<'de> Deserialize<'de> for Restart {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = Restart;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                write!(f, "a restart policy: {RESTART_FORMS}")
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<Restart, E> {
+                policy(v, None, None).map_err(E::custom)
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Restart, A::Error> {
+                let (mut name, mut max, mut backoff) = (None, None, None);
+                while let Some(key) = map.next_key::<String>()? {
+                    match key.as_str() {
+                        "policy" => name = Some(map.next_value::<String>()?),
+                        "max_restarts" => max = Some(map.next_value::<u32>()?),
+                        "backoff_ms" => backoff = Some(map.next_value::<u64>()?),
+                        other => {
+                            return Err(de::Error::unknown_field(
+                                other,
+                                &["policy", "max_restarts", "backoff_ms"],
+                            ));
+                        }
+                    }
+                }
+                let name = name.ok_or_else(|| de::Error::missing_field("policy"))?;
+                policy(&name, max, backoff).map_err(de::Error::custom)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+fn policy(name: &str, max: Option<u32>, backoff: Option<u64>) -> Result<Restart, String> {
+    match name {
+        "never" if max.is_none() && backoff.is_none() => Ok(Restart::Never),
+        "never" => Err("policy \"never\" takes no max_restarts or backoff_ms".into()),
+        "on-failure" => {
+            Ok(Restart::OnFailure { max_restarts: max.unwrap_or(3), backoff_ms: backoff.unwrap_or(200) })
+        }
+        other => Err(format!("unknown restart policy `{other}`; allowed: {RESTART_FORMS}")),
+    }
+}
+
+/// Topic names as written in launch files: the service name without `reorient/`.
+pub fn topic_name(topic: Topic) -> &'static str {
+    topic.service_name().trim_start_matches("reorient/")
+}
+
+/// Replaces each `{name}` in `text` by `value(name)`; `None` means the placeholder is unknown.
+pub fn expand(text: &str, mut value: impl FnMut(&str) -> Option<String>) -> Result<String, String> {
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text;
+    while let Some(open) = rest.find('{') {
+        out.push_str(&rest[..open]);
+        let close = rest[open..].find('}').ok_or_else(|| format!("unclosed `{{` in {text:?}"))?;
+        let name = &rest[open + 1..open + close];
+        let known = || PLACEHOLDERS.map(|p| format!("{{{p}}}")).join(", ");
+        out.push_str(
+            &value(name).ok_or_else(|| format!("unknown placeholder `{{{name}}}`; known: {}", known()))?,
+        );
+        rest = &rest[open + close + 1..];
+    }
+    out.push_str(rest);
+    Ok(out)
+}
+
+fn check_placeholders(text: &str) -> Result<(), String> {
+    expand(text, |name| PLACEHOLDERS.contains(&name).then(String::new)).map(|_| ())
+}
+
+impl Config {
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ConfigError::Read { path: path.to_path_buf(), source })?;
+        let mut config = Config::parse(&text, &path.display().to_string())?;
+        config.base_dir =
+            path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
+        Ok(config)
+    }
+
+    /// Parses `text`; `file_name` only labels errors, and `base_dir` is the current directory.
+    pub fn parse(text: &str, file_name: &str) -> Result<Config, ConfigError> {
+        let line = |span: Range<usize>| text[..span.start.min(text.len())].matches('\n').count() + 1;
+        let field = |span: Range<usize>, field: String, message: String| ConfigError::Field {
+            file: file_name.to_string(),
+            line: line(span),
+            field,
+            message,
+        };
+        let raw: RawFile = toml::from_str(text).map_err(|e| {
+            let span = e.span().unwrap_or(0..0);
+            let message = e.message().trim().to_string();
+            match DeTable::parse(text).ok().and_then(|t| path_at(t.get_ref(), &span)) {
+                Some(path) => field(span, path, message),
+                None => ConfigError::Syntax { file: file_name.into(), line: line(span), message },
+            }
+        })?;
+
+        let mut processes = Vec::new();
+        let mut ends_run: Option<(usize, Range<usize>)> = None;
+        let known_topics = || Topic::ALL.map(topic_name).join(", ");
+        let topics = |list: &[Spanned<String>], what: &str, i: usize| {
+            let mut out = Vec::new();
+            for (j, t) in list.iter().enumerate() {
+                let topic =
+                    Topic::ALL.into_iter().find(|k| topic_name(*k) == t.get_ref()).ok_or_else(|| {
+                        let message = format!("unknown topic `{}`; known: {}", t.get_ref(), known_topics());
+                        field(t.span(), format!("process[{i}].{what}[{j}]"), message)
+                    })?;
+                out.push(topic);
+            }
+            Ok(out)
+        };
+        if raw.process.is_empty() || raw.process.len() > bus::MAX_PROCESSES {
+            let message = format!("a launch file lists 1 to {} processes", bus::MAX_PROCESSES);
+            return Err(field(0..0, "process".into(), message));
+        }
+        for (i, p) in raw.process.iter().enumerate() {
+            let p = p.get_ref();
+            let name = p.name.get_ref();
+            if name.is_empty() || !name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_') {
+                let message = format!("{name:?}: a process name is letters, digits, '-' or '_'");
+                return Err(field(p.name.span(), format!("process[{i}].name"), message));
+            }
+            if let Some(first) = processes.iter().position(|q: &ProcessSpec| &q.name == name) {
+                let message = format!("duplicate process name `{name}` (also process[{first}])");
+                return Err(field(p.name.span(), format!("process[{i}].name"), message));
+            }
+            if p.command.get_ref().is_empty() {
+                return Err(field(p.command.span(), format!("process[{i}].command"), "empty command".into()));
+            }
+            for (j, a) in p.args.iter().enumerate() {
+                check_placeholders(a.get_ref())
+                    .map_err(|m| field(a.span(), format!("process[{i}].args[{j}]"), m))?;
+            }
+            for (k, v) in &p.env {
+                check_placeholders(v.get_ref())
+                    .map_err(|m| field(v.span(), format!("process[{i}].env.{k}"), m))?;
+            }
+            if let Some(e) = p.ends_run.as_ref().filter(|e| *e.get_ref()) {
+                if let Some((first, _)) = &ends_run {
+                    let message = format!("only one process may end the run; process[{first}] already does");
+                    return Err(field(e.span(), format!("process[{i}].ends_run"), message));
+                }
+                ends_run = Some((i, e.span()));
+            }
+            processes.push(ProcessSpec {
+                name: name.clone(),
+                command: p.command.get_ref().clone(),
+                args: p.args.iter().map(|a| a.get_ref().clone()).collect(),
+                subscribes: topics(&p.subscribes, "subscribes", i)?,
+                publishes: topics(&p.publishes, "publishes", i)?,
+                after: p.after.iter().map(|a| a.get_ref().clone()).collect(),
+                restart: p.restart.clone().unwrap_or(Restart::Never),
+                required: p.required,
+                ends_run: p.ends_run.as_ref().is_some_and(|e| *e.get_ref()),
+                env: p.env.iter().map(|(k, v)| (k.clone(), v.get_ref().clone())).collect(),
+            });
+        }
+        if ends_run.is_none() {
+            let message = "no process has `ends_run = true`: the run would never end".into();
+            return Err(field(raw.process[0].span(), "process".into(), message));
+        }
+        for (i, (p, raw_p)) in processes.iter().zip(&raw.process).enumerate() {
+            for (j, (topic, t)) in p.subscribes.iter().zip(&raw_p.get_ref().subscribes).enumerate() {
+                if !processes.iter().any(|q| q.publishes.contains(topic)) {
+                    let message = format!("no process publishes `{}`", t.get_ref());
+                    return Err(field(t.span(), format!("process[{i}].subscribes[{j}]"), message));
+                }
+            }
+            for (j, a) in raw_p.get_ref().after.iter().enumerate() {
+                if a.get_ref() == &p.name || !processes.iter().any(|q| &q.name == a.get_ref()) {
+                    let message = format!("`{}` is not another process of this file", a.get_ref());
+                    return Err(field(a.span(), format!("process[{i}].after[{j}]"), message));
+                }
+            }
+        }
+        let record_path = raw.record.path.as_ref();
+        if let Some(path) = record_path {
+            check_placeholders(path.get_ref()).map_err(|m| field(path.span(), "record.path".into(), m))?;
+        }
+        let config = Config {
+            base_dir: PathBuf::from("."),
+            run: raw.run,
+            record: RecordSettings {
+                path: record_path.map_or_else(String::new, |p| p.get_ref().clone()),
+                foxglove: raw.record.foxglove,
+            },
+            processes,
+        };
+        if let Some(cycle) = config.find_cycle() {
+            let names: Vec<_> = cycle.iter().map(|&i| config.processes[i].name.as_str()).collect();
+            let at = raw.process[cycle[0]].get_ref().after.first().map_or(0..0, |a| a.span());
+            let message = format!("`after` forms a cycle: {}", names.join(" -> "));
+            return Err(field(at, format!("process[{}].after", cycle[0]), message));
+        }
+        Ok(config)
+    }
+
+    /// Process indices in start order: each after everything in its `after`, otherwise in file
+    /// order (among the processes free to start, the earliest in the file goes first).
+    pub fn start_order(&self) -> Vec<usize> {
+        let mut order = Vec::with_capacity(self.processes.len());
+        while order.len() < self.processes.len() {
+            let placed = |n: &String| order.iter().any(|&k: &usize| &self.processes[k].name == n);
+            let next = (0..self.processes.len())
+                .find(|i| !order.contains(i) && self.processes[*i].after.iter().all(placed));
+            // Validation ruled out cycles; stop rather than loop should that ever break.
+            let Some(next) = next else { break };
+            order.push(next);
+        }
+        order
+    }
+
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        self.processes.iter().position(|p| p.name == name)
+    }
+
+    /// A cycle of `after` edges, as process indices with the first repeated at the end.
+    fn find_cycle(&self) -> Option<Vec<usize>> {
+        // Depth-first search; `stack` is the current path, `done` the fully explored nodes.
+        fn visit(c: &Config, i: usize, stack: &mut Vec<usize>, done: &mut [bool]) -> Option<Vec<usize>> {
+            if let Some(pos) = stack.iter().position(|&s| s == i) {
+                let mut cycle = stack[pos..].to_vec();
+                cycle.push(i);
+                return Some(cycle);
+            }
+            if done[i] {
+                return None;
+            }
+            stack.push(i);
+            for dep in c.processes[i].after.iter().filter_map(|n| c.index_of(n)) {
+                if let Some(cycle) = visit(c, dep, stack, done) {
+                    return Some(cycle);
+                }
+            }
+            stack.pop();
+            done[i] = true;
+            None
+        }
+        let mut done = vec![false; self.processes.len()];
+        (0..self.processes.len()).find_map(|i| visit(self, i, &mut Vec::new(), &mut done))
+    }
+}
+
+/// The dotted path (`process[2].restart.max_restarts`) of the innermost key or value whose
+/// source span contains the start of `span`. Table headers span only the header, so the
+/// search looks at every key and value rather than descending by containment.
+fn path_at(table: &DeTable, span: &Range<usize>) -> Option<String> {
+    fn walk(value: &Spanned<DeValue>, path: String, span: &Range<usize>, best: &mut Option<(usize, String)>) {
+        let s = value.span();
+        if s.contains(&span.start) && best.as_ref().is_none_or(|(len, _)| s.len() <= *len) {
+            *best = Some((s.len(), path.clone()));
+        }
+        match value.get_ref() {
+            DeValue::Table(t) => walk_table(t, &path, span, best),
+            DeValue::Array(a) => {
+                for (i, v) in a.iter().enumerate() {
+                    walk(v, format!("{path}[{i}]"), span, best);
+                }
+            }
+            _ => {}
+        }
+    }
+    fn walk_table(t: &DeTable, prefix: &str, span: &Range<usize>, best: &mut Option<(usize, String)>) {
+        for (k, v) in t.iter() {
+            let path =
+                if prefix.is_empty() { k.get_ref().to_string() } else { format!("{prefix}.{}", k.get_ref()) };
+            let ks = k.span();
+            if ks.contains(&span.start) && best.as_ref().is_none_or(|(len, _)| ks.len() <= *len) {
+                *best = Some((ks.len(), path.clone()));
+            }
+            walk(v, path, span, best);
+        }
+    }
+    let mut best = None;
+    walk_table(table, "", span, &mut best);
+    best.map(|(_, path)| path)
+}

@@ -1,0 +1,103 @@
+//! The process graph: `launch.toml` and the supervisor that runs it.
+//!
+//! # The launch file
+//!
+//! ```toml
+//! [run]
+//! budget_ms = 1000            # planning budget per episode (frame captured -> executable plan)
+//! startup_timeout_ms = 60000  # each process must report ready within this (default 60000)
+//! episode_timeout_ms = 120000 # camera-replay gives up on an episode after this (default 120000)
+//! shutdown_timeout_ms = 10000 # per process: SIGTERM, then SIGKILL after this (default 10000)
+//!
+//! [record]                    # optional
+//! path = "runs/{run}.mcap"    # default output of `reorient launch` without --record; "" = none
+//! foxglove = true             # also write the Foxglove-viewable channels
+//!
+//! [[process]]                 # one table per process, 1 to 32 of them
+//! name = "executor"           # letters, digits, '-', '_'; unique; the log prefix `[executor]`
+//! command = "reorient-executor"
+//! args = ["--planner", "{planner}"]
+//! subscribes = ["pose_batch", "grasp_set", "scene_task", "scene_truth"]
+//! publishes = ["outcome"]
+//! after = ["recorder"]        # started once these have reported ready
+//! restart = { policy = "on-failure", max_restarts = 3, backoff_ms = 200 }
+//! required = false            # true: the run ends when this process ends (failed if non-zero)
+//! ends_run = false            # exactly one process has true: its exit 0 ends the run
+//! env = { RUST_BACKTRACE = "1" }
+//! ```
+//!
+//! - **command**: containing a `/`, a path relative to the launch file's directory; otherwise
+//!   looked up first in the directory of the running `reorient` executable (its sibling
+//!   binaries in `target/release/`), then on `PATH`.
+//! - **Placeholders** in `args` and `env` values: `{run}` (the run's name and iceoryx2 domain),
+//!   `{record}` (the recording path), `{episodes}`, `{planner}`. `record.path` may use `{run}`.
+//!   Any other `{...}` is an error.
+//! - **Topics** (`subscribes`, `publishes`): `rgbd_frame`, `task_prompt`, `scene_truth`,
+//!   `scene_task`, `grasp_set`, `pose_batch`, `outcome`. Every subscribed topic needs a
+//!   publisher among the processes.
+//! - **restart**: `"never"` (default), `"on-failure"` (3 restarts, 200 ms), or the table form.
+//!   After a non-zero exit or a crash the process is restarted after `backoff_ms`, doubled each
+//!   time, at most `max_restarts` times; then it has failed for good, and the run has failed.
+//! - **after** must name other processes and form no cycle. Start order: every process after
+//!   its `after`, otherwise in file order.
+//! - Unknown keys are errors. Every error reads ``launch.toml:LINE: field `process[2].restart`: ...``.
+//!
+//! # What a process sees
+//!
+//! Each child gets `REORIENT_RUN` (the domain), `REORIENT_PROCESS` (its name) and
+//! `REORIENT_PROCESS_INDEX` (its position in the file) besides its `env`; it reads them with
+//! [`bus::ProcessEnv::from_env`] and reports with [`bus::Lifecycle::ready`] once it has
+//! subscribed and loaded what it needs. Its stdout and stderr reach the launcher's output line
+//! by line, prefixed `[name] `. It runs in its own process group: Ctrl-C reaches the launcher,
+//! which stops the children with SIGTERM in reverse start order (a child sees it as
+//! [`bus::Wake::Terminate`]), and SIGKILL after `shutdown_timeout_ms`.
+//!
+//! # Driving a run
+//!
+//! ```no_run
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! use std::sync::atomic::Ordering;
+//! let config = launch::Config::load("launch.toml".as_ref())?;
+//! let vars = launch::Vars { run: "run-1".into(), record: "runs/run-1.mcap".into(), ..Default::default() };
+//! let stop = launch::interrupted();
+//! let mut sup = launch::Supervisor::new(config, vars, launch::stdout_sink())?;
+//! 'run: while !stop.load(Ordering::Relaxed) {
+//!     for event in sup.poll(std::time::Duration::from_millis(100))? {
+//!         if event == launch::Event::RunEnded { break 'run; }
+//!     }
+//! }
+//! let report = sup.shutdown()?;
+//! std::process::exit(if report.failed { 1 } else { 0 });
+//! # }
+//! ```
+
+mod config;
+mod supervisor;
+
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, OnceLock};
+
+pub use config::{
+    Config, ConfigError, PLACEHOLDERS, ProcessSpec, RecordSettings, Restart, RunSettings, expand, topic_name,
+};
+pub use supervisor::{
+    Ending, Event, LaunchError, LogLine, LogSink, ShutdownReport, Supervisor, Vars, stdout_sink,
+};
+
+/// Set once SIGINT or SIGTERM arrives; the caller's loop checks it. The first call installs the
+/// handlers. iceoryx2 installs its own SIGINT/SIGTERM handlers the first time a `WaitSet`
+/// checks for a termination request, replacing whatever was there; so they are installed here
+/// first and signal-hook's handler, registered after, chains to them: both see the signal.
+pub fn interrupted() -> Arc<AtomicBool> {
+    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+    Arc::clone(FLAG.get_or_init(|| {
+        let _ = iceoryx2_bb_posix::signal::SignalHandler::termination_requested();
+        let flag = Arc::new(AtomicBool::new(false));
+        for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            // Fails only for the signals signal-hook forbids (SIGKILL, SIGSTOP, ...).
+            signal_hook::flag::register(signal, Arc::clone(&flag))
+                .expect("SIGINT and SIGTERM can be handled");
+        }
+        flag
+    }))
+}

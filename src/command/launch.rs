@@ -1,0 +1,372 @@
+//! `reorient launch`: runs the process graph of a launch file until its scene set is done,
+//! prints one line per episode and a summary (success, latency against the budget, restarts,
+//! the recording's per-topic counts), and exits non-zero when a process failed for good.
+//!
+//! The launcher watches the graph through its own subscriber node (scene truths for episode
+//! starts; stage headers for the per-stage split; outcomes), so it can say which episodes a
+//! restart interrupted: those started and never answered.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+use anyhow::Context;
+use graph::{Process, Subscriber};
+use launch::{Config, Event, Supervisor, Vars};
+use msgs::{GraspSet, Header, Outcome, PoseBatch, SceneTask, SceneTruth, Topic};
+use pipeline::clock::ms_between;
+
+use crate::cli::LaunchArgs;
+
+/// One episode as the launcher saw it.
+#[derive(Clone, Debug, Default)]
+pub struct EpisodeReport {
+    pub episode: u64,
+    pub scene_seed: u64,
+    pub task_index: u32,
+    pub seed: u64,
+    pub stages: BTreeMap<&'static str, f64>,
+    pub outcome: Option<Outcome>,
+    /// Why it has no outcome.
+    pub interrupted: Option<String>,
+}
+
+impl EpisodeReport {
+    pub fn success(&self) -> bool {
+        self.outcome.is_some_and(|o| o.success != 0)
+    }
+
+    /// Frame captured -> first executable motion plan, ms (None: no plan).
+    pub fn planning_ms(&self) -> Option<f64> {
+        self.outcome.map(|o| o.planning_ms).filter(|ms| ms.is_finite())
+    }
+}
+
+/// What a launched run produced.
+#[derive(Debug)]
+pub struct RunReport {
+    pub run: String,
+    pub episodes: Vec<EpisodeReport>,
+    pub record: Option<PathBuf>,
+    pub failed: bool,
+    pub restarts: Vec<String>,
+    pub budget_ms: u64,
+}
+
+/// Options of one launched run.
+pub struct RunOptions {
+    pub episodes: usize,
+    pub record: Option<PathBuf>,
+    pub planner: String,
+    /// Print every process's log lines (prefixed) and one line per episode.
+    pub verbose: bool,
+}
+
+/// A domain name for a new run: unique on this machine (pid and clock).
+pub fn new_run_name() -> String {
+    format!("r{}-{}", std::process::id(), pipeline::clock::now_ns() % 1_000_000_000)
+}
+
+struct Watch {
+    truths: Subscriber<SceneTruth>,
+    tasks: Subscriber<SceneTask>,
+    grasps: Subscriber<GraspSet>,
+    batches: Subscriber<PoseBatch>,
+    outcomes: Subscriber<Outcome>,
+}
+
+fn stage(h: &Header) -> f64 {
+    ms_between(h.stage_start_ns, h.stage_end_ns)
+}
+
+impl Watch {
+    fn new(p: &Process) -> anyhow::Result<Watch> {
+        Ok(Watch {
+            truths: p.subscriber(Topic::SceneTruth)?,
+            tasks: p.subscriber(Topic::SceneTask)?,
+            grasps: p.subscriber(Topic::GraspSet)?,
+            batches: p.subscriber(Topic::PoseBatch)?,
+            outcomes: p.subscriber(Topic::Outcome)?,
+        })
+    }
+
+    /// Reads what arrived; returns the episodes that got their outcome.
+    fn drain(&self, eps: &mut BTreeMap<u64, EpisodeReport>) -> anyhow::Result<Vec<u64>> {
+        while let Some(t) = self.truths.receive()? {
+            t.header.check(Topic::SceneTruth)?;
+            eps.insert(
+                t.header.episode,
+                EpisodeReport {
+                    episode: t.header.episode,
+                    scene_seed: t.scene_seed,
+                    task_index: t.task_index,
+                    seed: t.header.seed,
+                    ..Default::default()
+                },
+            );
+        }
+        while let Some(t) = self.tasks.receive()? {
+            t.header.check(Topic::SceneTask)?;
+            if let Some(e) = eps.get_mut(&t.header.episode) {
+                e.stages.insert("perception", stage(&t.header));
+            }
+        }
+        while let Some(g) = self.grasps.receive()? {
+            g.header.check(Topic::GraspSet)?;
+            if let Some(e) = eps.get_mut(&g.header.episode) {
+                e.stages.insert("grasps", stage(&g.header));
+            }
+        }
+        while let Some(b) = self.batches.receive()? {
+            b.header.check(Topic::PoseBatch)?;
+            if let Some(e) = eps.get_mut(&b.header.episode) {
+                e.stages.insert("sampling", stage(&b.header));
+            }
+        }
+        let mut done = Vec::new();
+        while let Some(o) = self.outcomes.receive()? {
+            o.header.check(Topic::Outcome)?;
+            if let Some(e) = eps.get_mut(&o.header.episode) {
+                e.outcome = Some(*o);
+                e.interrupted = None;
+                done.push(o.header.episode);
+            }
+        }
+        Ok(done)
+    }
+}
+
+fn episode_line(e: &EpisodeReport, budget_ms: u64) -> String {
+    let Some(o) = e.outcome else {
+        return format!(
+            "episode {:>3}  scene {} task {}  FAILED  {}",
+            e.episode,
+            e.scene_seed,
+            e.task_index,
+            e.interrupted.as_deref().unwrap_or("no outcome")
+        );
+    };
+    let verdict = if o.success != 0 {
+        "success".to_string()
+    } else {
+        let f = o.failure.as_str("failure").unwrap_or("?");
+        format!("failed ({f})")
+    };
+    let planning = match e.planning_ms() {
+        Some(ms) => format!("{ms:.0} ms{}", if ms <= budget_ms as f64 { "" } else { " OVER BUDGET" }),
+        None => "no plan".into(),
+    };
+    let split: Vec<String> = e.stages.iter().map(|(k, v)| format!("{k} {v:.0}")).collect();
+    format!(
+        "episode {:>3}  scene {} task {} seed {}  {}{}  planning {}  ({} ms)  tried {}",
+        e.episode,
+        e.scene_seed,
+        e.task_index,
+        e.seed,
+        verdict,
+        if o.needs_reorientation != 0 { ", reoriented" } else { ", direct" },
+        planning,
+        split.join(", "),
+        o.candidates_tried
+    )
+}
+
+/// Launches `config`'s graph for one run.
+pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport> {
+    let run = new_run_name();
+    let budget_ms = config.run.budget_ms;
+    let record = opts.record.clone();
+    let vars = Vars {
+        run: run.clone(),
+        record: record.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
+        episodes: opts.episodes.to_string(),
+        planner: opts.planner.clone(),
+    };
+    let has_recorder = config.processes.iter().any(|p| p.name == "recorder");
+    let mut config = config;
+    if record.is_none() && has_recorder {
+        // No recording asked for: the graph runs without its recorder.
+        config = without_process(config, "recorder")?;
+    }
+    let log: launch::LogSink = if opts.verbose {
+        launch::stdout_sink()
+    } else {
+        // Quiet runs (bench) still show what went wrong.
+        std::sync::Arc::new(|line: launch::LogLine| {
+            if line.stderr && (line.text.contains("error") || line.text.contains("panicked")) {
+                eprintln!("{line}");
+            }
+        })
+    };
+    let stop = launch::interrupted();
+    let mut sup = Supervisor::new(config, vars, log)?;
+    let observer = Process::standalone(&run, "launcher-watch")?;
+    let watch = Watch::new(&observer)?;
+    let mut eps: BTreeMap<u64, EpisodeReport> = BTreeMap::new();
+    let mut restarts = Vec::new();
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            println!("launch: interrupted, shutting down");
+            break;
+        }
+        let events = sup.poll(Duration::from_millis(100))?;
+        for e in watch.drain(&mut eps)? {
+            if opts.verbose {
+                println!("{}", episode_line(&eps[&e], budget_ms));
+            }
+        }
+        let mut ended = false;
+        for ev in events {
+            match ev {
+                Event::Restarting { name, attempt, after_ms } => {
+                    let open: Vec<u64> =
+                        eps.values().filter(|e| e.outcome.is_none()).map(|e| e.episode).collect();
+                    for e in &open {
+                        eps.entry(*e).and_modify(|r| {
+                            r.interrupted = Some(format!("interrupted: {name} died and was restarted"));
+                        });
+                    }
+                    restarts.push(format!("{name} (attempt {attempt}, during episodes {open:?})"));
+                    println!("launch: {name} exited, restarting in {after_ms} ms (attempt {attempt})");
+                }
+                Event::FailedForGood { name, status } => {
+                    println!("launch: {name} failed for good ({status})")
+                }
+                Event::Exited { name, status } if !status.success() => {
+                    println!("launch: {name} exited ({status})")
+                }
+                Event::RunEnded => ended = true,
+                Event::Ready { name } if opts.verbose => println!("launch: {name} ready"),
+                _ => {}
+            }
+        }
+        if ended {
+            break;
+        }
+    }
+    let report = sup.shutdown()?;
+    watch.drain(&mut eps)?;
+    for (name, ending) in &report.processes {
+        if !matches!(ending, launch::Ending::Terminated(_) | launch::Ending::Exited(_)) || opts.verbose {
+            println!("launch: {name}: {}", ending.describe());
+        }
+    }
+    for e in eps.values_mut().filter(|e| e.outcome.is_none() && e.interrupted.is_none()) {
+        e.interrupted = Some("no outcome before the run ended".into());
+    }
+    drop(watch);
+    drop(observer);
+    Ok(RunReport {
+        run,
+        episodes: eps.into_values().collect(),
+        record,
+        failed: report.failed,
+        restarts,
+        budget_ms,
+    })
+}
+
+/// `config` without process `name` (and without it in anyone's `after`).
+fn without_process(mut config: Config, name: &str) -> anyhow::Result<Config> {
+    config.processes.retain(|p| p.name != name);
+    for p in &mut config.processes {
+        p.after.retain(|a| a != name);
+    }
+    Ok(config)
+}
+
+pub fn percentile(sorted: &[f64], p: f64) -> Option<f64> {
+    if sorted.is_empty() {
+        return None;
+    }
+    let rank = (p / 100.0 * sorted.len() as f64).ceil() as usize;
+    Some(sorted[rank.clamp(1, sorted.len()) - 1])
+}
+
+/// The record path: `--record`, else the launch file's `[record] path` ({run} filled in),
+/// relative paths taken from the current directory; None with `--no-record` or an empty path.
+fn record_path(args: &LaunchArgs, config: &Config, run_hint: &str) -> anyhow::Result<Option<PathBuf>> {
+    if args.no_record {
+        return Ok(None);
+    }
+    let path = match &args.record {
+        Some(p) => p.clone(),
+        None if config.record.path.is_empty() => return Ok(None),
+        None => config.base_dir.join(config.record.path.replace("{run}", run_hint)),
+    };
+    let path = std::path::absolute(&path).with_context(|| format!("{}", path.display()))?;
+    Ok(Some(path))
+}
+
+pub fn run(args: &LaunchArgs) -> anyhow::Result<()> {
+    let config = Config::load(&args.file)?;
+    let stamp = format!("{}", std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH)?.as_secs());
+    let record = record_path(args, &config, &stamp)?;
+    let opts = RunOptions {
+        episodes: args.episodes,
+        record: record.clone(),
+        planner: args.planner.clone(),
+        verbose: true,
+    };
+    let report = run_graph(config, &opts)?;
+    print_summary(&report);
+    if let Some(path) = &report.record {
+        print_recording(path)?;
+    }
+    if report.failed {
+        anyhow::bail!("a process failed for good (see above)");
+    }
+    Ok(())
+}
+
+fn print_summary(r: &RunReport) {
+    let n = r.episodes.len();
+    let ok = r.episodes.iter().filter(|e| e.success()).count();
+    let mut planning: Vec<f64> = r.episodes.iter().filter_map(EpisodeReport::planning_ms).collect();
+    planning.sort_by(f64::total_cmp);
+    let within = planning.iter().filter(|&&ms| ms <= r.budget_ms as f64).count();
+    let fmt = |v: Option<f64>| v.map_or("-".into(), |x| format!("{x:.0} ms"));
+    println!();
+    println!(
+        "| run | episodes | success | planning p50 | planning p99 | within {} ms | interrupted | restarts |",
+        r.budget_ms
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    println!(
+        "| {} | {n} | {ok} ({:.0}%) | {} | {} | {within}/{} | {} | {} |",
+        r.run,
+        100.0 * ok as f64 / n.max(1) as f64,
+        fmt(percentile(&planning, 50.0)),
+        fmt(percentile(&planning, 99.0)),
+        planning.len(),
+        r.episodes.iter().filter(|e| e.outcome.is_none()).count(),
+        r.restarts.len()
+    );
+    for e in r.episodes.iter().filter(|e| e.outcome.is_none()) {
+        println!("  episode {}: {}", e.episode, e.interrupted.as_deref().unwrap_or("no outcome"));
+    }
+    for s in &r.restarts {
+        println!("  restarted: {s}");
+    }
+}
+
+fn print_recording(path: &Path) -> anyhow::Result<()> {
+    let rec = record::read(path)?;
+    let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+    for m in &rec.messages {
+        *counts.entry(m.topic.service_name()).or_default() += 1;
+    }
+    let list: Vec<String> = Topic::ALL
+        .iter()
+        .map(|t| {
+            format!(
+                "{} {}",
+                t.service_name().trim_start_matches("reorient/"),
+                counts.get(t.service_name()).unwrap_or(&0)
+            )
+        })
+        .collect();
+    println!("recording: {} ({})", path.display(), list.join(", "));
+    Ok(())
+}
