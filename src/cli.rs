@@ -52,6 +52,9 @@ pub struct LaunchArgs {
     /// The planner of the sampler process: reorientdiff, reorientdiff-noguide, reorientbot.
     #[arg(long, default_value = "reorientdiff")]
     pub planner: String,
+    /// The scene set to replay [default: the launch file's `[run] scenes`].
+    #[arg(long)]
+    pub scenes: Option<PathBuf>,
 }
 
 /// `reorient scenes`.

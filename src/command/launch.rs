@@ -59,6 +59,8 @@ pub struct RunOptions {
     pub episodes: usize,
     pub record: Option<PathBuf>,
     pub planner: String,
+    /// The scene set for `{scenes}` (absolute).
+    pub scenes: PathBuf,
     /// Print every process's log lines (prefixed) and one line per episode.
     pub verbose: bool,
 }
@@ -182,6 +184,7 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
         record: record.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
         episodes: opts.episodes.to_string(),
         planner: opts.planner.clone(),
+        scenes: opts.scenes.display().to_string(),
     };
     let has_recorder = config.processes.iter().any(|p| p.name == "recorder");
     let mut config = config;
@@ -237,6 +240,9 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
                     println!("launch: {name} exited ({status})")
                 }
                 Event::RunEnded => ended = true,
+                Event::Started { name, pid } if opts.verbose => {
+                    println!("launch: {name} started (pid {pid})")
+                }
                 Event::Ready { name } if opts.verbose => println!("launch: {name} ready"),
                 _ => {}
             }
@@ -299,14 +305,32 @@ fn record_path(args: &LaunchArgs, config: &Config, run_hint: &str) -> anyhow::Re
     Ok(Some(path))
 }
 
+/// The scene set: `given` (from the current directory), else the launch file's `[run] scenes`
+/// (from its directory); it must be a readable scene set, checked here so that a bad file is
+/// reported before any process starts.
+pub fn scenes_path(given: Option<&Path>, config: &Config) -> anyhow::Result<PathBuf> {
+    let path = match given {
+        Some(p) => p.to_path_buf(),
+        None if config.run.scenes.is_empty() => {
+            anyhow::bail!("no scene set: give --scenes or `[run] scenes`")
+        }
+        None => config.base_dir.join(&config.run.scenes),
+    };
+    let path = std::path::absolute(&path).with_context(|| format!("{}", path.display()))?;
+    record::read_scene_set(&path)?;
+    Ok(path)
+}
+
 pub fn run(args: &LaunchArgs) -> anyhow::Result<()> {
     let config = Config::load(&args.file)?;
     let stamp = format!("{}", std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH)?.as_secs());
     let record = record_path(args, &config, &stamp)?;
+    let scenes = scenes_path(args.scenes.as_deref(), &config)?;
     let opts = RunOptions {
         episodes: args.episodes,
         record: record.clone(),
         planner: args.planner.clone(),
+        scenes,
         verbose: true,
     };
     let report = run_graph(config, &opts)?;

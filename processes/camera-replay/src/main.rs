@@ -25,7 +25,7 @@ struct Args {
     #[arg(long, default_value_t = 1)]
     repeat: usize,
     /// Lock-step: give up on an episode's outcome after this many ms.
-    #[arg(long, default_value_t = 120_000)]
+    #[arg(long, env = "REORIENT_EPISODE_TIMEOUT_MS", default_value_t = 120_000)]
     episode_timeout_ms: u64,
 }
 

@@ -20,6 +20,7 @@ pub mod scene_world;
 
 pub use failure::Failure;
 pub use planner::{
-    GivenPlanner, PLANNERS, PlanContext, Planner, RandomPlanner, SearchPlanner, StageTimes, UnknownPlanner, planner_by_name,
+    GivenPlanner, PLANNERS, PlanContext, Planner, RandomPlanner, SearchPlanner, StageTimes, UnknownPlanner,
+    planner_by_name,
 };
 pub use run::{EpisodeError, Outcome, run_episode};

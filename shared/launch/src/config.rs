@@ -23,7 +23,7 @@ pub enum ConfigError {
 }
 
 /// The placeholders that `args`, `env` values and `record.path` may contain.
-pub const PLACEHOLDERS: [&str; 4] = ["run", "record", "episodes", "planner"];
+pub const PLACEHOLDERS: [&str; 5] = ["run", "record", "episodes", "planner", "scenes"];
 
 /// A validated launch file.
 #[derive(Clone, Debug)]
@@ -40,6 +40,10 @@ pub struct Config {
 #[serde(deny_unknown_fields)]
 pub struct RunSettings {
     pub budget_ms: u64,
+    /// The scene set `{scenes}` stands for unless the launch command names another (relative
+    /// to the launch file).
+    #[serde(default)]
+    pub scenes: String,
     #[serde(default = "default_startup_ms")]
     pub startup_timeout_ms: u64,
     #[serde(default = "default_episode_ms")]

@@ -32,6 +32,9 @@ pub enum LaunchError {
     Config(#[from] ConfigError),
 }
 
+/// `[run] episode_timeout_ms`, for camera-replay.
+pub const ENV_EPISODE_TIMEOUT_MS: &str = "REORIENT_EPISODE_TIMEOUT_MS";
+
 /// Values of the placeholders in `args` and `env`.
 #[derive(Clone, Debug, Default)]
 pub struct Vars {
@@ -41,6 +44,8 @@ pub struct Vars {
     pub record: String,
     pub episodes: String,
     pub planner: String,
+    /// The scene set camera-replay reads.
+    pub scenes: String,
 }
 
 impl Vars {
@@ -50,6 +55,7 @@ impl Vars {
             "record" => &self.record,
             "episodes" => &self.episodes,
             "planner" => &self.planner,
+            "scenes" => &self.scenes,
             _ => return None,
         })
         .cloned()
@@ -366,6 +372,7 @@ impl Supervisor {
             .env(bus::ENV_RUN, &self.vars.run)
             .env(bus::ENV_PROCESS, &spec.name)
             .env(bus::ENV_PROCESS_INDEX, i.to_string())
+            .env(ENV_EPISODE_TIMEOUT_MS, self.config.run.episode_timeout_ms.to_string())
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
