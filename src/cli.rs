@@ -32,6 +32,88 @@ pub enum Command {
     Scenes(ScenesArgs),
     /// Run the process graph of a launch file, record it, report outcomes and latency.
     Launch(LaunchArgs),
+    /// Re-run a recorded run through the process graph and compare every output byte for byte.
+    Replay(ReplayArgs),
+    /// Feed a recording's frames, prompts and scene truths into a running graph.
+    Play(PlayArgs),
+    /// Replay a scene set through the launched graph for each planner; latency and success.
+    Bench(BenchArgs),
+    /// Latency profile of a recorded run: stages, critical path, budget violations, trace.
+    Profile(ProfileArgs),
+}
+
+/// `reorient replay`.
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// The recorded run.
+    pub run: PathBuf,
+    /// Compare the replay's outputs with the recording (exit non-zero if any topic differs).
+    #[arg(long)]
+    pub verify: bool,
+    /// The launch file of the graph to replay through.
+    #[arg(long, default_value = "launch.toml")]
+    pub launch: PathBuf,
+    /// Keep the replay's recording here [default: a temporary file].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `reorient play`.
+#[derive(Debug, Args)]
+pub struct PlayArgs {
+    /// A scene set or a recorded run.
+    pub file: PathBuf,
+    /// The run (iceoryx2 domain) of the graph to feed: the name `reorient launch` printed.
+    #[arg(long)]
+    pub run: String,
+    /// Publish at this many episodes per second instead of waiting for each outcome.
+    #[arg(long, conflicts_with = "speed")]
+    pub rate: Option<f64>,
+    /// Replay the recorded timing scaled by this factor (runs only; 1 = as recorded).
+    #[arg(long)]
+    pub speed: Option<f64>,
+    /// Start over at the end until interrupted.
+    #[arg(long = "loop")]
+    pub repeat: bool,
+    /// Lock-step: give up on an episode's outcome after this many ms.
+    #[arg(long, default_value_t = 120_000)]
+    pub episode_timeout_ms: u64,
+}
+
+/// `reorient bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// The scene set to replay.
+    #[arg(default_value = "recordings/demo.mcap")]
+    pub scenes: PathBuf,
+    /// Planners of the sampler process, each run in turn.
+    #[arg(long, value_delimiter = ',', default_value = "reorientdiff,reorientdiff-noguide,reorientbot")]
+    pub planners: Vec<String>,
+    /// Passes over the scene set per planner.
+    #[arg(long, default_value_t = 1)]
+    pub repeat: usize,
+    /// The launch file of the graph.
+    #[arg(long, default_value = "launch.toml")]
+    pub launch: PathBuf,
+    /// Also run each planner without the recorder, to measure the recorder's overhead.
+    #[arg(long)]
+    pub recorder_overhead: bool,
+    /// Write `bench.md`, `bench.json` and `latency.svg` here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `reorient profile`.
+#[derive(Debug, Args)]
+pub struct ProfileArgs {
+    /// The recorded run.
+    pub run: PathBuf,
+    /// The planning budget, ms [default: the run's `budget_ms` metadata, else 1000].
+    #[arg(long)]
+    pub budget_ms: Option<f64>,
+    /// Write `trace.json` (Chrome trace events), `timeline.svg` and `histogram.svg` here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// `reorient launch`.
@@ -55,6 +137,9 @@ pub struct LaunchArgs {
     /// The scene set to replay [default: the launch file's `[run] scenes`].
     #[arg(long)]
     pub scenes: Option<PathBuf>,
+    /// Leave camera-replay out: the graph runs until Ctrl-C, fed by `reorient play`.
+    #[arg(long)]
+    pub no_camera: bool,
 }
 
 /// `reorient scenes`.

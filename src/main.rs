@@ -16,6 +16,10 @@ fn main() -> std::process::ExitCode {
         cli::Command::Eval(args) => command::eval::run(&args),
         cli::Command::Scenes(args) => command::scenes::run(&args),
         cli::Command::Launch(args) => command::launch::run(&args),
+        cli::Command::Replay(args) => command::replay::run(&args),
+        cli::Command::Play(args) => command::play::run(&args),
+        cli::Command::Bench(args) => command::bench::run(&args),
+        cli::Command::Profile(args) => command::profile::run(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -61,9 +61,14 @@ pub struct RunOptions {
     pub planner: String,
     /// The scene set for `{scenes}` (absolute).
     pub scenes: PathBuf,
+    /// Leave camera-replay out: the graph waits for `reorient play` until interrupted.
+    pub no_camera: bool,
     /// Print every process's log lines (prefixed) and one line per episode.
     pub verbose: bool,
 }
+
+/// The process that publishes frames and whose end ends the run.
+pub const CAMERA: &str = "camera-replay";
 
 /// A domain name for a new run: unique on this machine (pid and clock).
 pub fn new_run_name() -> String {
@@ -185,12 +190,16 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
         episodes: opts.episodes.to_string(),
         planner: opts.planner.clone(),
         scenes: opts.scenes.display().to_string(),
+        budget_ms: budget_ms.to_string(),
     };
     let has_recorder = config.processes.iter().any(|p| p.name == "recorder");
     let mut config = config;
     if record.is_none() && has_recorder {
         // No recording asked for: the graph runs without its recorder.
         config = without_process(config, "recorder")?;
+    }
+    if opts.no_camera {
+        config = without_process(config, CAMERA)?;
     }
     let log: launch::LogSink = if opts.verbose {
         launch::stdout_sink()
@@ -205,6 +214,9 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
     let stop = launch::interrupted();
     let mut sup = Supervisor::new(config, vars, log)?;
     let observer = Process::standalone(&run, "launcher-watch")?;
+    if opts.no_camera {
+        println!("launch: run {run} waits for frames: reorient play FILE --run {run}  (Ctrl-C ends it)");
+    }
     let watch = Watch::new(&observer)?;
     let mut eps: BTreeMap<u64, EpisodeReport> = BTreeMap::new();
     let mut restarts = Vec::new();
@@ -331,6 +343,7 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<()> {
         record: record.clone(),
         planner: args.planner.clone(),
         scenes,
+        no_camera: args.no_camera,
         verbose: true,
     };
     let report = run_graph(config, &opts)?;
@@ -344,7 +357,7 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn print_summary(r: &RunReport) {
+pub fn print_summary(r: &RunReport) {
     let n = r.episodes.len();
     let ok = r.episodes.iter().filter(|e| e.success()).count();
     let mut planning: Vec<f64> = r.episodes.iter().filter_map(EpisodeReport::planning_ms).collect();

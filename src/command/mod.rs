@@ -1,11 +1,15 @@
 //! One module per subcommand.
 
+pub mod bench;
 pub mod datagen;
 pub mod episode;
 pub mod eval;
 pub mod launch;
 pub mod perceive;
+pub mod play;
+pub mod profile;
 pub mod render;
+pub mod replay;
 pub mod scene;
 pub mod scenes;
 

@@ -46,6 +46,8 @@ pub struct Vars {
     pub planner: String,
     /// The scene set camera-replay reads.
     pub scenes: String,
+    /// `[run] budget_ms`.
+    pub budget_ms: String,
 }
 
 impl Vars {
@@ -56,6 +58,7 @@ impl Vars {
             "episodes" => &self.episodes,
             "planner" => &self.planner,
             "scenes" => &self.scenes,
+            "budget_ms" => &self.budget_ms,
             _ => return None,
         })
         .cloned()

@@ -60,4 +60,4 @@ pub use layout::{Kind, MESSAGE_ENCODING, METADATA_NAME, schema_name, schema_text
 pub use message::Message;
 pub use reader::{Recording, read};
 pub use recorder::{Recorder, RecorderOptions};
-pub use scene_set::{SceneSetEntry, read_scene_set, write_scene_set};
+pub use scene_set::{SceneSetEntry, entries_of, read_scene_set, write_scene_set};

@@ -9,7 +9,7 @@ use std::path::Path;
 
 use msgs::{RgbdFrame, SceneTruth, TaskPrompt, Topic};
 
-use crate::{Error, Kind, Message, Recorder, RecorderOptions, Result, read};
+use crate::{Error, Kind, Message, Recorder, RecorderOptions, Recording, Result, read};
 
 /// One episode of a scene set.
 #[derive(Debug)]
@@ -73,13 +73,25 @@ pub fn read_scene_set(path: impl AsRef<Path>) -> Result<Vec<SceneSetEntry>> {
         Err(Error::NotReorient { .. }) => return Err(not_scene_set("no \"reorient\" metadata".into())),
         other => other?,
     };
-    if recording.kind != Kind::SceneSet {
-        return Err(not_scene_set(format!("kind \"{}\"", recording.kind)));
+    match recording.kind {
+        Kind::SceneSet => {}
+        Kind::Run => {
+            return Err(not_scene_set(
+                "a recorded run: `reorient replay` re-runs it, `reorient play` feeds it to a graph".into(),
+            ));
+        }
     }
     if recording.truncated {
         return Err(Error::TruncatedSceneSet { path: path.to_path_buf() });
     }
+    entries_of(&recording)
+}
 
+/// The camera inputs of a scene set or of a recorded run (what `reorient play` and `reorient
+/// replay` feed back into a graph): one entry per episode, in the order of their frames. Every
+/// episode must have its frame, prompt and truth.
+pub fn entries_of(recording: &Recording) -> Result<Vec<SceneSetEntry>> {
+    let path = recording.path.as_path();
     // Episode id -> its three parts, in order of first appearance.
     type Parts = (Option<Box<RgbdFrame>>, Option<Box<TaskPrompt>>, Option<Box<SceneTruth>>);
     let mut order: Vec<u64> = Vec::new();
