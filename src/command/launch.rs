@@ -52,6 +52,8 @@ pub struct RunReport {
     pub failed: bool,
     pub restarts: Vec<String>,
     pub budget_ms: u64,
+    /// The run's iceoryx2 files still present after shutdown (none, unless a node leaked).
+    pub leftovers: Vec<PathBuf>,
 }
 
 /// Options of one launched run.
@@ -172,7 +174,7 @@ fn episode_line(e: &EpisodeReport, budget_ms: u64) -> String {
         e.task_index,
         e.seed,
         verdict,
-        if o.needs_reorientation != 0 { ", reoriented" } else { ", direct" },
+        if o.needs_reorientation != 0 { ", needs reorientation" } else { ", direct" },
         planning,
         split.join(", "),
         o.candidates_tried
@@ -244,6 +246,10 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
                     }
                     restarts.push(format!("{name} (attempt {attempt}, during episodes {open:?})"));
                     println!("launch: {name} exited, restarting in {after_ms} ms (attempt {attempt})");
+                    // The restart lost their work in flight; camera-replay moves on.
+                    for e in open.iter().filter(|_| opts.verbose) {
+                        println!("{}", episode_line(&eps[e], budget_ms));
+                    }
                 }
                 Event::FailedForGood { name, status } => {
                     println!("launch: {name} failed for good ({status})")
@@ -275,6 +281,8 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
     }
     drop(watch);
     drop(observer);
+    // Every node is gone now; what iceoryx2 files of this run remain would be stale.
+    let leftovers = bus::Domain::new(&run)?.leftovers();
     Ok(RunReport {
         run,
         episodes: eps.into_values().collect(),
@@ -282,6 +290,7 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
         failed: report.failed,
         restarts,
         budget_ms,
+        leftovers,
     })
 }
 
@@ -385,6 +394,18 @@ pub fn print_summary(r: &RunReport) {
     }
     for s in &r.restarts {
         println!("  restarted: {s}");
+    }
+    match r.leftovers.as_slice() {
+        [] => println!("shared memory: nothing of run {} left behind", r.run),
+        files => {
+            let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+            println!(
+                "shared memory: {} files of run {} left behind: {}",
+                files.len(),
+                r.run,
+                names.join(", ")
+            );
+        }
     }
 }
 

@@ -66,6 +66,7 @@ pub fn read(path: impl AsRef<Path>) -> Result<Recording> {
     let path = path.as_ref().to_path_buf();
     let io_err = |source| Error::Io { path: path.clone(), source };
     let mut file = File::open(&path).map_err(io_err)?;
+    let mut left = file.metadata().map_err(io_err)?.len() as usize;
     let mut reader =
         LinearReader::new_with_options(LinearReaderOptions::default().with_prevalidate_chunk_crcs(true));
 
@@ -78,7 +79,10 @@ pub fn read(path: impl AsRef<Path>) -> Result<Recording> {
     while let Some(event) = reader.next_event() {
         let (opcode, data) = match event {
             Ok(LinearReadEvent::ReadRequest(need)) => {
-                let got = read_some(&mut file, reader.insert(need)).map_err(io_err)?;
+                // A damaged length can ask for exabytes: never ask for more than the file has
+                // left (at the end, reading nothing is the end of the file inside a record).
+                let got = read_some(&mut file, reader.insert(need.min(left.max(1)))).map_err(io_err)?;
+                left = left.saturating_sub(got);
                 reader.notify_read(got);
                 continue;
             }

@@ -134,3 +134,13 @@ fn a_writer_thread_that_fails_hands_its_error_to_record() {
     assert!(again.contains("writer thread"), "{again}");
     assert!(r.finish().is_err());
 }
+
+#[test]
+fn garbage_after_the_magic_is_an_error_not_an_allocation() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("garbage.mcap");
+    // The bytes after the magic read as a record with a length of exabytes.
+    std::fs::write(&path, b"\x89MCAP0\r\nnot really an mcap file at all").expect("write");
+    let err = record::read(&path).expect_err("garbage").to_string();
+    assert!(err.contains("garbage.mcap"), "{err}");
+}

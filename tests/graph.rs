@@ -1,0 +1,248 @@
+//! The launched process graph end to end: `reorient launch` on bundled scenes, `reorient replay
+//! --verify`, a process killed mid-run, and bad input. Each run is its own iceoryx2 domain
+//! (`reorient launch` names it after its pid and clock), so these tests run side by side.
+//!
+//! The graph's processes are separate binary crates: the first test to need them builds them
+//! with the cargo that runs the tests, into the same target directory as the `reorient` under
+//! test (which looks for them next to itself).
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
+
+fn reorient() -> Command {
+    build_processes();
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_reorient"));
+    cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
+    cmd
+}
+
+/// `cargo build --bins` of the process crates, once per test binary.
+fn build_processes() {
+    static BUILT: OnceLock<()> = OnceLock::new();
+    BUILT.get_or_init(|| {
+        let exe = PathBuf::from(env!("CARGO_BIN_EXE_reorient"));
+        let profile_dir = exe.parent().unwrap();
+        let release = profile_dir.file_name().is_some_and(|n| n == "release");
+        let mut cmd = Command::new(env!("CARGO"));
+        cmd.current_dir(env!("CARGO_MANIFEST_DIR")).args(["build", "--locked", "--workspace", "--bins"]);
+        if release {
+            cmd.arg("--release");
+        }
+        let out = cmd.output().expect("run cargo build");
+        assert!(
+            out.status.success(),
+            "building the processes failed:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        for name in ["camera-replay", "perception", "grasp", "sampler", "executor", "recorder"] {
+            let bin = profile_dir.join(format!("reorient-{name}"));
+            assert!(bin.exists(), "{} was not built", bin.display());
+        }
+    });
+}
+
+fn text(out: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr))
+}
+
+/// The summary table's run name (`| r123-456 | ...`).
+fn run_name(log: &str) -> String {
+    log.lines()
+        .filter_map(|l| l.strip_prefix("| r"))
+        .find(|rest| rest.starts_with(|c: char| c.is_ascii_digit()))
+        .map(|rest| format!("r{}", rest.split(' ').next().unwrap()))
+        .unwrap_or_else(|| panic!("no summary line in:\n{log}"))
+}
+
+/// The run's iceoryx2 files left in shared memory (iceoryx2's per-domain node counter aside).
+fn leftovers(run: &str) -> Vec<PathBuf> {
+    let prefix = format!("rx_{run}_");
+    let mut found = Vec::new();
+    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
+        let Ok(entries) = std::fs::read_dir(dir) else { continue };
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with(&prefix) && !name.ends_with("global_mgmt") {
+                found.push(e.path());
+            }
+        }
+    }
+    found
+}
+
+/// Episode lines of a launch log: (episode, the line).
+fn episode_lines(log: &str) -> Vec<(u64, String)> {
+    log.lines()
+        .filter_map(|l| {
+            let rest = l.strip_prefix("episode ")?;
+            Some((rest.split_whitespace().next()?.parse().ok()?, l.to_string()))
+        })
+        .collect()
+}
+
+#[test]
+fn launch_records_every_topic_and_replay_reproduces_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_file = dir.path().join("run.mcap");
+    let out = reorient().args(["launch", "--episodes", "2", "--record"]).arg(&run_file).output().unwrap();
+    let log = text(&out);
+    assert!(out.status.success(), "{log}");
+
+    // One line per episode, each with an outcome.
+    let lines = episode_lines(&log);
+    assert_eq!(lines.iter().map(|(e, _)| *e).collect::<Vec<_>>(), [1, 2], "{log}");
+    for (_, l) in &lines {
+        assert!(l.contains("success") || l.contains("failed ("), "an episode without outcome: {l}");
+    }
+    let run = run_name(&log);
+    assert!(log.contains(&format!("shared memory: nothing of run {run} left behind")), "{log}");
+    assert_eq!(leftovers(&run), Vec::<PathBuf>::new());
+
+    // Every topic recorded, one message per episode each.
+    let rec = record::read(&run_file).unwrap();
+    assert_eq!(rec.kind, record::Kind::Run);
+    assert!(!rec.truncated);
+    assert_eq!(rec.metadata.get("planner").map(String::as_str), Some("reorientdiff"));
+    for topic in msgs::Topic::ALL {
+        let episodes: Vec<u64> =
+            rec.by_topic(topic).map(|m| msgs::header_of(&m.data).unwrap().episode).collect();
+        assert_eq!(episodes, [1, 2], "{}", topic.service_name());
+    }
+
+    // Replaying the run reproduces every message.
+    let replayed = dir.path().join("replay.mcap");
+    let out =
+        reorient().args(["replay", "--verify"]).arg(&run_file).arg("--out").arg(&replayed).output().unwrap();
+    let log = text(&out);
+    assert!(out.status.success(), "{log}");
+    assert!(log.contains("every message identical"), "{log}");
+    let again = record::read(&replayed).unwrap();
+    assert!(record::compare_masked(&rec, &again, &msgs::Topic::ALL, &record::mask_planning_ms).is_empty());
+
+    // A replay that differs is caught: verify against a run whose outcome was changed.
+    let tampered = dir.path().join("tampered.mcap");
+    tamper_outcome(&rec, &tampered);
+    let out = reorient().args(["replay", "--verify"]).arg(&tampered).output().unwrap();
+    let log = text(&out);
+    assert!(!out.status.success(), "{log}");
+    assert!(log.contains("differs: reorient/outcome"), "{log}");
+    assert!(!log.contains("differs: reorient/pose_batch"), "{log}");
+}
+
+/// A copy of `rec` whose first outcome claims the opposite result.
+fn tamper_outcome(rec: &record::Recording, path: &Path) {
+    let meta: Vec<(String, String)> = rec
+        .metadata
+        .iter()
+        .filter(|(k, _)| *k != "kind" && *k != "schema_version")
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    let options = record::RecorderOptions { foxglove: false, metadata: meta, ..Default::default() };
+    let mut w = record::Recorder::create(path, options).unwrap();
+    let mut flipped = false;
+    for m in &rec.messages {
+        let mut m = m.clone();
+        if m.topic == msgs::Topic::Outcome && !flipped {
+            let mut o = msgs::from_bytes::<msgs::Outcome>(&m.data).unwrap();
+            o.success ^= 1;
+            m.data = msgs::bytes_of(&*o).to_vec();
+            flipped = true;
+        }
+        w.record(m).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+#[test]
+fn a_killed_process_is_restarted_and_its_episode_reported() {
+    let mut child = reorient()
+        .args(["launch", "--episodes", "3", "--no-record"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let stdout = BufReader::new(child.stdout.take().unwrap());
+    let mut log = String::new();
+    let mut executor_pid = None;
+    let mut killed = false;
+    for line in stdout.lines() {
+        let line = line.unwrap();
+        if let Some(pid) =
+            line.strip_prefix("launch: executor started (pid ").and_then(|r| r.strip_suffix(')'))
+        {
+            executor_pid.get_or_insert(pid.parse::<i32>().unwrap());
+        }
+        // Episode 1 is done and episode 2 has just been published: kill the executor in it.
+        if line.starts_with("episode   1") && !killed {
+            let pid = executor_pid.expect("the executor's pid was printed");
+            // SAFETY: kill(2) on a pid of our own child process tree.
+            assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
+            killed = true;
+        }
+        log.push_str(&line);
+        log.push('\n');
+    }
+    let status = child.wait().unwrap();
+    assert!(killed, "episode 1 never ended:\n{log}");
+    assert!(status.success(), "{log}");
+    assert!(log.contains("launch: executor exited, restarting"), "{log}");
+
+    let lines = episode_lines(&log);
+    let line = |e: u64| lines.iter().find(|(n, _)| *n == e).map(|(_, l)| l.clone()).unwrap_or_default();
+    assert!(line(2).contains("FAILED") && line(2).contains("interrupted: executor died"), "{log}");
+    assert!(line(3).contains("success") || line(3).contains("failed ("), "episode 3 has no outcome:\n{log}");
+    assert!(log.contains("restarted: executor"), "{log}");
+    let run = run_name(&log);
+    assert_eq!(leftovers(&run), Vec::<PathBuf>::new(), "{log}");
+}
+
+#[test]
+fn bad_input_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+
+    // A malformed launch file: the line and the field.
+    let bad = dir.path().join("launch.toml");
+    let good = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("launch.toml")).unwrap();
+    std::fs::write(&bad, good.replacen("restart = \"never\"", "restart = \"sometimes\"", 1)).unwrap();
+    let out = reorient().arg("launch").arg(&bad).output().unwrap();
+    let log = text(&out);
+    assert!(!out.status.success());
+    let line = good.lines().position(|l| l.contains("restart = \"never\"")).unwrap() + 1;
+    assert!(log.contains(&format!("launch.toml:{line}: field `process[0].restart`")), "{log}");
+    assert!(log.contains("sometimes"), "{log}");
+
+    // A missing binary.
+    std::fs::write(&bad, good.replacen("reorient-grasp", "reorient-grasp-missing", 1)).unwrap();
+    let out =
+        reorient().arg("launch").arg(&bad).arg("--scenes").arg("recordings/demo.mcap").output().unwrap();
+    let log = text(&out);
+    assert!(!out.status.success());
+    assert!(log.contains("reorient-grasp-missing"), "{log}");
+
+    // An MCAP file that is not a scene set: a recorded run, and a file of someone else's.
+    let run = dir.path().join("run.mcap");
+    let options = record::RecorderOptions { foxglove: false, ..Default::default() };
+    let mut w = record::Recorder::create(&run, options).unwrap();
+    let mut outcome = msgs::zeroed::<msgs::Outcome>();
+    outcome.header = msgs::Header::new(msgs::Topic::Outcome, 1, 0, 0, 0);
+    w.record(record::Message::encode(&*outcome, 1)).unwrap();
+    w.finish().unwrap();
+    let out = reorient().args(["launch", "--no-record", "--scenes"]).arg(&run).output().unwrap();
+    let log = text(&out);
+    assert!(!out.status.success());
+    assert!(log.contains("not a scene set (a recorded run"), "{log}");
+    let foreign = dir.path().join("foreign.mcap");
+    std::fs::write(&foreign, b"\x89MCAP0\r\nnot really").unwrap();
+    let out = reorient().args(["launch", "--no-record", "--scenes"]).arg(&foreign).output().unwrap();
+    let log = text(&out);
+    assert!(!out.status.success());
+    assert!(log.contains("foreign.mcap"), "{log}");
+
+    // A scene set as the run to replay.
+    let out = reorient().args(["replay", "--verify", "recordings/demo.mcap"]).output().unwrap();
+    let log = text(&out);
+    assert!(!out.status.success());
+    assert!(log.contains("not a recorded run"), "{log}");
+}
