@@ -67,6 +67,8 @@ pub struct RunOptions {
     pub no_camera: bool,
     /// Print every process's log lines (prefixed) and one line per episode.
     pub verbose: bool,
+    /// Advanced once per finished or interrupted episode.
+    pub progress: Option<indicatif::ProgressBar>,
 }
 
 /// The process that publishes frames and whose end ends the run.
@@ -137,6 +139,7 @@ impl Watch {
         while let Some(o) = self.outcomes.receive()? {
             o.header.check(Topic::Outcome)?;
             if let Some(e) = eps.get_mut(&o.header.episode) {
+                e.stages.insert("executor", stage(&o.header));
                 e.outcome = Some(*o);
                 e.interrupted = None;
                 done.push(o.header.episode);
@@ -232,6 +235,9 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
             if opts.verbose {
                 println!("{}", episode_line(&eps[&e], budget_ms));
             }
+            if let Some(bar) = &opts.progress {
+                bar.inc(1);
+            }
         }
         let mut ended = false;
         for ev in events {
@@ -247,8 +253,13 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
                     restarts.push(format!("{name} (attempt {attempt}, during episodes {open:?})"));
                     println!("launch: {name} exited, restarting in {after_ms} ms (attempt {attempt})");
                     // The restart lost their work in flight; camera-replay moves on.
-                    for e in open.iter().filter(|_| opts.verbose) {
-                        println!("{}", episode_line(&eps[e], budget_ms));
+                    for e in &open {
+                        if opts.verbose {
+                            println!("{}", episode_line(&eps[e], budget_ms));
+                        }
+                        if let Some(bar) = &opts.progress {
+                            bar.inc(1);
+                        }
                     }
                 }
                 Event::FailedForGood { name, status } => {
@@ -354,6 +365,7 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<()> {
         scenes,
         no_camera: args.no_camera,
         verbose: true,
+        progress: None,
     };
     let report = run_graph(config, &opts)?;
     print_summary(&report);

@@ -60,6 +60,7 @@ pub fn replay(run: &Path, launch_file: &Path, out: &Path, verbose: bool) -> anyh
         scenes: std::path::absolute(&scenes)?,
         no_camera: false,
         verbose,
+        progress: None,
     };
     let report = run_graph(config, &opts)?;
     let _ = std::fs::remove_file(&scenes);

@@ -1,0 +1,322 @@
+//! `reorient bench SET.mcap`: replays a scene set through the launched five-process graph once
+//! per planner, in one run of this command, and reports end-to-end and per-stage latency,
+//! the share within the budget, throughput and success side by side.
+//!
+//! With `--recorder-overhead` each planner also runs without the recorder, right after the run
+//! with it, on the same episodes: the latency ratio of the two is the recorder's cost.
+//!
+//! Latency comes from the message headers on the shared monotonic clock: planning is the
+//! outcome's `planning_ms` (frame captured -> first executable motion plan), end to end runs
+//! to the outcome's publication (the executor also simulates the plan in physics), and each
+//! stage is its header's start -> end.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use launch::Config;
+use serde_json::{Value, json};
+
+use super::launch::{EpisodeReport, RunOptions, RunReport, percentile, run_graph, scenes_path};
+use crate::cli::BenchArgs;
+
+/// The stages in pipeline order, as `EpisodeReport::stages` names them.
+const STAGES: [&str; 4] = ["perception", "grasps", "sampling", "executor"];
+
+/// One graph run of the bench.
+struct Row {
+    planner: String,
+    recorder: bool,
+    report: RunReport,
+}
+
+/// p50, p90, p99 and max of `values` (any order), or None for no values.
+fn spread(values: &[f64]) -> Option<[f64; 4]> {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    Some([percentile(&v, 50.0)?, percentile(&v, 90.0)?, percentile(&v, 99.0)?, *v.last()?])
+}
+
+fn end_to_end_ms(e: &EpisodeReport) -> Option<f64> {
+    e.outcome.map(|o| pipeline::clock::ms_between(o.header.capture_ns, o.header.stage_end_ns))
+}
+
+impl Row {
+    fn planning(&self) -> Vec<f64> {
+        self.report.episodes.iter().filter_map(EpisodeReport::planning_ms).collect()
+    }
+
+    fn end_to_end(&self) -> Vec<f64> {
+        self.report.episodes.iter().filter_map(end_to_end_ms).collect()
+    }
+
+    fn stage(&self, name: &str) -> Vec<f64> {
+        self.report.episodes.iter().filter_map(|e| e.stages.get(name).copied()).collect()
+    }
+
+    /// Episodes per second from the first capture to the last outcome.
+    fn throughput(&self) -> Option<f64> {
+        let outcomes: Vec<_> = self.report.episodes.iter().filter_map(|e| e.outcome).collect();
+        let first = outcomes.iter().map(|o| o.header.capture_ns).min()?;
+        let last = outcomes.iter().map(|o| o.header.stage_end_ns).max()?;
+        let s = (last.saturating_sub(first)) as f64 / 1e9;
+        (s > 0.0).then(|| outcomes.len() as f64 / s)
+    }
+
+    fn json(&self) -> Value {
+        let eps = &self.report.episodes;
+        let spread_json = |v: &[f64]| match spread(v) {
+            Some([p50, p90, p99, max]) => json!({"p50": p50, "p90": p90, "p99": p99, "max": max}),
+            None => Value::Null,
+        };
+        let planning = self.planning();
+        let budget = self.report.budget_ms as f64;
+        json!({
+            "planner": self.planner,
+            "recorder": self.recorder,
+            "episodes": eps.len(),
+            "outcomes": eps.iter().filter(|e| e.outcome.is_some()).count(),
+            "success": eps.iter().filter(|e| e.success()).count(),
+            "planned": planning.len(),
+            "within_budget": planning.iter().filter(|&&ms| ms <= budget).count(),
+            "budget_ms": budget,
+            "planning_ms": spread_json(&planning),
+            "end_to_end_ms": spread_json(&self.end_to_end()),
+            "stages_ms": STAGES.iter().map(|s| (s.to_string(), spread_json(&self.stage(s)))).collect::<serde_json::Map<_, _>>(),
+            "throughput_per_s": self.throughput(),
+            "restarts": self.report.restarts.len(),
+        })
+    }
+}
+
+/// The scene set repeated `repeat` times, episodes renumbered, in a temporary file.
+fn repeated_set(scenes: &Path, repeat: usize, dir: &Path) -> anyhow::Result<(PathBuf, usize)> {
+    let entries = record::read_scene_set(scenes)?;
+    let mut all = Vec::with_capacity(entries.len() * repeat);
+    for _ in 0..repeat {
+        for e in &entries {
+            let id = (all.len() + 1) as u64;
+            // A 537 KB frame has no Clone: copied through its checked bytes.
+            let mut frame = msgs::from_bytes::<msgs::RgbdFrame>(msgs::bytes_of(&*e.frame))?;
+            let (mut prompt, mut truth) = (e.prompt, e.truth);
+            frame.header.episode = id;
+            prompt.header.episode = id;
+            truth.header.episode = id;
+            all.push(record::SceneSetEntry { frame, prompt, truth });
+        }
+    }
+    let path = dir.join(format!("reorient-bench-{}.mcap", std::process::id()));
+    let meta =
+        [("bench_of".to_string(), scenes.display().to_string()), ("repeat".into(), repeat.to_string())];
+    record::write_scene_set(&path, &all, &meta)?;
+    Ok((path, all.len()))
+}
+
+pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
+    if args.repeat == 0 {
+        anyhow::bail!("--repeat 0: nothing to run");
+    }
+    for p in &args.planners {
+        if planner::Kind::by_name(p).is_none() {
+            anyhow::bail!(
+                "unknown planner {p:?}; the graph's sampler runs reorientdiff, reorientdiff-noguide, reorientbot"
+            );
+        }
+    }
+    let config = Config::load(&args.launch)?;
+    let scenes = scenes_path(Some(&args.scenes), &config)?;
+    let tmp = std::env::temp_dir();
+    let (set, n) = repeated_set(&scenes, args.repeat, &tmp)?;
+    let result = bench(args, &config, &set, n);
+    let _ = std::fs::remove_file(&set);
+    let rows = result?;
+
+    let table = markdown(&rows);
+    println!("\n{table}");
+    if args.recorder_overhead {
+        println!("{}", overhead_lines(&rows));
+    }
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let json = json!({"scenes": scenes.display().to_string(), "repeat": args.repeat, "runs": rows.iter().map(Row::json).collect::<Vec<_>>()});
+        std::fs::write(dir.join("bench.json"), serde_json::to_string_pretty(&json)?)?;
+        std::fs::write(dir.join("bench.md"), format!("{table}\n{}\n", overhead_lines(&rows)))?;
+        std::fs::write(dir.join("latency.svg"), latency_svg(&rows))?;
+        println!("wrote {}/bench.md, bench.json, latency.svg", dir.display());
+    }
+    if rows.iter().any(|r| r.report.failed) {
+        anyhow::bail!("a process failed for good in one of the runs (see above)");
+    }
+    Ok(())
+}
+
+fn bench(args: &BenchArgs, config: &Config, set: &Path, n: usize) -> anyhow::Result<Vec<Row>> {
+    let variants: Vec<(String, bool)> = args
+        .planners
+        .iter()
+        .flat_map(|p| {
+            let mut v = vec![(p.clone(), true)];
+            if args.recorder_overhead {
+                v.push((p.clone(), false));
+            }
+            v
+        })
+        .collect();
+    let bar = ProgressBar::new((variants.len() * n) as u64);
+    bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} episodes  {msg}  [{elapsed}]")?);
+    let tmp = std::env::temp_dir();
+    let mut rows = Vec::new();
+    for (planner, recorder) in variants {
+        bar.set_message(format!("{planner}{}", if recorder { "" } else { " (no recorder)" }));
+        let record =
+            recorder.then(|| tmp.join(format!("reorient-bench-{}-{planner}.mcap", std::process::id())));
+        let opts = RunOptions {
+            episodes: n,
+            record: record.clone(),
+            planner: planner.clone(),
+            scenes: set.to_path_buf(),
+            no_camera: false,
+            verbose: false,
+            progress: Some(bar.clone()),
+        };
+        let report = run_graph(config.clone(), &opts);
+        if let Some(r) = &record {
+            let _ = std::fs::remove_file(r);
+        }
+        rows.push(Row { planner, recorder, report: report? });
+    }
+    bar.finish_and_clear();
+    Ok(rows)
+}
+
+fn ms(v: Option<f64>) -> String {
+    v.map_or("-".into(), |x| format!("{x:.0}"))
+}
+
+fn markdown(rows: &[Row]) -> String {
+    let budget = rows.first().map_or(1000, |r| r.report.budget_ms);
+    let mut s = format!(
+        "| planner | recorder | episodes | success | planning p50 / p90 / p99 / max ms | within {budget} ms | end to end p50 / p99 ms | {} | throughput /s |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        STAGES.map(|s| format!("{s} p50 / p99")).join(" | ")
+    );
+    for r in rows {
+        let eps = &r.report.episodes;
+        let planning = r.planning();
+        let p = spread(&planning);
+        let e = spread(&r.end_to_end());
+        let within = planning.iter().filter(|&&ms| ms <= budget as f64).count();
+        let stages: Vec<String> = STAGES
+            .iter()
+            .map(|st| {
+                let v = spread(&r.stage(st));
+                format!("{} / {}", ms(v.map(|v| v[0])), ms(v.map(|v| v[2])))
+            })
+            .collect();
+        s += &format!(
+            "| {} | {} | {} | {} ({:.0}%) | {} / {} / {} / {} | {within}/{} | {} / {} | {} | {} |\n",
+            r.planner,
+            if r.recorder { "yes" } else { "no" },
+            eps.len(),
+            eps.iter().filter(|e| e.success()).count(),
+            100.0 * eps.iter().filter(|e| e.success()).count() as f64 / eps.len().max(1) as f64,
+            ms(p.map(|v| v[0])),
+            ms(p.map(|v| v[1])),
+            ms(p.map(|v| v[2])),
+            ms(p.map(|v| v[3])),
+            planning.len(),
+            ms(e.map(|v| v[0])),
+            ms(e.map(|v| v[2])),
+            stages.join(" | "),
+            r.throughput().map_or("-".into(), |t| format!("{t:.2}")),
+        );
+    }
+    s
+}
+
+/// Per planner: the recorder's cost, from the same episodes run with and without it.
+fn overhead_lines(rows: &[Row]) -> String {
+    let mut out = Vec::new();
+    for with in rows.iter().filter(|r| r.recorder) {
+        let Some(without) = rows.iter().find(|r| !r.recorder && r.planner == with.planner) else { continue };
+        // Paired by episode: the same frame, prompt and seed in both runs.
+        let pairs: Vec<(f64, f64)> = with
+            .report
+            .episodes
+            .iter()
+            .filter_map(|a| {
+                let b = without.report.episodes.iter().find(|b| b.episode == a.episode)?;
+                Some((end_to_end_ms(a)?, end_to_end_ms(b)?))
+            })
+            .collect();
+        let (sum_a, sum_b) = pairs.iter().fold((0.0, 0.0), |(x, y), (a, b)| (x + a, y + b));
+        let p50 = |r: &Row| spread(&r.end_to_end()).map(|v| v[0]);
+        let ratio = |a: Option<f64>, b: Option<f64>| match (a, b) {
+            (Some(a), Some(b)) if b > 0.0 => format!("{:+.1}%", 100.0 * (a / b - 1.0)),
+            _ => "-".into(),
+        };
+        out.push(format!(
+            "recorder overhead, {}: end-to-end total over {} paired episodes {} ({:.0} vs {:.0} ms), p50 {}",
+            with.planner,
+            pairs.len(),
+            ratio(Some(sum_a), Some(sum_b)),
+            sum_a,
+            sum_b,
+            ratio(p50(with), p50(without)),
+        ));
+    }
+    out.join("\n")
+}
+
+/// Planning latency per run: a bar from p50 to p99, a tick at max, the budget as a red line.
+fn latency_svg(rows: &[Row]) -> String {
+    let budget = rows.first().map_or(1000.0, |r| r.report.budget_ms as f64);
+    let (w, row_h, left, right, top) = (760.0, 34.0, 230.0, 30.0, 40.0);
+    let h = top + row_h * rows.len() as f64 + 50.0;
+    let t_max = rows.iter().filter_map(|r| spread(&r.planning()).map(|v| v[3])).fold(budget, f64::max) * 1.05;
+    let x = |ms: f64| left + (w - left - right) * ms / t_max;
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n\
+         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
+         <text x=\"{left}\" y=\"22\">planning latency through the graph, ms (bar p50 to p99, tick max; red: budget)</text>\n"
+    );
+    for (i, r) in rows.iter().enumerate() {
+        let y = top + row_h * i as f64 + row_h / 2.0;
+        let label = format!("{}{}", r.planner, if r.recorder { "" } else { " (no recorder)" });
+        s += &format!("<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{label}</text>\n", left - 8.0, y + 4.0);
+        if let Some([p50, p90, p99, max]) = spread(&r.planning()) {
+            s += &format!(
+                "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"14\" fill=\"#1f77b4\" opacity=\"0.6\"/>\n\
+                 <line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"black\" stroke-width=\"2\"/>\n\
+                 <line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#555\"/>\n\
+                 <line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#555\"/>\n",
+                x(p50),
+                y - 7.0,
+                (x(p99) - x(p50)).max(1.0),
+                x(p90),
+                y - 9.0,
+                x(p90),
+                y + 9.0,
+                x(p99),
+                y,
+                x(max),
+                y,
+                x(max),
+                y - 5.0,
+                x(max),
+                y + 5.0
+            );
+        }
+    }
+    let axis = top + row_h * rows.len() as f64 + 10.0;
+    s +=
+        &format!("<line x1=\"{left}\" y1=\"{axis}\" x2=\"{}\" y2=\"{axis}\" stroke=\"black\"/>\n", w - right);
+    for k in 0..=5 {
+        let t = t_max * k as f64 / 5.0;
+        s += &format!("<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{t:.0}</text>\n", x(t), axis + 16.0);
+    }
+    s += &format!(
+        "<line x1=\"{b}\" y1=\"{top}\" x2=\"{b}\" y2=\"{axis}\" stroke=\"red\" stroke-dasharray=\"4 3\"/>\n",
+        b = x(budget)
+    );
+    s + "</svg>\n"
+}
