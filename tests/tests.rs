@@ -290,3 +290,138 @@ mod cli {
         assert!(!o.status.success() && stderr(&o).contains("reorientdiff"), "{}", stderr(&o));
     }
 }
+
+mod profile_cli {
+    //! `reorient profile` on synthetic runs written with `record`, checked against their headers.
+
+    use std::path::Path;
+    use std::process::{Command, Output};
+
+    use msgs::{GraspSet, Header, Outcome, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt};
+    use record::{Kind, Message, Recorder, RecorderOptions};
+
+    const MS: u64 = 1_000_000;
+
+    fn reorient(args: &[&str]) -> Output {
+        Command::new(env!("CARGO_BIN_EXE_reorient")).args(args).output().expect("run reorient")
+    }
+
+    /// Records `msg` of `episode` captured at `capture` ms, its stage running `start..end` ms.
+    fn put<T: msgs::Message>(
+        rec: &mut Recorder,
+        msg: &mut T,
+        episode: u64,
+        capture: u64,
+        (start, end): (u64, u64),
+    ) {
+        *msg.header_mut() = Header {
+            stage_start_ns: start * MS,
+            stage_end_ns: end * MS,
+            ..Header::new(T::TOPIC, episode, 0, 9, capture * MS)
+        };
+        rec.record(Message::encode(&*msg, end * MS)).unwrap();
+    }
+
+    /// Three episodes; stage times in ms: (episode, capture, perception, grasp, sampler,
+    /// executor, plan ready after the capture). The third was interrupted after perception.
+    fn write(path: &Path, kind: Kind) {
+        let options = RecorderOptions { kind, foxglove: false, ..RecorderOptions::default() };
+        let mut rec = Recorder::create(path, options).unwrap();
+        let episodes = [
+            (1, 1_000, (1_002, 1_122), Some(((1_123, 1_153), (1_154, 1_214), (1_216, 1_616), 345.0))),
+            (2, 3_000, (3_002, 3_142), Some(((3_143, 3_173), (3_174, 3_874), (3_876, 4_376), 1_004.0))),
+            (3, 5_000, (5_002, 5_102), None),
+        ];
+        for (episode, c, perception, rest) in episodes {
+            let camera = (c, c + 1);
+            put(&mut rec, &mut *msgs::zeroed::<TaskPrompt>(), episode, c, camera);
+            put(&mut rec, &mut *msgs::zeroed::<SceneTruth>(), episode, c, camera);
+            put(&mut rec, &mut *msgs::zeroed::<RgbdFrame>(), episode, c, camera);
+            put(&mut rec, &mut *msgs::zeroed::<SceneTask>(), episode, c, perception);
+            let Some((grasp, sampler, executor, planning)) = rest else { continue };
+            let mut grasps = msgs::zeroed::<GraspSet>();
+            (grasps.pick_count, grasps.place_count) = (3, 2);
+            put(&mut rec, &mut *grasps, episode, c, grasp);
+            let mut batch = msgs::zeroed::<PoseBatch>();
+            batch.count = 40;
+            put(&mut rec, &mut *batch, episode, c, sampler);
+            let mut outcome = msgs::zeroed::<Outcome>();
+            (outcome.planning_ms, outcome.success) = (planning, 1);
+            put(&mut rec, &mut *outcome, episode, c, executor);
+        }
+        rec.finish().unwrap();
+    }
+
+    #[test]
+    fn profile_reports_latencies_from_the_headers_and_writes_a_trace() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path().join("run.mcap");
+        write(&run, Kind::Run);
+        let out = dir.path().join("out");
+        let o = reorient(&[
+            "profile",
+            run.to_str().unwrap(),
+            "--budget-ms",
+            "1000",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success(), "{}{stdout}", String::from_utf8_lossy(&o.stderr));
+        // Perception 120, 140 and 100 ms (nearest-rank p50 120), each 1 ms after the frame.
+        let row = "| perception | perception | 3 | 120 ms | 120 ms | 140 ms | 140 ms | 140 ms | 1.00 ms | 1.00 ms |";
+        assert!(stdout.contains(row), "{stdout}");
+        let row =
+            "| sampler | sampler | 2 | 380 ms | 60.0 ms | 700 ms | 700 ms | 700 ms | 1.00 ms | 1.00 ms |";
+        assert!(stdout.contains(row), "{stdout}");
+        // Capture to outcome 616 ms, of which perception 120 ms (19%).
+        let row = "| 1 | success | 345 ms | 616 ms | camera 1 ms (0%) > wait camera->perception 1 ms (0%) > perception 120 ms (19%)";
+        assert!(stdout.contains(row), "{stdout}");
+        assert!(stdout.contains("| 2 | success | 1004 ms OVER | 1376 ms |"), "{stdout}");
+        // Episode 2 is 4 ms over; its sampler took 700 ms of a share of 1000 * 60 / 344 ms (the
+        // medians of the steps up to the plan: 1 + 1 + 120 + 1 + 30 + 1 + 60 + 2 + 128 ms).
+        assert!(stdout.contains("budget: 1 of 2 measured episodes over 1000 ms"), "{stdout}");
+        assert!(
+            stdout.contains("| 2 | 1004 ms | 4.00 ms | sampler | 700 ms | 174 ms | sampler 700 ms |"),
+            "{stdout}"
+        );
+        let missing = "- episode 3: no outcome (last stage: perception); missing reorient/grasp_set, \
+                       reorient/pose_batch, reorient/outcome";
+        assert!(stdout.contains(missing), "{stdout}");
+        let trace: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("trace.json")).unwrap()).unwrap();
+        let events = trace["traceEvents"].as_array().unwrap();
+        for e in events {
+            assert!(e["name"].is_string() && e["ph"].is_string() && e["ts"].is_number(), "{e}");
+            assert!(e["pid"].is_u64() && e["tid"].is_u64(), "{e}");
+        }
+        let perception: Vec<f64> = events
+            .iter()
+            .filter(|e| e["ph"] == "X" && e["name"] == "perception")
+            .map(|e| e["dur"].as_f64().unwrap())
+            .collect();
+        assert_eq!(perception, [120_000.0, 140_000.0, 100_000.0]);
+        for svg in ["timeline.svg", "histogram.svg"] {
+            let text = std::fs::read_to_string(out.join(svg)).unwrap();
+            assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"), "{svg}");
+        }
+    }
+
+    #[test]
+    fn profile_refuses_what_is_not_a_run_naming_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let scenes = dir.path().join("scenes.mcap");
+        write(&scenes, Kind::SceneSet);
+        let o = reorient(&["profile", scenes.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains("scenes.mcap") && err.contains("not a run"), "{err}");
+        let text = dir.path().join("notes.txt");
+        std::fs::write(&text, "not a recording\n").unwrap();
+        let o = reorient(&["profile", text.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && err.contains("notes.txt") && err.contains("not an MCAP file"),
+            "{err}"
+        );
+    }
+}

@@ -17,7 +17,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use launch::Config;
 use serde_json::{Value, json};
 
-use super::launch::{EpisodeReport, RunOptions, RunReport, percentile, run_graph, scenes_path};
+use super::launch::{EpisodeReport, RunOptions, RunReport, run_graph, scenes_path};
 use crate::cli::BenchArgs;
 
 /// The stages in pipeline order, as `EpisodeReport::stages` names them.
@@ -32,9 +32,7 @@ struct Row {
 
 /// p50, p90, p99 and max of `values` (any order), or None for no values.
 fn spread(values: &[f64]) -> Option<[f64; 4]> {
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    Some([percentile(&v, 50.0)?, percentile(&v, 90.0)?, percentile(&v, 99.0)?, *v.last()?])
+    profile::Distribution::of(values).map(|d| [d.p50, d.p90, d.p99, d.max])
 }
 
 fn end_to_end_ms(e: &EpisodeReport) -> Option<f64> {

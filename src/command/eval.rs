@@ -56,14 +56,6 @@ fn key(planner: &str, s: Setting, k: u64) -> String {
     format!("{planner}/{}/{}/{k}", s.seed, s.task)
 }
 
-fn percentile(sorted: &[f64], p: f64) -> Option<f64> {
-    if sorted.is_empty() {
-        return None;
-    }
-    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
-    Some(sorted[i])
-}
-
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let planners: Vec<String> =
         args.planners.split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect();
@@ -229,8 +221,8 @@ pub fn summarise(planners: &[String], settings: &[Setting], rows: &[Value]) -> V
             "needs_reorientation_pct": 100.0 * mine.iter().filter(|r| r["needs_reorientation"].as_bool() == Some(true)).count() as f64 / mine.len().max(1) as f64,
             "planning_ms": {
                 "mean": (!plan.is_empty()).then(|| plan.iter().sum::<f64>() / plan.len() as f64),
-                "p50": percentile(&plan, 0.5),
-                "p99": percentile(&plan, 0.99),
+                "p50": profile::percentile(&plan, 50.0),
+                "p99": profile::percentile(&plan, 99.0),
                 "n": plan.len(),
             },
             "stage_ms_mean": {

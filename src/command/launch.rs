@@ -16,6 +16,7 @@ use graph::{Process, Subscriber};
 use launch::{Config, Event, Supervisor, Vars};
 use msgs::{GraspSet, Header, Outcome, PoseBatch, SceneTask, SceneTruth, Topic};
 use pipeline::clock::ms_between;
+use profile::percentile;
 
 use crate::cli::LaunchArgs;
 
@@ -73,6 +74,8 @@ pub struct RunOptions {
 
 /// The process that publishes frames and whose end ends the run.
 pub const CAMERA: &str = "camera-replay";
+/// The process that records the run.
+pub const RECORDER: &str = "recorder";
 
 /// A domain name for a new run: unique on this machine (pid and clock).
 pub fn new_run_name() -> String {
@@ -197,14 +200,20 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
         scenes: opts.scenes.display().to_string(),
         budget_ms: budget_ms.to_string(),
     };
-    let has_recorder = config.processes.iter().any(|p| p.name == "recorder");
+    let has_recorder = config.processes.iter().any(|p| p.name == RECORDER);
     let mut config = config;
     if record.is_none() && has_recorder {
         // No recording asked for: the graph runs without its recorder.
-        config = without_process(config, "recorder")?;
+        config = without_process(config, RECORDER)?;
     }
     if opts.no_camera {
         config = without_process(config, CAMERA)?;
+    }
+    if !config.record.foxglove {
+        // `[record] foxglove = false`: lossless channels only.
+        for p in config.processes.iter_mut().filter(|p| p.name == RECORDER) {
+            p.args.push("--no-foxglove".into());
+        }
     }
     let log: launch::LogSink = if opts.verbose {
         launch::stdout_sink()
@@ -312,14 +321,6 @@ fn without_process(mut config: Config, name: &str) -> anyhow::Result<Config> {
         p.after.retain(|a| a != name);
     }
     Ok(config)
-}
-
-pub fn percentile(sorted: &[f64], p: f64) -> Option<f64> {
-    if sorted.is_empty() {
-        return None;
-    }
-    let rank = (p / 100.0 * sorted.len() as f64).ceil() as usize;
-    Some(sorted[rank.clamp(1, sorted.len()) - 1])
 }
 
 /// The record path: `--record`, else the launch file's `[record] path` ({run} filled in),

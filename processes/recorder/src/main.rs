@@ -1,4 +1,6 @@
-//! recorder: every message of every topic into an MCAP file, losslessly, plus Foxglove views.
+//! recorder: every message of every topic into an MCAP file, losslessly, plus Foxglove views
+//! (images, heightmap, grasps, poses, transforms, outcomes, and the `/scene` each scene truth
+//! regenerates: the record crate's doc lists the channels).
 //!
 //! Samples are copied out of shared memory into the writer thread's bounded queue
 //! (`record::Recorder`), so file I/O never blocks a stage. Each topic's sequence numbers are

@@ -12,11 +12,12 @@ pub enum Error {
     #[error("{}: {source}", path.display())]
     Io { path: PathBuf, source: std::io::Error },
     /// The file does not start like an MCAP file.
-    #[error("{}: not an MCAP file ({source})", path.display())]
-    NotMcap { path: PathBuf, source: mcap::McapError },
+    // `cause`, not `source`: the message already says it, and a source would print it twice.
+    #[error("{}: not an MCAP file ({cause})", path.display())]
+    NotMcap { path: PathBuf, cause: mcap::McapError },
     /// The MCAP library refused to write, or found a damaged record (not a tear) while reading.
-    #[error("{}: {source}", path.display())]
-    Mcap { path: PathBuf, source: mcap::McapError },
+    #[error("{}: {cause}", path.display())]
+    Mcap { path: PathBuf, cause: mcap::McapError },
     /// An MCAP file, but without the `reorient` metadata record.
     #[error("{}: not a reorient recording (no \"reorient\" metadata)", path.display())]
     NotReorient { path: PathBuf },
@@ -67,7 +68,7 @@ impl Error {
     pub(crate) fn mcap(path: &Path, source: mcap::McapError) -> Error {
         match source {
             mcap::McapError::Io(source) => Error::Io { path: path.to_path_buf(), source },
-            source => Error::Mcap { path: path.to_path_buf(), source },
+            cause => Error::Mcap { path: path.to_path_buf(), cause },
         }
     }
 }

@@ -1,5 +1,6 @@
 //! Foxglove views of the lossless messages: JSON messages of Foxglove's well-known schemas, so
-//! a recording opens in Foxglove with images, the heightmap, grasps and poses drawn.
+//! a recording opens in Foxglove with images, the heightmap, grasps, poses and the scene drawn
+//! (the scene in [`crate::scene_view`]).
 //!
 //! Foxglove's JSON encoding: bytes fields are base64 strings, times are `{sec, nsec}`, numeric
 //! field types use its `NumericType` numbers (7 = FLOAT32). The JSON Schemas below are written
@@ -10,6 +11,8 @@ use base64::Engine;
 use base64::engine::general_purpose::STANDARD as BASE64;
 use msgs::{FRAME_HEIGHT, FRAME_WIDTH, Header, MsgError, Topic};
 use serde_json::{Value, json};
+
+use crate::scene_view::{self, SceneView};
 
 /// The pile heightmap's geometry, a copy of `vision::HeightmapGrid::pile()` (a test checks it):
 /// 128 x 128 cells of 4 mm centred on (0.5, 0.0), heights above the table top at z = 0.025.
@@ -33,10 +36,11 @@ pub(crate) enum View {
     Poses,
     Outcome,
     Transforms,
+    Scene,
 }
 
 impl View {
-    pub(crate) const ALL: [View; 9] = [
+    pub(crate) const ALL: [View; 10] = [
         View::Rgb,
         View::Depth,
         View::Heightmap,
@@ -46,6 +50,7 @@ impl View {
         View::Poses,
         View::Outcome,
         View::Transforms,
+        View::Scene,
     ];
 
     /// Position in [`View::ALL`] (declaration order).
@@ -64,6 +69,7 @@ impl View {
             View::Poses => "/sampler/poses",
             View::Outcome => "/outcome",
             View::Transforms => "/tf",
+            View::Scene => "/scene",
         }
     }
 
@@ -77,6 +83,7 @@ impl View {
             View::Poses => "foxglove.PosesInFrame",
             View::Outcome => "reorient.Outcome",
             View::Transforms => "foxglove.FrameTransform",
+            View::Scene => "foxglove.SceneUpdate",
         }
     }
 
@@ -119,13 +126,19 @@ impl View {
                 "place_success": {"type": "boolean"}, "success": {"type": "boolean"},
                 "candidates_tried": integer, "planning_ms": number, "auc": number,
                 "facing_error_deg": number, "failure": string}),
+            View::Scene => scene_view::schema_properties(&time, &pose, &vector3),
         };
         json!({"title": self.schema_name(), "type": "object", "properties": properties})
     }
 }
 
-/// The Foxglove messages showing one lossless message (none for topics without a view).
-pub(crate) fn views_of(topic: Topic, data: &[u8]) -> Result<Vec<(View, Vec<u8>)>, MsgError> {
+/// The Foxglove messages showing one lossless message (none for topics without a view);
+/// `scenes` draws scene truths.
+pub(crate) fn views_of(
+    topic: Topic,
+    data: &[u8],
+    scenes: &mut SceneView,
+) -> Result<Vec<(View, Vec<u8>)>, MsgError> {
     let out = match topic {
         Topic::RgbdFrame => {
             let f = msgs::from_bytes::<msgs::RgbdFrame>(data)?;
@@ -176,12 +189,16 @@ pub(crate) fn views_of(topic: Topic, data: &[u8]) -> Result<Vec<(View, Vec<u8>)>
             });
             vec![(View::Outcome, msg.to_string().into_bytes())]
         }
-        Topic::TaskPrompt | Topic::SceneTruth => Vec::new(),
+        Topic::SceneTruth => {
+            let truth = msgs::from_bytes::<msgs::SceneTruth>(data)?;
+            vec![(View::Scene, scenes.update(&truth))]
+        }
+        Topic::TaskPrompt => Vec::new(),
     };
     Ok(out)
 }
 
-fn time(h: &Header) -> Value {
+pub(crate) fn time(h: &Header) -> Value {
     json!({"sec": h.capture_ns / 1_000_000_000, "nsec": h.capture_ns % 1_000_000_000})
 }
 
@@ -196,7 +213,7 @@ fn image(t: &Value, encoding: &str, channel_bytes: usize, data: &[u8]) -> Vec<u8
 }
 
 /// `x y z qx qy qz qw` as a Foxglove Pose.
-fn pose(p: &[f32; 7]) -> Value {
+pub(crate) fn pose(p: &[f32; 7]) -> Value {
     json!({"position": {"x": p[0], "y": p[1], "z": p[2]},
            "orientation": {"x": p[3], "y": p[4], "z": p[5], "w": p[6]}})
 }

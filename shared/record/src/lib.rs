@@ -17,8 +17,10 @@
 //! - **Foxglove views** (optional), JSON of Foxglove's well-known schemas with `jsonschema`
 //!   schemas: `/camera/rgb`, `/camera/depth`, `/perception/mask` (RawImage), `/perception/heightmap`
 //!   (Grid), `/grasps/pick`, `/grasps/place` (PointCloud, frame `object`), `/sampler/poses`
-//!   (PosesInFrame, frame `world`), `/tf` (FrameTransform world -> camera and world -> object)
-//!   and `/outcome` (`reorient.Outcome`, our own schema). Reading ignores them.
+//!   (PosesInFrame, frame `world`), `/tf` (FrameTransform world -> camera and world -> object),
+//!   `/scene` (SceneUpdate, frame `world`: per scene truth, the regenerated scene's table, shelf,
+//!   pile and shelf objects with the target highlighted and labelled, and the robot at home) and
+//!   `/outcome` (`reorient.Outcome`, our own schema). Reading ignores them.
 //! - zstd chunks of about 1 MiB, message indexes and the summary, as mcap writes them by default.
 //!
 //! # Example
@@ -51,6 +53,7 @@ mod message;
 mod reader;
 mod recorder;
 mod scene_set;
+mod scene_view;
 mod writer;
 
 pub use compare::{Difference, TopicDiff, compare, compare_masked, mask_planning_ms};

@@ -88,7 +88,7 @@ pub fn read(path: impl AsRef<Path>) -> Result<Recording> {
             }
             Ok(LinearReadEvent::Record { opcode, data }) => (opcode, data),
             // Before the first record the file is not MCAP (bad magic, or empty).
-            Err(source) if !seen_record => return Err(Error::NotMcap { path, source }),
+            Err(cause) if !seen_record => return Err(Error::NotMcap { path, cause }),
             // The end of the file inside a record, or a chunk whose header is still the
             // placeholder a seeking writer puts there until the chunk is done (lengths all ones).
             Err(McapError::UnexpectedEof | McapError::UnexpectedEoc) => {

@@ -12,6 +12,7 @@ use msgs::Topic;
 
 use crate::foxglove::{View, views_of};
 use crate::layout::{MESSAGE_ENCODING, METADATA_NAME, index, schema_name, schema_text};
+use crate::scene_view::SceneView;
 use crate::{Counts, Error, Kind, Message, Result};
 
 /// One MCAP channel and its next sequence number.
@@ -28,6 +29,7 @@ pub(crate) struct Out {
     lossless: [Channel; Topic::ALL.len()],
     /// `None` unless Foxglove views were asked for.
     views: Option<[Channel; View::ALL.len()]>,
+    scenes: SceneView,
     counts: Counts,
 }
 
@@ -83,7 +85,7 @@ impl Out {
             None
         };
         mcap.flush().map_err(mcap_err)?;
-        Ok(Out { path, mcap, lossless, views, counts: Counts::default() })
+        Ok(Out { path, mcap, lossless, views, scenes: SceneView::default(), counts: Counts::default() })
     }
 
     /// Writes messages until every sender is gone, then the summary. The counts are the
@@ -115,7 +117,7 @@ impl Out {
         c.bytes += msg.data.len() as u64;
 
         let Some(views) = self.views.as_mut() else { return Ok(()) };
-        let shown = views_of(msg.topic, &msg.data)
+        let shown = views_of(msg.topic, &msg.data, &mut self.scenes)
             .map_err(|source| Error::Invalid { path: self.path.clone(), source })?;
         for (view, json) in shown {
             let channel = &mut views[view.index()];

@@ -19,8 +19,8 @@ fn views() -> HashMap<String, (String, Value)> {
         recorder.record(m).expect("record");
     }
     let counts = recorder.finish().expect("finish");
-    // rgb, depth, tf; heightmap, mask, tf; pick, place; poses; outcome.
-    assert_eq!(counts.foxglove_messages, 10);
+    // rgb, depth, tf; scene; heightmap, mask, tf; pick, place; poses; outcome.
+    assert_eq!(counts.foxglove_messages, 11);
 
     let bytes = std::fs::read(&path).expect("file");
     let mut out = HashMap::new();
@@ -61,6 +61,7 @@ fn every_view_channel_carries_its_well_known_schema() {
         ("/outcome", "reorient.Outcome"),
         ("/tf camera", "foxglove.FrameTransform"),
         ("/tf object", "foxglove.FrameTransform"),
+        ("/scene", "foxglove.SceneUpdate"),
     ];
     for (topic, schema) in expected {
         let (got, _) = views.get(topic).unwrap_or_else(|| panic!("no {topic}"));

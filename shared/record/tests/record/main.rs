@@ -5,5 +5,6 @@ mod compare;
 mod errors;
 mod foxglove;
 mod round_trip;
+mod scene;
 mod scene_set;
 mod truncated;

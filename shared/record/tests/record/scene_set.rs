@@ -56,7 +56,7 @@ fn a_run_is_not_a_scene_set() {
     }
     r.finish().expect("finish");
     let err = read_scene_set(&path).expect_err("a run").to_string();
-    assert!(err.contains("run.mcap: not a scene set (kind \"run\")"), "{err}");
+    assert!(err.contains("run.mcap: not a scene set (a recorded run"), "{err}");
 }
 
 #[test]
