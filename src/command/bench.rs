@@ -234,6 +234,7 @@ fn markdown(rows: &[Row]) -> String {
 /// Per planner: the recorder's cost, from the same episodes run with and without it.
 fn overhead_lines(rows: &[Row]) -> String {
     let mut out = Vec::new();
+    let (mut all_a, mut all_b, mut all_n) = (0.0, 0.0, 0);
     for with in rows.iter().filter(|r| r.recorder) {
         let Some(without) = rows.iter().find(|r| !r.recorder && r.planner == with.planner) else { continue };
         // Paired by episode: the same frame, prompt and seed in both runs.
@@ -247,6 +248,7 @@ fn overhead_lines(rows: &[Row]) -> String {
             })
             .collect();
         let (sum_a, sum_b) = pairs.iter().fold((0.0, 0.0), |(x, y), (a, b)| (x + a, y + b));
+        (all_a, all_b, all_n) = (all_a + sum_a, all_b + sum_b, all_n + pairs.len());
         let p50 = |r: &Row| spread(&r.end_to_end()).map(|v| v[0]);
         let ratio = |a: Option<f64>, b: Option<f64>| match (a, b) {
             (Some(a), Some(b)) if b > 0.0 => format!("{:+.1}%", 100.0 * (a / b - 1.0)),
@@ -260,6 +262,12 @@ fn overhead_lines(rows: &[Row]) -> String {
             sum_a,
             sum_b,
             ratio(p50(with), p50(without)),
+        ));
+    }
+    if out.len() > 1 && all_b > 0.0 {
+        out.push(format!(
+            "recorder overhead, all planners: end-to-end total over {all_n} paired episodes {:+.1}% ({all_a:.0} vs {all_b:.0} ms)",
+            100.0 * (all_a / all_b - 1.0)
         ));
     }
     out.join("\n")

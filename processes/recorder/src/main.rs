@@ -27,6 +27,9 @@ struct Args {
     /// Skip the Foxglove view channels (the lossless channels are always written).
     #[arg(long)]
     no_foxglove: bool,
+    /// Write at normal CPU priority instead of idle priority (`SCHED_IDLE`).
+    #[arg(long)]
+    normal_priority: bool,
     /// key=value pairs for the recording's metadata (planner, launch file...).
     #[arg(long = "meta")]
     metadata: Vec<String>,
@@ -91,7 +94,13 @@ fn run(args: &Args) -> Result<(), GraphError> {
     }
     let process = Process::from_env()?;
     metadata.push(("run".into(), process.env.run.clone()));
-    let options = RecorderOptions { kind: Kind::Run, foxglove: !args.no_foxglove, queue: 64, metadata };
+    let options = RecorderOptions {
+        kind: Kind::Run,
+        foxglove: !args.no_foxglove,
+        queue: 64,
+        metadata,
+        idle_priority: !args.normal_priority,
+    };
     let mut recorder = Recorder::create(&args.out, options)?;
     let frames = process.subscriber::<RgbdFrame>(Topic::RgbdFrame)?;
     let prompts = process.subscriber::<TaskPrompt>(Topic::TaskPrompt)?;

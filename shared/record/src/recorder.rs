@@ -24,12 +24,22 @@ pub struct RecorderOptions {
     /// Extra key/values of the `reorient` metadata record (planner, launch file, seed base...).
     /// `kind` and `schema_version` are this crate's and may not be given.
     pub metadata: Vec<(String, String)>,
+    /// Run the writer thread at idle CPU priority (Linux `SCHED_IDLE`): compression and the
+    /// Foxglove views then use only CPU time the graph's stages leave, so recording does not
+    /// slow the pipeline it records; the bounded queue absorbs the delay.
+    pub idle_priority: bool,
 }
 
 impl Default for RecorderOptions {
     /// A run with Foxglove views and a queue of 64 messages (34 MB of frames at most).
     fn default() -> Self {
-        RecorderOptions { kind: Kind::Run, foxglove: true, queue: 64, metadata: Vec::new() }
+        RecorderOptions {
+            kind: Kind::Run,
+            foxglove: true,
+            queue: 64,
+            metadata: Vec::new(),
+            idle_priority: false,
+        }
     }
 }
 
@@ -54,9 +64,15 @@ impl Recorder {
         }
         let out = Out::create(path.clone(), options.kind, options.foxglove, &options.metadata)?;
         let (tx, rx) = crossbeam_channel::bounded(options.queue.max(1));
+        let idle = options.idle_priority;
         let thread = std::thread::Builder::new()
             .name("record-writer".into())
-            .spawn(move || out.run(rx))
+            .spawn(move || {
+                if idle {
+                    set_idle_priority();
+                }
+                out.run(rx)
+            })
             .map_err(|source| Error::Io { path: path.clone(), source })?;
         Ok(Recorder { path, tx: Some(tx), thread: Some(thread), received: [0; Topic::ALL.len()] })
     }
@@ -124,5 +140,15 @@ impl Drop for Recorder {
             // Nobody is left to hear an error; the file is as complete as the writer made it.
             let _ = thread.join();
         }
+    }
+}
+
+/// Moves the calling thread to `SCHED_IDLE`. Best effort: if the kernel refuses, the thread
+/// keeps its priority and the recording is the same.
+fn set_idle_priority() {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: pid 0 is the calling thread; `param` is a valid sched_param for SCHED_IDLE.
+    unsafe {
+        libc::sched_setscheduler(0, libc::SCHED_IDLE, &param);
     }
 }

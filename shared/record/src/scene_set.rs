@@ -52,8 +52,13 @@ pub fn write_scene_set(
             });
         }
     }
-    let options =
-        RecorderOptions { kind: Kind::SceneSet, foxglove: false, queue: 4, metadata: metadata.to_vec() };
+    let options = RecorderOptions {
+        kind: Kind::SceneSet,
+        foxglove: false,
+        queue: 4,
+        metadata: metadata.to_vec(),
+        ..RecorderOptions::default()
+    };
     let mut recorder = Recorder::create(path, options)?;
     for e in entries {
         // Logged at capture time, so a replay "at recorded timing" paces frames as captured.
