@@ -246,3 +246,66 @@ fn bad_input_is_named() {
     assert!(!out.status.success());
     assert!(log.contains("not a recorded run"), "{log}");
 }
+
+#[test]
+fn bench_refuses_bad_input_before_starting_anything() {
+    let dir = tempfile::tempdir().unwrap();
+    // An unknown planner, and one the graph's sampler does not run.
+    for (planner, says) in
+        [("nope", "unknown planner \"nope\""), ("search", "\"search\" runs in-process only")]
+    {
+        let out = reorient().args(["bench", "recordings/demo.mcap", "--planners", planner]).output().unwrap();
+        let log = text(&out);
+        assert!(!out.status.success());
+        assert!(log.contains(says), "{log}");
+    }
+    // An empty scene set (write_scene_set refuses to write one; a recorder does not).
+    let empty = dir.path().join("empty.mcap");
+    let options =
+        record::RecorderOptions { kind: record::Kind::SceneSet, foxglove: false, ..Default::default() };
+    record::Recorder::create(&empty, options).unwrap().finish().unwrap();
+    let out = reorient().arg("bench").arg(&empty).output().unwrap();
+    let log = text(&out);
+    assert!(!out.status.success());
+    assert!(log.contains("empty.mcap: the scene set is empty"), "{log}");
+    // Nothing to run.
+    let out = reorient().args(["bench", "--repeat", "0"]).output().unwrap();
+    assert!(!out.status.success());
+    assert!(text(&out).contains("--repeat 0"), "{}", text(&out));
+}
+
+#[test]
+fn bench_runs_each_planner_through_the_graph() {
+    let dir = tempfile::tempdir().unwrap();
+    // Two episodes of the demo set, one planner, with and without the recorder.
+    let set = dir.path().join("two.mcap");
+    let entries: Vec<_> =
+        record::read_scene_set("recordings/demo.mcap").unwrap().into_iter().take(2).collect();
+    record::write_scene_set(&set, &entries, &[]).unwrap();
+    let out_dir = dir.path().join("bench");
+    let out = reorient()
+        .arg("bench")
+        .arg(&set)
+        .args(["--planners", "reorientbot", "--recorder-overhead", "--out"])
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    let log = text(&out);
+    assert!(out.status.success(), "{log}");
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out_dir.join("bench.json")).unwrap()).unwrap();
+    let runs = json["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 2, "{json}");
+    for (run, recorder) in runs.iter().zip([true, false]) {
+        assert_eq!(run["planner"], "reorientbot");
+        assert_eq!(run["recorder"], recorder);
+        assert_eq!(run["episodes"], 2);
+        assert_eq!(run["outcomes"], 2, "{run}");
+        assert!(run["stages_ms"]["perception"]["p50"].as_f64().unwrap() > 0.0, "{run}");
+    }
+    // Deterministic planner, same episodes: the same successes with and without the recorder.
+    assert_eq!(runs[0]["success"], runs[1]["success"]);
+    assert!(log.contains("recorder overhead, reorientbot: end-to-end total over 2 paired episodes"), "{log}");
+    let svg = std::fs::read_to_string(out_dir.join("latency.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("reorientbot (no recorder)"));
+}

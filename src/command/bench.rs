@@ -17,7 +17,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use launch::Config;
 use serde_json::{Value, json};
 
-use super::launch::{EpisodeReport, RunOptions, RunReport, run_graph, scenes_path};
+use super::launch::{EpisodeReport, RunOptions, RunReport, graph_planner, run_graph, scenes_path};
 use crate::cli::BenchArgs;
 
 /// The stages in pipeline order, as `EpisodeReport::stages` names them.
@@ -115,11 +115,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         anyhow::bail!("--repeat 0: nothing to run");
     }
     for p in &args.planners {
-        if planner::Kind::by_name(p).is_none() {
-            anyhow::bail!(
-                "unknown planner {p:?}; the graph's sampler runs reorientdiff, reorientdiff-noguide, reorientbot"
-            );
-        }
+        graph_planner(p)?;
     }
     let config = Config::load(&args.launch)?;
     let scenes = scenes_path(Some(&args.scenes), &config)?;

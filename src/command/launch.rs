@@ -338,6 +338,20 @@ fn record_path(args: &LaunchArgs, config: &Config, run_hint: &str) -> anyhow::Re
     Ok(Some(path))
 }
 
+/// `name` is a planner the graph's sampler process runs (the learned ones).
+pub fn graph_planner(name: &str) -> anyhow::Result<()> {
+    const GRAPH: &str = "reorientdiff, reorientdiff-noguide, reorientbot";
+    if planner::Kind::by_name(name).is_some() {
+        Ok(())
+    } else if ::episode::PLANNERS.contains(&name) {
+        anyhow::bail!(
+            "planner {name:?} runs in-process only (reorient episode, reorient eval); the graph's sampler runs {GRAPH}"
+        )
+    } else {
+        anyhow::bail!("unknown planner {name:?}; the graph's sampler runs {GRAPH}")
+    }
+}
+
 /// The scene set: `given` (from the current directory), else the launch file's `[run] scenes`
 /// (from its directory); it must be a readable scene set, checked here so that a bad file is
 /// reported before any process starts.
@@ -355,6 +369,7 @@ pub fn scenes_path(given: Option<&Path>, config: &Config) -> anyhow::Result<Path
 }
 
 pub fn run(args: &LaunchArgs) -> anyhow::Result<()> {
+    graph_planner(&args.planner)?;
     let config = Config::load(&args.file)?;
     let stamp = format!("{}", std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH)?.as_secs());
     let record = record_path(args, &config, &stamp)?;
