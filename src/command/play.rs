@@ -27,6 +27,7 @@ pub fn run(args: &PlayArgs) -> anyhow::Result<()> {
             repeat: 1,
             episode_timeout: Duration::from_millis(args.episode_timeout_ms),
             first_episode,
+            wait_for_world: true,
         };
         let s = replay(&process, &entries, &opts)?;
         println!(

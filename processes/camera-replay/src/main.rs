@@ -27,6 +27,10 @@ struct Args {
     /// Lock-step: give up on an episode's outcome after this many ms.
     #[arg(long, env = "REORIENT_EPISODE_TIMEOUT_MS", default_value_t = 120_000)]
     episode_timeout_ms: u64,
+    /// Lock-step: capture each frame right after publishing the scene truth instead of waiting
+    /// for the executor's world (for a graph without an executor).
+    #[arg(long)]
+    no_world_wait: bool,
 }
 
 fn main() -> ExitCode {
@@ -43,10 +47,12 @@ fn run(args: &Args) -> Result<(), GraphError> {
         repeat: args.repeat,
         episode_timeout: Duration::from_millis(args.episode_timeout_ms),
         first_episode: 1,
+        wait_for_world: !args.no_world_wait,
     };
     let s = replay(&process, &entries, &opts)?;
+    let world = world_summary(&s.world_ms);
     println!(
-        "camera-replay: {} episodes published, {} outcomes, {} timed out {:?}, {} interrupted {:?}",
+        "camera-replay: {} episodes published, {} outcomes, {} timed out {:?}, {} interrupted {:?}{world}",
         s.published,
         s.outcomes,
         s.timed_out.len(),
@@ -58,4 +64,14 @@ fn run(args: &Args) -> Result<(), GraphError> {
         return Err(GraphError::Other("stopped by a signal before the scene set was done".into()));
     }
     Ok(())
+}
+
+/// How long the executor took to build each world, when the replay waited for it.
+fn world_summary(ms: &[f64]) -> String {
+    match profile::Distribution::of(ms) {
+        Some(d) => {
+            format!(", the executor's world ready {:.0} ms (p50; max {:.0}) after each truth", d.p50, d.max)
+        }
+        None => String::new(),
+    }
 }

@@ -1,7 +1,9 @@
 //! executor: the simulated robot and world. `scene_truth` + `scene_task` + `pose_batch` ->
-//! `outcome`: the scene is regenerated from the truth's seed as soon as the truth arrives (while
-//! perception and the sampler work), then the batch's poses are planned and executed in order
-//! (`pipeline::stages::Executor`).
+//! `outcome`: the scene is regenerated from the truth's seed as soon as the truth arrives, and
+//! the executor signals `WorldReady` (lock-step camera replay captures the frame only then, so
+//! building the simulation is not planning time); then the batch's poses are planned and
+//! executed in order (`pipeline::stages::Executor`). Planning time counts from the frame's
+//! capture, carried by the scene task's header.
 
 use std::process::ExitCode;
 use std::time::Duration;
@@ -68,6 +70,8 @@ fn run(args: &Args) -> Result<(), GraphError> {
                 p.truth = Some(*t);
                 p.scene = Some(exec.scene(&t).map_err(|e| e.to_string()));
             }
+            // Built (or failed, which the outcome will say): the camera may capture.
+            process.world_ready()?;
         }
         while let Some(t) = tasks.receive()? {
             t.header.check(Topic::SceneTask)?;
@@ -109,14 +113,15 @@ fn run(args: &Args) -> Result<(), GraphError> {
         let mut failed = None;
         outcomes.publish_in_place(|o| {
             let result = scene.map_err(GraphError::Other).and_then(|scene| {
-                exec.run(&scene, &truth, &up, truth.header.capture_ns, start, o).map_err(GraphError::from)
+                exec.run(&scene, &truth, &up, task_header.capture_ns, start, o).map_err(GraphError::from)
             });
             if let Err(e) = result {
                 o.failure = text_lossy(&format!("executor: {e}"));
                 o.planning_ms = f64::NAN;
                 failed = Some(e);
             }
-            o.header = stamp(Topic::Outcome, &truth.header, sequence, start);
+            // From the scene task's header: the capture time is the frame's.
+            o.header = stamp(Topic::Outcome, &task_header, sequence, start);
         })?;
         if let Some(e) = failed {
             eprintln!("executor: episode {episode}: {e}");

@@ -448,6 +448,10 @@ pub enum Signal {
     Heartbeat = 1,
     /// Sent by the launcher once a restarted process is ready again.
     Restarted = 2,
+    /// Sent by the executor once the simulated world of the episode whose `scene_truth` it just
+    /// received is built: lock-step camera replay captures the frame only then, as a real
+    /// camera sees a world that already exists.
+    WorldReady = 3,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -512,6 +516,11 @@ impl Lifecycle {
     pub fn heartbeat(&self) -> Result<(), BusError> {
         notify(&self.notifier, &self.domain, self.index, Signal::Heartbeat)
     }
+
+    /// The world of the latest `scene_truth` is built ([`Signal::WorldReady`]).
+    pub fn world_ready(&self) -> Result<(), BusError> {
+        notify(&self.notifier, &self.domain, self.index, Signal::WorldReady)
+    }
 }
 
 /// The launcher's (or any observer's) side: receives every process's signals.
@@ -546,8 +555,7 @@ impl LifecycleListener {
                 0 => Signal::Ready,
                 1 => Signal::Heartbeat,
                 2 => Signal::Restarted,
-                // No sender encodes 3; ignore rather than fail a run on a stray id.
-                _ => return,
+                _ => Signal::WorldReady,
             };
             events.push(LifecycleEvent { index: id / 4, signal });
         };

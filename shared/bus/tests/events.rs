@@ -65,10 +65,11 @@ fn lifecycle_signals_arrive_with_their_process_index() {
     let lifecycle = Lifecycle::new(&domain, &child, 5).expect("lifecycle");
     lifecycle.ready().expect("ready");
     lifecycle.heartbeat().expect("heartbeat");
+    lifecycle.world_ready().expect("world ready");
     listener.notify_restarted(7).expect("restarted");
     let mut events = Vec::new();
     let start = Instant::now();
-    while events.len() < 3 && start.elapsed() < GENEROUS {
+    while events.len() < 4 && start.elapsed() < GENEROUS {
         events.extend(listener.wait(GENEROUS).expect("wait"));
     }
     events.sort_by_key(|e| (e.index, e.signal as usize));
@@ -77,6 +78,7 @@ fn lifecycle_signals_arrive_with_their_process_index() {
         [
             LifecycleEvent { index: 5, signal: Signal::Ready },
             LifecycleEvent { index: 5, signal: Signal::Heartbeat },
+            LifecycleEvent { index: 5, signal: Signal::WorldReady },
             LifecycleEvent { index: 7, signal: Signal::Restarted },
         ]
     );

@@ -107,6 +107,14 @@ impl Process {
         }
     }
 
+    /// Tells camera replay that the world of the latest scene truth is built (executor).
+    pub fn world_ready(&self) -> Result<(), GraphError> {
+        match &self.lifecycle {
+            Some(l) => Ok(l.world_ready()?),
+            None => Ok(()),
+        }
+    }
+
     /// Sleeps until an attached port has data, `timeout` passes, or a termination signal; sends
     /// a heartbeat at least every [`HEARTBEAT`].
     pub fn wait(&self, timeout: Duration) -> Result<Wake, GraphError> {

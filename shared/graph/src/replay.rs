@@ -57,6 +57,10 @@ pub struct Options {
     pub episode_timeout: Duration,
     /// Numbering starts here (a replay into a running graph continues its numbering).
     pub first_episode: u64,
+    /// Lock-step: publish the scene truth first and capture the frame only once the executor
+    /// says its simulated world is built ([`bus::Signal::WorldReady`]), so that building the
+    /// simulation is not counted as planning time. Needs an executor in the graph.
+    pub wait_for_world: bool,
 }
 
 /// What a replay did.
@@ -68,6 +72,8 @@ pub struct Summary {
     pub timed_out: Vec<u64>,
     /// Episodes abandoned because a process was restarted while they ran.
     pub interrupted: Vec<u64>,
+    /// Lock-step with `wait_for_world`: ms from publishing each truth to its world being ready.
+    pub world_ms: Vec<f64>,
     /// Set when a termination signal stopped the replay early.
     pub terminated: bool,
 }
@@ -116,14 +122,36 @@ pub fn replay(process: &Process, entries: &[SceneSetEntry], opts: &Options) -> R
                 summary.outcomes += drain(&outcomes, None)?.0;
             }
         }
-        publish(entry, episode, n as u64, &frames, &prompts, &truths)?;
+        let lock_step = opts.mode == Mode::LockStep;
+        let deadline = Instant::now() + opts.episode_timeout;
+        // Signals from before this episode (a restart it is not part of, old world-ready
+        // signals) must not count for it.
+        lifecycle.wait(Duration::ZERO)?;
+        publish_truth(entry, episode, n as u64, &truths)?;
+        if lock_step && opts.wait_for_world {
+            let asked = Instant::now();
+            match wait_for_world(process, &lifecycle, deadline)? {
+                World::Ready => summary.world_ms.push(asked.elapsed().as_secs_f64() * 1e3),
+                World::Interrupted => {
+                    summary.interrupted.push(episode);
+                    continue;
+                }
+                World::TimedOut => {
+                    summary.timed_out.push(episode);
+                    continue;
+                }
+                World::Terminate => {
+                    summary.terminated = true;
+                    return Ok(summary);
+                }
+            }
+        }
+        publish_camera(entry, episode, n as u64, &frames, &prompts)?;
         summary.published += 1;
-        if opts.mode != Mode::LockStep {
+        if !lock_step {
             continue;
         }
         // Lock-step: wait for this episode's outcome.
-        let deadline = Instant::now() + opts.episode_timeout;
-        lifecycle.wait(Duration::ZERO)?;
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() {
@@ -172,35 +200,80 @@ fn drain(outcomes: &bus::Subscriber<Outcome>, episode: Option<u64>) -> Result<(u
     Ok((n, found))
 }
 
-fn publish(
+/// How waiting for the executor's world ended.
+enum World {
+    Ready,
+    Interrupted,
+    TimedOut,
+    Terminate,
+}
+
+fn wait_for_world(
+    process: &Process,
+    lifecycle: &LifecycleListener,
+    deadline: Instant,
+) -> Result<World, GraphError> {
+    loop {
+        // On the listener itself: the process's waiter would drain its events unread.
+        let left = deadline.saturating_duration_since(Instant::now());
+        let events = lifecycle.wait(left.min(Duration::from_millis(100)))?;
+        if events.iter().any(|e| e.signal == Signal::Restarted) {
+            return Ok(World::Interrupted);
+        }
+        if events.iter().any(|e| e.signal == Signal::WorldReady) {
+            return Ok(World::Ready);
+        }
+        if deadline <= Instant::now() {
+            return Ok(World::TimedOut);
+        }
+        if process.wait(Duration::ZERO)? == Wake::Terminate {
+            return Ok(World::Terminate);
+        }
+    }
+}
+
+/// The header of a message the camera publishes now.
+fn camera_header(topic: Topic, episode: u64, sequence: u64, seed: u64) -> Header {
+    let now = now_ns();
+    stamp(topic, &Header::new(topic, episode, sequence, seed, now), sequence, now)
+}
+
+/// The episode's scene truth (for the executor's world and the recorder).
+fn publish_truth(
+    entry: &SceneSetEntry,
+    episode: u64,
+    sequence: u64,
+    truths: &bus::Publisher<SceneTruth>,
+) -> Result<(), GraphError> {
+    truths.publish_in_place(|t| {
+        *t = entry.truth;
+        t.header = camera_header(Topic::SceneTruth, episode, sequence, entry.truth.header.seed);
+    })?;
+    Ok(())
+}
+
+/// The episode's prompt and frame, captured now: the planning clock starts here.
+fn publish_camera(
     entry: &SceneSetEntry,
     episode: u64,
     sequence: u64,
     frames: &bus::Publisher<RgbdFrame>,
     prompts: &bus::Publisher<TaskPrompt>,
-    truths: &bus::Publisher<SceneTruth>,
 ) -> Result<(), GraphError> {
-    let capture_ns = now_ns();
-    let seed = entry.truth.header.seed;
-    let header = |topic| {
-        let input = Header::new(topic, episode, sequence, seed, capture_ns);
-        stamp(topic, &input, sequence, capture_ns)
-    };
-    // The prompt and the truth go first: a subscriber holding a frame finds its prompt waiting.
+    let header = camera_header(Topic::TaskPrompt, episode, sequence, entry.truth.header.seed);
+    let capture_ns = header.capture_ns;
+    // The prompt goes first: a subscriber holding a frame finds its prompt waiting.
     prompts.publish_in_place(|p| {
         *p = entry.prompt;
-        p.header = header(Topic::TaskPrompt);
-    })?;
-    truths.publish_in_place(|t| {
-        *t = entry.truth;
-        t.header = header(Topic::SceneTruth);
+        p.header = header;
     })?;
     frames.publish_in_place(|f| {
         f.intrinsics = entry.frame.intrinsics;
         f.camera_pose = entry.frame.camera_pose;
         f.rgb.copy_from_slice(&entry.frame.rgb);
         f.depth.copy_from_slice(&entry.frame.depth);
-        f.header = header(Topic::RgbdFrame);
+        let input = Header::new(Topic::RgbdFrame, episode, sequence, entry.truth.header.seed, capture_ns);
+        f.header = stamp(Topic::RgbdFrame, &input, sequence, capture_ns);
     })?;
     Ok(())
 }

@@ -133,13 +133,18 @@ fn episode_of(rec: &Recording, episode: u64, g: &Gathered) -> Result<EpisodeProf
     let capture_ns = header(Topic::RgbdFrame)
         .or_else(|| present.iter().min_by_key(|h| h.capture_ns).copied())
         .map_or(0, |h| h.capture_ns);
-    if present.iter().any(|h| h.capture_ns != capture_ns) {
+    // The scene truth goes out before the capture (the executor builds its simulated world
+    // first), so it carries its own time.
+    let captured: Vec<&Header> = present.iter().filter(|h| h.topic != Topic::SceneTruth as u32).collect();
+    if captured.iter().any(|h| h.capture_ns != capture_ns) {
         notes.push("its messages carry different capture times; the frame's is used".into());
     }
 
     let mut spans = [None; 5];
     for stage in Stage::ALL {
-        let outs: Vec<Header> = stage.outputs().iter().filter_map(|&t| header(t)).collect();
+        // The camera's span is the capture: prompt and frame, not the truth published before.
+        let outs: Vec<Header> =
+            stage.outputs().iter().filter(|&&t| t != Topic::SceneTruth).filter_map(|&t| header(t)).collect();
         if let (Some(start_ns), Some(end_ns)) =
             (outs.iter().map(|h| h.stage_start_ns).min(), outs.iter().map(|h| h.stage_end_ns).max())
         {

@@ -15,12 +15,12 @@
 //! # Example
 //!
 //! ```
-//! use msgs::{Header, Outcome, SceneTruth, Topic};
+//! use msgs::{Header, Outcome, SceneTruth, TaskPrompt, Topic};
 //! use profile::{Stage, budget_ms, chrome_trace, profile};
 //! use record::{Message, Recorder, RecorderOptions};
 //!
-//! // One episode: the camera publishes its scene truth 10..11 ms, the executor runs 14..30 ms
-//! // and has its plan 12 ms after the capture.
+//! // One episode: the camera publishes its prompt and scene truth 10..11 ms, the executor runs
+//! // 14..30 ms and has its plan 12 ms after the capture.
 //! let dir = tempfile::tempdir().unwrap();
 //! let path = dir.path().join("run.mcap");
 //! let mut rec = Recorder::create(&path, RecorderOptions { foxglove: false, ..RecorderOptions::default() }).unwrap();
@@ -28,6 +28,9 @@
 //! let mut truth = msgs::zeroed::<SceneTruth>();
 //! truth.header = Header { stage_start_ns: 10 * ms, stage_end_ns: 11 * ms, ..Header::new(Topic::SceneTruth, 1, 0, 7, 10 * ms) };
 //! rec.record(Message::encode(&*truth, 11 * ms)).unwrap();
+//! let mut prompt = msgs::zeroed::<TaskPrompt>();
+//! prompt.header = Header { topic: Topic::TaskPrompt as u32, ..truth.header };
+//! rec.record(Message::encode(&*prompt, 11 * ms)).unwrap();
 //! let mut outcome = msgs::zeroed::<Outcome>();
 //! outcome.header = Header { stage_start_ns: 14 * ms, stage_end_ns: 30 * ms, ..Header::new(Topic::Outcome, 1, 0, 7, 10 * ms) };
 //! outcome.planning_ms = 12.0;

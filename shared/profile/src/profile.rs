@@ -237,10 +237,9 @@ mod tests {
             let n = e.episode;
             let frame = h(n, Topic::RgbdFrame).unwrap();
             assert_eq!(e.capture_ns, frame.capture_ns);
-            let camera: Vec<Header> = [Topic::TaskPrompt, Topic::SceneTruth, Topic::RgbdFrame]
-                .iter()
-                .map(|&t| h(n, t).unwrap())
-                .collect();
+            // The capture: prompt and frame (the truth goes out before it).
+            let camera: Vec<Header> =
+                [Topic::TaskPrompt, Topic::RgbdFrame].iter().map(|&t| h(n, t).unwrap()).collect();
             let camera_ms = ms(camera.iter().map(|h| h.stage_end_ns).max().unwrap()
                 - camera.iter().map(|h| h.stage_start_ns).min().unwrap());
             assert_eq!(e.span(Stage::Camera).unwrap().ms(), camera_ms);
