@@ -226,8 +226,14 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
         })
     };
     let stop = launch::interrupted();
+    let process_count = config.processes.len();
     let mut sup = Supervisor::new(config, vars, log)?;
     let observer = Process::standalone(&run, "launcher-watch")?;
+    if opts.verbose {
+        let recording =
+            record.as_ref().map_or("not recorded".to_string(), |p| format!("recording to {}", p.display()));
+        println!("launch: run {run} ({process_count} processes, planner {}, {recording})", opts.planner);
+    }
     if opts.no_camera {
         println!("launch: run {run} waits for frames: reorient play FILE --run {run}  (Ctrl-C ends it)");
     }
