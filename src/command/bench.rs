@@ -269,56 +269,33 @@ fn overhead_lines(rows: &[Row]) -> String {
     out.join("\n")
 }
 
-/// Planning latency per run: a bar from p50 to p99, a tick at max, the budget as a red line.
+/// Planning latency per run: a bar from p50 to p99, a tick at p90 and one at max, the budget as
+/// a red dashed line.
 fn latency_svg(rows: &[Row]) -> String {
     let budget = rows.first().map_or(1000.0, |r| r.report.budget_ms as f64);
     let (w, row_h, left, right, top) = (760.0, 34.0, 230.0, 30.0, 40.0);
-    let h = top + row_h * rows.len() as f64 + 50.0;
+    let axis = top + row_h * rows.len() as f64 + 10.0;
     let t_max = rows.iter().filter_map(|r| spread(&r.planning()).map(|v| v[3])).fold(budget, f64::max) * 1.05;
     let x = |ms: f64| left + (w - left - right) * ms / t_max;
-    let mut s = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n\
-         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
-         <text x=\"{left}\" y=\"22\">planning latency through the graph, ms (bar p50 to p99, tick max; red: budget)</text>\n"
-    );
+    let mut svg = profile::Svg::new(w, axis + 40.0);
+    let title = "planning latency through the graph (bar p50 to p99, ticks p90 and max; red: budget)";
+    svg.text((left, 22.0), 12.0, "start", "#000", title);
     for (i, r) in rows.iter().enumerate() {
         let y = top + row_h * i as f64 + row_h / 2.0;
         let label = format!("{}{}", r.planner, if r.recorder { "" } else { " (no recorder)" });
-        s += &format!("<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{label}</text>\n", left - 8.0, y + 4.0);
+        svg.text((left - 8.0, y + 4.0), 12.0, "end", "#000", &label);
         if let Some([p50, p90, p99, max]) = spread(&r.planning()) {
-            s += &format!(
-                "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"14\" fill=\"#1f77b4\" opacity=\"0.6\"/>\n\
-                 <line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"black\" stroke-width=\"2\"/>\n\
-                 <line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#555\"/>\n\
-                 <line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#555\"/>\n",
-                x(p50),
-                y - 7.0,
-                (x(p99) - x(p50)).max(1.0),
-                x(p90),
-                y - 9.0,
-                x(p90),
-                y + 9.0,
-                x(p99),
-                y,
-                x(max),
-                y,
-                x(max),
-                y - 5.0,
-                x(max),
-                y + 5.0
-            );
+            let hover = format!("p50 {p50:.0} ms, p90 {p90:.0} ms, p99 {p99:.0} ms, max {max:.0} ms");
+            svg.rect(x(p50), y - 7.0, (x(p99) - x(p50)).max(1.0), 14.0, "#7aa6cf", Some(&hover));
+            svg.line((x(p90), y - 9.0), (x(p90), y + 9.0), "#000", false);
+            svg.line((x(p99), y), (x(max), y), "#555", false);
+            svg.line((x(max), y - 5.0), (x(max), y + 5.0), "#555", false);
         }
     }
-    let axis = top + row_h * rows.len() as f64 + 10.0;
-    s +=
-        &format!("<line x1=\"{left}\" y1=\"{axis}\" x2=\"{}\" y2=\"{axis}\" stroke=\"black\"/>\n", w - right);
-    for k in 0..=5 {
-        let t = t_max * k as f64 / 5.0;
-        s += &format!("<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{t:.0}</text>\n", x(t), axis + 16.0);
+    svg.line((left, axis), (w - right, axis), "#000", false);
+    for t in profile::ticks(0.0, t_max, 5) {
+        svg.text((x(t), axis + 16.0), 11.0, "middle", "#000", &profile::ms_label(t));
     }
-    s += &format!(
-        "<line x1=\"{b}\" y1=\"{top}\" x2=\"{b}\" y2=\"{axis}\" stroke=\"red\" stroke-dasharray=\"4 3\"/>\n",
-        b = x(budget)
-    );
-    s + "</svg>\n"
+    svg.line((x(budget), top), (x(budget), axis), profile::BUDGET_COLOUR, true);
+    svg.finish()
 }

@@ -12,7 +12,8 @@ use graph::{GraphError, Process};
 #[derive(Parser)]
 #[command(about = "The camera-replay process (started by `reorient launch`)")]
 struct Args {
-    /// A scene set (`reorient scenes`) or a recorded run.
+    /// A scene set (`reorient scenes`); a recorded run goes back in with `reorient replay` or
+    /// `reorient play`.
     #[arg(long)]
     scenes: PathBuf,
     /// lock-step, rate:HZ or recorded:SPEED.

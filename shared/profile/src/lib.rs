@@ -79,6 +79,7 @@ pub use path::{CriticalPath, Segment, Step, Wait};
 pub use profile::{Profile, StageStats, StepShare, profile};
 pub use stage::{Span, Stage, ms};
 pub use stats::{Distribution, percentile};
+pub use svg::{BUDGET as BUDGET_COLOUR, Svg, ms_label, ticks};
 pub use timeline::{TIMELINE_ROWS, timeline_svg};
 pub use topics::TopicStats;
 pub use trace::chrome_trace;

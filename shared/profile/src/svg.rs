@@ -1,18 +1,18 @@
 //! A small hand-written SVG writer (rectangles, lines, text, all escaped), axis ticks and the
-//! stages' colours, shared by the timeline and the histogram.
+//! stages' colours, shared by the timeline, the histogram and `reorient bench`'s chart.
 
 use std::fmt::Write;
 
 use crate::stage::Stage;
 
 /// An SVG document being written.
-pub(crate) struct Svg {
+pub struct Svg {
     out: String,
 }
 
 impl Svg {
     /// A `width` x `height` px document on a white background.
-    pub(crate) fn new(width: f64, height: f64) -> Svg {
+    pub fn new(width: f64, height: f64) -> Svg {
         let mut out = String::new();
         let _ = writeln!(
             out,
@@ -24,7 +24,7 @@ impl Svg {
     }
 
     /// A filled rectangle, with a hover title.
-    pub(crate) fn rect(&mut self, x: f64, y: f64, w: f64, h: f64, fill: &str, title: Option<&str>) {
+    pub fn rect(&mut self, x: f64, y: f64, w: f64, h: f64, fill: &str, title: Option<&str>) {
         let _ =
             write!(self.out, r#"<rect x="{x:.2}" y="{y:.2}" width="{w:.2}" height="{h:.2}" fill="{fill}""#);
         match title {
@@ -36,7 +36,7 @@ impl Svg {
     }
 
     /// A line, solid or dashed.
-    pub(crate) fn line(&mut self, (x1, y1): (f64, f64), (x2, y2): (f64, f64), stroke: &str, dashed: bool) {
+    pub fn line(&mut self, (x1, y1): (f64, f64), (x2, y2): (f64, f64), stroke: &str, dashed: bool) {
         let dash = if dashed { r#" stroke-dasharray="4 3""# } else { "" };
         let _ = writeln!(
             self.out,
@@ -45,7 +45,7 @@ impl Svg {
     }
 
     /// Text at (x, y) of `size` px; `anchor` is `start`, `middle` or `end`.
-    pub(crate) fn text(&mut self, (x, y): (f64, f64), size: f64, anchor: &str, fill: &str, text: &str) {
+    pub fn text(&mut self, (x, y): (f64, f64), size: f64, anchor: &str, fill: &str, text: &str) {
         let _ = writeln!(
             self.out,
             r#"<text x="{x:.2}" y="{y:.2}" font-size="{size:.0}" text-anchor="{anchor}" fill="{fill}">{}</text>"#,
@@ -54,7 +54,7 @@ impl Svg {
     }
 
     /// The finished document.
-    pub(crate) fn finish(mut self) -> String {
+    pub fn finish(mut self) -> String {
         self.out.push_str("</svg>\n");
         self.out
     }
@@ -77,7 +77,7 @@ pub(crate) fn escape(text: &str) -> String {
 }
 
 /// About `target` round tick values (1, 2 or 5 times a power of ten apart) within `lo..=hi`.
-pub(crate) fn ticks(lo: f64, hi: f64, target: usize) -> Vec<f64> {
+pub fn ticks(lo: f64, hi: f64, target: usize) -> Vec<f64> {
     let range = hi - lo;
     if !(range.is_finite() && range > 0.0) {
         return vec![lo];
@@ -92,7 +92,7 @@ pub(crate) fn ticks(lo: f64, hi: f64, target: usize) -> Vec<f64> {
 }
 
 /// A tick label: `250 ms`, `1.5 ms`, `0.02 ms`.
-pub(crate) fn ms_label(ms: f64) -> String {
+pub fn ms_label(ms: f64) -> String {
     if ms.abs() >= 10.0 || ms == 0.0 {
         format!("{ms:.0} ms")
     } else if ms.abs() >= 1.0 {
@@ -114,7 +114,7 @@ pub(crate) fn color(stage: Stage) -> &'static str {
 }
 
 /// The budget line's colour.
-pub(crate) const BUDGET: &str = "#d62728";
+pub const BUDGET: &str = "#d62728";
 
 #[cfg(test)]
 mod tests {
