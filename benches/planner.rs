@@ -8,7 +8,8 @@
 //!   with M1 and M2 and ranked, the baseline the samplers are compared with.
 //!
 //! Run: `cargo bench --bench planner` (needs the ONNX Runtime library: `scripts/setup-ort`);
-//! `REORIENT_BENCH_THREADS=2` gives every ONNX Runtime session two intra-op threads.
+//! `REORIENT_BENCH_THREADS=2` gives every ONNX Runtime session two intra-op threads;
+//! `REORIENT_MODELS_DIR=DIR` benches another models directory.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use episode::{PlanContext, StageTimes};
@@ -23,7 +24,7 @@ const SEED: u64 = 3;
 
 fn stages(c: &mut Criterion) {
     let cat = Catalogue::builtin();
-    let dir = models::default_models_dir();
+    let dir = models::env_models_dir();
     let scene = Scene::generate(&cat, SEED).expect("scene");
     let task = &scene.tasks[0];
     let ctx = PlanContext { catalogue: &cat, scene: &scene, task };

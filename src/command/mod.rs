@@ -23,10 +23,7 @@ pub const PLANNER_NAMES: &str = "random, search, reorientdiff, reorientdiff-nogu
 
 /// The models directory: `--models`, else `$REORIENT_MODELS_DIR`, else the repository's.
 pub fn models_dir(args: &ModelArgs) -> std::path::PathBuf {
-    args.models
-        .clone()
-        .or_else(|| std::env::var_os("REORIENT_MODELS_DIR").map(Into::into))
-        .unwrap_or_else(models::default_models_dir)
+    args.models.clone().unwrap_or_else(models::env_models_dir)
 }
 
 /// The planner called `name`; the learned ones load their models.

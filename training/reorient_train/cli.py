@@ -48,7 +48,11 @@ def _parser() -> argparse.ArgumentParser:
     def diffusion_args(sp):
         sp.add_argument("--diffusion-steps", type=int, default=4000, help="diffusion optimiser steps (default 4000)")
         sp.add_argument("--diffusion-width", type=int, default=64, help="score network width (default 64)")
-        sp.add_argument("--diffusion-layers", type=int, default=2, help="score network blocks (default 2)")
+        sp.add_argument("--diffusion-layers", type=int, default=3, help="score network blocks (default 3)")
+        sp.add_argument("--diffusion-pool", type=int, default=16,
+                        help="learned queries summarising Phi once per call; 0 = attend to all 301 tokens (default 16)")
+        sp.add_argument("--diffusion-tokens", type=int, choices=(1, 3), default=1,
+                        help="tokens per pose: 1 joint, or 3 (position, rotation, time) with self-attention (default 1)")
         sp.add_argument("--eval-scenes", type=int, default=32, help="validation scenes for the sampler evaluation")
 
     al = sub.add_parser("all", help="train every model and write the manifest (see the module doc)")
@@ -210,7 +214,7 @@ def run_diffusion(args) -> int:
           f"({len(data.train_scenes)} train, {len(data.val_scenes)} val)", flush=True)
     cfg = DiffusionConfig(steps=args.diffusion_steps, seed=args.seed, val_fraction=args.val_fraction,
                           eval_every=max(1, min(500, args.diffusion_steps)), d=args.diffusion_width,
-                          layers=args.diffusion_layers)
+                          layers=args.diffusion_layers, pool=args.diffusion_pool, pose_tokens=args.diffusion_tokens)
     res = train_diffusion(data, cfg, log=lambda s: print(s, flush=True))
     path = args.out / "diffusion.onnx"
     inputs = example_inputs()

@@ -11,10 +11,14 @@ renormalised and flipped the same way. (Rotations with qw near 0 sit on the hemi
 from both sides; the model learns both rims as modes, which a sample then maps to one rotation.)
 
 Score network (all attention written as matmul + softmax, so it exports to plain ONNX ops):
-    tokens  = [Linear(position), Linear(quaternion), time token]  + type embeddings + time embedding
-    context = [null token, Linear(Phi_1..Phi_301)]                 (Phi from the scene-task network)
-    L x (self-attention over the 3 tokens, cross-attention to the context, MLP), pre-LayerNorm
-    eps     = Linear(concat(tokens)) -> 7
+    context = [null token, pool(Linear(Phi_1..Phi_301))]            once per call, for every row
+    pool    = 16 learned queries cross-attending to the 301 Phi tokens (a Phi summary sequence)
+    token   = Linear(position) + Linear(quaternion) + time embedding   (one token per pose)
+    L x (cross-attention to the context, MLP), pre-LayerNorm
+    eps     = Linear(token) -> 7
+Pooling makes a row's cost independent of Phi's length: each pose attends to 17 tokens, not 302
+(the first design, `pool = 0`, cost ~6x more per row for a similar loss; models/README.md).
+`pose_tokens = 3` gives [position, quaternion, time] tokens with self-attention among them.
 The condition is dropped (classifier-free guidance) by masking every Phi position out of the
 cross-attention, so only the learned null token remains: one graph serves the conditional and
 the unconditional pass, and both go through one ONNX call (input `cond`: 1 or 0 per row).
@@ -152,52 +156,80 @@ class Attention(nn.Module):
 
 
 class Block(nn.Module):
-    def __init__(self, d: int, heads: int):
+    def __init__(self, d: int, heads: int, pose_tokens: int, mlp_ratio: int):
         super().__init__()
+        self.pose_tokens = pose_tokens
         self.n1, self.n2, self.n3 = nn.LayerNorm(d), nn.LayerNorm(d), nn.LayerNorm(d)
-        self.self_att = Attention(d, heads)
+        self.self_att = Attention(d, heads) if pose_tokens > 1 else None
         self.cross_att = Attention(d, heads)
-        self.mlp = nn.Sequential(nn.Linear(d, 4 * d), nn.GELU(), nn.Linear(4 * d, d))
+        self.mlp = nn.Sequential(nn.Linear(d, mlp_ratio * d), nn.GELU(), nn.Linear(mlp_ratio * d, d))
 
     def forward(self, x, ctx, bias):
-        """x [S, R*3, d]: R poses of 3 tokens each; self-attention stays within one pose."""
+        """x [S, R*P, d]: R poses of P tokens each; self-attention stays within one pose."""
         s, n, d = x.shape
-        h = self.n1(x).reshape(s * n // 3, 3, d)
-        x = x + self.self_att(h, h).reshape(s, n, d)
+        if self.self_att is not None:
+            p = self.pose_tokens
+            h = self.n1(x).reshape(s * n // p, p, d)
+            x = x + self.self_att(h, h).reshape(s, n, d)
         x = x + self.cross_att(self.n2(x), ctx, bias)
         return x + self.mlp(self.n3(x))
 
 
 class ScoreNet(nn.Module):
-    def __init__(self, d: int = 128, heads: int = 4, layers: int = 3, phi_dim: int = PHI_DIM, T: int = T_STEPS):
+    """eps_theta(q_k, k, Phi). `pool` learned queries summarise the 301 Phi tokens once per call
+    (cross-attention, independent of the batch), so each pose attends to `pool` + 1 tokens
+    instead of 302: the per-row cost no longer scales with Phi's length.
+    `pose_tokens` 3: [position, rotation, time] with self-attention among them; 1: one token
+    (position and rotation embedded together, plus the time embedding), no self-attention."""
+
+    def __init__(self, d: int = 64, heads: int = 4, layers: int = 3, phi_dim: int = PHI_DIM, T: int = T_STEPS,
+                 pool: int = 16, pose_tokens: int = 1, mlp_ratio: int = 4):
         super().__init__()
-        self.d, self.T = d, T
+        if pose_tokens not in (1, 3):
+            raise ValueError(f"pose_tokens must be 1 or 3, got {pose_tokens}")
+        self.d, self.T, self.pose_tokens = d, T, pose_tokens
         self.pos_in = nn.Linear(3, d)
         self.rot_in = nn.Linear(4, d)
-        self.type_emb = nn.Parameter(torch.randn(3, d) * 0.02)
+        self.type_emb = nn.Parameter(torch.randn(pose_tokens, d) * 0.02)
         self.time_mlp = nn.Sequential(nn.Linear(d, d), nn.SiLU(), nn.Linear(d, d))
         self.phi_in = nn.Linear(phi_dim, d)
+        # pool 0: every pose attends to all 301 Phi tokens (the first design, kept for comparison)
+        self.queries = nn.Parameter(torch.randn(1, pool, d) * 0.02) if pool > 0 else None
+        self.pool_norm = nn.LayerNorm(d) if pool > 0 else None
+        self.pool = Attention(d, heads) if pool > 0 else None
         self.null = nn.Parameter(torch.randn(1, 1, d) * 0.02)
-        self.blocks = nn.ModuleList([Block(d, heads) for _ in range(layers)])
+        self.blocks = nn.ModuleList([Block(d, heads, pose_tokens, mlp_ratio) for _ in range(layers)])
         self.norm = nn.LayerNorm(d)
-        self.out = nn.Linear(3 * d, 7)
+        self.out = nn.Linear(pose_tokens * d, 7)
+
+    def context(self, phi):
+        """[null, pooled Phi]: [S or 1, 1 + pool, d]."""
+        p = self.phi_in(phi)
+        if self.queries is None:
+            pooled = p
+        else:
+            pooled = self.queries + self.pool(self.queries.expand(p.shape[0], -1, -1), self.pool_norm(p))
+        return torch.cat([self.null.expand(p.shape[0], 1, self.d), pooled], dim=1)
 
     def grouped(self, x, t, phi, cond):
         """x [S,R,7], t [S,R], phi [S or 1, 301, D], cond [S,R] (1 = conditional) -> eps [S,R,7].
 
         Rows of group s attend to phi[s] (or all to phi[0] when phi has one row)."""
         s, r, _ = x.shape
+        p = self.pose_tokens
         temb = self.time_mlp(timestep_embedding(t, self.d))                            # [S,R,d]
-        tok = torch.stack([self.pos_in(x[..., :3]), self.rot_in(x[..., 3:]), temb], dim=2)
-        tok = tok + self.type_emb + temb[:, :, None, :]                                # [S,R,3,d]
-        tok = tok.reshape(s, r * 3, self.d)
-        ctx = torch.cat([self.null.expand(phi.shape[0], 1, self.d), self.phi_in(phi)], dim=1)
+        if p == 3:
+            tok = torch.stack([self.pos_in(x[..., :3]), self.rot_in(x[..., 3:]), temb], dim=2)
+        else:
+            tok = (self.pos_in(x[..., :3]) + self.rot_in(x[..., 3:]))[:, :, None, :]
+        tok = (tok + self.type_emb + temb[:, :, None, :]).reshape(s, r * p, self.d)    # [S,R*P,d]
+        ctx = self.context(phi)
         # cond 0: every Phi position masked out, only the null token is left
-        masked = (1.0 - cond).repeat_interleave(3, dim=1)[:, None, :, None] * -1e9      # [S,1,R*3,1]
-        bias = torch.cat([torch.zeros_like(masked), masked.expand(-1, -1, -1, phi.shape[1])], dim=-1)
+        masked = (1.0 - cond).repeat_interleave(p, dim=1)[:, None, :, None] * -1e9      # [S,1,R*P,1]
+        bias = torch.cat([torch.zeros_like(masked), masked.expand(-1, -1, -1, ctx.shape[1] - 1)], dim=-1)
         for blk in self.blocks:
             tok = blk(tok, ctx, bias)
-        tok = self.norm(tok).reshape(s, r, 3 * self.d)
+        tok = self.norm(tok).reshape(s, r, p * self.d)
         return self.out(tok)
 
     def forward(self, x, t, phi, cond):
@@ -281,7 +313,10 @@ class DiffusionConfig:
     cond_dropout: float = COND_DROPOUT
     d: int = 64
     heads: int = 4
-    layers: int = 2
+    layers: int = 3
+    pool: int = 16
+    pose_tokens: int = 1
+    mlp_ratio: int = 4
     eval_every: int = 500
 
 
@@ -340,7 +375,8 @@ def train_diffusion(data: PoseData, cfg: DiffusionConfig, log=print) -> Diffusio
     if len(data.train_scenes) == 0:
         raise ValueError("no training scene has a successful candidate")
     by_scene = {int(s): np.flatnonzero(data.scene == s) for s in np.unique(data.scene)}
-    net = ScoreNet(d=cfg.d, heads=cfg.heads, layers=cfg.layers)
+    net = ScoreNet(d=cfg.d, heads=cfg.heads, layers=cfg.layers, pool=cfg.pool, pose_tokens=cfg.pose_tokens,
+                   mlp_ratio=cfg.mlp_ratio)
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=max(cfg.steps, 2), pct_start=0.05)
     abar = torch.from_numpy(alpha_bar(net.T)).float()

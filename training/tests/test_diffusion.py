@@ -62,9 +62,14 @@ def test_pose_norm_and_double_cover():
     np.testing.assert_allclose(back[:, 3:], canonical_quaternion(q[:, 3:]), atol=1e-6)
 
 
-def test_unconditional_rows_ignore_phi():
+# (pool, pose_tokens): the committed design, the first (unpooled) one, pooled with self-attention
+DESIGNS = [(16, 1), (0, 3), (4, 3)]
+
+
+@pytest.mark.parametrize("pool,tokens", DESIGNS)
+def test_unconditional_rows_ignore_phi(pool, tokens):
     torch.manual_seed(0)
-    net = ScoreNet(d=32, heads=2, layers=2).eval()
+    net = ScoreNet(d=32, heads=2, layers=2, pool=pool, pose_tokens=tokens).eval()
     x, t, phi, cond = example_inputs(6)
     with torch.no_grad():
         a = net(x, t, phi, cond)
@@ -74,10 +79,11 @@ def test_unconditional_rows_ignore_phi():
     assert (a[~unc] - b[~unc]).abs().max() > 1e-4
 
 
-def test_rows_are_independent():
+@pytest.mark.parametrize("pool,tokens", DESIGNS)
+def test_rows_are_independent(pool, tokens):
     """Each pose attends only to its own tokens and Phi: changing one row changes no other."""
     torch.manual_seed(0)
-    net = ScoreNet(d=32, heads=2, layers=2).eval()
+    net = ScoreNet(d=32, heads=2, layers=2, pool=pool, pose_tokens=tokens).eval()
     x, t, phi, cond = example_inputs(5)
     x2 = x.clone()
     x2[0] += 1.0
@@ -87,9 +93,10 @@ def test_rows_are_independent():
     assert (a[0] - b[0]).abs().max() > 1e-4
 
 
-def test_grouped_matches_per_group_forward():
+@pytest.mark.parametrize("pool,tokens", DESIGNS)
+def test_grouped_matches_per_group_forward(pool, tokens):
     torch.manual_seed(0)
-    net = ScoreNet(d=32, heads=2, layers=1).eval()
+    net = ScoreNet(d=32, heads=2, layers=1, pool=pool, pose_tokens=tokens).eval()
     x = torch.randn(2, 3, 7)
     t = torch.tensor([[5.0, 50.0, 150.0], [1.0, 100.0, 200.0]])
     phi = torch.randn(2, PHI_TOKENS, PHI_DIM)
@@ -98,6 +105,20 @@ def test_grouped_matches_per_group_forward():
         g = net.grouped(x, t, phi, cond)
         for s in range(2):
             torch.testing.assert_close(g[s], net(x[s], t[s], phi[s:s + 1], cond[s]), rtol=1e-5, atol=1e-6)
+
+
+def test_pose_tokens_must_be_one_or_three():
+    with pytest.raises(ValueError, match="pose_tokens must be 1 or 3, got 2"):
+        ScoreNet(d=32, heads=2, layers=1, pose_tokens=2)
+
+
+def test_pooled_context_is_independent_of_the_batch():
+    """Phi's summary is computed once per call: its size is fixed, whatever the number of rows."""
+    torch.manual_seed(0)
+    net = ScoreNet(d=32, heads=2, layers=1, pool=16).eval()
+    with torch.no_grad():
+        ctx = net.context(torch.randn(1, PHI_TOKENS, PHI_DIM))
+    assert ctx.shape == (1, 17, 32)
 
 
 @pytest.fixture(scope="module")

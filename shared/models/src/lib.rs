@@ -38,6 +38,12 @@ pub fn default_models_dir() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models")
 }
 
+/// `$REORIENT_MODELS_DIR` where set, else [`default_models_dir`]: how tests, benches and the
+/// tool find a models directory to compare against the committed one.
+pub fn env_models_dir() -> std::path::PathBuf {
+    std::env::var_os("REORIENT_MODELS_DIR").map(Into::into).unwrap_or_else(default_models_dir)
+}
+
 /// Everything the planners need, opened from one manifest with one thread count.
 pub struct Models {
     pub manifest: Manifest,

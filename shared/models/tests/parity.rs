@@ -9,7 +9,7 @@ use models::sampler::{Noise, Request, SamplerConfig, SamplerModels, sample};
 use models::{Feasibility, FeasibilityInput, Input, Manifest, SceneTask, ScoreModel, Signature, TextEncoder};
 
 fn models_dir() -> PathBuf {
-    std::env::var_os("REORIENT_MODELS_DIR").map(PathBuf::from).unwrap_or_else(models::default_models_dir)
+    models::env_models_dir()
 }
 
 fn manifest() -> Manifest {

@@ -17,9 +17,7 @@ struct Stages {
 }
 
 fn stages() -> Stages {
-    let dir = std::env::var_os("REORIENT_MODELS_DIR")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(models::default_models_dir);
+    let dir = models::env_models_dir();
     let m = models::Manifest::load(&dir).expect("manifest");
     let kind = Kind::ReorientDiff { guided: true };
     let ranker = Ranker::open(kind, &m, 1).expect("ranker");

@@ -14,7 +14,7 @@ use world::{Catalogue, Face, Level, Reference, Scene, Shelf};
 const HELD_OUT: u64 = 50_000;
 
 fn models_dir() -> PathBuf {
-    std::env::var_os("REORIENT_MODELS_DIR").map(PathBuf::from).unwrap_or_else(models::default_models_dir)
+    models::env_models_dir()
 }
 
 fn perceiver() -> Perceiver {
