@@ -181,7 +181,7 @@ def run_scene_task(args, epochs: int, batch_size: int, lr: float) -> int:
         if m is None:
             print(f"  {split}: (no scenes)")
             continue
-        print(f"  {split:<20} n={m['n']:>4} class {m['class_accuracy']:.3f}  mask px err {m['mask_pixel_error']:.4f}  "
+        print(f"  {split:<20} n={m['n']:>4} class {m['class_accuracy']:.3f}  mask px err {m['mask_pixel_error']:.4f}  IoU {m['mask_iou']:.3f}  "
               f"level {m['level_accuracy']:.3f}  face {m['face_accuracy']:.3f}  "
               f"height err {m['height_error_m'] * 1000:.1f} mm  yaw err {m['yaw_error_rad']:.3f} rad")
     return 0

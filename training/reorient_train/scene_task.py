@@ -271,12 +271,15 @@ def losses(net: SceneTaskNet, out, t, dice: bool = True) -> dict[str, torch.Tens
 @torch.no_grad()
 def predict(net: SceneTaskNet, ds: Dataset, emb: np.ndarray, idx: np.ndarray, batch: int = 32) -> dict:
     net.eval()
-    outs = {k: [] for k in ("mask_err", "cls", "level", "face")}
+    outs = {k: [] for k in ("mask_err", "mask_iou", "cls", "level", "face")}
     for i in range(0, len(idx), batch):
         b = idx[i:i + batch]
         _, ml, cl, lv, fc = net(_image_batch(ds, b), torch.from_numpy(emb[b]))
         gt = ds.scenes["mask"][b] > 0
-        outs["mask_err"].append(((ml.numpy() > 0) != gt).reshape(len(b), -1).mean(1))
+        pm = (ml.numpy() > 0).reshape(len(b), -1)
+        gt = gt.reshape(len(b), -1)
+        outs["mask_err"].append((pm != gt).mean(1))
+        outs["mask_iou"].append((pm & gt).sum(1) / np.maximum((pm | gt).sum(1), 1))
         outs["cls"].append(cl.argmax(1).numpy())
         outs["level"].append(lv.argmax(1).numpy())
         outs["face"].append(fc.argmax(1).numpy())
@@ -299,6 +302,7 @@ def metrics_from(ds: Dataset, idx: np.ndarray, pred: dict, sel: np.ndarray | Non
         "n": int(len(idx)),
         "class_accuracy": float((pred["cls"] == s["target_class"][idx]).mean()),
         "mask_pixel_error": float(pred["mask_err"].mean()),
+        "mask_iou": float(pred["mask_iou"].mean()),
         "level_accuracy": float((pred["level"] == s["level"][idx]).mean()),
         "face_accuracy": float((pred["face"] == s["face"][idx]).mean()),
         "height_error_m": float(height_err.mean()),
