@@ -13,7 +13,7 @@ use pipeline::stages::Perception;
 #[derive(Parser)]
 #[command(about = "The perception process (started by `reorient launch`)")]
 struct Args {
-    /// Model directory with manifest.toml [default: the repository's models/]
+    /// Model directory with manifest.toml [default: $REORIENT_MODELS_DIR, else the repository's models/]
     #[arg(long)]
     models: Option<PathBuf>,
     /// ONNX Runtime intra-op threads per model.
@@ -28,7 +28,7 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> Result<(), GraphError> {
     let process = Process::from_env()?;
-    let dir = args.models.clone().unwrap_or_else(models::default_models_dir);
+    let dir = args.models.clone().unwrap_or_else(models::env_models_dir);
     let manifest = models::Manifest::load(&dir).map_err(|e| GraphError::Other(e.to_string()))?;
     let sight =
         planner::Sight::open(&manifest, args.threads).map_err(|e| GraphError::Other(e.to_string()))?;

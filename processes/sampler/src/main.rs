@@ -16,7 +16,7 @@ struct Args {
     /// reorientdiff, reorientdiff-noguide or reorientbot.
     #[arg(long, default_value = "reorientdiff")]
     planner: String,
-    /// Model directory with manifest.toml [default: the repository's models/]
+    /// Model directory with manifest.toml [default: $REORIENT_MODELS_DIR, else the repository's models/]
     #[arg(long)]
     models: Option<PathBuf>,
     /// ONNX Runtime intra-op threads per model.
@@ -40,7 +40,7 @@ fn run(args: &Args) -> Result<(), GraphError> {
         ))
     })?;
     let process = Process::from_env()?;
-    let dir = args.models.clone().unwrap_or_else(models::default_models_dir);
+    let dir = args.models.clone().unwrap_or_else(models::env_models_dir);
     let manifest = models::Manifest::load(&dir).map_err(|e| GraphError::Other(e.to_string()))?;
     let mut ranker =
         Ranker::open(kind, &manifest, args.threads).map_err(|e| GraphError::Other(e.to_string()))?;
