@@ -159,7 +159,9 @@ class Block(nn.Module):
     def __init__(self, d: int, heads: int, pose_tokens: int, mlp_ratio: int):
         super().__init__()
         self.pose_tokens = pose_tokens
-        self.n1, self.n2, self.n3 = nn.LayerNorm(d), nn.LayerNorm(d), nn.LayerNorm(d)
+        self.n2, self.n3 = nn.LayerNorm(d), nn.LayerNorm(d)
+        # one token per pose has nothing to attend to within the pose
+        self.n1 = nn.LayerNorm(d) if pose_tokens > 1 else None
         self.self_att = Attention(d, heads) if pose_tokens > 1 else None
         self.cross_att = Attention(d, heads)
         self.mlp = nn.Sequential(nn.Linear(d, mlp_ratio * d), nn.GELU(), nn.Linear(mlp_ratio * d, d))
