@@ -37,7 +37,8 @@ def _parser() -> argparse.ArgumentParser:
     common(sub.add_parser("feasibility", help="train the feasibility models M1 (pick) and M2 (place)"))
 
     def scene_task_args(sp, prefix=""):
-        sp.add_argument(f"--{prefix}epochs", type=int, default=20, help="scene-task training epochs (default 20)")
+        sp.add_argument(f"--{prefix}epochs", type=int, default=60,
+                        help="scene-task training epochs (default 60, as the committed model)")
         sp.add_argument(f"--{prefix}batch-size", type=int, default=16)
         sp.add_argument(f"--{prefix}lr", type=float, default=2e-3)
         sp.add_argument("--holdout-template", type=int, default=7,
@@ -46,7 +47,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="stop scene-task training after the epoch in which this many seconds have passed")
 
     def diffusion_args(sp):
-        sp.add_argument("--diffusion-steps", type=int, default=4000, help="diffusion optimiser steps (default 4000)")
+        sp.add_argument("--diffusion-steps", type=int, default=3000,
+                        help="diffusion optimiser steps (default 3000, as the committed model)")
         sp.add_argument("--diffusion-width", type=int, default=64, help="score network width (default 64)")
         sp.add_argument("--diffusion-layers", type=int, default=3, help="score network blocks (default 3)")
         sp.add_argument("--diffusion-pool", type=int, default=16,
