@@ -112,13 +112,18 @@ def test_pose_tokens_must_be_one_or_three():
         ScoreNet(d=32, heads=2, layers=1, pose_tokens=2)
 
 
-def test_pooled_context_is_independent_of_the_batch():
-    """Phi's summary is computed once per call: its size is fixed, whatever the number of rows."""
+@pytest.mark.parametrize("pool,tokens", [(16, 17), (4, 5), (0, 1 + PHI_TOKENS)])
+def test_each_pose_attends_to_the_null_token_and_the_pooled_phi(pool, tokens):
+    """The context is [null, pool summary tokens] (pool 0: all of Phi), built from Phi alone."""
     torch.manual_seed(0)
-    net = ScoreNet(d=32, heads=2, layers=1, pool=16).eval()
+    net = ScoreNet(d=32, heads=2, layers=1, pool=pool).eval()
+    phi = torch.randn(1, PHI_TOKENS, PHI_DIM)
     with torch.no_grad():
-        ctx = net.context(torch.randn(1, PHI_TOKENS, PHI_DIM))
-    assert ctx.shape == (1, 17, 32)
+        ctx = net.context(phi)
+        other = net.context(phi + 1.0)
+    assert ctx.shape == (1, tokens, 32)
+    torch.testing.assert_close(ctx[:, 0], other[:, 0], rtol=0, atol=0)   # the null token
+    assert (ctx[:, 1:] - other[:, 1:]).abs().max() > 1e-4
 
 
 @pytest.fixture(scope="module")

@@ -38,8 +38,9 @@ pub fn default_models_dir() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models")
 }
 
-/// `$REORIENT_MODELS_DIR` where set, else [`default_models_dir`]: how tests, benches and the
-/// tool find a models directory to compare against the committed one.
+/// `$REORIENT_MODELS_DIR` where set, else [`default_models_dir`]: the default of every command,
+/// process, test and bench that loads models, so another directory can be compared with the
+/// committed one.
 pub fn env_models_dir() -> std::path::PathBuf {
     std::env::var_os("REORIENT_MODELS_DIR").map(Into::into).unwrap_or_else(default_models_dir)
 }
