@@ -14,7 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use vision::CameraModel;
 use world::{Catalogue, ObjectClass, ObjectModel, Shelf};
 
-use crate::{Perceived, Perceiver, PlannerError};
+use crate::{MIN_MASK_PIXELS, Perceived, Perceiver, PlannerError, mask_above};
 
 /// Which learned planner.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -198,6 +198,11 @@ impl Ranker {
     }
 }
 
+/// Mask logit thresholds the pose estimate tries in turn: the network's decision boundary, then
+/// stricter cores. A predicted mask that spills onto a neighbour leaves no pose hypothesis that
+/// explains it; its confident core usually belongs to the target alone.
+pub const MASK_THRESHOLDS: [f32; 3] = [0.0, 2.0, 4.0];
+
 /// Perception followed by the target's pose estimate (the perception process).
 pub struct Sight {
     pub perceiver: Perceiver,
@@ -236,13 +241,67 @@ impl Sight {
             let reason = Some(format!("no target: {}", perceived.reason.clone().unwrap_or_default()));
             return Ok(Seen { perceived, estimate: None, reason });
         };
-        let (estimate, reason) =
-            match self.estimator.estimate(catalogue.model(class), rgb, depth, &perceived.mask, camera) {
-                Ok(e) => (Some(e), None),
-                Err(e) => (None, Some(format!("pose estimate: {e}"))),
-            };
+        let mut perceived = perceived;
+        let (estimate, reason) = match estimate_target(
+            &self.estimator,
+            catalogue.model(class),
+            rgb,
+            depth,
+            camera,
+            &mut perceived,
+        ) {
+            Ok(e) => (Some(e), None),
+            Err(reason) => (None, Some(reason)),
+        };
         Ok(Seen { perceived, estimate, reason })
     }
+}
+
+/// The target's pile pose from `perceived`'s mask, or from its stricter cores
+/// ([`MASK_THRESHOLDS`]) while no pose hypothesis explains the mask. `perceived`'s mask,
+/// pixel count and threshold become those of the mask fitted last, so grasps are sampled on the
+/// pixels the pose explains. The error names the thresholds tried.
+pub fn estimate_target(
+    estimator: &pose::Estimator,
+    model: &ObjectModel,
+    rgb: &[u8],
+    depth: &[f32],
+    camera: &CameraModel,
+    perceived: &mut Perceived,
+) -> Result<pose::PoseEstimate, String> {
+    let template = estimator.template(model);
+    let mut tried = Vec::new();
+    let mut failure = None;
+    for &threshold in &MASK_THRESHOLDS {
+        let (mask, pixels) = if threshold == perceived.mask_threshold {
+            (std::mem::take(&mut perceived.mask), perceived.mask_pixels)
+        } else {
+            mask_above(&perceived.mask_logits, threshold)
+        };
+        if pixels < MIN_MASK_PIXELS {
+            // Put back a mask taken above; a smaller core is not worth a fit.
+            if perceived.mask.is_empty() {
+                perceived.mask = mask;
+            }
+            break;
+        }
+        tried.push(threshold.to_string());
+        let result = estimator.estimate_with(&template, rgb, depth, &mask, camera);
+        (perceived.mask, perceived.mask_pixels, perceived.mask_threshold) = (mask, pixels, threshold);
+        match result {
+            Ok(e) => return Ok(e),
+            // Only a mask that no pose explains is worth a stricter core.
+            Err(e @ pose::PoseError::NoHypothesisConverged { .. }) => failure = Some(e),
+            Err(e) => {
+                failure = Some(e);
+                break;
+            }
+        }
+    }
+    Err(match failure {
+        Some(e) => format!("pose estimate (mask logit thresholds {}): {e}", tried.join(", ")),
+        None => format!("pose estimate: fewer than {MIN_MASK_PIXELS} mask pixels"),
+    })
 }
 
 /// Pick grasps on the masked depth (moved into the object frame of the estimated pile pose)

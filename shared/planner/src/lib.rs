@@ -13,7 +13,7 @@
 
 mod perception;
 
-pub use perception::{MIN_CONFIDENCE, MIN_MASK_PIXELS, Perceived, Perceiver, named_classes};
+pub use perception::{MIN_CONFIDENCE, MIN_MASK_PIXELS, Perceived, Perceiver, mask_above, named_classes};
 
 /// Why perception or a planner could not run (not "no target": that is a result).
 #[derive(Debug, thiserror::Error)]
@@ -27,6 +27,6 @@ pub enum PlannerError {
 mod learned;
 
 pub use learned::{
-    Kind, LearnedPlanner, Prepared, Proposal, REORIENTBOT_BUDGET, RankInput, Ranked, Ranker, Seen, Sight,
-    grasps_for,
+    Kind, LearnedPlanner, MASK_THRESHOLDS, Prepared, Proposal, REORIENTBOT_BUDGET, RankInput, Ranked, Ranker,
+    Seen, Sight, estimate_target, grasps_for,
 };

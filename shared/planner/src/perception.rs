@@ -34,9 +34,14 @@ pub struct Perceived {
     pub predicted: ObjectClass,
     pub level: Level,
     pub face: Face,
-    /// Predicted target pixels.
+    /// Predicted target pixels: logit above [`Perceived::mask_threshold`].
     pub mask: Vec<bool>,
     pub mask_pixels: usize,
+    /// The network's per-pixel mask logits (row-major, the camera's image).
+    pub mask_logits: Vec<f32>,
+    /// The logit above which a pixel is in `mask`: 0 (the network's decision boundary) unless
+    /// the pose estimate needed a stricter core ([`crate::Sight::see`]).
+    pub mask_threshold: f32,
     /// Phi, [301 x 64].
     pub phi: Vec<f32>,
     /// 128 x 128 heightmap (m above the table, NaN unobserved).
@@ -81,6 +86,13 @@ fn has_relative_reference(prompt: &str) -> bool {
     t.contains("heaviest") || t.contains("lightest")
 }
 
+/// The pixels whose logit is above `threshold`, and their count.
+pub fn mask_above(logits: &[f32], threshold: f32) -> (Vec<bool>, usize) {
+    let mask: Vec<bool> = logits.iter().map(|&l| l > threshold).collect();
+    let pixels = mask.iter().filter(|&&m| m).count();
+    (mask, pixels)
+}
+
 impl Perceiver {
     pub fn new(text: TextEncoder, scene_task: SceneTask) -> Self {
         Perceiver { text, scene_task }
@@ -108,8 +120,7 @@ impl Perceiver {
         })?;
         let level = Level::ALL[softmax_argmax(&out.level_logits).0.min(2)];
         let face = Face::ALL[softmax_argmax(&out.face_logits).0.min(3)];
-        let mask: Vec<bool> = out.mask_logits.iter().map(|&l| l > 0.0).collect();
-        let mask_pixels = mask.iter().filter(|&&m| m).count();
+        let (mask, mask_pixels) = mask_above(&out.mask_logits, 0.0);
         let named = named_classes(prompt);
         let reason = if prompt.trim().is_empty() {
             Some("the prompt is empty".to_string())
@@ -159,6 +170,8 @@ impl Perceiver {
             face,
             mask,
             mask_pixels,
+            mask_logits: out.mask_logits,
+            mask_threshold: 0.0,
             phi: out.phi,
             heightmap,
             placement,

@@ -4,9 +4,11 @@
 use std::path::PathBuf;
 
 use episode::{PlanContext, Planner};
-use planner::{Kind, LearnedPlanner, Perceiver};
+use grasp::mask_of_segment;
+use planner::{Kind, LearnedPlanner, MASK_THRESHOLDS, Perceived, Perceiver, estimate_target, mask_above};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use world::render::segment_of_pile_object;
 use world::task::{eligible_targets, phrase};
 use world::{Catalogue, Face, Level, Reference, Scene, Shelf};
 
@@ -163,4 +165,93 @@ fn samples_are_valid_poses_in_the_reorientation_area() {
     }
     assert!(n >= 120, "{n} samples");
     assert!(inside * 10 >= n * 9, "{inside} of {n} samples in the reorientation area (5 cm margin)");
+}
+
+/// A perception result for `scene`'s task 0 whose mask logits are `logit(pixel)`; everything
+/// the pose estimate does not read is left empty.
+fn perceived_with_logits(scene: &Scene, logits: Vec<f32>) -> Perceived {
+    let (mask, mask_pixels) = mask_above(&logits, 0.0);
+    let task = &scene.tasks[0];
+    Perceived {
+        target: Some(task.target_class),
+        confidence: 1.0,
+        predicted: task.target_class,
+        level: task.level,
+        face: task.face,
+        mask,
+        mask_pixels,
+        mask_logits: logits,
+        mask_threshold: 0.0,
+        phi: Vec::new(),
+        heightmap: Vec::new(),
+        placement: None,
+        reason: None,
+    }
+}
+
+/// Logits for task 0 of `scene`: `core` on the target's pixels, `spill` on the neighbours'
+/// pixels within 30 px of the target's bounding box, -5 elsewhere.
+fn spilled_logits(scene: &Scene, frame: &world::render::RgbdFrame, core: f32, spill: f32) -> Vec<f32> {
+    let task = &scene.tasks[0];
+    let width = frame.camera.intrinsics.width as usize;
+    let truth = mask_of_segment(&frame.segmentation, segment_of_pile_object(task.target_index));
+    let (us, vs): (Vec<usize>, Vec<usize>) =
+        truth.iter().enumerate().filter(|&(_, &m)| m).map(|(i, _)| (i % width, i / width)).unzip();
+    let (Some(&u0), Some(&u1), Some(&v0), Some(&v1)) =
+        (us.iter().min(), us.iter().max(), vs.iter().min(), vs.iter().max())
+    else {
+        return vec![-5.0; truth.len()];
+    };
+    let neighbours: Vec<u16> =
+        (0..scene.objects.len()).filter(|&i| i != task.target_index).map(segment_of_pile_object).collect();
+    (0..truth.len())
+        .map(|i| {
+            let (u, v) = (i % width, i / width);
+            if truth[i] {
+                core
+            } else if (u0.saturating_sub(30)..=u1 + 30).contains(&u)
+                && (v0.saturating_sub(30)..=v1 + 30).contains(&v)
+                && neighbours.contains(&frame.segmentation[i])
+            {
+                spill
+            } else {
+                -5.0
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn a_mask_spilling_onto_its_neighbours_is_fitted_on_its_confident_core() {
+    let catalogue = Catalogue::builtin();
+    let estimator = pose::Estimator::new();
+    // A held-out task whose spilled mask no pose explains (the case the cores are for).
+    let spilled_case = (HELD_OUT..HELD_OUT + 20).find_map(|seed| {
+        let scene = Scene::generate(&catalogue, seed).expect("scene");
+        let frame = scene.camera_frame(&catalogue);
+        let p = perceived_with_logits(&scene, spilled_logits(&scene, &frame, 5.0, 1.0));
+        let model = catalogue.model(scene.tasks[0].target_class);
+        let r = estimator.estimate(model, &frame.rgb, &frame.depth, &p.mask, &frame.camera);
+        matches!(r, Err(pose::PoseError::NoHypothesisConverged { .. })).then_some((scene, frame, p))
+    });
+    let (scene, frame, mut p) =
+        spilled_case.expect("no held-out task of 20 where spill defeats the estimate");
+    let task = &scene.tasks[0];
+    let model = catalogue.model(task.target_class);
+    let truth = mask_of_segment(&frame.segmentation, segment_of_pile_object(task.target_index));
+    let e = estimate_target(&estimator, model, &frame.rgb, &frame.depth, &frame.camera, &mut p)
+        .expect("the core is fitted");
+    assert_eq!(p.mask_threshold, MASK_THRESHOLDS[1]);
+    assert_eq!(p.mask, truth, "grasps are sampled on the fitted core");
+    let error = (e.pose.translation - scene.objects[task.target_index].pose.translation).length();
+    assert!(error < 0.01, "estimate {error} m from the truth (scene {})", scene.seed);
+
+    // No core large enough: the error names the thresholds tried, and the mask stays the one
+    // fitted.
+    let mut p = perceived_with_logits(&scene, spilled_logits(&scene, &frame, 1.5, 1.0));
+    let before = p.mask.clone();
+    let err = estimate_target(&estimator, model, &frame.rgb, &frame.depth, &frame.camera, &mut p)
+        .expect_err("nothing to fit");
+    assert!(err.contains("thresholds 0)") && err.contains("converged"), "{err}");
+    assert_eq!((p.mask, p.mask_threshold), (before, 0.0));
 }

@@ -240,10 +240,14 @@ pub fn rrt_connect(
 /// Whether the straight edge a->b is valid at the given resolution (used by rrt_connect and by
 /// callers re-checking paths).
 ///
-/// Checks the `n + 1` configurations `a + (b - a) k / n`, `k = 0..=n` (so both ends), in order
-/// from `a`, stopping at the first invalid one; `n` is [`EdgeResolution::substeps`]. Edges needing
-/// more than [`MAX_SUBSTEPS`] sub-steps are invalid. Joint limits are not checked: the limits are a
-/// box, so an edge between two configurations within them stays within them.
+/// Checks the `n + 1` configurations `a + (b - a) k / n`, `k = 0..=n` (so both ends), stopping at
+/// the first invalid one; `n` is [`EdgeResolution::substeps`]. The order is `a`, `b`, then the
+/// interior coarse to fine (sub-steps that are odd multiples of the largest power of two
+/// below `n` first, then of the next smaller one, ...): the answer depends only on
+/// the set, and a blocked edge is found after a few checks instead of after walking up to the
+/// obstacle. Edges needing more than [`MAX_SUBSTEPS`] sub-steps are invalid. Joint limits are
+/// not checked: the limits are a box, so an edge between two configurations within them stays
+/// within them.
 pub fn edge_is_valid(
     a: &Joints,
     b: &Joints,
@@ -253,7 +257,7 @@ pub fn edge_is_valid(
     is_valid(a) && edge_is_valid_from(a, b, is_valid, resolution)
 }
 
-/// [`edge_is_valid`] for an `a` already known to be valid: checks `k = 1..=n` only.
+/// [`edge_is_valid`] for an `a` already known to be valid: checks `k = 1..=n` only, `n` first.
 fn edge_is_valid_from(
     a: &Joints,
     b: &Joints,
@@ -264,11 +268,24 @@ fn edge_is_valid_from(
     if n > MAX_SUBSTEPS {
         return false;
     }
-    (1..=n).all(|k| {
-        // The last sample is `b` itself rather than an interpolation that may round next to it.
-        let q = if k == n { *b } else { lerp(a, b, k as f32 / n as f32) };
-        is_valid(&q)
-    })
+    // The last sample is `b` itself rather than an interpolation that may round next to it.
+    if !is_valid(b) {
+        return false;
+    }
+    // Every k in 1..n exactly once: the odd multiples of each power of two, largest first.
+    let mut stride = n.next_power_of_two();
+    while stride > 1 {
+        let half = stride / 2;
+        let mut k = half;
+        while k < n {
+            if !is_valid(&lerp(a, b, k as f32 / n as f32)) {
+                return false;
+            }
+            k += stride;
+        }
+        stride = half;
+    }
+    true
 }
 
 /// A tree of valid configurations; node 0 is the root.
@@ -754,7 +771,9 @@ mod tests {
         };
         assert!(edge_is_valid(&zero, &a, &mut record, &resolution));
         assert_eq!(checked.len(), 21);
-        assert_eq!((checked[0], checked[20]), (zero, a));
+        assert_eq!((checked[0], checked[1]), (zero, a), "both ends first");
+        assert!((checked[2][0] - 0.08).abs() < 1e-6, "then sub-step 16 of 20, the coarsest level");
+        checked.sort_by(|p, q| p[0].total_cmp(&q[0]));
         assert!(checked.windows(2).all(|pair| (pair[1][0] - pair[0][0] - 0.005).abs() < 1e-6));
 
         // Degenerate resolutions reject the edge instead of looping or skipping checks.
@@ -762,6 +781,30 @@ mod tests {
             let degenerate = EdgeResolution { max_displacement, ..resolution };
             assert_eq!(degenerate.substeps(&zero, &a), usize::MAX);
             assert!(!edge_is_valid(&zero, &a, &mut |_: &Joints| true, &degenerate));
+        }
+    }
+
+    #[test]
+    fn edge_answer_is_that_of_every_sample_and_blocks_are_found_early() {
+        let resolution = EdgeResolution { lever_arm: [1.0; DOF], max_displacement: 0.005 };
+        let (a, mut b) = ([0.0; DOF], [0.0; DOF]);
+        b[0] = 0.5;
+        let n = resolution.substeps(&a, &b);
+        assert_eq!(n, 100);
+        // Invariant: valid exactly when no sample k = 0..=n lies in the blocked interval.
+        for (lo, hi) in [(0.7, 0.72), (0.0, 0.001), (0.999, 1.0), (0.333, 0.334), (0.5, 0.5), (2.0, 3.0)] {
+            let blocked = |q: &Joints| (lo..=hi).contains(&(q[0] / 0.5));
+            let expected = (0..=n).all(|k| !blocked(&lerp(&a, &b, k as f32 / n as f32)));
+            let mut checks = 0;
+            let mut valid = |q: &Joints| {
+                checks += 1;
+                !blocked(q)
+            };
+            assert_eq!(edge_is_valid(&a, &b, &mut valid, &resolution), expected, "block {lo}..{hi}");
+            if lo == 0.7 {
+                // Walking from `a` would take 71 checks.
+                assert!(checks <= 16, "{checks} checks to find a block 3 samples wide");
+            }
         }
     }
 
