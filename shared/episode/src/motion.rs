@@ -149,8 +149,7 @@ impl Motion {
         rng: &mut ChaCha8Rng,
     ) -> Result<Vec<Joints>, Failure> {
         let t = Instant::now();
-        let checker = &self.free_checker;
-        let valid = |q: &Joints| checker.check(q, world, held).is_ok();
+        let valid = self.free_checker.in_world(world, held);
         let r = robot::rrt_connect(from, to, valid, &panda::LIMITS, &self.resolution, &self.rrt, rng);
         self.times.rrt_ms += t.elapsed().as_secs_f64() * 1e3;
         self.times.rrt_calls += 1;

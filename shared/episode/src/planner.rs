@@ -124,6 +124,9 @@ pub struct GivenPlanner {
     pub stages: Option<StageTimes>,
     /// Why upstream proposed nothing, if it said.
     pub note: Option<String>,
+    /// Whether candidates are checked with IK first ([`Planner::prefilter`]), as the planner
+    /// that chose them would have them.
+    pub prefilter: bool,
 }
 
 impl Planner for GivenPlanner {
@@ -137,6 +140,10 @@ impl Planner for GivenPlanner {
 
     fn budget(&self) -> usize {
         self.budget
+    }
+
+    fn prefilter(&self) -> bool {
+        self.prefilter
     }
 
     fn stages(&self) -> Option<StageTimes> {

@@ -211,6 +211,7 @@ impl Executor {
                 sampling_ms: stage(&up.pose_batch.header),
             }),
             note: up.reason.clone(),
+            prefilter: Kind::by_name(self.planner).is_some_and(Kind::prefilter),
         };
         let o =
             run_episode(&self.catalogue, scene, truth.task_index as usize, &mut planner, truth.header.seed)?;

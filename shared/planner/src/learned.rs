@@ -34,6 +34,13 @@ impl Kind {
         }
     }
 
+    /// Whether the executor checks each proposed pose with IK (carry and regrasp) before motion
+    /// planning it: yes for every learned planner. The check is ~1 ms; planning a pose that fails
+    /// it costs up to seconds of RRT-Connect.
+    pub fn prefilter(self) -> bool {
+        true
+    }
+
     /// The planner called `name`, if it is a learned one.
     pub fn by_name(name: &str) -> Option<Kind> {
         [Kind::ReorientDiff { guided: true }, Kind::ReorientDiff { guided: false }, Kind::ReorientBot]
@@ -468,6 +475,10 @@ impl Planner for LearnedPlanner {
 
     fn budget(&self) -> usize {
         self.ranker.budget()
+    }
+
+    fn prefilter(&self) -> bool {
+        self.kind().prefilter()
     }
 
     fn stages(&self) -> Option<StageTimes> {

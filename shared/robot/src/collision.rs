@@ -17,7 +17,7 @@ use parry3d::query;
 use parry3d::shape::{Capsule, SharedShape};
 
 use crate::panda::{DH, FRAME_COUNT, TIP, TOOL_LENGTH, frames};
-use crate::rrt::{DOF, Joints};
+use crate::rrt::{DOF, Joints, Validity};
 
 /// Links closer than this along the chain are not checked against each other.
 pub const SELF_GAP: usize = 4;
@@ -265,6 +265,90 @@ impl RobotChecker {
         }
         Ok(())
     }
+
+    /// How far every point of the robot and of `held` may move from where it is at `q` with the
+    /// configuration still passing [`RobotChecker::check`]: `None` when `q` fails it, else a
+    /// lower bound on that distance, at most `limit` (pairs farther apart are not measured).
+    /// Obstacles must keep the margin, so they count with their distance less the margin; the
+    /// fixed base column does not count against them. Two parts of the robot (the held object
+    /// among them) count with their distance. A held object
+    /// allowed to penetrate ([`RobotChecker::with_held_tolerance`]) gives 0: that test is not a
+    /// distance.
+    pub fn clearance(
+        &self,
+        q: &Joints,
+        world: &CollisionWorld,
+        held: Option<&Attached>,
+        limit: f32,
+    ) -> Option<f32> {
+        self.check(q, world, held).ok()?;
+        if limit.is_nan() || limit <= 0.0 || (held.is_some() && self.held_tolerance > 0.0) {
+            return Some(0.0);
+        }
+        let caps = self.capsules_at(q);
+        let mut clear = limit;
+        let me = Pose::IDENTITY;
+        // Two parts of the robot: in the frame of the nearer one to the base, the other moves
+        // only by the joints between them, so by no more than any point moves in the world.
+        for &(i, j) in &self.self_pairs {
+            let (a, b) = (&caps[i].1, &caps[j].1);
+            if a.aabb(&me).loosened(clear).intersects(&b.aabb(&me)) {
+                clear = clear.min(distance(a, &me, b, &me));
+            }
+        }
+        let to_obstacles = |shape: &dyn parry3d::shape::Shape, pose: &Pose, clear: &mut f32| {
+            let reach = shape.compute_aabb(pose).loosened(self.margin + *clear);
+            for o in world.obstacles.iter().filter(|o| reach.intersects(&o.aabb)) {
+                *clear = clear.min(distance(shape, pose, o.shape.as_ref(), &o.pose) - self.margin);
+            }
+        };
+        // The base column (frame 0) never moves: its distance to obstacles stays what `check`
+        // accepted.
+        for (_, cap) in caps.iter().filter(|(link, _)| *link != 0) {
+            to_obstacles(cap, &me, &mut clear);
+        }
+        if let Some(held) = held {
+            let tip = frames(q)[TIP];
+            for (rel, shape) in &held.parts {
+                let pose = tip * *rel;
+                let aabb = shape.compute_aabb(&pose);
+                for (_, cap) in caps.iter().filter(|(link, _)| *link != TIP) {
+                    if aabb.loosened(clear).intersects(&cap.aabb(&me)) {
+                        clear = clear.min(distance(shape.as_ref(), &pose, cap, &me));
+                    }
+                }
+                to_obstacles(shape.as_ref(), &pose, &mut clear);
+            }
+        }
+        Some(clear.max(0.0))
+    }
+
+    /// This checker in `world` holding `held`, as the planner's [`Validity`].
+    pub fn in_world<'a>(&'a self, world: &'a CollisionWorld, held: Option<&'a Attached>) -> CheckerIn<'a> {
+        CheckerIn { checker: self, world, held }
+    }
+}
+
+/// A [`RobotChecker`] in one world with one held object, as the planner's [`Validity`]: it
+/// reports clearance up to [`CLEARANCE_LIMIT`].
+pub struct CheckerIn<'a> {
+    checker: &'a RobotChecker,
+    world: &'a CollisionWorld,
+    held: Option<&'a Attached>,
+}
+
+/// Clearance larger than this is not measured, m: farther pairs cost no distance query.
+pub const CLEARANCE_LIMIT: f32 = 0.1;
+
+impl Validity for CheckerIn<'_> {
+    fn clearance(&mut self, q: &Joints) -> Option<f32> {
+        self.checker.clearance(q, self.world, self.held, CLEARANCE_LIMIT)
+    }
+}
+
+/// Distance between two shapes; 0 when parry cannot tell (vouching for nothing).
+fn distance(a: &dyn parry3d::shape::Shape, pa: &Pose, b: &dyn parry3d::shape::Shape, pb: &Pose) -> f32 {
+    query::distance(pa, a, pb, b).map(|d| d.distance).unwrap_or(0.0).max(0.0)
 }
 
 /// Whether two shapes are within `margin` (intersecting when 0); undecidable pairs collide.
@@ -343,6 +427,53 @@ mod tests {
             checker.check(&q, &CollisionWorld::new(), None),
             Err(Contact::SelfCollision { .. })
         ));
+    }
+
+    #[test]
+    fn every_configuration_within_the_clearance_passes_the_check() {
+        use rand::{RngExt, SeedableRng};
+        let resolution = crate::panda::edge_resolution(0.005);
+        let mut world = CollisionWorld::new();
+        world.add(
+            0,
+            Pose::from_translation(Vector::new(0.5, 0.0, -0.05)),
+            SharedShape::cuboid(0.4, 0.6, 0.05),
+        );
+        for (i, p) in [[0.45, 0.2, 0.1], [0.5, -0.25, 0.15], [0.3, 0.0, 0.6]].into_iter().enumerate() {
+            world.add(
+                i as u32 + 1,
+                Pose::from_translation(Vector::from(p)),
+                SharedShape::cuboid(0.05, 0.05, 0.1),
+            );
+        }
+        let held = Attached {
+            parts: vec![(
+                Pose::from_translation(Vector::new(0.0, 0.0, 0.06)),
+                SharedShape::cuboid(0.03, 0.04, 0.06),
+            )],
+        };
+        let checker = RobotChecker::new().with_margin(0.0025);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let limits = crate::panda::LIMITS;
+        let (mut tested, mut vouched) = (0, 0.0);
+        while tested < 400 {
+            let q: Joints = std::array::from_fn(|i| rng.random_range(limits.min[i]..limits.max[i]));
+            let held = (tested % 2 == 0).then_some(&held);
+            let Some(c) = checker.clearance(&q, &world, held, CLEARANCE_LIMIT) else { continue };
+            assert!((0.0..=CLEARANCE_LIMIT).contains(&c));
+            // A step in a random direction that moves no point by more than the clearance.
+            let dir: Joints = std::array::from_fn(|_| rng.random_range(-1.0f32..1.0));
+            let unit = resolution.sweep(&[0.0; DOF], &dir);
+            let q2: Joints = std::array::from_fn(|i| q[i] + dir[i] * 0.999 * c / unit);
+            if !limits.contains(&q2) {
+                continue;
+            }
+            assert_eq!(checker.check(&q2, &world, held), Ok(()), "q {q:?} clearance {c}, q2 {q2:?}");
+            tested += 1;
+            vouched += c;
+        }
+        // Not a vacuous test: the clearances vouch for real motion.
+        assert!(vouched / tested as f32 > 0.01, "mean clearance {}", vouched / tested as f32);
     }
 
     #[test]

@@ -25,8 +25,9 @@ pub mod ik;
 pub mod panda;
 pub mod rrt;
 
-pub use collision::{Attached, CollisionWorld, Contact, RobotChecker};
+pub use collision::{Attached, CheckerIn, CollisionWorld, Contact, RobotChecker};
 pub use ik::{IkError, IkSolver, SuctionTarget};
 pub use rrt::{
-    DOF, EdgeResolution, JointLimits, JointPath, Joints, RrtError, RrtParams, Trajectory, rrt_connect,
+    DOF, EdgeResolution, JointLimits, JointPath, Joints, RrtError, RrtParams, Trajectory, Validity,
+    rrt_connect,
 };

@@ -21,11 +21,13 @@
 //! # Edges
 //!
 //! Configurations are only ever checked one at a time by the caller's `is_valid`, so a straight
-//! joint-space edge is checked at `n + 1` equally spaced configurations (both ends included),
+//! joint-space edge is checked at up to `n + 1` equally spaced configurations (both ends included),
 //! where `n` comes from [`EdgeResolution::substeps`]: between two consecutive checked
 //! configurations no point of the robot moves by more than
 //! [`EdgeResolution::max_displacement`]. Inflating the obstacles by that much in the validity
-//! check therefore makes the whole continuous edge collision-free, not just its samples.
+//! check therefore makes the whole continuous edge collision-free, not just its samples. A
+//! validity that also reports its clearance ([`Validity`]) vouches for the sub-steps within it,
+//! which are then not checked: in open space an edge costs a few checks instead of hundreds.
 //!
 //! # Post-processing
 //!
@@ -36,6 +38,8 @@
 //! Every random choice is drawn from the [`ChaCha8Rng`] passed in, so a seed and the same inputs
 //! always give the same path.
 
+use std::collections::VecDeque;
+
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -45,6 +49,34 @@ pub const DOF: usize = 7;
 
 /// A joint configuration (rad).
 pub type Joints = [f32; DOF];
+
+/// What the planner asks of a configuration: whether it is valid, and how far the robot may move
+/// from it and stay valid. Any `FnMut(&Joints) -> bool` is one that never vouches for more
+/// than the configuration it was asked about.
+pub trait Validity {
+    /// `None` when `q` is invalid; otherwise a distance `d >= 0` such that every configuration
+    /// at which every point of the robot is less than `d` from where it is at `q` is valid too.
+    fn clearance(&mut self, q: &Joints) -> Option<f32>;
+}
+
+impl<F: FnMut(&Joints) -> bool> Validity for F {
+    fn clearance(&mut self, q: &Joints) -> Option<f32> {
+        self(q).then_some(0.0)
+    }
+}
+
+/// Counts the queries of the validity it wraps.
+struct Counted<'a, V> {
+    inner: &'a mut V,
+    count: usize,
+}
+
+impl<V: Validity> Validity for Counted<'_, V> {
+    fn clearance(&mut self, q: &Joints) -> Option<f32> {
+        self.count += 1;
+        self.inner.clearance(q)
+    }
+}
 
 /// Edges needing more sub-steps than this are treated as invalid instead of being checked, so a
 /// degenerate [`EdgeResolution`] (zero, negative or non-finite values) cannot turn a single edge
@@ -144,6 +176,12 @@ pub struct EdgeResolution {
 }
 
 impl EdgeResolution {
+    /// Upper bound on how far any robot point moves along the edge a->b, m:
+    /// sum_i |dq_i| * lever_arm_i.
+    pub fn sweep(&self, a: &Joints, b: &Joints) -> f32 {
+        (0..DOF).map(|i| (b[i] - a[i]).abs() * self.lever_arm[i].abs()).sum()
+    }
+
     /// Number of equal sub-steps so that sum_i |dq_i| * lever_arm_i / n <= max_displacement.
     ///
     /// The sum bounds how far any robot point moves along the edge, since each joint's motion
@@ -152,7 +190,7 @@ impl EdgeResolution {
     /// rounding of the inputs does not add a sub-step. A zero, negative or NaN `max_displacement`
     /// (or NaN lever arm) gives `usize::MAX`, which [`edge_is_valid`] rejects.
     pub fn substeps(&self, a: &Joints, b: &Joints) -> usize {
-        let sweep: f32 = (0..DOF).map(|i| (b[i] - a[i]).abs() * self.lever_arm[i].abs()).sum();
+        let sweep = self.sweep(a, b);
         if sweep == 0.0 {
             return 1;
         }
@@ -194,8 +232,9 @@ pub struct JointPath {
     pub checks: usize,
 }
 
-/// Plans with RRT-Connect. `is_valid(q)` says whether a configuration is collision-free (joint
-/// limits are checked here, not by the callback). Edges (tree extensions, connections, shortcuts)
+/// Plans with RRT-Connect. `is_valid` says whether a configuration is collision-free, and may say
+/// how far the robot can move from it and stay so ([`Validity`]; a closure `|q| -> bool` is one).
+/// Joint limits are checked here, not by the callback. Edges (tree extensions, connections, shortcuts)
 /// are valid only if every sub-step configuration from `resolution.substeps` is valid.
 /// Sampling is uniform within the joint limits, from `rng`; the result is deterministic for the
 /// same seed and inputs. A direct start->goal edge is tried first. After connecting, the path is
@@ -208,22 +247,18 @@ pub struct JointPath {
 pub fn rrt_connect(
     start: &Joints,
     goal: &Joints,
-    mut is_valid: impl FnMut(&Joints) -> bool,
+    mut is_valid: impl Validity,
     limits: &JointLimits,
     resolution: &EdgeResolution,
     params: &RrtParams,
     rng: &mut ChaCha8Rng,
 ) -> Result<JointPath, RrtError> {
-    let mut checks = 0;
-    let mut check = |q: &Joints| {
-        checks += 1;
-        is_valid(q)
-    };
+    let mut check = Counted { inner: &mut is_valid, count: 0 };
 
-    if !(limits.contains(start) && check(start)) {
+    if !(limits.contains(start) && check.clearance(start).is_some()) {
         return Err(RrtError::StartInvalid);
     }
-    if !(limits.contains(goal) && check(goal)) {
+    if !(limits.contains(goal) && check.clearance(goal).is_some()) {
         return Err(RrtError::GoalInvalid);
     }
 
@@ -234,56 +269,78 @@ pub fn rrt_connect(
     };
     shortcut(&mut waypoints, &mut check, resolution, params.shortcut_attempts, rng);
 
-    Ok(JointPath { waypoints, iterations, checks })
+    Ok(JointPath { waypoints, iterations, checks: check.count })
 }
 
 /// Whether the straight edge a->b is valid at the given resolution (used by rrt_connect and by
 /// callers re-checking paths).
 ///
-/// Checks the `n + 1` configurations `a + (b - a) k / n`, `k = 0..=n` (so both ends), stopping at
-/// the first invalid one; `n` is [`EdgeResolution::substeps`]. The order is `a`, `b`, then the
-/// interior coarse to fine (sub-steps that are odd multiples of the largest power of two
-/// below `n` first, then of the next smaller one, ...): the answer depends only on
-/// the set, and a blocked edge is found after a few checks instead of after walking up to the
-/// obstacle. Edges needing more than [`MAX_SUBSTEPS`] sub-steps are invalid. Joint limits are
-/// not checked: the limits are a box, so an edge between two configurations within them stays
-/// within them.
+/// The edge is valid when the `n + 1` configurations `a + (b - a) k / n`, `k = 0..=n` (so both
+/// ends) are, `n` being [`EdgeResolution::substeps`]. A configuration within the clearance
+/// that `is_valid` reports for a checked one is valid without a check of its own (a point moves
+/// at most `sweep / n` per sub-step). The order is `a`, `b`, then the middle of what is left
+/// unvouched for, recursively: the answer depends only on the set, and a blocked edge is found
+/// after a few checks instead of after walking up to the obstacle. Stops at the first invalid
+/// configuration. Edges needing more than [`MAX_SUBSTEPS`] sub-steps are invalid. Joint limits
+/// are not checked: the limits are a box, so an edge between two configurations within them
+/// stays within them.
 pub fn edge_is_valid(
     a: &Joints,
     b: &Joints,
-    is_valid: &mut impl FnMut(&Joints) -> bool,
+    is_valid: &mut impl Validity,
     resolution: &EdgeResolution,
 ) -> bool {
-    is_valid(a) && edge_is_valid_from(a, b, is_valid, resolution)
+    let Some(clear_a) = is_valid.clearance(a) else { return false };
+    edge_is_valid_after(a, b, clear_a, is_valid, resolution)
 }
 
-/// [`edge_is_valid`] for an `a` already known to be valid: checks `k = 1..=n` only, `n` first.
+/// [`edge_is_valid`] for an `a` already known to be valid (its clearance unknown).
 fn edge_is_valid_from(
     a: &Joints,
     b: &Joints,
-    is_valid: &mut impl FnMut(&Joints) -> bool,
+    is_valid: &mut impl Validity,
+    resolution: &EdgeResolution,
+) -> bool {
+    edge_is_valid_after(a, b, 0.0, is_valid, resolution)
+}
+
+/// [`edge_is_valid`] for an `a` known to be valid with clearance `clear_a`.
+fn edge_is_valid_after(
+    a: &Joints,
+    b: &Joints,
+    clear_a: f32,
+    is_valid: &mut impl Validity,
     resolution: &EdgeResolution,
 ) -> bool {
     let n = resolution.substeps(a, b);
     if n > MAX_SUBSTEPS {
         return false;
     }
+    let per_step = resolution.sweep(a, b) / n as f32;
+    // Sub-steps vouched for on either side of one with clearance `c`.
+    // (Strictly less than `c` away: at `c` the robot may touch. The relative 1e-5 keeps an
+    // exact multiple out.)
+    let reach = |c: f32| {
+        if per_step > 0.0 { (c / per_step * (1.0 - 1e-5)).floor().min(n as f32) as usize } else { n }
+    };
     // The last sample is `b` itself rather than an interpolation that may round next to it.
-    if !is_valid(b) {
-        return false;
+    let Some(clear_b) = is_valid.clearance(b) else { return false };
+    let (lo, hi) = (1 + reach(clear_a), (n - 1).saturating_sub(reach(clear_b)));
+    // Sub-step ranges not yet vouched for, inclusive, widest first (breadth first).
+    let mut open: VecDeque<(usize, usize)> = VecDeque::new();
+    if lo <= hi {
+        open.push_back((lo, hi));
     }
-    // Every k in 1..n exactly once: the odd multiples of each power of two, largest first.
-    let mut stride = n.next_power_of_two();
-    while stride > 1 {
-        let half = stride / 2;
-        let mut k = half;
-        while k < n {
-            if !is_valid(&lerp(a, b, k as f32 / n as f32)) {
-                return false;
-            }
-            k += stride;
+    while let Some((lo, hi)) = open.pop_front() {
+        let k = lo + (hi - lo) / 2;
+        let Some(c) = is_valid.clearance(&lerp(a, b, k as f32 / n as f32)) else { return false };
+        let r = reach(c);
+        if k > lo + r {
+            open.push_back((lo, k - r - 1));
         }
-        stride = half;
+        if k + r < hi {
+            open.push_back((k + r + 1, hi));
+        }
     }
     true
 }
@@ -347,7 +404,7 @@ impl Tree {
         &mut self,
         target: &Joints,
         step: f32,
-        is_valid: &mut impl FnMut(&Joints) -> bool,
+        is_valid: &mut impl Validity,
         resolution: &EdgeResolution,
     ) -> Extension {
         let near_index = self.nearest(target);
@@ -370,7 +427,7 @@ impl Tree {
         &mut self,
         target: &Joints,
         step: f32,
-        is_valid: &mut impl FnMut(&Joints) -> bool,
+        is_valid: &mut impl Validity,
         resolution: &EdgeResolution,
     ) -> Extension {
         loop {
@@ -386,7 +443,7 @@ impl Tree {
 fn grow_trees(
     start: &Joints,
     goal: &Joints,
-    is_valid: &mut impl FnMut(&Joints) -> bool,
+    is_valid: &mut impl Validity,
     limits: &JointLimits,
     resolution: &EdgeResolution,
     params: &RrtParams,
@@ -442,7 +499,7 @@ fn sample_uniform(limits: &JointLimits, rng: &mut ChaCha8Rng) -> Joints {
 /// [`edge_is_valid`]. The path never gets longer and its ends never move.
 fn shortcut(
     path: &mut Vec<Joints>,
-    is_valid: &mut impl FnMut(&Joints) -> bool,
+    is_valid: &mut impl Validity,
     resolution: &EdgeResolution,
     attempts: usize,
     rng: &mut ChaCha8Rng,
@@ -696,7 +753,15 @@ mod tests {
     #[test]
     fn direct_edge_is_taken_when_free() {
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let path = rrt_connect(&START, &GOAL, |_| true, &PANDA, &RESOLUTION, &RrtParams::default(), &mut rng);
+        let path = rrt_connect(
+            &START,
+            &GOAL,
+            |_: &Joints| true,
+            &PANDA,
+            &RESOLUTION,
+            &RrtParams::default(),
+            &mut rng,
+        );
         let path = path.expect("free space");
         assert_eq!(path.waypoints, vec![START, GOAL]);
         assert_eq!(path.iterations, 0);
@@ -772,7 +837,7 @@ mod tests {
         assert!(edge_is_valid(&zero, &a, &mut record, &resolution));
         assert_eq!(checked.len(), 21);
         assert_eq!((checked[0], checked[1]), (zero, a), "both ends first");
-        assert!((checked[2][0] - 0.08).abs() < 1e-6, "then sub-step 16 of 20, the coarsest level");
+        assert!((checked[2][0] - 0.05).abs() < 1e-6, "then the midpoint");
         checked.sort_by(|p, q| p[0].total_cmp(&q[0]));
         assert!(checked.windows(2).all(|pair| (pair[1][0] - pair[0][0] - 0.005).abs() < 1e-6));
 
@@ -791,9 +856,9 @@ mod tests {
         b[0] = 0.5;
         let n = resolution.substeps(&a, &b);
         assert_eq!(n, 100);
-        // Invariant: valid exactly when no sample k = 0..=n lies in the blocked interval.
-        for (lo, hi) in [(0.7, 0.72), (0.0, 0.001), (0.999, 1.0), (0.333, 0.334), (0.5, 0.5), (2.0, 3.0)] {
+        let checks_for = |lo: f32, hi: f32| {
             let blocked = |q: &Joints| (lo..=hi).contains(&(q[0] / 0.5));
+            // Invariant: valid exactly when no sample k = 0..=n lies in the blocked interval.
             let expected = (0..=n).all(|k| !blocked(&lerp(&a, &b, k as f32 / n as f32)));
             let mut checks = 0;
             let mut valid = |q: &Joints| {
@@ -801,9 +866,47 @@ mod tests {
                 !blocked(q)
             };
             assert_eq!(edge_is_valid(&a, &b, &mut valid, &resolution), expected, "block {lo}..{hi}");
-            if lo == 0.7 {
-                // Walking from `a` would take 71 checks.
-                assert!(checks <= 16, "{checks} checks to find a block 3 samples wide");
+            checks
+        };
+        for (lo, hi) in [(0.7, 0.72), (0.0, 0.001), (0.999, 1.0), (0.333, 0.334), (0.5, 0.5), (2.0, 3.0)] {
+            checks_for(lo, hi);
+        }
+        // Blocks 3 samples wide anywhere inside: walking from `a` takes 51 checks on average.
+        let starts = 1..=96;
+        let total: usize =
+            starts.clone().map(|k| checks_for(k as f32 / 100.0 - 1e-4, (k + 2) as f32 / 100.0 + 1e-4)).sum();
+        let mean = total as f32 / starts.count() as f32;
+        assert!(mean < 25.0, "{mean} checks on average to find a block");
+    }
+
+    /// Blocks `q[0]` in `lo..=hi` and reports the true distance to it as clearance.
+    struct Slab {
+        lo: f32,
+        hi: f32,
+        checks: usize,
+    }
+
+    impl Validity for Slab {
+        fn clearance(&mut self, q: &Joints) -> Option<f32> {
+            self.checks += 1;
+            let x = q[0];
+            (!(self.lo..=self.hi).contains(&x)).then_some(if x < self.lo { self.lo - x } else { x - self.hi })
+        }
+    }
+
+    #[test]
+    fn clearance_vouches_for_sub_steps_without_changing_the_answer() {
+        let resolution = EdgeResolution { lever_arm: [1.0; DOF], max_displacement: 0.005 };
+        let (a, mut b) = ([0.0; DOF], [0.0; DOF]);
+        b[0] = 0.5;
+        let n = resolution.substeps(&a, &b);
+        for (lo, hi) in [(0.2, 0.201), (0.6, 0.7), (0.0525, 0.0526), (-0.2, -0.1), (0.49, 0.6)] {
+            let expected = (0..=n).all(|k| !(lo..=hi).contains(&lerp(&a, &b, k as f32 / n as f32)[0]));
+            let mut slab = Slab { lo, hi, checks: 0 };
+            assert_eq!(edge_is_valid(&a, &b, &mut slab, &resolution), expected, "slab {lo}..{hi}");
+            if expected {
+                // Clear by 0.1 m or more on both sides: a handful of checks, not 101.
+                assert!(slab.checks < 15, "{} checks for slab {lo}..{hi}", slab.checks);
             }
         }
     }
