@@ -5,7 +5,9 @@
 //! - `rrt/pile` (from 15 cm above the reorientation area to 3 cm above a pile object; table,
 //!   shelf and pile as obstacles, 2.5 mm clearance at 5 mm resolution) against
 //!   `rrt/table_only` (the same query with only the table and floor); `rrt/wall` is a query
-//!   that needs the trees (pick points either side of a 30 cm wall).
+//!   that needs the trees (pick points either side of a 30 cm wall). Each runs with the
+//!   checker's clearance (`RobotChecker::in_world`, as the episode planner does); the `_boolean`
+//!   variants run the same queries with a yes/no check at every sub-step, the baseline.
 //!
 //! Run: `cargo bench --bench robot` (single-threaded).
 
@@ -103,12 +105,26 @@ fn rrt(c: &mut Criterion) {
             b.iter(|| {
                 seed += 1;
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                let valid = |q: &Joints| checker.check(q, &world, None).is_ok();
+                let valid = checker.in_world(&world, None);
                 black_box(
                     rrt_connect(&start, &goal, valid, &panda::LIMITS, &resolution, &params, &mut rng).ok(),
                 )
             })
         });
+        if with_pile {
+            let mut seed = 0;
+            group.bench_function(format!("{name}_boolean"), |b| {
+                b.iter(|| {
+                    seed += 1;
+                    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                    let valid = |q: &Joints| checker.check(q, &world, None).is_ok();
+                    black_box(
+                        rrt_connect(&start, &goal, valid, &panda::LIMITS, &resolution, &params, &mut rng)
+                            .ok(),
+                    )
+                })
+            });
+        }
     }
     // A query that needs the trees: two pick points on either side of a 30 cm wall.
     let mut wall = CollisionWorld::new();
@@ -128,6 +144,15 @@ fn rrt(c: &mut Criterion) {
     let (a, b) = (solve(-0.15), solve(0.15));
     let mut seed = 0;
     group.bench_function("wall", |bench| {
+        bench.iter(|| {
+            seed += 1;
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let valid = checker.in_world(&wall, None);
+            black_box(rrt_connect(&a, &b, valid, &panda::LIMITS, &resolution, &params, &mut rng).ok())
+        })
+    });
+    let mut seed = 0;
+    group.bench_function("wall_boolean", |bench| {
         bench.iter(|| {
             seed += 1;
             let mut rng = ChaCha8Rng::seed_from_u64(seed);

@@ -4,9 +4,11 @@
 //!    perception lands), place grasps on the object model at the placement.
 //! 2. A direct pick-and-place is tried first: a pick grasp that, carried unchanged to the
 //!    placement, is approachable through the shelf's front and has motion plans for both.
-//! 3. Otherwise the planner's candidate reorientation poses are tried in order: a pick grasp
+//! 3. Otherwise the planner's candidate reorientation poses are tried in order (first checked
+//!    with IK alone, for the carry and the regrasp, where the planner asks for it): a pick grasp
 //!    whose release at the candidate has IK and motion plans; executed; the object settles; a
-//!    place grasp that serves both the settled pose and the placement is planned and executed.
+//!    place grasp that serves both the settled pose and the placement is planned (from a wider
+//!    draw of place grasps when the first gives no plan) and executed.
 //! 4. Outcome (reference facts, section 9): reorient success (placement still possible from the
 //!    settled pose), place success (released inside the target compartment), overall success
 //!    (AUC > 0.9 and label within 20 deg of the commanded facing).
@@ -35,6 +37,8 @@ use crate::motion::{Motion, Plan, PlanningTimes};
 use crate::planner::{PlanContext, Planner, StageTimes};
 use crate::scene_world::{PILE_BASE, attached, collision_world};
 
+/// Place grasps a regrasp draws when the first set gave it no plan.
+const REGRASP_PLACE_GRASPS: usize = 128;
 /// Rotations about the approach tried for a hold.
 const HOLD_YAWS: usize = 8;
 /// Smallest +y component of a shelf-placement approach (through the open front).
@@ -432,7 +436,19 @@ impl<'a> Episode<'a> {
         if let Err(f) = r? {
             return Ok(Err(f));
         }
-        self.regrasp_and_place(exec, places, out)
+        match self.regrasp_and_place(exec, places, out)? {
+            // No regrasp was planned (nothing moved): the object seldom settles at the candidate
+            // itself, so a wider choice of holds is worth its planning time.
+            Err(f @ (Failure::NoIk | Failure::NoPath | Failure::Collision)) if !out.reorient_success => {
+                let params = GraspParams::default().count(REGRASP_PLACE_GRASPS);
+                match place_grasps(self.model, &self.task.placement, &params, &mut self.rng) {
+                    Ok(more) => self.regrasp_and_place(exec, &more, out),
+                    // The same draw gave the first set, so this cannot fail otherwise.
+                    Err(_) => Ok(Err(f)),
+                }
+            }
+            r => Ok(r),
+        }
     }
 
     /// After a release on the table: regrasp the settled object with one of `places` (object

@@ -206,9 +206,10 @@ impl Ranker {
 }
 
 /// Mask logit thresholds the pose estimate tries in turn: the network's decision boundary, then
-/// stricter cores. A predicted mask that spills onto a neighbour leaves no pose hypothesis that
-/// explains it; its confident core usually belongs to the target alone.
-pub const MASK_THRESHOLDS: [f32; 3] = [0.0, 2.0, 4.0];
+/// stricter cores, then a looser mask. A predicted mask that spills onto a neighbour leaves no
+/// pose hypothesis that explains it; its confident core usually belongs to the target alone. A
+/// mask covering a sliver of the target is too little to fit; the looser one may not be.
+pub const MASK_THRESHOLDS: [f32; 4] = [0.0, 2.0, 4.0, -2.0];
 
 /// Perception followed by the target's pose estimate (the perception process).
 pub struct Sight {
@@ -286,11 +287,11 @@ pub fn estimate_target(
             mask_above(&perceived.mask_logits, threshold)
         };
         if pixels < MIN_MASK_PIXELS {
-            // Put back a mask taken above; a smaller core is not worth a fit.
+            // Put back a mask taken above; too small a mask is not worth a fit.
             if perceived.mask.is_empty() {
                 perceived.mask = mask;
             }
-            break;
+            continue;
         }
         tried.push(threshold.to_string());
         let result = estimator.estimate_with(&template, rgb, depth, &mask, camera);

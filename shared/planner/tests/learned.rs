@@ -246,12 +246,12 @@ fn a_mask_spilling_onto_its_neighbours_is_fitted_on_its_confident_core() {
     let error = (e.pose.translation - scene.objects[task.target_index].pose.translation).length();
     assert!(error < 0.01, "estimate {error} m from the truth (scene {})", scene.seed);
 
-    // No core large enough: the error names the thresholds tried, and the mask stays the one
-    // fitted.
+    // No core large enough: the error names the thresholds tried, and the mask is the one fitted
+    // last (at -2, the same pixels as at 0 here).
     let mut p = perceived_with_logits(&scene, spilled_logits(&scene, &frame, 1.5, 1.0));
     let before = p.mask.clone();
     let err = estimate_target(&estimator, model, &frame.rgb, &frame.depth, &frame.camera, &mut p)
         .expect_err("nothing to fit");
-    assert!(err.contains("thresholds 0)") && err.contains("converged"), "{err}");
-    assert_eq!((p.mask, p.mask_threshold), (before, 0.0));
+    assert!(err.contains("thresholds 0, -2)") && err.contains("converged"), "{err}");
+    assert_eq!((p.mask, p.mask_threshold), (before, MASK_THRESHOLDS[3]));
 }

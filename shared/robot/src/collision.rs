@@ -299,7 +299,9 @@ impl RobotChecker {
         let to_obstacles = |shape: &dyn parry3d::shape::Shape, pose: &Pose, clear: &mut f32| {
             let reach = shape.compute_aabb(pose).loosened(self.margin + *clear);
             for o in world.obstacles.iter().filter(|o| reach.intersects(&o.aabb)) {
-                *clear = clear.min(distance(shape, pose, o.shape.as_ref(), &o.pose) - self.margin);
+                // Distance and intersection queries may disagree by rounding at the margin: a
+                // pair the check passed but measured inside it vouches for nothing.
+                *clear = clear.min(distance(shape, pose, o.shape.as_ref(), &o.pose) - self.margin).max(0.0);
             }
         };
         // The base column (frame 0) never moves: its distance to obstacles stays what `check`
