@@ -12,6 +12,7 @@ use models::{Feasibility, FeasibilityInput, Manifest, SceneTask, ScoreModel, Tex
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use vision::CameraModel;
+use world::layout::REORIENT_AREA;
 use world::{Catalogue, ObjectClass, ObjectModel, Shelf};
 
 use crate::{MIN_MASK_PIXELS, Perceived, Perceiver, PlannerError, mask_above};
@@ -343,10 +344,13 @@ pub struct LearnedPlanner {
     pub last: Option<Proposal>,
 }
 
-/// A sampled pose made physical: its rotation and xy, resting on the table.
+/// A sampled pose made physical: its rotation, resting on the table at its xy moved into the
+/// reorientation area. The training candidates all lie in that area; a sample outside it may
+/// hang over the table's edge, and a released object there falls off.
 fn on_table(model: &ObjectModel, q: &[f32; 7]) -> Option<Pose> {
     let rotation = quat_from_xyzw([q[3], q[4], q[5], q[6]])?;
-    Some(resting_pose(model, [q[0], q[1]], rotation))
+    let [[x0, x1], [y0, y1]] = REORIENT_AREA;
+    Some(resting_pose(model, [q[0].clamp(x0, x1), q[1].clamp(y0, y1)], rotation))
 }
 
 impl LearnedPlanner {

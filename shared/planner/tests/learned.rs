@@ -155,6 +155,11 @@ fn samples_are_valid_poses_in_the_reorientation_area() {
         let Some(s) = planner.last.as_ref().and_then(|l| l.samples.as_ref()) else { continue };
         assert_eq!(s.poses.len(), 40);
         assert!(poses.len() <= 10);
+        // The poses proposed rest on the table inside the area, whatever the samples' xy.
+        for p in &poses {
+            let t = p.translation;
+            assert!((x0..=x1).contains(&t.x) && (y0..=y1).contains(&t.y), "proposed at {t:?}");
+        }
         for q in &s.poses {
             let norm = (q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6]).sqrt();
             assert!((norm - 1.0).abs() < 1e-4 && q[6] >= 0.0 && q.iter().all(|v| v.is_finite()), "{q:?}");
