@@ -271,9 +271,8 @@ impl RobotChecker {
     /// lower bound on that distance, at most `limit` (pairs farther apart are not measured).
     /// Obstacles must keep the margin, so they count with their distance less the margin; the
     /// fixed base column does not count against them. Two parts of the robot (the held object
-    /// among them) count with their distance. A held object
-    /// allowed to penetrate ([`RobotChecker::with_held_tolerance`]) gives 0: that test is not a
-    /// distance.
+    /// among them) count with their distance. A held object allowed to penetrate
+    /// ([`RobotChecker::with_held_tolerance`]) gives 0: that test is not a distance.
     pub fn clearance(
         &self,
         q: &Joints,
