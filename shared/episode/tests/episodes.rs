@@ -6,7 +6,7 @@ use world::pile::PileReport;
 use world::task::phrase;
 use world::{Catalogue, Face, Level, ObjectClass, PlacedObject, Reference, Scene, Shelf, Task};
 
-use episode::{Failure, RandomPlanner, SearchPlanner, run_episode};
+use episode::{Failure, GivenPlanner, RandomPlanner, SearchPlanner, run_episode};
 
 /// A scene with one sugar box at `pose` and a task to put it on the middle shelf facing front.
 fn one_box(cat: &Catalogue, pose: Pose) -> Scene {
@@ -105,4 +105,31 @@ fn a_scene_without_a_visible_target_has_no_task_to_run() {
     scene.tasks.clear();
     let err = run_episode(&cat, &scene, 0, &mut SearchPlanner, 0).unwrap_err();
     assert!(err.to_string().contains("scene 77 has 0 tasks"), "{err}");
+}
+
+#[test]
+fn a_prefiltering_planner_skips_an_unreachable_candidate_with_ik_alone() {
+    let cat = Catalogue::builtin();
+    let upright = Pose::from_translation(Vector::new(0.5, -0.3, TABLE_TOP_Z + 0.0875 + 0.001));
+    let scene = one_box(&cat, upright);
+    // Lying 1.6 m out along x: beyond the arm's reach.
+    let far = Pose::from_translation(Vector::new(1.6, -0.3, TABLE_TOP_Z + 0.0875 + 0.001));
+    let run = |prefilter: bool| {
+        let mut planner =
+            GivenPlanner { name: "given", poses: vec![far], budget: 1, stages: None, note: None, prefilter };
+        run_episode(&cat, &scene, 0, &mut planner, 0).unwrap()
+    };
+    let (checked, planned) = (run(true), run(false));
+    for out in [&checked, &planned] {
+        assert!(out.needs_reorientation && !out.success && out.candidates_tried == 1);
+        assert!(out.reorientation_pose.is_none(), "nothing was executed");
+    }
+    // The direct attempt costs both the same; the check then takes a few IK calls where
+    // planning tries every pick grasp at 8 rotations.
+    assert!(
+        checked.times.ik_calls < planned.times.ik_calls,
+        "{} IK calls with the check, {} without",
+        checked.times.ik_calls,
+        planned.times.ik_calls
+    );
 }
