@@ -266,8 +266,8 @@ impl Sight {
     }
 }
 
-/// The target's pile pose from `perceived`'s mask, or from its stricter cores
-/// ([`MASK_THRESHOLDS`]) while no pose hypothesis explains the mask. `perceived`'s mask,
+/// The target's pile pose from `perceived`'s mask logits, thresholded at each of
+/// [`MASK_THRESHOLDS`] in turn while no pose hypothesis explains the mask. `perceived`'s mask,
 /// pixel count and threshold become those of the mask fitted last, so grasps are sampled on the
 /// pixels the pose explains. The error names the thresholds tried.
 pub fn estimate_target(
@@ -282,16 +282,9 @@ pub fn estimate_target(
     let mut tried = Vec::new();
     let mut failure = None;
     for &threshold in &MASK_THRESHOLDS {
-        let (mask, pixels) = if threshold == perceived.mask_threshold {
-            (std::mem::take(&mut perceived.mask), perceived.mask_pixels)
-        } else {
-            mask_above(&perceived.mask_logits, threshold)
-        };
+        let (mask, pixels) = mask_above(&perceived.mask_logits, threshold);
+        // Too small a mask is not worth a fit.
         if pixels < MIN_MASK_PIXELS {
-            // Put back a mask taken above; too small a mask is not worth a fit.
-            if perceived.mask.is_empty() {
-                perceived.mask = mask;
-            }
             continue;
         }
         tried.push(threshold.to_string());

@@ -40,7 +40,7 @@ pub struct Perceived {
     /// The network's per-pixel mask logits (row-major, the camera's image).
     pub mask_logits: Vec<f32>,
     /// The logit above which a pixel is in `mask`: 0 (the network's decision boundary) unless
-    /// the pose estimate needed a stricter core ([`crate::Sight::see`]).
+    /// the pose estimate needed another threshold ([`crate::estimate_target`]).
     pub mask_threshold: f32,
     /// Phi, [301 x 64].
     pub phi: Vec<f32>,
