@@ -13,7 +13,9 @@
 
 mod perception;
 
-pub use perception::{MIN_CONFIDENCE, MIN_MASK_PIXELS, Perceived, Perceiver, mask_above, named_classes};
+pub use perception::{
+    MIN_CONFIDENCE, MIN_MASK_PIXELS, Perceived, Perceiver, RelativeReference, mask_above, named_classes,
+};
 
 /// Why perception or a planner could not run (not "no target": that is a result).
 #[derive(Debug, thiserror::Error)]

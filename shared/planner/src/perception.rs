@@ -81,9 +81,47 @@ pub fn named_classes(prompt: &str) -> Vec<ObjectClass> {
         .collect()
 }
 
+/// A relative reference in a prompt ("the heaviest object"), and the span it covers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RelativeReference {
+    /// "lightest" rather than "heaviest".
+    pub lightest: bool,
+    /// The words as written ("heaviest object").
+    pub phrase: String,
+    /// Byte range of `phrase` in the prompt.
+    span: std::ops::Range<usize>,
+}
+
+impl RelativeReference {
+    /// Nouns a reference may end in ("the heaviest object", "the lightest one").
+    const NOUNS: [&'static str; 4] = ["object", "one", "item", "thing"];
+
+    /// The first "heaviest" or "lightest" in `prompt`, with the noun after it if there is one.
+    pub fn in_prompt(prompt: &str) -> Option<Self> {
+        let lower = prompt.to_ascii_lowercase();
+        let (start, lightest) = [("heaviest", false), ("lightest", true)]
+            .into_iter()
+            .filter_map(|(word, lightest)| lower.find(word).map(|i| (i, lightest)))
+            .min()?;
+        let mut end = start + "heaviest".len();
+        let rest = &lower[end..];
+        let trimmed = rest.trim_start();
+        if let Some(noun) = Self::NOUNS.into_iter().find(|n| {
+            trimmed.starts_with(n) && !trimmed[n.len()..].starts_with(|c: char| c.is_ascii_alphanumeric())
+        }) {
+            end += rest.len() - trimmed.len() + noun.len();
+        }
+        Some(RelativeReference { lightest, phrase: prompt[start..end].to_string(), span: start..end })
+    }
+
+    /// `prompt` with the reference replaced by `class`'s spoken name ("the sugar box").
+    pub fn naming(&self, prompt: &str, class: ObjectClass) -> String {
+        format!("{}{}{}", &prompt[..self.span.start], class.spoken_name(), &prompt[self.span.end..])
+    }
+}
+
 fn has_relative_reference(prompt: &str) -> bool {
-    let t = prompt.to_ascii_lowercase();
-    t.contains("heaviest") || t.contains("lightest")
+    RelativeReference::in_prompt(prompt).is_some()
 }
 
 /// The pixels whose logit is above `threshold`, and their count.
@@ -189,6 +227,26 @@ mod tests {
         assert_eq!(named_classes("Reorient the sugar box to face right"), vec![ObjectClass::SugarBox]);
         assert!(named_classes("place the banana on the top shelf").is_empty());
         assert!(has_relative_reference("the HEAVIEST object"));
+    }
+
+    #[test]
+    fn a_relative_reference_is_replaced_by_a_name() {
+        let prompt = "Turn the Heaviest object to face left, then put it on the middle shelf";
+        let r = RelativeReference::in_prompt(prompt).unwrap();
+        assert!(!r.lightest);
+        assert_eq!(r.phrase, "Heaviest object");
+        assert_eq!(
+            r.naming(prompt, ObjectClass::SugarBox),
+            "Turn the sugar box to face left, then put it on the middle shelf"
+        );
+        let prompt = "put the lightest one on the top shelf";
+        let r = RelativeReference::in_prompt(prompt).unwrap();
+        assert!(r.lightest);
+        assert_eq!(r.naming(prompt, ObjectClass::PitcherBase), "put the pitcher on the top shelf");
+        // A word that only begins like a noun is not taken with it.
+        let prompt = "the lightest onesie";
+        assert_eq!(RelativeReference::in_prompt(prompt).unwrap().phrase, "lightest");
+        assert!(RelativeReference::in_prompt("the sugar box").is_none());
     }
 
     #[test]

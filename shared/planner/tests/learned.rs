@@ -260,3 +260,45 @@ fn a_mask_spilling_onto_its_neighbours_is_fitted_on_its_confident_core() {
     assert!(err.contains("thresholds 0, -2)") && err.contains("converged"), "{err}");
     assert_eq!((p.mask, p.mask_threshold), (before, MASK_THRESHOLDS[3]));
 }
+
+#[test]
+fn relative_references_are_resolved_by_naming_each_class_and_checking_its_pose() {
+    let catalogue = Catalogue::builtin();
+    let manifest = models::Manifest::load(&models_dir()).expect("manifest");
+    let mut sight = planner::Sight::open(&manifest, 1).expect("models");
+    let (mut tried, mut network_right, mut sight_right) = (0, 0, 0);
+    for seed in HELD_OUT..HELD_OUT + 12 {
+        let scene = Scene::generate(&catalogue, seed).expect("scene");
+        let frame = scene.camera_frame(&catalogue);
+        let shelf = Shelf::with_objects(&catalogue, &scene.shelf_objects);
+        for task in scene.tasks.iter().filter(|t| t.reference != Reference::Name) {
+            tried += 1;
+            let alone = sight
+                .perceiver
+                .perceive(&frame.rgb, &frame.depth, &frame.camera, &task.prompt, &shelf, &catalogue)
+                .expect("runs");
+            network_right += usize::from(alone.target == Some(task.target_class));
+            let seen = sight
+                .see(&frame.rgb, &frame.depth, &frame.camera, &task.prompt, &shelf, &catalogue)
+                .expect("runs");
+            // A chosen class always comes with the pose that confirmed it.
+            assert_eq!(seen.estimate.is_some(), seen.reason.is_none(), "{:?}", seen.reason);
+            if seen.estimate.is_some() {
+                sight_right += usize::from(seen.perceived.target == Some(task.target_class));
+            } else {
+                assert!(
+                    seen.reason.as_deref().is_some_and(|r| r.contains("matched none of")),
+                    "{:?}",
+                    seen.reason
+                );
+            }
+        }
+    }
+    eprintln!("relative references: by name {sight_right}, the network alone {network_right} of {tried}");
+    assert!(tried >= 8, "{tried} relative tasks");
+    assert!(
+        sight_right >= network_right,
+        "by name {sight_right}, the network alone {network_right} of {tried}"
+    );
+    assert!(sight_right * 4 >= tried * 3, "by name {sight_right} of {tried}");
+}
