@@ -15,10 +15,8 @@ use math::{Pose, Rotation, Vector};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use robot::panda;
+use world::shelf::HOLD_YAWS;
 use world::{Catalogue, Face, Level, ObjectClass, ObjectModel};
-
-/// The cup's rotations about its approach tried at a hold, as the episode does.
-const HOLD_YAWS: usize = 8;
 
 fn main() {
     let catalogue = Catalogue::builtin();

@@ -12,7 +12,7 @@ use math::Pose;
 use parry3d::shape::SharedShape;
 use robot::collision::panda_capsules;
 use robot::{Joints, Trajectory, panda};
-use world::layout::environment;
+use world::layout::{StaticPart, environment, table_and_floor};
 use world::sim::{AttachmentId, BodyId};
 use world::{Catalogue, PlacedObject, Scene, Simulation, WorldError};
 
@@ -169,6 +169,34 @@ impl Executor {
         self.sim_ms += start.elapsed().as_secs_f64() * 1e3;
         Ok(())
     }
+}
+
+/// Where pile object `target` released at `pose` comes to rest: its drop simulated alone for
+/// up to [`RELEASE_SETTLE_STEPS`], among the other objects of `pile` held fixed where they
+/// stand. A sampled reorientation pose is seldom a stable one (the median turn after a release
+/// was 33 deg), and the regrasp starts from where the object settles. Falls back to `pose` if
+/// the simulation cannot take it (a non-finite pose).
+pub fn predicted_rest(catalogue: &Catalogue, pile: &[PlacedObject], target: usize, pose: &Pose) -> Pose {
+    let mut sim = Simulation::new();
+    sim.add_static(&table_and_floor());
+    let others: Vec<StaticPart> = (pile.iter().enumerate())
+        .filter(|&(i, _)| i != target)
+        .flat_map(|(_, o)| {
+            catalogue.model(o.class).parts_at(o.pose).map(|(p, shape)| StaticPart {
+                name: "pile object",
+                shape: shape.clone(),
+                pose: p,
+                colour: [0, 0, 0],
+            })
+        })
+        .collect();
+    sim.add_static(&others);
+    let Some(o) = pile.get(target) else { return *pose };
+    let rest = sim.add_object(catalogue.model(o.class), *pose).and_then(|id| {
+        sim.step_until_asleep(RELEASE_SETTLE_STEPS);
+        sim.pose(id)
+    });
+    rest.unwrap_or(*pose)
 }
 
 /// Why execution stopped.

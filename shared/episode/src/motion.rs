@@ -31,11 +31,8 @@ pub const PRE_GRASP: f32 = 0.10;
 pub const LIFT: f32 = 0.20;
 /// Height above the reorientation pose the held object comes down from, m.
 pub const ABOVE_RELEASE: f32 = 0.10;
-/// Pre-place distance toward the robot (-y), m.
-pub const PRE_PLACE: f32 = 0.30;
-/// The held object is inserted and released this far above its placement, m, so that it does
-/// not scrape along the compartment floor on the way in (it then drops onto it).
-pub const INSERT_CLEARANCE: f32 = 0.01;
+// The shelf's approach lane: placements are chosen where the arm can use it.
+pub use world::shelf::{INSERT_CLEARANCE, PRE_PLACE};
 /// Cartesian step of a tool line, m.
 pub const LINE_STEP: f32 = 0.02;
 /// Largest joint change between consecutive line configurations; more means IK flipped branch.

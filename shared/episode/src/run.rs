@@ -28,9 +28,10 @@ use serde_json::{Value, json};
 use world::layout::over_table;
 use world::render::segment_of_pile_object;
 use world::seed::{Stream, rng_for};
+use world::shelf::HOLD_YAWS;
 use world::{Catalogue, ObjectModel, PlacedObject, Scene, Task, WorldError, pose_json};
 
-use crate::execute::{ExecError, Executor};
+use crate::execute::{ExecError, Executor, predicted_rest};
 use crate::failure::Failure;
 use crate::metrics::{AUC_SUCCESS, FACING_TOLERANCE_DEG, facing_error_deg, model_points, pose_auc};
 use crate::motion::{Motion, Plan, PlanningTimes};
@@ -39,8 +40,6 @@ use crate::scene_world::{PILE_BASE, attached, collision_world};
 
 /// Place grasps a regrasp draws when the first set gave it no plan.
 const REGRASP_PLACE_GRASPS: usize = 128;
-/// Rotations about the approach tried for a hold.
-const HOLD_YAWS: usize = 8;
 /// Smallest +y component of a shelf-placement approach (through the open front).
 const FRONT_APPROACH: f32 = std::f32::consts::FRAC_1_SQRT_2;
 
@@ -390,8 +389,8 @@ impl<'a> Episode<'a> {
     }
 
     /// IK-only check of a candidate: some pick grasp reaches the object in the pile and at the
-    /// candidate with the same hold, and some place grasp reaches it at the candidate and at the
-    /// placement.
+    /// candidate with the same hold, and some place grasp reaches it where it will come to rest
+    /// after the release ([`predicted_rest`]) and at the placement.
     fn feasible(
         &mut self,
         picks: &[Grasp],
@@ -419,8 +418,11 @@ impl<'a> Episode<'a> {
                 motion.ik_pose(&tip_from, &q_to, rng).is_ok_and(|q| motion.free_ok(&q, world, None))
             })
         };
-        reachable(&mut self.motion, &mut self.rng, picks, object, pose, false)
-            && reachable(&mut self.motion, &mut self.rng, places, pose, &placement, true)
+        if !reachable(&mut self.motion, &mut self.rng, picks, object, pose, false) {
+            return false;
+        }
+        let rest = predicted_rest(self.catalogue, &self.scene.objects, self.task.target_index, pose);
+        reachable(&mut self.motion, &mut self.rng, places, &rest, &placement, true)
     }
 
     fn execute_reorientation(

@@ -6,6 +6,7 @@ use world::pile::PileReport;
 use world::task::phrase;
 use world::{Catalogue, Face, Level, ObjectClass, PlacedObject, Reference, Scene, Shelf, Task};
 
+use episode::execute::predicted_rest;
 use episode::{Failure, GivenPlanner, RandomPlanner, SearchPlanner, run_episode};
 
 /// A scene with one sugar box at `pose` and a task to put it on the middle shelf facing front.
@@ -132,4 +133,23 @@ fn a_prefiltering_planner_skips_an_unreachable_candidate_with_ik_alone() {
         checked.times.ik_calls,
         planned.times.ik_calls
     );
+}
+
+#[test]
+fn a_pose_balanced_on_an_edge_is_foreseen_to_topple_and_a_flat_one_to_stay() {
+    let cat = Catalogue::builtin();
+    let model = cat.model(ObjectClass::SugarBox);
+    let scene = one_box(&cat, Pose::from_translation(Vector::new(0.5, 0.0, TABLE_TOP_Z + 0.0875 + 0.001)));
+    let resting = |rotation: Rotation| episode::candidates::resting_pose(model, [0.5, -0.4], rotation);
+    let turn = |a: &Pose, b: &Pose| a.rotation.angle_between(b.rotation).to_degrees();
+    // Lying on its back: stable.
+    let flat = resting(Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2));
+    let rest = predicted_rest(&cat, &scene.objects, 0, &flat);
+    assert!(turn(&flat, &rest) < 2.0, "turned {} deg", turn(&flat, &rest));
+    assert!((rest.translation - flat.translation).length() < 0.01);
+    // On an edge, 30 deg off lying flat: it falls over.
+    let edge = resting(Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2 + 0.52));
+    let rest = predicted_rest(&cat, &scene.objects, 0, &edge);
+    assert!(turn(&edge, &rest) > 20.0, "turned {} deg", turn(&edge, &rest));
+    assert!((rest.rotation * Vector::Y).z.abs() > 0.99, "it ends flat on a face: {rest:?}");
 }

@@ -8,7 +8,8 @@
 //! A placement puts the object upright (canonical frame) on a compartment floor, yawed so that
 //! its label faces the commanded direction (front 0, right +90 deg, left -90 deg, back 180 deg),
 //! at the first spot of a grid search that keeps [`CLEARANCE`] from the shelf and from every
-//! earlier placement. Placed copies stay as obstacles, as in ReorientBot.
+//! earlier placement and, for a task's target, that the arm can reach through the opening
+//! ([`Shelf::reachable`]). Placed copies stay as obstacles, as in ReorientBot.
 
 use std::fmt;
 use std::str::FromStr;
@@ -16,6 +17,9 @@ use std::str::FromStr;
 use math::{Pose, Rotation, Vector};
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::shape::SharedShape;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use robot::{CollisionWorld, IkSolver, RobotChecker, panda};
 use serde::{Deserialize, Serialize};
 
 use crate::catalogue::{Catalogue, ObjectClass, ObjectModel};
@@ -36,6 +40,14 @@ pub const PLATE_Z: [f32; 4] = [0.015, 0.325, 0.635, 0.935];
 pub const CLEARANCE: f32 = 0.01;
 /// Grid step of the placement search, m.
 pub const GRID_STEP: f32 = 0.01;
+/// Rotations of the cup about its approach tried at a hold (it is free at grasp time).
+pub const HOLD_YAWS: usize = 8;
+/// Pre-place distance toward the robot (-y): the held object enters the compartment along this
+/// lane, m.
+pub const PRE_PLACE: f32 = 0.30;
+/// The held object is inserted and released this far above its placement, m, so that it does
+/// not scrape along the compartment floor on the way in (it then drops onto it).
+pub const INSERT_CLEARANCE: f32 = 0.01;
 
 /// A compartment of the shelf.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -224,16 +236,44 @@ impl Shelf {
         self.placed.iter().map(|(o, _)| o)
     }
 
-    /// The first collision-free pose for `class` in `level` facing `face`, without placing it.
-    ///
-    /// Search order: from the robot's left (-x) to its right, and at each x from the back of the
-    /// compartment to the front, in [`GRID_STEP`] steps.
+    /// The first collision-free, [reachable](Shelf::reachable) pose for `class` in `level`
+    /// facing `face`, without placing it: where a task puts its target.
     pub fn find_placement(
         &self,
         catalogue: &Catalogue,
         class: ObjectClass,
         level: Level,
         face: Face,
+    ) -> Result<Pose, WorldError> {
+        self.first_spot(catalogue, class, level, face, true)
+    }
+
+    /// Stocks the shelf: `class` at the first collision-free pose in `level` facing `face`,
+    /// left there as an obstacle. What already stands on a shelf was put there by someone
+    /// else, so the arm's reach is not asked.
+    pub fn place(
+        &mut self,
+        catalogue: &Catalogue,
+        class: ObjectClass,
+        level: Level,
+        face: Face,
+    ) -> Result<Pose, WorldError> {
+        let pose = self.first_spot(catalogue, class, level, face, false)?;
+        self.add(catalogue, PlacedObject { class, pose });
+        Ok(pose)
+    }
+
+    /// The first collision-free pose (and, with `reachable_only`, reachable one).
+    ///
+    /// Search order: from the robot's left (-x) to its right, and at each x from the back of the
+    /// compartment to the front, in [`GRID_STEP`] steps.
+    fn first_spot(
+        &self,
+        catalogue: &Catalogue,
+        class: ObjectClass,
+        level: Level,
+        face: Face,
+        reachable_only: bool,
     ) -> Result<Pose, WorldError> {
         let model = catalogue.model(class);
         let rotation = Rotation::from_rotation_z(face.yaw());
@@ -252,7 +292,7 @@ impl Shelf {
             for iy in 0..steps(y_range) {
                 let p = Vector::new(x_range.0 + ix as f32 * GRID_STEP, y_range.1 - iy as f32 * GRID_STEP, z);
                 let pose = Pose::from_parts(p, rotation);
-                if self.is_free(model, pose) {
+                if self.is_free(model, pose) && (!reachable_only || self.reachable(model, pose)) {
                     return Ok(pose);
                 }
             }
@@ -260,17 +300,48 @@ impl Shelf {
         Err(WorldError::NoPlacement { class, level, face })
     }
 
-    /// Finds a placement and leaves the placed copy on the shelf as an obstacle.
-    pub fn place(
-        &mut self,
-        catalogue: &Catalogue,
-        class: ObjectClass,
-        level: Level,
-        face: Face,
-    ) -> Result<Pose, WorldError> {
-        let pose = self.find_placement(catalogue, class, level, face)?;
-        self.add(catalogue, PlacedObject { class, pose });
-        Ok(pose)
+    /// Whether the arm can put `model` down at `pose`: with the cup on the face toward the
+    /// robot (at its centre or at one of the 8 points a quarter of its width and height off
+    /// centre), approaching along +y as every place grasp that enters front-first roughly does,
+    /// and at one of [`HOLD_YAWS`] rotations about the approach, the release
+    /// [`INSERT_CLEARANCE`] above the spot is clear of the table, the shelf and everything on
+    /// it, and the pre-place pose [`PRE_PLACE`] in front of it has an IK solution too. The far
+    /// corners of a compartment fail this (the bottom one's whole right half does: `cargo run
+    /// --release -p episode --example shelf_reach` maps it), and a placement there would make
+    /// the task impossible whatever the planner. IK restarts draw from a fixed seed (0), so the
+    /// answer is a function of the arguments.
+    pub fn reachable(&self, model: &ObjectModel, pose: Pose) -> bool {
+        let aabb = model.world_aabb(pose);
+        let (centre, half) = (aabb.center(), aabb.half_extents());
+        let mut obstacles = CollisionWorld::new();
+        let fixed = crate::layout::table_and_floor().into_iter().chain(self.plates.iter().cloned());
+        for part in fixed {
+            obstacles.add(0, part.pose, part.shape);
+        }
+        for (i, (_, parts)) in self.placed.iter().enumerate() {
+            for (p, shape) in parts {
+                obstacles.add(1 + i as u32, *p, shape.clone());
+            }
+        }
+        let ik = IkSolver::default().restarts(4);
+        let checker = RobotChecker::new();
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let toward_shelf = Rotation::from_rotation_arc(Vector::Z, Vector::Y);
+        let offsets = [0.0, -0.5, 0.5];
+        offsets.iter().flat_map(|&u| offsets.iter().map(move |&v| (u, v))).any(|(u, v)| {
+            let release =
+                Vector::new(centre.x + u * half.x, aabb.mins.y, centre.z + v * half.z + INSERT_CLEARANCE);
+            (0..HOLD_YAWS).any(|k| {
+                let yaw = Rotation::from_rotation_z(k as f32 * std::f32::consts::TAU / HOLD_YAWS as f32);
+                let tip = Pose::from_parts(release, toward_shelf * yaw);
+                let Ok(q) = ik.solve_pose(&tip, &panda::HOME, &mut rng) else { return false };
+                if checker.check(&q, &obstacles, None).is_err() {
+                    return false;
+                }
+                let pre = Pose::from_parts(release - Vector::Y * PRE_PLACE, tip.rotation);
+                ik.solve_pose(&pre, &q, &mut rng).is_ok()
+            })
+        })
     }
 
     /// Whether `model` at `pose` is clear of the shelf's plates (it may rest 1 mm above a floor)

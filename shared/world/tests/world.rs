@@ -314,6 +314,37 @@ mod placement {
     }
 
     #[test]
+    fn placements_are_where_the_arm_reaches_and_the_far_corners_are_not() {
+        let cat = Catalogue::builtin();
+        let shelf = Shelf::empty();
+        let model = cat.model(ObjectClass::SugarBox);
+        let at = |level: Level, x: f32, y: f32| {
+            Pose::from_parts(
+                Vector::new(x, y, level.floor_z() + model.rest_height() + 0.001),
+                Rotation::IDENTITY,
+            )
+        };
+        // Free, but the arm cannot insert there: the back-left corners of the middle and top
+        // compartments, with the box turned to face left.
+        let left = Rotation::from_rotation_z(Face::Left.yaw());
+        for level in [Level::Middle, Level::Top] {
+            let corner =
+                Pose::from_parts(Vector::new(-0.271, 0.771, at(level, 0.0, 0.0).translation.z), left);
+            assert!(shelf.is_free(model, corner), "{level}");
+            assert!(!shelf.reachable(model, corner), "{level}");
+            let pose = shelf.find_placement(&cat, ObjectClass::SugarBox, level, Face::Left).unwrap();
+            assert!((pose.translation - corner.translation).length() > 0.05, "{level}: {pose:?}");
+        }
+        // The search skips such spots.
+        for level in Level::ALL {
+            for face in Face::ALL {
+                let pose = shelf.find_placement(&cat, ObjectClass::SugarBox, level, face).unwrap();
+                assert!(shelf.reachable(model, pose), "{level} {face}: {pose:?}");
+            }
+        }
+    }
+
+    #[test]
     fn a_full_compartment_says_so() {
         let cat = Catalogue::builtin();
         let mut shelf = Shelf::empty();
