@@ -19,7 +19,7 @@ use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::shape::SharedShape;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use robot::{CollisionWorld, IkSolver, RobotChecker, panda};
+use robot::{Attached, CollisionWorld, IkSolver, RobotChecker, panda};
 use serde::{Deserialize, Serialize};
 
 use crate::catalogue::{Catalogue, ObjectClass, ObjectModel};
@@ -305,7 +305,7 @@ impl Shelf {
     /// centre), approaching along +y as every place grasp that enters front-first roughly does,
     /// and at one of [`HOLD_YAWS`] rotations about the approach, the release
     /// [`INSERT_CLEARANCE`] above the spot is clear of the table, the shelf and everything on
-    /// it, and the pre-place pose [`PRE_PLACE`] in front of it has an IK solution too. The far
+    /// it, the held object included (allowed 1 cm into its support, as the executor allows), and the pre-place pose [`PRE_PLACE`] in front of it has an IK solution too. The far
     /// corners of a compartment fail this (the bottom one's whole right half does: `cargo run
     /// --release -p episode --example shelf_reach` maps it), and a placement there would make
     /// the task impossible whatever the planner. IK restarts draw from a fixed seed (0), so the
@@ -324,7 +324,8 @@ impl Shelf {
             }
         }
         let ik = IkSolver::default().restarts(4);
-        let checker = RobotChecker::new();
+        // As the executor checks a hold: the object may rest 1 cm into its support.
+        let checker = RobotChecker::new().with_held_tolerance(0.01);
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let toward_shelf = Rotation::from_rotation_arc(Vector::Z, Vector::Y);
         let offsets = [0.0, -0.5, 0.5];
@@ -335,7 +336,11 @@ impl Shelf {
                 let yaw = Rotation::from_rotation_z(k as f32 * std::f32::consts::TAU / HOLD_YAWS as f32);
                 let tip = Pose::from_parts(release, toward_shelf * yaw);
                 let Ok(q) = ik.solve_pose(&tip, &panda::HOME, &mut rng) else { return false };
-                if checker.check(&q, &obstacles, None).is_err() {
+                let to_object = tip.inv_mul(&pose);
+                let held = Attached {
+                    parts: model.parts.iter().map(|p| (to_object * p.pose, p.shape.clone())).collect(),
+                };
+                if checker.check(&q, &obstacles, Some(&held)).is_err() {
                     return false;
                 }
                 let pre = Pose::from_parts(release - Vector::Y * PRE_PLACE, tip.rotation);

@@ -1,0 +1,80 @@
+//! How `MIN_RELATIVE_IOU` was checked: on validation scenes (seeds 20000 up, never evaluated
+//! on), every relative-reference task's target chosen by name with each of a few IoU
+//! thresholds, against the network's own answer.
+//!
+//! `cargo run --release -p planner --example relative_threshold [SCENES]` (default 40).
+
+use planner::{Perceiver, RelativeReference, SAME_OBJECT_OVERLAP, estimate_target, mask_overlap};
+use world::{Catalogue, ObjectClass, Reference, Scene, Shelf};
+
+const THRESHOLDS: [f32; 6] = [0.0, 0.2, 0.3, 0.35, 0.4, 0.5];
+
+fn main() -> anyhow::Result<()> {
+    let scenes: u64 = std::env::args().nth(1).map(|s| s.parse()).transpose()?.unwrap_or(40);
+    let catalogue = Catalogue::builtin();
+    let manifest = models::Manifest::load(&models::env_models_dir())?;
+    let mut perceiver =
+        Perceiver::new(models::TextEncoder::open(&manifest, 2)?, models::SceneTask::open(&manifest, 2)?);
+    let estimator = pose::Estimator::new();
+    let (mut tasks, mut network) = (0, 0);
+    let mut right = [0usize; THRESHOLDS.len()];
+    for seed in 20_000..20_000 + scenes {
+        let scene = Scene::generate(&catalogue, seed)?;
+        let frame = scene.camera_frame(&catalogue);
+        let shelf = Shelf::with_objects(&catalogue, &scene.shelf_objects);
+        for task in scene.tasks.iter().filter(|t| t.reference != Reference::Name) {
+            let Some(relative) = RelativeReference::in_prompt(&task.prompt) else { continue };
+            tasks += 1;
+            let own = perceiver.perceive(
+                &frame.rgb,
+                &frame.depth,
+                &frame.camera,
+                &task.prompt,
+                &shelf,
+                &catalogue,
+            )?;
+            network += usize::from(own.target == Some(task.target_class));
+            let mut classes = ObjectClass::TARGETS;
+            classes.sort_by(|a, b| b.mass().total_cmp(&a.mass()));
+            if relative.lightest {
+                classes.reverse();
+            }
+            // (class, mask, IoU, fit) of every class the network finds and a pose explains.
+            let mut found = Vec::new();
+            for class in classes {
+                let named = relative.naming(&task.prompt, class);
+                let mut p = perceiver.perceive(
+                    &frame.rgb,
+                    &frame.depth,
+                    &frame.camera,
+                    &named,
+                    &shelf,
+                    &catalogue,
+                )?;
+                if p.target != Some(class) {
+                    continue;
+                }
+                let model = catalogue.model(class);
+                if let Ok(e) =
+                    estimate_target(&estimator, model, &frame.rgb, &frame.depth, &frame.camera, &mut p)
+                {
+                    found.push((class, p.mask, e.mask_iou, e.mask_iou * e.inlier_fraction));
+                }
+            }
+            for (k, &threshold) in THRESHOLDS.iter().enumerate() {
+                let kept: Vec<_> = found.iter().filter(|f| f.2 >= threshold).collect();
+                let chosen = kept.iter().find(|a| {
+                    !kept.iter().any(|b| mask_overlap(&a.1, &b.1) > SAME_OBJECT_OVERLAP && b.3 > a.3)
+                });
+                right[k] += usize::from(chosen.is_some_and(|c| c.0 == task.target_class));
+            }
+        }
+    }
+    println!("{tasks} relative-reference tasks in validation scenes 20000..{}", 20_000 + scenes);
+    println!("| chosen by | right |\n|---|---|");
+    println!("| the network alone | {network} |");
+    for (t, r) in THRESHOLDS.iter().zip(right) {
+        println!("| name, IoU >= {t} | {r} |");
+    }
+    Ok(())
+}
