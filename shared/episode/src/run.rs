@@ -406,7 +406,8 @@ impl<'a> Episode<'a> {
                          from: &Pose,
                          to: &Pose,
                          front: bool| {
-            grasps.iter().take(8).any(|g| {
+            // Every grasp of the set: the first 8 alone rejected candidates only a later one serves.
+            grasps.iter().any(|g| {
                 let at_to = g.transformed(to);
                 if front && at_to.approach().y < FRONT_APPROACH {
                     return false;
