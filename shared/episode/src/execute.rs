@@ -175,8 +175,9 @@ impl Executor {
 /// up to [`RELEASE_SETTLE_STEPS`], among the other objects of `pile` held fixed where they
 /// stand. A sampled reorientation pose is seldom a stable one (the median turn after a release
 /// was 33 deg), and the regrasp starts from where the object settles. Falls back to `pose` if
-/// the simulation cannot take it (a non-finite pose).
+/// `target` is not in `pile` or the simulation cannot take it (a non-finite pose).
 pub fn predicted_rest(catalogue: &Catalogue, pile: &[PlacedObject], target: usize, pose: &Pose) -> Pose {
+    let Some(held) = pile.get(target) else { return *pose };
     let mut sim = Simulation::new();
     sim.add_static(&table_and_floor());
     let others: Vec<StaticPart> = (pile.iter().enumerate())
@@ -191,8 +192,7 @@ pub fn predicted_rest(catalogue: &Catalogue, pile: &[PlacedObject], target: usiz
         })
         .collect();
     sim.add_static(&others);
-    let Some(o) = pile.get(target) else { return *pose };
-    let rest = sim.add_object(catalogue.model(o.class), *pose).and_then(|id| {
+    let rest = sim.add_object(catalogue.model(held.class), *pose).and_then(|id| {
         sim.step_until_asleep(RELEASE_SETTLE_STEPS);
         sim.pose(id)
     });

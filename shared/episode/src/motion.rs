@@ -17,7 +17,8 @@ use math::{Pose, Vector};
 use rand_chacha::ChaCha8Rng;
 use robot::rrt::edge_is_valid;
 use robot::{
-    Attached, CollisionWorld, EdgeResolution, IkSolver, Joints, RobotChecker, RrtParams, SuctionTarget, panda,
+    Attached, CollisionWorld, EdgeResolution, HELD_CONTACT_TOLERANCE, IkSolver, Joints, RobotChecker,
+    RrtParams, SuctionTarget, panda,
 };
 use serde::Serialize;
 use world::ObjectModel;
@@ -94,7 +95,7 @@ impl Motion {
         Self {
             ik: IkSolver::default().restarts(4),
             free_checker: RobotChecker::new().with_margin(0.0025),
-            contact_checker: RobotChecker::new().with_held_tolerance(0.01),
+            contact_checker: RobotChecker::new().with_held_tolerance(HELD_CONTACT_TOLERANCE),
             resolution: panda::edge_resolution(0.005),
             rrt: RrtParams::default().max_iterations(3000),
             times: PlanningTimes::default(),

@@ -39,6 +39,5 @@ pub fn collision_world(
 /// The object held with the tip at `tip` while the object is at `object`: its parts relative
 /// to the tip frame.
 pub fn attached(model: &ObjectModel, object: &Pose, tip: &Pose) -> Attached {
-    let rel = tip.inv_mul(object);
-    Attached { parts: model.parts.iter().map(|p| (rel * p.pose, p.shape.clone())).collect() }
+    model.held_at(object, tip)
 }

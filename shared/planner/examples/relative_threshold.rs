@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release -p planner --example relative_threshold [SCENES]` (default 40).
 
-use planner::{Perceiver, RelativeReference, SAME_OBJECT_OVERLAP, estimate_target, mask_overlap};
+use planner::{Claim, Perceiver, RelativeReference, estimate_target, first_owner};
 use world::{Catalogue, ObjectClass, Reference, Scene, Shelf};
 
 const THRESHOLDS: [f32; 6] = [0.0, 0.2, 0.3, 0.35, 0.4, 0.5];
@@ -39,8 +39,8 @@ fn main() -> anyhow::Result<()> {
             if relative.lightest {
                 classes.reverse();
             }
-            // (class, mask, IoU, fit) of every class the network finds and a pose explains.
-            let mut found = Vec::new();
+            // Every class the network finds by name and a pose explains, in the order asked.
+            let mut found: Vec<(ObjectClass, Vec<bool>, f32, f32)> = Vec::new();
             for class in classes {
                 let named = relative.naming(&task.prompt, class);
                 let mut p = perceiver.perceive(
@@ -61,12 +61,11 @@ fn main() -> anyhow::Result<()> {
                     found.push((class, p.mask, e.mask_iou, e.mask_iou * e.inlier_fraction));
                 }
             }
+            let claims: Vec<Claim<'_>> =
+                found.iter().map(|(_, mask, iou, fit)| Claim { mask, iou: *iou, fit: *fit }).collect();
             for (k, &threshold) in THRESHOLDS.iter().enumerate() {
-                let kept: Vec<_> = found.iter().filter(|f| f.2 >= threshold).collect();
-                let chosen = kept.iter().find(|a| {
-                    !kept.iter().any(|b| mask_overlap(&a.1, &b.1) > SAME_OBJECT_OVERLAP && b.3 > a.3)
-                });
-                right[k] += usize::from(chosen.is_some_and(|c| c.0 == task.target_class));
+                let chosen = first_owner(&claims, threshold).map(|i| found[i].0);
+                right[k] += usize::from(chosen == Some(task.target_class));
             }
         }
     }

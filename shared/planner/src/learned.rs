@@ -222,6 +222,39 @@ pub const MIN_RELATIVE_IOU: f32 = 0.35;
 /// Two masks whose intersection covers more than this share of the smaller one are one object.
 pub const SAME_OBJECT_OVERLAP: f32 = 0.5;
 
+/// What a relative reference's candidate class looked like: the mask the network drew for it
+/// by name and how well the class's estimated pose explains that mask.
+#[derive(Clone, Copy, Debug)]
+pub struct Claim<'a> {
+    pub mask: &'a [bool],
+    /// IoU of the rendered estimate and the mask.
+    pub iou: f32,
+    /// IoU x the share of observed points on the model's surface.
+    pub fit: f32,
+}
+
+impl<'a> Claim<'a> {
+    /// The claim of what `seen` saw; without a pose estimate it claims nothing (IoU 0).
+    pub fn of(seen: &'a Seen) -> Self {
+        let (iou, fit) =
+            seen.estimate.as_ref().map_or((0.0, 0.0), |e| (e.mask_iou, e.mask_iou * e.inlier_fraction));
+        Claim { mask: &seen.perceived.mask, iou, fit }
+    }
+}
+
+/// The first of `claims` (in the order asked: heaviest first for "the heaviest") whose IoU is
+/// at least `min_iou` and that no other such claim on the same object (masks overlapping by
+/// more than [`SAME_OBJECT_OVERLAP`]) fits better.
+pub fn first_owner(claims: &[Claim<'_>], min_iou: f32) -> Option<usize> {
+    let kept = |c: &Claim<'_>| c.iou >= min_iou;
+    claims.iter().position(|a| {
+        kept(a)
+            && !claims
+                .iter()
+                .any(|b| kept(b) && b.fit > a.fit && mask_overlap(a.mask, b.mask) > SAME_OBJECT_OVERLAP)
+    })
+}
+
 /// Intersection of two masks over the smaller one's pixels (0 when either is empty).
 pub fn mask_overlap(a: &[bool], b: &[bool]) -> f32 {
     let both = a.iter().zip(b).filter(|&(&x, &y)| x && y).count();
@@ -292,7 +325,8 @@ impl Sight {
         if relative.lightest {
             classes.reverse();
         }
-        let mut confirmed: Vec<(ObjectClass, Seen)> = Vec::new();
+        // Classes found by name whose pose estimate succeeded, in the order asked.
+        let mut estimated: Vec<Seen> = Vec::new();
         let mut rejected = Vec::new();
         let mut last = None;
         for class in classes {
@@ -305,10 +339,15 @@ impl Sight {
             }
             let seen = self.estimate(perceived, rgb, depth, camera, catalogue)?;
             match &seen.estimate {
-                Some(e) if e.mask_iou >= MIN_RELATIVE_IOU => confirmed.push((class, seen)),
                 Some(e) => {
-                    rejected.push(format!("{}: pose explains {:.2} of the mask", class.ycb_id(), e.mask_iou));
-                    last = Some(seen.perceived);
+                    if e.mask_iou < MIN_RELATIVE_IOU {
+                        rejected.push(format!(
+                            "{}: pose explains {:.2} of the mask",
+                            class.ycb_id(),
+                            e.mask_iou
+                        ));
+                    }
+                    estimated.push(seen);
                 }
                 None => {
                     rejected.push(format!("{}: no pose", class.ycb_id()));
@@ -316,25 +355,17 @@ impl Sight {
                 }
             }
         }
-        let fit = |seen: &Seen| seen.estimate.as_ref().map_or(0.0, |e| e.mask_iou * e.inlier_fraction);
-        let owner = (0..confirmed.len()).find(|&i| {
-            let (class, seen) = &confirmed[i];
-            let better = confirmed.iter().find(|(_, other)| {
-                mask_overlap(&seen.perceived.mask, &other.perceived.mask) > SAME_OBJECT_OVERLAP
-                    && fit(other) > fit(seen)
-            });
-            if let Some((other, _)) = better {
-                rejected.push(format!("{}: the object is a {}", class.ycb_id(), other.ycb_id()));
-            }
-            better.is_none()
-        });
+        let owner = {
+            let claims: Vec<Claim<'_>> = estimated.iter().map(Claim::of).collect();
+            first_owner(&claims, MIN_RELATIVE_IOU)
+        };
         if let Some(i) = owner {
-            return Ok(confirmed.swap_remove(i).1);
+            return Ok(estimated.swap_remove(i));
         }
         let reason = format!("no target: {:?} matched none of {}", relative.phrase, rejected.join(", "));
-        match last {
+        match estimated.pop().map(|seen| seen.perceived).or(last) {
             Some(perceived) => Ok(Seen { perceived, estimate: None, reason: Some(reason) }),
-            // Every class was either confirmed or left `last`; none confirmed, so it is set.
+            // TARGETS is not empty, so some class was tried and left its perception here.
             None => Err(PlannerError::Input(reason)),
         }
     }
@@ -587,5 +618,26 @@ impl Planner for LearnedPlanner {
 
     fn note(&self) -> Option<String> {
         self.note.clone()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_first_claim_wins_unless_a_better_fit_claims_its_object() {
+        let (left, right): (&[bool], &[bool]) = (&[true, true, false, false], &[false, false, true, true]);
+        let claim = |mask, iou, fit| Claim { mask, iou, fit };
+        // A look-alike asked first, on the object a later class fits better: the later one.
+        assert_eq!(
+            first_owner(&[claim(left, 0.8, 0.6), claim(right, 0.9, 0.9), claim(left, 0.9, 0.8)], 0.35),
+            Some(1)
+        );
+        // Below the IoU threshold a claim neither wins nor takes an object from another.
+        assert_eq!(first_owner(&[claim(left, 0.3, 0.3), claim(left, 0.6, 0.2)], 0.35), Some(1));
+        assert_eq!(first_owner(&[claim(left, 0.3, 0.3)], 0.35), None);
+        // Different objects: the order asked decides.
+        assert_eq!(first_owner(&[claim(left, 0.5, 0.4), claim(right, 0.9, 0.9)], 0.35), Some(0));
     }
 }

@@ -29,6 +29,7 @@ pub enum PlannerError {
 mod learned;
 
 pub use learned::{
-    Kind, LearnedPlanner, MASK_THRESHOLDS, MIN_RELATIVE_IOU, Prepared, Proposal, REORIENTBOT_BUDGET,
-    RankInput, Ranked, Ranker, SAME_OBJECT_OVERLAP, Seen, Sight, estimate_target, grasps_for, mask_overlap,
+    Claim, Kind, LearnedPlanner, MASK_THRESHOLDS, MIN_RELATIVE_IOU, Prepared, Proposal, REORIENTBOT_BUDGET,
+    RankInput, Ranked, Ranker, SAME_OBJECT_OVERLAP, Seen, Sight, estimate_target, first_owner, grasps_for,
+    mask_overlap,
 };

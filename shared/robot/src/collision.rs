@@ -21,6 +21,9 @@ use crate::rrt::{DOF, Joints, Validity};
 
 /// Links closer than this along the chain are not checked against each other.
 pub const SELF_GAP: usize = 4;
+/// How far a held object may press into its support where contact is expected (it reaches or
+/// leaves a resting contact), m: ReorientBot's margin.
+pub const HELD_CONTACT_TOLERANCE: f32 = 0.01;
 
 /// A capsule fixed in frame `link`.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -25,7 +25,7 @@ pub mod ik;
 pub mod panda;
 pub mod rrt;
 
-pub use collision::{Attached, CheckerIn, CollisionWorld, Contact, RobotChecker};
+pub use collision::{Attached, CheckerIn, CollisionWorld, Contact, HELD_CONTACT_TOLERANCE, RobotChecker};
 pub use ik::{IkError, IkSolver, SuctionTarget};
 pub use rrt::{
     DOF, EdgeResolution, JointLimits, JointPath, Joints, RrtError, RrtParams, Trajectory, Validity,

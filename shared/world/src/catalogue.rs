@@ -256,6 +256,13 @@ impl ObjectModel {
         self.parts.iter().map(move |p| (pose * p.pose, &p.shape))
     }
 
+    /// The object held with the tip frame at `tip` while it is at `object`: its parts in the
+    /// tip frame, as the robot's collision checker takes a held object.
+    pub fn held_at(&self, object: &Pose, tip: &Pose) -> robot::Attached {
+        let to_object = tip.inv_mul(object);
+        robot::Attached { parts: self.parts.iter().map(|p| (to_object * p.pose, p.shape.clone())).collect() }
+    }
+
     /// Tight world bounding box with the object at `pose` (the union of the parts' boxes).
     pub fn world_aabb(&self, pose: Pose) -> Aabb {
         let mut aabb = Aabb::new_invalid();

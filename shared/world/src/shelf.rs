@@ -19,7 +19,7 @@ use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::shape::SharedShape;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use robot::{Attached, CollisionWorld, IkSolver, RobotChecker, panda};
+use robot::{CollisionWorld, HELD_CONTACT_TOLERANCE, IkSolver, RobotChecker, panda};
 use serde::{Deserialize, Serialize};
 
 use crate::catalogue::{Catalogue, ObjectClass, ObjectModel};
@@ -288,11 +288,13 @@ impl Shelf {
         let x_range = (interior.mins.x + margin_lo.x + CLEARANCE, interior.maxs.x - margin_hi.x - CLEARANCE);
         let y_range = (interior.mins.y + margin_lo.y + CLEARANCE, interior.maxs.y - margin_hi.y - CLEARANCE);
         let steps = |(lo, hi): (f32, f32)| if hi < lo { 0 } else { ((hi - lo) / GRID_STEP) as usize + 1 };
+        let obstacles = reachable_only.then(|| self.obstacles());
         for ix in 0..steps(x_range) {
             for iy in 0..steps(y_range) {
                 let p = Vector::new(x_range.0 + ix as f32 * GRID_STEP, y_range.1 - iy as f32 * GRID_STEP, z);
                 let pose = Pose::from_parts(p, rotation);
-                if self.is_free(model, pose) && (!reachable_only || self.reachable(model, pose)) {
+                let reachable = || obstacles.as_ref().is_none_or(|o| self.reachable_among(o, model, pose));
+                if self.is_free(model, pose) && reachable() {
                     return Ok(pose);
                 }
             }
@@ -305,14 +307,17 @@ impl Shelf {
     /// centre), approaching along +y as every place grasp that enters front-first roughly does,
     /// and at one of [`HOLD_YAWS`] rotations about the approach, the release
     /// [`INSERT_CLEARANCE`] above the spot is clear of the table, the shelf and everything on
-    /// it, the held object included (allowed 1 cm into its support, as the executor allows), and the pre-place pose [`PRE_PLACE`] in front of it has an IK solution too. The far
-    /// corners of a compartment fail this (the bottom one's whole right half does: `cargo run
-    /// --release -p episode --example shelf_reach` maps it), and a placement there would make
-    /// the task impossible whatever the planner. IK restarts draw from a fixed seed (0), so the
-    /// answer is a function of the arguments.
+    /// it, the held object included (as the executor checks a hold), and the pre-place pose
+    /// [`PRE_PLACE`] in front of it has an IK solution too. The far corners of a compartment
+    /// fail this (`cargo run --release -p episode --example shelf_reach` maps where the arm
+    /// places), and a placement there would make the task impossible whatever the planner. IK
+    /// restarts draw from a fixed seed (0), so the answer is a function of the arguments.
     pub fn reachable(&self, model: &ObjectModel, pose: Pose) -> bool {
-        let aabb = model.world_aabb(pose);
-        let (centre, half) = (aabb.center(), aabb.half_extents());
+        self.reachable_among(&self.obstacles(), model, pose)
+    }
+
+    /// Table, floor, plates and everything placed, as the arm's obstacles.
+    fn obstacles(&self) -> CollisionWorld {
         let mut obstacles = CollisionWorld::new();
         let fixed = crate::layout::table_and_floor().into_iter().chain(self.plates.iter().cloned());
         for part in fixed {
@@ -323,9 +328,15 @@ impl Shelf {
                 obstacles.add(1 + i as u32, *p, shape.clone());
             }
         }
+        obstacles
+    }
+
+    /// [`Shelf::reachable`] with the shelf's [obstacles](Shelf::obstacles) built once.
+    fn reachable_among(&self, obstacles: &CollisionWorld, model: &ObjectModel, pose: Pose) -> bool {
+        let aabb = model.world_aabb(pose);
+        let (centre, half) = (aabb.center(), aabb.half_extents());
         let ik = IkSolver::default().restarts(4);
-        // As the executor checks a hold: the object may rest 1 cm into its support.
-        let checker = RobotChecker::new().with_held_tolerance(0.01);
+        let checker = RobotChecker::new().with_held_tolerance(HELD_CONTACT_TOLERANCE);
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let toward_shelf = Rotation::from_rotation_arc(Vector::Z, Vector::Y);
         let offsets = [0.0, -0.5, 0.5];
@@ -336,11 +347,7 @@ impl Shelf {
                 let yaw = Rotation::from_rotation_z(k as f32 * std::f32::consts::TAU / HOLD_YAWS as f32);
                 let tip = Pose::from_parts(release, toward_shelf * yaw);
                 let Ok(q) = ik.solve_pose(&tip, &panda::HOME, &mut rng) else { return false };
-                let to_object = tip.inv_mul(&pose);
-                let held = Attached {
-                    parts: model.parts.iter().map(|p| (to_object * p.pose, p.shape.clone())).collect(),
-                };
-                if checker.check(&q, &obstacles, Some(&held)).is_err() {
+                if checker.check(&q, obstacles, Some(&model.held_at(&pose, &tip))).is_err() {
                     return false;
                 }
                 let pre = Pose::from_parts(release - Vector::Y * PRE_PLACE, tip.rotation);
