@@ -38,6 +38,10 @@ pub use world::shelf::{INSERT_CLEARANCE, PRE_PLACE};
 pub const LINE_STEP: f32 = 0.02;
 /// Largest joint change between consecutive line configurations; more means IK flipped branch.
 const MAX_LINE_JUMP: f32 = 0.35;
+/// Random restarts when a configuration must also be collision-free: the first solution IK finds
+/// often puts the elbow or wrist into the table or the pile while another reaches the same tip
+/// frame clear of them.
+const CLEAR_IK_RESTARTS: usize = 4;
 
 /// One piece of a plan.
 #[derive(Clone, Debug, PartialEq)]
@@ -75,6 +79,7 @@ pub struct PlanningTimes {
 /// Plans the episode's motions; keeps the time it spends.
 pub struct Motion {
     ik: IkSolver,
+    clear_ik: IkSolver,
     free_checker: RobotChecker,
     contact_checker: RobotChecker,
     resolution: EdgeResolution,
@@ -94,6 +99,7 @@ impl Motion {
     pub fn new() -> Self {
         Self {
             ik: IkSolver::default().restarts(4),
+            clear_ik: IkSolver::default().restarts(CLEAR_IK_RESTARTS),
             free_checker: RobotChecker::new().with_margin(0.0025),
             contact_checker: RobotChecker::new().with_held_tolerance(HELD_CONTACT_TOLERANCE),
             resolution: panda::edge_resolution(0.005),
@@ -121,6 +127,53 @@ impl Motion {
     pub fn ik_pose(&mut self, tip: &Pose, seed: &Joints, rng: &mut ChaCha8Rng) -> Result<Joints, Failure> {
         let t = Instant::now();
         let r = self.ik.solve_pose(tip, seed, rng).map_err(|_| Failure::NoIk);
+        self.times.ik_ms += t.elapsed().as_secs_f64() * 1e3;
+        self.times.ik_calls += 1;
+        r
+    }
+
+    /// IK for the whole tip frame, collision-free for a free motion (with clearance) holding
+    /// `held`: [`Failure::Collision`] when every solution found collides.
+    pub fn ik_pose_free(
+        &mut self,
+        tip: &Pose,
+        seed: &Joints,
+        world: &CollisionWorld,
+        held: Option<&Attached>,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Joints, Failure> {
+        self.ik_pose_checked(tip, seed, world, held, false, rng)
+    }
+
+    /// IK for the whole tip frame, collision-free where contact is expected (see
+    /// [`Motion::contact_ok`]).
+    pub fn ik_pose_contact(
+        &mut self,
+        tip: &Pose,
+        seed: &Joints,
+        world: &CollisionWorld,
+        held: Option<&Attached>,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Joints, Failure> {
+        self.ik_pose_checked(tip, seed, world, held, true, rng)
+    }
+
+    fn ik_pose_checked(
+        &mut self,
+        tip: &Pose,
+        seed: &Joints,
+        world: &CollisionWorld,
+        held: Option<&Attached>,
+        contact: bool,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Joints, Failure> {
+        let checker = if contact { &self.contact_checker } else { &self.free_checker };
+        let t = Instant::now();
+        let accept = |q: &Joints| checker.check(q, world, held).is_ok();
+        let r = self.clear_ik.solve_pose_where(tip, seed, rng, accept).map_err(|e| match e {
+            robot::IkError::Rejected { .. } => Failure::Collision,
+            _ => Failure::NoIk,
+        });
         self.times.ik_ms += t.elapsed().as_secs_f64() * 1e3;
         self.times.ik_calls += 1;
         r
@@ -206,10 +259,7 @@ impl Motion {
     ) -> Result<(Plan, Attached), Failure> {
         let approach = tip.rotation * Vector::Z;
         let pre = Pose::from_parts(tip.translation - approach * PRE_GRASP, tip.rotation);
-        let q_pre = self.ik_pose(&pre, q_now, rng)?;
-        if !self.free_ok(&q_pre, world, None) {
-            return Err(Failure::Collision);
-        }
+        let q_pre = self.ik_pose_free(&pre, q_now, world, None, rng)?;
         let to_pre = self.free(q_now, &q_pre, world, None, rng)?;
         let approach_path = self.line(&q_pre, &pre, tip.translation, without_target, None, rng)?;
         let q_grasp = *approach_path.last().unwrap_or(&q_pre);
@@ -263,10 +313,7 @@ impl Motion {
         world: &CollisionWorld,
         rng: &mut ChaCha8Rng,
     ) -> Result<Plan, Failure> {
-        let q_pre = self.ik_pose(pre, q_now, rng)?;
-        if !self.free_ok(&q_pre, world, Some(held)) {
-            return Err(Failure::Collision);
-        }
+        let q_pre = self.ik_pose_free(pre, q_now, world, Some(held), rng)?;
         let to_pre = self.free(q_now, &q_pre, world, Some(held), rng)?;
         let insert = self.line(&q_pre, pre, tip.translation, world, Some(held), rng)?;
         let q_in = *insert.last().unwrap_or(&q_pre);

@@ -275,6 +275,7 @@ impl<'a> Episode<'a> {
         for pose in candidates.into_iter().take(planner.budget()) {
             out.candidates_tried += 1;
             if planner.prefilter() && !self.feasible(&picks, &places, &object, &pose, &without) {
+                last = Failure::NoIk;
                 continue;
             }
             let (pick, put_down) = match self.plan_reorientation(&picks, &object, &pose, &world, &without) {
@@ -381,10 +382,12 @@ impl<'a> Episode<'a> {
         (0..HOLD_YAWS).find_map(|k| {
             let yaw = Rotation::from_rotation_z(k as f32 * std::f32::consts::TAU / HOLD_YAWS as f32);
             let tip = Pose::from_parts(grasp.point, base * yaw);
-            let q = self.motion.ik_pose(&tip, &panda::HOME, &mut self.rng).ok()?;
             // The object rests (or is about to) at `pose`: contact with its support is expected.
             let held = attached(self.model, pose, &tip);
-            self.motion.contact_ok(&q, world, Some(&held)).then_some(tip)
+            self.motion
+                .ik_pose_contact(&tip, &panda::HOME, world, Some(&held), &mut self.rng)
+                .ok()
+                .map(|_| tip)
         })
     }
 
@@ -416,7 +419,7 @@ impl<'a> Episode<'a> {
                     return false;
                 };
                 let tip_from = *from * to.inv_mul(&panda::tip_pose(&q_to));
-                motion.ik_pose(&tip_from, &q_to, rng).is_ok_and(|q| motion.free_ok(&q, world, None))
+                motion.ik_pose_free(&tip_from, &q_to, world, None, rng).is_ok()
             })
         };
         if !reachable(&mut self.motion, &mut self.rng, picks, object, pose, false) {

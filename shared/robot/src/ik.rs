@@ -49,6 +49,14 @@ pub enum IkError {
         /// Attempts made (seed plus restarts).
         attempts: usize,
     },
+    /// Attempts converged, but the caller's test (e.g. a collision check) rejected every solution.
+    #[error("all {solutions} IK solutions found in {attempts} attempts were rejected")]
+    Rejected {
+        /// Converged solutions, all rejected.
+        solutions: usize,
+        /// Attempts made (seed plus restarts).
+        attempts: usize,
+    },
 }
 
 /// Damped-least-squares IK with restarts.
@@ -99,6 +107,19 @@ impl IkSolver {
         seed: &Joints,
         rng: &mut ChaCha8Rng,
     ) -> Result<Joints, IkError> {
+        self.solve_where(target, seed, rng, |_| true)
+    }
+
+    /// [`IkSolver::solve`], going on through the restarts until a solution passes `accept`: the
+    /// arm is redundant, so a solution that collides often has a neighbour (another elbow, another
+    /// wrist) that does not.
+    pub fn solve_where(
+        &self,
+        target: &SuctionTarget,
+        seed: &Joints,
+        rng: &mut ChaCha8Rng,
+        accept: impl FnMut(&Joints) -> bool,
+    ) -> Result<Joints, IkError> {
         let approach = target.approach.normalize_or_zero();
         if !target.point.is_finite() || approach == Vector::ZERO {
             return Err(IkError::InvalidTarget);
@@ -108,13 +129,24 @@ impl IkSolver {
             return Err(IkError::OutOfReach { distance });
         }
         let target = SuctionTarget { point: target.point, approach };
-        self.restarted(&target, None, seed, rng)
+        self.restarted(&target, None, seed, rng, accept)
     }
 
     /// A configuration that puts the tip frame exactly at `tip` (position and full rotation):
     /// for moving a held object to a given pose, where the rotation about the approach is no
     /// longer free.
     pub fn solve_pose(&self, tip: &Pose, seed: &Joints, rng: &mut ChaCha8Rng) -> Result<Joints, IkError> {
+        self.solve_pose_where(tip, seed, rng, |_| true)
+    }
+
+    /// [`IkSolver::solve_pose`] with a test every solution must pass, as [`IkSolver::solve_where`].
+    pub fn solve_pose_where(
+        &self,
+        tip: &Pose,
+        seed: &Joints,
+        rng: &mut ChaCha8Rng,
+        accept: impl FnMut(&Joints) -> bool,
+    ) -> Result<Joints, IkError> {
         if !tip.is_finite() {
             return Err(IkError::InvalidTarget);
         }
@@ -123,7 +155,7 @@ impl IkSolver {
             return Err(IkError::OutOfReach { distance });
         }
         let target = SuctionTarget { point: tip.translation, approach: tip.rotation * Vector::Z };
-        self.restarted(&target, Some(tip.rotation), seed, rng)
+        self.restarted(&target, Some(tip.rotation), seed, rng, accept)
     }
 
     fn restarted(
@@ -132,17 +164,28 @@ impl IkSolver {
         rotation: Option<Rotation>,
         seed: &Joints,
         rng: &mut ChaCha8Rng,
+        mut accept: impl FnMut(&Joints) -> bool,
     ) -> Result<Joints, IkError> {
-        if let Some(q) = self.solve_from(target, rotation, *seed) {
-            return Ok(q);
-        }
-        for _ in 0..self.restarts {
-            let start = std::array::from_fn(|i| rng.random_range(LIMITS.min[i]..LIMITS.max[i]));
+        let attempts = self.restarts + 1;
+        let mut rejected = 0;
+        for attempt in 0..attempts {
+            let start = if attempt == 0 {
+                *seed
+            } else {
+                std::array::from_fn(|i| rng.random_range(LIMITS.min[i]..LIMITS.max[i]))
+            };
             if let Some(q) = self.solve_from(target, rotation, start) {
-                return Ok(q);
+                if accept(&q) {
+                    return Ok(q);
+                }
+                rejected += 1;
             }
         }
-        Err(IkError::NoSolution { attempts: self.restarts + 1 })
+        Err(if rejected > 0 {
+            IkError::Rejected { solutions: rejected, attempts }
+        } else {
+            IkError::NoSolution { attempts }
+        })
     }
 
     /// One damped-least-squares descent from `q`; with `rotation`, the whole tip rotation is
@@ -240,6 +283,25 @@ mod tests {
             assert!(math::rotation_angle_between(got.rotation, tip.rotation) < 1f32.to_radians());
         }
         assert!(solved >= 90, "solved {solved} of 100");
+    }
+
+    #[test]
+    fn a_rejected_solution_gives_way_to_another_from_the_restarts() {
+        // The redundant arm reaches one tip frame with either sign of joint 1 (the elbow on
+        // either side); a test that rejects the seeded side gets the other one.
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let solver = IkSolver::default();
+        let tip = tip_pose(&HOME);
+        let seeded = solver.solve_pose(&tip, &HOME, &mut rng).expect("home is reachable");
+        let side = seeded[0].signum();
+        let other = solver
+            .solve_pose_where(&tip, &HOME, &mut rng, |q| q[0].signum() != side && q[0].abs() > 0.2)
+            .expect("the other side reaches it too");
+        assert!(other[0].signum() != side);
+        assert!((tip_pose(&other).translation - tip.translation).length() < 1e-3);
+        // A test nothing passes: the error says solutions were found and all refused.
+        let refused = solver.restarts(3).solve_pose_where(&tip, &HOME, &mut rng, |_| false);
+        assert!(matches!(refused, Err(IkError::Rejected { attempts: 4, solutions: 1.. })), "{refused:?}");
     }
 
     #[test]

@@ -70,6 +70,15 @@ pub fn over_table(p: Vector) -> bool {
         && p.z > TABLE_TOP_Z - 0.01
 }
 
+/// Whether a world point lies in the pile area: over the table and under the learned models'
+/// heightmap (the 0.512 m square the camera's pile view is cut to). An object that rolls out of
+/// it after the bin is lifted is taken off the table, as ReorientBot drops objects that leave its
+/// pile area: outside it, no model sees the object, yet the arm would meet it on the way to the
+/// shelf.
+pub fn in_pile_area(p: Vector) -> bool {
+    over_table(p) && vision::HeightmapGrid::pile().cell_of(p.x, p.y).is_some()
+}
+
 /// A fixed piece of the environment: its shape, pose and colour.
 #[derive(Clone)]
 pub struct StaticPart {

@@ -9,8 +9,9 @@
 //!    [`MAX_REDROPS`] times, then the pile goes on without it).
 //! 3. The bin sinks 1 mm per step until it is below the table top and is then removed, so the
 //!    pile relaxes slowly; the pile then settles.
-//! 4. Objects that have left the table (fallen to the floor) are removed from the scene, as
-//!    ReorientBot drops objects that leave its pile area; the rest settle again.
+//! 4. Objects that have left the pile area ([`in_pile_area`]: rolled away on the table, or fallen
+//!    to the floor) are removed from the scene, as ReorientBot drops objects that leave its pile
+//!    area; the rest settle again.
 
 use math::{Pose, Rotation, Vector};
 use parry3d::shape::SharedShape;
@@ -20,7 +21,7 @@ use serde::Serialize;
 
 use crate::catalogue::{Catalogue, ObjectClass};
 use crate::layout::{
-    BIN_HEIGHT, BIN_INNER, BIN_WALL, DROP_Z, PILE_CENTER, PILE_HALF, TABLE_TOP_Z, environment, over_table,
+    BIN_HEIGHT, BIN_INNER, BIN_WALL, DROP_Z, PILE_CENTER, PILE_HALF, TABLE_TOP_Z, environment, in_pile_area,
 };
 use crate::sim::{BodyId, Simulation};
 use crate::{PlacedObject, WorldError};
@@ -47,8 +48,8 @@ pub struct PileReport {
     pub redrops: usize,
     /// Objects that never landed in the bin and were left out.
     pub abandoned: usize,
-    /// Objects removed because they left the table.
-    pub left_table: usize,
+    /// Objects removed because they left the pile area (see [`in_pile_area`]).
+    pub left_pile: usize,
     /// Physics steps taken.
     pub steps: u64,
     /// Rebuild-and-settle rounds taken (see [`generate_pile`], step 5).
@@ -149,7 +150,7 @@ pub fn generate_pile(catalogue: &Catalogue, rng: &mut ChaCha8Rng) -> Result<Pile
     }
     sim.remove(bin)?;
 
-    // Settle; whatever has left the table is removed and the rest settle again, so an object
+    // Settle; whatever has left the pile area is removed and the rest settle again, so an object
     // rolling off the edge cannot leave the pile awake.
     let mut kept = bodies;
     for _ in 0..SETTLE_ROUNDS {
@@ -157,13 +158,13 @@ pub fn generate_pile(catalogue: &Catalogue, rng: &mut ChaCha8Rng) -> Result<Pile
         let before = kept.len();
         let mut still = Vec::with_capacity(before);
         for (class, id) in kept {
-            if over_table(sim.pose(id)?.translation) {
+            if in_pile_area(sim.pose(id)?.translation) {
                 still.push((class, id));
             } else {
                 sim.remove(id)?;
             }
         }
-        report.left_table += before - still.len();
+        report.left_pile += before - still.len();
         kept = still;
         if report.settled && kept.len() == before {
             break;
@@ -179,7 +180,11 @@ pub fn generate_pile(catalogue: &Catalogue, rng: &mut ChaCha8Rng) -> Result<Pile
         report.reseat_rounds += 1;
         let (moved, asleep, steps) = reseat(catalogue, &mut objects)?;
         report.steps += steps;
-        if asleep && moved < RESEAT_TOLERANCE {
+        // A rebuild can set a round object rolling out of the pile area, too.
+        let before = objects.len();
+        objects.retain(|o| in_pile_area(o.pose.translation));
+        report.left_pile += before - objects.len();
+        if asleep && moved < RESEAT_TOLERANCE && objects.len() == before {
             report.settled = true;
             break;
         }

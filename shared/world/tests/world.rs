@@ -3,7 +3,7 @@
 use math::{Pose, Rotation, Vector};
 use parry3d::query::{self, Ray};
 use vision::{HeightmapGrid, heightmap_from_depth};
-use world::layout::{TABLE_TOP_Z, environment, over_table, pile_camera, table_and_floor};
+use world::layout::{TABLE_TOP_Z, environment, in_pile_area, over_table, pile_camera, table_and_floor};
 use world::render::{SEGMENT_BACKGROUND, segment_of_pile_object};
 use world::shelf::{CLEARANCE, shelf_parts};
 use world::{
@@ -56,6 +56,26 @@ mod piles {
                 assert!(moved < 0.005, "seed {seed}: {} moved {moved} m", o.class);
             }
         }
+    }
+
+    #[test]
+    fn objects_that_roll_out_of_the_pile_area_are_taken_off_the_table() {
+        // Seed 100010 once left a pitcher at y = 0.495, in front of the shelf and outside the
+        // heightmap; 100031 a mustard bottle that a rebuild set rolling to x = 0.92.
+        let cat = Catalogue::builtin();
+        for seed in [100010, 100031] {
+            let scene = Scene::generate(&cat, seed).unwrap();
+            assert!(scene.pile_report.left_pile >= 1, "seed {seed}: {:?}", scene.pile_report);
+            assert!(scene.pile_report.settled, "seed {seed}: {:?}", scene.pile_report);
+            for o in &scene.objects {
+                let p = o.pose.translation;
+                assert!(in_pile_area(p), "seed {seed}: {} at {p:?}", o.class);
+            }
+        }
+        // The area is the heightmap's square over the table.
+        assert!(in_pile_area(Vector::new(0.5, 0.0, 0.1)));
+        assert!(!in_pile_area(Vector::new(0.435, 0.495, 0.07)));
+        assert!(!in_pile_area(Vector::new(0.5, 0.0, -0.1)));
     }
 
     #[test]
