@@ -24,7 +24,7 @@ use serde::Serialize;
 use world::ObjectModel;
 
 use crate::failure::Failure;
-use crate::scene_world::attached;
+use crate::scene_world::{attached, fixed_part};
 
 /// Pre-grasp distance back along the approach, m.
 pub const PRE_GRASP: f32 = 0.10;
@@ -221,6 +221,20 @@ impl Motion {
         held: Option<&Attached>,
         rng: &mut ChaCha8Rng,
     ) -> Result<Vec<Joints>, Failure> {
+        self.line_among(q_start, from, to, world, held.map(|h| (h, world)), rng)
+    }
+
+    /// [`Motion::line`] with the arm checked against `world` and the held object against its
+    /// own obstacles.
+    fn line_among(
+        &mut self,
+        q_start: &Joints,
+        from: &Pose,
+        to: Vector,
+        world: &CollisionWorld,
+        held: Option<(&Attached, &CollisionWorld)>,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Vec<Joints>, Failure> {
         let steps = ((to - from.translation).length() / LINE_STEP).ceil().max(1.0) as usize;
         let mut path = vec![*q_start];
         let mut q = *q_start;
@@ -232,7 +246,10 @@ impl Motion {
                 return Err(Failure::NoIk);
             }
             let checker = &self.contact_checker;
-            let mut valid = |c: &Joints| checker.check(c, world, held).is_ok();
+            let mut valid = |c: &Joints| {
+                checker.check(c, world, None).is_ok()
+                    && held.is_none_or(|(h, around)| checker.check(c, around, Some(h)).is_ok())
+            };
             if !edge_is_valid(&q, &next, &mut valid, &self.resolution) {
                 return Err(Failure::Collision);
             }
@@ -265,7 +282,11 @@ impl Motion {
         let q_grasp = *approach_path.last().unwrap_or(&q_pre);
         let held = attached(model, object_pose, tip);
         let up = tip.translation + Vector::Z * LIFT;
-        let lift = self.line(&q_grasp, tip, up, without_target, Some(&held), rng)?;
+        // The lifted object is checked against the fixed world alone: a neighbour leaning on it
+        // gives way in physics, as it would in a real pile (ReorientBot does not check the lift
+        // at all), and the free motion after the lift holds it clear of everything.
+        let lift =
+            self.line_among(&q_grasp, tip, up, without_target, Some((&held, &fixed_part(without_target))), rng)?;
         let end = *lift.last().unwrap_or(&q_grasp);
         let segments =
             vec![Segment::Path(to_pre), Segment::Path(approach_path), Segment::Attach, Segment::Path(lift)];

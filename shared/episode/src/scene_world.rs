@@ -36,6 +36,14 @@ pub fn collision_world(
     w
 }
 
+/// `world` without its pile objects: the environment and the shelf's objects, which nothing the
+/// arm does moves.
+pub fn fixed_part(world: &CollisionWorld) -> CollisionWorld {
+    let mut fixed = world.clone();
+    fixed.retain(|id| !(PILE_BASE..SHELF_BASE).contains(&id));
+    fixed
+}
+
 /// The object held with the tip at `tip` while the object is at `object`: its parts relative
 /// to the tip frame.
 pub fn attached(model: &ObjectModel, object: &Pose, tip: &Pose) -> Attached {

@@ -117,6 +117,11 @@ impl CollisionWorld {
         self.obstacles.retain(|o| o.id != id);
     }
 
+    /// Keeps the obstacles whose id passes `keep`.
+    pub fn retain(&mut self, mut keep: impl FnMut(u32) -> bool) {
+        self.obstacles.retain(|o| keep(o.id));
+    }
+
     /// The obstacles.
     pub fn obstacles(&self) -> &[Obstacle] {
         &self.obstacles
