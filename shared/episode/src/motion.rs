@@ -285,8 +285,14 @@ impl Motion {
         // The lifted object is checked against the fixed world alone: a neighbour leaning on it
         // gives way in physics, as it would in a real pile (ReorientBot does not check the lift
         // at all), and the free motion after the lift holds it clear of everything.
-        let lift =
-            self.line_among(&q_grasp, tip, up, without_target, Some((&held, &fixed_part(without_target))), rng)?;
+        let lift = self.line_among(
+            &q_grasp,
+            tip,
+            up,
+            without_target,
+            Some((&held, &fixed_part(without_target))),
+            rng,
+        )?;
         let end = *lift.last().unwrap_or(&q_grasp);
         let segments =
             vec![Segment::Path(to_pre), Segment::Path(approach_path), Segment::Attach, Segment::Path(lift)];

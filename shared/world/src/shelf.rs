@@ -237,7 +237,8 @@ impl Shelf {
     }
 
     /// The first collision-free, [reachable](Shelf::reachable) pose for `class` in `level`
-    /// facing `face`, without placing it: where a task puts its target.
+    /// facing `face`, with a [clear lane](Shelf::lane_is_free) in, without placing it: where a
+    /// task puts its target.
     pub fn find_placement(
         &self,
         catalogue: &Catalogue,
@@ -293,7 +294,11 @@ impl Shelf {
             for iy in 0..steps(y_range) {
                 let p = Vector::new(x_range.0 + ix as f32 * GRID_STEP, y_range.1 - iy as f32 * GRID_STEP, z);
                 let pose = Pose::from_parts(p, rotation);
-                let reachable = || obstacles.as_ref().is_none_or(|o| self.reachable_among(o, model, pose));
+                let reachable = || {
+                    obstacles.as_ref().is_none_or(|o| {
+                        self.lane_is_free(model, pose) && self.reachable_among(o, model, pose)
+                    })
+                };
                 if self.is_free(model, pose) && reachable() {
                     return Ok(pose);
                 }
@@ -352,6 +357,23 @@ impl Shelf {
                 }
                 let pre = Pose::from_parts(release - Vector::Y * PRE_PLACE, tip.rotation);
                 ik.solve_pose(&pre, &q, &mut rng).is_ok()
+            })
+        })
+    }
+
+    /// Whether the insertion lane to `pose` is clear of everything on the shelf: the object,
+    /// [`INSERT_CLEARANCE`] up, at every [`GRID_STEP`] of the [`PRE_PLACE`] run in along +y. A
+    /// spot at the back of a compartment behind an object standing at its front is free, yet
+    /// the held object would meet that object on the way in.
+    pub fn lane_is_free(&self, model: &ObjectModel, pose: Pose) -> bool {
+        let steps = (PRE_PLACE / GRID_STEP).ceil() as usize;
+        (1..=steps).all(|k| {
+            let back = Vector::new(0.0, -(k as f32) * GRID_STEP, INSERT_CLEARANCE);
+            let at = Pose::from_parts(pose.translation + back, pose.rotation);
+            let aabb = model.world_aabb(at);
+            self.placed.iter().flat_map(|(_, parts)| parts.iter()).all(|(p, shape)| {
+                !aabb.intersects(&shape.compute_aabb(p))
+                    || model.distance_to(at, shape.as_ref(), p).is_some_and(|d| d > 0.0)
             })
         })
     }

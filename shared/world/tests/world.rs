@@ -365,6 +365,31 @@ mod placement {
     }
 
     #[test]
+    fn a_spot_behind_an_object_at_the_front_has_no_lane_in_and_is_not_chosen() {
+        let cat = Catalogue::builtin();
+        let on_floor = |class: ObjectClass, x: f32, y: f32| {
+            let z = Level::Bottom.floor_z() + cat.model(class).rest_height() + 0.001;
+            Pose::from_parts(Vector::new(x, y, z), Rotation::IDENTITY)
+        };
+        let block = PlacedObject {
+            class: ObjectClass::WoodBlock,
+            pose: on_floor(ObjectClass::WoodBlock, -0.24, 0.63),
+        };
+        let shelf = Shelf::with_objects(&cat, &[block]);
+        let model = cat.model(ObjectClass::SugarBox);
+        // The search starts at the left, at the back: right behind the block.
+        let behind = on_floor(ObjectClass::SugarBox, -0.24, 0.77);
+        assert!(shelf.is_free(model, behind));
+        assert!(!shelf.lane_is_free(model, behind));
+        let beside = on_floor(ObjectClass::SugarBox, 0.0, 0.77);
+        assert!(shelf.is_free(model, beside) && shelf.lane_is_free(model, beside));
+        for face in Face::ALL {
+            let pose = shelf.find_placement(&cat, ObjectClass::SugarBox, Level::Bottom, face).unwrap();
+            assert!(shelf.lane_is_free(model, pose), "{face}: {pose:?}");
+        }
+    }
+
+    #[test]
     fn a_full_compartment_says_so() {
         let cat = Catalogue::builtin();
         let mut shelf = Shelf::empty();
