@@ -1,0 +1,60 @@
+//! Motion planning of the episode's steps on constructed piles.
+
+use math::{Pose, Rotation, Vector};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+use robot::panda;
+use world::layout::TABLE_TOP_Z;
+use world::{Catalogue, ObjectClass, PlacedObject};
+
+use episode::Failure;
+use episode::motion::{LIFT, Motion};
+use episode::scene_world::{PILE_BASE, attached, collision_world};
+
+#[test]
+fn a_neighbour_resting_on_the_target_does_not_stop_the_lift_but_the_arm_is_still_checked() {
+    let cat = Catalogue::builtin();
+    let class = ObjectClass::SugarBox;
+    let model = cat.model(class);
+    // The target lies flat along y (0.038 m thick); a second box lies across its +y end, on it.
+    let flat = Rotation::from_rotation_x(-std::f32::consts::FRAC_PI_2);
+    let target = Pose::from_parts(Vector::new(0.5, 0.0, TABLE_TOP_Z + 0.019), flat);
+    let across = Pose::from_parts(
+        Vector::new(0.5, 0.08, TABLE_TOP_Z + 0.038 + 0.019),
+        Rotation::from_rotation_z(std::f32::consts::FRAC_PI_2) * flat,
+    );
+    let pile = [PlacedObject { class, pose: target }, PlacedObject { class, pose: across }];
+    let world = collision_world(&cat, &pile, &[]);
+    let mut without = world.clone();
+    without.remove(PILE_BASE);
+    // The cup on the target's free end, from above.
+    let tip = Pose::from_parts(
+        Vector::new(0.5, -0.05, TABLE_TOP_Z + 0.038),
+        Rotation::from_rotation_x(std::f32::consts::PI),
+    );
+    let mut motion = Motion::new();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (plan, _) = motion
+        .plan_pick(&panda::HOME, &tip, model, &target, &world, &without, &mut rng)
+        .expect("the lift may push the box lying on the target");
+    let lifted = panda::tip_pose(&plan.end).translation;
+    assert!((lifted - (tip.translation + Vector::Z * LIFT)).length() < 0.005, "{lifted:?}");
+
+    // Checked against the pile too, the same lift is refused at its first step: the test above
+    // has something to pass.
+    let q_grasp = motion.ik_pose(&tip, &panda::HOME, &mut rng).unwrap();
+    let held = attached(model, &target, &tip);
+    let up = tip.translation + Vector::Z * LIFT;
+    assert_eq!(motion.line(&q_grasp, &tip, up, &without, Some(&held), &mut rng), Err(Failure::Collision));
+
+    // The arm is still checked against the pile: with the other box standing on the cup's
+    // spot, the approach collides.
+    let blocking =
+        Pose::from_parts(Vector::new(0.5, -0.05, TABLE_TOP_Z + 0.038 + 0.0875 + 0.002), Rotation::IDENTITY);
+    let pile = [PlacedObject { class, pose: target }, PlacedObject { class, pose: blocking }];
+    let world = collision_world(&cat, &pile, &[]);
+    let mut without = world.clone();
+    without.remove(PILE_BASE);
+    let blocked = motion.plan_pick(&panda::HOME, &tip, model, &target, &world, &without, &mut rng);
+    assert!(matches!(blocked, Err(Failure::Collision)), "{:?}", blocked.map(|_| ()));
+}
