@@ -42,6 +42,9 @@ const MAX_LINE_JUMP: f32 = 0.35;
 /// often puts the elbow or wrist into the table or the pile while another reaches the same tip
 /// frame clear of them.
 const CLEAR_IK_RESTARTS: usize = 4;
+/// Two IK solutions of one tip frame count as different arm postures when some joint differs by
+/// more than this, rad.
+const DISTINCT_SOLUTION: f32 = 0.1;
 
 /// One piece of a plan.
 #[derive(Clone, Debug, PartialEq)]
@@ -142,7 +145,7 @@ impl Motion {
         held: Option<&Attached>,
         rng: &mut ChaCha8Rng,
     ) -> Result<Joints, Failure> {
-        self.ik_pose_checked(tip, seed, world, held, false, rng)
+        self.ik_pose_checked(tip, seed, world, held, false, None, rng)
     }
 
     /// IK for the whole tip frame, collision-free where contact is expected (see
@@ -155,7 +158,7 @@ impl Motion {
         held: Option<&Attached>,
         rng: &mut ChaCha8Rng,
     ) -> Result<Joints, Failure> {
-        self.ik_pose_checked(tip, seed, world, held, true, rng)
+        self.ik_pose_checked(tip, seed, world, held, true, None, rng)
     }
 
     fn ik_pose_checked(
@@ -165,11 +168,15 @@ impl Motion {
         world: &CollisionWorld,
         held: Option<&Attached>,
         contact: bool,
+        avoid: Option<&Joints>,
         rng: &mut ChaCha8Rng,
     ) -> Result<Joints, Failure> {
         let checker = if contact { &self.contact_checker } else { &self.free_checker };
         let t = Instant::now();
-        let accept = |q: &Joints| checker.check(q, world, held).is_ok();
+        let distinct = |q: &Joints| {
+            avoid.is_none_or(|a| (0..robot::DOF).any(|i| (q[i] - a[i]).abs() > DISTINCT_SOLUTION))
+        };
+        let accept = |q: &Joints| distinct(q) && checker.check(q, world, held).is_ok();
         let r = self.clear_ik.solve_pose_where(tip, seed, rng, accept).map_err(|e| match e {
             robot::IkError::Rejected { .. } => Failure::Collision,
             _ => Failure::NoIk,
@@ -259,6 +266,32 @@ impl Motion {
         Ok(path)
     }
 
+    /// The rest of a step from a collision-free configuration at `pre` (a free motion ends
+    /// there): first the IK solution seeded from `q_now`, the posture the arm is in; when that
+    /// collides, or `rest` fails from it, another solution of the same frame. The redundant arm
+    /// reaches a frame in several ways, and the first may put the elbow where the straight
+    /// line that follows cannot go.
+    fn via_pre<T>(
+        &mut self,
+        pre: &Pose,
+        q_now: &Joints,
+        world: &CollisionWorld,
+        held: Option<&Attached>,
+        rng: &mut ChaCha8Rng,
+        mut rest: impl FnMut(&mut Self, &Joints, &mut ChaCha8Rng) -> Result<T, Failure>,
+    ) -> Result<T, Failure> {
+        let first = self.ik_pose(pre, q_now, rng)?;
+        let r =
+            if self.free_ok(&first, world, held) { rest(self, &first, rng) } else { Err(Failure::Collision) };
+        if r.is_ok() {
+            return r;
+        }
+        match self.ik_pose_checked(pre, q_now, world, held, false, Some(&first), rng) {
+            Ok(other) => rest(self, &other, rng),
+            Err(_) => r,
+        }
+    }
+
     /// Pick with the tip frame at `tip`: free motion to the pre-grasp 0.1 m back along the
     /// approach, approach, suction on, lift 0.2 m. `world` holds every obstacle,
     /// `without_target` the same minus the object being picked (at `object_pose`). Returns the
@@ -276,27 +309,27 @@ impl Motion {
     ) -> Result<(Plan, Attached), Failure> {
         let approach = tip.rotation * Vector::Z;
         let pre = Pose::from_parts(tip.translation - approach * PRE_GRASP, tip.rotation);
-        let q_pre = self.ik_pose_free(&pre, q_now, world, None, rng)?;
-        let to_pre = self.free(q_now, &q_pre, world, None, rng)?;
-        let approach_path = self.line(&q_pre, &pre, tip.translation, without_target, None, rng)?;
-        let q_grasp = *approach_path.last().unwrap_or(&q_pre);
         let held = attached(model, object_pose, tip);
-        let up = tip.translation + Vector::Z * LIFT;
-        // The lifted object is checked against the fixed world alone: a neighbour leaning on it
-        // gives way in physics, as it would in a real pile (ReorientBot does not check the lift
-        // at all), and the free motion after the lift holds it clear of everything.
-        let lift = self.line_among(
-            &q_grasp,
-            tip,
-            up,
-            without_target,
-            Some((&held, &fixed_part(without_target))),
-            rng,
-        )?;
-        let end = *lift.last().unwrap_or(&q_grasp);
-        let segments =
-            vec![Segment::Path(to_pre), Segment::Path(approach_path), Segment::Attach, Segment::Path(lift)];
-        Ok((Plan { segments, end }, held))
+        let fixed = fixed_part(without_target);
+        let plan = self.via_pre(&pre, q_now, world, None, rng, |m, q_pre, rng| {
+            let to_pre = m.free(q_now, q_pre, world, None, rng)?;
+            let approach_path = m.line(q_pre, &pre, tip.translation, without_target, None, rng)?;
+            let q_grasp = *approach_path.last().unwrap_or(q_pre);
+            let up = tip.translation + Vector::Z * LIFT;
+            // The lifted object is checked against the fixed world alone: a neighbour leaning
+            // on it gives way in physics, as it would in a real pile (ReorientBot does not check
+            // the lift at all), and the free motion after the lift holds it clear of everything.
+            let lift = m.line_among(&q_grasp, tip, up, without_target, Some((&held, &fixed)), rng)?;
+            let end = *lift.last().unwrap_or(&q_grasp);
+            let segments = vec![
+                Segment::Path(to_pre),
+                Segment::Path(approach_path),
+                Segment::Attach,
+                Segment::Path(lift),
+            ];
+            Ok(Plan { segments, end })
+        })?;
+        Ok((plan, held))
     }
 
     /// Put the held object down: free motion to 0.1 m above the release tip frame `tip`, down,
@@ -340,21 +373,22 @@ impl Motion {
         world: &CollisionWorld,
         rng: &mut ChaCha8Rng,
     ) -> Result<Plan, Failure> {
-        let q_pre = self.ik_pose_free(pre, q_now, world, Some(held), rng)?;
-        let to_pre = self.free(q_now, &q_pre, world, Some(held), rng)?;
-        let insert = self.line(&q_pre, pre, tip.translation, world, Some(held), rng)?;
-        let q_in = *insert.last().unwrap_or(&q_pre);
-        let back_dir = (pre.translation - tip.translation).normalize_or_zero();
-        let back = self.line(&q_in, tip, tip.translation + back_dir * PRE_GRASP, world, None, rng)?;
-        let end = *back.last().unwrap_or(&q_in);
-        Ok(Plan {
-            segments: vec![
-                Segment::Path(to_pre),
-                Segment::Path(insert),
-                Segment::Release,
-                Segment::Path(back),
-            ],
-            end,
+        self.via_pre(pre, q_now, world, Some(held), rng, |m, q_pre, rng| {
+            let to_pre = m.free(q_now, q_pre, world, Some(held), rng)?;
+            let insert = m.line(q_pre, pre, tip.translation, world, Some(held), rng)?;
+            let q_in = *insert.last().unwrap_or(q_pre);
+            let back_dir = (pre.translation - tip.translation).normalize_or_zero();
+            let back = m.line(&q_in, tip, tip.translation + back_dir * PRE_GRASP, world, None, rng)?;
+            let end = *back.last().unwrap_or(&q_in);
+            Ok(Plan {
+                segments: vec![
+                    Segment::Path(to_pre),
+                    Segment::Path(insert),
+                    Segment::Release,
+                    Segment::Path(back),
+                ],
+                end,
+            })
         })
     }
 }

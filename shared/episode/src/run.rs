@@ -379,15 +379,26 @@ impl<'a> Episode<'a> {
     /// time, so [`HOLD_YAWS`] rotations are tried.
     pub(crate) fn clear_hold(&mut self, grasp: &Grasp, pose: &Pose, world: &CollisionWorld) -> Option<Pose> {
         let base = Rotation::from_rotation_arc(Vector::Z, grasp.approach());
-        (0..HOLD_YAWS).find_map(|k| {
-            let yaw = Rotation::from_rotation_z(k as f32 * std::f32::consts::TAU / HOLD_YAWS as f32);
-            let tip = Pose::from_parts(grasp.point, base * yaw);
-            // The object rests (or is about to) at `pose`: contact with its support is expected.
-            let held = attached(self.model, pose, &tip);
+        let tips: Vec<Pose> = (0..HOLD_YAWS)
+            .map(|k| {
+                let yaw = Rotation::from_rotation_z(k as f32 * std::f32::consts::TAU / HOLD_YAWS as f32);
+                Pose::from_parts(grasp.point, base * yaw)
+            })
+            .collect();
+        // The object rests (or is about to) at `pose`: contact with its support is expected.
+        // First the posture IK finds from home at each rotation; only when every one collides,
+        // other postures: the first ones are those the later motions reach most easily.
+        let first = tips.iter().find(|tip| {
+            let held = attached(self.model, pose, tip);
             self.motion
-                .ik_pose_contact(&tip, &panda::HOME, world, Some(&held), &mut self.rng)
-                .ok()
-                .map(|_| tip)
+                .ik_pose(tip, &panda::HOME, &mut self.rng)
+                .is_ok_and(|q| self.motion.contact_ok(&q, world, Some(&held)))
+        });
+        first.copied().or_else(|| {
+            tips.into_iter().find(|tip| {
+                let held = attached(self.model, pose, tip);
+                self.motion.ik_pose_contact(tip, &panda::HOME, world, Some(&held), &mut self.rng).is_ok()
+            })
         })
     }
 
