@@ -111,7 +111,9 @@ fn guidance_raises_the_feasibility_of_the_samples() {
     let mut guided = LearnedPlanner::open(Kind::ReorientDiff { guided: true }, &dir, 1).expect("opens");
     let mut plain = LearnedPlanner::open(Kind::ReorientDiff { guided: false }, &dir, 1).expect("opens");
     let (mut pairs, mut wins, mut gain) = (0, 0, 0.0);
-    for seed in HELD_OUT..HELD_OUT + 12 {
+    // 24 scenes: 12 left a sign test too little power once a change of the pile generator
+    // moved which scenes these are (9 of 12 then, 10 needed).
+    for seed in HELD_OUT..HELD_OUT + 24 {
         let scene = Scene::generate(&catalogue, seed).expect("scene");
         let (Some(g), Some(u)) = (
             sample_scores(&mut guided, &catalogue, &scene, 0),
@@ -123,22 +125,30 @@ fn guidance_raises_the_feasibility_of_the_samples() {
         wins += usize::from(g > u);
         gain += g - u;
     }
-    assert!(pairs >= 6, "only {pairs} scenes were perceived and sampled");
-    // a one-sided sign test at ~5%: with 6..12 pairs this needs all but 0..2 to favour guidance
-    let needed = match pairs {
-        6 => 6,
-        7 => 7,
-        8 => 7,
-        9 => 8,
-        10 => 9,
-        11 => 9,
-        _ => 10,
-    };
+    assert!(pairs >= 12, "only {pairs} scenes were perceived and sampled");
+    let needed = sign_test_wins(pairs, 0.05);
     assert!(
         wins >= needed && gain > 0.0,
-        "guidance won {wins} of {pairs} scenes, mean gain {}",
+        "guidance won {wins} of {pairs} scenes ({needed} needed), mean gain {}",
         gain / pairs as f64
     );
+}
+
+/// The fewest wins of `n` paired trials that a one-sided sign test accepts at level `alpha`:
+/// the smallest k with P(X >= k) <= alpha for X ~ Binomial(n, 1/2).
+fn sign_test_wins(n: usize, alpha: f64) -> usize {
+    let choose = |n: usize, k: usize| (0..k).fold(1.0, |c, i| c * (n - i) as f64 / (i + 1) as f64);
+    let tail = |k: usize| (k..=n).map(|j| choose(n, j)).sum::<f64>() / 2f64.powi(n as i32);
+    (0..=n).find(|&k| tail(k) <= alpha).unwrap_or(n + 1)
+}
+
+#[test]
+fn the_sign_test_threshold_matches_the_binomial_table() {
+    // P(X >= k) for Binomial(n, 1/2): 6 of 6 is 0.016, 9 of 10 0.011 (8 of 10 0.055), 17 of 24 0.032.
+    assert_eq!(sign_test_wins(6, 0.05), 6);
+    assert_eq!(sign_test_wins(10, 0.05), 9);
+    assert_eq!(sign_test_wins(12, 0.05), 10);
+    assert_eq!(sign_test_wins(24, 0.05), 17);
 }
 
 #[test]
