@@ -161,6 +161,7 @@ impl Motion {
         self.ik_pose_checked(tip, seed, world, held, true, None, rng)
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn ik_pose_checked(
         &mut self,
         tip: &Pose,
