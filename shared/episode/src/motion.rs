@@ -66,6 +66,16 @@ pub struct Plan {
     pub end: Joints,
 }
 
+/// Which collision check a configuration must pass.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Check {
+    /// A free motion's: every obstacle kept 2.5 mm away ([`Motion::free_ok`]).
+    Free,
+    /// Where contact is expected: no clearance, the held object may rest on or slightly in its
+    /// support ([`Motion::contact_ok`]).
+    Contact,
+}
+
 /// Planning time spent, by kind, milliseconds.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct PlanningTimes {
@@ -135,44 +145,24 @@ impl Motion {
         r
     }
 
-    /// IK for the whole tip frame, collision-free for a free motion (with clearance) holding
-    /// `held`: [`Failure::Collision`] when every solution found collides.
-    pub fn ik_pose_free(
-        &mut self,
-        tip: &Pose,
-        seed: &Joints,
-        world: &CollisionWorld,
-        held: Option<&Attached>,
-        rng: &mut ChaCha8Rng,
-    ) -> Result<Joints, Failure> {
-        self.ik_pose_checked(tip, seed, world, held, false, None, rng)
-    }
-
-    /// IK for the whole tip frame, collision-free where contact is expected (see
-    /// [`Motion::contact_ok`]).
-    pub fn ik_pose_contact(
-        &mut self,
-        tip: &Pose,
-        seed: &Joints,
-        world: &CollisionWorld,
-        held: Option<&Attached>,
-        rng: &mut ChaCha8Rng,
-    ) -> Result<Joints, Failure> {
-        self.ik_pose_checked(tip, seed, world, held, true, None, rng)
-    }
-
+    /// IK for the whole tip frame whose configuration passes `check` holding `held`, and, with
+    /// `avoid`, is another arm posture than that one: [`Failure::Collision`] when every solution
+    /// found is refused.
     #[allow(clippy::too_many_arguments)]
-    fn ik_pose_checked(
+    pub fn ik_pose_clear(
         &mut self,
         tip: &Pose,
         seed: &Joints,
         world: &CollisionWorld,
         held: Option<&Attached>,
-        contact: bool,
+        check: Check,
         avoid: Option<&Joints>,
         rng: &mut ChaCha8Rng,
     ) -> Result<Joints, Failure> {
-        let checker = if contact { &self.contact_checker } else { &self.free_checker };
+        let checker = match check {
+            Check::Free => &self.free_checker,
+            Check::Contact => &self.contact_checker,
+        };
         let t = Instant::now();
         let distinct = |q: &Joints| {
             avoid.is_none_or(|a| (0..robot::DOF).any(|i| (q[i] - a[i]).abs() > DISTINCT_SOLUTION))
@@ -287,7 +277,7 @@ impl Motion {
         if r.is_ok() {
             return r;
         }
-        match self.ik_pose_checked(pre, q_now, world, held, false, Some(&first), rng) {
+        match self.ik_pose_clear(pre, q_now, world, held, Check::Free, Some(&first), rng) {
             Ok(other) => rest(self, &other, rng),
             Err(_) => r,
         }

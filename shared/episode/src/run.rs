@@ -34,7 +34,7 @@ use world::{Catalogue, ObjectModel, PlacedObject, Scene, Task, WorldError, pose_
 use crate::execute::{ExecError, Executor, predicted_rest};
 use crate::failure::Failure;
 use crate::metrics::{AUC_SUCCESS, FACING_TOLERANCE_DEG, facing_error_deg, model_points, pose_auc};
-use crate::motion::{Motion, Plan, PlanningTimes};
+use crate::motion::{Check, Motion, Plan, PlanningTimes};
 use crate::planner::{PlanContext, Planner, StageTimes};
 use crate::scene_world::{PILE_BASE, attached, collision_world};
 
@@ -397,7 +397,9 @@ impl<'a> Episode<'a> {
         first.copied().or_else(|| {
             tips.into_iter().find(|tip| {
                 let held = attached(self.model, pose, tip);
-                self.motion.ik_pose_contact(tip, &panda::HOME, world, Some(&held), &mut self.rng).is_ok()
+                self.motion
+                    .ik_pose_clear(tip, &panda::HOME, world, Some(&held), Check::Contact, None, &mut self.rng)
+                    .is_ok()
             })
         })
     }
@@ -430,7 +432,7 @@ impl<'a> Episode<'a> {
                     return false;
                 };
                 let tip_from = *from * to.inv_mul(&panda::tip_pose(&q_to));
-                motion.ik_pose_free(&tip_from, &q_to, world, None, rng).is_ok()
+                motion.ik_pose_clear(&tip_from, &q_to, world, None, Check::Free, None, rng).is_ok()
             })
         };
         if !reachable(&mut self.motion, &mut self.rng, picks, object, pose, false) {
