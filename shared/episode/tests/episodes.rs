@@ -125,6 +125,8 @@ fn a_prefiltering_planner_skips_an_unreachable_candidate_with_ik_alone() {
         assert!(out.needs_reorientation && !out.success && out.candidates_tried == 1);
         assert!(out.reorientation_pose.is_none(), "nothing was executed");
     }
+    // Rejected by the check, the candidate's failure is the IK's.
+    assert_eq!(checked.failure, Some(Failure::NoIk));
     // The direct attempt costs both the same; the check then takes a few IK calls where
     // planning tries every pick grasp at 8 rotations.
     assert!(

@@ -107,19 +107,6 @@ impl IkSolver {
         seed: &Joints,
         rng: &mut ChaCha8Rng,
     ) -> Result<Joints, IkError> {
-        self.solve_where(target, seed, rng, |_| true)
-    }
-
-    /// [`IkSolver::solve`], going on through the restarts until a solution passes `accept`: the
-    /// arm is redundant, so a solution that collides often has a neighbour (another elbow, another
-    /// wrist) that does not.
-    pub fn solve_where(
-        &self,
-        target: &SuctionTarget,
-        seed: &Joints,
-        rng: &mut ChaCha8Rng,
-        accept: impl FnMut(&Joints) -> bool,
-    ) -> Result<Joints, IkError> {
         let approach = target.approach.normalize_or_zero();
         if !target.point.is_finite() || approach == Vector::ZERO {
             return Err(IkError::InvalidTarget);
@@ -129,7 +116,7 @@ impl IkSolver {
             return Err(IkError::OutOfReach { distance });
         }
         let target = SuctionTarget { point: target.point, approach };
-        self.restarted(&target, None, seed, rng, accept)
+        self.restarted(&target, None, seed, rng, |_| true)
     }
 
     /// A configuration that puts the tip frame exactly at `tip` (position and full rotation):
@@ -139,7 +126,9 @@ impl IkSolver {
         self.solve_pose_where(tip, seed, rng, |_| true)
     }
 
-    /// [`IkSolver::solve_pose`] with a test every solution must pass, as [`IkSolver::solve_where`].
+    /// [`IkSolver::solve_pose`], going on through the restarts until a solution passes `accept`:
+    /// the arm is redundant, so a solution that collides often has a neighbour (another elbow,
+    /// another wrist) that does not.
     pub fn solve_pose_where(
         &self,
         tip: &Pose,
