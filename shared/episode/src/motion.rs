@@ -246,7 +246,7 @@ impl Motion {
             let checker = &self.contact_checker;
             let mut valid = |c: &Joints| {
                 checker.check(c, world, None).is_ok()
-                    && held.is_none_or(|(h, around)| checker.check(c, around, Some(h)).is_ok())
+                    && held.is_none_or(|(h, around)| checker.check_held(c, around, h).is_ok())
             };
             if !edge_is_valid(&q, &next, &mut valid, &self.resolution) {
                 return Err(Failure::Collision);

@@ -245,29 +245,47 @@ impl RobotChecker {
                 }
             }
         }
-        if let Some(held) = held {
-            let tip = frames(q)[TIP];
-            for (rel, shape) in &held.parts {
-                let pose = tip * *rel;
-                // The held object must not swing into the arm (the cup itself holds it).
-                for (link, cap) in caps.iter().filter(|(link, _)| *link != TIP) {
-                    if intersects(shape.as_ref(), &pose, cap, &Pose::IDENTITY) {
-                        return Err(Contact::HeldOnArm { link: *link });
-                    }
+        match held {
+            Some(held) => self.held_contact(q, &caps, world, held),
+            None => Ok(()),
+        }
+    }
+
+    /// The first contact of `held` at `q` (against `world`, or swung into the arm), or `Ok`:
+    /// the part of [`RobotChecker::check`] about the held object, for a caller that checks the
+    /// held object against other obstacles than the arm (a lift past objects that give way).
+    pub fn check_held(&self, q: &Joints, world: &CollisionWorld, held: &Attached) -> Result<(), Contact> {
+        self.held_contact(q, &self.capsules_at(q), world, held)
+    }
+
+    fn held_contact(
+        &self,
+        q: &Joints,
+        caps: &[(usize, Capsule)],
+        world: &CollisionWorld,
+        held: &Attached,
+    ) -> Result<(), Contact> {
+        let tip = frames(q)[TIP];
+        for (rel, shape) in &held.parts {
+            let pose = tip * *rel;
+            // The held object must not swing into the arm (the cup itself holds it).
+            for (link, cap) in caps.iter().filter(|(link, _)| *link != TIP) {
+                if intersects(shape.as_ref(), &pose, cap, &Pose::IDENTITY) {
+                    return Err(Contact::HeldOnArm { link: *link });
                 }
-                let aabb = shape.compute_aabb(&pose).loosened(self.margin);
-                for o in &world.obstacles {
-                    if !aabb.intersects(&o.aabb) {
-                        continue;
-                    }
-                    let hit = if self.held_tolerance > 0.0 {
-                        penetrates(shape.as_ref(), &pose, o.shape.as_ref(), &o.pose, self.held_tolerance)
-                    } else {
-                        closer_than(shape.as_ref(), &pose, o.shape.as_ref(), &o.pose, self.margin)
-                    };
-                    if hit {
-                        return Err(Contact::Held { obstacle: o.id });
-                    }
+            }
+            let aabb = shape.compute_aabb(&pose).loosened(self.margin);
+            for o in &world.obstacles {
+                if !aabb.intersects(&o.aabb) {
+                    continue;
+                }
+                let hit = if self.held_tolerance > 0.0 {
+                    penetrates(shape.as_ref(), &pose, o.shape.as_ref(), &o.pose, self.held_tolerance)
+                } else {
+                    closer_than(shape.as_ref(), &pose, o.shape.as_ref(), &o.pose, self.margin)
+                };
+                if hit {
+                    return Err(Contact::Held { obstacle: o.id });
                 }
             }
         }

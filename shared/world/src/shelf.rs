@@ -370,29 +370,36 @@ impl Shelf {
         (1..=steps).all(|k| {
             let back = Vector::new(0.0, -(k as f32) * GRID_STEP, INSERT_CLEARANCE);
             let at = Pose::from_parts(pose.translation + back, pose.rotation);
-            let aabb = model.world_aabb(at);
-            self.placed.iter().flat_map(|(_, parts)| parts.iter()).all(|(p, shape)| {
-                !aabb.intersects(&shape.compute_aabb(p))
-                    || model.distance_to(at, shape.as_ref(), p).is_some_and(|d| d > 0.0)
-            })
+            clear_of(model, at, self.placed_parts(f32::MIN_POSITIVE))
         })
+    }
+
+    /// Every part of what stands on the shelf, with the gap `model` must keep from it.
+    fn placed_parts(&self, gap: f32) -> impl Iterator<Item = (&SharedShape, &Pose, f32)> {
+        self.placed.iter().flat_map(move |(_, parts)| parts.iter().map(move |(p, s)| (s, p, gap)))
     }
 
     /// Whether `model` at `pose` is clear of the shelf's plates (it may rest 1 mm above a floor)
     /// and keeps [`CLEARANCE`] from everything already on the shelf. The side and back walls'
     /// clearance comes from the search range.
     pub fn is_free(&self, model: &ObjectModel, pose: Pose) -> bool {
-        let aabb = model.world_aabb(pose).loosened(CLEARANCE);
         let plates = self.plates.iter().map(|p| (&p.shape, &p.pose, 0.0005));
-        let objects = self.placed.iter().flat_map(|(_, parts)| parts.iter().map(|(p, s)| (s, p, CLEARANCE)));
-        plates.chain(objects).all(|(other, other_pose, gap)| {
-            if !aabb.intersects(&other.compute_aabb(other_pose)) {
-                return true;
-            }
-            // An unsupported shape pair counts as a collision: never accept what was not checked.
-            model.distance_to(pose, other.as_ref(), other_pose).is_some_and(|d| d >= gap)
-        })
+        clear_of(model, pose, plates.chain(self.placed_parts(CLEARANCE)))
     }
+}
+
+/// Whether `model` at `pose` keeps each shape's gap from it (`d >= gap`). An unsupported shape
+/// pair counts as a collision: never accept what was not checked.
+fn clear_of<'a>(
+    model: &ObjectModel,
+    pose: Pose,
+    others: impl Iterator<Item = (&'a SharedShape, &'a Pose, f32)>,
+) -> bool {
+    let aabb = model.world_aabb(pose);
+    others.into_iter().all(|(other, other_pose, gap)| {
+        !aabb.loosened(gap).intersects(&other.compute_aabb(other_pose))
+            || model.distance_to(pose, other.as_ref(), other_pose).is_some_and(|d| d >= gap)
+    })
 }
 
 #[cfg(test)]
