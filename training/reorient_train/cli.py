@@ -128,13 +128,16 @@ def _command() -> str:
     return "reorient-train " + " ".join(out)
 
 
-def _stamp(json_path: Path, **extra) -> None:
-    """Add the command line and the data set to a model's JSON (the manifest collects them)."""
+def _stamp(json_path: Path, data_dir: Path) -> None:
+    """Add the command line and the data set it trained on to a model's JSON (the manifest
+    collects both): models retrained one at a time may come from different data sets."""
+    from .manifest import dataset_summary
+
     doc = json.loads(json_path.read_text())
     cmd = _command()
     if cmd:
         doc["command"] = cmd
-    doc.update(extra)
+    doc["dataset"] = dataset_summary(data_dir)
     json_path.write_text(json.dumps(doc, indent=2) + "\n")
 
 
@@ -173,7 +176,7 @@ def run_scene_task(args, epochs: int, batch_size: int, lr: float) -> int:
     check = check_onnx(res.model, onnx_path, example)
     torch.save(res.model.state_dict(), args.out / "scene_task.pt")
     write_metrics_json(args.out / "scene_task.json", res, ds.classes, cfg, check=check)
-    _stamp(args.out / "scene_task.json")
+    _stamp(args.out / "scene_task.json", args.data)
     (args.out / "scene_task.history.json").write_text(json.dumps(res.history, indent=1) + "\n")
     print(f"[scene-task] exported {onnx_path} ({onnx_path.stat().st_size / 1e6:.2f} MB) in "
           f"{time.perf_counter() - t0:.1f}s; ONNX vs torch max abs diff {max(check.values()):.2e}", flush=True)
@@ -224,7 +227,7 @@ def run_diffusion(args) -> int:
     check = check_onnx(res.model, path, inputs)
     torch.save(res.model.state_dict(), args.out / "diffusion.pt")
     write_metrics_json(args.out / "diffusion.json", res, res.norm, cfg, check=check)
-    _stamp(args.out / "diffusion.json")
+    _stamp(args.out / "diffusion.json", args.data)
     (args.out / "diffusion.history.json").write_text(json.dumps(res.history, indent=1) + "\n")
     print(f"[diffusion] exported {path} ({path.stat().st_size / 1e6:.2f} MB); ONNX vs torch max abs diff {check:.2e}; "
           f"{res.n_train_poses} train poses, {res.seconds:.1f}s", flush=True)
@@ -314,7 +317,7 @@ def run_feasibility(args) -> list[dict]:
         check = check_onnx(res.model, onnx_path, full_inputs(model_tensors(ds, name), idx))
         torch.save(res.model.state_dict(), args.out / f"{name}.pt")
         write_model_json(args.out / f"{name}.json", name, res, ds.classes, method, cfg, check=check)
-        _stamp(args.out / f"{name}.json")
+        _stamp(args.out / f"{name}.json", args.data)
         (args.out / f"{name}.history.json").write_text(json.dumps(res.history, indent=1) + "\n")
         print(f"[{name}] exported {onnx_path} ({method}) in {time.perf_counter() - t0:.1f}s; "
               f"ONNX vs torch: score {check['max_abs_score_diff']:.2e}, grad_q {check['max_abs_grad_diff']:.2e}",

@@ -4,6 +4,8 @@ and where it came from (data set, training commit, command, metrics).
 Written by hand-rolled TOML (the subset needed: strings, numbers, booleans, arrays and inline
 tables) so that the training package needs no TOML writer. A dimension of -1 means any size.
 The per-model JSON files next to the ONNX files are the source; the manifest collects them.
+`[dataset]` is the data set `manifest` was given (the parity fixtures' scenes come from it); each
+trained model's entry names the data set it was trained on, since models are retrained one by one.
 """
 
 from __future__ import annotations
@@ -121,6 +123,8 @@ def build_manifest(models_dir: Path, dataset: dict | None, repo: Path) -> str:
                       f"metadata = {_value(meta_name)}"]
             if "command" in meta:
                 lines.append(f"command = {_value(meta['command'])}")
+            if "dataset" in meta:
+                lines.append(f"dataset = {_value(meta['dataset'])}")
             lines.append(f"inputs = {_value(_io(spec['inputs']))}")
             lines.append(f"outputs = {_value(_io(spec['outputs']))}")
             lines.append("")

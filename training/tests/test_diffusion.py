@@ -185,6 +185,9 @@ def test_all_writes_every_model_and_the_manifest(all_out):
         assert m["sha256"] == sha256_file(path) and m["bytes"] == path.stat().st_size
         assert m["inputs"] and m["outputs"]
     assert manifest["dataset"]["scenes"] == 3 and manifest["dataset"]["candidates"] == 48
+    # Each trained model names the data set it came from (the text encoder is not trained).
+    for m in manifest["model"]:
+        assert m.get("dataset") == (None if m["name"] == "text_encoder" else manifest["dataset"]), m["name"]
     diff = next(m for m in manifest["model"] if m["name"] == "diffusion")
     assert [i["name"] for i in diff["inputs"]] == INPUT_NAMES
     assert diff["inputs"][0]["shape"] == [-1, 7] and diff["inputs"][2]["shape"] == [1, PHI_TOKENS, PHI_DIM]
