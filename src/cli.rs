@@ -151,7 +151,7 @@ pub struct ScenesArgs {
     /// Episode seeds per setting (each its own episode in the set).
     #[arg(long, default_value_t = 1)]
     pub seeds: u64,
-    /// First scene seed (held out: the committed models saw seeds below 1280).
+    /// First scene seed (held out: the committed models saw seeds below 2560).
     #[arg(long, default_value_t = 200_000)]
     pub seed_base: u64,
     /// Output MCAP file.
@@ -200,7 +200,7 @@ pub struct EvalArgs {
     /// Episode seeds per task (a task succeeds if any seed does).
     #[arg(long, default_value_t = 3)]
     pub seeds: u64,
-    /// First scene seed (held out: the committed models saw seeds below 1280).
+    /// First scene seed (held out: the committed models saw seeds below 2560).
     #[arg(long, default_value_t = 100_000)]
     pub seed_base: u64,
     /// Output directory: episodes.jsonl (resumable), table.md, table.json.

@@ -47,8 +47,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="stop scene-task training after the epoch in which this many seconds have passed")
 
     def diffusion_args(sp):
-        sp.add_argument("--diffusion-steps", type=int, default=3000,
-                        help="diffusion optimiser steps (default 3000, as the committed model)")
+        sp.add_argument("--diffusion-steps", type=int, default=6000,
+                        help="diffusion optimiser steps (default 6000, as the committed model)")
         sp.add_argument("--diffusion-width", type=int, default=64, help="score network width (default 64)")
         sp.add_argument("--diffusion-layers", type=int, default=3, help="score network blocks (default 3)")
         sp.add_argument("--diffusion-pool", type=int, default=16,

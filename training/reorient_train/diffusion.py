@@ -305,7 +305,7 @@ def scene_phi(ds: Dataset, scene_task_onnx: str | Path, text_embeddings: np.ndar
 
 @dataclass
 class DiffusionConfig:
-    steps: int = 3000
+    steps: int = 6000
     scenes_per_batch: int = 32
     rows_per_scene: int = 8
     lr: float = 5e-4

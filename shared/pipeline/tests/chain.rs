@@ -7,7 +7,7 @@ use pipeline::stages::{Executor, Perception, Sampler, Upstream, grasp_set};
 use planner::{Kind, Ranker, Sight};
 use world::{Catalogue, Scene};
 
-/// Held-out scene seeds: the committed models were trained on seeds below 1280.
+/// Held-out scene seeds: the committed models were trained on seeds below 2560.
 const HELD_OUT: u64 = 60_001;
 
 struct Stages {

@@ -12,7 +12,7 @@ use world::render::segment_of_pile_object;
 use world::task::{eligible_targets, phrase};
 use world::{Catalogue, Face, Level, Reference, Scene, Shelf};
 
-/// Held-out scene seeds: the committed models were trained on seeds below 1280.
+/// Held-out scene seeds: the committed models were trained on seeds below 2560.
 const HELD_OUT: u64 = 50_000;
 
 fn models_dir() -> PathBuf {
