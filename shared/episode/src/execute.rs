@@ -173,10 +173,18 @@ impl Executor {
 
 /// Where pile object `target` released at `pose` comes to rest: its drop simulated alone for
 /// up to [`RELEASE_SETTLE_STEPS`], among the other objects of `pile` held fixed where they
-/// stand. A sampled reorientation pose is seldom a stable one (the median turn after a release
-/// was 33 deg), and the regrasp starts from where the object settles. Falls back to `pose` if
-/// `target` is not in `pile` or the simulation cannot take it (a non-finite pose).
-pub fn predicted_rest(catalogue: &Catalogue, pile: &[PlacedObject], target: usize, pose: &Pose) -> Pose {
+/// stand and, where given, the arm at the release configuration `arm` (it stays there while
+/// the object settles, and what tips over onto the cup is pushed by it). A sampled
+/// reorientation pose is seldom a stable one (the median turn after a release was 33 deg), and
+/// the regrasp starts from where the object settles. Falls back to `pose` if `target` is not in
+/// `pile` or the simulation cannot take it (a non-finite pose).
+pub fn predicted_rest(
+    catalogue: &Catalogue,
+    pile: &[PlacedObject],
+    target: usize,
+    pose: &Pose,
+    arm: Option<&Joints>,
+) -> Pose {
     let Some(held) = pile.get(target) else { return *pose };
     let mut sim = Simulation::new();
     sim.add_static(&table_and_floor());
@@ -192,6 +200,19 @@ pub fn predicted_rest(catalogue: &Catalogue, pile: &[PlacedObject], target: usiz
         })
         .collect();
     sim.add_static(&others);
+    if let Some(q) = arm {
+        let frames = panda::frames(q);
+        let links: Vec<StaticPart> = panda_capsules()
+            .iter()
+            .map(|c| StaticPart {
+                name: "arm",
+                shape: SharedShape::capsule(c.a, c.b, c.radius),
+                pose: frames[c.link],
+                colour: [0, 0, 0],
+            })
+            .collect();
+        sim.add_static(&links);
+    }
     let rest = sim.add_object(catalogue.model(held.class), *pose).and_then(|id| {
         sim.step_until_asleep(RELEASE_SETTLE_STEPS);
         sim.pose(id)

@@ -66,6 +66,18 @@ pub struct Plan {
     pub end: Joints,
 }
 
+impl Plan {
+    /// The configuration at the release: the end of the path before the first
+    /// [`Segment::Release`] (none if the plan releases nothing).
+    pub fn release_config(&self) -> Option<Joints> {
+        let at = self.segments.iter().position(|s| *s == Segment::Release)?;
+        self.segments[..at].iter().rev().find_map(|s| match s {
+            Segment::Path(path) => path.last().copied(),
+            _ => None,
+        })
+    }
+}
+
 /// Which collision check a configuration must pass.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Check {
@@ -381,5 +393,27 @@ impl Motion {
                 end,
             })
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_release_configuration_ends_the_path_before_the_release() {
+        let q = |v: f32| -> Joints { [v; 7] };
+        let plan = Plan {
+            segments: vec![
+                Segment::Path(vec![q(0.0), q(0.1)]),
+                Segment::Path(vec![q(0.1), q(0.2)]),
+                Segment::Release,
+                Segment::Path(vec![q(0.2), q(0.3)]),
+            ],
+            end: q(0.3),
+        };
+        assert_eq!(plan.release_config(), Some(q(0.2)));
+        let pick = Plan { segments: vec![Segment::Path(vec![q(0.0), q(0.1)]), Segment::Attach], end: q(0.1) };
+        assert_eq!(pick.release_config(), None);
     }
 }

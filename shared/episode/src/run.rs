@@ -285,6 +285,14 @@ impl<'a> Episode<'a> {
                     continue;
                 }
             };
+            // The check again, now that the hold is chosen: the arm stands at the release while
+            // the object settles, and what tips onto the cup comes to rest elsewhere.
+            if planner.prefilter()
+                && !self.settles_within_reach(&places, &pose, put_down.release_config().as_ref(), &without)
+            {
+                last = Failure::NoIk;
+                continue;
+            }
             self.planning_ms.get_or_insert(self.start.elapsed().as_secs_f64() * 1e3);
             out.reorientation_pose = Some(pose);
             let mut exec = Executor::new(self.catalogue, self.scene, target)?;
@@ -415,31 +423,21 @@ impl<'a> Episode<'a> {
         pose: &Pose,
         world: &CollisionWorld,
     ) -> bool {
-        let placement = self.task.placement;
-        let reachable = |motion: &mut Motion,
-                         rng: &mut ChaCha8Rng,
-                         grasps: &[Grasp],
-                         from: &Pose,
-                         to: &Pose,
-                         front: bool| {
-            // Every grasp of the set: the first 8 alone rejected candidates only a later one serves.
-            grasps.iter().any(|g| {
-                let at_to = g.transformed(to);
-                if front && at_to.approach().y < FRONT_APPROACH {
-                    return false;
-                }
-                let Ok(q_to) = motion.ik(at_to.point, at_to.approach(), &panda::HOME, rng) else {
-                    return false;
-                };
-                let tip_from = *from * to.inv_mul(&panda::tip_pose(&q_to));
-                motion.ik_pose_clear(&tip_from, &q_to, world, None, Check::Free, None, rng).is_ok()
-            })
-        };
-        if !reachable(&mut self.motion, &mut self.rng, picks, object, pose, false) {
-            return false;
-        }
-        let rest = predicted_rest(self.catalogue, &self.scene.objects, self.task.target_index, pose);
-        reachable(&mut self.motion, &mut self.rng, places, &rest, &placement, true)
+        reachable(&mut self.motion, &mut self.rng, picks, object, pose, false, world)
+            && self.settles_within_reach(places, pose, None, world)
+    }
+
+    /// Whether the object released at `pose` (with the arm at `arm` while it settles, where
+    /// given) is foreseen to rest where some place grasp reaches it and the placement.
+    fn settles_within_reach(
+        &mut self,
+        places: &[Grasp],
+        pose: &Pose,
+        arm: Option<&Joints>,
+        world: &CollisionWorld,
+    ) -> bool {
+        let rest = predicted_rest(self.catalogue, &self.scene.objects, self.task.target_index, pose, arm);
+        reachable(&mut self.motion, &mut self.rng, places, &rest, &self.task.placement, true, world)
     }
 
     fn execute_reorientation(
@@ -533,4 +531,30 @@ impl<'a> Episode<'a> {
             Err(Failure::NotPlaced)
         })
     }
+}
+
+/// Whether some grasp of `grasps` (object frame) reaches the object at `from` and at `to` with
+/// one hold: IK at `to`, then a collision-free configuration at `from` (with `front`, only
+/// grasps approaching through the shelf's front count at `to`). Every grasp of the set: the
+/// first 8 alone rejected candidates only a later one serves.
+fn reachable(
+    motion: &mut Motion,
+    rng: &mut ChaCha8Rng,
+    grasps: &[Grasp],
+    from: &Pose,
+    to: &Pose,
+    front: bool,
+    world: &CollisionWorld,
+) -> bool {
+    grasps.iter().any(|g| {
+        let at_to = g.transformed(to);
+        if front && at_to.approach().y < FRONT_APPROACH {
+            return false;
+        }
+        let Ok(q_to) = motion.ik(at_to.point, at_to.approach(), &panda::HOME, rng) else {
+            return false;
+        };
+        let tip_from = *from * to.inv_mul(&panda::tip_pose(&q_to));
+        motion.ik_pose_clear(&tip_from, &q_to, world, None, Check::Free, None, rng).is_ok()
+    })
 }

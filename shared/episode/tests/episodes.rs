@@ -1,6 +1,8 @@
 //! Whole episodes on constructed scenes: outcomes and failure reasons.
 
 use math::{Pose, Rotation, Vector};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
 use world::layout::TABLE_TOP_Z;
 use world::pile::PileReport;
 use world::task::phrase;
@@ -146,12 +148,38 @@ fn a_pose_balanced_on_an_edge_is_foreseen_to_topple_and_a_flat_one_to_stay() {
     let turn = |a: &Pose, b: &Pose| a.rotation.angle_between(b.rotation).to_degrees();
     // Lying on its back: stable.
     let flat = resting(Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2));
-    let rest = predicted_rest(&cat, &scene.objects, 0, &flat);
+    let rest = predicted_rest(&cat, &scene.objects, 0, &flat, None);
     assert!(turn(&flat, &rest) < 2.0, "turned {} deg", turn(&flat, &rest));
     assert!((rest.translation - flat.translation).length() < 0.01);
     // On an edge, 30 deg off lying flat: it falls over.
     let edge = resting(Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2 + 0.52));
-    let rest = predicted_rest(&cat, &scene.objects, 0, &edge);
+    let rest = predicted_rest(&cat, &scene.objects, 0, &edge, None);
     assert!(turn(&edge, &rest) > 20.0, "turned {} deg", turn(&edge, &rest));
     assert!((rest.rotation * Vector::Y).z.abs() > 0.99, "it ends flat on a face: {rest:?}");
+}
+
+#[test]
+fn an_arm_standing_where_a_released_box_topples_changes_where_it_rests() {
+    let cat = Catalogue::builtin();
+    let model = cat.model(ObjectClass::SugarBox);
+    let scene = one_box(&cat, Pose::from_translation(Vector::new(0.5, 0.0, TABLE_TOP_Z + 0.0875 + 0.001)));
+    // On an edge, 30 deg off lying flat: alone it falls over onto a face.
+    let edge = episode::candidates::resting_pose(
+        model,
+        [0.5, -0.4],
+        Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2 + 0.52),
+    );
+    let alone = predicted_rest(&cat, &scene.objects, 0, &edge, None);
+    // The cup pointing down, 1 cm above where the fallen box's top face will be: the box
+    // lands on it.
+    let over = alone.translation + Vector::Z * 0.03;
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let q = episode::motion::Motion::new().ik(over, -Vector::Z, &robot::panda::HOME, &mut rng).unwrap();
+    let beside = predicted_rest(&cat, &scene.objects, 0, &edge, Some(&q));
+    let moved = (beside.translation - alone.translation).length();
+    let turned = beside.rotation.angle_between(alone.rotation).to_degrees();
+    assert!(moved > 0.01 || turned > 10.0, "the arm changed nothing: {moved} m, {turned} deg");
+    // An arm far away changes nothing.
+    let home = predicted_rest(&cat, &scene.objects, 0, &edge, Some(&robot::panda::HOME));
+    assert!((home.translation - alone.translation).length() < 1e-4, "{home:?} vs {alone:?}");
 }
