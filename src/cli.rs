@@ -165,6 +165,12 @@ pub struct SamplerArgs {
     /// DDIM steps K.
     #[arg(long, default_value_t = 20)]
     pub steps: usize,
+    /// Poses drawn per plan (default: the model card's choice).
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// Of those, how many are tried, best M1 * M2 first (default: the model card's choice).
+    #[arg(long)]
+    pub keep: Option<usize>,
     /// Classifier-free guidance weight w_c (default: the model card's choice).
     #[arg(long)]
     pub w_c: Option<f64>,

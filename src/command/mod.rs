@@ -38,6 +38,12 @@ pub fn planner(
             .with_context(|| format!("loading the models of planner {name} from {}", dir.display()))?;
         let cfg = &mut p.ranker.sampler;
         cfg.steps = sampler.steps;
+        if let Some(n) = sampler.samples {
+            cfg.samples = n;
+        }
+        if let Some(k) = sampler.keep {
+            cfg.keep = k;
+        }
         if let Some(w) = sampler.w_c {
             cfg.w_c = w;
         }

@@ -12,7 +12,7 @@ use nalgebra::{SMatrix, SVector};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 
-use crate::panda::{LIMITS, jacobian, tip_pose};
+use crate::panda::{LIMITS, TIP, frames, jacobian_of};
 use crate::rrt::{DOF, Joints};
 
 /// Largest joint change per iteration, rad.
@@ -187,7 +187,8 @@ impl IkSolver {
     ) -> Option<Joints> {
         clamp_to_limits(&mut q);
         for _ in 0..self.max_iterations {
-            let tip = tip_pose(&q);
+            let f = frames(&q);
+            let tip = f[TIP];
             let z = tip.rotation * Vector::Z;
             let ep = target.point - tip.translation;
             let (ew, angle) = match rotation {
@@ -211,7 +212,7 @@ impl IkSolver {
                 ew
             };
             let e = SVector::<f32, 6>::from_column_slice(&[ep.x, ep.y, ep.z, ew.x, ew.y, ew.z]);
-            let j = jacobian(&q);
+            let j = jacobian_of(&f);
             let jjt = j * j.transpose() + SMatrix::<f32, 6, 6>::identity() * (self.damping * self.damping);
             let dq = j.transpose() * jjt.cholesky()?.solve(&e);
             let scale = (MAX_STEP / dq.amax()).min(1.0);
@@ -233,7 +234,7 @@ fn clamp_to_limits(q: &mut Joints) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::panda::{HOME, within_limits};
+    use crate::panda::{HOME, tip_pose, within_limits};
     use rand_chacha::rand_core::SeedableRng;
 
     #[test]

@@ -46,23 +46,38 @@ pub const FLANGE: usize = DOF + 1;
 /// Index of the suction-tip frame.
 pub const TIP: usize = DOF + 2;
 
-fn dh_transform(a: f32, d: f32, alpha: f32, q: f32) -> Pose {
-    Pose::from_rotation(Rotation::from_rotation_x(alpha))
-        * Pose::from_translation(Vector::new(a, 0.0, 0.0))
-        * Pose::from_rotation(Rotation::from_rotation_z(q))
-        * Pose::from_translation(Vector::new(0.0, 0.0, d))
+/// A DH row as one rigid transform: `RotX(alpha) TransX(a) RotZ(q) TransZ(d)` is
+/// `(Rx(alpha) Rz(q), (a, -d sin alpha, d cos alpha))`, since `Rx(alpha)` fixes `(a, 0, 0)` and
+/// `Rz(q)` fixes `(0, 0, d)`. FK is most of IK's and the collision checks' time: the constant
+/// rotation and translation are computed once.
+struct DhRow {
+    rx: Rotation,
+    offset: Vector,
+}
+
+fn dh_rows() -> &'static ([DhRow; 8], Pose) {
+    static ROWS: std::sync::LazyLock<([DhRow; 8], Pose)> = std::sync::LazyLock::new(|| {
+        let rows = DH.map(|(a, d, alpha)| {
+            let (s, c) = alpha.sin_cos();
+            DhRow { rx: Rotation::from_rotation_x(alpha), offset: Vector::new(a, -d * s, d * c) }
+        });
+        let tool = Pose::from_parts(Vector::new(0.0, 0.0, TOOL_LENGTH), Rotation::from_rotation_z(TOOL_YAW));
+        (rows, tool)
+    });
+    &ROWS
 }
 
 /// Every frame's pose in the world (the base is at the origin).
 pub fn frames(q: &Joints) -> [Pose; FRAME_COUNT] {
+    let (rows, tool) = dh_rows();
     let mut out = [Pose::IDENTITY; FRAME_COUNT];
     let mut t = Pose::IDENTITY;
-    for (i, &(a, d, alpha)) in DH.iter().enumerate() {
+    for (i, row) in rows.iter().enumerate() {
         let qi = if i < DOF { q[i] } else { 0.0 };
-        t *= dh_transform(a, d, alpha, qi);
+        t *= Pose::from_parts(row.offset, row.rx * Rotation::from_rotation_z(qi));
         out[i + 1] = t;
     }
-    out[TIP] = t * dh_transform(0.0, TOOL_LENGTH, 0.0, TOOL_YAW);
+    out[TIP] = t * *tool;
     out
 }
 
@@ -80,7 +95,11 @@ pub fn within_limits(q: &Joints) -> bool {
 /// frame), one column per joint: `J_i = [z_i x (p_tip - p_i); z_i]` with `z_i`, `p_i` the axis and
 /// origin of joint `i`'s frame.
 pub fn jacobian(q: &Joints) -> nalgebra::SMatrix<f32, 6, DOF> {
-    let f = frames(q);
+    jacobian_of(&frames(q))
+}
+
+/// [`jacobian`] from the frames [`frames`] gave (IK has them already).
+pub fn jacobian_of(f: &[Pose; FRAME_COUNT]) -> nalgebra::SMatrix<f32, 6, DOF> {
     let tip = f[TIP].translation;
     let mut j = nalgebra::SMatrix::<f32, 6, DOF>::zeros();
     for i in 0..DOF {
@@ -128,6 +147,33 @@ mod tests {
         assert!(close(f[TIP].translation, [0.136083, 0.0, 0.703647]));
         assert!((f[TIP].rotation * Vector::Z - Vector::new(0.0, 0.0, -1.0)).length() < 1e-5);
         assert!(within_limits(&HOME));
+    }
+
+    #[test]
+    fn frames_are_the_products_of_the_dh_rows() {
+        // The row as the table writes it, four factors, against the folded transform.
+        let row = |a: f32, d: f32, alpha: f32, q: f32| {
+            Pose::from_rotation(Rotation::from_rotation_x(alpha))
+                * Pose::from_translation(Vector::new(a, 0.0, 0.0))
+                * Pose::from_rotation(Rotation::from_rotation_z(q))
+                * Pose::from_translation(Vector::new(0.0, 0.0, d))
+        };
+        // Axis by axis: the angle from a quaternion dot product is coarse in f32 near zero.
+        let same = |a: Rotation, b: Rotation| {
+            [Vector::X, Vector::Y, Vector::Z].iter().all(|v| (a * *v - b * *v).length() < 1e-5)
+        };
+        for q in [HOME, [0.3, -0.5, 0.2, -1.8, 0.1, 1.5, 0.4], [-2.5, 1.2, 2.8, -0.3, -2.0, 3.5, -2.8]] {
+            let f = frames(&q);
+            let mut t = Pose::IDENTITY;
+            for (i, &(a, d, alpha)) in DH.iter().enumerate() {
+                t *= row(a, d, alpha, if i < DOF { q[i] } else { 0.0 });
+                assert!((f[i + 1].translation - t.translation).length() < 1e-5, "frame {}", i + 1);
+                assert!(same(f[i + 1].rotation, t.rotation), "frame {}", i + 1);
+            }
+            let tip = t * row(0.0, TOOL_LENGTH, 0.0, TOOL_YAW);
+            assert!((f[TIP].translation - tip.translation).length() < 1e-5);
+            assert!(same(f[TIP].rotation, tip.rotation));
+        }
     }
 
     #[test]
