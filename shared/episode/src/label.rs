@@ -245,7 +245,7 @@ fn execute_candidate(
     [world, without]: [&CollisionWorld; 2],
 ) -> Result<Executed, EpisodeError> {
     let Ok((grasp_plan, put_down)) =
-        ep.plan_reorientation(std::slice::from_ref(pick), object, pose, world, without)
+        ep.plan_reorientation(&panda::HOME, std::slice::from_ref(pick), object, pose, world, without)
     else {
         return Ok(Executed { m1: false, m2: false });
     };

@@ -25,7 +25,7 @@ use math::{Pose, Rotation, Vector};
 use rand_chacha::ChaCha8Rng;
 use robot::{CollisionWorld, Joints, panda};
 use serde_json::{Value, json};
-use world::layout::over_table;
+use world::layout::{camera_over, over_table};
 use world::render::segment_of_pile_object;
 use world::seed::{Stream, rng_for};
 use world::shelf::HOLD_YAWS;
@@ -40,6 +40,10 @@ use crate::scene_world::{PILE_BASE, attached, collision_world};
 
 /// Place grasps a regrasp draws when the first set gave it no plan.
 const REGRASP_PLACE_GRASPS: usize = 128;
+/// Reorientations an episode executes at most. When no regrasp serves the object where it
+/// settled (and nothing moved since), the robot picks it up again from there and puts it down
+/// at the next candidate, as an operator would rather than give up; the oracle resets instead.
+pub const MAX_REORIENTATIONS: usize = 2;
 /// Smallest +y component of a shelf-placement approach (through the open front).
 const FRONT_APPROACH: f32 = std::f32::consts::FRAC_1_SQRT_2;
 
@@ -74,6 +78,12 @@ pub struct Outcome {
     pub total_ms: f64,
     /// Candidates considered.
     pub candidates_tried: usize,
+    /// Reorientations executed: a second one starts where the first left the object when no
+    /// regrasp served it there ([`MAX_REORIENTATIONS`]).
+    pub reorientations: usize,
+    /// From the settle that left no regrasp to the next executable plan, ms (None when there
+    /// was no second reorientation).
+    pub replanning_ms: Option<f64>,
     /// Nearest-neighbour AUC of the final pose against the target.
     pub auc: Option<f32>,
     /// Label facing error, degrees.
@@ -114,6 +124,8 @@ impl Outcome {
             "sim_ms": self.sim_ms,
             "total_ms": self.total_ms,
             "candidates_tried": self.candidates_tried,
+            "reorientations": self.reorientations,
+            "replanning_ms": self.replanning_ms,
             "adds_auc": self.auc,
             "facing_error_deg": self.facing_error_deg,
             "reorientation_pose": self.reorientation_pose.as_ref().map(pose_json),
@@ -155,9 +167,21 @@ pub(crate) struct Episode<'a> {
     pub(crate) model: &'a ObjectModel,
     pub(crate) motion: Motion,
     pub(crate) rng: ChaCha8Rng,
+    /// The pile as it stands now (the scene's, until a reorientation moved things).
+    pile: Vec<PlacedObject>,
     start: Instant,
     planning_ms: Option<f64>,
     sim_ms: f64,
+}
+
+/// Where a reorientation starts: the object, the pick grasps seen on it (object frame), the
+/// arm, and the obstacles with and without the object.
+struct Start {
+    object: Pose,
+    picks: Vec<Grasp>,
+    q: Joints,
+    world: CollisionWorld,
+    without: CollisionWorld,
 }
 
 /// Runs task `task_index` of `scene` with `planner`.
@@ -201,6 +225,8 @@ impl Outcome {
             sim_ms: 0.0,
             total_ms: 0.0,
             candidates_tried: 0,
+            reorientations: 0,
+            replanning_ms: None,
             auc: None,
             facing_error_deg: None,
             reorientation_pose: None,
@@ -222,6 +248,7 @@ impl<'a> Episode<'a> {
             model: catalogue.model(task.target_class),
             motion: Motion::new(),
             rng,
+            pile: scene.objects.clone(),
             start: Instant::now(),
             planning_ms: None,
             sim_ms: 0.0,
@@ -272,13 +299,25 @@ impl<'a> Episode<'a> {
         out.stages = planner.stages();
         out.planner_note = planner.note();
         let mut last = if candidates.is_empty() { Failure::NoCandidate } else { Failure::NoPath };
+        let mut start = Start { object, picks, q: panda::HOME, world, without };
+        // The executor of a reorientation whose object is to be picked up again, and when.
+        let mut again: Option<(Executor, Instant)> = None;
         for pose in candidates.into_iter().take(planner.budget()) {
             out.candidates_tried += 1;
-            if planner.prefilter() && !self.feasible(&picks, &places, &object, &pose, &without) {
+            if planner.prefilter()
+                && !self.feasible(&start.picks, &places, &start.object, &pose, &start.without)
+            {
                 last = Failure::NoIk;
                 continue;
             }
-            let (pick, put_down) = match self.plan_reorientation(&picks, &object, &pose, &world, &without) {
+            let (pick, put_down) = match self.plan_reorientation(
+                &start.q,
+                &start.picks,
+                &start.object,
+                &pose,
+                &start.world,
+                &start.without,
+            ) {
                 Ok(p) => p,
                 Err(f) => {
                     last = f;
@@ -288,17 +327,42 @@ impl<'a> Episode<'a> {
             // The check again, now that the hold is chosen: the arm stands at the release while
             // the object settles, and what tips onto the cup comes to rest elsewhere.
             if planner.prefilter()
-                && !self.settles_within_reach(&places, &pose, put_down.release_config().as_ref(), &without)
+                && !self.settles_within_reach(&places, &pose, put_down.release_config().as_ref(), &start.without)
             {
                 last = Failure::NoIk;
                 continue;
             }
             self.planning_ms.get_or_insert(self.start.elapsed().as_secs_f64() * 1e3);
             out.reorientation_pose = Some(pose);
-            let mut exec = Executor::new(self.catalogue, self.scene, target)?;
+            let mut exec = match again.take() {
+                Some((exec, since)) => {
+                    out.replanning_ms = Some(since.elapsed().as_secs_f64() * 1e3);
+                    exec
+                }
+                None => Executor::new(self.catalogue, self.scene, target)?,
+            };
+            out.reorientations += 1;
+            out.settled_pose = None;
             let result = self.execute_reorientation(&mut exec, &pick, &put_down, &places, out)?;
             match result {
                 Ok(()) if out.success => return Ok(Ok(())),
+                // The object settled, nothing moved since, and no regrasp serves it there: pick
+                // it up again from where it lies for the next candidate.
+                Err(f @ (Failure::NoIk | Failure::NoPath | Failure::Collision))
+                    if !planner.resets()
+                        && out.settled_pose.is_some()
+                        && out.reorientations < MAX_REORIENTATIONS =>
+                {
+                    let since = Instant::now();
+                    match self.start_from(&exec)? {
+                        Some(next) => {
+                            start = next;
+                            again = Some((exec, since));
+                            last = f;
+                        }
+                        None => return Ok(Err(f)),
+                    }
+                }
                 r if !planner.resets() => return Ok(r),
                 Ok(()) => last = Failure::NotPlaced,
                 Err(f) => last = f,
@@ -308,6 +372,29 @@ impl<'a> Episode<'a> {
             out.place_success = false;
         }
         Ok(Err(last))
+    }
+
+    /// Where a second reorientation starts once `exec`'s object has settled: the pile as it
+    /// lies, the arm where it stopped, pick grasps on the object seen by the camera moved over
+    /// it (None when none are found).
+    fn start_from(&mut self, exec: &Executor) -> Result<Option<Start>, EpisodeError> {
+        let target = self.task.target_index;
+        let object = exec.target_pose()?;
+        let pile = exec.pile_poses()?;
+        let now = Scene { objects: pile.clone(), ..self.scene.clone() };
+        let frame = now.renderer(self.catalogue).render(&camera_over(object.translation));
+        let mask = mask_of_segment(&frame.segmentation, segment_of_pile_object(target));
+        let Ok(picks) =
+            pick_grasps(&frame.depth, &frame.camera, &mask, &GraspParams::default(), &mut self.rng)
+        else {
+            return Ok(None);
+        };
+        let picks = picks.iter().map(|g| g.transformed(&object.inverse())).collect();
+        let world = collision_world(self.catalogue, &pile, &self.scene.shelf_objects);
+        let mut without = world.clone();
+        without.remove(PILE_BASE + target as u32);
+        self.pile = pile;
+        Ok(Some(Start { object, picks, q: exec.joints(), world, without }))
     }
 
     /// Pick the object at `object` with one of `grasps` (object frame) and place it at the task's
@@ -346,9 +433,11 @@ impl<'a> Episode<'a> {
         Err(last)
     }
 
-    /// Pick with one of `grasps` and put the object down at `pose`.
+    /// Pick with one of `grasps`, the arm starting at `q`, and put the object down at `pose`.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn plan_reorientation(
         &mut self,
+        q: &Joints,
         grasps: &[Grasp],
         object: &Pose,
         pose: &Pose,
@@ -362,7 +451,7 @@ impl<'a> Episode<'a> {
             let tip_pick = *object * pose.inv_mul(&tip_release);
             let r = (|| {
                 let (pick, held) = self.motion.plan_pick(
-                    &panda::HOME,
+                    q,
                     &tip_pick,
                     self.model,
                     object,
@@ -436,7 +525,7 @@ impl<'a> Episode<'a> {
         arm: Option<&Joints>,
         world: &CollisionWorld,
     ) -> bool {
-        let rest = predicted_rest(self.catalogue, &self.scene.objects, self.task.target_index, pose, arm);
+        let rest = predicted_rest(self.catalogue, &self.pile, self.task.target_index, pose, arm);
         reachable(&mut self.motion, &mut self.rng, places, &rest, &self.task.placement, true, world)
     }
 

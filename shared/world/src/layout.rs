@@ -51,6 +51,16 @@ pub fn pile_camera() -> CameraModel {
     )
 }
 
+/// The top-down camera moved over `point` on the table, at the same height: a second look
+/// where a released object came to rest (the reorientation area is partly out of the pile
+/// camera's view).
+pub fn camera_over(point: Vector) -> CameraModel {
+    CameraModel::looking_down(
+        Intrinsics::from_fovy(CAMERA_WIDTH, CAMERA_HEIGHT, CAMERA_FOVY_DEG.to_radians()),
+        Vector::new(point.x, point.y, CAMERA_EYE.z),
+    )
+}
+
 /// A camera in front of the shelf, for pictures of the placement target.
 pub fn shelf_camera() -> CameraModel {
     CameraModel::looking_at(
