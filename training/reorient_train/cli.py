@@ -78,6 +78,8 @@ def _parser() -> argparse.ArgumentParser:
                         help=f"feasibility guidance weight w1 = w2 to record (default {d.w1})")
         sp.add_argument("--sigma-g", type=float, default=d.sigma_g,
                         help=f"guidance noise scale to record (default {d.sigma_g})")
+        sp.add_argument("--keep", type=int, default=d.keep,
+                        help=f"samples the planner tries, best M1 * M2 first, to record (default {d.keep} of {d.samples})")
 
     sampler_args(al)
     st = sub.add_parser("scene-task", help="train the scene-task network (RGB-D + sentence -> Phi + heads), from scratch")
@@ -244,9 +246,9 @@ def run_sampler(args) -> int:
     models = OnnxModels(args.out)
     _, val = scene_split(ds, args.val_fraction)
     scenes = val[:args.eval_scenes]
-    base = SamplerConfig(w_c=args.w_c, w1=args.w_feas, w2=args.w_feas, sigma_g=args.sigma_g)
+    base = SamplerConfig(keep=args.keep, w_c=args.w_c, w1=args.w_feas, w2=args.w_feas, sigma_g=args.sigma_g)
     configs = {
-        "unguided": SamplerConfig(w_c=base.w_c, guidance=False),
+        "unguided": SamplerConfig(keep=base.keep, w_c=base.w_c, guidance=False),
         "guided": base,
     }
     t0 = time.perf_counter()

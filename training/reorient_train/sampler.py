@@ -33,7 +33,7 @@ class SamplerConfig:
 
 # The setting the validation sweep chose (models/README.md); `reorient-train sampler` and `all`
 # record it in diffusion.json's `sampler_defaults`, which the Rust planners read.
-CHOSEN_SAMPLER = SamplerConfig(w_c=1.0, w1=10.0, w2=10.0, sigma_g=1.0)
+CHOSEN_SAMPLER = SamplerConfig(keep=20, w_c=1.0, w1=10.0, w2=10.0, sigma_g=1.0)
 
 
 @dataclass

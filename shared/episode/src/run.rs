@@ -43,7 +43,7 @@ const REGRASP_PLACE_GRASPS: usize = 128;
 /// Reorientations an episode executes at most. When no regrasp serves the object where it
 /// settled (and nothing moved since), the robot picks it up again from there and puts it down
 /// at the next candidate, as an operator would rather than give up; the oracle resets instead.
-pub const MAX_REORIENTATIONS: usize = 2;
+pub const MAX_REORIENTATIONS: usize = 3;
 /// Smallest +y component of a shelf-placement approach (through the open front).
 const FRONT_APPROACH: f32 = std::f32::consts::FRAC_1_SQRT_2;
 
@@ -327,7 +327,12 @@ impl<'a> Episode<'a> {
             // The check again, now that the hold is chosen: the arm stands at the release while
             // the object settles, and what tips onto the cup comes to rest elsewhere.
             if planner.prefilter()
-                && !self.settles_within_reach(&places, &pose, put_down.release_config().as_ref(), &start.without)
+                && !self.settles_within_reach(
+                    &places,
+                    &pose,
+                    put_down.release_config().as_ref(),
+                    &start.without,
+                )
             {
                 last = Failure::NoIk;
                 continue;
@@ -450,15 +455,8 @@ impl<'a> Episode<'a> {
             let Some(tip_release) = self.clear_hold(&at_release, pose, without) else { continue };
             let tip_pick = *object * pose.inv_mul(&tip_release);
             let r = (|| {
-                let (pick, held) = self.motion.plan_pick(
-                    q,
-                    &tip_pick,
-                    self.model,
-                    object,
-                    world,
-                    without,
-                    &mut self.rng,
-                )?;
+                let (pick, held) =
+                    self.motion.plan_pick(q, &tip_pick, self.model, object, world, without, &mut self.rng)?;
                 let down =
                     self.motion.plan_put_down(&pick.end, &tip_release, &held, without, &mut self.rng)?;
                 Ok((pick, down))

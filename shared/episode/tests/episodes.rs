@@ -183,3 +183,22 @@ fn an_arm_standing_where_a_released_box_topples_changes_where_it_rests() {
     let home = predicted_rest(&cat, &scene.objects, 0, &edge, Some(&robot::panda::HOME));
     assert!((home.translation - alone.translation).length() < 1e-4, "{home:?} vs {alone:?}");
 }
+
+#[test]
+fn an_object_no_regrasp_serves_where_it_settled_is_reoriented_again_from_there() {
+    // Scene 100's first task, random planner, episode seed 0 (found with `reorient eval
+    // --planners random`, field "reorientations"): the first candidate executed leaves the box
+    // where no place grasp reaches it. Picked up from where it lies, not from the pile, it is
+    // put down at a later candidate and then placed.
+    let cat = Catalogue::builtin();
+    let scene = Scene::generate(&cat, 100).unwrap();
+    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner, 0).unwrap();
+    assert!(out.needs_reorientation);
+    assert_eq!(out.reorientations, 2, "{:?}", out.failure);
+    assert!(out.success, "{:?}", out.failure);
+    assert!(out.replanning_ms.is_some_and(|ms| ms > 0.0));
+    // The oracle resets the scene after a failure instead: each reorientation starts from the
+    // pile, and none is ever replanned from a settle.
+    let search = run_episode(&cat, &scene, 0, &mut SearchPlanner, 0).unwrap();
+    assert!(search.replanning_ms.is_none());
+}

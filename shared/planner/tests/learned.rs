@@ -163,8 +163,8 @@ fn samples_are_valid_poses_in_the_reorientation_area() {
         let ctx = PlanContext { catalogue: &catalogue, scene: &scene, task: &scene.tasks[0] };
         let poses = planner.propose(&ctx, &mut ChaCha8Rng::seed_from_u64(1));
         let Some(s) = planner.last.as_ref().and_then(|l| l.samples.as_ref()) else { continue };
-        assert_eq!(s.poses.len(), 40);
-        assert!(poses.len() <= 10);
+        assert_eq!(s.poses.len(), planner.ranker.sampler.samples);
+        assert!(poses.len() <= planner.ranker.sampler.keep);
         // The poses proposed rest on the table inside the area, whatever the samples' xy.
         for p in &poses {
             let t = p.translation;
