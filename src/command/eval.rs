@@ -191,7 +191,10 @@ pub fn summarise(planners: &[String], settings: &[Setting], rows: &[Value]) -> V
     let mut out = Vec::new();
     for p in planners {
         let mine: Vec<&Value> = rows.iter().filter(|r| r["planner"] == json!(p)).collect();
-        let mut by_task: BTreeMap<(u64, u64), [bool; 3]> = BTreeMap::new();
+        // Successes, and those without a pick-up from a settle (the paper's single reorientation:
+        // the episode runs identically up to that point).
+        let once = |r: &Value| r["success"].as_bool() == Some(true) && r["replanning_ms"].is_null();
+        let mut by_task: BTreeMap<(u64, u64), [bool; 4]> = BTreeMap::new();
         for r in &mine {
             let t = by_task
                 .entry((r["seed"].as_u64().unwrap_or(0), r["task_index"].as_u64().unwrap_or(0)))
@@ -199,11 +202,14 @@ pub fn summarise(planners: &[String], settings: &[Setting], rows: &[Value]) -> V
             for (j, f) in ["reorient_success", "place_success", "success"].iter().enumerate() {
                 t[j] |= r[*f].as_bool().unwrap_or(false);
             }
+            t[3] |= once(r);
         }
         let n_tasks = by_task.len().max(1) as f64;
         let rate = |j: usize| 100.0 * by_task.values().filter(|t| t[j]).count() as f64 / n_tasks;
-        let single = 100.0 * mine.iter().filter(|r| r["success"].as_bool() == Some(true)).count() as f64
-            / mine.len().max(1) as f64;
+        let share = |ok: &dyn Fn(&Value) -> bool| {
+            100.0 * mine.iter().filter(|r| ok(r)).count() as f64 / mine.len().max(1) as f64
+        };
+        let single = share(&|r| r["success"].as_bool() == Some(true));
         let mut plan: Vec<f64> = mine.iter().filter_map(|r| r["planning_ms"].as_f64()).collect();
         plan.sort_by(f64::total_cmp);
         let mean = |key: &str| {
@@ -218,6 +224,10 @@ pub fn summarise(planners: &[String], settings: &[Setting], rows: &[Value]) -> V
             "place_pct": rate(1),
             "overall_pct": rate(2),
             "single_seed_pct": single,
+            "overall_one_reorientation_pct": rate(3),
+            "single_seed_one_reorientation_pct": share(&once),
+            "picked_up_again_pct": share(&|r| !r["replanning_ms"].is_null()),
+            "replanning_ms_mean": mean("replanning_ms"),
             "needs_reorientation_pct": 100.0 * mine.iter().filter(|r| r["needs_reorientation"].as_bool() == Some(true)).count() as f64 / mine.len().max(1) as f64,
             "planning_ms": {
                 "mean": (!plan.is_empty()).then(|| plan.iter().sum::<f64>() / plan.len() as f64),
@@ -294,6 +304,12 @@ fn markdown(table: &Value, args: &EvalArgs) -> String {
     );
     s += "| planner | reorient % | place % | overall % | single-seed % | planning ms mean | p50 | p99 | perception | grasps | sampling | motion planning |\n";
     s += "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    let mut again = String::from(
+        "\nPicked up again from a settle no regrasp served (`episode::MAX_REORIENTATIONS`); without \
+         that, one reorientation per episode as in the paper:\n\n\
+         | planner | episodes picked up again % | replanning ms mean | overall %, one reorientation | single-seed %, one reorientation |\n\
+         |---|---|---|---|---|\n",
+    );
     for p in table["planners"].as_array().into_iter().flatten() {
         let t = &p["planning_ms"];
         let st = &p["stage_ms_mean"];
@@ -312,6 +328,45 @@ fn markdown(table: &Value, args: &EvalArgs) -> String {
             f(&st["sampling"]),
             f(&st["motion_planning"]),
         );
+        again += &format!(
+            "| {} | {} | {} | {} | {} |\n",
+            p["planner"].as_str().unwrap_or("?"),
+            f(&p["picked_up_again_pct"]),
+            f(&p["replanning_ms_mean"]),
+            f(&p["overall_one_reorientation_pct"]),
+            f(&p["single_seed_one_reorientation_pct"]),
+        );
     }
-    s
+    s + &again
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_success_after_a_pick_up_from_a_settle_counts_only_with_it() {
+        let row = |seed: u64, task: u64, success: bool, again: Option<f64>| {
+            json!({ "planner": "p", "seed": seed, "task_index": task, "success": success,
+                    "reorient_success": success, "place_success": success, "replanning_ms": again,
+                    "needs_reorientation": true, "planning_ms": 100.0 })
+        };
+        // Task (1, 0): one seed succeeds after a second reorientation, the other fails. Task
+        // (2, 0): a success with one reorientation, and one with two.
+        let rows = [
+            row(1, 0, true, Some(20.0)),
+            row(1, 0, false, None),
+            row(2, 0, true, None),
+            row(2, 0, true, Some(40.0)),
+        ];
+        let settings = [Setting { seed: 1, task: 0 }, Setting { seed: 2, task: 0 }];
+        let t = summarise(&["p".to_string()], &settings, &rows);
+        let p = &t["planners"][0];
+        assert_eq!(p["overall_pct"], json!(100.0));
+        assert_eq!(p["single_seed_pct"], json!(75.0));
+        assert_eq!(p["overall_one_reorientation_pct"], json!(50.0));
+        assert_eq!(p["single_seed_one_reorientation_pct"], json!(25.0));
+        assert_eq!(p["picked_up_again_pct"], json!(50.0));
+        assert_eq!(p["replanning_ms_mean"], json!(30.0));
+    }
 }

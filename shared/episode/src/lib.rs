@@ -23,4 +23,4 @@ pub use planner::{
     GivenPlanner, PLANNERS, PlanContext, Planner, RandomPlanner, SearchPlanner, StageTimes, UnknownPlanner,
     planner_by_name,
 };
-pub use run::{EpisodeError, Outcome, run_episode};
+pub use run::{EpisodeError, MAX_REORIENTATIONS, Outcome, run_episode};
