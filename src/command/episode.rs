@@ -28,8 +28,18 @@ pub fn run(args: &EpisodeArgs) -> anyhow::Result<()> {
         })
         .unwrap_or_default();
     let note = outcome.planner_note.as_ref().map(|n| format!("\n  planner: {n}")).unwrap_or_default();
+    // The oracle resets between its reorientations; only a pick-up from a settle is news.
+    let again = outcome
+        .replanning_ms
+        .map(|ms| {
+            format!(
+                "\n  picked up again from a settle: {} reorientations, replanned in {ms:.0} ms",
+                outcome.reorientations
+            )
+        })
+        .unwrap_or_default();
     super::print(&format!(
-        "scene {} task {} \"{}\": {} ({}{}), planning {} ms{stages}, total {:.0} ms{note}\n",
+        "scene {} task {} \"{}\": {} ({}{}), planning {} ms{stages}, total {:.0} ms{again}{note}\n",
         outcome.seed,
         outcome.task_index,
         task.prompt,

@@ -81,8 +81,8 @@ pub struct Outcome {
     /// Reorientations executed: a second one starts where the first left the object when no
     /// regrasp served it there ([`MAX_REORIENTATIONS`]).
     pub reorientations: usize,
-    /// From the settle that left no regrasp to the next executable plan, ms (None when there
-    /// was no second reorientation).
+    /// From each settle that left no regrasp to the next executable plan, summed, ms (None
+    /// when there was no second reorientation).
     pub replanning_ms: Option<f64>,
     /// Nearest-neighbour AUC of the final pose against the target.
     pub auc: Option<f32>,
@@ -341,7 +341,7 @@ impl<'a> Episode<'a> {
             out.reorientation_pose = Some(pose);
             let mut exec = match again.take() {
                 Some((exec, since)) => {
-                    out.replanning_ms = Some(since.elapsed().as_secs_f64() * 1e3);
+                    *out.replanning_ms.get_or_insert(0.0) += since.elapsed().as_secs_f64() * 1e3;
                     exec
                 }
                 None => Executor::new(self.catalogue, self.scene, target)?,
