@@ -180,7 +180,11 @@ fn episode_line(e: &EpisodeReport, budget_ms: u64) -> String {
         e.task_index,
         e.seed,
         verdict,
-        if o.needs_reorientation != 0 { ", needs reorientation" } else { ", direct" },
+        match (o.needs_reorientation != 0, o.reorientations) {
+            (false, _) => ", direct".to_string(),
+            (true, 0 | 1) => ", needs reorientation".to_string(),
+            (true, n) => format!(", needs reorientation (picked up again, {n} reorientations)"),
+        },
         planning,
         split.join(", "),
         o.candidates_tried

@@ -296,7 +296,9 @@ pub struct Outcome {
     pub facing_error_deg: f32,
     /// Failure name (`episode::Failure::name`), empty on success.
     pub failure: Text,
-    pub _pad: u32,
+    /// Reorientations executed; more than one when the object was picked up again from a
+    /// settle no regrasp served (`episode::MAX_REORIENTATIONS`).
+    pub reorientations: u32,
 }
 
 /// The bytes of a message as they lie in shared memory (and in a recording).

@@ -220,6 +220,7 @@ impl Executor {
         out.place_success = u8::from(o.place_success);
         out.success = u8::from(o.success);
         out.candidates_tried = o.candidates_tried as u32;
+        out.reorientations = o.reorientations as u32;
         out.planning_ms = o.planning_ms.map_or(f64::NAN, |ms| ms_between(capture_ns, start_ns) + ms);
         out.auc = o.auc.unwrap_or(f32::NAN);
         out.facing_error_deg = o.facing_error_deg.unwrap_or(f32::NAN);

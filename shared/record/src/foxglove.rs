@@ -124,8 +124,8 @@ impl View {
                 "timestamp": time, "episode": integer,
                 "needs_reorientation": {"type": "boolean"}, "reorient_success": {"type": "boolean"},
                 "place_success": {"type": "boolean"}, "success": {"type": "boolean"},
-                "candidates_tried": integer, "planning_ms": number, "auc": number,
-                "facing_error_deg": number, "failure": string}),
+                "candidates_tried": integer, "reorientations": integer, "planning_ms": number,
+                "auc": number, "facing_error_deg": number, "failure": string}),
             View::Scene => scene_view::schema_properties(&time, &pose, &vector3),
         };
         json!({"title": self.schema_name(), "type": "object", "properties": properties})
@@ -183,7 +183,7 @@ pub(crate) fn views_of(
                 "needs_reorientation": o.needs_reorientation != 0,
                 "reorient_success": o.reorient_success != 0, "place_success": o.place_success != 0,
                 "success": o.success != 0, "candidates_tried": o.candidates_tried,
-                "planning_ms": o.planning_ms, "auc": o.auc, "facing_error_deg": o.facing_error_deg,
+                "reorientations": o.reorientations, "planning_ms": o.planning_ms, "auc": o.auc, "facing_error_deg": o.facing_error_deg,
                 // Lossy: a view must not fail the recording over one bad byte in a reason.
                 "failure": String::from_utf8_lossy(&o.failure.bytes[..failure_len]),
             });

@@ -97,6 +97,7 @@ pub fn outcome(episode: u64, t: u64) -> Box<Outcome> {
     o.success = 1;
     o.place_success = 1;
     o.candidates_tried = 2;
+    o.reorientations = 2;
     o.planning_ms = 812.5;
     o.failure = Text::new("failure", "").expect("fits");
     o

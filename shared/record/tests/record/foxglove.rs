@@ -125,6 +125,7 @@ fn heightmap_grasps_poses_and_outcome_carry_their_fields() {
     assert_eq!(outcome["success"], true);
     assert_eq!(outcome["needs_reorientation"], false);
     assert_eq!(outcome["planning_ms"], 812.5);
+    assert_eq!(outcome["reorientations"], 2);
     assert_eq!(outcome["episode"], 4);
 
     let (_, camera) = &views["/tf camera"];
