@@ -8,7 +8,9 @@
 //!    with IK alone, for the carry and the regrasp, where the planner asks for it): a pick grasp
 //!    whose release at the candidate has IK and motion plans; executed; the object settles; a
 //!    place grasp that serves both the settled pose and the placement is planned (from a wider
-//!    draw of place grasps when the first gives no plan) and executed.
+//!    draw of place grasps when the first gives no plan) and executed. When none serves the
+//!    settled pose, the object is picked up again from there for the next candidates (new pick
+//!    grasps from a camera over it), up to [`MAX_REORIENTATIONS`] in all.
 //! 4. Outcome (reference facts, section 9): reorient success (placement still possible from the
 //!    settled pose), place success (released inside the target compartment), overall success
 //!    (AUC > 0.9 and label within 20 deg of the commanded facing).
