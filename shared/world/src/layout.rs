@@ -45,10 +45,7 @@ pub const CAMERA_FOVY_DEG: f32 = 54.0;
 
 /// The top-down RGB-D camera over the pile.
 pub fn pile_camera() -> CameraModel {
-    CameraModel::looking_down(
-        Intrinsics::from_fovy(CAMERA_WIDTH, CAMERA_HEIGHT, CAMERA_FOVY_DEG.to_radians()),
-        CAMERA_EYE,
-    )
+    camera_over(CAMERA_EYE)
 }
 
 /// The top-down camera moved over `point` on the table, at the same height: a second look
