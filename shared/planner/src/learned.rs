@@ -400,9 +400,11 @@ impl Sight {
 }
 
 /// The target's pile pose from `perceived`'s mask logits, thresholded at each of
-/// [`MASK_THRESHOLDS`] in turn while no pose hypothesis explains the mask. `perceived`'s mask,
-/// pixel count and threshold become those of the mask fitted last, so grasps are sampled on the
-/// pixels the pose explains. The error names the thresholds tried.
+/// [`MASK_THRESHOLDS`] in turn while no pose hypothesis explains the mask, or the best one
+/// explains less than [`MIN_RELATIVE_IOU`] of it (a mask spilling onto neighbours: its core
+/// may be the target alone); of those, the estimate that explains its mask best. `perceived`'s
+/// mask, pixel count and threshold become those of the mask fitted, so grasps are sampled on
+/// the pixels the pose explains. The error names the thresholds tried.
 pub fn estimate_target(
     estimator: &pose::Estimator,
     model: &ObjectModel,
@@ -414,6 +416,7 @@ pub fn estimate_target(
     let template = estimator.template(model);
     let mut tried = Vec::new();
     let mut failure = None;
+    let mut best: Option<(pose::PoseEstimate, Vec<bool>, usize, f32)> = None;
     for &threshold in &MASK_THRESHOLDS {
         let (mask, pixels) = mask_above(&perceived.mask_logits, threshold);
         // Too small a mask is not worth a fit.
@@ -421,17 +424,31 @@ pub fn estimate_target(
             continue;
         }
         tried.push(threshold.to_string());
-        let result = estimator.estimate_with(&template, rgb, depth, &mask, camera);
-        (perceived.mask, perceived.mask_pixels, perceived.mask_threshold) = (mask, pixels, threshold);
-        match result {
-            Ok(e) => return Ok(e),
+        match estimator.estimate_with(&template, rgb, depth, &mask, camera) {
+            Ok(e) => {
+                let explained = e.mask_iou >= MIN_RELATIVE_IOU;
+                if best.as_ref().is_none_or(|(b, ..)| e.mask_iou > b.mask_iou) {
+                    best = Some((e, mask, pixels, threshold));
+                }
+                if explained {
+                    break;
+                }
+            }
             // Only a mask that no pose explains is worth a stricter core.
-            Err(e @ pose::PoseError::NoHypothesisConverged { .. }) => failure = Some(e),
+            Err(e @ pose::PoseError::NoHypothesisConverged { .. }) => {
+                failure = Some(e);
+                (perceived.mask, perceived.mask_pixels, perceived.mask_threshold) = (mask, pixels, threshold);
+            }
             Err(e) => {
                 failure = Some(e);
+                (perceived.mask, perceived.mask_pixels, perceived.mask_threshold) = (mask, pixels, threshold);
                 break;
             }
         }
+    }
+    if let Some((e, mask, pixels, threshold)) = best {
+        (perceived.mask, perceived.mask_pixels, perceived.mask_threshold) = (mask, pixels, threshold);
+        return Ok(e);
     }
     Err(match failure {
         Some(e) => format!("pose estimate (mask logit thresholds {}): {e}", tried.join(", ")),

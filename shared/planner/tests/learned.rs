@@ -312,3 +312,31 @@ fn relative_references_are_resolved_by_naming_each_class_and_checking_its_pose()
     );
     assert!(sight_right * 4 >= tried * 3, "by name {sight_right} of {tried}");
 }
+
+#[test]
+fn a_spilled_mask_the_pose_explains_poorly_is_fitted_on_its_core_too() {
+    let catalogue = Catalogue::builtin();
+    let estimator = pose::Estimator::new();
+    // A held-out task whose spilled mask a pose fits but explains less than MIN_RELATIVE_IOU of
+    // (the right class of "the heaviest object" was refused that way).
+    let poorly_explained = (HELD_OUT..HELD_OUT + 40).find_map(|seed| {
+        let scene = Scene::generate(&catalogue, seed).expect("scene");
+        let frame = scene.camera_frame(&catalogue);
+        let p = perceived_with_logits(&scene, spilled_logits(&scene, &frame, 5.0, 1.0));
+        let model = catalogue.model(scene.tasks[0].target_class);
+        let r = estimator.estimate(model, &frame.rgb, &frame.depth, &p.mask, &frame.camera);
+        r.is_ok_and(|e| e.mask_iou < planner::MIN_RELATIVE_IOU).then_some((scene, frame, p))
+    });
+    let (scene, frame, mut p) =
+        poorly_explained.expect("no held-out task of 40 where spill leaves the estimate poorly explained");
+    let task = &scene.tasks[0];
+    let model = catalogue.model(task.target_class);
+    let truth = mask_of_segment(&frame.segmentation, segment_of_pile_object(task.target_index));
+    let e = estimate_target(&estimator, model, &frame.rgb, &frame.depth, &frame.camera, &mut p)
+        .expect("an estimate");
+    assert!(e.mask_iou >= planner::MIN_RELATIVE_IOU, "IoU {} (scene {})", e.mask_iou, scene.seed);
+    assert_eq!(p.mask_threshold, MASK_THRESHOLDS[1]);
+    assert_eq!(p.mask, truth, "grasps are sampled on the fitted core");
+    let error = (e.pose.translation - scene.objects[task.target_index].pose.translation).length();
+    assert!(error < 0.01, "estimate {error} m from the truth (scene {})", scene.seed);
+}
