@@ -236,18 +236,31 @@ fn spilled_logits(scene: &Scene, frame: &world::render::RgbdFrame, core: f32, sp
         .collect()
 }
 
+/// The first of `scenes` held-out scenes whose first task's mask, spilled onto its neighbours,
+/// gives an estimate `wanted` accepts: the scene, its frame and the perception with that mask.
+fn spilled_case(
+    catalogue: &Catalogue,
+    estimator: &pose::Estimator,
+    scenes: u64,
+    wanted: impl Fn(&Result<pose::PoseEstimate, pose::PoseError>) -> bool,
+) -> Option<(Scene, world::render::RgbdFrame, Perceived)> {
+    (HELD_OUT..HELD_OUT + scenes).find_map(|seed| {
+        let scene = Scene::generate(catalogue, seed).expect("scene");
+        let frame = scene.camera_frame(catalogue);
+        let p = perceived_with_logits(&scene, spilled_logits(&scene, &frame, 5.0, 1.0));
+        let model = catalogue.model(scene.tasks[0].target_class);
+        let r = estimator.estimate(model, &frame.rgb, &frame.depth, &p.mask, &frame.camera);
+        wanted(&r).then_some((scene, frame, p))
+    })
+}
+
 #[test]
 fn a_mask_spilling_onto_its_neighbours_is_fitted_on_its_confident_core() {
     let catalogue = Catalogue::builtin();
     let estimator = pose::Estimator::new();
     // A held-out task whose spilled mask no pose explains (the case the cores are for).
-    let spilled_case = (HELD_OUT..HELD_OUT + 20).find_map(|seed| {
-        let scene = Scene::generate(&catalogue, seed).expect("scene");
-        let frame = scene.camera_frame(&catalogue);
-        let p = perceived_with_logits(&scene, spilled_logits(&scene, &frame, 5.0, 1.0));
-        let model = catalogue.model(scene.tasks[0].target_class);
-        let r = estimator.estimate(model, &frame.rgb, &frame.depth, &p.mask, &frame.camera);
-        matches!(r, Err(pose::PoseError::NoHypothesisConverged { .. })).then_some((scene, frame, p))
+    let spilled_case = spilled_case(&catalogue, &estimator, 20, |r| {
+        matches!(r, Err(pose::PoseError::NoHypothesisConverged { .. }))
     });
     let (scene, frame, mut p) =
         spilled_case.expect("no held-out task of 20 where spill defeats the estimate");
@@ -319,13 +332,8 @@ fn a_spilled_mask_the_pose_explains_poorly_is_fitted_on_its_core_too() {
     let estimator = pose::Estimator::new();
     // A held-out task whose spilled mask a pose fits but explains less than MIN_RELATIVE_IOU of
     // (the right class of "the heaviest object" was refused that way).
-    let poorly_explained = (HELD_OUT..HELD_OUT + 40).find_map(|seed| {
-        let scene = Scene::generate(&catalogue, seed).expect("scene");
-        let frame = scene.camera_frame(&catalogue);
-        let p = perceived_with_logits(&scene, spilled_logits(&scene, &frame, 5.0, 1.0));
-        let model = catalogue.model(scene.tasks[0].target_class);
-        let r = estimator.estimate(model, &frame.rgb, &frame.depth, &p.mask, &frame.camera);
-        r.is_ok_and(|e| e.mask_iou < planner::MIN_RELATIVE_IOU).then_some((scene, frame, p))
+    let poorly_explained = spilled_case(&catalogue, &estimator, 40, |r| {
+        r.as_ref().is_ok_and(|e| e.mask_iou < planner::MIN_RELATIVE_IOU)
     });
     let (scene, frame, mut p) =
         poorly_explained.expect("no held-out task of 40 where spill leaves the estimate poorly explained");
