@@ -434,15 +434,14 @@ pub fn estimate_target(
                     break;
                 }
             }
-            // Only a mask that no pose explains is worth a stricter core.
-            Err(e @ pose::PoseError::NoHypothesisConverged { .. }) => {
-                failure = Some(e);
-                (perceived.mask, perceived.mask_pixels, perceived.mask_threshold) = (mask, pixels, threshold);
-            }
             Err(e) => {
-                failure = Some(e);
+                // Only a mask that no pose explains is worth a stricter core.
+                let stricter = matches!(e, pose::PoseError::NoHypothesisConverged { .. });
                 (perceived.mask, perceived.mask_pixels, perceived.mask_threshold) = (mask, pixels, threshold);
-                break;
+                failure = Some(e);
+                if !stricter {
+                    break;
+                }
             }
         }
     }

@@ -183,7 +183,8 @@ pub(crate) fn views_of(
                 "needs_reorientation": o.needs_reorientation != 0,
                 "reorient_success": o.reorient_success != 0, "place_success": o.place_success != 0,
                 "success": o.success != 0, "candidates_tried": o.candidates_tried,
-                "reorientations": o.reorientations, "planning_ms": o.planning_ms, "auc": o.auc, "facing_error_deg": o.facing_error_deg,
+                "reorientations": o.reorientations, "planning_ms": o.planning_ms, "auc": o.auc,
+                "facing_error_deg": o.facing_error_deg,
                 // Lossy: a view must not fail the recording over one bad byte in a reason.
                 "failure": String::from_utf8_lossy(&o.failure.bytes[..failure_len]),
             });
