@@ -23,6 +23,9 @@ use crate::motion::{Plan, Segment};
 pub const VELOCITY_SCALE: f32 = 0.5;
 /// Steps to wait after a release (2 s at 240 Hz).
 pub const RELEASE_SETTLE_STEPS: usize = 480;
+/// Steps a regrasp waits at most, after the release's settle and the retreat, for the scene to
+/// come to rest before it looks at the object (2 s more at 240 Hz).
+pub const REST_WAIT_STEPS: usize = 480;
 /// A held object that drifts this far from where the cup holds it has been lost, m.
 pub const GRASP_LOST_DRIFT: f32 = 0.02;
 
@@ -86,6 +89,17 @@ impl Executor {
     /// Current pose of the target.
     pub fn target_pose(&self) -> Result<Pose, WorldError> {
         self.sim.pose(self.pile[self.target].1)
+    }
+
+    /// Steps the world, the arm still, until every object is at rest or `max_steps` have
+    /// passed; returns whether it came to rest. An object leaning on a neighbour can still be
+    /// sliding when the release's settle ends, and a regrasp planned on where it was then
+    /// grasps it somewhere else.
+    pub fn wait_for_rest(&mut self, max_steps: usize) -> bool {
+        let start = Instant::now();
+        let report = self.sim.step_until_asleep(max_steps);
+        self.sim_ms += start.elapsed().as_secs_f64() * 1e3;
+        report.asleep
     }
 
     /// Executes a plan.

@@ -6,14 +6,17 @@
 //!    placement, is approachable through the shelf's front and has motion plans for both.
 //! 3. Otherwise the planner's candidate reorientation poses are tried in order (first checked
 //!    with IK alone, for the carry and the regrasp, where the planner asks for it): a pick grasp
-//!    whose release at the candidate has IK and motion plans; executed; the object settles; a
-//!    place grasp that serves both the settled pose and the placement is planned (from a wider
-//!    draw of place grasps when the first gives no plan) and executed. When none serves the
-//!    settled pose, the object is picked up again from there for the next candidates (new pick
-//!    grasps from a camera over it), up to [`MAX_REORIENTATIONS`] in all.
+//!    whose release at the candidate has IK and motion plans; executed; the object settles (the
+//!    regrasp looks at it once the scene is at rest, [`REST_WAIT_STEPS`] at most after the
+//!    release's settle and the retreat); a place grasp that serves both the settled pose and
+//!    the placement is planned (from a wider draw of place grasps when the first gives no plan)
+//!    and executed. When none serves the settled pose, the object is picked up again from there
+//!    for the next candidates (new pick grasps from a camera over it), up to
+//!    [`MAX_REORIENTATIONS`] in all.
 //! 4. Outcome (reference facts, section 9): reorient success (placement still possible from the
 //!    settled pose), place success (released inside the target compartment), overall success
-//!    (AUC > 0.9 and label within 20 deg of the commanded facing).
+//!    (AUC > 0.9 and label within 20 deg of the commanded facing), judged once the scene is at
+//!    rest as well.
 //!
 //! Planning time runs from the observation to the first executable plan (the direct plan, or
 //! the first reorientation whose pick and carry are planned), as ReorientBot measures it.
@@ -33,7 +36,7 @@ use world::seed::{Stream, rng_for};
 use world::shelf::HOLD_YAWS;
 use world::{Catalogue, ObjectModel, PlacedObject, Scene, Task, WorldError, pose_json};
 
-use crate::execute::{ExecError, Executor, predicted_rest};
+use crate::execute::{ExecError, Executor, REST_WAIT_STEPS, predicted_rest};
 use crate::failure::Failure;
 use crate::metrics::{AUC_SUCCESS, FACING_TOLERANCE_DEG, facing_error_deg, model_points, pose_auc};
 use crate::motion::{Check, Motion, Plan, PlanningTimes};
@@ -565,6 +568,7 @@ impl<'a> Episode<'a> {
         places: &[Grasp],
         out: &mut Outcome,
     ) -> Result<Result<(), Failure>, EpisodeError> {
+        exec.wait_for_rest(REST_WAIT_STEPS);
         let settled = exec.target_pose()?;
         out.settled_pose = Some(settled);
         if !over_table(settled.translation) {
@@ -594,6 +598,8 @@ impl<'a> Episode<'a> {
         if let Err(f) = r? {
             return Ok(Err(f));
         }
+        // Judged once it has stopped moving, not while it may still tip over.
+        exec.wait_for_rest(REST_WAIT_STEPS);
         let end = exec.target_pose()?;
         out.final_pose = Some(end);
         let room = self.task.level.interior();

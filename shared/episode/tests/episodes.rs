@@ -202,3 +202,33 @@ fn an_object_no_regrasp_serves_where_it_settled_is_reoriented_again_from_there()
     let search = run_episode(&cat, &scene, 0, &mut SearchPlanner, 0).unwrap();
     assert!(search.replanning_ms.is_none());
 }
+
+#[test]
+fn an_object_still_sliding_after_the_release_is_regrasped_where_it_comes_to_rest() {
+    // Scene 104's third task, random planner, episode seed 0 (found by tracing how far objects
+    // moved while the regrasp waited): the pitcher released at the reorientation pose still slides
+    // 5 cm and turns 43 deg after the release's 2 s. A regrasp planned on where it was then
+    // grasps it elsewhere, and the pitcher reaches the shelf facing the wrong way.
+    let cat = Catalogue::builtin();
+    let scene = Scene::generate(&cat, 104).unwrap();
+    let out = run_episode(&cat, &scene, 2, &mut RandomPlanner, 0).unwrap();
+    assert!(out.needs_reorientation);
+    assert_eq!(out.reorientations, 1);
+    assert!(out.success, "{:?}", out.failure);
+}
+
+#[test]
+fn waiting_for_rest_ends_with_nothing_moving() {
+    let cat = Catalogue::builtin();
+    let scene = Scene::generate(&cat, 104).unwrap();
+    let mut exec = episode::execute::Executor::new(&cat, &scene, 0).unwrap();
+    // The tuna fish can of this pile rolls off the table first (about 6 s).
+    assert!(exec.wait_for_rest(10 * episode::execute::REST_WAIT_STEPS), "the pile never came to rest");
+    let before = exec.pile_poses().unwrap();
+    let release =
+        episode::motion::Plan { segments: vec![episode::motion::Segment::Release], end: robot::panda::HOME };
+    exec.run(&release).unwrap();
+    for (a, b) in before.iter().zip(exec.pile_poses().unwrap()) {
+        assert!((a.pose.translation - b.pose.translation).length() < 1e-4, "{a:?} moved to {b:?}");
+    }
+}
