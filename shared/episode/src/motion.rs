@@ -32,6 +32,8 @@ pub const PRE_GRASP: f32 = 0.10;
 pub const LIFT: f32 = 0.20;
 /// Height above the reorientation pose the held object comes down from, m.
 pub const ABOVE_RELEASE: f32 = 0.10;
+/// After a release the cup first backs off this far along its own axis, m, then retreats.
+pub const RELEASE_BACK_OFF: f32 = 0.02;
 // The shelf's approach lane: placements are chosen where the arm can use it.
 pub use world::shelf::{INSERT_CLEARANCE, PRE_PLACE};
 /// Cartesian step of a tool line, m.
@@ -365,8 +367,8 @@ impl Motion {
         self.plan_insert(q_now, &pre, &tip, held, world, rng)
     }
 
-    /// Free motion to `pre`, straight line to `tip` holding `held`, release, retreat 0.1 m back
-    /// the way it came.
+    /// Free motion to `pre`, straight line to `tip` holding `held`, release, back off
+    /// [`RELEASE_BACK_OFF`] along the cup's axis, retreat 0.1 m the way it came.
     fn plan_insert(
         &mut self,
         q_now: &Joints,
@@ -380,8 +382,16 @@ impl Motion {
             let to_pre = m.free(q_now, q_pre, world, Some(held), rng)?;
             let insert = m.line(q_pre, pre, tip.translation, world, Some(held), rng)?;
             let q_in = *insert.last().unwrap_or(q_pre);
+            // Off the object along the cup's axis first: retreating along the lane alone drags
+            // the released object with the cup wherever the cup meets it at an angle, and a
+            // bottle standing on the shelf was tipped over so.
+            let off =
+                Pose::from_parts(tip.translation - tip.rotation * Vector::Z * RELEASE_BACK_OFF, tip.rotation);
+            let mut back = m.line(&q_in, tip, off.translation, world, None, rng)?;
+            let q_off = *back.last().unwrap_or(&q_in);
             let back_dir = (pre.translation - tip.translation).normalize_or_zero();
-            let back = m.line(&q_in, tip, tip.translation + back_dir * PRE_GRASP, world, None, rng)?;
+            let lane = m.line(&q_off, &off, off.translation + back_dir * PRE_GRASP, world, None, rng)?;
+            back.extend(lane.into_iter().skip(1));
             let end = *back.last().unwrap_or(&q_in);
             Ok(Plan {
                 segments: vec![

@@ -70,7 +70,8 @@ pub fn panda_capsules() -> Vec<LinkCapsule> {
     caps.push(LinkCapsule {
         link: TIP,
         a: Vector::new(0.0, 0.0, -0.03),
-        b: Vector::new(0.0, 0.0, -0.005),
+        // The end cap's sphere reaches one radius past `b`: the cup ends 5 mm short of the tip.
+        b: Vector::new(0.0, 0.0, -0.015),
         radius: 0.01,
     });
     caps

@@ -140,9 +140,12 @@ impl Simulation {
     pub fn attach(&mut self, holder: BodyId, object: BodyId) -> Result<AttachmentId, WorldError> {
         let holder_pose = self.pose(holder)?;
         let object_pose = self.pose(object)?;
+        // Held, the object and the cup move as one: contacts between them would only fight the
+        // joint.
         let joint = FixedJointBuilder::new()
             .local_frame1(holder_pose.inv_mul(&object_pose))
-            .local_frame2(Pose::IDENTITY);
+            .local_frame2(Pose::IDENTITY)
+            .contacts_enabled(false);
         let handle = self.world.insert_impulse_joint(holder.0, object.0, joint);
         self.world.wake_up(object.0, true);
         Ok(AttachmentId(handle))
