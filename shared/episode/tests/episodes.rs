@@ -204,14 +204,14 @@ fn an_object_no_regrasp_serves_where_it_settled_is_reoriented_again_from_there()
 }
 
 #[test]
-fn an_object_still_sliding_after_the_release_is_regrasped_where_it_comes_to_rest() {
-    // Scene 104's third task, random planner, episode seed 0 (found by tracing how far objects
-    // moved while the regrasp waited): the pitcher released at the reorientation pose still slides
-    // 5 cm and turns 43 deg after the release's 2 s. A regrasp planned on where it was then
-    // grasps it elsewhere, and the pitcher reaches the shelf facing the wrong way.
+fn an_object_still_rolling_after_the_release_is_regrasped_where_it_comes_to_rest() {
+    // Scene 100029's third task, random planner, episode seed 1 (found by tracing how far the
+    // object moved while the regrasp waited): the pitcher released at the reorientation pose
+    // still rolls 7 cm and turns 67 deg after the release's 2 s. A regrasp planned on where it
+    // was then grasps it elsewhere, and the pitcher reaches the shelf facing the wrong way.
     let cat = Catalogue::builtin();
-    let scene = Scene::generate(&cat, 104).unwrap();
-    let out = run_episode(&cat, &scene, 2, &mut RandomPlanner, 0).unwrap();
+    let scene = Scene::generate(&cat, 100029).unwrap();
+    let out = run_episode(&cat, &scene, 2, &mut RandomPlanner, 1).unwrap();
     assert!(out.needs_reorientation);
     assert_eq!(out.reorientations, 1);
     assert!(out.success, "{:?}", out.failure);

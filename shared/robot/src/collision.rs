@@ -431,6 +431,19 @@ mod tests {
     }
 
     #[test]
+    fn no_part_of_the_tool_reaches_past_the_tip_and_the_cup_stops_5_mm_short() {
+        // Past the tip, the cup pushes into what it grasps, in physics too, and kicks it away
+        // at the release.
+        let tool: Vec<_> = panda_capsules().into_iter().filter(|c| c.link == TIP).collect();
+        let reach = |c: &LinkCapsule| c.a.z.max(c.b.z) + c.radius;
+        for c in &tool {
+            assert!(reach(c) <= 1e-6, "{c:?} reaches {} m past the tip", reach(c));
+        }
+        let cup = tool.iter().min_by(|a, b| a.radius.total_cmp(&b.radius)).unwrap();
+        assert!((reach(cup) + 0.005).abs() < 1e-6, "the cup ends {} m from the tip", reach(cup));
+    }
+
+    #[test]
     fn home_is_free_and_a_box_at_the_tool_is_not() {
         let checker = RobotChecker::new();
         let mut world = CollisionWorld::new();
