@@ -353,8 +353,10 @@ mod tests {
         // The tool's last capsule ends 5 mm short of the suction tip of the home pose.
         let robot = robot_at_home();
         let tip = panda::tip_pose(&HOME).translation;
-        let last = pose_of(&robot.spheres.last().expect("sphere")["pose"]).translation;
-        assert!((last - tip).length() < 0.006, "{last} vs {tip}");
+        let sphere = robot.spheres.last().expect("sphere");
+        let last = pose_of(&sphere["pose"]).translation;
+        let gap = (last - tip).length() - 0.5 * f(&sphere["size"]["x"]);
+        assert!((gap - 0.005).abs() < 1e-4, "the tool ends {gap} m short of the tip");
         assert_eq!(robot.cylinders.len(), panda_capsules().len());
     }
 }
