@@ -382,9 +382,8 @@ impl Motion {
             let to_pre = m.free(q_now, q_pre, world, Some(held), rng)?;
             let insert = m.line(q_pre, pre, tip.translation, world, Some(held), rng)?;
             let q_in = *insert.last().unwrap_or(q_pre);
-            // Off the object along the cup's axis first: retreating along the lane alone drags
-            // the released object with the cup wherever the cup meets it at an angle, and a
-            // bottle standing on the shelf was tipped over so.
+            // Off the object along the cup's axis first, so that the cup leaves the surface it
+            // let go of rather than sliding across it where it meets it at an angle.
             let off =
                 Pose::from_parts(tip.translation - tip.rotation * Vector::Z * RELEASE_BACK_OFF, tip.rotation);
             let mut back = m.line(&q_in, tip, off.translation, world, None, rng)?;
