@@ -8,6 +8,10 @@
 //!   that needs the trees (pick points either side of a 30 cm wall). Each runs with the
 //!   checker's clearance (`RobotChecker::in_world`, as the episode planner does); the `_boolean`
 //!   variants run the same queries with a yes/no check at every sub-step, the baseline.
+//! - `check/yes_no` and `check/clearance` (one collision check, and one clearance query as RRT
+//!   edges use it, at configurations along the `rrt/pile` query's straight line, in the pile
+//!   world) against `check/fk` (one forward-kinematics evaluation): their cost in FK
+//!   evaluations.
 //!
 //! Run: `cargo bench --bench robot` (single-threaded).
 
@@ -163,5 +167,45 @@ fn rrt(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, ik, rrt);
+fn check(c: &mut Criterion) {
+    let cat = Catalogue::builtin();
+    let scene = Scene::generate(&cat, 1).expect("scene");
+    let world = obstacles(&cat, &scene, true);
+    let target = scene.objects[scene.task(0).expect("task").target_index];
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mut solve = |point: Vector| {
+        IkSolver::default()
+            .solve(&SuctionTarget { point, approach: -Vector::Z }, &panda::HOME, &mut rng)
+            .expect("IK")
+    };
+    let (a, b) = (solve(Vector::new(0.5, -0.4, 0.175)), solve(target.pose.translation + Vector::Z * 0.12));
+    let configs: Vec<Joints> =
+        (0..64).map(|k| std::array::from_fn(|i| a[i] + (b[i] - a[i]) * k as f32 / 63.0)).collect();
+    let checker = RobotChecker::new().with_margin(0.0025);
+    let free = configs.iter().filter(|q| checker.check(q, &world, None).is_ok()).count();
+    eprintln!("check: {free} of {} configurations free", configs.len());
+    let mut group = c.benchmark_group("check");
+    let mut k = 0;
+    group.bench_function("yes_no", |bench| {
+        bench.iter(|| {
+            k = (k + 1) % configs.len();
+            black_box(checker.check(&configs[k], &world, None).is_ok())
+        })
+    });
+    group.bench_function("clearance", |bench| {
+        bench.iter(|| {
+            k = (k + 1) % configs.len();
+            black_box(checker.clearance(&configs[k], &world, None, robot::collision::CLEARANCE_LIMIT))
+        })
+    });
+    group.bench_function("fk", |bench| {
+        bench.iter(|| {
+            k = (k + 1) % configs.len();
+            black_box(panda::tip_pose(black_box(&configs[k])))
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, ik, rrt, check);
 criterion_main!(benches);

@@ -216,7 +216,11 @@ impl RobotChecker {
 
     /// World-frame capsules at configuration `q`.
     pub fn capsules_at(&self, q: &Joints) -> Vec<(usize, Capsule)> {
-        let f: [Pose; FRAME_COUNT] = frames(q);
+        self.capsules_in(&frames(q))
+    }
+
+    /// World-frame capsules for the frames `f` of a configuration.
+    fn capsules_in(&self, f: &[Pose; FRAME_COUNT]) -> Vec<(usize, Capsule)> {
         self.capsules
             .iter()
             .map(|c| {
@@ -229,46 +233,64 @@ impl RobotChecker {
     /// The first contact at `q` (arm, tool and `held` object against `world` and the arm
     /// against itself), or `Ok` when the configuration is collision-free.
     pub fn check(&self, q: &Joints, world: &CollisionWorld, held: Option<&Attached>) -> Result<(), Contact> {
-        let caps = self.capsules_at(q);
+        let f = frames(q);
+        self.first_contact(&f[TIP], &self.capsules_in(&f), world, held)
+    }
+
+    /// [`RobotChecker::check`] for the tip frame and capsules of a configuration.
+    fn first_contact(
+        &self,
+        tip: &Pose,
+        caps: &[(usize, Capsule)],
+        world: &CollisionWorld,
+        held: Option<&Attached>,
+    ) -> Result<(), Contact> {
         for &(i, j) in &self.self_pairs {
-            if intersects(&caps[i].1, &Pose::IDENTITY, &caps[j].1, &Pose::IDENTITY) {
+            if capsule_distance(&caps[i].1, &caps[j].1) <= 0.0 {
                 return Err(Contact::SelfCollision { link_a: caps[i].0, link_b: caps[j].0 });
             }
         }
-        for (link, cap) in &caps {
-            let inflated = Capsule::new(cap.segment.a, cap.segment.b, cap.radius + self.margin);
-            let aabb = inflated.aabb(&Pose::IDENTITY);
-            for o in &world.obstacles {
-                if aabb.intersects(&o.aabb)
-                    && intersects(&inflated, &Pose::IDENTITY, o.shape.as_ref(), &o.pose)
-                {
-                    return Err(Contact::Obstacle { link: *link, obstacle: o.id });
-                }
+        for (link, cap) in caps {
+            if let Some(obstacle) = self.obstacle_near(cap, world) {
+                return Err(Contact::Obstacle { link: *link, obstacle });
             }
         }
         match held {
-            Some(held) => self.held_contact(q, &caps, world, held),
+            Some(held) => self.held_contact(tip, caps, world, held),
             None => Ok(()),
         }
+    }
+
+    /// The first obstacle of `world` within the margin of `cap`.
+    fn obstacle_near(&self, cap: &Capsule, world: &CollisionWorld) -> Option<u32> {
+        let inflated = Capsule::new(cap.segment.a, cap.segment.b, cap.radius + self.margin);
+        let aabb = inflated.aabb(&Pose::IDENTITY);
+        world
+            .obstacles
+            .iter()
+            .find(|o| {
+                aabb.intersects(&o.aabb) && intersects(&inflated, &Pose::IDENTITY, o.shape.as_ref(), &o.pose)
+            })
+            .map(|o| o.id)
     }
 
     /// The first contact of `held` at `q` (against `world`, or swung into the arm), or `Ok`:
     /// the part of [`RobotChecker::check`] about the held object, for a caller that checks the
     /// held object against other obstacles than the arm (a lift past objects that give way).
     pub fn check_held(&self, q: &Joints, world: &CollisionWorld, held: &Attached) -> Result<(), Contact> {
-        self.held_contact(q, &self.capsules_at(q), world, held)
+        let f = frames(q);
+        self.held_contact(&f[TIP], &self.capsules_in(&f), world, held)
     }
 
     fn held_contact(
         &self,
-        q: &Joints,
+        tip: &Pose,
         caps: &[(usize, Capsule)],
         world: &CollisionWorld,
         held: &Attached,
     ) -> Result<(), Contact> {
-        let tip = frames(q)[TIP];
         for (rel, shape) in &held.parts {
-            let pose = tip * *rel;
+            let pose = *tip * *rel;
             // The held object must not swing into the arm (the cup itself holds it).
             for (link, cap) in caps.iter().filter(|(link, _)| *link != TIP) {
                 if intersects(shape.as_ref(), &pose, cap, &Pose::IDENTITY) {
@@ -307,20 +329,18 @@ impl RobotChecker {
         held: Option<&Attached>,
         limit: f32,
     ) -> Option<f32> {
-        self.check(q, world, held).ok()?;
+        let f = frames(q);
+        let caps = self.capsules_in(&f);
+        self.first_contact(&f[TIP], &caps, world, held).ok()?;
         if limit.is_nan() || limit <= 0.0 || (held.is_some() && self.held_tolerance > 0.0) {
             return Some(0.0);
         }
-        let caps = self.capsules_at(q);
         let mut clear = limit;
         let me = Pose::IDENTITY;
         // Two parts of the robot: in the frame of the nearer one to the base, the other moves
         // only by the joints between them, so by no more than any point moves in the world.
         for &(i, j) in &self.self_pairs {
-            let (a, b) = (&caps[i].1, &caps[j].1);
-            if a.aabb(&me).loosened(clear).intersects(&b.aabb(&me)) {
-                clear = clear.min(distance(a, &me, b, &me));
-            }
+            clear = clear.min(capsule_distance(&caps[i].1, &caps[j].1).max(0.0));
         }
         let to_obstacles = |shape: &dyn parry3d::shape::Shape, pose: &Pose, clear: &mut f32| {
             let reach = shape.compute_aabb(pose).loosened(self.margin + *clear);
@@ -336,9 +356,8 @@ impl RobotChecker {
             to_obstacles(cap, &me, &mut clear);
         }
         if let Some(held) = held {
-            let tip = frames(q)[TIP];
             for (rel, shape) in &held.parts {
-                let pose = tip * *rel;
+                let pose = f[TIP] * *rel;
                 let aabb = shape.compute_aabb(&pose);
                 for (_, cap) in caps.iter().filter(|(link, _)| *link != TIP) {
                     if aabb.loosened(clear).intersects(&cap.aabb(&me)) {
@@ -349,6 +368,20 @@ impl RobotChecker {
             }
         }
         Some(clear.max(0.0))
+    }
+
+    /// Whether the tool and `held` (the parts fixed to the tip frame) pass the check with the
+    /// tip frame at `tip`, whatever the arm's posture: when they do not, no configuration that
+    /// reaches `tip` does.
+    pub fn tool_clear(&self, tip: &Pose, world: &CollisionWorld, held: Option<&Attached>) -> bool {
+        let tool: Vec<(usize, Capsule)> = self
+            .capsules
+            .iter()
+            .filter(|c| c.link == TIP)
+            .map(|c| (TIP, Capsule::new(tip.transform_point(c.a), tip.transform_point(c.b), c.radius)))
+            .collect();
+        let clear = tool.iter().all(|(_, cap)| self.obstacle_near(cap, world).is_none());
+        clear && held.is_none_or(|h| self.held_contact(tip, &tool, world, h).is_ok())
     }
 
     /// This checker in `world` holding `held`, as the planner's [`Validity`].
@@ -372,6 +405,45 @@ impl Validity for CheckerIn<'_> {
     fn clearance(&mut self, q: &Joints) -> Option<f32> {
         self.checker.clearance(q, self.world, self.held, CLEARANCE_LIMIT)
     }
+}
+
+/// Signed distance between two capsules' surfaces (negative: they overlap): the distance
+/// between their segments less both radii.
+fn capsule_distance(a: &Capsule, b: &Capsule) -> f32 {
+    segment_distance(a.segment.a, a.segment.b, b.segment.a, b.segment.b) - a.radius - b.radius
+}
+
+/// Distance between the segments `p0 p1` and `q0 q1`: the closest points `p0 + s d1` and
+/// `q0 + t d2`, `s, t` in [0, 1], minimise `|r + s d1 - t d2|^2` with `r = p0 - q0` (Ericson,
+/// Real-Time Collision Detection, 5.1.9).
+fn segment_distance(p0: Vector, p1: Vector, q0: Vector, q1: Vector) -> f32 {
+    let (d1, d2, r) = (p1 - p0, q1 - q0, p0 - q0);
+    let (a, e, f) = (d1.dot(d1), d2.dot(d2), d2.dot(r));
+    const EPS: f32 = 1e-12;
+    let (s, t) = if a <= EPS && e <= EPS {
+        (0.0, 0.0)
+    } else if a <= EPS {
+        (0.0, (f / e).clamp(0.0, 1.0))
+    } else {
+        let c = d1.dot(r);
+        if e <= EPS {
+            ((-c / a).clamp(0.0, 1.0), 0.0)
+        } else {
+            let b = d1.dot(d2);
+            let denom = a * e - b * b;
+            // Parallel segments: any s will do; take 0.
+            let s = if denom > EPS { ((b * f - c * e) / denom).clamp(0.0, 1.0) } else { 0.0 };
+            let t = (b * s + f) / e;
+            if t < 0.0 {
+                ((-c / a).clamp(0.0, 1.0), 0.0)
+            } else if t > 1.0 {
+                (((b - c) / a).clamp(0.0, 1.0), 1.0)
+            } else {
+                (s, t)
+            }
+        }
+    };
+    ((p0 + d1 * s) - (q0 + d2 * t)).length()
 }
 
 /// Distance between two shapes; 0 when parry cannot tell (vouching for nothing).
@@ -419,6 +491,41 @@ mod tests {
     use crate::panda::HOME;
 
     #[test]
+    fn capsule_distances_are_those_of_their_closest_points() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let point = |rng: &mut rand_chacha::ChaCha8Rng| {
+            Vector::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3))
+        };
+        for k in 0..2000 {
+            let (p0, q0) = (point(&mut rng), point(&mut rng));
+            // Some segments parallel, some degenerate to points.
+            let p1 = match k % 4 {
+                0 => p0,
+                _ => point(&mut rng),
+            };
+            let q1 = match k % 4 {
+                1 => q0 + (p1 - p0) * 0.5,
+                _ => point(&mut rng),
+            };
+            let a = Capsule::new(p0, p1, rng.random_range(0.01..0.1));
+            let b = Capsule::new(q0, q1, rng.random_range(0.01..0.1));
+            let ours = capsule_distance(&a, &b);
+            // The segments' distance by brute force over 101 x 101 pairs of points, which no
+            // closest pair beats and which is within a grid step of it.
+            let along = |p: Vector, q: Vector, i: usize| p + (q - p) * (i as f32 / 100.0);
+            let brute = (0..=100)
+                .flat_map(|i| (0..=100).map(move |j| (i, j)))
+                .map(|(i, j)| (along(p0, p1, i) - along(q0, q1, j)).length())
+                .fold(f32::INFINITY, f32::min)
+                - a.radius
+                - b.radius;
+            let step = ((p1 - p0).length() + (q1 - q0).length()) / 100.0;
+            assert!(ours <= brute + 1e-5 && ours >= brute - step, "{k}: {ours} against {brute}");
+        }
+    }
+
+    #[test]
     fn skeleton_capsules_follow_the_frames() {
         let checker = RobotChecker::new();
         let caps = checker.capsules_at(&HOME);
@@ -457,6 +564,38 @@ mod tests {
         assert!(matches!(checker.check(&HOME, &world, None), Err(Contact::Obstacle { obstacle: 7, .. })));
         world.remove(7);
         assert_eq!(checker.check(&HOME, &world, None), Ok(()));
+    }
+
+    #[test]
+    fn a_tool_in_the_way_refuses_every_posture_that_reaches_its_tip_frame() {
+        use rand::{RngExt, SeedableRng};
+        // A slab at table height and a box held against the cup.
+        let mut world = CollisionWorld::new();
+        world.add(1, Pose::from_translation(Vector::new(0.5, 0.0, 0.1)), SharedShape::cuboid(0.3, 0.4, 0.02));
+        let held = Attached {
+            parts: vec![(
+                Pose::from_translation(Vector::new(0.0, 0.0, 0.03)),
+                SharedShape::cuboid(0.03, 0.03, 0.03),
+            )],
+        };
+        let checker = RobotChecker::new().with_margin(0.0025);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (mut refused, mut clear) = (0, 0);
+        for _ in 0..20_000 {
+            let q: Joints = std::array::from_fn(|i| {
+                rng.random_range(crate::panda::LIMITS.min[i]..crate::panda::LIMITS.max[i])
+            });
+            let tip = frames(&q)[TIP];
+            for h in [None, Some(&held)] {
+                if checker.tool_clear(&tip, &world, h) {
+                    clear += 1;
+                } else {
+                    refused += 1;
+                    assert!(checker.check(&q, &world, h).is_err(), "{q:?} passes with its tool in the way");
+                }
+            }
+        }
+        assert!(refused > 100 && clear > 100, "{refused} refused, {clear} clear");
     }
 
     #[test]

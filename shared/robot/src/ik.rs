@@ -116,7 +116,7 @@ impl IkSolver {
             return Err(IkError::OutOfReach { distance });
         }
         let target = SuctionTarget { point: target.point, approach };
-        self.restarted(&target, None, seed, rng, |_| true)
+        self.restarted(&target, None, Some(seed), rng, |_| true)
     }
 
     /// A configuration that puts the tip frame exactly at `tip` (position and full rotation):
@@ -136,6 +136,28 @@ impl IkSolver {
         rng: &mut ChaCha8Rng,
         accept: impl FnMut(&Joints) -> bool,
     ) -> Result<Joints, IkError> {
+        self.pose_restarted(tip, Some(seed), rng, accept)
+    }
+
+    /// [`IkSolver::solve_pose_where`] from the random restarts alone: for a search that already
+    /// made the seeded attempt (it is deterministic, so it would give the same answer again).
+    /// The restarts draw what they would have drawn after the seeded attempt.
+    pub fn solve_pose_restarts_where(
+        &self,
+        tip: &Pose,
+        rng: &mut ChaCha8Rng,
+        accept: impl FnMut(&Joints) -> bool,
+    ) -> Result<Joints, IkError> {
+        self.pose_restarted(tip, None, rng, accept)
+    }
+
+    fn pose_restarted(
+        &self,
+        tip: &Pose,
+        seed: Option<&Joints>,
+        rng: &mut ChaCha8Rng,
+        accept: impl FnMut(&Joints) -> bool,
+    ) -> Result<Joints, IkError> {
         if !tip.is_finite() {
             return Err(IkError::InvalidTarget);
         }
@@ -147,21 +169,21 @@ impl IkSolver {
         self.restarted(&target, Some(tip.rotation), seed, rng, accept)
     }
 
+    /// The seeded attempt (when there is a seed), then the random restarts.
     fn restarted(
         &self,
         target: &SuctionTarget,
         rotation: Option<Rotation>,
-        seed: &Joints,
+        seed: Option<&Joints>,
         rng: &mut ChaCha8Rng,
         mut accept: impl FnMut(&Joints) -> bool,
     ) -> Result<Joints, IkError> {
-        let attempts = self.restarts + 1;
+        let attempts = self.restarts + usize::from(seed.is_some());
         let mut rejected = 0;
         for attempt in 0..attempts {
-            let start = if attempt == 0 {
-                *seed
-            } else {
-                std::array::from_fn(|i| rng.random_range(LIMITS.min[i]..LIMITS.max[i]))
+            let start = match seed {
+                Some(seed) if attempt == 0 => *seed,
+                _ => std::array::from_fn(|i| rng.random_range(LIMITS.min[i]..LIMITS.max[i])),
             };
             if let Some(q) = self.solve_from(target, rotation, start) {
                 if accept(&q) {
@@ -292,6 +314,20 @@ mod tests {
         // A test nothing passes: the error says solutions were found and all refused.
         let refused = solver.restarts(3).solve_pose_where(&tip, &HOME, &mut rng, |_| false);
         assert!(matches!(refused, Err(IkError::Rejected { attempts: 4, solutions: 1.. })), "{refused:?}");
+    }
+
+    #[test]
+    fn the_restarts_alone_find_what_follows_a_refused_seeded_attempt() {
+        let solver = IkSolver::default();
+        let tip = tip_pose(&HOME);
+        let seeded = solver.solve_pose(&tip, &HOME, &mut ChaCha8Rng::seed_from_u64(0)).expect("reachable");
+        let other_side = |q: &Joints| q[0].signum() != seeded[0].signum() && q[0].abs() > 0.2;
+        let after_seed = solver.solve_pose_where(&tip, &HOME, &mut ChaCha8Rng::seed_from_u64(9), other_side);
+        let restarts = solver.solve_pose_restarts_where(&tip, &mut ChaCha8Rng::seed_from_u64(9), other_side);
+        assert_eq!(after_seed.expect("the other side"), restarts.expect("the other side"));
+        let refused =
+            solver.restarts(3).solve_pose_restarts_where(&tip, &mut ChaCha8Rng::seed_from_u64(9), |_| false);
+        assert!(matches!(refused, Err(IkError::Rejected { attempts: 3, .. })), "{refused:?}");
     }
 
     #[test]
