@@ -61,8 +61,10 @@ fn main() -> anyhow::Result<()> {
                     found.push((class, p.mask, e.mask_iou, e.mask_iou * e.inlier_fraction));
                 }
             }
-            let claims: Vec<Claim<'_>> =
-                found.iter().map(|(_, mask, iou, fit)| Claim { mask, iou: *iou, fit: *fit }).collect();
+            let claims: Vec<Claim> = found
+                .iter()
+                .map(|(_, mask, iou, fit)| Claim { mask: mask.clone(), iou: *iou, fit: *fit })
+                .collect();
             for (k, &threshold) in THRESHOLDS.iter().enumerate() {
                 let chosen = first_owner(&claims, threshold).map(|i| found[i].0);
                 right[k] += usize::from(chosen == Some(task.target_class));

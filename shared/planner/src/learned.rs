@@ -222,37 +222,98 @@ pub const MIN_RELATIVE_IOU: f32 = 0.35;
 /// Two masks whose intersection covers more than this share of the smaller one are one object.
 pub const SAME_OBJECT_OVERLAP: f32 = 0.5;
 
+/// The loosest of [`MASK_THRESHOLDS`]: every mask a pose estimate fits lies within the pixels
+/// above it.
+const LOOSEST_MASK_THRESHOLD: f32 = {
+    let mut loosest = MASK_THRESHOLDS[0];
+    let mut i = 1;
+    while i < MASK_THRESHOLDS.len() {
+        loosest = loosest.min(MASK_THRESHOLDS[i]);
+        i += 1;
+    }
+    loosest
+};
+
 /// What a relative reference's candidate class looked like: the mask the network drew for it
 /// by name and how well the class's estimated pose explains that mask.
-#[derive(Clone, Copy, Debug)]
-pub struct Claim<'a> {
-    pub mask: &'a [bool],
+#[derive(Clone, Debug)]
+pub struct Claim {
+    pub mask: Vec<bool>,
     /// IoU of the rendered estimate and the mask.
     pub iou: f32,
     /// IoU x the share of observed points on the model's surface.
     pub fit: f32,
 }
 
-impl<'a> Claim<'a> {
+impl Claim {
     /// The claim of what `seen` saw; without a pose estimate it claims nothing (IoU 0).
-    pub fn of(seen: &'a Seen) -> Self {
+    pub fn of(seen: &Seen) -> Self {
         let (iou, fit) =
             seen.estimate.as_ref().map_or((0.0, 0.0), |e| (e.mask_iou, e.mask_iou * e.inlier_fraction));
-        Claim { mask: &seen.perceived.mask, iou, fit }
+        Claim { mask: seen.perceived.mask.clone(), iou, fit }
     }
 }
 
 /// The first of `claims` (in the order asked: heaviest first for "the heaviest") whose IoU is
 /// at least `min_iou` and that no other such claim on the same object (masks overlapping by
 /// more than [`SAME_OBJECT_OVERLAP`]) fits better.
-pub fn first_owner(claims: &[Claim<'_>], min_iou: f32) -> Option<usize> {
-    let kept = |c: &Claim<'_>| c.iou >= min_iou;
+pub fn first_owner(claims: &[Claim], min_iou: f32) -> Option<usize> {
+    let kept = |c: &Claim| c.iou >= min_iou;
     claims.iter().position(|a| {
         kept(a)
             && !claims
                 .iter()
-                .any(|b| kept(b) && b.fit > a.fit && mask_overlap(a.mask, b.mask) > SAME_OBJECT_OVERLAP)
+                .any(|b| kept(b) && b.fit > a.fit && mask_overlap(&a.mask, &b.mask) > SAME_OBJECT_OVERLAP)
     })
+}
+
+/// [`first_owner`] of the claims `claim_of(i)` makes (None: class `i` claims nothing), where a
+/// claim is costly (a pose estimate) and `loosest[i]` holds every mask class `i` can claim. The
+/// claims are asked for in order, and for one that would win, those of the later classes that
+/// may overlap it ([`may_share_object`]); the others cannot change the answer. Returns the
+/// owner, as asking for every claim would.
+pub fn first_owner_on_demand<E>(
+    loosest: &[Vec<bool>],
+    min_iou: f32,
+    mut claim_of: impl FnMut(usize) -> Result<Option<Claim>, E>,
+) -> Result<Option<usize>, E> {
+    let n = loosest.len();
+    // Outer None: not asked yet.
+    let mut claims: Vec<Option<Option<Claim>>> = vec![None; n];
+    let mut ask = |j: usize, claims: &mut Vec<Option<Option<Claim>>>| -> Result<(), E> {
+        if claims[j].is_none() {
+            claims[j] = Some(claim_of(j)?);
+        }
+        Ok(())
+    };
+    for i in 0..n {
+        ask(i, &mut claims)?;
+        let Some(Some(a)) = &claims[i] else { continue };
+        if a.iou < min_iou {
+            continue;
+        }
+        let rivals: Vec<usize> =
+            (i + 1..n).filter(|&j| claims[j].is_none() && may_share_object(&a.mask, &loosest[j])).collect();
+        for j in rivals {
+            ask(j, &mut claims)?;
+        }
+        // Every earlier claim lost to some rival (more claims only take more away), and every
+        // claim that can take this one's object is known.
+        let (known, made): (Vec<usize>, Vec<Claim>) =
+            claims.iter().enumerate().filter_map(|(j, c)| c.clone().flatten().map(|c| (j, c))).unzip();
+        if first_owner(&made, min_iou).map(|k| known[k]) == Some(i) {
+            return Ok(Some(i));
+        }
+    }
+    Ok(None)
+}
+
+/// Whether a claim on `mask` can be taken by a class whose masks all lie within `loosest`.
+/// Both masks a claim is compared on hold at least [`MIN_MASK_PIXELS`] pixels, so their
+/// overlap is at most `|mask & loosest| / MIN_MASK_PIXELS`.
+pub fn may_share_object(mask: &[bool], loosest: &[bool]) -> bool {
+    let both = mask.iter().zip(loosest).filter(|&(&a, &b)| a && b).count();
+    both as f32 > SAME_OBJECT_OVERLAP * MIN_MASK_PIXELS as f32
 }
 
 /// Intersection of two masks over the smaller one's pixels (0 when either is empty).
@@ -308,7 +369,12 @@ impl Sight {
     /// mask for a named object that is not there, often on a look-alike ("bleach cleanser" on
     /// the mustard bottle), so a class counts only when its pose explains at least
     /// [`MIN_RELATIVE_IOU`] of its mask, and when two classes claim one object the one whose
-    /// model fits it better keeps it.
+    /// model fits it better keeps it ([`first_owner`]).
+    ///
+    /// A pose estimate costs as much as a few network calls, so estimates are made only where
+    /// they can change the answer: in the order asked, and for a claim that would win, those
+    /// of the other classes whose loosest mask can overlap it ([`may_share_object`]). The
+    /// choice is the one estimating every class would make.
     #[allow(clippy::too_many_arguments)]
     fn see_relative(
         &mut self,
@@ -325,45 +391,53 @@ impl Sight {
         if relative.lightest {
             classes.reverse();
         }
-        // Classes found by name whose pose estimate succeeded, in the order asked.
-        let mut estimated: Vec<Seen> = Vec::new();
-        let mut rejected = Vec::new();
-        let mut last = None;
-        for class in classes {
-            let named = relative.naming(prompt, class);
-            let perceived = self.perceiver.perceive(rgb, depth, camera, &named, shelf, catalogue)?;
-            if perceived.target != Some(class) {
-                rejected.push(format!("{}: not found", class.ycb_id()));
-                last = Some(perceived);
-                continue;
+        let named: Vec<String> = classes.iter().map(|&c| relative.naming(prompt, c)).collect();
+        let perceived = self.perceiver.perceive_each(rgb, depth, camera, &named, shelf, catalogue)?;
+        let loosest: Vec<Vec<bool>> =
+            perceived.iter().map(|p| mask_above(&p.mask_logits, LOOSEST_MASK_THRESHOLD).0).collect();
+        // Estimated where the network found the class by name.
+        let mut seen: Vec<Option<Seen>> = vec![None; classes.len()];
+        let owner = first_owner_on_demand(&loosest, MIN_RELATIVE_IOU, |i| {
+            if perceived[i].target != Some(classes[i]) {
+                return Ok(None);
             }
-            let seen = self.estimate(perceived, rgb, depth, camera, catalogue)?;
-            match &seen.estimate {
-                Some(e) => {
-                    if e.mask_iou < MIN_RELATIVE_IOU {
-                        rejected.push(format!(
-                            "{}: pose explains {:.2} of the mask",
-                            class.ycb_id(),
-                            e.mask_iou
-                        ));
-                    }
-                    estimated.push(seen);
-                }
-                None => {
-                    rejected.push(format!("{}: no pose", class.ycb_id()));
-                    last = Some(seen.perceived);
-                }
-            }
+            let s = self.estimate(perceived[i].clone(), rgb, depth, camera, catalogue)?;
+            let claim = s.estimate.is_some().then(|| Claim::of(&s));
+            seen[i] = Some(s);
+            Ok::<_, PlannerError>(claim)
+        })?;
+        if let Some(s) = owner.and_then(|i| seen[i].take()) {
+            return Ok(s);
         }
-        let owner = {
-            let claims: Vec<Claim<'_>> = estimated.iter().map(Claim::of).collect();
-            first_owner(&claims, MIN_RELATIVE_IOU)
-        };
-        if let Some(i) = owner {
-            return Ok(estimated.swap_remove(i));
+        // No owner: every class was asked, and every one found was estimated.
+        let mut rejected = Vec::new();
+        let (mut last_estimated, mut last) = (None, None);
+        for ((class, perceived), seen) in classes.into_iter().zip(perceived).zip(seen) {
+            match seen {
+                None => {
+                    rejected.push(format!("{}: not found", class.ycb_id()));
+                    last = Some(perceived);
+                }
+                Some(seen) => match &seen.estimate {
+                    Some(e) => {
+                        if e.mask_iou < MIN_RELATIVE_IOU {
+                            rejected.push(format!(
+                                "{}: pose explains {:.2} of the mask",
+                                class.ycb_id(),
+                                e.mask_iou
+                            ));
+                        }
+                        last_estimated = Some(seen.perceived);
+                    }
+                    None => {
+                        rejected.push(format!("{}: no pose", class.ycb_id()));
+                        last = Some(seen.perceived);
+                    }
+                },
+            }
         }
         let reason = format!("no target: {:?} matched none of {}", relative.phrase, rejected.join(", "));
-        match estimated.pop().map(|seen| seen.perceived).or(last) {
+        match last_estimated.or(last) {
             Some(perceived) => Ok(Seen { perceived, estimate: None, reason: Some(reason) }),
             // TARGETS is not empty, so some class was tried and left its perception here.
             None => Err(PlannerError::Input(reason)),
@@ -548,7 +622,7 @@ impl LearnedPlanner {
     ) -> Result<Prepared, String> {
         let t0 = Instant::now();
         self.last = None;
-        let frame = ctx.scene.camera_frame(ctx.catalogue);
+        let frame = ctx.frame;
         let shelf = Shelf::with_objects(ctx.catalogue, &ctx.scene.shelf_objects);
         let seen = self
             .sight
@@ -644,7 +718,7 @@ mod tests {
     #[test]
     fn the_first_claim_wins_unless_a_better_fit_claims_its_object() {
         let (left, right): (&[bool], &[bool]) = (&[true, true, false, false], &[false, false, true, true]);
-        let claim = |mask, iou, fit| Claim { mask, iou, fit };
+        let claim = |mask: &[bool], iou, fit| Claim { mask: mask.to_vec(), iou, fit };
         // A look-alike asked first, on the object a later class fits better: the later one.
         assert_eq!(
             first_owner(&[claim(left, 0.8, 0.6), claim(right, 0.9, 0.9), claim(left, 0.9, 0.8)], 0.35),
@@ -655,5 +729,44 @@ mod tests {
         assert_eq!(first_owner(&[claim(left, 0.3, 0.3)], 0.35), None);
         // Different objects: the order asked decides.
         assert_eq!(first_owner(&[claim(left, 0.5, 0.4), claim(right, 0.9, 0.9)], 0.35), Some(0));
+    }
+
+    #[test]
+    fn claims_asked_on_demand_choose_the_owner_asking_all_would() {
+        use rand::{RngExt, SeedableRng};
+        const PIXELS: usize = 600;
+        let interval = |from: usize, len: usize| -> Vec<bool> {
+            (0..PIXELS).map(|p| p >= from && p < from + len).collect()
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut skipped = 0;
+        for _ in 0..2000 {
+            let n = rng.random_range(1..=6);
+            let mut loosest = Vec::new();
+            let mut claims = Vec::new();
+            for _ in 0..n {
+                let (from, len) = (rng.random_range(0..PIXELS - 200), rng.random_range(MIN_MASK_PIXELS..200));
+                loosest.push(interval(from, len));
+                // The claimed mask lies within the loosest one and has at least MIN_MASK_PIXELS.
+                let inner = rng.random_range(MIN_MASK_PIXELS..=len);
+                let start = from + rng.random_range(0..=len - inner);
+                let claim = Claim { mask: interval(start, inner), iou: rng.random(), fit: rng.random() };
+                claims.push(rng.random_bool(0.8).then_some(claim));
+            }
+            let all: Vec<usize> = (0..n).filter(|&i| claims[i].is_some()).collect();
+            let made: Vec<Claim> = all.iter().filter_map(|&i| claims[i].clone()).collect();
+            let expected = first_owner(&made, MIN_RELATIVE_IOU).map(|k| all[k]);
+            let mut calls = 0;
+            let owner = first_owner_on_demand(&loosest, MIN_RELATIVE_IOU, |i| {
+                calls += 1;
+                Ok::<_, ()>(claims[i].clone())
+            })
+            .unwrap();
+            assert_eq!(owner, expected);
+            assert!(calls <= n);
+            skipped += n - calls;
+        }
+        // Disjoint masks are common here, so the owner is often known early.
+        assert!(skipped > 1000, "{skipped}");
     }
 }

@@ -131,6 +131,13 @@ pub fn mask_above(logits: &[f32], threshold: f32) -> (Vec<bool>, usize) {
     (mask, pixels)
 }
 
+/// The pile's heightmap seen in a depth image (m above the table, NaN unobserved).
+fn pile_heightmap(depth: &[f32], camera: &CameraModel) -> Result<Vec<f32>, PlannerError> {
+    Ok(heightmap_from_depth(depth, camera, &HeightmapGrid::pile())
+        .map_err(|e| PlannerError::Input(format!("heightmap: {e}")))?
+        .heights)
+}
+
 impl Perceiver {
     pub fn new(text: TextEncoder, scene_task: SceneTask) -> Self {
         Perceiver { text, scene_task }
@@ -145,9 +152,33 @@ impl Perceiver {
         shelf: &Shelf,
         catalogue: &Catalogue,
     ) -> Result<Perceived, PlannerError> {
-        let heightmap = heightmap_from_depth(depth, camera, &HeightmapGrid::pile())
-            .map_err(|e| PlannerError::Input(format!("heightmap: {e}")))?
-            .heights;
+        let heightmap = pile_heightmap(depth, camera)?;
+        self.perceive_on(heightmap, rgb, depth, prompt, shelf, catalogue)
+    }
+
+    /// [`Perceiver::perceive`] for each of `prompts` on one frame (its heightmap made once).
+    pub fn perceive_each(
+        &mut self,
+        rgb: &[u8],
+        depth: &[f32],
+        camera: &CameraModel,
+        prompts: &[String],
+        shelf: &Shelf,
+        catalogue: &Catalogue,
+    ) -> Result<Vec<Perceived>, PlannerError> {
+        let heightmap = pile_heightmap(depth, camera)?;
+        prompts.iter().map(|p| self.perceive_on(heightmap.clone(), rgb, depth, p, shelf, catalogue)).collect()
+    }
+
+    fn perceive_on(
+        &mut self,
+        heightmap: Vec<f32>,
+        rgb: &[u8],
+        depth: &[f32],
+        prompt: &str,
+        shelf: &Shelf,
+        catalogue: &Catalogue,
+    ) -> Result<Perceived, PlannerError> {
         let embedding = self.text.embed(prompt)?;
         let out = self.scene_task.run(rgb, depth, &embedding)?;
         let (ci, confidence) = softmax_argmax(&out.class_logits);

@@ -97,7 +97,8 @@ fn sample_scores(
     scene: &Scene,
     task: usize,
 ) -> Option<f64> {
-    let ctx = PlanContext { catalogue, scene, task: &scene.tasks[task] };
+    let frame = scene.camera_frame(catalogue);
+    let ctx = PlanContext { catalogue, scene, task: &scene.tasks[task], frame: &frame };
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     planner.propose(&ctx, &mut rng);
     let s = planner.last.as_ref()?.samples.as_ref()?;
@@ -160,7 +161,8 @@ fn samples_are_valid_poses_in_the_reorientation_area() {
     let (mut n, mut inside) = (0, 0);
     for seed in HELD_OUT..HELD_OUT + 6 {
         let scene = Scene::generate(&catalogue, seed).expect("scene");
-        let ctx = PlanContext { catalogue: &catalogue, scene: &scene, task: &scene.tasks[0] };
+        let frame = scene.camera_frame(&catalogue);
+        let ctx = PlanContext { catalogue: &catalogue, scene: &scene, task: &scene.tasks[0], frame: &frame };
         let poses = planner.propose(&ctx, &mut ChaCha8Rng::seed_from_u64(1));
         let Some(s) = planner.last.as_ref().and_then(|l| l.samples.as_ref()) else { continue };
         assert_eq!(s.poses.len(), planner.ranker.sampler.samples);
