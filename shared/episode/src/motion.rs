@@ -80,6 +80,16 @@ impl Plan {
     }
 }
 
+/// Where a search for an accepted IK solution starts.
+#[derive(Clone, Copy, Debug)]
+pub enum IkStart<'a> {
+    /// From this posture, then the random restarts.
+    Seed(&'a Joints),
+    /// The random restarts alone: the caller's IK already made the seeded attempt, which is
+    /// deterministic and would give the same (refused) answer again.
+    Restarts,
+}
+
 /// Which collision check a configuration must pass.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Check {
@@ -161,34 +171,58 @@ impl Motion {
 
     /// IK for the whole tip frame whose configuration passes `check` holding `held`, and, with
     /// `avoid`, is another arm posture than that one: [`Failure::Collision`] when every solution
-    /// found is refused.
+    /// found is refused, or straight away when the tool or `held` at `tip` fail the check
+    /// ([`Motion::tool_clear`]).
     #[allow(clippy::too_many_arguments)]
     pub fn ik_pose_clear(
         &mut self,
         tip: &Pose,
-        seed: &Joints,
+        start: IkStart<'_>,
         world: &CollisionWorld,
         held: Option<&Attached>,
         check: Check,
         avoid: Option<&Joints>,
         rng: &mut ChaCha8Rng,
     ) -> Result<Joints, Failure> {
-        let checker = match check {
-            Check::Free => &self.free_checker,
-            Check::Contact => &self.contact_checker,
-        };
+        if !self.tool_clear(tip, world, held, check) {
+            return Err(Failure::Collision);
+        }
+        let checker = self.checker(check);
         let t = Instant::now();
         let distinct = |q: &Joints| {
             avoid.is_none_or(|a| (0..robot::DOF).any(|i| (q[i] - a[i]).abs() > DISTINCT_SOLUTION))
         };
         let accept = |q: &Joints| distinct(q) && checker.check(q, world, held).is_ok();
-        let r = self.clear_ik.solve_pose_where(tip, seed, rng, accept).map_err(|e| match e {
+        let r = match start {
+            IkStart::Seed(seed) => self.clear_ik.solve_pose_where(tip, seed, rng, accept),
+            IkStart::Restarts => self.clear_ik.solve_pose_restarts_where(tip, rng, accept),
+        };
+        let r = r.map_err(|e| match e {
             robot::IkError::Rejected { .. } => Failure::Collision,
             _ => Failure::NoIk,
         });
         self.times.ik_ms += t.elapsed().as_secs_f64() * 1e3;
         self.times.ik_calls += 1;
         r
+    }
+
+    /// Whether the tool and `held` at the tip frame `tip` pass `check` (whatever the arm's
+    /// posture): a hold whose cup or object is in the way needs no IK to be refused.
+    pub fn tool_clear(
+        &self,
+        tip: &Pose,
+        world: &CollisionWorld,
+        held: Option<&Attached>,
+        check: Check,
+    ) -> bool {
+        self.checker(check).tool_clear(tip, world, held)
+    }
+
+    fn checker(&self, check: Check) -> &RobotChecker {
+        match check {
+            Check::Free => &self.free_checker,
+            Check::Contact => &self.contact_checker,
+        }
     }
 
     /// Whether `q` is collision-free for a free motion (with clearance).
@@ -291,7 +325,9 @@ impl Motion {
         if r.is_ok() {
             return r;
         }
-        match self.ik_pose_clear(pre, q_now, world, held, Check::Free, Some(&first), rng) {
+        // `first` is what the seeded attempt gives (or it gave nothing): only the restarts can
+        // find another posture.
+        match self.ik_pose_clear(pre, IkStart::Restarts, world, held, Check::Free, Some(&first), rng) {
             Ok(other) => rest(self, &other, rng),
             Err(_) => r,
         }

@@ -13,7 +13,7 @@
 use math::Pose;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use world::{Catalogue, Scene, Task};
+use world::{Catalogue, RgbdFrame, Scene, Task};
 
 use crate::candidates::candidates;
 
@@ -25,6 +25,8 @@ pub struct PlanContext<'a> {
     pub scene: &'a Scene,
     /// The task.
     pub task: &'a Task,
+    /// The camera's frame of the scene: the observation planning starts from.
+    pub frame: &'a RgbdFrame,
 }
 
 /// Where a learned planner's proposal time went, ms.

@@ -34,12 +34,12 @@ use world::layout::{camera_over, over_table};
 use world::render::segment_of_pile_object;
 use world::seed::{Stream, rng_for};
 use world::shelf::HOLD_YAWS;
-use world::{Catalogue, ObjectModel, PlacedObject, Scene, Task, WorldError, pose_json};
+use world::{Catalogue, ObjectModel, PlacedObject, RgbdFrame, Scene, Task, WorldError, pose_json};
 
 use crate::execute::{ExecError, Executor, REST_WAIT_STEPS, predicted_rest};
 use crate::failure::Failure;
 use crate::metrics::{AUC_SUCCESS, FACING_TOLERANCE_DEG, facing_error_deg, model_points, pose_auc};
-use crate::motion::{Check, Motion, Plan, PlanningTimes};
+use crate::motion::{Check, IkStart, Motion, Plan, PlanningTimes};
 use crate::planner::{PlanContext, Planner, StageTimes};
 use crate::scene_world::{PILE_BASE, attached, collision_world};
 
@@ -79,7 +79,7 @@ pub struct Outcome {
     pub times: PlanningTimes,
     /// CPU time stepping physics, ms.
     pub sim_ms: f64,
-    /// Whole episode, ms.
+    /// Whole episode from the observation (the camera frame), ms.
     pub total_ms: f64,
     /// Candidates considered.
     pub candidates_tried: usize,
@@ -200,9 +200,12 @@ pub fn run_episode(
     let task = scene.task(task_index)?;
     let rng =
         rng_for(scene.seed, Stream::Episode, ((task_index as u64) << 32) | (episode_seed & 0xffff_ffff));
+    // The camera's picture, taken before the clock starts: planning time runs from the
+    // observation, as in the process graph, where the camera publishes it.
+    let frame = scene.camera_frame(catalogue);
     let mut ep = Episode::new(catalogue, scene, task, rng);
     let mut outcome = Outcome::empty(planner.name(), scene, task_index, episode_seed);
-    let result = ep.run(planner, &mut outcome);
+    let result = ep.run(planner, &frame, &mut outcome);
     outcome.failure = result?.err();
     outcome.planning_ms = ep.planning_ms;
     outcome.times = ep.motion.times;
@@ -264,10 +267,10 @@ impl<'a> Episode<'a> {
     fn run(
         &mut self,
         planner: &mut dyn Planner,
+        frame: &RgbdFrame,
         out: &mut Outcome,
     ) -> Result<Result<(), Failure>, EpisodeError> {
         let target = self.task.target_index;
-        let frame = self.scene.camera_frame(self.catalogue);
         let mask = mask_of_segment(&frame.segmentation, segment_of_pile_object(target));
         let Ok(picks) =
             pick_grasps(&frame.depth, &frame.camera, &mask, &GraspParams::default(), &mut self.rng)
@@ -299,7 +302,7 @@ impl<'a> Episode<'a> {
         }
 
         out.needs_reorientation = true;
-        let ctx = PlanContext { catalogue: self.catalogue, scene: self.scene, task: self.task };
+        let ctx = PlanContext { catalogue: self.catalogue, scene: self.scene, task: self.task, frame };
         let candidates = planner.propose(&ctx, &mut self.rng);
         out.stages = planner.stages();
         out.planner_note = planner.note();
@@ -490,15 +493,26 @@ impl<'a> Episode<'a> {
         // other postures: the first ones are those the later motions reach most easily.
         let first = tips.iter().find(|tip| {
             let held = attached(self.model, pose, tip);
-            self.motion
-                .ik_pose(tip, &panda::HOME, &mut self.rng)
-                .is_ok_and(|q| self.motion.contact_ok(&q, world, Some(&held)))
+            self.motion.tool_clear(tip, world, Some(&held), Check::Contact)
+                && self
+                    .motion
+                    .ik_pose(tip, &panda::HOME, &mut self.rng)
+                    .is_ok_and(|q| self.motion.contact_ok(&q, world, Some(&held)))
         });
+        // The seeded attempt from home was made above, so only the restarts are new.
         first.copied().or_else(|| {
             tips.into_iter().find(|tip| {
                 let held = attached(self.model, pose, tip);
                 self.motion
-                    .ik_pose_clear(tip, &panda::HOME, world, Some(&held), Check::Contact, None, &mut self.rng)
+                    .ik_pose_clear(
+                        tip,
+                        IkStart::Restarts,
+                        world,
+                        Some(&held),
+                        Check::Contact,
+                        None,
+                        &mut self.rng,
+                    )
                     .is_ok()
             })
         })
@@ -650,6 +664,6 @@ fn reachable(
             return false;
         };
         let tip_from = *from * to.inv_mul(&panda::tip_pose(&q_to));
-        motion.ik_pose_clear(&tip_from, &q_to, world, None, Check::Free, None, rng).is_ok()
+        motion.ik_pose_clear(&tip_from, IkStart::Seed(&q_to), world, None, Check::Free, None, rng).is_ok()
     })
 }
