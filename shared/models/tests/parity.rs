@@ -29,6 +29,20 @@ fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
 }
 
+fn cosine(a: &[f32], b: &[f32]) -> f32 {
+    let dot = |x: &[f32], y: &[f32]| x.iter().zip(y).map(|(p, q)| p * q).sum::<f32>();
+    dot(a, b) / (dot(a, a) * dot(b, b)).sqrt()
+}
+
+/// The fixtures were written by ONNX Runtime on the export machine. Its int8 kernels differ by
+/// CPU (the text encoder's weights are int8): on an AVX2 machine without AVX-512 the text
+/// embeddings differ from the fixture's by up to 3.9e-3 (cosine 0.99974), in Python's ONNX
+/// Runtime as in ours, and the sampler's steps, which take M1's and M2's gradients, by 1e-4.
+/// The Rust side matches Python's on one machine; these bounds cover the machines seen.
+const TEXT_MAX_DIFF: f32 = 1e-2;
+const TEXT_MIN_COSINE: f32 = 0.999;
+const SAMPLER_MAX_DIFF: f32 = 1e-3;
+
 #[test]
 fn text_embeddings_match_python() {
     let m = manifest();
@@ -38,20 +52,32 @@ fn text_embeddings_match_python() {
         serde_json::from_str(&std::fs::read_to_string(path).expect("fixture")).expect("json");
     let sentences = doc["sentences"].as_array().expect("sentences");
     assert!(sentences.len() >= 3);
+    let want_all: Vec<Vec<f32>> = (0..sentences.len())
+        .map(|i| {
+            doc["embeddings"][i]
+                .as_array()
+                .expect("row")
+                .iter()
+                .map(|v| v.as_f64().expect("f") as f32)
+                .collect()
+        })
+        .collect();
     for (i, s) in sentences.iter().enumerate() {
         let s = s.as_str().expect("string");
         let ids: Vec<i64> =
             doc["ids"][i].as_array().expect("ids").iter().map(|v| v.as_i64().expect("id")).collect();
         assert_eq!(enc.tokenize(s).expect("tokenizes"), ids, "token ids of {s:?}");
-        let want: Vec<f32> = doc["embeddings"][i]
-            .as_array()
-            .expect("row")
-            .iter()
-            .map(|v| v.as_f64().expect("f") as f32)
-            .collect();
         let got = enc.embed(s).expect("embeds");
-        let d = max_abs_diff(&got, &want);
-        assert!(d < 1e-4, "embedding of {s:?} differs by {d}");
+        let (d, cos) = (max_abs_diff(&got, &want_all[i]), cosine(&got, &want_all[i]));
+        assert!(
+            d < TEXT_MAX_DIFF && cos > TEXT_MIN_COSINE,
+            "embedding of {s:?} differs by {d} (cosine {cos})"
+        );
+        // Closer to its own sentence's embedding than to any other's, by far.
+        for (j, other) in want_all.iter().enumerate().filter(|&(j, _)| j != i) {
+            let c = cosine(&got, other);
+            assert!(c < cos - 0.01, "embedding of {s:?}: cosine {c} to sentence {j}'s, {cos} to its own");
+        }
     }
 }
 
@@ -116,8 +142,12 @@ fn sampler_matches_the_python_reference_on_fixed_noise() {
     let d_steps = max_abs_diff(&got_steps, &want_steps);
     let got_poses: Vec<f32> = got.poses.iter().flatten().copied().collect();
     let d_poses = max_abs_diff(&got_poses, &f32s(&fx, "poses"));
-    assert!(d_steps < 1e-4 && d_poses < 1e-4, "x per step differs by {d_steps}, poses by {d_poses}");
-    assert!(max_abs_diff(&got.m1, &f32s(&fx, "m1")) < 1e-4 && max_abs_diff(&got.m2, &f32s(&fx, "m2")) < 1e-4);
+    assert!(
+        d_steps < SAMPLER_MAX_DIFF && d_poses < SAMPLER_MAX_DIFF,
+        "x per step differs by {d_steps}, poses by {d_poses}"
+    );
+    let (d1, d2) = (max_abs_diff(&got.m1, &f32s(&fx, "m1")), max_abs_diff(&got.m2, &f32s(&fx, "m2")));
+    assert!(d1 < SAMPLER_MAX_DIFF && d2 < SAMPLER_MAX_DIFF, "M1 differs by {d1}, M2 by {d2}");
     let order: Vec<usize> = fx["order"]
         .data
         .chunks_exact(4)
