@@ -246,6 +246,10 @@ pub struct PerceiveArgs {
     pub prompt: Option<String>,
     #[command(flatten)]
     pub models: ModelArgs,
+    /// The scene-task network's own answer alone: no pose estimate, and a relative reference
+    /// ("the heaviest object") left to the network instead of resolved by name.
+    #[arg(long)]
+    pub network_only: bool,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,

@@ -150,6 +150,38 @@ mod cli {
         }
     }
 
+    /// Scene 3's task 2 asks for "the heaviest object" in a pile holding a bleach cleanser, a
+    /// mustard bottle and a pitcher: `perceive` answers as the perception process does, with the
+    /// pose the planners start from; `--network-only` is the network's answer without a pose.
+    #[test]
+    fn perceive_resolves_a_relative_reference_and_estimates_the_pose() {
+        let scene = reorient(&["scene", "--seed", "3", "--json"]);
+        assert!(scene.status.success(), "{}", stderr(&scene));
+        let scene: serde_json::Value = serde_json::from_slice(&scene.stdout).unwrap();
+        let task = &scene["tasks"][2];
+        assert!(task["prompt"].as_str().unwrap().contains("heaviest"), "{task}");
+        let truth = &scene["objects"][task["target_index"].as_u64().unwrap() as usize];
+
+        let o = reorient(&["perceive", "--seed", "3", "--task-index", "2", "--json"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["target"], task["target_class"], "{v}");
+        assert_eq!(v["reason"], serde_json::Value::Null, "{v}");
+        let at = |p: &serde_json::Value| -> Vec<f64> {
+            p["position"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+        };
+        let (estimated, actual) = (at(&v["pose"]), at(truth));
+        let off = estimated.iter().zip(&actual).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+        assert!(off < 0.02, "estimated {estimated:?}, truth {actual:?}");
+        assert!(v["mask_iou"].as_f64().unwrap() >= 0.35, "{v}");
+
+        let o = reorient(&["perceive", "--seed", "3", "--task-index", "2", "--network-only", "--json"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert!(v["pose"].is_null() && v["mask_iou"].is_null(), "{v}");
+        assert!(v["predicted"].is_string(), "{v}");
+    }
+
     #[test]
     fn unknown_planner_is_a_clear_error() {
         let o = reorient(&["episode", "--seed", "2", "--planner", "magic"]);

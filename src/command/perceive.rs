@@ -1,4 +1,6 @@
-//! `reorient perceive`: perception alone on a scene's camera frame.
+//! `reorient perceive`: perception on a scene's camera frame, as the perception process does it
+//! (the scene-task network, relative references resolved by name, the target's pose estimate),
+//! or the network alone.
 
 use anyhow::Context;
 use serde_json::json;
@@ -13,38 +15,54 @@ pub fn run(args: &PerceiveArgs) -> anyhow::Result<()> {
     let prompt = args.prompt.clone().unwrap_or_else(|| task.prompt.clone());
     let dir = super::models_dir(&args.models);
     let manifest = models::Manifest::load(&dir).with_context(|| format!("models in {}", dir.display()))?;
-    let mut perceiver = planner::Perceiver::new(
-        models::TextEncoder::open(&manifest, args.models.model_threads)?,
-        models::SceneTask::open(&manifest, args.models.model_threads)?,
-    );
+    let mut sight = planner::Sight::open(&manifest, args.models.model_threads)?;
     let frame = scene.camera_frame(&catalogue);
     let shelf = Shelf::with_objects(&catalogue, &scene.shelf_objects);
     let t0 = std::time::Instant::now();
-    let p = perceiver.perceive(&frame.rgb, &frame.depth, &frame.camera, &prompt, &shelf, &catalogue)?;
+    let seen = if args.network_only {
+        let perceived =
+            sight.perceiver.perceive(&frame.rgb, &frame.depth, &frame.camera, &prompt, &shelf, &catalogue)?;
+        let reason = perceived.reason.clone();
+        planner::Seen { perceived, estimate: None, reason }
+    } else {
+        sight.see(&frame.rgb, &frame.depth, &frame.camera, &prompt, &shelf, &catalogue)?
+    };
     let ms = t0.elapsed().as_secs_f64() * 1e3;
+    let p = &seen.perceived;
+    // A target without a pose is no target for the planners; the network-only answer has none.
+    let target = if args.network_only || seen.estimate.is_some() { p.target } else { None };
     if args.json {
         let doc = json!({
             "prompt": prompt,
-            "target": p.target.map(|c| c.ycb_id()),
+            "target": target.map(|c| c.ycb_id()),
             "predicted": p.predicted.ycb_id(),
             "confidence": p.confidence,
             "level": p.level.name(),
             "face": p.face.name(),
             "mask_pixels": p.mask_pixels,
             "placement": p.placement.as_ref().map(pose_json),
-            "reason": p.reason,
+            "pose": seen.estimate.as_ref().map(|e| pose_json(&e.pose)),
+            "mask_iou": seen.estimate.as_ref().map(|e| e.mask_iou),
+            "inlier_fraction": seen.estimate.as_ref().map(|e| e.inlier_fraction),
+            "reason": seen.reason,
             "perception_ms": ms,
         });
         return super::print(&format!("{}\n", serde_json::to_string_pretty(&doc)?));
     }
-    let what = match (p.target, &p.reason) {
-        (Some(c), _) => format!(
-            "{} (p = {:.2}), {} shelf, facing {}",
-            c.ycb_id(),
-            p.confidence,
-            p.level.name(),
-            p.face.name()
-        ),
+    let what = match (target, &seen.reason) {
+        (Some(c), _) => {
+            let pose = seen.estimate.as_ref().map_or(String::new(), |e| {
+                let t = e.pose.translation;
+                format!(" at ({:.3}, {:.3}, {:.3}) m, mask IoU {:.2}", t.x, t.y, t.z, e.mask_iou)
+            });
+            format!(
+                "{} (p = {:.2}){pose}, {} shelf, facing {}",
+                c.ycb_id(),
+                p.confidence,
+                p.level.name(),
+                p.face.name()
+            )
+        }
         (None, reason) => format!("no target: {}", reason.clone().unwrap_or_default()),
     };
     super::print(&format!("\"{prompt}\": {what} [{ms:.1} ms]\n"))
