@@ -295,6 +295,16 @@ mod cli {
         assert_eq!(first.1[0], 8);
         let svg = std::fs::read_to_string(a.join("success_vs_time.svg")).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("random") && svg.trim_end().ends_with("</svg>"));
+        // The PNG plot: the first planner's dot and bar in its colour (#1f77b4).
+        let png = png::Decoder::new(std::io::BufReader::new(
+            std::fs::File::open(a.join("success_vs_time.png")).unwrap(),
+        ));
+        let mut reader = png.read_info().unwrap();
+        let mut rgb = vec![0; reader.output_buffer_size().unwrap()];
+        let info = reader.next_frame(&mut rgb).unwrap();
+        assert_eq!((info.width, info.height, info.color_type), (640, 400, png::ColorType::Rgb));
+        let coloured = rgb.chunks_exact(3).filter(|p| p == &[0x1f, 0x77, 0xb4]).count();
+        assert!(coloured > 80, "{coloured} pixels in the first planner's colour");
         // An interrupted run: the last episode lost and the one before cut in half.
         let log = a.join("episodes.jsonl");
         let text = std::fs::read_to_string(&log).unwrap();

@@ -3,7 +3,7 @@
 //! succeeds when any seed does. Episodes run in parallel (one planner per worker); every
 //! episode is deterministic from (scene seed, task index, episode seed), and results are
 //! appended to `episodes.jsonl` as they finish, so an interrupted run resumes where it stopped.
-//! Writes `table.md`, `table.json` and `success_vs_time.svg`.
+//! Writes `table.md`, `table.json` and the plot `success_vs_time.svg` / `.png`.
 
 use std::collections::{BTreeMap, HashSet};
 use std::io::Write;
@@ -183,6 +183,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let md = markdown(&table, args);
     std::fs::write(args.out.join("table.md"), &md)?;
     std::fs::write(args.out.join("success_vs_time.svg"), plot_svg(&table))?;
+    plot_png(&table).write_png(&args.out.join("success_vs_time.png"))?;
     super::print(&md)
 }
 
@@ -246,13 +247,61 @@ pub fn summarise(planners: &[String], settings: &[Setting], rows: &[Value]) -> V
     json!({ "settings": settings.len(), "planners": out })
 }
 
+/// What the success-against-time plot shows: per planner with planned episodes, its name,
+/// planning p50 and p99 (ms) and overall success (%), and the time axis's end.
+struct Plot {
+    points: Vec<(String, f64, f64, f64)>,
+    t_max: f64,
+}
+
+const PLOT_W: f64 = 640.0;
+const PLOT_H: f64 = 400.0;
+const PLOT_MARGIN: f64 = 60.0;
+const PLOT_COLOURS: [[u8; 3]; 6] = [
+    [0x1f, 0x77, 0xb4],
+    [0xd6, 0x27, 0x28],
+    [0x2c, 0xa0, 0x2c],
+    [0x94, 0x67, 0xbd],
+    [0xff, 0x7f, 0x0e],
+    [0x8c, 0x56, 0x4b],
+];
+
+impl Plot {
+    fn of(table: &Value) -> Self {
+        let rows: Vec<&Value> = table["planners"].as_array().map(|a| a.iter().collect()).unwrap_or_default();
+        let points: Vec<(String, f64, f64, f64)> = rows
+            .iter()
+            .filter_map(|p| {
+                let ms = &p["planning_ms"];
+                Some((
+                    p["planner"].as_str().unwrap_or("?").to_string(),
+                    ms["p50"].as_f64()?,
+                    ms["p99"].as_f64()?,
+                    p["overall_pct"].as_f64()?,
+                ))
+            })
+            .collect();
+        let t_max = points.iter().map(|p| p.2).fold(100.0f64, f64::max) * 1.1;
+        Plot { points, t_max }
+    }
+
+    fn x(&self, ms: f64) -> f64 {
+        PLOT_MARGIN + (PLOT_W - 2.0 * PLOT_MARGIN) * ms / self.t_max
+    }
+
+    fn y(&self, pct: f64) -> f64 {
+        PLOT_H - PLOT_MARGIN - (PLOT_H - 2.0 * PLOT_MARGIN) * pct / 100.0
+    }
+}
+
+fn hex(c: [u8; 3]) -> String {
+    format!("#{:02x}{:02x}{:02x}", c[0], c[1], c[2])
+}
+
 /// Overall success against planning time (p50 dot, bar to p99), one colour per planner.
 fn plot_svg(table: &Value) -> String {
-    let (w, h, m) = (640.0, 400.0, 60.0);
-    let rows: Vec<&Value> = table["planners"].as_array().map(|a| a.iter().collect()).unwrap_or_default();
-    let t_max = rows.iter().filter_map(|p| p["planning_ms"]["p99"].as_f64()).fold(100.0f64, f64::max) * 1.1;
-    let x = |ms: f64| m + (w - 2.0 * m) * ms / t_max;
-    let y = |pct: f64| h - m - (h - 2.0 * m) * pct / 100.0;
+    let plot = Plot::of(table);
+    let (w, h, m) = (PLOT_W, PLOT_H, PLOT_MARGIN);
     let mut s = format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n\
          <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
@@ -268,32 +317,63 @@ fn plot_svg(table: &Value) -> String {
     );
     for k in 0..=4 {
         let pct = 25.0 * k as f64;
-        s += &format!("<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{pct:.0}</text>\n", m - 6.0, y(pct) + 4.0);
-        let ms = t_max * k as f64 / 4.0;
-        s += &format!("<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{ms:.0}</text>\n", x(ms), h - m + 16.0);
+        s += &format!(
+            "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{pct:.0}</text>\n",
+            m - 6.0,
+            plot.y(pct) + 4.0
+        );
+        let ms = plot.t_max * k as f64 / 4.0;
+        s += &format!(
+            "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{ms:.0}</text>\n",
+            plot.x(ms),
+            h - m + 16.0
+        );
     }
-    const COLOURS: [&str; 6] = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"];
-    for (i, p) in rows.iter().enumerate() {
-        let (Some(p50), Some(p99), Some(pct)) =
-            (p["planning_ms"]["p50"].as_f64(), p["planning_ms"]["p99"].as_f64(), p["overall_pct"].as_f64())
-        else {
-            continue;
-        };
-        let c = COLOURS[i % COLOURS.len()];
-        let name = p["planner"].as_str().unwrap_or("?");
+    for (i, (name, p50, p99, pct)) in plot.points.iter().enumerate() {
+        let c = hex(PLOT_COLOURS[i % PLOT_COLOURS.len()]);
         s += &format!(
             "<line x1=\"{}\" y1=\"{yy}\" x2=\"{}\" y2=\"{yy}\" stroke=\"{c}\" stroke-width=\"2\"/>\n\
              <circle cx=\"{}\" cy=\"{yy}\" r=\"5\" fill=\"{c}\"/>\n\
              <text x=\"{}\" y=\"{}\" fill=\"{c}\">{name} {pct:.1}%</text>\n",
-            x(p50),
-            x(p99),
-            x(p50),
-            x(p50) + 8.0,
-            y(pct) - 8.0,
-            yy = y(pct)
+            plot.x(*p50),
+            plot.x(*p99),
+            plot.x(*p50),
+            plot.x(*p50) + 8.0,
+            plot.y(*pct) - 8.0,
+            yy = plot.y(*pct)
         );
     }
     s + "</svg>\n"
+}
+
+/// The same plot as [`plot_svg`], rasterised: text in an 8 x 8 bitmap font, the y axis's title
+/// above the axis rather than along it.
+fn plot_png(table: &Value) -> world::Image {
+    let plot = Plot::of(table);
+    let (w, h, m) = (PLOT_W, PLOT_H, PLOT_MARGIN);
+    let black = [0, 0, 0];
+    let mut img = world::Image::filled(w as usize, h as usize, [255, 255, 255]);
+    img.line((m, h - m), (w - m, h - m), 1.0, black);
+    img.line((m, m), (m, h - m), 1.0, black);
+    let title = "planning time, ms (dot p50, bar to p99)";
+    img.text((w / 2.0) as i64 - 4 * title.len() as i64, (h - 24.0) as i64, title, 1, black);
+    img.text(8, (m - 28.0) as i64, "overall success, %", 1, black);
+    for k in 0..=4 {
+        let pct = 25.0 * k as f64;
+        let label = format!("{pct:.0}");
+        img.text((m - 8.0) as i64 - 8 * label.len() as i64, plot.y(pct) as i64 - 4, &label, 1, black);
+        let ms = plot.t_max * k as f64 / 4.0;
+        let label = format!("{ms:.0}");
+        img.text(plot.x(ms) as i64 - 4 * label.len() as i64, (h - m + 8.0) as i64, &label, 1, black);
+    }
+    for (i, (name, p50, p99, pct)) in plot.points.iter().enumerate() {
+        let c = PLOT_COLOURS[i % PLOT_COLOURS.len()];
+        let y = plot.y(*pct);
+        img.line((plot.x(*p50), y), (plot.x(*p99), y), 2.0, c);
+        img.disc((plot.x(*p50), y), 5.0, c);
+        img.text(plot.x(*p50) as i64 + 8, y as i64 - 16, &format!("{name} {pct:.1}%"), 1, c);
+    }
+    img
 }
 
 fn markdown(table: &Value, args: &EvalArgs) -> String {

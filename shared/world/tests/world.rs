@@ -483,3 +483,42 @@ mod meshes {
         assert!(err.contains("unknown object \"banana\"") && err.contains("036_wood_block"), "{err}");
     }
 }
+
+mod drawing {
+    use world::Image;
+
+    const INK: [u8; 3] = [200, 10, 10];
+
+    fn inked(img: &Image) -> usize {
+        img.rgb.chunks_exact(3).filter(|p| p == &INK).count()
+    }
+
+    #[test]
+    fn text_draws_the_glyphs_scaled_and_clips_at_the_border() {
+        // 'I' in the 8 x 8 font: rows 0x1E, then 0x0C five times, then 0x1E: 4 + 5 x 2 + 4 pixels.
+        let mut img = Image::filled(40, 20, [255; 3]);
+        assert_eq!(img.text(2, 2, "I", 1, INK), 8);
+        assert_eq!(inked(&img), 18);
+        let mut img = Image::filled(40, 20, [255; 3]);
+        assert_eq!(img.text(2, 2, "II", 2, INK), 32);
+        assert_eq!(inked(&img), 2 * 18 * 4);
+        // Half of it off the image: no panic, only what lies inside.
+        let mut img = Image::filled(40, 20, [255; 3]);
+        img.text(36, 2, "I", 1, INK);
+        assert!(inked(&img) > 0 && inked(&img) < 18);
+    }
+
+    #[test]
+    fn a_line_covers_its_length_and_a_disc_its_area() {
+        let mut img = Image::filled(100, 20, [255; 3]);
+        img.line((10.0, 10.0), (90.0, 10.0), 1.0, INK);
+        let row: Vec<bool> = (0..100).map(|x| img.rgb[3 * (10 * 100 + x)..][..3] == INK).collect();
+        assert!(
+            row[10..90].iter().all(|&b| b) && !row[..9].iter().any(|&b| b) && !row[91..].iter().any(|&b| b)
+        );
+        let mut img = Image::filled(40, 40, [255; 3]);
+        img.disc((20.0, 20.0), 10.0, INK);
+        let area = std::f64::consts::PI * 100.0;
+        assert!((inked(&img) as f64 - area).abs() < 0.05 * area, "{} pixels", inked(&img));
+    }
+}
