@@ -43,7 +43,7 @@ pub struct Image {
 
 impl Image {
     fn new(width: usize, height: usize) -> Self {
-        Self { width, height, rgb: vec![24; 3 * width * height] }
+        Self::filled(width, height, [24; 3])
     }
 
     fn put(&mut self, x: usize, y: usize, c: [u8; 3]) {
