@@ -174,6 +174,12 @@ impl Estimator {
     }
 
     /// [`Estimator::estimate`] with a template built once (see [`Estimator::template`]).
+    ///
+    /// The steps: the observed points drawn and classified by colour; orientation hypotheses
+    /// placed and quickly fitted ([`Estimator::hypotheses_fitted`]); the best distinct ones
+    /// refined ([`Estimator::finalists`]); the finalists rendered and compared
+    /// ([`rendered_best`]); the winner polished ([`Estimator::polished`]) and slid across the
+    /// line of sight ([`Estimator::slid`]).
     pub fn estimate_with(
         &self,
         template: &ModelTemplate,
@@ -188,12 +194,38 @@ impl Estimator {
         let palette = Palette::new(template.model());
         let colours: Vec<ColourClass> =
             obs.pixels.iter().map(|&i| palette.classify(&rgb[3 * i as usize..3 * i as usize + 3])).collect();
+        let fits = self.fits(template, &obs, &data, &colours);
+
+        let coarse_fits = self.hypotheses_fitted(template, &obs, camera, &fits);
+        let (seeds, finalists) = self.finalists(template, &coarse_fits, &fits);
+        let mut scratch = Scratch::new(camera.intrinsics.pixel_count());
+        let best = rendered_best(template, &finalists, &obs, &mut scratch)
+            .ok_or(PoseError::NoHypothesisConverged { hypotheses: seeds })?;
+        let best = self.polished(template, &fits.polish, &obs, &mut scratch, best);
+        let (score, pose) = self.slid(template, camera, &obs, &mut scratch, best);
+        Ok(PoseEstimate {
+            pose,
+            depth_rmse: score.depth_rmse,
+            mask_iou: score.iou,
+            inlier_fraction: fits.polish.inlier_fraction(&pose, INLIER_TOL),
+        })
+    }
+
+    /// Which observed points (`data`, a uniform random order) and model samples each stage
+    /// matches.
+    fn fits<'a>(
+        &self,
+        template: &'a ModelTemplate,
+        obs: &'a Observation<'a>,
+        data: &'a [u32],
+        colours: &'a [ColourClass],
+    ) -> Fits<'a> {
         // Hypotheses are placed and quickly fitted on geometry alone: symmetric duplicates are
         // gone from them, and colour picks the variant before the refinement.
         let coarse = Fit {
             colours: None,
             template,
-            obs: &obs,
+            obs,
             data: &data[..data.len().min(COARSE_POINTS)],
             model_samples: COARSE_MODEL_SAMPLES,
             surface: &template.coarse,
@@ -208,10 +240,10 @@ impl Estimator {
         // The final polish of the winner uses every sample; the refinement of the hypotheses
         // two thirds of them.
         let polish = Fit {
-            colours: Some(&colours),
+            colours: Some(colours),
             template,
-            obs: &obs,
-            data: &data,
+            obs,
+            data,
             model_samples: FINE_MODEL_SAMPLES,
             surface: &template.fine,
             support_z: self.support_z,
@@ -221,9 +253,20 @@ impl Estimator {
             model_samples: 2 * FINE_MODEL_SAMPLES / 3,
             ..polish
         };
+        Fits { placement, coarse, coloured: Fit { colours: Some(colours), ..coarse }, fine, polish }
+    }
 
-        // 1. Hypotheses: each object axis along the dominant normal (and world up), yaw swept;
-        //    placed so that the model's visible surface centroid is the observed centroid.
+    /// Step 1, hypotheses: each object axis along the dominant normal (and world up), yaw
+    /// swept, and turns about the observed long axis; placed so that the model's visible
+    /// surface centroid is the observed centroid; the more plausible placements quickly fitted.
+    /// Best first.
+    fn hypotheses_fitted(
+        &self,
+        template: &ModelTemplate,
+        obs: &Observation<'_>,
+        camera: &CameraModel,
+        fits: &Fits<'_>,
+    ) -> Vec<(f32, Pose)> {
         let mut ups: Vec<Vector> = dominant_normal(&obs.normals).into_iter().collect();
         if ups.first().is_none_or(|n| n.dot(Vector::Z) < SEPARATE_UP_COS) {
             ups.push(Vector::Z);
@@ -250,7 +293,7 @@ impl Estimator {
                 let guess = Pose::from_parts(obs.centroid - r * c, r);
                 let c = template.splat_centroid(&guess, camera, SPLAT_SAMPLES, bin).unwrap_or(c);
                 let pose = Pose::from_parts(obs.centroid - r * c, r);
-                Some((placement.cost(&pose, COARSE_TAU), pose))
+                Some((fits.placement.cost(&pose, COARSE_TAU), pose))
             })
             .collect();
         // Only the more plausible placements get the quick fit.
@@ -260,17 +303,25 @@ impl Estimator {
             .iter()
             .take(keep)
             .map(|(_, pose)| {
-                let pose = coarse.refine(*pose, COARSE);
-                (coarse.cost(&pose, COARSE_TAU), pose)
+                let pose = fits.coarse.refine(*pose, COARSE);
+                (fits.coarse.cost(&pose, COARSE_TAU), pose)
             })
             .collect();
         coarse_fits.sort_by(|a, b| a.0.total_cmp(&b.0));
+        coarse_fits
+    }
 
-        // 2. The best distinct ones refined fully; impossible poses (in the table) and fits
-        //    that explain little dropped.
-        let seeds = distinct(&coarse_fits, template, self.hypotheses, DISTINCT_COARSE);
-        // Each seed as the symmetric variant whose label agrees best with the colours seen.
-        let coloured = Fit { colours: Some(&colours), ..coarse };
+    /// Step 2: the best distinct quick fits, each as the symmetric variant whose label agrees
+    /// best with the colours seen, refined fully; impossible poses (in the table) and fits that
+    /// explain little dropped; the distinct ones near the best kept for rendering, the dearest
+    /// step. Returns how many were refined, and the finalists.
+    fn finalists(
+        &self,
+        template: &ModelTemplate,
+        coarse_fits: &[(f32, Pose)],
+        fits: &Fits<'_>,
+    ) -> (usize, Vec<Pose>) {
+        let seeds = distinct(coarse_fits, template, self.hypotheses, DISTINCT_COARSE);
         let seeds: Vec<Pose> = seeds
             .iter()
             .map(|seed| {
@@ -278,7 +329,7 @@ impl Estimator {
                     .symmetries()
                     .iter()
                     .map(|&s| Pose::from_parts(seed.translation, (seed.rotation * s).normalize()))
-                    .map(|p| (coloured.cost(&p, COARSE_TAU), p))
+                    .map(|p| (fits.coloured.cost(&p, COARSE_TAU), p))
                     .min_by(|a, b| a.0.total_cmp(&b.0))
                     .map_or(*seed, |(_, p)| p)
             })
@@ -287,44 +338,49 @@ impl Estimator {
         let mut refined: Vec<(f32, Pose)> = seeds
             .iter()
             .map(|&pose| {
-                let pose = fine.refine(pose, schedule);
-                (fine.cost(&pose, FINE_TAU), pose)
+                let pose = fits.fine.refine(pose, schedule);
+                (fits.fine.cost(&pose, FINE_TAU), pose)
             })
             .filter(|(cost, pose)| *cost <= MAX_FIT_COST && pose.is_finite() && self.rests(template, pose))
             .collect();
         refined.sort_by(|a, b| a.0.total_cmp(&b.0));
-        // Rendering is the dearest step: only the distinct fits near the best one are rendered.
         let threshold = refined.first().map_or(0.0, |(c, _)| RENDER_SLACK.0 * c + RENDER_SLACK.1);
         let near: Vec<(f32, Pose)> = refined.iter().copied().filter(|(c, _)| *c <= threshold).collect();
-        let finalists = distinct(&near, template, RENDERED, DISTINCT_FINE);
+        (seeds.len(), distinct(&near, template, RENDERED, DISTINCT_FINE))
+    }
 
-        // 3. Render and compare, each with its symmetric variants: depth and silhouette rank the
-        //    shapes, colour picks among poses that depth cannot tell apart.
-        let mut scratch = Scratch::new(camera.intrinsics.pixel_count());
-        let mut best: Option<(RenderScore, Pose)> = None;
-        for pose in &finalists {
-            for &s in template.symmetries() {
-                let candidate = Pose::from_parts(pose.translation, (pose.rotation * s).normalize());
-                let score = render_score(template.model(), &candidate, &obs, &mut scratch);
-                if best.is_none_or(|(b, _)| score.cost < b.cost) {
-                    best = Some((score, candidate));
-                }
-            }
-        }
-        let (mut score, mut pose) =
-            best.ok_or(PoseError::NoHypothesisConverged { hypotheses: seeds.len() })?;
-        // 4. Polish the winner with every sample and a tight radius; keep it if it renders no
-        //    worse.
+    /// Step 4: the winner polished with every sample and a tight radius, kept if it renders no
+    /// worse.
+    fn polished(
+        &self,
+        template: &ModelTemplate,
+        polish: &Fit<'_>,
+        obs: &Observation<'_>,
+        scratch: &mut Scratch,
+        (score, pose): (RenderScore, Pose),
+    ) -> (RenderScore, Pose) {
         let polished = polish.refine(pose, POLISH);
         if polished.is_finite() && self.rests(template, &polished) {
-            let polished_score = render_score(template.model(), &polished, &obs, &mut scratch);
+            let polished_score = render_score(template.model(), &polished, obs, scratch);
             if polished_score.cost <= score.cost {
-                (score, pose) = (polished_score, polished);
+                return (polished_score, polished);
             }
         }
-        // 5. Slide across the line of sight by the difference of the silhouettes' centroids:
-        //    the fit pins depth and tilt, but a face seen head-on is held in its plane only by
-        //    its few outline samples, while every pixel of the rendering counts here.
+        (score, pose)
+    }
+
+    /// Step 5: slides across the line of sight by the difference of the silhouettes' centroids
+    /// while the rendering improves: the fit pins depth and tilt, but a face seen head-on is
+    /// held in its plane only by its few outline samples, while every pixel of the rendering
+    /// counts here.
+    fn slid(
+        &self,
+        template: &ModelTemplate,
+        camera: &CameraModel,
+        obs: &Observation<'_>,
+        scratch: &mut Scratch,
+        (mut score, mut pose): (RenderScore, Pose),
+    ) -> (RenderScore, Pose) {
         for _ in 0..SLIDES {
             let (du, dv) = score.shift;
             if du.hypot(dv) < MIN_SLIDE_PX {
@@ -334,24 +390,56 @@ impl Estimator {
             let lateral = camera.camera_to_world.rotation
                 * Vector::new(du * score.depth_mean / k.fx, dv * score.depth_mean / k.fy, 0.0);
             let slid = Pose::from_parts(pose.translation + lateral, pose.rotation);
-            let slid_score = render_score(template.model(), &slid, &obs, &mut scratch);
+            let slid_score = render_score(template.model(), &slid, obs, scratch);
             if slid_score.cost >= score.cost || !self.rests(template, &slid) {
                 break;
             }
             (score, pose) = (slid_score, slid);
         }
-        Ok(PoseEstimate {
-            pose,
-            depth_rmse: score.depth_rmse,
-            mask_iou: score.iou,
-            inlier_fraction: polish.inlier_fraction(&pose, INLIER_TOL),
-        })
+        (score, pose)
     }
 
     /// Whether the object at `pose` does not sink into its support.
     fn rests(&self, template: &ModelTemplate, pose: &Pose) -> bool {
         self.support_z.is_none_or(|z| template.lowest_z(pose) >= z - SUPPORT_SLACK)
     }
+}
+
+/// The fits of one estimate: which observed points and model samples each stage matches
+/// ([`Estimator::fits`]).
+struct Fits<'a> {
+    /// Ranks the placed hypotheses (half the quick fit's samples).
+    placement: Fit<'a>,
+    /// The quick fit of the more plausible placements, on geometry alone.
+    coarse: Fit<'a>,
+    /// The quick fit's samples with colour: picks a hypothesis's symmetric variant.
+    coloured: Fit<'a>,
+    /// The full refinement of the distinct hypotheses (two thirds of the samples).
+    fine: Fit<'a>,
+    /// The winner's polish (every sample).
+    polish: Fit<'a>,
+}
+
+/// Step 3, render and compare: each finalist with each of its symmetric variants; depth and
+/// silhouette rank the shapes, colour picks among poses that depth cannot tell apart. `None`
+/// when there is no finalist.
+fn rendered_best(
+    template: &ModelTemplate,
+    finalists: &[Pose],
+    obs: &Observation<'_>,
+    scratch: &mut Scratch,
+) -> Option<(RenderScore, Pose)> {
+    let mut best: Option<(RenderScore, Pose)> = None;
+    for pose in finalists {
+        for &s in template.symmetries() {
+            let candidate = Pose::from_parts(pose.translation, (pose.rotation * s).normalize());
+            let score = render_score(template.model(), &candidate, obs, scratch);
+            if best.is_none_or(|(b, _)| score.cost < b.cost) {
+                best = Some((score, candidate));
+            }
+        }
+    }
+    best
 }
 
 /// `count` of `0..n` drawn without replacement (a partial Fisher-Yates shuffle), in draw order,
