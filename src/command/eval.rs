@@ -7,8 +7,8 @@
 
 use std::collections::{BTreeMap, HashSet};
 use std::io::Write;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -56,44 +56,20 @@ fn key(planner: &str, s: Setting, k: u64) -> String {
     format!("{planner}/{}/{}/{k}", s.seed, s.task)
 }
 
+/// One episode to run: the planner, the setting and the episode seed.
+type Job = (String, Setting, u64);
+
+/// `reorient eval`: the planners checked, the settings chosen, the episodes not yet in
+/// `episodes.jsonl` run in parallel, then the tables and plots written and the table printed.
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
-    let planners: Vec<String> =
-        args.planners.split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect();
-    if planners.is_empty() || args.tasks == 0 || args.seeds == 0 {
-        anyhow::bail!("--planners, --tasks and --seeds must each be non-empty / positive");
-    }
-    // Every planner loads before any work starts: an unknown name or missing model fails now.
-    for p in &planners {
-        super::planner(p, &args.models, &args.sampler)?;
-    }
+    let planners = planner_names(args)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let catalogue = Catalogue::builtin();
     let settings = balanced_settings(&catalogue, args.seed_base, args.tasks)?;
     let log_path = args.out.join("episodes.jsonl");
-    let mut rows: Vec<Value> = Vec::new();
-    if let Ok(text) = std::fs::read_to_string(&log_path) {
-        for (i, line) in text.lines().enumerate() {
-            if line.trim().is_empty() {
-                continue;
-            }
-            // A line cut off by an interrupted run is dropped and redone, not trusted.
-            match serde_json::from_str::<Value>(line) {
-                Ok(v) if v.get("key").is_some() => rows.push(v),
-                _ => eprintln!("{}:{}: incomplete line, episode will be rerun", log_path.display(), i + 1),
-            }
-        }
-    }
+    let mut rows = read_log(&log_path);
     let done: HashSet<String> = rows.iter().filter_map(|v| v["key"].as_str().map(String::from)).collect();
-    let mut todo = Vec::new();
-    for p in &planners {
-        for &s in &settings {
-            for k in 0..args.seeds {
-                if !done.contains(&key(p, s, k)) {
-                    todo.push((p.clone(), s, k));
-                }
-            }
-        }
-    }
+    let todo = jobs_to_run(&planners, &settings, args.seeds, &done);
     let threads =
         args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
     eprintln!(
@@ -105,6 +81,72 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         done.len(),
         todo.len()
     );
+    rows.extend(run_jobs(args, &catalogue, &todo, &log_path, threads)?);
+    let keep: HashSet<String> = planners
+        .iter()
+        .flat_map(|p| settings.iter().flat_map(move |&s| (0..args.seeds).map(move |k| key(p, s, k))))
+        .collect();
+    rows.retain(|r| r["key"].as_str().is_some_and(|k| keep.contains(k)));
+    write_results(args, &planners, &settings, &rows)
+}
+
+/// The `--planners` list, checked: non-empty, with positive `--tasks` and `--seeds`, and every
+/// planner loaded once before any work starts, so an unknown name or missing model fails now.
+fn planner_names(args: &EvalArgs) -> anyhow::Result<Vec<String>> {
+    let planners: Vec<String> =
+        args.planners.split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect();
+    if planners.is_empty() || args.tasks == 0 || args.seeds == 0 {
+        anyhow::bail!("--planners, --tasks and --seeds must each be non-empty / positive");
+    }
+    for p in &planners {
+        super::planner(p, &args.models, &args.sampler)?;
+    }
+    Ok(planners)
+}
+
+/// The rows of an earlier run's `episodes.jsonl` (none if there is no file). A line cut off by
+/// an interrupted run is dropped, with a note, and its episode redone, not trusted.
+fn read_log(log_path: &std::path::Path) -> Vec<Value> {
+    let mut rows = Vec::new();
+    if let Ok(text) = std::fs::read_to_string(log_path) {
+        for (i, line) in text.lines().enumerate() {
+            if line.trim().is_empty() {
+                continue;
+            }
+            match serde_json::from_str::<Value>(line) {
+                Ok(v) if v.get("key").is_some() => rows.push(v),
+                _ => eprintln!("{}:{}: incomplete line, episode will be rerun", log_path.display(), i + 1),
+            }
+        }
+    }
+    rows
+}
+
+/// Every (planner, setting, episode seed) whose key is not in `done`, planner by planner.
+fn jobs_to_run(planners: &[String], settings: &[Setting], seeds: u64, done: &HashSet<String>) -> Vec<Job> {
+    let mut todo = Vec::new();
+    for p in planners {
+        for &s in settings {
+            for k in 0..seeds {
+                if !done.contains(&key(p, s, k)) {
+                    todo.push((p.clone(), s, k));
+                }
+            }
+        }
+    }
+    todo
+}
+
+/// Runs `todo` on `threads` workers, each taking the next job and loading each planner once;
+/// scenes are generated once and shared. Every finished episode's row is appended to
+/// `log_path` at once (flushed), and the new rows are returned.
+fn run_jobs(
+    args: &EvalArgs,
+    catalogue: &Catalogue,
+    todo: &[Job],
+    log_path: &std::path::Path,
+    threads: usize,
+) -> anyhow::Result<Vec<Value>> {
     let bar = ProgressBar::new(todo.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} episodes {elapsed} (eta {eta}) {msg}")
@@ -114,12 +156,12 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         std::fs::OpenOptions::new()
             .create(true)
             .append(true)
-            .open(&log_path)
+            .open(log_path)
             .with_context(|| format!("opening {}", log_path.display()))?,
     );
     let next = AtomicUsize::new(0);
     let new_rows = Mutex::new(Vec::new());
-    let scenes: Mutex<BTreeMap<u64, std::sync::Arc<Scene>>> = Mutex::new(BTreeMap::new());
+    let scenes: Mutex<BTreeMap<u64, Arc<Scene>>> = Mutex::new(BTreeMap::new());
     std::thread::scope(|scope| -> anyhow::Result<()> {
         let mut handles = Vec::new();
         for _ in 0..threads {
@@ -132,29 +174,8 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
                         loaded.insert(name.clone(), super::planner(name, &args.models, &args.sampler)?);
                     }
                     let planner = loaded.get_mut(name).context("planner loaded")?;
-                    let scene = {
-                        let cached =
-                            scenes.lock().map_err(|_| anyhow::anyhow!("poisoned"))?.get(&s.seed).cloned();
-                        match cached {
-                            Some(sc) => sc,
-                            None => {
-                                let sc = std::sync::Arc::new(Scene::generate(&catalogue, s.seed)?);
-                                scenes
-                                    .lock()
-                                    .map_err(|_| anyhow::anyhow!("poisoned"))?
-                                    .insert(s.seed, sc.clone());
-                                sc
-                            }
-                        }
-                    };
-                    let o = episode::run_episode(&catalogue, &scene, s.task, planner.as_mut(), *k)
-                        .with_context(|| format!("scene {} task {}", s.seed, s.task))?;
-                    let task = &scene.tasks[s.task];
-                    let mut row = o.to_json();
-                    row["key"] = json!(key(name, *s, *k));
-                    row["planner"] = json!(name);
-                    row["target_class"] = json!(task.target_class.ycb_id());
-                    row["face"] = json!(task.face.name());
+                    let scene = shared_scene(&scenes, catalogue, s.seed)?;
+                    let row = episode_row(catalogue, &scene, name, *s, *k, planner.as_mut())?;
                     let line = serde_json::to_string(&row)?;
                     {
                         let mut f = log.lock().map_err(|_| anyhow::anyhow!("poisoned"))?;
@@ -172,13 +193,56 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         Ok(())
     })?;
     bar.finish_and_clear();
-    rows.extend(new_rows.into_inner().map_err(|_| anyhow::anyhow!("poisoned"))?);
-    let keep: HashSet<String> = planners
-        .iter()
-        .flat_map(|p| settings.iter().flat_map(move |&s| (0..args.seeds).map(move |k| key(p, s, k))))
-        .collect();
-    rows.retain(|r| r["key"].as_str().is_some_and(|k| keep.contains(k)));
-    let table = summarise(&planners, &settings, &rows);
+    new_rows.into_inner().map_err(|_| anyhow::anyhow!("poisoned"))
+}
+
+/// Scene `seed` from the workers' shared cache, generated (outside the lock) on first use.
+fn shared_scene(
+    scenes: &Mutex<BTreeMap<u64, Arc<Scene>>>,
+    catalogue: &Catalogue,
+    seed: u64,
+) -> anyhow::Result<Arc<Scene>> {
+    let cached = scenes.lock().map_err(|_| anyhow::anyhow!("poisoned"))?.get(&seed).cloned();
+    Ok(match cached {
+        Some(sc) => sc,
+        None => {
+            let sc = Arc::new(Scene::generate(catalogue, seed)?);
+            scenes.lock().map_err(|_| anyhow::anyhow!("poisoned"))?.insert(seed, sc.clone());
+            sc
+        }
+    })
+}
+
+/// Runs one episode and returns its outcome as a row of `episodes.jsonl`: the outcome's JSON
+/// plus the job's key, the planner, the target class and the face.
+fn episode_row(
+    catalogue: &Catalogue,
+    scene: &Scene,
+    planner_name: &str,
+    s: Setting,
+    k: u64,
+    planner: &mut dyn ::episode::Planner,
+) -> anyhow::Result<Value> {
+    let o = episode::run_episode(catalogue, scene, s.task, planner, k)
+        .with_context(|| format!("scene {} task {}", s.seed, s.task))?;
+    let task = &scene.tasks[s.task];
+    let mut row = o.to_json();
+    row["key"] = json!(key(planner_name, s, k));
+    row["planner"] = json!(planner_name);
+    row["target_class"] = json!(task.target_class.ycb_id());
+    row["face"] = json!(task.face.name());
+    Ok(row)
+}
+
+/// `table.json`, `table.md` and the plots `success_vs_time.svg` / `.png` in `--out`; prints
+/// the table.
+fn write_results(
+    args: &EvalArgs,
+    planners: &[String],
+    settings: &[Setting],
+    rows: &[Value],
+) -> anyhow::Result<()> {
+    let table = summarise(planners, settings, rows);
     std::fs::write(args.out.join("table.json"), serde_json::to_string_pretty(&table)? + "\n")?;
     let md = markdown(&table, args);
     std::fs::write(args.out.join("table.md"), &md)?;
