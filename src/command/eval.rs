@@ -1,4 +1,4 @@
-//! `reorient eval`: the paper's protocol in-process (facts.md section 9). Held-out scene-task
+//! `reorient eval`: the paper's protocol in-process (docs/reference.md, section 9). Held-out scene-task
 //! settings balanced over target objects and faces, each run with several episode seeds; a task
 //! succeeds when any seed does. Episodes run in parallel (one planner per worker); every
 //! episode is deterministic from (scene seed, task index, episode seed), and results are

@@ -1,5 +1,5 @@
 """Diffusion over reorientation poses: the score network eps_theta(q_k, k, Phi) and the reference
-DDIM sampler with classifier-free and feasibility guidance (paper Section V, facts.md section 8).
+DDIM sampler with classifier-free and feasibility guidance (paper Section V; docs/reference.md, sections 8 and 11).
 
 Pose representation. A pose q = (x, y, z, qx, qy, qz, qw) is diffused as
     x = ((x, y, z) - POS_OFFSET) / POS_SCALE  ++  (qx, qy, qz, qw) with qw >= 0,

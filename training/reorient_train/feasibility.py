@@ -1,6 +1,6 @@
 """ReorientBot-style feasibility networks M1 (pick) and M2 (place).
 
-Architecture (facts.md section 8): heightmap 1x128x128 -> CNN of 3x3 convolutions (4, 8, 16,
+Architecture (docs/reference.md, section 8): heightmap 1x128x128 -> CNN of 3x3 convolutions (4, 8, 16,
 32, 64 channels, each followed by ReLU and a 2x2 max-pool) -> global average pool -> 64-d;
 concatenated with the object class one-hot (12), the object pose in the pile (7), the grasp
 feature (6) and the candidate pose q (7) -> MLP 128-128-128 -> logit; score = sigmoid(logit).

@@ -13,7 +13,7 @@
 //!    and executed. When none serves the settled pose, the object is picked up again from there
 //!    for the next candidates (new pick grasps from a camera over it), up to
 //!    [`MAX_REORIENTATIONS`] in all.
-//! 4. Outcome (reference facts, section 9): reorient success (placement still possible from the
+//! 4. Outcome (docs/reference.md, section 9): reorient success (placement still possible from the
 //!    settled pose), place success (released inside the target compartment), overall success
 //!    (AUC > 0.9 and label within 20 deg of the commanded facing), judged once the scene is at
 //!    rest as well.

@@ -1,4 +1,4 @@
-//! Suction grasp sampling, as ReorientBot does it (reference facts, section 5).
+//! Suction grasp sampling, as ReorientBot does it (docs/reference.md, section 5).
 //!
 //! A depth image becomes an organised point cloud ([`point_cloud`]), per-pixel normals from the
 //! cross product of neighbour differences ([`normals`]), edges where the Laplacian of the normal

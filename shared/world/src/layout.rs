@@ -1,7 +1,8 @@
 //! Where things are: table, pile area, camera, shelf and the reorientation area.
 //!
 //! World frame: z up, robot base at the origin, metres. The numbers follow the ReorientBot
-//! setup (reference facts, section 2); where the facts leave a value open the choice is noted.
+//! setup (docs/reference.md, section 2); where the sources leave a value open the choice is
+//! noted.
 
 use math::Vector;
 use parry3d::shape::SharedShape;
