@@ -29,7 +29,8 @@ fn stages(c: &mut Criterion) {
     let task = &scene.tasks[0];
     let frame = scene.camera_frame(&cat);
     let ctx = PlanContext { catalogue: &cat, scene: &scene, task, frame: &frame };
-    // REORIENT_BENCH_THREADS: intra-op threads per session (default 1; the machine has 2 cores).
+    // REORIENT_BENCH_THREADS: intra-op threads per ONNX Runtime session (default 1; the machine
+    // has 2 cores).
     let threads = std::env::var("REORIENT_BENCH_THREADS").ok().and_then(|t| t.parse().ok()).unwrap_or(1);
     let mut diff = LearnedPlanner::open(Kind::ReorientDiff { guided: true }, &dir, threads).expect("models");
     let mut plain =

@@ -22,8 +22,9 @@
 //!   send as `bus::Publisher` does; the socket blocking): what the graph's processes do.
 //!
 //! After the group, stderr gets p50 and p99 of one hop over 2,000 further round trips per case
-//! and, per mode, the ratio of the p50s, UDS / iceoryx2 (the target: at least 20x). Nothing random: the pixels are a fixed pattern. The run has its
-//! own iceoryx2 domain, `transport_<pid>`, checked empty at the end.
+//! and, per mode, the ratio of the p50s, UDS / iceoryx2 (the target: at least 20x). Nothing
+//! random: the pixels are a fixed pattern. The run has its own iceoryx2 domain,
+//! `transport_<pid>`, checked empty at the end.
 //!
 //! Run: `cargo bench --bench transport -- --warm-up-time 1 --measurement-time 5`.
 

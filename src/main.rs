@@ -1,4 +1,7 @@
-//! `reorient`: the project's command-line tool. `main` only parses and dispatches.
+//! `reorient`: the project's command-line tool. Its one job is to parse the command line
+//! ([`cli::Cli`], one [`cli::Command`] per subcommand with its argument struct) and dispatch to
+//! the subcommand's module under [`command`], each with a `run(&args)`; the work itself lives
+//! in the `shared/` libraries. An error is printed and the exit status is 1.
 
 mod cli;
 mod command;

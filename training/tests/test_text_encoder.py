@@ -26,7 +26,7 @@ def torch_encoder():
 
 @pytest.fixture(scope="session")
 def fp32_onnx(torch_encoder, tmp_path_factory) -> Path:
-    """fp32 dynamo export, once per session (~10-20 s on 2 cores)."""
+    """fp32 dynamo export, once per pytest session (~10-20 s on 2 cores)."""
     path = tmp_path_factory.mktemp("text_encoder") / "text_encoder_fp32.onnx"
     te.export_fp32(path, torch_encoder, log=lambda s: None)
     return path

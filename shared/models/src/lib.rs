@@ -56,7 +56,8 @@ pub struct Models {
 }
 
 impl Models {
-    /// Opens every model listed for the planners, with `threads` intra-op threads per session.
+    /// Opens every model listed for the planners; each ONNX Runtime session gets `threads`
+    /// intra-op threads.
     pub fn open(dir: &std::path::Path, threads: usize) -> Result<Self, ModelError> {
         let manifest = Manifest::load(dir)?;
         Ok(Models {

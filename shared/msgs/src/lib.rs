@@ -1,6 +1,7 @@
-//! The wire contract of the process graph (`../../design.md`): one `#[repr(C)]`, fixed-size,
-//! pointer-free type per topic, so a publisher writes a message in place into loaned shared
-//! memory and every subscriber reads the same bytes.
+//! The wire contract of the process graph (the README's architecture section and
+//! docs/design.md): one `#[repr(C)]`, fixed-size, pointer-free type per topic, so a publisher
+//! writes a message in place into loaned shared memory and every subscriber reads the same
+//! bytes.
 //!
 //! Every message starts with a [`Header`]: the schema version, the topic, the episode id, a
 //! sequence number, the seed of anything random, and the timestamps the latency analysis needs

@@ -1,7 +1,8 @@
 //! The learned planners behind `episode::Planner`, and the perception they start from.
 //!
-//! - `reorientdiff`: perception -> grasps -> guided diffusion sampling (40 drawn, 10 kept,
-//!   ranked by M1 * M2) -> the episode plans the motions of the ranked poses in order.
+//! - `reorientdiff`: perception -> grasps -> guided diffusion sampling (40 drawn, the best 20
+//!   by M1 * M2 kept: the model card's `sampler_defaults`) -> the episode plans the motions of
+//!   the ranked poses in order.
 //! - `reorientdiff-noguide`: the same sampler without feasibility guidance (the paper's ablation).
 //! - `reorientbot`: ReorientBot's rejection sampling: the full candidate grid scored with M1 and
 //!   M2, best first.
@@ -10,6 +11,11 @@
 //! The target's pile pose comes from the `pose` crate's estimate on the predicted mask, not from
 //! the simulator. The episode's executor (the stand-in for the real robot and world) still plans
 //! and executes the motions with the simulator's poses.
+//!
+//! Main types: [`LearnedPlanner`] (one of the three [`Kind`]s, opened from a models
+//! directory); [`Perceiver`] and its answer [`Perceived`] (a target, or the reason there is
+//! none); [`Sight`], perception followed by the target's pose estimate (the perception
+//! process); [`Ranker`], the feasibility models and the sampler (the sampler process).
 
 mod perception;
 
