@@ -92,8 +92,9 @@ impl SamplerConfig {
 /// x_K and the guidance noise z_k (standard normal).
 #[derive(Debug, Clone)]
 pub struct Noise {
+    /// x_K, one row per sample (N).
     pub x_init: Vec<[f64; 7]>,
-    /// [K][N]
+    /// The guidance noise, `z[k][n]`: K steps of N samples.
     pub z: Vec<Vec<[f64; 7]>>,
 }
 

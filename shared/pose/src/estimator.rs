@@ -176,10 +176,9 @@ impl Estimator {
     /// [`Estimator::estimate`] with a template built once (see [`Estimator::template`]).
     ///
     /// The steps: the observed points drawn and classified by colour; orientation hypotheses
-    /// placed and quickly fitted ([`Estimator::hypotheses_fitted`]); the best distinct ones
-    /// refined ([`Estimator::finalists`]); the finalists rendered and compared
-    /// ([`rendered_best`]); the winner polished ([`Estimator::polished`]) and slid across the
-    /// line of sight ([`Estimator::slid`]).
+    /// placed and quickly fitted (`hypotheses_fitted`); the best distinct ones refined
+    /// (`finalists`); the finalists rendered and compared (`rendered_best`); the winner
+    /// polished (`polished`) and slid across the line of sight (`slid`).
     pub fn estimate_with(
         &self,
         template: &ModelTemplate,

@@ -210,7 +210,7 @@ fn decomposition_parameters() -> VHACDParameters {
 }
 
 /// Splits a closed triangle mesh into convex parts with V-HACD (parameters in
-/// [`decomposition_parameters`]: resolution 64, concavity 0.01, at most 16 parts).
+/// `decomposition_parameters`: resolution 64, concavity 0.01, at most 16 parts).
 ///
 /// Each part is a [`ConvexPolyhedron`](parry3d::shape::ConvexPolyhedron) whose vertices are in the
 /// mesh frame, so the parts go into a compound at the identity pose. A part's hull is built from
