@@ -1,46 +1,205 @@
-//! Command-line types (clap derive).
+//! Command-line types (clap derive): [`Cli`] and its [`Command`]s, one argument struct per
+//! subcommand, and the shared groups [`WorldArgs`], [`PlannerArgs`], [`ModelArgs`] and
+//! [`SamplerArgs`]. The help texts here are the tool's reference.
 
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 
-/// ReorientDiff reorientation planner: scenes, rendering and (as it lands) the launched graph.
+/// The ReorientDiff reorientation planner, in a simulated world.
+///
+/// A top-down RGB-D view of a pile of YCB objects and a sentence go in; the object ends up on
+/// the shelf at the level and facing the sentence asks for, through an intermediate
+/// reorientation pose when no suction grasp serves both the pile and the shelf.
 #[derive(Debug, Parser)]
-#[command(name = "reorient", version, about)]
+#[command(name = "reorient", version, after_help = CLI_HELP)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
 }
 
+const CLI_HELP: &str = "\
+Planners: random, search (an oracle that may reset the world), reorientdiff,
+reorientdiff-noguide, reorientbot (the last three need the models in models/).
+
+Quick start:
+  reorient scene --seed 3                            what scene 3 holds, and its four tasks
+  reorient render --seed 3 --out scene.png           the camera's view and the shelf
+  reorient episode --seed 3 --planner reorientdiff   one task run in physics
+  reorient launch                                    the demo scene set through the graph
+  reorient eval --tasks 12 --seeds 1 --out eval/     a small run of the paper's protocol
+
+Environment:
+  REORIENT_MODELS_DIR  models directory when --models is not given (default: models/)
+  ORT_DYLIB_PATH       libonnxruntime.so to load (default: the cache scripts/setup-ort fills,
+                       $REORIENT_CACHE_DIR, else $XDG_CACHE_HOME/reorient, else ~/.cache/reorient)
+
+Every command exits 0 on success and 1 with a message on error (bad input names the file and
+line). Scenes, episodes and data sets are reproducible from their seeds on one machine.
+`reorient <command> --help` gives each command's arguments, output and an example.";
+
 /// Subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Draw one scene and task to a PNG panel: RGB, depth, segmentation, heightmap, shelf.
+    #[command(after_help = RENDER_HELP)]
     Render(RenderArgs),
     /// Print a generated scene (pile, shelf contents, tasks).
+    #[command(after_help = SCENE_HELP)]
     Scene(SceneArgs),
     /// Run one task of a scene with a planner, in physics, and report the outcome.
+    #[command(after_help = EPISODE_HELP)]
     Episode(EpisodeArgs),
     /// Generate training data: scenes, observations and labelled reorientation candidates.
+    #[command(after_help = DATAGEN_HELP)]
     Datagen(DatagenArgs),
-    /// Run perception alone (text encoder + scene-task network) on a scene's camera frame.
+    /// Run perception on a scene's camera frame, as the perception process does.
+    #[command(after_help = PERCEIVE_HELP)]
     Perceive(PerceiveArgs),
     /// Success rates and planning times of planners on many held-out tasks, in-process.
+    #[command(after_help = EVAL_HELP)]
     Eval(EvalArgs),
     /// Write a scene set (frames, task prompts, scene truths) to MCAP for camera-replay.
+    #[command(after_help = SCENES_HELP)]
     Scenes(ScenesArgs),
     /// Run the process graph of a launch file, record it, report outcomes and latency.
+    #[command(after_help = LAUNCH_HELP)]
     Launch(LaunchArgs),
     /// Re-run a recorded run through the process graph and compare every output byte for byte.
+    #[command(after_help = REPLAY_HELP)]
     Replay(ReplayArgs),
     /// Feed a recording's frames, prompts and scene truths into a running graph.
+    #[command(after_help = PLAY_HELP)]
     Play(PlayArgs),
     /// Replay a scene set through the launched graph for each planner; latency and success.
+    #[command(after_help = BENCH_HELP)]
     Bench(BenchArgs),
     /// Latency profile of a recorded run: stages, critical path, budget violations, trace.
+    #[command(after_help = PROFILE_HELP)]
     Profile(ProfileArgs),
 }
+
+const RENDER_HELP: &str = "\
+The panel: RGB, depth, segmentation (target outlined), heightmap, target mask, and the shelf
+with the placement target in magenta. With --episode a second row: the target where it was
+picked (yellow), the reorientation pose (magenta) and where it settled (cyan), the final pose
+on the shelf, and a green or red verdict tile. Same seed, same bytes.
+
+Example: reorient render --seed 3 --task-index 1 --episode --planner search --out ep.png";
+
+const SCENE_HELP: &str = "\
+The summary lists the pile's objects and their visibility, the shelf's contents and the four
+tasks. --json prints {\"seed\", \"objects\": [{\"class\", \"position\", \"quaternion\"}],
+\"shelf_objects\", \"tasks\": [{\"prompt\", \"target_index\", \"target_class\", \"reference\",
+\"level\", \"face\", \"template\", \"visible_fraction\", \"placement\"}], \"pile\"}; positions in
+metres in the world frame (z up, robot base at the origin), quaternions [x, y, z, w].
+
+Example: reorient scene --seed 3 --json";
+
+const EPISODE_HELP: &str = "\
+The episode: the camera frame, a direct pick-and-place when one grasp serves both ends, else the
+planner's reorientation candidates tried in order (pick, put down, settle, regrasp, insert into
+the shelf); an object that settles where no regrasp serves is picked up again, up to 3
+reorientations. Success: AUC > 0.9 of the final pose against the target and the label within
+20 deg of the commanded facing.
+
+--json prints the outcome: planner, seed, task_index, episode_seed, needs_reorientation,
+reorient_success, place_success, success, failure (null, or one of no_pick_grasp,
+no_place_grasp, no_ik, no_path, collision, grasp_lost, left_table, wrong_facing, not_placed,
+no_candidate), planning_ms (camera frame -> first executable plan), ik_ms, rrt_ms, sim_ms,
+total_ms, candidates_tried, reorientations, replanning_ms (null when the object was never
+picked up again), adds_auc, facing_error_deg, reorientation_pose, settled_pose, final_pose,
+placement; the learned planners add perception_ms, grasps_ms,
+sampling_ms, motion_planning_ms and planner_note (e.g. why perception found no target).
+
+Example: reorient episode --seed 100004 --task-index 2 --planner reorientdiff --json";
+
+const DATAGEN_HELP: &str = "\
+For each scene (seeds B..B+N, one task each): the camera frame, heightmap, target mask,
+sentence and placement, and K reorientation candidates from ReorientBot's grid labelled M1
+(pick and carry feasible) and M2 (regrasp and place feasible) by IK and collision checks; every
+E-th candidate is also executed in physics to check the labels. Written as shards of 16 scenes
+(shard-NNNNN.npz + .json sidecar) and index.json; resumable, splittable with --shard, bit for
+bit reproducible. Ends with a summary table. The training package reads DIR:
+uv run --project training reorient-train all --data DIR --out models/
+
+Example: reorient datagen --scenes 64 --out data/";
+
+const PERCEIVE_HELP: &str = "\
+Perception: the heightmap from depth, the sentence through the text encoder, the scene-task
+network's target, mask, level and face; a relative reference (\"the heaviest object\") is
+resolved by naming each class, and the target's pile pose is estimated from the mask. The
+answer is refused (target null, with the reason) for an empty prompt, one naming no known
+object, an object the network does not find, low confidence, an empty mask or a failed pose
+estimate.
+
+--json prints {prompt, target (YCB id or null), predicted, confidence, level, face,
+mask_pixels, placement, pose (or null), mask_iou, inlier_fraction, reason (null or why),
+perception_ms}.
+
+Example: reorient perceive --seed 100004 --prompt \"place the heaviest object on the top shelf facing left\"";
+
+const EVAL_HELP: &str = "\
+The paper's protocol: N held-out scene-task settings balanced over the six target objects and
+four faces, each run with S episode seeds in parallel; a task succeeds if any seed does. The
+committed models saw scene seeds below 2560; their settings were chosen on seeds 20000+.
+
+DIR gets episodes.jsonl (one line per finished episode: rerunning the same command resumes),
+table.md and table.json (reorient / place / overall success, single-seed success, planning time
+mean / p50 / p99 and its split per stage, the share of episodes picked up again from a settle,
+their replanning time, and success with one reorientation, the paper's method), and the plot
+success_vs_time.svg / .png. The full run (120 x 3 x 4 planners) takes 5-13 minutes on 2 cores.
+
+Example: reorient eval --planners reorientdiff,reorientbot --tasks 120 --seeds 3 --out eval/";
+
+const SCENES_HELP: &str = "\
+Each (setting, episode seed) is one episode of the set: its camera frame, its prompt with the
+shelf map and its scene truth (for the executor, which stands in for the world). Capture times
+are one second apart. The committed set recordings/demo.mcap holds 8 episodes.
+
+Example: reorient scenes --count 8 --out recordings/demo.mcap";
+
+const LAUNCH_HELP: &str = "\
+Starts the processes of FILE (camera-replay, perception, grasp, sampler, executor, recorder) in
+dependency order, each once the ones it waits for are ready, with their logs prefixed; restarts
+a failed process by its policy. Prints one line per episode and a summary: success, planning
+p50 / p99 against the budget, interrupted episodes, restarts, leftover shared memory and the
+recording's per-topic counts. Stops on Ctrl-C or when camera-replay is done, and exits non-zero
+when a process failed for good. The process binaries are found next to this one (build them
+with cargo build --release --workspace --bins); scripts/demo builds and runs this.
+
+Example: reorient launch --planner reorientbot --record runs/bot.mcap";
+
+const REPLAY_HELP: &str = "\
+Re-runs the run's camera inputs through a fresh graph with the run's planner and compares every
+message of every topic byte for byte (header timestamps and Outcome.planning_ms aside); prints
+a table per topic. Identical on one machine or one CPU type: ONNX Runtime's kernels depend on
+the instruction set.
+
+Example: reorient replay runs/<time>.mcap --verify";
+
+const PLAY_HELP: &str = "\
+The graph must have been started with reorient launch --no-camera, which prints the run's
+name. Lock-step by default: the next episode once the last one's outcome arrived.
+
+Example: reorient play recordings/demo.mcap --run <name> --rate 0.5";
+
+const BENCH_HELP: &str = "\
+Runs the scene set through the launched graph once per planner, in this one invocation:
+planning (frame captured -> first executable motion plan), end-to-end and per-stage latency
+(p50 / p90 / p99 / max), the share within the budget, throughput and success. With
+--recorder-overhead each planner also runs without the recorder on the same episodes. DIR gets
+bench.md, bench.json and latency.svg.
+
+Example: reorient bench --repeat 2 --recorder-overhead --out bench/";
+
+const PROFILE_HELP: &str = "\
+From the run's message headers: per-stage latency distributions and waits, each episode's
+critical path, budget violations with the stage to blame, sizes and rates per topic. DIR gets
+trace.json (Chrome trace events: open it in Perfetto), timeline.svg and histogram.svg.
+
+Example: reorient profile runs/<time>.mcap --out profile/";
 
 /// `reorient replay`.
 #[derive(Debug, Args)]
@@ -209,7 +368,8 @@ pub struct EvalArgs {
     /// First scene seed (held out: the committed models saw seeds below 2560).
     #[arg(long, default_value_t = 100_000)]
     pub seed_base: u64,
-    /// Output directory: episodes.jsonl (resumable), table.md, table.json.
+    /// Output directory: episodes.jsonl (resumable), table.md, table.json, success_vs_time.svg
+    /// and .png.
     #[arg(long)]
     pub out: PathBuf,
     /// Worker threads (default: every core).
