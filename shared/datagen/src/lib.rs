@@ -1,6 +1,9 @@
 //! Training-data generation: one shard of scenes, each scene's first task observed and its
 //! reorientation candidates labelled ([`episode::label`]), written as a [`dataset`] shard.
 //!
+//! Main items: [`DatasetSpec`] (scene count, seed base, what to label per scene) and
+//! [`generate_shard`]; [`finished_shard`] tells a resumed run which shards are done.
+//!
 //! Shard `k` of a data set with seed base `B` holds the scenes with seeds
 //! `B + k * SHARD_SCENES .. B + (k + 1) * SHARD_SCENES` (cut at the data set's end), so any
 //! machine can generate any shard, and a shard's bytes depend only on its seeds.

@@ -6,6 +6,9 @@
 //! to a temporary name and renamed, so a shard is either complete or absent, which is what makes
 //! a generation run resumable.
 //!
+//! Main types: [`NpzWriter`] and [`read_npz`] for the arrays ([`Array`], [`Dtype`]),
+//! [`ShardMeta`] for the sidecar.
+//!
 //! ```
 //! use dataset::{Array, NpzWriter, read_npz};
 //! let dir = tempfile::tempdir().unwrap();

@@ -11,6 +11,9 @@
 //!
 //! Sizes are the world's (320 x 240 camera, 128 x 128 heightmap) and the models' (Phi 301 x 64,
 //! 40 samples); they are compile-time constants here and checked against the libraries in tests.
+//!
+//! Main types: [`Topic`] and [`SCHEMA_VERSION`]; one message per topic, [`RgbdFrame`],
+//! [`TaskPrompt`], [`SceneTruth`], [`SceneTask`], [`GraspSet`], [`PoseBatch`] and [`Outcome`].
 
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;

@@ -6,6 +6,9 @@
 //! - [`convert`]: wire types to library types and back, every field checked.
 //! - [`join`]: gathering an episode's messages from several topics.
 //! - [`clock`]: the shared monotonic clock of the headers.
+//!
+//! Main items, one per process: [`stages::Perception`], [`stages::grasp_set`] (a function),
+//! [`stages::Sampler`] and [`stages::Executor`].
 
 pub mod camera;
 pub mod clock;

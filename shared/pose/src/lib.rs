@@ -4,6 +4,9 @@
 //! feasibility models and the grasp conversion to the object frame need that pose. This crate
 //! is the classical estimator that replaces the simulator's ground truth.
 //!
+//! Main types: [`Estimator`] (the configuration, builder style, and the pipeline), its result
+//! [`PoseEstimate`], [`ModelTemplate`] (an object model prepared once) and [`PoseError`].
+//!
 //! # Method
 //!
 //! 1. **Observation**: the masked pixels back-projected to world points, normals from their
