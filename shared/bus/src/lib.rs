@@ -7,6 +7,9 @@
 //!   (iceoryx2's defaults, 2 publishers and a buffer of 2, are too small for a graph).
 //! - [`publish_in_place`]: loans a sample, zeroes it where it lies, lets the caller fill it
 //!   through `&mut T`, sends it. A 537 KB frame is never built on the stack or copied.
+//! - Back-pressure instead of loss: a subscriber's full buffer is never overwritten (safe
+//!   overflow off); the publisher waits for it, up to [`BACKPRESSURE_LIMIT`], and
+//!   [`Publisher`] reports every wait and every sample a stuck subscriber did not get.
 //! - [`Publisher`] / [`Subscriber`] / [`Waiter`]: the same ports paired with an event service
 //!   per topic (`reorient/<topic>/ready`), so a process sleeps in [`Waiter::wait`] until data
 //!   may be there instead of spinning (six processes share two cores).
@@ -20,10 +23,13 @@ use std::collections::BTreeMap;
 use std::fmt::Debug;
 use std::path::{Path as StdPath, PathBuf};
 use std::rc::Rc;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use iceoryx2::node::NodeCleanupFailure;
 use iceoryx2::port::listener::ListenerWaitError;
+use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use msgs::{Topic, Zeroable};
@@ -48,8 +54,8 @@ pub struct Sizes {
     pub publishers: usize,
     pub subscribers: usize,
     pub nodes: usize,
-    /// Samples a subscriber may hold unread before the oldest is overwritten... which the
-    /// graph never lets happen: lock-step replay keeps at most one episode in flight.
+    /// Samples a subscriber may hold unread; a publisher that finds it full waits (never
+    /// overwrites), so a slow reader slows the graph instead of losing data.
     pub buffer: usize,
     /// Samples a late subscriber still gets.
     pub history: usize,
@@ -163,18 +169,62 @@ fn service<T: Debug + ZeroCopySend>(
         .max_nodes(sizes.nodes)
         .subscriber_max_buffer_size(sizes.buffer)
         .history_size(sizes.history)
+        // A full buffer makes the publisher wait; overwriting would lose a sample unseen.
+        .enable_safe_overflow(false)
         .open_or_create()
         .map_err(|e| err(format!("opening the service: {e:?}")))
 }
 
-/// A publisher of `topic` (message type `T`).
+/// How long a publisher waits for a subscriber whose buffer is full before it gives up on that
+/// subscriber for the sample: far beyond any live reader's delay (a stage takes under a second),
+/// so only a dead or stuck reader is skipped, and that is reported, never silent.
+pub const BACKPRESSURE_LIMIT: Duration = Duration::from_secs(15);
+
+/// What a publisher's back-pressure handler saw, for [`Publisher`] to report after a send.
+#[derive(Debug, Default)]
+pub struct Backpressure {
+    /// The longest wait for a full subscriber buffer since the last report, microseconds.
+    waited_us: AtomicU64,
+    /// Deliveries given up after [`BACKPRESSURE_LIMIT`] since the last report.
+    undelivered: AtomicU64,
+}
+
+impl Backpressure {
+    /// Takes the figures since the last call: (longest wait, deliveries given up).
+    pub fn take(&self) -> (Duration, u64) {
+        let waited = Duration::from_micros(self.waited_us.swap(0, Ordering::Relaxed));
+        (waited, self.undelivered.swap(0, Ordering::Relaxed))
+    }
+
+    /// The handler's decision for one retry: wait (sleeping once spinning is pointless, so the
+    /// slow reader gets the core), or give up on this subscriber past the limit.
+    fn on_full(&self, retries: u64, elapsed: Duration) -> BackpressureAction {
+        self.waited_us.fetch_max(elapsed.as_micros() as u64, Ordering::Relaxed);
+        if elapsed >= BACKPRESSURE_LIMIT {
+            self.undelivered.fetch_add(1, Ordering::Relaxed);
+            return BackpressureAction::DiscardData;
+        }
+        if retries > 64 {
+            std::thread::sleep(Duration::from_micros(500));
+        }
+        BackpressureAction::Retry
+    }
+}
+
+/// A publisher of `topic` (message type `T`) that waits for full subscriber buffers (see
+/// [`Backpressure`]); `backpressure` collects what it waited.
 pub fn publisher<T: Debug + ZeroCopySend>(
     node: &Node<ipc::Service>,
     topic: Topic,
     sizes: Sizes,
+    backpressure: Arc<Backpressure>,
 ) -> Result<iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>, BusError> {
     service::<T>(node, topic, sizes)?
         .publisher_builder()
+        .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+        .set_backpressure_handler(move |info: &BackpressureInfo| {
+            backpressure.on_full(info.retries, info.elapsed_time)
+        })
         .create()
         .map_err(|e| BusError::Topic { topic: topic.service_name(), message: format!("publisher: {e:?}") })
 }
@@ -256,20 +306,34 @@ pub struct Publisher<T: Debug + ZeroCopySend + 'static> {
     publisher: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
     notifier: Notifier,
     topic: Topic,
+    backpressure: Arc<Backpressure>,
 }
 
 impl<T: Debug + ZeroCopySend + Zeroable + 'static> Publisher<T> {
     pub fn new(node: &Node<ipc::Service>, topic: Topic, sizes: Sizes) -> Result<Self, BusError> {
-        let publisher = publisher::<T>(node, topic, sizes)?;
+        let backpressure = Arc::new(Backpressure::default());
+        let publisher = publisher::<T>(node, topic, sizes, Arc::clone(&backpressure))?;
         let notifier = topic_event(node, topic, sizes)?.notifier_builder().create().map_err(|e| {
             BusError::Topic { topic: topic.service_name(), message: format!("notifier: {e:?}") }
         })?;
-        Ok(Publisher { publisher, notifier, topic })
+        Ok(Publisher { publisher, notifier, topic, backpressure })
     }
 
     /// [`publish_in_place`], then a wake-up; returns how many subscribers received the sample.
+    /// A wait of over 100 ms for a full subscriber buffer, and a subscriber given up on, are
+    /// reported on stderr.
     pub fn publish_in_place(&self, fill: impl FnOnce(&mut T)) -> Result<usize, BusError> {
         let receivers = publish_in_place(&self.publisher, self.topic, fill)?;
+        let (waited, undelivered) = self.backpressure.take();
+        let topic = self.topic.service_name();
+        if undelivered > 0 {
+            eprintln!(
+                "{topic}: {undelivered} subscriber(s) kept a full buffer for {} s and did not get this sample",
+                BACKPRESSURE_LIMIT.as_secs()
+            );
+        } else if waited >= Duration::from_millis(100) {
+            eprintln!("{topic}: waited {} ms for a subscriber's full buffer", waited.as_millis());
+        }
         // Notify after the send: a woken subscriber must find the sample already there.
         self.notifier.notify().map_err(|e| BusError::Topic {
             topic: self.topic.service_name(),
