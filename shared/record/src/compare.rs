@@ -81,6 +81,13 @@ pub fn mask_planning_ms(topic: Topic, bytes: &mut [u8]) {
     }
 }
 
+/// A mask for [`compare_masked`] that blanks the header's sequence number: for a run whose
+/// processes were restarted (a restarted publisher numbers from 0 again), compared with a
+/// replay that was not.
+pub fn mask_sequence(_: Topic, bytes: &mut [u8]) {
+    zero(bytes, offset_of!(Header, sequence), size_of::<u64>());
+}
+
 fn compare_topic(
     a: &Recording,
     b: &Recording,

@@ -21,7 +21,8 @@
 //!   `/scene` (SceneUpdate, frame `world`: per scene truth, the regenerated scene's table, shelf,
 //!   pile and shelf objects with the target highlighted and labelled, and the robot at home) and
 //!   `/outcome` (`reorient.Outcome`, our own schema). Reading ignores them.
-//! - zstd chunks of about 1 MiB, message indexes and the summary, as mcap writes them by default.
+//! - zstd chunks, closed after every outcome and at least once a second while messages wait
+//!   (so a killed recorder leaves every complete chunk readable), message indexes and the summary.
 //!
 //! # Example
 //!
@@ -56,7 +57,7 @@ mod scene_set;
 mod scene_view;
 mod writer;
 
-pub use compare::{Difference, TopicDiff, compare, compare_masked, mask_planning_ms};
+pub use compare::{Difference, TopicDiff, compare, compare_masked, mask_planning_ms, mask_sequence};
 pub use counts::{Counts, TopicCounts};
 pub use error::{Error, Result};
 pub use layout::{Kind, MESSAGE_ENCODING, METADATA_NAME, schema_name, schema_text};

@@ -5,7 +5,9 @@
 //! torn last chunk contributes nothing and every complete chunk before it contributes all its
 //! messages. Reaching the end of the file anywhere but after the end magic is a tear, and so is
 //! a chunk left with the placeholder header of a seeking writer killed mid-chunk (other MCAP
-//! writers; ours does not seek): `truncated` is set and what came before is kept.
+//! writers; ours does not seek): `truncated` is set and what came before is kept. A file that
+//! ends with the seal our writer leaves after each chunk (a footer without summary) is whole
+//! but unfinished: also `truncated`.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
@@ -39,6 +41,25 @@ impl Recording {
     /// The messages of one topic, in file order.
     pub fn by_topic(&self, topic: Topic) -> impl Iterator<Item = &Message> + '_ {
         self.messages.iter().filter(move |m| m.topic == topic)
+    }
+
+    /// This recording with only the messages of the episodes `keep` says yes to.
+    pub fn only_episodes(&self, keep: impl Fn(u64) -> bool) -> Recording {
+        let messages = self
+            .messages
+            .iter()
+            .filter(|m| msgs::header_of(&m.data).is_ok_and(|h| keep(h.episode)))
+            .cloned()
+            .collect();
+        Recording { messages, ..self.clone() }
+    }
+
+    /// The episodes that have an outcome, in file order.
+    pub fn finished_episodes(&self) -> Vec<u64> {
+        self.by_topic(Topic::Outcome)
+            .filter_map(|m| msgs::header_of(&m.data).ok())
+            .map(|h| h.episode)
+            .collect()
     }
 
     /// Every message of `T`'s topic, decoded.
@@ -115,6 +136,8 @@ pub fn read(path: impl AsRef<Path>) -> Result<Recording> {
             Record::Metadata(m) if m.name == METADATA_NAME && metadata.is_none() => {
                 metadata = Some(m.metadata)
             }
+            // The seal a recorder leaves after each chunk: it was killed before its summary.
+            Record::Footer(f) if f.summary_start == 0 => truncated = true,
             _ => {}
         }
     }

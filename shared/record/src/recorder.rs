@@ -1,10 +1,13 @@
 //! The caller's side of a recording: validate, count, and hand messages to the writer thread.
 //!
 //! The queue is bounded and `record` blocks when it is full: a recorder that drops messages
-//! under load (rosbag2's known weakness) cannot back a byte-for-byte replay.
+//! under load (rosbag2's known weakness) cannot back a byte-for-byte replay. The writer runs at
+//! the graph's own priority: a recorder starved of CPU while the cores are busy loses the very
+//! runs that most need a record.
 
 use std::path::{Path, PathBuf};
 use std::thread::JoinHandle;
+use std::time::Duration;
 
 use crossbeam_channel::Sender;
 use msgs::Topic;
@@ -24,10 +27,9 @@ pub struct RecorderOptions {
     /// Extra key/values of the `reorient` metadata record (planner, launch file, seed base...).
     /// `kind` and `schema_version` are this crate's and may not be given.
     pub metadata: Vec<(String, String)>,
-    /// Run the writer thread at idle CPU priority (Linux `SCHED_IDLE`): compression and the
-    /// Foxglove views then use only CPU time the graph's stages leave, so recording does not
-    /// slow the pipeline it records; the bounded queue absorbs the delay.
-    pub idle_priority: bool,
+    /// Close the open chunk and flush the file at least this often while messages wait to be
+    /// written (and after every outcome): what a killed recorder can lose.
+    pub flush_every: Duration,
 }
 
 impl Default for RecorderOptions {
@@ -38,7 +40,7 @@ impl Default for RecorderOptions {
             foxglove: true,
             queue: 64,
             metadata: Vec::new(),
-            idle_priority: false,
+            flush_every: Duration::from_secs(1),
         }
     }
 }
@@ -64,15 +66,10 @@ impl Recorder {
         }
         let out = Out::create(path.clone(), options.kind, options.foxglove, &options.metadata)?;
         let (tx, rx) = crossbeam_channel::bounded(options.queue.max(1));
-        let idle = options.idle_priority;
+        let flush_every = options.flush_every;
         let thread = std::thread::Builder::new()
             .name("record-writer".into())
-            .spawn(move || {
-                if idle {
-                    set_idle_priority();
-                }
-                out.run(rx)
-            })
+            .spawn(move || out.run(rx, flush_every))
             .map_err(|source| Error::Io { path: path.clone(), source })?;
         Ok(Recorder { path, tx: Some(tx), thread: Some(thread), received: [0; Topic::ALL.len()] })
     }
@@ -140,15 +137,5 @@ impl Drop for Recorder {
             // Nobody is left to hear an error; the file is as complete as the writer made it.
             let _ = thread.join();
         }
-    }
-}
-
-/// Moves the calling thread to `SCHED_IDLE`. Best effort: if the kernel refuses, the thread
-/// keeps its priority and the recording is the same.
-fn set_idle_priority() {
-    let param = libc::sched_param { sched_priority: 0 };
-    // SAFETY: pid 0 is the calling thread; `param` is a valid sched_param for SCHED_IDLE.
-    unsafe {
-        libc::sched_setscheduler(0, libc::SCHED_IDLE, &param);
     }
 }

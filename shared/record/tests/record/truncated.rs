@@ -1,4 +1,5 @@
-//! A killed writer: the file ends mid-chunk, without a summary; every complete chunk is read.
+//! A killed writer: the file ends mid-chunk or at a chunk's seal, without a summary; every
+//! complete chunk is read, and the writer's flushes put every message in one within a second.
 
 use std::time::{Duration, Instant};
 
@@ -70,10 +71,33 @@ fn a_file_cut_in_its_summary_keeps_every_message() {
     assert!(!record::read(&path).expect("whole file").truncated);
 }
 
+/// Waits until `path` has not grown for `quiet` (30 s at most).
+fn wait_until_still(path: &std::path::Path, quiet: Duration) {
+    let (start, mut last, mut still_since) = (Instant::now(), 0, Instant::now());
+    while still_since.elapsed() < quiet && start.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(50));
+        let len = std::fs::metadata(path).expect("file").len();
+        if len != last {
+            (last, still_since) = (len, Instant::now());
+        }
+    }
+}
+
+/// Every message of `bytes` by mcap's own reader, which refuses a file that does not end
+/// with a footer and the end magic.
+fn read_by_mcap(bytes: &[u8]) -> usize {
+    let mut n = 0;
+    for m in mcap::MessageStream::new(bytes).expect("an MCAP file") {
+        m.expect("a whole message");
+        n += 1;
+    }
+    n
+}
+
 #[test]
-fn a_recorder_that_never_finishes_leaves_a_readable_file() {
-    // A killed process: the recorder is leaked, so its writer thread waits forever with the
-    // last chunk unwritten and no summary, as a killed writer would leave it.
+fn a_recorder_that_never_finishes_leaves_every_message_written_within_a_second() {
+    // A killed process: the recorder is leaked, so its writer thread never writes a summary,
+    // as a killed writer would leave it; its periodic flush still writes the open chunk.
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("killed.mcap");
     let sent = frames();
@@ -83,21 +107,50 @@ fn a_recorder_that_never_finishes_leaves_a_readable_file() {
         recorder.record(m.clone()).expect("record");
     }
     std::mem::forget(recorder);
+    wait_until_still(&path, Duration::from_millis(1500));
 
-    // The writer thread catches up on its own; wait until the file stops growing.
-    let (start, mut last, mut still_since) = (Instant::now(), 0, Instant::now());
-    while still_since.elapsed() < Duration::from_millis(500) && start.elapsed() < Duration::from_secs(30) {
-        std::thread::sleep(Duration::from_millis(50));
-        let len = std::fs::metadata(&path).expect("file").len();
-        if len != last {
-            (last, still_since) = (len, Instant::now());
-        }
-    }
     let run = record::read(&path).expect("a killed writer's file is not an error");
-    assert!(run.truncated);
-    assert!(run.messages.len() >= 2, "complete chunks hold {} frames", run.messages.len());
-    assert!(run.messages.len() < sent.len(), "the open chunk was never written");
+    assert!(run.truncated, "no summary: the recorder did not finish");
+    assert_eq!(run.messages.len(), sent.len(), "the last chunk was flushed within a second");
     assert_prefix(&run.messages, &sent);
+    let bytes = std::fs::read(&path).expect("file");
+    assert_eq!(read_by_mcap(&bytes), sent.len(), "sealed: a whole MCAP file to mcap's reader too");
+}
+
+#[test]
+fn an_episode_is_in_the_file_as_soon_as_its_outcome_is_recorded() {
+    // No periodic flush within the test's time: only the outcome closes the chunk.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("episode.mcap");
+    let options = RecorderOptions {
+        foxglove: false,
+        flush_every: Duration::from_secs(3600),
+        ..RecorderOptions::default()
+    };
+    let mut recorder = Recorder::create(&path, options).expect("create");
+    let episode = [
+        Message::encode(&*common::truth(0, 1_000), 1_001),
+        Message::encode(&*common::frame(0, 1_000), 1_002),
+        Message::encode(&*common::outcome(0, 1_000), 1_003),
+    ];
+    for m in &episode {
+        recorder.record(m.clone()).expect("record");
+    }
+    // The next episode's frame is still in the open chunk.
+    recorder.record(Message::encode(&*common::frame(1, 2_000), 2_001)).expect("record");
+    wait_until_still(&path, Duration::from_millis(500));
+    let bytes = std::fs::read(&path).expect("file");
+    assert_eq!(read_by_mcap(&bytes), episode.len(), "the finished episode, sealed");
+    let run = record::read(&path).expect("read");
+    assert!(run.truncated);
+    assert_prefix(&run.messages, &episode);
+    let counts = recorder.finish().expect("finish");
+    assert_eq!(counts.get(msgs::Topic::RgbdFrame).written, 2);
+    let run = record::read(&path).expect("finished");
+    assert!(!run.truncated);
+    assert_eq!(run.messages.len(), 4);
+    let bytes = std::fs::read(&path).expect("file");
+    assert!(mcap::Summary::read(&bytes).expect("summary").is_some(), "a finished file has its summary");
 }
 
 #[test]
