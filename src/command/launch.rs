@@ -14,7 +14,7 @@ use std::time::Duration;
 use anyhow::Context;
 use graph::{Process, Subscriber};
 use launch::{Config, Event, Supervisor, Vars};
-use msgs::{GraspSet, Header, Outcome, PoseBatch, SceneTask, SceneTruth, Topic};
+use msgs::{GraspSet, Header, Outcome, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt, Topic};
 use pipeline::clock::ms_between;
 use profile::percentile;
 
@@ -55,6 +55,8 @@ pub struct RunReport {
     pub budget_ms: u64,
     /// The run's iceoryx2 files still present after shutdown (none, unless a node leaked).
     pub leftovers: Vec<PathBuf>,
+    /// What the graph published per topic, as the launcher's own subscribers saw it.
+    pub published: Published,
 }
 
 /// Options of one launched run.
@@ -83,11 +85,23 @@ pub fn new_run_name() -> String {
 }
 
 struct Watch {
+    frames: Subscriber<RgbdFrame>,
+    prompts: Subscriber<TaskPrompt>,
     truths: Subscriber<SceneTruth>,
     tasks: Subscriber<SceneTask>,
     grasps: Subscriber<GraspSet>,
     batches: Subscriber<PoseBatch>,
     outcomes: Subscriber<Outcome>,
+    /// Messages seen per topic (`Topic::ALL` order): what the graph published, to hold the
+    /// recording against.
+    seen: Published,
+}
+
+/// Messages per topic in `Topic::ALL` order.
+pub type Published = [u64; Topic::ALL.len()];
+
+fn slot(topic: Topic) -> usize {
+    Topic::ALL.iter().position(|&t| t == topic).unwrap_or_default()
 }
 
 fn stage(h: &Header) -> f64 {
@@ -97,18 +111,30 @@ fn stage(h: &Header) -> f64 {
 impl Watch {
     fn new(p: &Process) -> anyhow::Result<Watch> {
         Ok(Watch {
+            frames: p.subscriber(Topic::RgbdFrame)?,
+            prompts: p.subscriber(Topic::TaskPrompt)?,
             truths: p.subscriber(Topic::SceneTruth)?,
             tasks: p.subscriber(Topic::SceneTask)?,
             grasps: p.subscriber(Topic::GraspSet)?,
             batches: p.subscriber(Topic::PoseBatch)?,
             outcomes: p.subscriber(Topic::Outcome)?,
+            seen: [0; Topic::ALL.len()],
         })
     }
 
     /// Reads what arrived; returns the episodes that got their outcome.
-    fn drain(&self, eps: &mut BTreeMap<u64, EpisodeReport>) -> anyhow::Result<Vec<u64>> {
+    fn drain(&mut self, eps: &mut BTreeMap<u64, EpisodeReport>) -> anyhow::Result<Vec<u64>> {
+        while let Some(f) = self.frames.receive()? {
+            f.header.check(Topic::RgbdFrame)?;
+            self.seen[slot(Topic::RgbdFrame)] += 1;
+        }
+        while let Some(p) = self.prompts.receive()? {
+            p.header.check(Topic::TaskPrompt)?;
+            self.seen[slot(Topic::TaskPrompt)] += 1;
+        }
         while let Some(t) = self.truths.receive()? {
             t.header.check(Topic::SceneTruth)?;
+            self.seen[slot(Topic::SceneTruth)] += 1;
             eps.insert(
                 t.header.episode,
                 EpisodeReport {
@@ -122,18 +148,21 @@ impl Watch {
         }
         while let Some(t) = self.tasks.receive()? {
             t.header.check(Topic::SceneTask)?;
+            self.seen[slot(Topic::SceneTask)] += 1;
             if let Some(e) = eps.get_mut(&t.header.episode) {
                 e.stages.insert("perception", stage(&t.header));
             }
         }
         while let Some(g) = self.grasps.receive()? {
             g.header.check(Topic::GraspSet)?;
+            self.seen[slot(Topic::GraspSet)] += 1;
             if let Some(e) = eps.get_mut(&g.header.episode) {
                 e.stages.insert("grasps", stage(&g.header));
             }
         }
         while let Some(b) = self.batches.receive()? {
             b.header.check(Topic::PoseBatch)?;
+            self.seen[slot(Topic::PoseBatch)] += 1;
             if let Some(e) = eps.get_mut(&b.header.episode) {
                 e.stages.insert("sampling", stage(&b.header));
             }
@@ -141,6 +170,7 @@ impl Watch {
         let mut done = Vec::new();
         while let Some(o) = self.outcomes.receive()? {
             o.header.check(Topic::Outcome)?;
+            self.seen[slot(Topic::Outcome)] += 1;
             if let Some(e) = eps.get_mut(&o.header.episode) {
                 e.stages.insert("executor", stage(&o.header));
                 e.outcome = Some(*o);
@@ -191,72 +221,121 @@ fn episode_line(e: &EpisodeReport, budget_ms: u64) -> String {
     )
 }
 
-/// Launches `config`'s graph for one run.
+/// Launches `config`'s graph for one run: the graph as asked for, started and watched until
+/// camera-replay is done (or Ctrl-C), then stopped producers first.
 pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport> {
     let run = new_run_name();
     let budget_ms = config.run.budget_ms;
-    let record = opts.record.clone();
     let vars = Vars {
         run: run.clone(),
-        record: record.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
+        record: opts.record.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
         episodes: opts.episodes.to_string(),
         planner: opts.planner.clone(),
         scenes: opts.scenes.display().to_string(),
         budget_ms: budget_ms.to_string(),
     };
-    let has_recorder = config.processes.iter().any(|p| p.name == RECORDER);
-    let mut config = config;
-    if record.is_none() && has_recorder {
-        // No recording asked for: the graph runs without its recorder.
+    let config = graph_as_asked(config, opts)?;
+    let process_count = config.processes.len();
+    let mut sup = Supervisor::new(config, vars, log_sink(opts.verbose))?;
+    let observer = Process::standalone(&run, "launcher-watch")?;
+    if opts.verbose {
+        let recording = opts
+            .record
+            .as_ref()
+            .map_or("not recorded".to_string(), |p| format!("recording to {}", p.display()));
+        println!("launch: run {run} ({process_count} processes, planner {}, {recording})", opts.planner);
+    }
+    if opts.no_camera {
+        println!("launch: run {run} waits for frames: reorient play FILE --run {run}  (Ctrl-C ends it)");
+    }
+    let mut watch = Watch::new(&observer)?;
+    let mut eps: BTreeMap<u64, EpisodeReport> = BTreeMap::new();
+    let restarts = watch_until_done(&mut sup, &mut watch, &mut eps, opts, budget_ms)?;
+    let report = sup.shutdown()?;
+    watch.drain(&mut eps)?;
+    for (name, ending) in &report.processes {
+        if !matches!(ending, launch::Ending::Terminated(_) | launch::Ending::Exited(_)) || opts.verbose {
+            println!("launch: {name}: {}", ending.describe());
+        }
+    }
+    for e in eps.values_mut().filter(|e| e.outcome.is_none() && e.interrupted.is_none()) {
+        e.interrupted = Some("no outcome before the run ended".into());
+    }
+    let published = watch.seen;
+    drop(watch);
+    drop(observer);
+    // Every node is gone now; what iceoryx2 files of this run remain would be stale.
+    let leftovers = bus::Domain::new(&run)?.leftovers();
+    Ok(RunReport {
+        run,
+        episodes: eps.into_values().collect(),
+        record: opts.record.clone(),
+        failed: report.failed,
+        restarts,
+        budget_ms,
+        leftovers,
+        published,
+    })
+}
+
+/// The launch file's graph as this run asks for it: without the recorder when nothing is
+/// recorded, without camera-replay for `--no-camera`, lossless channels only for
+/// `[record] foxglove = false`.
+fn graph_as_asked(mut config: Config, opts: &RunOptions) -> anyhow::Result<Config> {
+    if opts.record.is_none() && config.processes.iter().any(|p| p.name == RECORDER) {
         config = without_process(config, RECORDER)?;
     }
     if opts.no_camera {
         config = without_process(config, CAMERA)?;
     }
     if !config.record.foxglove {
-        // `[record] foxglove = false`: lossless channels only.
         for p in config.processes.iter_mut().filter(|p| p.name == RECORDER) {
             p.args.push("--no-foxglove".into());
         }
     }
-    let log: launch::LogSink = if opts.verbose {
-        launch::stdout_sink()
-    } else {
-        // Quiet runs (bench) still show what went wrong.
-        std::sync::Arc::new(|line: launch::LogLine| {
-            if line.stderr && (line.text.contains("error") || line.text.contains("panicked")) {
-                eprintln!("{line}");
-            }
-        })
-    };
+    Ok(config)
+}
+
+/// Where the processes' log lines go: all of them, prefixed, or (quiet runs such as bench) only
+/// the lines that say something went wrong.
+fn log_sink(verbose: bool) -> launch::LogSink {
+    if verbose {
+        return launch::stdout_sink();
+    }
+    std::sync::Arc::new(|line: launch::LogLine| {
+        if line.stderr && (line.text.contains("error") || line.text.contains("panicked")) {
+            eprintln!("{line}");
+        }
+    })
+}
+
+/// Polls the supervisor and the watch until the run ends (or Ctrl-C): prints each finished
+/// episode, marks the episodes a restart interrupted; returns the restarts.
+fn watch_until_done(
+    sup: &mut Supervisor,
+    watch: &mut Watch,
+    eps: &mut BTreeMap<u64, EpisodeReport>,
+    opts: &RunOptions,
+    budget_ms: u64,
+) -> anyhow::Result<Vec<String>> {
     let stop = launch::interrupted();
-    let process_count = config.processes.len();
-    let mut sup = Supervisor::new(config, vars, log)?;
-    let observer = Process::standalone(&run, "launcher-watch")?;
-    if opts.verbose {
-        let recording =
-            record.as_ref().map_or("not recorded".to_string(), |p| format!("recording to {}", p.display()));
-        println!("launch: run {run} ({process_count} processes, planner {}, {recording})", opts.planner);
-    }
-    if opts.no_camera {
-        println!("launch: run {run} waits for frames: reorient play FILE --run {run}  (Ctrl-C ends it)");
-    }
-    let watch = Watch::new(&observer)?;
-    let mut eps: BTreeMap<u64, EpisodeReport> = BTreeMap::new();
     let mut restarts = Vec::new();
+    let done = |eps: &BTreeMap<u64, EpisodeReport>, e: u64| {
+        if opts.verbose {
+            println!("{}", episode_line(&eps[&e], budget_ms));
+        }
+        if let Some(bar) = &opts.progress {
+            bar.inc(1);
+        }
+    };
     loop {
         if stop.load(Ordering::Relaxed) {
             println!("launch: interrupted, shutting down");
-            break;
+            return Ok(restarts);
         }
         let events = sup.poll(Duration::from_millis(100))?;
-        for e in watch.drain(&mut eps)? {
-            if opts.verbose {
-                println!("{}", episode_line(&eps[&e], budget_ms));
-            }
-            if let Some(bar) = &opts.progress {
-                bar.inc(1);
-            }
+        for e in watch.drain(eps)? {
+            done(eps, e);
         }
         let mut ended = false;
         for ev in events {
@@ -272,13 +351,8 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
                     restarts.push(format!("{name} (attempt {attempt}, during episodes {open:?})"));
                     println!("launch: {name} exited, restarting in {after_ms} ms (attempt {attempt})");
                     // The restart lost their work in flight; camera-replay moves on.
-                    for e in &open {
-                        if opts.verbose {
-                            println!("{}", episode_line(&eps[e], budget_ms));
-                        }
-                        if let Some(bar) = &opts.progress {
-                            bar.inc(1);
-                        }
+                    for &e in &open {
+                        done(eps, e);
                     }
                 }
                 Event::FailedForGood { name, status } => {
@@ -296,32 +370,9 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
             }
         }
         if ended {
-            break;
+            return Ok(restarts);
         }
     }
-    let report = sup.shutdown()?;
-    watch.drain(&mut eps)?;
-    for (name, ending) in &report.processes {
-        if !matches!(ending, launch::Ending::Terminated(_) | launch::Ending::Exited(_)) || opts.verbose {
-            println!("launch: {name}: {}", ending.describe());
-        }
-    }
-    for e in eps.values_mut().filter(|e| e.outcome.is_none() && e.interrupted.is_none()) {
-        e.interrupted = Some("no outcome before the run ended".into());
-    }
-    drop(watch);
-    drop(observer);
-    // Every node is gone now; what iceoryx2 files of this run remain would be stale.
-    let leftovers = bus::Domain::new(&run)?.leftovers();
-    Ok(RunReport {
-        run,
-        episodes: eps.into_values().collect(),
-        record,
-        failed: report.failed,
-        restarts,
-        budget_ms,
-        leftovers,
-    })
 }
 
 /// `config` without process `name` (and without it in anyone's `after`).
@@ -396,7 +447,7 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<()> {
     let report = run_graph(config, &opts)?;
     print_summary(&report);
     if let Some(path) = &report.record {
-        print_recording(path)?;
+        print_recording(path, &report.published)?;
     }
     if report.failed {
         anyhow::bail!("a process failed for good (see above)");
@@ -447,22 +498,57 @@ pub fn print_summary(r: &RunReport) {
     }
 }
 
-fn print_recording(path: &Path) -> anyhow::Result<()> {
-    let rec = record::read(path)?;
-    let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
-    for m in &rec.messages {
-        *counts.entry(m.topic.service_name()).or_default() += 1;
+/// The recording held against what the graph published, per topic.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RecordingCheck {
+    /// (topic, published, recorded) in `Topic::ALL` order.
+    pub topics: Vec<(Topic, u64, u64)>,
+}
+
+impl RecordingCheck {
+    /// Reads `path` (also a file whose recorder was killed) and counts its lossless messages.
+    pub fn of(path: &Path, published: &Published) -> anyhow::Result<RecordingCheck> {
+        let rec = record::read(path)?;
+        let mut recorded = [0u64; Topic::ALL.len()];
+        for m in &rec.messages {
+            recorded[slot(m.topic)] += 1;
+        }
+        let topics = Topic::ALL.iter().enumerate().map(|(i, &t)| (t, published[i], recorded[i])).collect();
+        Ok(RecordingCheck { topics })
     }
-    let list: Vec<String> = Topic::ALL
+
+    /// Messages published and not in the recording, over all topics.
+    pub fn lost(&self) -> u64 {
+        self.topics.iter().map(|&(_, published, recorded)| published.saturating_sub(recorded)).sum()
+    }
+}
+
+/// Prints the recording's per-topic counts against what was published; an error naming the
+/// topics and counts when a published message is missing from it.
+fn print_recording(path: &Path, published: &Published) -> anyhow::Result<()> {
+    let check = RecordingCheck::of(path, published)?;
+    let list: Vec<String> = check
+        .topics
         .iter()
-        .map(|t| {
-            format!(
-                "{} {}",
-                t.service_name().trim_start_matches("reorient/"),
-                counts.get(t.service_name()).unwrap_or(&0)
-            )
-        })
+        .map(|&(t, _, recorded)| format!("{} {recorded}", launch::topic_name(t)))
         .collect();
     println!("recording: {} ({})", path.display(), list.join(", "));
+    let lost: Vec<String> = check
+        .topics
+        .iter()
+        .filter(|&&(_, published, recorded)| recorded < published)
+        .map(|&(t, published, recorded)| {
+            format!("{} {} of {published}", launch::topic_name(t), published - recorded)
+        })
+        .collect();
+    if check.lost() > 0 {
+        let what = format!("the recording lacks {} published messages: {}", check.lost(), lost.join(", "));
+        println!("recording: {what}");
+        anyhow::bail!(what);
+    }
+    println!(
+        "recording: every published message is in it ({} in all)",
+        check.topics.iter().map(|t| t.1).sum::<u64>()
+    );
     Ok(())
 }

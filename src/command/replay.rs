@@ -4,7 +4,8 @@
 //! The run's camera inputs (frames, prompts, scene truths) become a scene set that
 //! camera-replay publishes in lock-step, under the same episode ids and seeds, to the planner
 //! named in the run's metadata. Every stage is a function of its inputs and seeds, so every
-//! message must come out byte-identical, timestamps and `Outcome.planning_ms` aside.
+//! message must come out byte-identical, timestamps and `Outcome.planning_ms` aside. Episodes
+//! a restart interrupted in the recorded run are re-run but not compared.
 
 use std::path::Path;
 
@@ -23,6 +24,9 @@ pub struct Verdict {
     pub differences: Vec<record::TopicDiff>,
     /// Messages compared per topic.
     pub compared: Vec<(Topic, usize)>,
+    /// Episodes without an outcome in the recording (a restart or the recorder's death cut them
+    /// short): not compared.
+    pub unfinished: Vec<u64>,
 }
 
 /// Re-runs `run` through the graph of `launch_file`, recording to `out`, and compares.
@@ -36,7 +40,14 @@ pub fn replay(run: &Path, launch_file: &Path, out: &Path, verbose: bool) -> anyh
         .get("planner")
         .with_context(|| format!("{}: the run's metadata names no planner", run.display()))?
         .clone();
-    let entries = record::entries_of(&recorded)?;
+    // A recorder killed mid-run may have kept an episode's scene truth but not its frame: the
+    // inputs are the episodes whose frame it has.
+    let framed: Vec<u64> = recorded
+        .by_topic(Topic::RgbdFrame)
+        .filter_map(|m| msgs::header_of(&m.data).ok())
+        .map(|h| h.episode)
+        .collect();
+    let entries = record::entries_of(&recorded.only_episodes(|e| framed.contains(&e)))?;
     let first = entries[0].episode();
     if first != 1 {
         // camera-replay numbers episodes from 1.
@@ -68,9 +79,62 @@ pub fn replay(run: &Path, launch_file: &Path, out: &Path, verbose: bool) -> anyh
         anyhow::bail!("the replay's graph failed (see above)");
     }
     let replayed = record::read(out)?;
-    let differences = record::compare_masked(&recorded, &replayed, &Topic::ALL, &record::mask_planning_ms);
-    let compared = Topic::ALL.iter().map(|&t| (t, recorded.by_topic(t).count())).collect();
-    Ok(Verdict { report, differences, compared })
+    // camera-replay numbers the episodes it publishes 1, 2, ...: give the replay's messages the
+    // recorded ids back (they differ when an episode had no frame to replay).
+    let ids: Vec<u64> = entries.iter().map(|e| e.episode()).collect();
+    let replayed = with_episode_ids(&replayed, &ids);
+    let (differences, compared, unfinished) = compare_finished(&recorded, &replayed);
+    Ok(Verdict { report, differences, compared, unfinished })
+}
+
+/// `rec` with episode `k` (1-based) of its messages renamed `ids[k - 1]`.
+fn with_episode_ids(rec: &record::Recording, ids: &[u64]) -> record::Recording {
+    let at = std::mem::offset_of!(msgs::Header, episode);
+    let mut renamed = rec.clone();
+    for m in &mut renamed.messages {
+        let Ok(header) = msgs::header_of(&m.data) else { continue };
+        let Some(&id) = (header.episode as usize).checked_sub(1).and_then(|k| ids.get(k)) else { continue };
+        if let Some(field) = m.data.get_mut(at..at + 8) {
+            field.copy_from_slice(&id.to_ne_bytes());
+        }
+    }
+    renamed
+}
+
+/// Compares the episodes the recorded run finished (those with an outcome). An episode a
+/// restart interrupted, or the recorder's death cut short, is re-run but not compared: its
+/// recording stops where the process died. When there was such an episode the header sequence
+/// is masked too, as a restarted publisher numbers from 0 again.
+fn compare_finished(
+    recorded: &record::Recording,
+    replayed: &record::Recording,
+) -> (Vec<record::TopicDiff>, Vec<(Topic, usize)>, Vec<u64>) {
+    let finished = recorded.finished_episodes();
+    let mut unfinished: Vec<u64> = recorded
+        .messages
+        .iter()
+        .filter_map(|m| msgs::header_of(&m.data).ok())
+        .map(|h| h.episode)
+        .filter(|e| !finished.contains(e))
+        .collect();
+    unfinished.sort_unstable();
+    unfinished.dedup();
+    let partial = !unfinished.is_empty();
+    let (a, b) = if partial {
+        let keep = |e: u64| finished.contains(&e);
+        (recorded.only_episodes(keep), replayed.only_episodes(keep))
+    } else {
+        (recorded.clone(), replayed.clone())
+    };
+    let mask = |topic: Topic, bytes: &mut [u8]| {
+        record::mask_planning_ms(topic, bytes);
+        if partial {
+            record::mask_sequence(topic, bytes);
+        }
+    };
+    let differences = record::compare_masked(&a, &b, &Topic::ALL, &mask);
+    let compared = Topic::ALL.iter().map(|&t| (t, a.by_topic(t).count())).collect();
+    (differences, compared, unfinished)
 }
 
 pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
@@ -93,6 +157,12 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
     }
     if args.out.is_some() {
         println!("replay recorded to {}", out.display());
+    }
+    if !v.unfinished.is_empty() {
+        println!(
+            "episodes {:?} have no outcome in the recording (cut short): not compared; sequence numbers not compared",
+            v.unfinished
+        );
     }
     if v.differences.is_empty() {
         println!(

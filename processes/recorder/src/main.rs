@@ -27,9 +27,6 @@ struct Args {
     /// Skip the Foxglove view channels (the lossless channels are always written).
     #[arg(long)]
     no_foxglove: bool,
-    /// Write at normal CPU priority instead of idle priority (`SCHED_IDLE`).
-    #[arg(long)]
-    normal_priority: bool,
     /// key=value pairs for the recording's metadata (planner, launch file...).
     #[arg(long = "meta")]
     metadata: Vec<String>,
@@ -99,7 +96,7 @@ fn run(args: &Args) -> Result<(), GraphError> {
         foxglove: !args.no_foxglove,
         queue: 64,
         metadata,
-        idle_priority: !args.normal_priority,
+        flush_every: Duration::from_secs(1),
     };
     let mut recorder = Recorder::create(&args.out, options)?;
     let frames = process.subscriber::<RgbdFrame>(Topic::RgbdFrame)?;

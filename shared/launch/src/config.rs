@@ -93,6 +93,9 @@ pub struct ProcessSpec {
     pub required: bool,
     pub ends_run: bool,
     pub env: BTreeMap<String, String>,
+    /// SIGTERM, then SIGKILL after this; `None`: the run's `shutdown_timeout_ms`. A recorder
+    /// gets longer, to finish writing what it was given.
+    pub shutdown_timeout_ms: Option<u64>,
 }
 
 #[derive(Deserialize)]
@@ -135,6 +138,8 @@ struct RawProcess {
     ends_run: Option<Spanned<bool>>,
     #[serde(default)]
     env: BTreeMap<String, Spanned<String>>,
+    #[serde(default)]
+    shutdown_timeout_ms: Option<u64>,
 }
 
 const RESTART_FORMS: &str =
@@ -300,6 +305,7 @@ impl Config {
                 restart: p.restart.clone().unwrap_or(Restart::Never),
                 required: p.required,
                 ends_run: p.ends_run.as_ref().is_some_and(|e| *e.get_ref()),
+                shutdown_timeout_ms: p.shutdown_timeout_ms,
                 env: p.env.iter().map(|(k, v)| (k.clone(), v.get_ref().clone())).collect(),
             });
         }

@@ -24,6 +24,7 @@
 //! required = false            # true: the run ends when this process ends (failed if non-zero)
 //! ends_run = false            # exactly one process has true: its exit 0 ends the run
 //! env = { RUST_BACKTRACE = "1" }
+//! shutdown_timeout_ms = 60000 # optional: this process's own SIGTERM-to-SIGKILL deadline
 //! ```
 //!
 //! - **command**: containing a `/`, a path relative to the launch file's directory; otherwise

@@ -414,11 +414,11 @@ impl Supervisor {
     }
 
     /// SIGTERM to each live child in reverse start order (camera-replay first, the recorder
-    /// last, so it records everything), waiting for it to exit; SIGKILL when it has not within
-    /// `shutdown_timeout_ms`. Then reaps all and cleans dead nodes.
+    /// last, so that every producer has stopped before it finishes its file), waiting for it
+    /// to exit; SIGKILL when it has not within its `shutdown_timeout_ms` (the process's own,
+    /// else the run's). Then reaps all and cleans dead nodes.
     pub fn shutdown(&mut self) -> Result<ShutdownReport, LaunchError> {
         self.shut_down = true;
-        let timeout = Duration::from_millis(self.config.run.shutdown_timeout_ms);
         let mut endings: Vec<Ending> = self
             .procs
             .iter()
@@ -433,7 +433,9 @@ impl Supervisor {
             let Some(pid) = self.procs[i].child.as_ref().map(Child::id) else { continue };
             // SAFETY: kill(2) with a pid we spawned and have not reaped yet, so it is still ours.
             unsafe { libc::kill(pid as libc::pid_t, libc::SIGTERM) };
-            let deadline = Instant::now() + timeout;
+            let spec = &self.config.processes[i];
+            let timeout = spec.shutdown_timeout_ms.unwrap_or(self.config.run.shutdown_timeout_ms);
+            let deadline = Instant::now() + Duration::from_millis(timeout);
             while Instant::now() < deadline {
                 if let Some(status) = self.try_reap(i)? {
                     endings[i] = Ending::Terminated(status);
@@ -520,7 +522,7 @@ impl Ending {
             Ending::NeverStarted => "never started".into(),
             Ending::Exited(s) => format!("exited on its own ({})", status(s)),
             Ending::Terminated(s) => format!("stopped by SIGTERM ({})", status(s)),
-            Ending::Killed => "ignored SIGTERM, killed".into(),
+            Ending::Killed => "still running at its shutdown deadline after SIGTERM, killed".into(),
         }
     }
 }
