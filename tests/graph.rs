@@ -309,3 +309,147 @@ fn bench_runs_each_planner_through_the_graph() {
     let svg = std::fs::read_to_string(out_dir.join("latency.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("reorientbot (no recorder)"));
 }
+
+/// Keeps every core busy until dropped: one spinning shell per core.
+struct Load(Vec<std::process::Child>);
+
+impl Load {
+    fn start() -> Load {
+        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+        let spin = || Command::new("sh").args(["-c", "while :; do :; done"]).spawn().unwrap();
+        Load((0..cores).map(|_| spin()).collect())
+    }
+}
+
+impl Drop for Load {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn sigkill(pid: i32) {
+    // SAFETY: kill(2) on a pid of our own child process tree.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0, "kill {pid}");
+}
+
+/// `reorient launch --episodes N --record FILE`, SIGKILLing the process `kill(episode)` names
+/// once that episode's line is printed; returns the log (kills noted) and the episodes that
+/// finished with an outcome.
+fn launch_killing(
+    episodes: u32,
+    file: &Path,
+    mut kill: impl FnMut(u64) -> Option<&'static str>,
+) -> (String, Vec<u64>) {
+    let mut child = reorient()
+        .args(["launch", "--episodes", &episodes.to_string(), "--record"])
+        .arg(file)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let stdout = BufReader::new(child.stdout.take().unwrap());
+    let mut pids: std::collections::HashMap<String, i32> = Default::default();
+    let (mut log, mut finished) = (String::new(), Vec::new());
+    for line in stdout.lines() {
+        let line = line.unwrap();
+        if let Some(rest) = line.strip_prefix("launch: ")
+            && let Some((name, pid)) = rest.split_once(" started (pid ")
+        {
+            pids.insert(name.to_string(), pid.trim_end_matches(')').parse().unwrap());
+        }
+        log.push_str(&line);
+        log.push('\n');
+        if let Some((episode, l)) = episode_lines(&line).pop() {
+            if !l.contains("FAILED") && !finished.contains(&episode) {
+                finished.push(episode);
+            }
+            if let Some(name) = kill(episode) {
+                sigkill(pids[name]);
+                log.push_str(&format!("test: killed {name} after episode {episode}\n"));
+            }
+        }
+    }
+    child.wait().unwrap();
+    (log, finished)
+}
+
+/// The soak, part one: episodes through the graph with every core kept busy and two stage
+/// processes SIGKILLed mid-episode (which ones drawn from a fixed seed). Every episode is
+/// accounted for, every published message is in the recording, and its replay verifies on the
+/// episodes that finished.
+#[test]
+fn under_load_and_stage_kills_every_episode_is_accounted_for_and_nothing_is_lost() {
+    use rand::{RngExt, SeedableRng};
+    let dir = tempfile::tempdir().unwrap();
+    let run_file = dir.path().join("soak.mcap");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(22);
+    let stages = ["perception", "grasp", "sampler", "executor"];
+    let load = Load::start();
+    // After episodes 1 and 3 the next one is in flight: a stage dies in it.
+    let (log, finished) = launch_killing(6, &run_file, |e| {
+        (e == 1 || e == 3).then(|| stages[rng.random_range(0..stages.len())])
+    });
+    drop(load);
+    assert_eq!(log.matches("test: killed").count(), 2, "{log}");
+    let lines = episode_lines(&log);
+    for e in 1..=6u64 {
+        let said: Vec<&String> = lines.iter().filter(|(n, _)| *n == e).map(|(_, l)| l).collect();
+        assert!(!said.is_empty(), "episode {e} unaccounted for:\n{log}");
+        for l in said {
+            let accounted = l.contains("success") || l.contains("failed (") || l.contains("interrupted: ");
+            assert!(accounted, "episode {e}: {l}\n{log}");
+        }
+    }
+    assert!(finished.len() >= 3, "{finished:?}\n{log}");
+    assert!(log.contains("restarted: "), "{log}");
+    assert!(log.contains("recording: every published message is in it"), "{log}");
+    eprintln!(
+        "soak: {} episodes, {} finished, 2 stage kills; {}",
+        6,
+        finished.len(),
+        log.lines().find(|l| l.starts_with("recording: every")).unwrap_or_default()
+    );
+    let rec = record::read(&run_file).unwrap();
+    assert!(!rec.truncated);
+
+    let out = reorient().args(["replay", "--verify"]).arg(&run_file).output().unwrap();
+    let replay_log = text(&out);
+    assert!(out.status.success(), "{replay_log}");
+    assert!(replay_log.contains("every message identical"), "{replay_log}");
+}
+
+/// The soak, part two: the recorder SIGKILLed under load, past its one-second flush after an
+/// episode. The file reads without error and holds that episode on every topic; the launcher
+/// says the recorder failed and whether the recording lacks anything published.
+#[test]
+fn under_load_a_killed_recorder_keeps_every_episode_finished_before_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_file = dir.path().join("killed.mcap");
+    let load = Load::start();
+    let (log, finished) = launch_killing(3, &run_file, |e| {
+        (e == 1).then(|| {
+            std::thread::sleep(std::time::Duration::from_millis(1500));
+            "recorder"
+        })
+    });
+    drop(load);
+    assert!(log.contains("test: killed recorder"), "{log}");
+    assert!(log.contains("recorder failed for good"), "{log}");
+    assert!(finished.contains(&1), "{log}");
+    let rec = record::read(&run_file).unwrap();
+    assert!(rec.truncated, "killed before its summary");
+    for topic in msgs::Topic::ALL {
+        let episodes: Vec<u64> =
+            rec.by_topic(topic).map(|m| msgs::header_of(&m.data).unwrap().episode).collect();
+        assert!(episodes.contains(&1), "{}: {episodes:?}", topic.service_name());
+    }
+    // The launcher holds the file against what was published: complete, or what it lacks.
+    assert!(
+        log.contains("recording: every published message is in it")
+            || log.contains("recording: the recording lacks"),
+        "{log}"
+    );
+}
