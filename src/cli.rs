@@ -215,6 +215,13 @@ pub struct ReplayArgs {
     /// Keep the replay's recording here [default: a temporary file].
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Re-run only the stages after this topic: its recorded messages (and those before it)
+    /// are fed in place of the stages that made them. rgbd_frame (the default) re-runs every
+    /// stage; scene_task skips perception (whose ONNX kernels depend on the CPU type, so a run
+    /// recorded on one CPU verifies on another from grasp on); grasp_set also skips grasp;
+    /// pose_batch re-runs the executor alone.
+    #[arg(long, default_value = "rgbd_frame", value_parser = ["rgbd_frame", "scene_task", "grasp_set", "pose_batch"])]
+    pub from: String,
 }
 
 /// `reorient play`.

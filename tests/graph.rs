@@ -129,6 +129,27 @@ fn launch_records_every_topic_and_replay_reproduces_it() {
     assert!(!out.status.success(), "{log}");
     assert!(log.contains("differs: reorient/outcome"), "{log}");
     assert!(!log.contains("differs: reorient/pose_batch"), "{log}");
+
+    // From a stage on: the recorded scene_task fed in place of perception, which does not run;
+    // grasp, sampler and executor re-run and reproduce their messages.
+    let out =
+        reorient().args(["replay", "--verify", "--from", "scene_task"]).arg(&run_file).output().unwrap();
+    let log = text(&out);
+    assert!(out.status.success(), "{log}");
+    assert!(
+        log.contains(
+            "fed from the recording: scene_task; re-ran and compared: grasp_set, pose_batch, outcome"
+        ),
+        "{log}"
+    );
+    assert!(log.contains("every message identical"), "{log}");
+    assert!(!log.contains("perception started"), "perception re-ran:\n{log}");
+    assert!(log.contains("grasp started") && log.contains("executor started"), "{log}");
+    // And the change is still caught from there.
+    let out = reorient().args(["replay", "--verify", "--from", "grasp_set"]).arg(&tampered).output().unwrap();
+    let log = text(&out);
+    assert!(!out.status.success() && log.contains("differs: reorient/outcome"), "{log}");
+    assert!(!log.contains("grasp started"), "grasp re-ran:\n{log}");
 }
 
 /// A copy of `rec` whose first outcome claims the opposite result.

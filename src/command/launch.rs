@@ -376,7 +376,7 @@ fn watch_until_done(
 }
 
 /// `config` without process `name` (and without it in anyone's `after`).
-fn without_process(mut config: Config, name: &str) -> anyhow::Result<Config> {
+pub fn without_process(mut config: Config, name: &str) -> anyhow::Result<Config> {
     config.processes.retain(|p| p.name != name);
     for p in &mut config.processes {
         p.after.retain(|a| a != name);

@@ -28,6 +28,7 @@ pub fn run(args: &PlayArgs) -> anyhow::Result<()> {
             episode_timeout: Duration::from_millis(args.episode_timeout_ms),
             first_episode,
             wait_for_world: true,
+            feed: Default::default(),
         };
         let s = replay(&process, &entries, &opts)?;
         println!(

@@ -29,8 +29,16 @@ pub struct Verdict {
     pub unfinished: Vec<u64>,
 }
 
-/// Re-runs `run` through the graph of `launch_file`, recording to `out`, and compares.
-pub fn replay(run: &Path, launch_file: &Path, out: &Path, verbose: bool) -> anyhow::Result<Verdict> {
+/// Re-runs `run` through the graph of `launch_file`, recording to `out`, and compares. The
+/// recorded messages of `fed` (stage outputs, in pipeline order) are published in place of the
+/// processes that made them, which do not run.
+pub fn replay(
+    run: &Path,
+    launch_file: &Path,
+    out: &Path,
+    fed: &[Topic],
+    verbose: bool,
+) -> anyhow::Result<Verdict> {
     let recorded = record::read(run)?;
     if recorded.kind != Kind::Run {
         anyhow::bail!("{}: not a recorded run (kind \"{}\")", run.display(), recorded.kind);
@@ -47,7 +55,10 @@ pub fn replay(run: &Path, launch_file: &Path, out: &Path, verbose: bool) -> anyh
         .filter_map(|m| msgs::header_of(&m.data).ok())
         .map(|h| h.episode)
         .collect();
-    let entries = record::entries_of(&recorded.only_episodes(|e| framed.contains(&e)))?;
+    // Fed stage outputs: only the episodes that have every one of them can be replayed so.
+    let feed = graph::replay::Feed::of(&recorded, fed)?;
+    let replayable = |e: u64| framed.contains(&e) && feed.covers(e);
+    let entries = record::entries_of(&recorded.only_episodes(replayable))?;
     let first = entries[0].episode();
     if first != 1 {
         // camera-replay numbers episodes from 1.
@@ -63,7 +74,7 @@ pub fn replay(run: &Path, launch_file: &Path, out: &Path, verbose: bool) -> anyh
     let meta = [("replay_of".to_string(), run.display().to_string())];
     record::write_scene_set(&scenes, &entries, &meta)?;
 
-    let config = Config::load(launch_file)?;
+    let config = feeding(Config::load(launch_file)?, run, fed)?;
     let opts = RunOptions {
         episodes: entries.len(),
         record: Some(std::path::absolute(out)?),
@@ -83,8 +94,57 @@ pub fn replay(run: &Path, launch_file: &Path, out: &Path, verbose: bool) -> anyh
     // recorded ids back (they differ when an episode had no frame to replay).
     let ids: Vec<u64> = entries.iter().map(|e| e.episode()).collect();
     let replayed = with_episode_ids(&replayed, &ids);
-    let (differences, compared, unfinished) = compare_finished(&recorded, &replayed);
+    let rerun = rerun_topics(fed);
+    let (differences, compared, unfinished) = compare_finished(&recorded, &replayed, &rerun);
     Ok(Verdict { report, differences, compared, unfinished })
+}
+
+/// The topics a replay fed from the recording `--from` implies: those before `from` and
+/// `from` itself, among the stage outputs (rgbd_frame: none).
+pub fn fed_topics(from: Topic) -> anyhow::Result<Vec<Topic>> {
+    use graph::replay::FEEDABLE;
+    if from == Topic::RgbdFrame {
+        return Ok(Vec::new());
+    }
+    let Some(at) = FEEDABLE.iter().position(|&t| t == from) else {
+        anyhow::bail!("--from {}: expected rgbd_frame, scene_task, grasp_set or pose_batch", from.name());
+    };
+    Ok(FEEDABLE[..=at].to_vec())
+}
+
+/// What a replay that feeds `fed` re-runs and compares: the stage outputs after them.
+fn rerun_topics(fed: &[Topic]) -> Vec<Topic> {
+    let camera = [Topic::RgbdFrame, Topic::TaskPrompt, Topic::SceneTruth];
+    Topic::ALL.into_iter().filter(|t| fed.is_empty() || !(camera.contains(t) || fed.contains(t))).collect()
+}
+
+/// `config` with camera-replay also publishing the recorded messages of `fed` from `run`, and
+/// without the processes that would publish them.
+fn feeding(mut config: Config, run: &Path, fed: &[Topic]) -> anyhow::Result<Config> {
+    if fed.is_empty() {
+        return Ok(config);
+    }
+    let run = std::path::absolute(run)?;
+    let names: Vec<&str> = fed.iter().map(|t| t.name()).collect();
+    let Some(camera) = config.processes.iter_mut().find(|p| p.name == super::launch::CAMERA) else {
+        anyhow::bail!(
+            "the launch file has no {} process to feed the recorded messages",
+            super::launch::CAMERA
+        );
+    };
+    camera.args.extend(["--feed".into(), run.display().to_string(), "--feed-topics".into(), names.join(",")]);
+    camera.publishes.extend_from_slice(fed);
+    let skipped: Vec<String> = config
+        .processes
+        .iter()
+        .filter(|p| p.name != super::launch::CAMERA && !p.publishes.is_empty())
+        .filter(|p| p.publishes.iter().all(|t| fed.contains(t)))
+        .map(|p| p.name.clone())
+        .collect();
+    for name in &skipped {
+        config = super::launch::without_process(config, name)?;
+    }
+    Ok(config)
 }
 
 /// `rec` with episode `k` (1-based) of its messages renamed `ids[k - 1]`.
@@ -108,6 +168,7 @@ fn with_episode_ids(rec: &record::Recording, ids: &[u64]) -> record::Recording {
 fn compare_finished(
     recorded: &record::Recording,
     replayed: &record::Recording,
+    topics: &[Topic],
 ) -> (Vec<record::TopicDiff>, Vec<(Topic, usize)>, Vec<u64>) {
     let finished = recorded.finished_episodes();
     let mut unfinished: Vec<u64> = recorded
@@ -132,8 +193,8 @@ fn compare_finished(
             record::mask_sequence(topic, bytes);
         }
     };
-    let differences = record::compare_masked(&a, &b, &Topic::ALL, &mask);
-    let compared = Topic::ALL.iter().map(|&t| (t, a.by_topic(t).count())).collect();
+    let differences = record::compare_masked(&a, &b, topics, &mask);
+    let compared = topics.iter().map(|&t| (t, a.by_topic(t).count())).collect();
     (differences, compared, unfinished)
 }
 
@@ -142,7 +203,10 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
         Some(p) => p.clone(),
         None => std::env::temp_dir().join(format!("reorient-replay-{}.mcap", std::process::id())),
     };
-    let v = replay(&args.run, &args.launch, &out, true);
+    let from =
+        msgs::Topic::by_name(&args.from).with_context(|| format!("--from {}: not a topic", args.from))?;
+    let fed = fed_topics(from)?;
+    let v = replay(&args.run, &args.launch, &out, &fed, true);
     if args.out.is_none() {
         let _ = std::fs::remove_file(&out);
     }
@@ -157,6 +221,11 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
     }
     if args.out.is_some() {
         println!("replay recorded to {}", out.display());
+    }
+    if !fed.is_empty() {
+        let names = |ts: &[Topic]| ts.iter().map(|t| t.name()).collect::<Vec<_>>().join(", ");
+        let compared: Vec<Topic> = v.compared.iter().map(|(t, _)| *t).collect();
+        println!("fed from the recording: {}; re-ran and compared: {}", names(&fed), names(&compared));
     }
     if !v.unfinished.is_empty() {
         println!(

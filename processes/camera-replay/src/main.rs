@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::Parser;
-use graph::replay::{Mode, Options, replay};
+use graph::replay::{FEEDABLE, Feed, Mode, Options, replay};
 use graph::{GraphError, Process};
 
 #[derive(Parser)]
@@ -32,6 +32,14 @@ struct Args {
     /// for the executor's world (for a graph without an executor).
     #[arg(long)]
     no_world_wait: bool,
+    /// A recorded run whose stage outputs of `--feed-topics` are published after each frame,
+    /// in place of the stages that made them (`reorient replay --from`). Episodes are matched
+    /// by the scene set's episode ids, which `reorient replay` keeps from the run.
+    #[arg(long, requires = "feed_topics")]
+    feed: Option<PathBuf>,
+    /// Comma-separated: scene_task, grasp_set, pose_batch.
+    #[arg(long, value_delimiter = ',', requires = "feed")]
+    feed_topics: Vec<String>,
 }
 
 fn main() -> ExitCode {
@@ -41,6 +49,10 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> Result<(), GraphError> {
     let entries = record::read_scene_set(&args.scenes)?;
+    let feed = match &args.feed {
+        Some(run) => feed_of(run, &args.feed_topics)?,
+        None => Feed::default(),
+    };
     let process = Process::from_env()?;
     let opts = Options {
         mode: args.mode,
@@ -49,6 +61,7 @@ fn run(args: &Args) -> Result<(), GraphError> {
         episode_timeout: Duration::from_millis(args.episode_timeout_ms),
         first_episode: 1,
         wait_for_world: !args.no_world_wait,
+        feed,
     };
     let s = replay(&process, &entries, &opts)?;
     let world = world_summary(&s.world_ms);
@@ -65,6 +78,20 @@ fn run(args: &Args) -> Result<(), GraphError> {
         return Err(GraphError::Other("stopped by a signal before the scene set was done".into()));
     }
     Ok(())
+}
+
+/// The stage outputs of `topics` (their names in launch files) recorded in `run`.
+fn feed_of(run: &std::path::Path, topics: &[String]) -> Result<Feed, GraphError> {
+    let topics = topics
+        .iter()
+        .map(|name| {
+            msgs::Topic::by_name(name).filter(|t| FEEDABLE.contains(t)).ok_or_else(|| {
+                let known: Vec<&str> = FEEDABLE.iter().map(|t| t.name()).collect();
+                GraphError::Other(format!("--feed-topics {name:?}: expected one of {}", known.join(", ")))
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Feed::of(&record::read(run)?, &topics)
 }
 
 /// How long the executor took to build each world, when the replay waited for it.

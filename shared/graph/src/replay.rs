@@ -6,10 +6,11 @@
 //! process (a restart loses the work in flight), is abandoned and the replay moves on; the
 //! summary lists such episodes, and so does the launcher's report.
 
+use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use bus::{LifecycleListener, Signal, Wake};
-use msgs::{Header, Outcome, RgbdFrame, SceneTruth, TaskPrompt, Topic};
+use msgs::{GraspSet, Header, Outcome, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt, Topic};
 use pipeline::clock::now_ns;
 use record::SceneSetEntry;
 
@@ -61,6 +62,123 @@ pub struct Options {
     /// says its simulated world is built ([`bus::Signal::WorldReady`]), so that building the
     /// simulation is not counted as planning time. Needs an executor in the graph.
     pub wait_for_world: bool,
+    /// Recorded stage outputs published after each frame in place of the stages that made
+    /// them (`reorient replay --from`); empty for a camera alone.
+    pub feed: Feed,
+}
+
+/// The stage outputs of a recorded run that can be fed: what perception, grasp and the
+/// sampler publish, in pipeline order.
+pub const FEEDABLE: [Topic; 3] = [Topic::SceneTask, Topic::GraspSet, Topic::PoseBatch];
+
+/// Recorded stage outputs to publish in place of the stages that made them, by the recorded
+/// episode id (a scene set's entries keep their run's ids).
+#[derive(Clone, Debug, Default)]
+pub struct Feed {
+    topics: Vec<Topic>,
+    by_episode: HashMap<u64, Vec<record::Message>>,
+}
+
+impl Feed {
+    /// The messages of `topics` (each one of [`FEEDABLE`]) in `run`.
+    pub fn of(run: &record::Recording, topics: &[Topic]) -> Result<Feed, GraphError> {
+        if let Some(t) = topics.iter().find(|t| !FEEDABLE.contains(t)) {
+            return Err(GraphError::Other(format!(
+                "{} is not a stage output that can be fed",
+                t.service_name()
+            )));
+        }
+        let mut by_episode: HashMap<u64, Vec<record::Message>> = HashMap::new();
+        for m in run.messages.iter().filter(|m| topics.contains(&m.topic)) {
+            let header = msgs::header_of(&m.data)?;
+            by_episode.entry(header.episode).or_default().push(m.clone());
+        }
+        Ok(Feed { topics: topics.to_vec(), by_episode })
+    }
+
+    /// The topics fed.
+    pub fn topics(&self) -> &[Topic] {
+        &self.topics
+    }
+
+    /// Whether recorded `episode` has a message of every fed topic.
+    pub fn covers(&self, episode: u64) -> bool {
+        let got = self.by_episode.get(&episode).map_or(&[][..], Vec::as_slice);
+        self.topics.iter().all(|t| got.iter().any(|m| m.topic == *t))
+    }
+}
+
+/// The publishers of the fed topics.
+struct Fed {
+    tasks: Option<crate::Publisher<SceneTask>>,
+    grasps: Option<crate::Publisher<GraspSet>>,
+    batches: Option<crate::Publisher<PoseBatch>>,
+}
+
+impl Fed {
+    fn new(process: &Process, feed: &Feed) -> Result<Fed, GraphError> {
+        let has = |t| feed.topics.contains(&t);
+        Ok(Fed {
+            tasks: has(Topic::SceneTask).then(|| process.publisher(Topic::SceneTask)).transpose()?,
+            grasps: has(Topic::GraspSet).then(|| process.publisher(Topic::GraspSet)).transpose()?,
+            batches: has(Topic::PoseBatch).then(|| process.publisher(Topic::PoseBatch)).transpose()?,
+        })
+    }
+
+    /// Publishes recorded episode `recorded`'s fed messages as episode `episode`, in pipeline
+    /// order, carrying the new frame's capture time.
+    fn publish(
+        &self,
+        feed: &Feed,
+        recorded: u64,
+        episode: u64,
+        sequence: u64,
+        capture_ns: u64,
+    ) -> Result<(), GraphError> {
+        let Some(messages) = feed.by_episode.get(&recorded) else {
+            return Err(GraphError::Other(format!("recorded episode {recorded} has nothing to feed")));
+        };
+        let header = |h: &Header| {
+            let mut h = *h;
+            (h.episode, h.sequence, h.capture_ns) = (episode, sequence, capture_ns);
+            (h.stage_start_ns, h.stage_end_ns) = (now_ns(), now_ns());
+            h
+        };
+        for topic in FEEDABLE {
+            let Some(m) = messages.iter().find(|m| m.topic == topic) else { continue };
+            match topic {
+                Topic::SceneTask => publish_fed(&self.tasks, &m.data, header)?,
+                Topic::GraspSet => publish_fed(&self.grasps, &m.data, header)?,
+                Topic::PoseBatch => publish_fed(&self.batches, &m.data, header)?,
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Publishes a recorded message's bytes with its header replaced.
+fn publish_fed<T: msgs::Message + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static>(
+    publisher: &Option<crate::Publisher<T>>,
+    bytes: &[u8],
+    header: impl Fn(&Header) -> Header,
+) -> Result<(), GraphError> {
+    let Some(publisher) = publisher else { return Ok(()) };
+    let recorded = msgs::header_of(bytes)?;
+    recorded.check(T::TOPIC)?;
+    if bytes.len() != std::mem::size_of::<T>() {
+        let (got, expected) = (bytes.len(), std::mem::size_of::<T>());
+        return Err(msgs::MsgError::Size { topic: T::TOPIC.service_name(), got, expected }.into());
+    }
+    let h = header(&recorded);
+    // Checked above: the copy cannot fail once the sample is loaned.
+    let mut copied = Ok(());
+    publisher.publish_in_place(|m| {
+        // The whole recorded message, then its new header.
+        copied = msgs::copy_from_bytes(m, bytes);
+        *m.header_mut() = h;
+    })?;
+    Ok(copied?)
 }
 
 /// What a replay did.
@@ -96,6 +214,7 @@ pub fn replay(process: &Process, entries: &[SceneSetEntry], opts: &Options) -> R
     let outcomes = process.subscriber::<Outcome>(Topic::Outcome)?;
     let _attached = process.waiter.attach(&outcomes)?;
     let lifecycle = LifecycleListener::new(&process.domain, &process.node)?;
+    let fed = Fed::new(process, &opts.feed)?;
     process.ready()?;
 
     let mut summary = Summary::default();
@@ -146,7 +265,10 @@ pub fn replay(process: &Process, entries: &[SceneSetEntry], opts: &Options) -> R
                 }
             }
         }
-        publish_camera(entry, episode, n as u64, &frames, &prompts)?;
+        let capture_ns = publish_camera(entry, episode, n as u64, &frames, &prompts)?;
+        if !opts.feed.topics.is_empty() {
+            fed.publish(&opts.feed, entry.episode(), episode, n as u64, capture_ns)?;
+        }
         summary.published += 1;
         if !lock_step {
             continue;
@@ -252,14 +374,15 @@ fn publish_truth(
     Ok(())
 }
 
-/// The episode's prompt and frame, captured now: the planning clock starts here.
+/// The episode's prompt and frame, captured now: the planning clock starts here. Returns the
+/// capture time.
 fn publish_camera(
     entry: &SceneSetEntry,
     episode: u64,
     sequence: u64,
     frames: &bus::Publisher<RgbdFrame>,
     prompts: &bus::Publisher<TaskPrompt>,
-) -> Result<(), GraphError> {
+) -> Result<u64, GraphError> {
     let header = camera_header(Topic::TaskPrompt, episode, sequence, entry.truth.header.seed);
     let capture_ns = header.capture_ns;
     // The prompt goes first: a subscriber holding a frame finds its prompt waiting.
@@ -275,7 +398,7 @@ fn publish_camera(
         let input = Header::new(Topic::RgbdFrame, episode, sequence, entry.truth.header.seed, capture_ns);
         f.header = stamp(Topic::RgbdFrame, &input, sequence, capture_ns);
     })?;
-    Ok(())
+    Ok(capture_ns)
 }
 
 #[cfg(test)]

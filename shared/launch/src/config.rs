@@ -194,7 +194,7 @@ fn policy(name: &str, max: Option<u32>, backoff: Option<u64>) -> Result<Restart,
 
 /// Topic names as written in launch files: the service name without `reorient/`.
 pub fn topic_name(topic: Topic) -> &'static str {
-    topic.service_name().trim_start_matches("reorient/")
+    topic.name()
 }
 
 /// Replaces each `{name}` in `text` by `value(name)`; `None` means the placeholder is unknown.

@@ -57,6 +57,16 @@ impl Topic {
         Topic::Outcome,
     ];
 
+    /// The name launch files and command lines use: the service name without `reorient/`.
+    pub fn name(self) -> &'static str {
+        self.service_name().trim_start_matches("reorient/")
+    }
+
+    /// The topic named `name` (as [`Topic::name`] gives it).
+    pub fn by_name(name: &str) -> Option<Topic> {
+        Topic::ALL.into_iter().find(|t| t.name() == name)
+    }
+
     /// The iceoryx2 service name (and MCAP channel topic).
     pub fn service_name(self) -> &'static str {
         match self {
@@ -333,6 +343,21 @@ pub fn from_bytes<T: Zeroable + Message>(bytes: &[u8]) -> Result<Box<T>, MsgErro
     };
     msg.header().check(T::TOPIC)?;
     Ok(msg)
+}
+
+/// Overwrites `dst` (e.g. a loaned sample in shared memory) with the message in `bytes`,
+/// checked as [`from_bytes`] checks; on an error `dst` is left as it was.
+pub fn copy_from_bytes<T: Zeroable + Message>(dst: &mut T, bytes: &[u8]) -> Result<(), MsgError> {
+    let size = std::mem::size_of::<T>();
+    if bytes.len() != size {
+        return Err(MsgError::Size { topic: T::TOPIC.service_name(), got: bytes.len(), expected: size });
+    }
+    header_of(bytes)?.check(T::TOPIC)?;
+    // SAFETY: `dst` is a valid, exclusively borrowed `T` of `size` bytes; any bytes are a valid
+    // `T` (`Zeroable`: integers and floats only); source and destination cannot overlap, as
+    // `dst` is borrowed mutably while `bytes` is borrowed.
+    unsafe { std::ptr::copy_nonoverlapping(bytes.as_ptr(), (dst as *mut T).cast::<u8>(), size) };
+    Ok(())
 }
 
 /// A zeroed message on the heap (for building one outside shared memory, e.g. in tests).
