@@ -375,10 +375,38 @@ pub struct EvalArgs {
     /// First scene seed (held out: the committed models saw seeds below 2560).
     #[arg(long, default_value_t = 100_000)]
     pub seed_base: u64,
-    /// Output directory: episodes.jsonl (resumable), table.md, table.json, success_vs_time.svg
-    /// and .png.
-    #[arg(long)]
+    /// Output directory: settings.json, episodes.jsonl (resumable), table.md, table.json,
+    /// success_vs_time.svg and .png.
+    ///
+    /// settings.json records what determines the results (planners, tasks, seeds, seed base,
+    /// sampler settings, the models' manifest hash and intra-op threads, the shard); a rerun
+    /// into DIR with other settings is refused, naming the fields that differ.
+    #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
+    /// Run only part I of N of the episodes (1 <= I <= N), to split one evaluation across
+    /// machines; join the parts with --merge.
+    ///
+    /// Part I takes every N-th (planner, setting, episode seed) of the list the whole run works
+    /// through, from the I-th on, so each part gets its share of every planner. DIR gets that
+    /// part's episodes.jsonl (resumable) and tables of that part alone.
+    #[arg(long, value_name = "I/N", value_parser = crate::command::eval::parse_shard)]
+    pub shard: Option<crate::command::eval::Shard>,
+    /// Join the output directories of the runs --shard 1/N .. N/N (comma-separated) into --out:
+    /// its episodes.jsonl, settings.json, tables and plots are those of the whole run.
+    ///
+    /// Nothing is run. Refused when the parts' settings differ (naming the field and both
+    /// values), when a part is given twice or missing, or when a part is unfinished. The
+    /// settings come from the parts' settings.json, so only --out goes with it.
+    #[arg(
+        long,
+        value_name = "DIR,...",
+        value_delimiter = ',',
+        conflicts_with_all = [
+            "planners", "tasks", "seeds", "seed_base", "shard", "threads", "models", "model_threads",
+            "steps", "samples", "keep", "w_c", "w_feas", "sigma_g",
+        ]
+    )]
+    pub merge: Option<Vec<PathBuf>>,
     /// Worker threads (default: every core).
     #[arg(long)]
     pub threads: Option<usize>,

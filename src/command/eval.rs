@@ -3,15 +3,21 @@
 //! succeeds when any seed does. Episodes run in parallel (one planner per worker); every
 //! episode is deterministic from (scene seed, task index, episode seed), and results are
 //! appended to `episodes.jsonl` as they finish, so an interrupted run resumes where it stopped.
-//! Writes `table.md`, `table.json` and the plot `success_vs_time.svg` / `.png`.
+//! What determines the results is recorded in `settings.json`, and a rerun with other settings
+//! is refused. Writes `table.md`, `table.json` and the plot `success_vs_time.svg` / `.png`.
+//!
+//! `--shard I/N` runs every N-th job of the list from the I-th; `--merge` joins the N parts'
+//! directories into the tables the whole run gives.
 
-use std::collections::{BTreeMap, HashSet};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::io::Write;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use world::{Catalogue, ObjectClass, Scene};
 
@@ -59,35 +65,373 @@ fn key(planner: &str, s: Setting, k: u64) -> String {
 /// One episode to run: the planner, the setting and the episode seed.
 type Job = (String, Setting, u64);
 
-/// `reorient eval`: the planners checked, the settings chosen, the episodes not yet in
-/// `episodes.jsonl` run in parallel, then the tables and plots written and the table printed.
+fn job_key((p, s, k): &Job) -> String {
+    key(p, *s, *k)
+}
+
+/// Which of `count` disjoint parts of the job list a run does (`--shard I/N`, `index` from 1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    /// The whole job list: a run without `--shard`, or a merged one.
+    pub const WHOLE: Shard = Shard { index: 1, count: 1 };
+
+    /// Whether job `i` (0-based, in the whole run's order) is this part's: every `count`-th
+    /// job from the `index`-th, so each part gets its share of every planner, setting and seed.
+    pub fn owns(self, i: usize) -> bool {
+        i % self.count == self.index - 1
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+/// `--shard I/N`: whole numbers with 1 <= I <= N.
+pub fn parse_shard(s: &str) -> Result<Shard, String> {
+    let bad = |why: String| format!("{why}; expected I/N with 1 <= I <= N, e.g. 1/4");
+    let (i, n) = s.split_once('/').ok_or_else(|| bad("no '/'".into()))?;
+    let index: usize = i.trim().parse().map_err(|_| bad(format!("I = {i:?} is not a whole number")))?;
+    let count: usize = n.trim().parse().map_err(|_| bad(format!("N = {n:?} is not a whole number")))?;
+    if count == 0 {
+        return Err(bad("N is 0".into()));
+    }
+    if index == 0 {
+        return Err(bad("I is 0 (shards are numbered from 1)".into()));
+    }
+    if index > count {
+        return Err(bad(format!("I = {index} is over N = {count}")));
+    }
+    Ok(Shard { index, count })
+}
+
+/// What determines a run's results, as `settings.json` records it. Two runs whose records agree
+/// outside `models_dir` and `shard` give the same episodes on one machine.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RunSettings {
+    pub planners: Vec<String>,
+    pub tasks: usize,
+    pub seeds: u64,
+    pub seed_base: u64,
+    pub steps: usize,
+    pub samples: Option<usize>,
+    pub keep: Option<usize>,
+    pub w_c: Option<f64>,
+    pub w_feas: Option<f64>,
+    pub sigma_g: Option<f64>,
+    /// Hash of the models' `manifest.toml` (every ONNX file's SHA-256) and the model cards it
+    /// names (the sampler's defaults); null when no planner of the run loads models.
+    pub models_manifest_hash: Option<String>,
+    /// Intra-op threads per ONNX Runtime session (they can change the networks' outputs); null
+    /// when no planner of the run loads models.
+    pub model_threads: Option<usize>,
+    /// Where the models were read from: recorded, not compared (the hash identifies them, and
+    /// each machine may hold them elsewhere).
+    pub models_dir: String,
+    pub shard: Shard,
+}
+
+/// Fields of `settings.json` that may differ between runs whose episodes are the same.
+const NOT_COMPARED: [&str; 1] = ["models_dir"];
+
+impl RunSettings {
+    fn of(args: &EvalArgs, planners: &[String], shard: Shard) -> anyhow::Result<Self> {
+        let dir = super::models_dir(&args.models);
+        let learned = planners.iter().any(|p| planner::Kind::by_name(p).is_some());
+        let s = &args.sampler;
+        Ok(RunSettings {
+            planners: planners.to_vec(),
+            tasks: args.tasks,
+            seeds: args.seeds,
+            seed_base: args.seed_base,
+            steps: s.steps,
+            samples: s.samples,
+            keep: s.keep,
+            w_c: s.w_c,
+            w_feas: s.w_feas,
+            sigma_g: s.sigma_g,
+            models_manifest_hash: if learned { Some(manifest_hash(&dir)?) } else { None },
+            model_threads: learned.then_some(args.models.model_threads),
+            models_dir: dir.display().to_string(),
+            shard,
+        })
+    }
+
+    fn to_json(&self) -> anyhow::Result<Value> {
+        serde_json::to_value(self).context("recording the settings")
+    }
+}
+
+/// 64-bit FNV-1a over `dir/manifest.toml` and the model cards it names, as `fnv1a64:<hex>`.
+fn manifest_hash(dir: &Path) -> anyhow::Result<String> {
+    let manifest = models::Manifest::load(dir).with_context(|| format!("reading {}", dir.display()))?;
+    let mut files = vec![manifest.path.clone()];
+    let mut cards: Vec<&str> = manifest.models.iter().map(|m| m.metadata.as_str()).collect();
+    cards.sort_unstable();
+    cards.dedup();
+    files.extend(cards.iter().map(|c| dir.join(c)));
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for path in files {
+        let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let len = (bytes.len() as u64).to_le_bytes();
+        for b in name.as_bytes().iter().chain(&len).chain(&bytes) {
+            h ^= u64::from(*b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    Ok(format!("fnv1a64:{h:016x}"))
+}
+
+/// The fields (dotted inside objects) where JSON objects `a` and `b` differ, each with `a`'s and
+/// `b`'s value (`absent` where one lacks it), leaving out the top-level fields in `skip`.
+fn differences(a: &Value, b: &Value, skip: &[&str]) -> Vec<(String, String, String)> {
+    fn walk(path: &str, a: Option<&Value>, b: Option<&Value>, out: &mut Vec<(String, String, String)>) {
+        if let (Some(Value::Object(x)), Some(Value::Object(y))) = (a, b) {
+            let names: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+            for n in names {
+                let p = if path.is_empty() { n.clone() } else { format!("{path}.{n}") };
+                walk(&p, x.get(n), y.get(n), out);
+            }
+        } else if a != b {
+            let show = |v: Option<&Value>| v.map_or_else(|| "absent".to_string(), Value::to_string);
+            out.push((path.to_string(), show(a), show(b)));
+        }
+    }
+    let mut out = Vec::new();
+    walk("", Some(a), Some(b), &mut out);
+    out.retain(|(p, _, _)| !skip.iter().any(|s| p == s || p.starts_with(&format!("{s}."))));
+    out
+}
+
+/// `dir/settings.json` as JSON, or `None` when there is none.
+fn read_settings(dir: &Path) -> anyhow::Result<Option<Value>> {
+    let path = dir.join("settings.json");
+    match std::fs::read_to_string(&path) {
+        Ok(text) => {
+            Ok(Some(serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?))
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(e).with_context(|| format!("reading {}", path.display())),
+    }
+}
+
+/// Checks `dir/settings.json` against `record` (refused, naming each differing field, when it
+/// differs) and writes it when there is none. `what` says what `record` is, for the message.
+fn claim_dir(dir: &Path, record: &RunSettings, what: &str) -> anyhow::Result<()> {
+    let path = dir.join("settings.json");
+    let mine = record.to_json()?;
+    match read_settings(dir)? {
+        Some(theirs) => {
+            let diff = differences(&theirs, &mine, &NOT_COMPARED);
+            if !diff.is_empty() {
+                let list: Vec<String> =
+                    diff.iter().map(|(f, a, b)| format!("{f}: {a} there, {b} in {what}")).collect();
+                anyhow::bail!(
+                    "{} holds episodes of other settings than {what} ({}); use another --out, or the settings recorded there",
+                    path.display(),
+                    list.join("; ")
+                );
+            }
+            Ok(())
+        }
+        None => {
+            if dir.join("episodes.jsonl").exists() {
+                eprintln!(
+                    "eval: {} has episodes.jsonl but no settings.json; its episodes are taken as run with these settings",
+                    dir.display()
+                );
+            }
+            std::fs::write(&path, serde_json::to_string_pretty(&mine)? + "\n")
+                .with_context(|| format!("writing {}", path.display()))
+        }
+    }
+}
+
+/// Every (planner, setting, episode seed), planner by planner: the whole run's job list.
+fn all_jobs(planners: &[String], settings: &[Setting], seeds: u64) -> Vec<Job> {
+    let mut jobs = Vec::new();
+    for p in planners {
+        for &s in settings {
+            for k in 0..seeds {
+                jobs.push((p.clone(), s, k));
+            }
+        }
+    }
+    jobs
+}
+
+/// The jobs of `all` that `shard` owns, in order.
+fn shard_jobs(all: &[Job], shard: Shard) -> Vec<Job> {
+    all.iter().enumerate().filter(|(i, _)| shard.owns(*i)).map(|(_, j)| j.clone()).collect()
+}
+
+/// `rows` reduced to those of `jobs` (the first row of each key) and put in the jobs' order, so
+/// the tables do not depend on the order episodes finished in. `row` gives a row's JSON.
+fn in_job_order<T>(jobs: &[Job], rows: Vec<T>, row: impl Fn(&T) -> &Value) -> Vec<T> {
+    let index: HashMap<String, usize> = jobs.iter().enumerate().map(|(i, j)| (job_key(j), i)).collect();
+    let mut seen = HashSet::new();
+    let mut kept: Vec<(usize, T)> = rows
+        .into_iter()
+        .filter_map(|r| {
+            let i = *index.get(row(&r)["key"].as_str()?)?;
+            seen.insert(i).then_some((i, r))
+        })
+        .collect();
+    kept.sort_by_key(|(i, _)| *i);
+    kept.into_iter().map(|(_, r)| r).collect()
+}
+
+/// `reorient eval`: the planners checked, the settings chosen and recorded, this shard's
+/// episodes not yet in `episodes.jsonl` run in parallel, then the tables and plots written and
+/// the table printed. With `--merge`, [`merge`].
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
+    if let Some(dirs) = &args.merge {
+        return merge(dirs, &args.out);
+    }
     let planners = planner_names(args)?;
+    let shard = args.shard.unwrap_or(Shard::WHOLE);
+    let record = RunSettings::of(args, &planners, shard)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    claim_dir(&args.out, &record, "this run")?;
     let catalogue = Catalogue::builtin();
     let settings = balanced_settings(&catalogue, args.seed_base, args.tasks)?;
+    let all = all_jobs(&planners, &settings, args.seeds);
+    let jobs = shard_jobs(&all, shard);
     let log_path = args.out.join("episodes.jsonl");
     let mut rows = read_log(&log_path);
     let done: HashSet<String> = rows.iter().filter_map(|v| v["key"].as_str().map(String::from)).collect();
-    let todo = jobs_to_run(&planners, &settings, args.seeds, &done);
+    let todo: Vec<Job> = jobs.iter().filter(|j| !done.contains(&job_key(j))).cloned().collect();
     let threads =
         args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+    let part = if shard == Shard::WHOLE {
+        String::new()
+    } else {
+        format!(", shard {shard}: {} of them", jobs.len())
+    };
     eprintln!(
-        "eval: {} planners x {} tasks x {} seeds = {} episodes, {} done, {} to run on {threads} threads",
+        "eval: {} planners x {} tasks x {} seeds = {} episodes{part}, {} done, {} to run on {threads} threads",
         planners.len(),
         settings.len(),
         args.seeds,
-        planners.len() * settings.len() * args.seeds as usize,
-        done.len(),
+        all.len(),
+        jobs.len() - todo.len(),
         todo.len()
     );
     rows.extend(run_jobs(args, &catalogue, &todo, &log_path, threads)?);
-    let keep: HashSet<String> = planners
+    write_results(&args.out, &record, &settings, &in_job_order(&jobs, rows, |r| r))
+}
+
+/// `reorient eval --merge`: the shards' `settings.json` checked (the same settings, each part
+/// of one split exactly once) and their episodes checked complete, then `out` gets the merged
+/// `episodes.jsonl`, `settings.json` and the tables and plots of the whole run.
+fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
+    let dirs: Vec<&PathBuf> = dirs.iter().filter(|d| !d.as_os_str().is_empty()).collect();
+    if dirs.is_empty() {
+        anyhow::bail!("--merge: no directories given");
+    }
+    let mut shards: Vec<(&Path, Value, RunSettings)> = Vec::new();
+    for d in &dirs {
+        let v = read_settings(d)?.with_context(|| {
+            format!(
+                "--merge: {} has no settings.json (not the --out of a `reorient eval --shard` run)",
+                d.display()
+            )
+        })?;
+        let s: RunSettings = serde_json::from_value(v.clone())
+            .with_context(|| format!("reading {}", d.join("settings.json").display()))?;
+        shards.push((d.as_path(), v, s));
+    }
+    let (first_dir, first_json, first) = &shards[0];
+    for (d, v, _) in &shards[1..] {
+        let mut skip = NOT_COMPARED.to_vec();
+        skip.push("shard");
+        let diff = differences(first_json, v, &skip);
+        if !diff.is_empty() {
+            let list: Vec<String> = diff
+                .iter()
+                .map(|(f, a, b)| format!("{f}: {a} in {}, {b} in {}", first_dir.display(), d.display()))
+                .collect();
+            anyhow::bail!("--merge: shards of different settings ({})", list.join("; "));
+        }
+    }
+    let count = first.shard.count;
+    let mut owner: Vec<Option<&Path>> = vec![None; count];
+    for (d, _, s) in &shards {
+        if s.shard.count != count || s.shard.index == 0 || s.shard.index > count {
+            anyhow::bail!(
+                "--merge: {} is shard {}, {} is shard {}: parts of different splits",
+                first_dir.display(),
+                first.shard,
+                d.display(),
+                s.shard
+            );
+        }
+        if let Some(other) = owner[s.shard.index - 1] {
+            anyhow::bail!(
+                "--merge: shard {} given twice ({} and {}): the shards overlap",
+                s.shard,
+                other.display(),
+                d.display()
+            );
+        }
+        owner[s.shard.index - 1] = Some(d);
+    }
+    let missing: Vec<String> = owner
         .iter()
-        .flat_map(|p| settings.iter().flat_map(move |&s| (0..args.seeds).map(move |k| key(p, s, k))))
+        .enumerate()
+        .filter(|(_, o)| o.is_none())
+        .map(|(i, _)| format!("{}/{count}", i + 1))
         .collect();
-    rows.retain(|r| r["key"].as_str().is_some_and(|k| keep.contains(k)));
-    write_results(args, &planners, &settings, &rows)
+    if !missing.is_empty() {
+        anyhow::bail!("--merge: shard {} missing: the merge needs all {count} shards", missing.join(", "));
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let out_real = std::fs::canonicalize(out).with_context(|| format!("resolving {}", out.display()))?;
+    for (d, _, _) in &shards {
+        if std::fs::canonicalize(d).is_ok_and(|r| r == out_real) {
+            anyhow::bail!(
+                "--merge: --out {} is one of the shards; merge into another directory",
+                out.display()
+            );
+        }
+    }
+    let catalogue = Catalogue::builtin();
+    let settings = balanced_settings(&catalogue, first.seed_base, first.tasks)?;
+    let all = all_jobs(&first.planners, &settings, first.seeds);
+    let mut rows = Vec::new();
+    for (d, _, s) in &shards {
+        let jobs = shard_jobs(&all, s.shard);
+        let got = in_job_order(&jobs, read_log_lines(&d.join("episodes.jsonl")), |(r, _)| r);
+        if got.len() < jobs.len() {
+            let have: HashSet<&str> = got.iter().filter_map(|(r, _)| r["key"].as_str()).collect();
+            let gap = jobs.iter().map(job_key).find(|k| !have.contains(k.as_str())).unwrap_or_default();
+            anyhow::bail!(
+                "--merge: {} (shard {}) has {} of its {} episodes ({gap} and others not run); finish it by rerunning its eval command",
+                d.display(),
+                s.shard,
+                got.len(),
+                jobs.len()
+            );
+        }
+        rows.extend(got);
+    }
+    // The shards' lines are copied as they are (a row parsed and written again could differ in a
+    // float's last digit).
+    let (rows, lines): (Vec<Value>, Vec<String>) = in_job_order(&all, rows, |(r, _)| r).into_iter().unzip();
+    let record = RunSettings { shard: Shard::WHOLE, ..first.clone() };
+    claim_dir(out, &record, "the merged shards")?;
+    let log_path = out.join("episodes.jsonl");
+    std::fs::write(&log_path, lines.iter().map(|l| format!("{l}\n")).collect::<String>())
+        .with_context(|| format!("writing {}", log_path.display()))?;
+    eprintln!("eval: merged {count} shards, {} episodes, into {}", rows.len(), out.display());
+    write_results(out, &record, &settings, &rows)
 }
 
 /// The `--planners` list, checked: non-empty, with positive `--tasks` and `--seeds`, and every
@@ -106,7 +450,12 @@ fn planner_names(args: &EvalArgs) -> anyhow::Result<Vec<String>> {
 
 /// The rows of an earlier run's `episodes.jsonl` (none if there is no file). A line cut off by
 /// an interrupted run is dropped, with a note, and its episode redone, not trusted.
-fn read_log(log_path: &std::path::Path) -> Vec<Value> {
+fn read_log(log_path: &Path) -> Vec<Value> {
+    read_log_lines(log_path).into_iter().map(|(v, _)| v).collect()
+}
+
+/// [`read_log`]'s rows, each with its line.
+fn read_log_lines(log_path: &Path) -> Vec<(Value, String)> {
     let mut rows = Vec::new();
     if let Ok(text) = std::fs::read_to_string(log_path) {
         for (i, line) in text.lines().enumerate() {
@@ -114,27 +463,12 @@ fn read_log(log_path: &std::path::Path) -> Vec<Value> {
                 continue;
             }
             match serde_json::from_str::<Value>(line) {
-                Ok(v) if v.get("key").is_some() => rows.push(v),
+                Ok(v) if v.get("key").is_some() => rows.push((v, line.to_string())),
                 _ => eprintln!("{}:{}: incomplete line, episode will be rerun", log_path.display(), i + 1),
             }
         }
     }
     rows
-}
-
-/// Every (planner, setting, episode seed) whose key is not in `done`, planner by planner.
-fn jobs_to_run(planners: &[String], settings: &[Setting], seeds: u64, done: &HashSet<String>) -> Vec<Job> {
-    let mut todo = Vec::new();
-    for p in planners {
-        for &s in settings {
-            for k in 0..seeds {
-                if !done.contains(&key(p, s, k)) {
-                    todo.push((p.clone(), s, k));
-                }
-            }
-        }
-    }
-    todo
 }
 
 /// Runs `todo` on `threads` workers, each taking the next job and loading each planner once;
@@ -234,20 +568,25 @@ fn episode_row(
     Ok(row)
 }
 
-/// `table.json`, `table.md` and the plots `success_vs_time.svg` / `.png` in `--out`; prints
-/// the table.
+/// `table.json`, `table.md` and the plots `success_vs_time.svg` / `.png` in `out`, from the
+/// rows of a run, a shard or merged shards; prints the table.
 fn write_results(
-    args: &EvalArgs,
-    planners: &[String],
+    out: &Path,
+    record: &RunSettings,
     settings: &[Setting],
     rows: &[Value],
 ) -> anyhow::Result<()> {
-    let table = summarise(planners, settings, rows);
-    std::fs::write(args.out.join("table.json"), serde_json::to_string_pretty(&table)? + "\n")?;
-    let md = markdown(&table, args);
-    std::fs::write(args.out.join("table.md"), &md)?;
-    std::fs::write(args.out.join("success_vs_time.svg"), plot_svg(&table))?;
-    plot_png(&table).write_png(&args.out.join("success_vs_time.png"))?;
+    let table = summarise(&record.planners, settings, rows);
+    let write = |name: &str, bytes: &[u8]| {
+        let path = out.join(name);
+        std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))
+    };
+    write("table.json", (serde_json::to_string_pretty(&table)? + "\n").as_bytes())?;
+    let md = markdown(&table, record);
+    write("table.md", md.as_bytes())?;
+    write("success_vs_time.svg", plot_svg(&table).as_bytes())?;
+    let png = out.join("success_vs_time.png");
+    plot_png(&table).write_png(&png).with_context(|| format!("writing {}", png.display()))?;
     super::print(&md)
 }
 
@@ -440,12 +779,18 @@ fn plot_png(table: &Value) -> world::Image {
     img
 }
 
-fn markdown(table: &Value, args: &EvalArgs) -> String {
+fn markdown(table: &Value, record: &RunSettings) -> String {
     let f = |v: &Value| v.as_f64().map(|x| format!("{x:.1}")).unwrap_or_else(|| "-".into());
     let mut s = format!(
         "Held-out scene seeds from {}, {} settings x {} seeds, K = {}.\n\n",
-        args.seed_base, table["settings"], args.seeds, args.sampler.steps
+        record.seed_base, table["settings"], record.seeds, record.steps
     );
+    if record.shard != Shard::WHOLE {
+        s = format!(
+            "Shard {} of the run: 1 in {} of its episodes (`reorient eval --merge` joins the shards).\n{s}",
+            record.shard, record.shard.count
+        );
+    }
     s += "| planner | reorient % | place % | overall % | single-seed % | planning ms mean | p50 | p99 | perception | grasps | sampling | motion planning |\n";
     s += "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     let mut again = String::from(
@@ -487,6 +832,79 @@ fn markdown(table: &Value, args: &EvalArgs) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn shard_values_are_one_based_and_checked() {
+        assert_eq!(parse_shard("1/1"), Ok(Shard::WHOLE));
+        assert_eq!(parse_shard(" 3 / 4 "), Ok(Shard { index: 3, count: 4 }));
+        for bad in ["0/2", "3/2", "x", "1/0", "a/2", "1/b", "", "-1/2"] {
+            let e = parse_shard(bad).expect_err(bad);
+            assert!(e.contains("1 <= I <= N"), "{bad}: {e}");
+        }
+        assert_eq!(Shard { index: 2, count: 5 }.to_string(), "2/5");
+    }
+
+    #[test]
+    fn shards_split_the_jobs_into_disjoint_parts_balanced_over_planners() {
+        let planners = ["a".to_string(), "b".to_string(), "c".to_string()];
+        let settings: Vec<Setting> = (0..5).map(|i| Setting { seed: 100 + i, task: 1 }).collect();
+        let all = all_jobs(&planners, &settings, 3);
+        assert_eq!(all.len(), 45);
+        for n in 1..=7 {
+            let parts: Vec<Vec<Job>> =
+                (1..=n).map(|i| shard_jobs(&all, Shard { index: i, count: n })).collect();
+            assert_eq!(parts.iter().map(Vec::len).sum::<usize>(), all.len());
+            let keys: HashSet<String> = parts.iter().flatten().map(job_key).collect();
+            assert_eq!(keys.len(), all.len(), "{n} parts: disjoint and complete");
+            for part in &parts {
+                for p in &planners {
+                    let c = part.iter().filter(|j| &j.0 == p).count();
+                    assert!(c == 15 / n || c == 15_usize.div_ceil(n), "{n} parts: {c} jobs of {p}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rows_are_put_in_job_order_once_each() {
+        let settings = [Setting { seed: 7, task: 0 }];
+        let jobs = all_jobs(&["p".to_string()], &settings, 3);
+        let row = |k: u64, n: u64| json!({ "key": key("p", settings[0], k), "n": n });
+        let rows = vec![row(2, 0), row(0, 1), json!({ "key": "q/7/0/0" }), row(0, 2), row(1, 3)];
+        let got: Vec<u64> =
+            in_job_order(&jobs, rows, |r| r).iter().map(|r| r["n"].as_u64().unwrap_or(9)).collect();
+        assert_eq!(got, [1, 3, 0]);
+    }
+
+    #[test]
+    fn differences_name_each_field_and_both_values() {
+        let a = json!({ "steps": 20, "keep": null, "shard": { "index": 1, "count": 2 }, "models_dir": "x" });
+        let b = json!({ "steps": 10, "keep": null, "shard": { "index": 2, "count": 2 }, "models_dir": "y", "new": 1 });
+        let d = differences(&a, &b, &["models_dir"]);
+        let want = [("new", "absent", "1"), ("shard.index", "1", "2"), ("steps", "20", "10")];
+        assert_eq!(d, want.map(|(f, x, y)| (f.to_string(), x.to_string(), y.to_string())));
+        assert_eq!(differences(&a, &b, &["models_dir", "shard", "steps", "new"]), []);
+    }
+
+    #[test]
+    fn the_manifest_hash_follows_the_manifest_and_the_model_cards() {
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let manifest = "schema = 1\ntraining_commit = \"abc\"\n[[model]]\nname = \"m1\"\nfile = \"m1.onnx\"\n\
+                        sha256 = \"00\"\nbytes = 1\nmetadata = \"m1.json\"\ninputs = []\noutputs = []\n";
+        let write = |name: &str, text: &str| {
+            std::fs::write(dir.path().join(name), text).unwrap_or_else(|e| panic!("{e}"))
+        };
+        write("manifest.toml", manifest);
+        write("m1.json", "{\"keep\": 5}");
+        let first = manifest_hash(dir.path()).unwrap_or_else(|e| panic!("{e:#}"));
+        assert!(first.starts_with("fnv1a64:") && first.len() == 24, "{first}");
+        assert_eq!(manifest_hash(dir.path()).ok(), Some(first.clone()));
+        write("m1.json", "{\"keep\": 6}");
+        let second = manifest_hash(dir.path()).unwrap_or_else(|e| panic!("{e:#}"));
+        assert_ne!(first, second, "a model card changed");
+        write("manifest.toml", &manifest.replace("abc", "abd"));
+        assert_ne!(manifest_hash(dir.path()).ok(), Some(second), "the manifest changed");
+    }
 
     #[test]
     fn a_success_after_a_pick_up_from_a_settle_counts_only_with_it() {
