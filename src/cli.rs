@@ -78,6 +78,9 @@ pub enum Command {
     /// Latency profile of a recorded run: stages, critical path, budget violations, trace.
     #[command(after_help = PROFILE_HELP)]
     Profile(ProfileArgs),
+    /// Compare two runs (recordings, bench or eval outputs): latency per stage, success, outcomes.
+    #[command(after_help = COMPARE_HELP)]
+    Compare(CompareArgs),
 }
 
 const RENDER_HELP: &str = "\
@@ -200,6 +203,58 @@ critical path, budget violations with the stage to blame, sizes and rates per to
 trace.json (Chrome trace events: open it in Perfetto), timeline.svg and histogram.svg.
 
 Example: reorient profile runs/<time>.mcap --out profile/";
+
+const COMPARE_HELP: &str = "\
+A is the baseline, B the run judged against it; both recorded runs (.mcap), both `reorient bench
+--out` directories (or their bench.json), or both `reorient eval --out` directories (or their
+episodes.jsonl; table.json alone gives summaries only).
+
+Latency per planner and stage, A -> B: n, p50, p90, p99 (ms, nearest rank), the ratio of the
+medians, the Hodges-Lehmann shift (median of B - A over all pairs), Cliff's delta
+(P(B > A) - P(B < A)) and the two-sided p of the Mann-Whitney U test (normal approximation, ties
+corrected). A recording gives every stage's span, end to end and planning per episode, from its
+headers as `reorient profile` does; eval rows give planning, perception, grasps, sampling, motion
+planning and the episode's total; bench.json holds summaries only, so nothing is tested there.
+Success per planner with 95% Wilson intervals; the episodes whose outcome changed, matched by
+episode id (recordings of the same inputs: the same scene truths) or by planner, scene seed, task
+index and episode seed (eval rows). For recordings of the same inputs every message of the
+episodes both finished is compared as `reorient replay --verify` does, timestamps and
+outcome.planning_ms masked, and the first difference is named down to its field.
+
+Exit status 1 when a threshold is crossed, each named on a line starting CROSSED: a stage whose
+median in B is over --max-slowdown percent and over --min-slowdown-ms slower than A's with
+p < --alpha, a planner whose success rate fell by over --max-success-drop points. Samples too
+small for any p to reach --alpha (4 against 4 episodes: 0.030 at best) are noted. --json prints
+{a, b, thresholds, latency: [{planner, stage, a, b, median_ratio, shift_ms, cliffs_delta, u, z,
+p, significant, flagged}], success: [{planner, a, b, change_pp, flagged}], inputs,
+matched_episodes, only_in_a, only_in_b, changed: [{episode, a, b}], messages: {episodes,
+sequence_masked, topics, first: {topic, index, episode, offset, field}}, notes, crossed}.
+
+Example: reorient compare runs/last-week.mcap runs/today.mcap --max-slowdown 20 --max-success-drop 10";
+
+/// `reorient compare`.
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// The baseline: a recorded run, or a `reorient bench` / `reorient eval` output directory.
+    pub a: PathBuf,
+    /// The run judged against it, of the same kind.
+    pub b: PathBuf,
+    /// Fail when a stage's median is slower in B by more than PCT percent, significantly.
+    #[arg(long, value_name = "PCT")]
+    pub max_slowdown: Option<f64>,
+    /// With --max-slowdown: a stage must also be slower by more than this many ms.
+    #[arg(long, value_name = "MS", default_value_t = 1.0)]
+    pub min_slowdown_ms: f64,
+    /// Significance level of the Mann-Whitney U test.
+    #[arg(long, default_value_t = 0.01)]
+    pub alpha: f64,
+    /// Fail when a planner's success rate is lower in B by more than PP percentage points.
+    #[arg(long, value_name = "PP")]
+    pub max_success_drop: Option<f64>,
+    /// Print the comparison as JSON instead of tables.
+    #[arg(long)]
+    pub json: bool,
+}
 
 /// `reorient replay`.
 #[derive(Debug, Args)]

@@ -23,6 +23,7 @@ fn main() -> std::process::ExitCode {
         cli::Command::Play(args) => command::play::run(&args),
         cli::Command::Bench(args) => command::bench::run(&args),
         cli::Command::Profile(args) => command::profile::run(&args),
+        cli::Command::Compare(args) => command::compare::run(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

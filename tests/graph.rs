@@ -474,3 +474,78 @@ fn under_load_a_killed_recorder_keeps_every_episode_finished_before_it() {
         "{log}"
     );
 }
+
+/// A copy of `rec` whose `topic` messages say their stage ended `by_ns` later.
+fn slow_stage(rec: &record::Recording, topic: msgs::Topic, by_ns: u64, path: &Path) {
+    let meta: Vec<(String, String)> = rec
+        .metadata
+        .iter()
+        .filter(|(k, _)| *k != "kind" && *k != "schema_version")
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    let options = record::RecorderOptions { foxglove: false, metadata: meta, ..Default::default() };
+    let mut w = record::Recorder::create(path, options).unwrap();
+    let at = std::mem::offset_of!(msgs::Header, stage_end_ns);
+    for m in &rec.messages {
+        let mut m = m.clone();
+        if m.topic == topic {
+            let end = msgs::header_of(&m.data).unwrap().stage_end_ns + by_ns;
+            m.data[at..at + 8].copy_from_slice(&end.to_ne_bytes());
+            m.publish_time_ns = end;
+        }
+        w.record(m).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+#[test]
+fn compare_passes_two_runs_and_flags_a_slowed_stage_and_a_changed_outcome() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a.mcap"), dir.path().join("b.mcap"));
+    for run in [&a, &b] {
+        let out = reorient().args(["launch", "--episodes", "4", "--record"]).arg(run).output().unwrap();
+        assert!(out.status.success(), "{}", text(&out));
+    }
+    let compare = |x: &Path, y: &Path, flags: &[&str]| {
+        let out = reorient().arg("compare").arg(x).arg(y).args(flags).output().unwrap();
+        (out.status.success(), text(&out), out.stdout)
+    };
+
+    // Two runs of the same commit and inputs: nothing crossed, the same outcomes and messages.
+    let (ok, log, _) = compare(&a, &b, &["--max-slowdown", "20", "--max-success-drop", "0"]);
+    assert!(ok, "{log}");
+    assert!(log.contains(": 0 crossed") && !log.contains("CROSSED"), "{log}");
+    assert!(log.contains("0 of 4 matched episodes changed"), "{log}");
+    assert!(log.contains("every message identical"), "{log}");
+
+    // The grasp stage 200 ms slower in every episode: flagged, and the command fails. Four
+    // episodes against four give p = 0.030 at best, so at alpha 0.05.
+    let slowed = dir.path().join("slowed.mcap");
+    let rec = record::read(&a).unwrap();
+    slow_stage(&rec, msgs::Topic::GraspSet, 200_000_000, &slowed);
+    let (ok, log, _) = compare(&a, &slowed, &["--max-slowdown", "20", "--alpha", "0.05"]);
+    assert!(!ok, "{log}");
+    assert!(log.contains("CROSSED slowdown: reorientdiff grasp: median"), "{log}");
+    assert_eq!(log.matches("CROSSED").count(), 1, "only the grasp stage: {log}");
+    assert!(log.contains("error: 1 threshold crossed: slowdown of reorientdiff grasp"), "{log}");
+    assert!(log.contains("every message identical"), "timestamps are masked: {log}");
+
+    // Episode 1's outcome flipped: listed, and the first difference named down to its field.
+    let flipped = dir.path().join("flipped.mcap");
+    tamper_outcome(&rec, &flipped);
+    let (ok, log, stdout) = compare(&a, &flipped, &["--json"]);
+    assert!(ok, "{log}");
+    let j: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
+    let changed = j["changed"].as_array().unwrap();
+    assert_eq!(changed.len(), 1, "{j}");
+    assert_eq!(changed[0]["episode"], "1");
+    assert_ne!(changed[0]["a"], changed[0]["b"]);
+    let first = &j["messages"]["first"];
+    assert_eq!((first["topic"].as_str(), first["episode"].as_u64()), (Some("reorient/outcome"), Some(1)));
+    assert_eq!(first["field"], "success", "{first}");
+    let (_, log, _) = compare(&a, &flipped, &[]);
+    assert!(
+        log.contains("first message that differs: reorient/outcome message 0 (episode 1): field `success`"),
+        "{log}"
+    );
+}

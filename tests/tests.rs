@@ -331,6 +331,174 @@ mod cli {
         let o = reorient(&["episode", "--seed", "1", "--planner", "magic"]);
         assert!(!o.status.success() && stderr(&o).contains("reorientdiff"), "{}", stderr(&o));
     }
+
+    /// `reorient eval` with the small run's settings plus `extra`; panics unless it succeeds.
+    fn small_eval(base: &[&str], extra: &[&str]) {
+        let mut args = vec!["eval", "--planners", "random", "--seed-base", "300", "--threads", "2"];
+        args.extend(base);
+        args.extend(extra);
+        let o = reorient(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+
+    fn read_json(path: &Path) -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn eval_shards_merged_give_the_unsharded_table() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+        let base = ["--tasks", "4", "--seeds", "2"];
+        small_eval(&base, &["--out", &d("whole")]);
+        small_eval(&base, &["--shard", "1/2", "--out", &d("s1")]);
+        small_eval(&base, &["--shard", "2/2", "--out", &d("s2")]);
+        // The shards in either order.
+        let o = reorient(&["eval", "--merge", &format!("{},{}", d("s2"), d("s1")), "--out", &d("merged")]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        // table.json without its wall-clock figures (planning and stage times; their count stays).
+        let table = |name: &str| {
+            let mut v = read_json(&dir.path().join(name).join("table.json"));
+            for p in v["planners"].as_array_mut().unwrap() {
+                let p = p.as_object_mut().unwrap();
+                assert!(p.remove("stage_ms_mean").is_some() && p.remove("replanning_ms_mean").is_some());
+                let n = p["planning_ms"]["n"].clone();
+                p["planning_ms"] = serde_json::json!({ "n": n });
+            }
+            v
+        };
+        let whole = table("whole");
+        assert_eq!(table("merged"), whole);
+        assert_eq!(whole["planners"][0]["episodes"], 8);
+        for s in ["s1", "s2"] {
+            assert_eq!(table(s)["planners"][0]["episodes"], 4, "{s} holds half the episodes");
+        }
+        // Every episode's outcome, wall-clock times left out, is the unsharded run's.
+        let episodes = |name: &str| -> std::collections::BTreeMap<String, serde_json::Value> {
+            let text = std::fs::read_to_string(dir.path().join(name).join("episodes.jsonl")).unwrap();
+            text.lines()
+                .map(|l| {
+                    let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                    v.as_object_mut().unwrap().retain(|k, _| !k.ends_with("_ms"));
+                    (v["key"].as_str().unwrap().to_string(), v)
+                })
+                .collect()
+        };
+        assert_eq!(episodes("merged").len(), 8);
+        assert_eq!(episodes("merged"), episodes("whole"));
+        for name in ["table.md", "success_vs_time.svg", "success_vs_time.png"] {
+            assert!(dir.path().join("merged").join(name).is_file(), "{name}");
+        }
+        // The merged directory records the unsharded run's settings; a shard records its part.
+        let settings = |name: &str| read_json(&dir.path().join(name).join("settings.json"));
+        assert_eq!(settings("merged"), settings("whole"));
+        assert_eq!(settings("whole")["shard"], serde_json::json!({ "index": 1, "count": 1 }));
+        assert_eq!(settings("s2")["shard"], serde_json::json!({ "index": 2, "count": 2 }));
+        for field in ["planners", "tasks", "seeds", "seed_base", "steps", "keep", "w_c", "w_feas", "sigma_g"]
+        {
+            assert!(settings("s2").get(field).is_some(), "settings.json lacks {field}");
+        }
+    }
+
+    #[test]
+    fn eval_bad_shard_values_are_clear_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("out");
+        for v in ["0/2", "3/2", "x", "1/0"] {
+            let o = reorient(&["eval", "--planners", "random", "--shard", v, "--out", out.to_str().unwrap()]);
+            let e = stderr(&o);
+            assert!(!o.status.success() && e.contains("--shard") && e.contains(&format!("'{v}'")), "{e}");
+            assert!(e.contains("1 <= I <= N") && !e.contains("panicked"), "{e}");
+        }
+        assert!(!out.exists());
+        let o = reorient(&["eval", "--merge", "a,b", "--tasks", "3", "--out", out.to_str().unwrap()]);
+        assert!(!o.status.success() && stderr(&o).contains("cannot be used with"), "{}", stderr(&o));
+    }
+
+    #[test]
+    fn eval_merge_refuses_other_settings_overlaps_and_gaps() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+        let base = ["--tasks", "2", "--seeds", "1"];
+        small_eval(&base, &["--shard", "1/2", "--out", &d("s1")]);
+        small_eval(&base, &["--shard", "2/2", "--out", &d("s2")]);
+        small_eval(&base, &["--shard", "2/2", "--steps", "10", "--out", &d("s2_k10")]);
+        let merge = |dirs: &[&str]| {
+            let dirs: Vec<String> = dirs.iter().map(|n| d(n)).collect();
+            reorient(&["eval", "--merge", &dirs.join(","), "--out", &d("merged")])
+        };
+        let refused = |o: &Output, needles: &[&str]| {
+            let e = stderr(o);
+            assert!(!o.status.success(), "{e}");
+            for n in needles {
+                assert!(e.contains(n), "{n:?} not in {e}");
+            }
+        };
+        // Other settings: the field and both values.
+        let o = merge(&["s1", "s2_k10"]);
+        refused(&o, &["shards of different settings", "steps: 20 in", "10 in"]);
+        assert!(stderr(&o).contains(&d("s2_k10")), "{}", stderr(&o));
+        // The same part twice.
+        std::fs::create_dir(d("s1_again")).unwrap();
+        for f in ["settings.json", "episodes.jsonl"] {
+            std::fs::copy(dir.path().join("s1").join(f), dir.path().join("s1_again").join(f)).unwrap();
+        }
+        refused(&merge(&["s1", "s1_again", "s2"]), &["shard 1/2 given twice"]);
+        // A part missing, or unfinished.
+        refused(&merge(&["s1"]), &["shard 2/2 missing"]);
+        std::fs::create_dir(d("s2_cut")).unwrap();
+        std::fs::copy(
+            dir.path().join("s2").join("settings.json"),
+            dir.path().join("s2_cut").join("settings.json"),
+        )
+        .unwrap();
+        std::fs::write(dir.path().join("s2_cut").join("episodes.jsonl"), "").unwrap();
+        refused(&merge(&["s1", "s2_cut"]), &["(shard 2/2) has 0 of its 1 episodes"]);
+        // An unsharded run is not a part of a split in two.
+        small_eval(&base, &["--out", &d("whole")]);
+        refused(&merge(&["s1", "whole"]), &["parts of different splits"]);
+        assert!(!dir.path().join("merged").join("table.json").exists());
+        // The matching parts merge.
+        let o = merge(&["s1", "s2"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(read_json(&dir.path().join("merged").join("table.json"))["planners"][0]["episodes"], 2);
+    }
+
+    #[test]
+    fn eval_resume_with_other_settings_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("out");
+        let out = out.to_str().unwrap();
+        let eval = |extra: &[&str]| {
+            let mut args = vec!["eval", "--planners", "random", "--tasks", "1", "--seeds", "1", "--out", out];
+            args.extend(extra);
+            reorient(&args)
+        };
+        let o = eval(&["--seed-base", "300"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let lines =
+            || std::fs::read_to_string(Path::new(out).join("episodes.jsonl")).unwrap().lines().count();
+        assert_eq!(lines(), 1);
+        let refused = |o: &Output, needles: &[&str]| {
+            let e = stderr(o);
+            assert!(
+                !o.status.success() && e.contains("settings.json holds episodes of other settings"),
+                "{e}"
+            );
+            for n in needles {
+                assert!(e.contains(n), "{n:?} not in {e}");
+            }
+        };
+        let o = eval(&["--seed-base", "300", "--steps", "10", "--w-feas", "2"]);
+        refused(&o, &["steps: 20 there, 10 in this run", "w_feas: null there, 2.0 in this run"]);
+        refused(&eval(&["--seed-base", "300", "--shard", "1/2"]), &["shard.count: 1 there, 2 in this run"]);
+        refused(&eval(&["--seed-base", "301"]), &["seed_base: 300 there, 301 in this run"]);
+        assert_eq!(lines(), 1, "nothing was run into the directory");
+        // The same settings with another thread count resume (nothing left to run).
+        let o = eval(&["--seed-base", "300", "--threads", "1"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(lines(), 1);
+    }
 }
 
 mod profile_cli {
@@ -464,6 +632,296 @@ mod profile_cli {
         assert!(
             !o.status.success() && err.contains("notes.txt") && err.contains("not an MCAP file"),
             "{err}"
+        );
+    }
+}
+
+mod compare_cli {
+    //! `reorient compare` on synthetic runs written with `record`, and on eval and bench
+    //! outputs written by hand.
+
+    use std::path::Path;
+    use std::process::{Command, Output};
+
+    use msgs::{GraspSet, Header, Outcome, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt, Text};
+    use record::{Message, Recorder, RecorderOptions};
+    use serde_json::{Value, json};
+
+    const MS: u64 = 1_000_000;
+
+    fn reorient(args: &[&Path]) -> Output {
+        Command::new(env!("CARGO_BIN_EXE_reorient")).args(args).output().expect("run reorient")
+    }
+
+    fn compare(a: &Path, b: &Path, flags: &[&str]) -> (Output, String) {
+        let mut args: Vec<&Path> = vec![Path::new("compare"), a, b];
+        args.extend(flags.iter().map(Path::new));
+        let o = reorient(&args);
+        let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        (o, text)
+    }
+
+    fn json_of(o: &Output) -> Value {
+        serde_json::from_slice(&o.stdout).expect("--json prints JSON")
+    }
+
+    /// Records `msg` of `episode` (episode seed = episode) captured at `capture` ms, its stage
+    /// running `start..end` ms.
+    fn put<T: msgs::Message>(
+        rec: &mut Recorder,
+        msg: &mut T,
+        episode: u64,
+        capture: u64,
+        (start, end): (u64, u64),
+    ) {
+        *msg.header_mut() = Header {
+            stage_start_ns: start * MS,
+            stage_end_ns: end * MS,
+            ..Header::new(T::TOPIC, episode, episode - 1, episode, capture * MS)
+        };
+        rec.record(Message::encode(&*msg, end * MS)).unwrap();
+    }
+
+    /// A run of `n` episodes, 3 s apart: perception 50-52 ms, grasp `grasp(e)` ms, sampler 40
+    /// ms, executor 200 ms with the plan 20 ms into it; the episodes in `failed` fail.
+    fn write_run(path: &Path, n: u64, grasp: impl Fn(u64) -> u64, failed: &[u64]) {
+        let metadata = vec![("planner".to_string(), "reorientdiff".to_string())];
+        let options = RecorderOptions { foxglove: false, metadata, ..RecorderOptions::default() };
+        let mut rec = Recorder::create(path, options).unwrap();
+        for e in 1..=n {
+            let c = 3_000 * e;
+            let mut truth = msgs::zeroed::<SceneTruth>();
+            (truth.scene_seed, truth.task_index) = (200_000 + e, (e % 4) as u32);
+            put(&mut rec, &mut *truth, e, c, (c - 500, c - 499));
+            put(&mut rec, &mut *msgs::zeroed::<TaskPrompt>(), e, c, (c, c + 1));
+            put(&mut rec, &mut *msgs::zeroed::<RgbdFrame>(), e, c, (c, c + 1));
+            let perception = (c + 2, c + 52 + e % 3);
+            put(&mut rec, &mut *msgs::zeroed::<SceneTask>(), e, c, perception);
+            let grasps = (perception.1 + 1, perception.1 + 1 + grasp(e));
+            let mut set = msgs::zeroed::<GraspSet>();
+            (set.pick_count, set.place_count) = (3, 2);
+            put(&mut rec, &mut *set, e, c, grasps);
+            let sampler = (grasps.1 + 1, grasps.1 + 41);
+            let mut batch = msgs::zeroed::<PoseBatch>();
+            batch.count = 40;
+            put(&mut rec, &mut *batch, e, c, sampler);
+            let executor = (sampler.1 + 1, sampler.1 + 201);
+            let mut outcome = msgs::zeroed::<Outcome>();
+            outcome.planning_ms = (executor.0 + 20 - c) as f64;
+            if failed.contains(&e) {
+                outcome.failure = Text::new("failure", "no_path").unwrap();
+            } else {
+                outcome.success = 1;
+            }
+            put(&mut rec, &mut *outcome, e, c, executor);
+        }
+        rec.finish().unwrap();
+    }
+
+    #[test]
+    fn a_slower_stage_and_a_changed_outcome_of_recorded_runs() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b, again) =
+            (dir.path().join("a.mcap"), dir.path().join("b.mcap"), dir.path().join("again.mcap"));
+        // B: grasp 200 ms slower (everything after it later), episode 3 failed.
+        write_run(&a, 8, |e| 8 + e % 3, &[]);
+        write_run(&again, 8, |e| 8 + (e + 1) % 3, &[]);
+        write_run(&b, 8, |e| 208 + e % 3, &[3]);
+
+        // The same run with other timing noise: nothing crossed, every message identical.
+        let (o, log) = compare(&a, &again, &["--max-slowdown", "20", "--max-success-drop", "0"]);
+        assert!(o.status.success(), "{log}");
+        assert!(log.contains("every message identical") && log.contains(": 0 crossed"), "{log}");
+        assert!(log.contains("0 of 8 matched episodes changed"), "{log}");
+        assert!(
+            log.contains("| reorientdiff | 8/8 100% (68-100%) | 8/8 100% (68-100%) | +0.0 pp |"),
+            "{log}"
+        );
+
+        let (o, log) = compare(&a, &b, &["--max-slowdown", "20"]);
+        assert!(!o.status.success(), "{log}");
+        // Grasp, and end to end and planning after it, are slower; the other stages are not.
+        for stage in ["grasp", "end to end", "planning"] {
+            assert!(
+                log.contains(&format!("CROSSED slowdown: reorientdiff {stage}: median")),
+                "{stage}: {log}"
+            );
+        }
+        for stage in ["camera", "perception", "sampler", "executor"] {
+            assert!(!log.contains(&format!("CROSSED slowdown: reorientdiff {stage}:")), "{stage}: {log}");
+        }
+        assert!(log.contains("| reorientdiff | grasp | 8 -> 8 | 9.00 ms -> 209 ms |"), "{log}");
+        assert!(log.contains("error: 3 thresholds crossed: slowdown of reorientdiff grasp (+2222%), slowdown of reorientdiff end to end"), "{log}");
+        assert!(log.contains("| 3 | success | failed (no_path) |"), "{log}");
+        assert!(
+            log.contains(
+                "first message that differs: reorient/outcome message 2 (episode 3): field `success`"
+            ),
+            "{log}"
+        );
+
+        let (o, _) = compare(&a, &b, &["--json", "--max-success-drop", "10"]);
+        assert!(!o.status.success());
+        let j = json_of(&o);
+        let grasp = j["latency"].as_array().unwrap().iter().find(|r| r["stage"] == "grasp").unwrap();
+        // Every B above every A: U = 64, delta 1, the shift 200 ms; p = 0.0009 (8 against 8).
+        assert_eq!((grasp["u"].as_f64(), grasp["cliffs_delta"].as_f64()), (Some(64.0), Some(1.0)), "{grasp}");
+        assert_eq!(grasp["shift_ms"].as_f64(), Some(200.0), "{grasp}");
+        assert!(grasp["p"].as_f64().unwrap() < 0.001 && grasp["significant"] == true, "{grasp}");
+        assert_eq!(grasp["flagged"], false, "no --max-slowdown: {grasp}");
+        let s = &j["success"][0];
+        assert_eq!((s["a"]["successes"].as_u64(), s["b"]["successes"].as_u64()), (Some(8), Some(7)));
+        assert_eq!(s["change_pp"].as_f64(), Some(-12.5));
+        assert_eq!(j["crossed"].as_array().unwrap().len(), 1, "{j}");
+        assert_eq!(j["changed"], json!([{"episode": "3", "a": "success", "b": "failed (no_path)"}]));
+        assert_eq!(j["messages"]["first"]["field"], "success");
+        assert_eq!(j["messages"]["first"]["topic"], "reorient/outcome");
+        assert_eq!(j["inputs"]["same"], true);
+
+        // Other inputs: the episodes are not matched and the messages not compared.
+        let other = dir.path().join("other.mcap");
+        write_run(&other, 4, |_| 8, &[]);
+        let opts = RecorderOptions { foxglove: false, ..RecorderOptions::default() };
+        let moved = dir.path().join("moved.mcap");
+        let mut w = Recorder::create(&moved, opts).unwrap();
+        for mut m in record::read(&other).unwrap().messages {
+            if m.topic == msgs::Topic::SceneTruth {
+                let mut t = msgs::from_bytes::<SceneTruth>(&m.data).unwrap();
+                t.scene_seed += 10;
+                m.data = msgs::bytes_of(&*t).to_vec();
+            }
+            w.record(m).unwrap();
+        }
+        w.finish().unwrap();
+        let (o, log) = compare(&other, &moved, &[]);
+        assert!(o.status.success(), "{log}");
+        assert!(
+            log.contains("Inputs: not the same: episode 1: scene 200001 task 1 seed 1 against scene 200011"),
+            "{log}"
+        );
+        assert!(
+            log.contains("Episodes not matched (recordings of other inputs)") && !log.contains("Messages of"),
+            "{log}"
+        );
+        // Planners differ: the rows are still paired.
+        assert!(log.contains("planner reorientdiff / ?"), "{log}");
+    }
+
+    /// An eval row as `reorient eval` writes it (the fields compare reads).
+    fn row(planner: &str, seed: u64, task: u64, k: u64, planning: f64, success: bool) -> Value {
+        json!({
+            "key": format!("{planner}/{seed}/{task}/{k}"), "planner": planner, "seed": seed,
+            "task_index": task, "episode_seed": k, "success": success,
+            "failure": if success { Value::Null } else { json!("no_path") },
+            "planning_ms": planning, "perception_ms": 20.0 + k as f64, "grasps_ms": 8.0,
+            "sampling_ms": 30.0 + task as f64, "motion_planning_ms": 12.0, "total_ms": 400.0 + planning,
+        })
+    }
+
+    fn write_eval(dir: &Path, rows: &[Value], tail: &str) {
+        std::fs::create_dir_all(dir).unwrap();
+        let mut text: String = rows.iter().map(|r| format!("{r}\n")).collect();
+        text.push_str(tail);
+        std::fs::write(dir.join("episodes.jsonl"), text).unwrap();
+    }
+
+    #[test]
+    fn eval_outputs_are_compared_per_planner_and_episode() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+        let mut rows_a = Vec::new();
+        let mut rows_b = Vec::new();
+        for (seed, task) in [(100_001, 2), (100_004, 0), (100_007, 3)] {
+            for k in 0..4 {
+                let i = (seed % 10 + 3 * k) as f64;
+                let ok = k != 1;
+                rows_a.push(row("reorientdiff", seed, task, k, 100.0 + i, ok));
+                rows_a.push(row("reorientbot", seed, task, k, 300.0 + i, ok));
+                // B: reorientdiff plans 50% slower; one reorientbot episode fails.
+                rows_b.push(row("reorientdiff", seed, task, k, 1.5 * (100.0 + i), ok));
+                rows_b.push(row("reorientbot", seed, task, k, 300.0 + i, ok && !(seed == 100_004 && k == 3)));
+            }
+        }
+        write_eval(&a, &rows_a, "");
+        // An interrupted run's cut-off last line is skipped, with a note.
+        write_eval(&b, &rows_b, "{\"key\": \"reorientbot/1");
+        let (o, log) = compare(&a, &b, &["--max-slowdown", "20", "--max-success-drop", "5"]);
+        assert!(!o.status.success(), "{log}");
+        assert!(
+            log.contains("CROSSED slowdown: reorientdiff planning: median 107 ms -> 160 ms (+50%, over 20%)"),
+            "{log}"
+        );
+        // The episode's total is significantly slower too, but by 11%: under the threshold.
+        assert!(log.contains("| 1.11x (+11%) | +54.2 ms | +1.00 | <0.0001 | slower |"), "{log}");
+        assert!(!log.contains("CROSSED slowdown: reorientdiff episode total"), "{log}");
+        assert!(!log.contains("CROSSED slowdown: reorientbot"), "{log}");
+        assert!(log.contains("CROSSED success drop: reorientbot: 9/12 75% (47-91%) -> 8/12 67% (39-86%) (-8.3 pp, over 5 pp)"), "{log}");
+        assert!(
+            log.contains("| reorientbot scene 100004 task 0 seed 3 | success | failed (no_path) |"),
+            "{log}"
+        );
+        assert!(log.contains("1 of 24 matched episodes changed"), "{log}");
+        assert!(log.contains("incomplete lines skipped: 25"), "{log}");
+        // Perception is unchanged: identical samples, p = 1.
+        assert!(log.contains("| reorientdiff | perception | 12 -> 12 | 21.0 ms -> 21.0 ms |"), "{log}");
+
+        // The same directory twice: nothing crossed, nothing changed.
+        let (o, log) = compare(&a, &a, &["--max-slowdown", "0", "--max-success-drop", "0"]);
+        assert!(o.status.success(), "{log}");
+        assert!(log.contains("0 of 24 matched episodes changed") && log.contains(": 0 crossed"), "{log}");
+    }
+
+    #[test]
+    fn bench_outputs_give_summaries_and_success_only() {
+        let dir = tempfile::tempdir().unwrap();
+        let bench = |name: &str, success: u64, p50: f64| {
+            let d = dir.path().join(name);
+            std::fs::create_dir_all(&d).unwrap();
+            let spread = json!({"p50": p50, "p90": p50 * 1.5, "p99": p50 * 2.0, "max": p50 * 2.0});
+            let run = json!({
+                "planner": "reorientbot", "recorder": true, "episodes": 16, "outcomes": 16,
+                "success": success, "planned": 14, "planning_ms": spread, "end_to_end_ms": spread,
+                "stages_ms": {"perception": spread, "grasps": spread, "sampling": spread, "executor": spread},
+            });
+            let json = json!({"scenes": "recordings/demo.mcap", "repeat": 2, "runs": [run]});
+            std::fs::write(d.join("bench.json"), json.to_string()).unwrap();
+            d
+        };
+        let (a, b) = (bench("a", 14, 300.0), bench("b", 10, 600.0));
+        let (o, log) = compare(&a, &b, &["--max-slowdown", "20", "--max-success-drop", "10"]);
+        assert!(!o.status.success(), "{log}");
+        // Twice as slow, but without per-episode values nothing is tested or crossed.
+        assert!(log.contains("| reorientbot | planning | 14 -> 14 | 300 ms -> 600 ms | 450 ms -> 900 ms | 600 ms -> 1200 ms | 2.00x (+100%) | - | - | - | not tested |"), "{log}");
+        assert!(log.contains("no significance test"), "{log}");
+        assert!(!log.contains("CROSSED slowdown"), "{log}");
+        assert!(log.contains("CROSSED success drop: reorientbot: 14/16 88% (64-97%) -> 10/16 62% (39-82%) (-25.0 pp, over 10 pp)"), "{log}");
+        assert!(log.contains("Episodes not matched (no per-episode outcomes)"), "{log}");
+    }
+
+    #[test]
+    fn what_cannot_be_compared_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path().join("run.mcap");
+        write_run(&run, 2, |_| 8, &[]);
+        let eval = dir.path().join("eval");
+        write_eval(&eval, &[row("random", 1, 0, 0, 5.0, true)], "");
+        let (o, log) = compare(&run, &eval, &[]);
+        assert!(!o.status.success() && log.contains("is a recorded run and"), "{log}");
+        assert!(log.contains("compare two recorded runs, two bench outputs or two eval outputs"), "{log}");
+        let empty = dir.path().join("empty");
+        std::fs::create_dir_all(&empty).unwrap();
+        let (o, log) = compare(&eval, &empty, &[]);
+        assert!(!o.status.success() && log.contains("empty: a directory without bench.json"), "{log}");
+        let (o, log) = compare(&run, &dir.path().join("missing.mcap"), &[]);
+        assert!(!o.status.success() && log.contains("missing.mcap: no such file"), "{log}");
+        let (o, log) = compare(&run, &run, &["--alpha", "2"]);
+        assert!(!o.status.success() && log.contains("--alpha 2"), "{log}");
+        let bad = dir.path().join("bad");
+        write_eval(&bad, &[json!({"planner": "random", "success": true})], "");
+        let (o, log) = compare(&bad, &eval, &[]);
+        assert!(
+            !o.status.success() && log.contains("episodes.jsonl:1: an eval row needs planner, seed"),
+            "{log}"
         );
     }
 }

@@ -9,6 +9,9 @@
 //! for the budget), and message counts, sizes and rates per topic ([`TopicStats`]).
 //! Episodes that lack a stage, found no target or never got an outcome are kept and say so.
 //!
+//! [`mann_whitney`], [`hodges_lehmann`] and [`wilson`] judge whether two runs differ beyond
+//! noise (`reorient compare`).
+//!
 //! [`chrome_trace`] turns a profile into Chrome trace-event JSON (one track per process;
 //! Perfetto opens it), [`timeline_svg`] and [`histogram_svg`] into charts.
 //!
@@ -61,6 +64,7 @@ mod error;
 mod histogram;
 mod path;
 mod profile;
+mod significance;
 mod stage;
 mod stats;
 mod svg;
@@ -77,6 +81,9 @@ pub use error::ProfileError;
 pub use histogram::histogram_svg;
 pub use path::{CriticalPath, Segment, Step, Wait};
 pub use profile::{Profile, StageStats, StepShare, profile};
+pub use significance::{
+    MAX_PAIRS, MannWhitney, Z_95, hodges_lehmann, mann_whitney, smallest_p, two_sided_p, wilson,
+};
 pub use stage::{Span, Stage, ms};
 pub use stats::{Distribution, percentile};
 pub use svg::{BUDGET as BUDGET_COLOUR, Svg, ms_label, ticks};
