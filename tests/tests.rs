@@ -364,6 +364,9 @@ mod cli {
                 assert!(p.remove("stage_ms_mean").is_some() && p.remove("replanning_ms_mean").is_some());
                 let n = p["planning_ms"]["n"].clone();
                 p["planning_ms"] = serde_json::json!({ "n": n });
+                // Counts and the budget share stay; the times go.
+                let all = p["planning_ms_all_episodes"].as_object_mut().unwrap();
+                assert!(all.remove("p50").is_some() && all.remove("p99").is_some());
             }
             v
         };

@@ -302,6 +302,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     claim_dir(&args.out, &record, "this run")?;
     let catalogue = Catalogue::builtin();
     let settings = balanced_settings(&catalogue, args.seed_base, args.tasks)?;
+    warn_about_split(&settings);
     let all = all_jobs(&planners, &settings, args.seeds);
     let jobs = shard_jobs(&all, shard);
     let log_path = args.out.join("episodes.jsonl");
@@ -590,26 +591,131 @@ fn write_results(
     super::print(&md)
 }
 
-/// Per planner: task-level (any seed) and single-seed success, planning-time statistics.
+/// One task of one planner, over its seeds: solved by any seed (reorient, place, overall),
+/// the same with one reorientation, and whether every seed needed a reorientation.
+#[derive(Clone, Copy, Debug, Default)]
+struct TaskResult {
+    any: [bool; 3],
+    once: [bool; 3],
+    needs: bool,
+}
+
+/// Per task of `rows` (one planner's): key (scene seed, task index).
+fn task_results(rows: &[&Value]) -> BTreeMap<(u64, u64), TaskResult> {
+    let mut by_task: BTreeMap<(u64, u64), TaskResult> = BTreeMap::new();
+    for r in rows {
+        let key = (r["seed"].as_u64().unwrap_or(0), r["task_index"].as_u64().unwrap_or(0));
+        let fresh = !by_task.contains_key(&key);
+        let t = by_task.entry(key).or_default();
+        // The paper's single reorientation: the episode runs identically up to a pick-up from
+        // a settle, and one that needed it did not succeed with one.
+        let single = r["replanning_ms"].is_null();
+        for (j, f) in ["reorient_success", "place_success", "success"].iter().enumerate() {
+            let ok = r[*f].as_bool().unwrap_or(false);
+            t.any[j] |= ok;
+            t.once[j] |= ok && single;
+        }
+        let needs = r["needs_reorientation"].as_bool() == Some(true);
+        t.needs = if fresh { needs } else { t.needs && needs };
+    }
+    by_task
+}
+
+/// A rate over tasks in percent with its 95% bootstrap interval.
+fn rate_with_ci(solved: &[bool]) -> (f64, Option<(f64, f64)>) {
+    let pct = 100.0 * solved.iter().filter(|&&x| x).count() as f64 / solved.len().max(1) as f64;
+    (pct, profile::bootstrap_rate(solved, profile::BOOTSTRAP_RESAMPLES, profile::BOOTSTRAP_SEED))
+}
+
+fn ci_json(ci: Option<(f64, f64)>) -> Value {
+    ci.map_or(Value::Null, |(low, high)| json!([low, high]))
+}
+
+/// The paper's protocol (Table I): the tasks every seed of which needed a reorientation, one
+/// reorientation, a task solved if any seed solved it.
+fn paper_protocol(tasks: &BTreeMap<(u64, u64), TaskResult>) -> Value {
+    let needing: Vec<&TaskResult> = tasks.values().filter(|t| t.needs).collect();
+    let column = |j: usize| rate_with_ci(&needing.iter().map(|t| t.once[j]).collect::<Vec<_>>());
+    let (reorient, place, overall) = (column(0), column(1), column(2));
+    json!({
+        "tasks": needing.len(),
+        "reorient_pct": reorient.0,
+        "place_pct": place.0,
+        "overall_pct": overall.0,
+        "ci95": { "reorient": ci_json(reorient.1), "place": ci_json(place.1), "overall": ci_json(overall.1) },
+    })
+}
+
+/// Planning time counting every episode: a failed episode's is the time until the planner
+/// gave up (its whole episode, as nothing was executed); within budget as a share of all.
+fn planning_of_all(rows: &[&Value]) -> Value {
+    let mut all: Vec<f64> =
+        rows.iter().filter_map(|r| r["planning_ms"].as_f64().or_else(|| r["total_ms"].as_f64())).collect();
+    all.sort_by(f64::total_cmp);
+    let within = rows
+        .iter()
+        .filter(|r| r["planning_ms"].as_f64().is_some_and(|ms| ms <= profile::DEFAULT_BUDGET_MS))
+        .count();
+    json!({
+        "p50": profile::percentile(&all, 50.0),
+        "p99": profile::percentile(&all, 99.0),
+        "n": all.len(),
+        "within_budget_pct": 100.0 * within as f64 / rows.len().max(1) as f64,
+        "budget_ms": profile::DEFAULT_BUDGET_MS,
+    })
+}
+
+/// Each pair of planners on the tasks both ran: under the paper's protocol (tasks both count
+/// as needing a reorientation, one reorientation) and on all tasks, the paired difference
+/// (b - a) with its interval and McNemar's exact p.
+fn paired_tests(planners: &[String], results: &[BTreeMap<(u64, u64), TaskResult>]) -> Value {
+    let mut out = Vec::new();
+    for i in 0..planners.len() {
+        for j in i + 1..planners.len() {
+            let (a, b) = (&results[i], &results[j]);
+            let test = |keep: &dyn Fn(&TaskResult, &TaskResult) -> bool,
+                        solved: &dyn Fn(&TaskResult) -> bool| {
+                let (xs, ys): (Vec<bool>, Vec<bool>) = a
+                    .iter()
+                    .filter_map(|(k, ta)| b.get(k).map(|tb| (ta, tb)))
+                    .filter(|(ta, tb)| keep(ta, tb))
+                    .map(|(ta, tb)| (solved(ta), solved(tb)))
+                    .unzip();
+                match profile::paired(&xs, &ys, profile::BOOTSTRAP_RESAMPLES, profile::BOOTSTRAP_SEED) {
+                    Some(d) => json!({
+                        "tasks": d.tasks, "a_only": d.a_only, "b_only": d.b_only,
+                        "diff_pct": d.diff_pct, "ci95": [d.ci95.0, d.ci95.1], "p": d.p,
+                    }),
+                    None => Value::Null,
+                }
+            };
+            out.push(json!({
+                "a": planners[i],
+                "b": planners[j],
+                "paper_protocol": test(&|ta, tb| ta.needs && tb.needs, &|t| t.once[2]),
+                "all_tasks": test(&|_, _| true, &|t| t.any[2]),
+            }));
+        }
+    }
+    Value::Array(out)
+}
+
+/// Per planner: the paper's protocol, task-level (any seed) and single-seed success with
+/// intervals, planning-time statistics of planned and of all episodes; then each pair of
+/// planners compared on the same tasks.
 pub fn summarise(planners: &[String], settings: &[Setting], rows: &[Value]) -> Value {
     let mut out = Vec::new();
+    let mut results = Vec::new();
     for p in planners {
         let mine: Vec<&Value> = rows.iter().filter(|r| r["planner"] == json!(p)).collect();
-        // Successes, and those without a pick-up from a settle (the paper's single reorientation:
-        // the episode runs identically up to that point).
         let once = |r: &Value| r["success"].as_bool() == Some(true) && r["replanning_ms"].is_null();
-        let mut by_task: BTreeMap<(u64, u64), [bool; 4]> = BTreeMap::new();
-        for r in &mine {
-            let t = by_task
-                .entry((r["seed"].as_u64().unwrap_or(0), r["task_index"].as_u64().unwrap_or(0)))
-                .or_default();
-            for (j, f) in ["reorient_success", "place_success", "success"].iter().enumerate() {
-                t[j] |= r[*f].as_bool().unwrap_or(false);
-            }
-            t[3] |= once(r);
-        }
-        let n_tasks = by_task.len().max(1) as f64;
-        let rate = |j: usize| 100.0 * by_task.values().filter(|t| t[j]).count() as f64 / n_tasks;
+        let by_task = task_results(&mine);
+        let column = |j: usize, once: bool| {
+            rate_with_ci(
+                &by_task.values().map(|t| if once { t.once[j] } else { t.any[j] }).collect::<Vec<_>>(),
+            )
+        };
+        let overall = column(2, false);
         let share = |ok: &dyn Fn(&Value) -> bool| {
             100.0 * mine.iter().filter(|r| ok(r)).count() as f64 / mine.len().max(1) as f64
         };
@@ -622,13 +728,15 @@ pub fn summarise(planners: &[String], settings: &[Setting], rows: &[Value]) -> V
         };
         out.push(json!({
             "planner": p,
+            "paper_protocol": paper_protocol(&by_task),
             "tasks": by_task.len(),
             "episodes": mine.len(),
-            "reorient_pct": rate(0),
-            "place_pct": rate(1),
-            "overall_pct": rate(2),
+            "reorient_pct": column(0, false).0,
+            "place_pct": column(1, false).0,
+            "overall_pct": overall.0,
+            "overall_ci95": ci_json(overall.1),
             "single_seed_pct": single,
-            "overall_one_reorientation_pct": rate(3),
+            "overall_one_reorientation_pct": column(2, true).0,
             "single_seed_one_reorientation_pct": share(&once),
             "picked_up_again_pct": share(&|r| !r["replanning_ms"].is_null()),
             "replanning_ms_mean": mean("replanning_ms"),
@@ -639,6 +747,7 @@ pub fn summarise(planners: &[String], settings: &[Setting], rows: &[Value]) -> V
                 "p99": profile::percentile(&plan, 99.0),
                 "n": plan.len(),
             },
+            "planning_ms_all_episodes": planning_of_all(&mine),
             "stage_ms_mean": {
                 "perception": mean("perception_ms"),
                 "grasps": mean("grasps_ms"),
@@ -646,8 +755,9 @@ pub fn summarise(planners: &[String], settings: &[Setting], rows: &[Value]) -> V
                 "motion_planning": mean("motion_planning_ms"),
             },
         }));
+        results.push(by_task);
     }
-    json!({ "settings": settings.len(), "planners": out })
+    json!({ "settings": settings.len(), "planners": out, "paired": paired_tests(planners, &results) })
 }
 
 /// What the success-against-time plot shows: per planner with planned episodes, its name,
@@ -779,10 +889,35 @@ fn plot_png(table: &Value) -> world::Image {
     img
 }
 
+/// Says which split (`world::seed::Split`) the settings' scene seeds are in, warning loudly on
+/// training seeds (the models saw them) and on a run that spans splits.
+fn warn_about_split(settings: &[Setting]) {
+    use world::seed::Split;
+    let mut splits: Vec<Split> = settings.iter().map(|s| Split::of(s.seed)).collect();
+    splits.dedup();
+    match splits.as_slice() {
+        [Split::Training] => eprintln!(
+            "eval: WARNING: scene seeds below {} are training seeds; the models saw them, so these \
+             figures say nothing about held-out scenes",
+            Split::VALIDATION_FROM
+        ),
+        [one] => eprintln!("eval: scene seeds of the {} split", one.name()),
+        _ => eprintln!(
+            "eval: WARNING: the scene seeds span splits ({}); keep tuning on validation seeds ({}-{}) \
+             and report on the test range (from {})",
+            splits.iter().map(|s| s.name()).collect::<Vec<_>>().join(", "),
+            Split::VALIDATION_FROM,
+            Split::TEST_FROM - 1,
+            Split::TEST_FROM
+        ),
+    }
+}
+
 fn markdown(table: &Value, record: &RunSettings) -> String {
     let f = |v: &Value| v.as_f64().map(|x| format!("{x:.1}")).unwrap_or_else(|| "-".into());
+    let split = world::seed::Split::of(record.seed_base).name();
     let mut s = format!(
-        "Held-out scene seeds from {}, {} settings x {} seeds, K = {}.\n\n",
+        "Scene seeds from {} (the {split} split), {} settings x {} seeds, K = {}.\n\n",
         record.seed_base, table["settings"], record.seeds, record.steps
     );
     if record.shard != Shard::WHOLE {
@@ -791,8 +926,57 @@ fn markdown(table: &Value, record: &RunSettings) -> String {
             record.shard, record.shard.count
         );
     }
-    s += "| planner | reorient % | place % | overall % | single-seed % | planning ms mean | p50 | p99 | perception | grasps | sampling | motion planning |\n";
-    s += "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    let ci = |v: &Value| match v.as_array().map(|a| (a[0].as_f64(), a[1].as_f64())) {
+        Some((Some(low), Some(high))) => format!("{low:.1}-{high:.1}"),
+        _ => "-".into(),
+    };
+    let name = |p: &Value| p["planner"].as_str().unwrap_or("?").to_string();
+    s += &format!(
+        "The paper's protocol: the tasks every seed of which needed a reorientation, one \
+         reorientation, a task solved if any of its {} seeds solved it; 95% intervals by bootstrap \
+         over tasks.\n\n",
+        record.seeds
+    );
+    s += "| planner | tasks | reorient % | place % | overall % | overall 95% interval |\n|---|---|---|---|---|---|\n";
+    for p in table["planners"].as_array().into_iter().flatten() {
+        let pp = &p["paper_protocol"];
+        s += &format!(
+            "| {} | {} | {} | {} | {} | {} |\n",
+            name(p),
+            pp["tasks"],
+            f(&pp["reorient_pct"]),
+            f(&pp["place_pct"]),
+            f(&pp["overall_pct"]),
+            ci(&pp["ci95"]["overall"]),
+        );
+    }
+    s += "\nEach pair on the same tasks (b - a, percentage points, paired bootstrap interval; McNemar's \
+          exact p over the tasks only one solved). \"Ahead\" only where the interval excludes 0.\n\n\
+          | a | b | protocol: tasks | only a | only b | b - a | 95% interval | p | all tasks: b - a | 95% interval | p |\n\
+          |---|---|---|---|---|---|---|---|---|---|---|\n";
+    for d in table["paired"].as_array().into_iter().flatten() {
+        let (pp, all) = (&d["paper_protocol"], &d["all_tasks"]);
+        let p_of = |v: &Value| v["p"].as_f64().map_or("-".into(), |p| format!("{p:.3}"));
+        s += &format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            d["a"].as_str().unwrap_or("?"),
+            d["b"].as_str().unwrap_or("?"),
+            pp["tasks"],
+            pp["a_only"],
+            pp["b_only"],
+            f(&pp["diff_pct"]),
+            ci(&pp["ci95"]),
+            p_of(pp),
+            f(&all["diff_pct"]),
+            ci(&all["ci95"]),
+            p_of(all),
+        );
+    }
+    s += "\nAll tasks, up to 3 reorientations (a pick-up from a settle no regrasp served), a task solved \
+          if any seed solved it; planning time of the planned episodes, then of all (a failed \
+          episode's until the planner gave up), within budget as a share of all episodes:\n\n";
+    s += "| planner | reorient % | place % | overall % | overall 95% interval | single-seed % | planning ms mean | p50 | p99 | all p50 | all p99 | within budget % | perception | grasps | sampling | motion planning |\n";
+    s += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     let mut again = String::from(
         "\nPicked up again from a settle no regrasp served (`episode::MAX_REORIENTATIONS`); without \
          that, one reorientation per episode as in the paper:\n\n\
@@ -802,16 +986,21 @@ fn markdown(table: &Value, record: &RunSettings) -> String {
     for p in table["planners"].as_array().into_iter().flatten() {
         let t = &p["planning_ms"];
         let st = &p["stage_ms_mean"];
+        let all = &p["planning_ms_all_episodes"];
         s += &format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             p["planner"].as_str().unwrap_or("?"),
             f(&p["reorient_pct"]),
             f(&p["place_pct"]),
             f(&p["overall_pct"]),
+            ci(&p["overall_ci95"]),
             f(&p["single_seed_pct"]),
             f(&t["mean"]),
             f(&t["p50"]),
             f(&t["p99"]),
+            f(&all["p50"]),
+            f(&all["p99"]),
+            f(&all["within_budget_pct"]),
             f(&st["perception"]),
             f(&st["grasps"]),
             f(&st["sampling"]),
@@ -930,5 +1119,53 @@ mod tests {
         assert_eq!(p["single_seed_one_reorientation_pct"], json!(25.0));
         assert_eq!(p["picked_up_again_pct"], json!(50.0));
         assert_eq!(p["replanning_ms_mean"], json!(30.0));
+    }
+
+    #[test]
+    fn the_paper_protocol_counts_tasks_that_need_a_reorientation_with_one_and_pairs_planners() {
+        let row =
+            |planner: &str, task: u64, success: bool, again: Option<f64>, needs: bool, plan: Option<f64>| {
+                json!({ "planner": planner, "seed": 7, "task_index": task, "success": success,
+                    "reorient_success": success, "place_success": success, "replanning_ms": again,
+                    "needs_reorientation": needs, "planning_ms": plan, "total_ms": 1500.0 })
+            };
+        let mut rows = Vec::new();
+        for seed_row in 0..2 {
+            // Task 3 found a direct pick-and-place in one seed: not the protocol's.
+            let direct = seed_row == 0;
+            rows.extend([
+                row("a", 0, true, None, true, Some(100.0)),
+                row("a", 1, true, Some(50.0), true, Some(100.0)),
+                row("a", 2, false, None, true, None),
+                row("a", 3, true, None, !direct, Some(100.0)),
+                row("b", 0, true, None, true, Some(200.0)),
+                row("b", 1, true, None, true, Some(200.0)),
+                row("b", 2, true, None, true, Some(200.0)),
+                row("b", 3, true, None, !direct, Some(200.0)),
+            ]);
+        }
+        let settings: Vec<Setting> = (0..4).map(|task| Setting { seed: 7, task }).collect();
+        let t = summarise(&["a".to_string(), "b".to_string()], &settings, &rows);
+        let (a, b) = (&t["planners"][0], &t["planners"][1]);
+        assert_eq!(a["paper_protocol"]["tasks"], json!(3));
+        // Task 1 only with a pick-up from a settle: not with one reorientation.
+        let third = 100.0 / 3.0;
+        assert!((a["paper_protocol"]["overall_pct"].as_f64().unwrap() - third).abs() < 1e-9);
+        assert_eq!(b["paper_protocol"]["overall_pct"], json!(100.0));
+        assert_eq!(a["overall_pct"], json!(75.0), "all tasks, up to three reorientations");
+        // Failed episodes count in the planning time of all episodes, never within budget.
+        let all = &a["planning_ms_all_episodes"];
+        assert_eq!(all["n"], json!(8));
+        assert_eq!(all["within_budget_pct"], json!(75.0));
+        assert_eq!(all["p99"], json!(1500.0));
+        let pair = &t["paired"][0];
+        assert_eq!((pair["a"].as_str(), pair["b"].as_str()), (Some("a"), Some("b")));
+        assert_eq!(pair["paper_protocol"]["tasks"], json!(3));
+        assert_eq!(
+            (pair["paper_protocol"]["a_only"].as_u64(), pair["paper_protocol"]["b_only"].as_u64()),
+            (Some(0), Some(2))
+        );
+        assert_eq!(pair["paper_protocol"]["p"], json!(0.5));
+        assert_eq!(pair["all_tasks"]["b_only"], json!(1));
     }
 }

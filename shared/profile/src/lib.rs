@@ -9,6 +9,8 @@
 //! for the budget), and message counts, sizes and rates per topic ([`TopicStats`]).
 //! Episodes that lack a stage, found no target or never got an outcome are kept and say so.
 //!
+//! [`bootstrap_rate`] and [`paired`] give a success rate's interval over tasks and two planners'
+//! paired difference with McNemar's exact test (`reorient eval`).
 //! [`mann_whitney`], [`hodges_lehmann`] and [`wilson`] judge whether two runs differ beyond
 //! noise (`reorient compare`).
 //!
@@ -62,6 +64,7 @@ mod budget;
 mod episode;
 mod error;
 mod histogram;
+mod paired;
 mod path;
 mod profile;
 mod significance;
@@ -79,6 +82,7 @@ pub use budget::{Blame, DEFAULT_BUDGET_MS, Violation, budget_ms};
 pub use episode::{EpisodeProfile, Measure, Verdict};
 pub use error::ProfileError;
 pub use histogram::histogram_svg;
+pub use paired::{BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, Paired, bootstrap_rate, mcnemar_exact, paired};
 pub use path::{CriticalPath, Segment, Step, Wait};
 pub use profile::{Profile, StageStats, StepShare, profile};
 pub use significance::{

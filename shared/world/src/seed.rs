@@ -55,3 +55,63 @@ mod tests {
         assert_eq!(a, derive_seed(7, Stream::Pile, 0));
     }
 }
+
+/// What a range of scene seeds is for. Training data comes from the first range; every
+/// tuning run, sweep and decision uses validation seeds; reported results use the test range,
+/// which no decision may see; seeds from 5,000,000 are kept for outside checks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Split {
+    /// Below 100,000: training data (the committed models saw part of it).
+    Training,
+    /// 100,000 to 899,999: tuning and decisions.
+    Validation,
+    /// 900,000 to 4,999,999: reported results only.
+    Test,
+    /// 5,000,000 and above: outside checks; none of ours.
+    Reserved,
+}
+
+impl Split {
+    /// The first validation seed.
+    pub const VALIDATION_FROM: u64 = 100_000;
+    /// The first test seed.
+    pub const TEST_FROM: u64 = 900_000;
+    /// The first reserved seed.
+    pub const RESERVED_FROM: u64 = 5_000_000;
+
+    /// The split scene seed `seed` belongs to.
+    pub fn of(seed: u64) -> Split {
+        match seed {
+            s if s < Self::VALIDATION_FROM => Split::Training,
+            s if s < Self::TEST_FROM => Split::Validation,
+            s if s < Self::RESERVED_FROM => Split::Test,
+            _ => Split::Reserved,
+        }
+    }
+
+    /// The split's name as tables print it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Split::Training => "training",
+            Split::Validation => "validation",
+            Split::Test => "test",
+            Split::Reserved => "reserved",
+        }
+    }
+}
+
+#[cfg(test)]
+mod split_tests {
+    use super::Split;
+
+    #[test]
+    fn the_ranges_meet_without_gaps() {
+        assert_eq!(Split::of(0), Split::Training);
+        assert_eq!(Split::of(99_999), Split::Training);
+        assert_eq!(Split::of(100_000), Split::Validation);
+        assert_eq!(Split::of(899_999), Split::Validation);
+        assert_eq!(Split::of(900_000), Split::Test);
+        assert_eq!(Split::of(4_999_999), Split::Test);
+        assert_eq!(Split::of(5_000_000), Split::Reserved);
+    }
+}
