@@ -897,8 +897,8 @@ fn warn_about_split(settings: &[Setting]) {
     splits.dedup();
     match splits.as_slice() {
         [Split::Training] => eprintln!(
-            "eval: WARNING: scene seeds below {} are training seeds; the models saw them, so these \
-             figures say nothing about held-out scenes",
+            "eval: WARNING: scene seeds below {} are the training split (training data is drawn \
+             from it); figures from them are not held-out results",
             Split::VALIDATION_FROM
         ),
         [one] => eprintln!("eval: scene seeds of the {} split", one.name()),
