@@ -152,8 +152,8 @@ fn launch_records_every_topic_and_replay_reproduces_it() {
     assert!(!log.contains("grasp started"), "grasp re-ran:\n{log}");
 }
 
-/// A copy of `rec` whose first outcome claims the opposite result.
-fn tamper_outcome(rec: &record::Recording, path: &Path) {
+/// A copy of `rec` at `path`, its metadata kept, each message passed through `edit` first.
+fn rewritten(rec: &record::Recording, path: &Path, mut edit: impl FnMut(&mut record::Message)) {
     let meta: Vec<(String, String)> = rec
         .metadata
         .iter()
@@ -162,18 +162,25 @@ fn tamper_outcome(rec: &record::Recording, path: &Path) {
         .collect();
     let options = record::RecorderOptions { foxglove: false, metadata: meta, ..Default::default() };
     let mut w = record::Recorder::create(path, options).unwrap();
-    let mut flipped = false;
     for m in &rec.messages {
         let mut m = m.clone();
+        edit(&mut m);
+        w.record(m).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+/// A copy of `rec` whose first outcome claims the opposite result.
+fn tamper_outcome(rec: &record::Recording, path: &Path) {
+    let mut flipped = false;
+    rewritten(rec, path, |m| {
         if m.topic == msgs::Topic::Outcome && !flipped {
             let mut o = msgs::from_bytes::<msgs::Outcome>(&m.data).unwrap();
             o.success ^= 1;
             m.data = msgs::bytes_of(&*o).to_vec();
             flipped = true;
         }
-        w.record(m).unwrap();
-    }
-    w.finish().unwrap();
+    });
 }
 
 #[test]
@@ -477,25 +484,14 @@ fn under_load_a_killed_recorder_keeps_every_episode_finished_before_it() {
 
 /// A copy of `rec` whose `topic` messages say their stage ended `by_ns` later.
 fn slow_stage(rec: &record::Recording, topic: msgs::Topic, by_ns: u64, path: &Path) {
-    let meta: Vec<(String, String)> = rec
-        .metadata
-        .iter()
-        .filter(|(k, _)| *k != "kind" && *k != "schema_version")
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect();
-    let options = record::RecorderOptions { foxglove: false, metadata: meta, ..Default::default() };
-    let mut w = record::Recorder::create(path, options).unwrap();
     let at = std::mem::offset_of!(msgs::Header, stage_end_ns);
-    for m in &rec.messages {
-        let mut m = m.clone();
+    rewritten(rec, path, |m| {
         if m.topic == topic {
             let end = msgs::header_of(&m.data).unwrap().stage_end_ns + by_ns;
             m.data[at..at + 8].copy_from_slice(&end.to_ne_bytes());
             m.publish_time_ns = end;
         }
-        w.record(m).unwrap();
-    }
-    w.finish().unwrap();
+    });
 }
 
 #[test]
