@@ -20,8 +20,9 @@
 //! seed that does not regenerate, or a task index its scene lacks, still gives an update, with
 //! a `note` entity saying what is missing.
 //!
-//! Regenerating drops the pile in rapier again, as the executor does: about 0.1 s per episode
-//! on the recorder's writer thread, and some 25 kB of JSON.
+//! Regenerating drops the pile in rapier again, as the executor does: about 70 ms per scene on
+//! the recorder's view thread (once for consecutive tasks of one scene), and some 25 kB of
+//! JSON per update.
 
 use std::f32::consts::FRAC_PI_2;
 
@@ -56,6 +57,9 @@ const LABEL_GAP: f32 = 0.05;
 #[derive(Default)]
 pub(crate) struct SceneView {
     catalogue: Option<Catalogue>,
+    /// The last scene generated and its seed: a scene set's tasks of one scene come one after
+    /// another, and generating drops the whole pile in physics again.
+    last: Option<(u64, Result<Scene, String>)>,
 }
 
 impl SceneView {
@@ -65,7 +69,14 @@ impl SceneView {
         let t = time(&truth.header);
         let table: Vec<StaticPart> = table_and_floor().into_iter().filter(|p| p.name == "table").collect();
         let mut entities = vec![fixture("table", &table), fixture("shelf", &shelf_parts())];
-        match Scene::generate(catalogue, truth.scene_seed) {
+        let seed = truth.scene_seed;
+        if self.last.as_ref().is_some_and(|(last, _)| *last != seed) {
+            self.last = None;
+        }
+        let (_, generated) = self
+            .last
+            .get_or_insert_with(|| (seed, Scene::generate(catalogue, seed).map_err(|e| e.to_string())));
+        match generated {
             Ok(scene) => {
                 let task = scene.task(truth.task_index as usize);
                 let target = task.as_ref().ok().map(|task| task.target_index);

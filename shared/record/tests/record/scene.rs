@@ -263,3 +263,30 @@ fn a_task_the_scene_lacks_still_draws_the_scene_with_a_note() {
     let note = list(entity(&update, "note"), "texts")[0]["text"].as_str().expect("text").to_string();
     assert!(note.contains("99"), "{note}");
 }
+
+#[test]
+fn consecutive_tasks_of_one_scene_each_get_their_own_target() {
+    // One recorder, tasks 0 and 1 of one scene, then another scene: the scene is generated once
+    // for both tasks, and each update must still be the one a fresh view gives.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("run.mcap");
+    let mut recorder = Recorder::create(&path, RecorderOptions::default()).expect("create");
+    let truths = [truth(SEED, 0), truth(SEED, 1), truth(SEED + 1, 0)];
+    for t in &truths {
+        recorder.record(Message::encode(&**t, 6_000_000_000)).expect("record");
+    }
+    recorder.finish().expect("finish");
+    let bytes = std::fs::read(&path).expect("file");
+    let updates: Vec<Value> = mcap::MessageStream::new(&bytes)
+        .expect("stream")
+        .map(|m| m.expect("message"))
+        .filter(|m| m.channel.topic == "/scene")
+        .map(|m| serde_json::from_slice(&m.data).expect("JSON"))
+        .collect();
+    assert_eq!(updates.len(), 3);
+    for (t, update) in truths.iter().zip(&updates) {
+        let (_, _, alone) = scene_of(t);
+        assert_eq!(update, &alone, "seed {} task {}", t.scene_seed, t.task_index);
+    }
+    assert_ne!(updates[0], updates[1], "another task, another target");
+}
