@@ -474,6 +474,10 @@ fn under_load_a_killed_recorder_keeps_every_episode_finished_before_it() {
             rec.by_topic(topic).map(|m| msgs::header_of(&m.data).unwrap().episode).collect();
         assert!(episodes.contains(&1), "{}: {episodes:?}", topic.service_name());
     }
+    // `reorient profile` reads it too, and says it is cut short.
+    let out = reorient().arg("profile").arg(&run_file).output().unwrap();
+    let profile_log = text(&out);
+    assert!(out.status.success() && profile_log.contains("TRUNCATED"), "{profile_log}");
     // The launcher holds the file against what was published: complete, or what it lacks.
     assert!(
         log.contains("recording: every published message is in it")
