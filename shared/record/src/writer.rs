@@ -131,36 +131,39 @@ impl Out {
         // Without views nothing ever arrives on `shown`; `never` keeps select from spinning on
         // its closed channel.
         let no_views = crossbeam_channel::never();
-        let mut flushed = Instant::now();
-        let mut pending = false;
+        // When the oldest data not yet in the file was written: it goes out within `flush_every`.
+        let mut unflushed_since: Option<Instant> = None;
         loop {
-            let wait = flush_every.saturating_sub(flushed.elapsed());
+            // Idle with nothing unflushed: sleep until a message comes.
+            let wait = unflushed_since.map_or(IDLE_WAIT, |t| flush_every.saturating_sub(t.elapsed()));
             let views_rx = if converter.is_some() { &shown } else { &no_views };
             crossbeam_channel::select! {
                 recv(rx) -> msg => {
                     let Ok(msg) = msg else { break };
                     self.write(&msg)?;
-                    pending = true;
+                    unflushed_since.get_or_insert_with(Instant::now);
                     if msg.topic == Topic::Outcome {
                         self.flush()?;
-                        (flushed, pending) = (Instant::now(), false);
+                        unflushed_since = None;
                     }
-                    if let Some(tx) = &to_views {
-                        pending |= self.hand_to_views(tx, &shown, msg)?;
+                    if let Some(tx) = &to_views
+                        && self.hand_to_views(tx, &shown, msg)?
+                    {
+                        unflushed_since.get_or_insert_with(Instant::now);
                     }
                 }
                 recv(views_rx) -> views => {
                     // The view thread only hangs up after its error (sent first) or at the end.
                     if let Ok(views) = views {
                         self.write_views(views?)?;
-                        pending = true;
+                        unflushed_since.get_or_insert_with(Instant::now);
                     }
                 }
                 default(wait) => {}
             }
-            if pending && flushed.elapsed() >= flush_every {
+            if unflushed_since.is_some_and(|t| t.elapsed() >= flush_every) {
                 self.flush()?;
-                (flushed, pending) = (Instant::now(), false);
+                unflushed_since = None;
             }
         }
         // Every message is in; the views still being converted are written before the summary.
@@ -258,6 +261,9 @@ impl Out {
         self.reseal_if_grown()
     }
 }
+
+/// How long the writer sleeps when it has nothing to flush (a message wakes it at once).
+const IDLE_WAIT: Duration = Duration::from_secs(3600);
 
 /// Messages waiting for the view thread at most: about 70 MB of frames. Beyond it the writer
 /// waits for the views (and the graph, through the recorder's queue, for the writer).

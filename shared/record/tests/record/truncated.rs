@@ -187,3 +187,32 @@ fn a_seeking_writer_killed_mid_chunk_leaves_a_readable_file() {
     assert_eq!(run.messages.len(), 3, "frames 3 and 4 were in the open chunk");
     assert_prefix(&run.messages, &sent);
 }
+
+/// CPU time this process has used (user + system), from `/proc/self/stat`, in clock ticks.
+#[cfg(target_os = "linux")]
+fn cpu_ticks() -> u64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").expect("/proc/self/stat");
+    // Fields after the command name in parentheses: state is field 3, utime 14, stime 15.
+    let after = &stat[stat.rfind(')').expect("comm") + 2..];
+    let fields: Vec<&str> = after.split_whitespace().collect();
+    fields[11].parse::<u64>().expect("utime") + fields[12].parse::<u64>().expect("stime")
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn an_idle_recorder_sleeps_instead_of_spinning() {
+    // Past its flush with nothing left to write, the writer waits for the next message; a
+    // writer that polled would burn a core the graph's stages need.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let options =
+        RecorderOptions { foxglove: false, flush_every: Duration::from_millis(100), ..Default::default() };
+    let mut recorder = Recorder::create(dir.path().join("idle.mcap"), options).expect("create");
+    recorder.record(Message::encode(&*common::outcome(0, 1_000), 1_001)).expect("record");
+    std::thread::sleep(Duration::from_millis(300));
+    let before = cpu_ticks();
+    std::thread::sleep(Duration::from_secs(2));
+    let used = cpu_ticks() - before;
+    // Clock ticks are 1/100 s here: a spinning thread would use about 200 in those 2 s.
+    assert!(used < 50, "{used} ticks of CPU while idle");
+    recorder.finish().expect("finish");
+}
