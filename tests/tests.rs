@@ -510,29 +510,16 @@ mod profile_cli {
     use std::path::Path;
     use std::process::{Command, Output};
 
-    use msgs::{GraspSet, Header, Outcome, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt};
-    use record::{Kind, Message, Recorder, RecorderOptions};
-
-    const MS: u64 = 1_000_000;
+    use msgs::{GraspSet, Outcome, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt};
+    use record::{Kind, Recorder, RecorderOptions};
 
     fn reorient(args: &[&str]) -> Output {
         Command::new(env!("CARGO_BIN_EXE_reorient")).args(args).output().expect("run reorient")
     }
 
     /// Records `msg` of `episode` captured at `capture` ms, its stage running `start..end` ms.
-    fn put<T: msgs::Message>(
-        rec: &mut Recorder,
-        msg: &mut T,
-        episode: u64,
-        capture: u64,
-        (start, end): (u64, u64),
-    ) {
-        *msg.header_mut() = Header {
-            stage_start_ns: start * MS,
-            stage_end_ns: end * MS,
-            ..Header::new(T::TOPIC, episode, 0, 9, capture * MS)
-        };
-        rec.record(Message::encode(&*msg, end * MS)).unwrap();
+    fn put<T: msgs::Message>(rec: &mut Recorder, msg: &mut T, episode: u64, capture: u64, stage: (u64, u64)) {
+        super::put_stamped(rec, msg, (episode, 0, 9), capture, stage);
     }
 
     /// Three episodes; stage times in ms: (episode, capture, perception, grasp, sampler,
@@ -646,11 +633,9 @@ mod compare_cli {
     use std::path::Path;
     use std::process::{Command, Output};
 
-    use msgs::{GraspSet, Header, Outcome, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt, Text};
-    use record::{Message, Recorder, RecorderOptions};
+    use msgs::{GraspSet, Outcome, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt, Text};
+    use record::{Recorder, RecorderOptions};
     use serde_json::{Value, json};
-
-    const MS: u64 = 1_000_000;
 
     fn reorient(args: &[&Path]) -> Output {
         Command::new(env!("CARGO_BIN_EXE_reorient")).args(args).output().expect("run reorient")
@@ -670,19 +655,8 @@ mod compare_cli {
 
     /// Records `msg` of `episode` (episode seed = episode) captured at `capture` ms, its stage
     /// running `start..end` ms.
-    fn put<T: msgs::Message>(
-        rec: &mut Recorder,
-        msg: &mut T,
-        episode: u64,
-        capture: u64,
-        (start, end): (u64, u64),
-    ) {
-        *msg.header_mut() = Header {
-            stage_start_ns: start * MS,
-            stage_end_ns: end * MS,
-            ..Header::new(T::TOPIC, episode, episode - 1, episode, capture * MS)
-        };
-        rec.record(Message::encode(&*msg, end * MS)).unwrap();
+    fn put<T: msgs::Message>(rec: &mut Recorder, msg: &mut T, episode: u64, capture: u64, stage: (u64, u64)) {
+        super::put_stamped(rec, msg, (episode, episode - 1, episode), capture, stage);
     }
 
     /// A run of `n` episodes, 3 s apart: perception 50-52 ms, grasp `grasp(e)` ms, sampler 40
@@ -927,4 +901,22 @@ mod compare_cli {
             "{log}"
         );
     }
+}
+
+/// Records `msg` under (episode, sequence, seed), captured at `capture` ms, its stage running
+/// `start..end` ms (the synthetic runs of the profile and compare tests).
+fn put_stamped<T: msgs::Message>(
+    rec: &mut record::Recorder,
+    msg: &mut T,
+    (episode, sequence, seed): (u64, u64, u64),
+    capture: u64,
+    (start, end): (u64, u64),
+) {
+    const MS: u64 = 1_000_000;
+    *msg.header_mut() = msgs::Header {
+        stage_start_ns: start * MS,
+        stage_end_ns: end * MS,
+        ..msgs::Header::new(T::TOPIC, episode, sequence, seed, capture * MS)
+    };
+    rec.record(record::Message::encode(&*msg, end * MS)).unwrap();
 }
