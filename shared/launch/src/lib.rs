@@ -51,7 +51,13 @@
 //! subscribed and loaded what it needs. Its stdout and stderr reach the launcher's output line
 //! by line, prefixed `[name] `. It runs in its own process group: Ctrl-C reaches the launcher,
 //! which stops the children with SIGTERM in reverse start order (a child sees it as
-//! [`bus::Wake::Terminate`]), and SIGKILL after `shutdown_timeout_ms`.
+//! [`bus::Wake::Terminate`]), and SIGKILL after `shutdown_timeout_ms` (the process's own,
+//! else the run's): the recorder, started first, is stopped last with a longer deadline, so it
+//! writes what every producer published.
+//!
+//! Main types: [`Config`] (a checked launch file, [`ProcessSpec`] per process),
+//! [`Supervisor`] (starts, supervises and stops the graph; [`Event`]s from
+//! [`Supervisor::poll`], a [`ShutdownReport`] of how each process [`Ending`]ed).
 //!
 //! # Driving a run
 //!
