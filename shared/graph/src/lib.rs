@@ -3,7 +3,7 @@
 //! the topics' service sizes (one place, so publishers and subscribers agree), header stamping,
 //! and the camera-replay loop (used by the camera-replay process and by `reorient play`).
 //!
-//! Main types: [`Process`] (a process's node, waiter and lifecycle), [`serve`] (the two-input
+//! Main types: [`Process`] (a process's node, waiter and lifecycle), [`serve()`] (the two-input
 //! serve loop of perception, grasp and the sampler), [`replay::replay`] with its
 //! [`replay::Options`] and [`replay::Feed`] (recorded stage outputs fed in place of their
 //! stages, `reorient replay --from`), and [`sizes`] (every topic's service sizes).
