@@ -100,10 +100,6 @@ struct Watch {
 /// Messages per topic in `Topic::ALL` order.
 pub type Published = [u64; Topic::ALL.len()];
 
-fn slot(topic: Topic) -> usize {
-    Topic::ALL.iter().position(|&t| t == topic).unwrap_or_default()
-}
-
 fn stage(h: &Header) -> f64 {
     ms_between(h.stage_start_ns, h.stage_end_ns)
 }
@@ -126,15 +122,15 @@ impl Watch {
     fn drain(&mut self, eps: &mut BTreeMap<u64, EpisodeReport>) -> anyhow::Result<Vec<u64>> {
         while let Some(f) = self.frames.receive()? {
             f.header.check(Topic::RgbdFrame)?;
-            self.seen[slot(Topic::RgbdFrame)] += 1;
+            self.seen[Topic::RgbdFrame.index()] += 1;
         }
         while let Some(p) = self.prompts.receive()? {
             p.header.check(Topic::TaskPrompt)?;
-            self.seen[slot(Topic::TaskPrompt)] += 1;
+            self.seen[Topic::TaskPrompt.index()] += 1;
         }
         while let Some(t) = self.truths.receive()? {
             t.header.check(Topic::SceneTruth)?;
-            self.seen[slot(Topic::SceneTruth)] += 1;
+            self.seen[Topic::SceneTruth.index()] += 1;
             eps.insert(
                 t.header.episode,
                 EpisodeReport {
@@ -148,21 +144,21 @@ impl Watch {
         }
         while let Some(t) = self.tasks.receive()? {
             t.header.check(Topic::SceneTask)?;
-            self.seen[slot(Topic::SceneTask)] += 1;
+            self.seen[Topic::SceneTask.index()] += 1;
             if let Some(e) = eps.get_mut(&t.header.episode) {
                 e.stages.insert("perception", stage(&t.header));
             }
         }
         while let Some(g) = self.grasps.receive()? {
             g.header.check(Topic::GraspSet)?;
-            self.seen[slot(Topic::GraspSet)] += 1;
+            self.seen[Topic::GraspSet.index()] += 1;
             if let Some(e) = eps.get_mut(&g.header.episode) {
                 e.stages.insert("grasps", stage(&g.header));
             }
         }
         while let Some(b) = self.batches.receive()? {
             b.header.check(Topic::PoseBatch)?;
-            self.seen[slot(Topic::PoseBatch)] += 1;
+            self.seen[Topic::PoseBatch.index()] += 1;
             if let Some(e) = eps.get_mut(&b.header.episode) {
                 e.stages.insert("sampling", stage(&b.header));
             }
@@ -170,7 +166,7 @@ impl Watch {
         let mut done = Vec::new();
         while let Some(o) = self.outcomes.receive()? {
             o.header.check(Topic::Outcome)?;
-            self.seen[slot(Topic::Outcome)] += 1;
+            self.seen[Topic::Outcome.index()] += 1;
             if let Some(e) = eps.get_mut(&o.header.episode) {
                 e.stages.insert("executor", stage(&o.header));
                 e.outcome = Some(*o);
@@ -511,7 +507,7 @@ impl RecordingCheck {
         let rec = record::read(path)?;
         let mut recorded = [0u64; Topic::ALL.len()];
         for m in &rec.messages {
-            recorded[slot(m.topic)] += 1;
+            recorded[m.topic.index()] += 1;
         }
         let topics = Topic::ALL.iter().enumerate().map(|(i, &t)| (t, published[i], recorded[i])).collect();
         Ok(RecordingCheck { topics })

@@ -47,7 +47,7 @@ struct Gaps {
 
 impl Gaps {
     fn see(&mut self, topic: Topic, sequence: u64) {
-        let i = topic as usize - 1;
+        let i = topic.index();
         if let Some(next) = self.next[i].filter(|&n| sequence > n) {
             let lost = sequence - next;
             self.missing[i] += lost;

@@ -96,11 +96,6 @@ impl Feed {
         Ok(Feed { topics: topics.to_vec(), by_episode })
     }
 
-    /// The topics fed.
-    pub fn topics(&self) -> &[Topic] {
-        &self.topics
-    }
-
     /// Whether recorded `episode` has a message of every fed topic.
     pub fn covers(&self, episode: u64) -> bool {
         let got = self.by_episode.get(&episode).map_or(&[][..], Vec::as_slice);
@@ -164,21 +159,14 @@ fn publish_fed<T: msgs::Message + std::fmt::Debug + iceoryx2::prelude::ZeroCopyS
     header: impl Fn(&Header) -> Header,
 ) -> Result<(), GraphError> {
     let Some(publisher) = publisher else { return Ok(()) };
-    let recorded = msgs::header_of(bytes)?;
-    recorded.check(T::TOPIC)?;
-    if bytes.len() != std::mem::size_of::<T>() {
-        let (got, expected) = (bytes.len(), std::mem::size_of::<T>());
-        return Err(msgs::MsgError::Size { topic: T::TOPIC.service_name(), got, expected }.into());
-    }
-    let h = header(&recorded);
-    // Checked above: the copy cannot fail once the sample is loaned.
-    let mut copied = Ok(());
+    // Checked before the loan, so that a bad message is never sent half-written.
+    let h = header(&msgs::check_bytes::<T>(bytes)?);
     publisher.publish_in_place(|m| {
         // The whole recorded message, then its new header.
-        copied = msgs::copy_from_bytes(m, bytes);
+        msgs::copy_checked(m, bytes);
         *m.header_mut() = h;
     })?;
-    Ok(copied?)
+    Ok(())
 }
 
 /// What a replay did.

@@ -57,6 +57,11 @@ impl Topic {
         Topic::Outcome,
     ];
 
+    /// Position in [`Topic::ALL`], for per-topic arrays (the ids count from 1 in that order).
+    pub fn index(self) -> usize {
+        self as usize - 1
+    }
+
     /// The name launch files and command lines use: the service name without `reorient/`.
     pub fn name(self) -> &'static str {
         self.service_name().trim_start_matches("reorient/")
@@ -326,10 +331,8 @@ pub fn bytes_of<T: Zeroable>(msg: &T) -> &[u8] {
 /// type's and the header's schema version and topic must be `topic`'s. Heap-allocated, because
 /// frames are 537 KB.
 pub fn from_bytes<T: Zeroable + Message>(bytes: &[u8]) -> Result<Box<T>, MsgError> {
+    check_bytes::<T>(bytes)?;
     let size = std::mem::size_of::<T>();
-    if bytes.len() != size {
-        return Err(MsgError::Size { topic: T::TOPIC.service_name(), got: bytes.len(), expected: size });
-    }
     let layout = std::alloc::Layout::new::<T>();
     // SAFETY: the layout is T's and non-zero-sized; all-zero bytes and then any bytes are a valid
     // `T` (`Zeroable`: integers and floats only); the copy covers exactly `size` bytes.
@@ -341,23 +344,32 @@ pub fn from_bytes<T: Zeroable + Message>(bytes: &[u8]) -> Result<Box<T>, MsgErro
         std::ptr::copy_nonoverlapping(bytes.as_ptr(), ptr.cast::<u8>(), size);
         Box::from_raw(ptr)
     };
-    msg.header().check(T::TOPIC)?;
     Ok(msg)
 }
 
-/// Overwrites `dst` (e.g. a loaned sample in shared memory) with the message in `bytes`,
-/// checked as [`from_bytes`] checks; on an error `dst` is left as it was.
-pub fn copy_from_bytes<T: Zeroable + Message>(dst: &mut T, bytes: &[u8]) -> Result<(), MsgError> {
+/// The header of the message in `bytes`, once its size is `T`'s and its schema version and
+/// topic are `T`'s: what [`from_bytes`] and [`copy_checked`] require.
+pub fn check_bytes<T: Zeroable + Message>(bytes: &[u8]) -> Result<Header, MsgError> {
     let size = std::mem::size_of::<T>();
     if bytes.len() != size {
         return Err(MsgError::Size { topic: T::TOPIC.service_name(), got: bytes.len(), expected: size });
     }
-    header_of(bytes)?.check(T::TOPIC)?;
+    let header = header_of(bytes)?;
+    header.check(T::TOPIC)?;
+    Ok(header)
+}
+
+/// Overwrites `dst` (e.g. a loaned sample in shared memory) with the message in `bytes`, which
+/// [`check_bytes`] has accepted. Bytes of another length leave `dst` as it was.
+pub fn copy_checked<T: Zeroable + Message>(dst: &mut T, bytes: &[u8]) {
+    let size = std::mem::size_of::<T>();
+    if bytes.len() != size {
+        return;
+    }
     // SAFETY: `dst` is a valid, exclusively borrowed `T` of `size` bytes; any bytes are a valid
     // `T` (`Zeroable`: integers and floats only); source and destination cannot overlap, as
     // `dst` is borrowed mutably while `bytes` is borrowed.
     unsafe { std::ptr::copy_nonoverlapping(bytes.as_ptr(), (dst as *mut T).cast::<u8>(), size) };
-    Ok(())
 }
 
 /// A zeroed message on the heap (for building one outside shared memory, e.g. in tests).
@@ -543,6 +555,8 @@ mod tests {
     fn topics_have_unique_ids_and_names() {
         for (i, a) in Topic::ALL.iter().enumerate() {
             assert_eq!(Topic::from_id(*a as u32), Some(*a));
+            assert_eq!(a.index(), i, "index is the position in Topic::ALL");
+            assert_eq!(Topic::by_name(a.name()), Some(*a));
             for b in &Topic::ALL[i + 1..] {
                 assert_ne!(a.service_name(), b.service_name());
             }

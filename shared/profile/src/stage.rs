@@ -121,7 +121,7 @@ pub fn ms(ns: u64) -> f64 {
 
 /// Index of a topic in `Topic::ALL`, for per-topic arrays.
 pub(crate) fn topic_index(topic: Topic) -> usize {
-    topic as usize - 1
+    topic.index()
 }
 
 #[cfg(test)]

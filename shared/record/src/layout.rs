@@ -69,7 +69,7 @@ pub fn schema_text(topic: Topic) -> String {
 
 /// Index of a topic in `Topic::ALL`, for per-topic arrays.
 pub(crate) fn index(topic: Topic) -> usize {
-    Topic::ALL.iter().position(|t| *t == topic).expect("Topic::ALL lists every topic")
+    topic.index()
 }
 
 /// The topic of a lossless channel, from its MCAP topic and encoding.
