@@ -168,25 +168,10 @@ impl RunSettings {
     }
 }
 
-/// 64-bit FNV-1a over `dir/manifest.toml` and the model cards it names, as `fnv1a64:<hex>`.
+/// The models' fingerprint (`models::Manifest::fingerprint`) of `dir`.
 fn manifest_hash(dir: &Path) -> anyhow::Result<String> {
     let manifest = models::Manifest::load(dir).with_context(|| format!("reading {}", dir.display()))?;
-    let mut files = vec![manifest.path.clone()];
-    let mut cards: Vec<&str> = manifest.models.iter().map(|m| m.metadata.as_str()).collect();
-    cards.sort_unstable();
-    cards.dedup();
-    files.extend(cards.iter().map(|c| dir.join(c)));
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for path in files {
-        let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
-        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let len = (bytes.len() as u64).to_le_bytes();
-        for b in name.as_bytes().iter().chain(&len).chain(&bytes) {
-            h ^= u64::from(*b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    Ok(format!("fnv1a64:{h:016x}"))
+    Ok(manifest.fingerprint()?)
 }
 
 /// The fields (dotted inside objects) where JSON objects `a` and `b` differ, each with `a`'s and
@@ -1086,7 +1071,7 @@ mod tests {
         write("manifest.toml", manifest);
         write("m1.json", "{\"keep\": 5}");
         let first = manifest_hash(dir.path()).unwrap_or_else(|e| panic!("{e:#}"));
-        assert!(first.starts_with("fnv1a64:") && first.len() == 24, "{first}");
+        assert!(first.starts_with("sha256:") && first.len() == 7 + 64, "{first}");
         assert_eq!(manifest_hash(dir.path()).ok(), Some(first.clone()));
         write("m1.json", "{\"keep\": 6}");
         let second = manifest_hash(dir.path()).unwrap_or_else(|e| panic!("{e:#}"));

@@ -116,6 +116,24 @@ impl Manifest {
         Ok(path)
     }
 
+    /// What identifies these models: SHA-256 over the manifest (which holds every ONNX file's
+    /// SHA-256) and the model cards it names (which hold the sampler's defaults), each file by
+    /// name, length and bytes, as `sha256:<hex>`.
+    pub fn fingerprint(&self) -> Result<String, ModelError> {
+        let mut cards: Vec<&str> = self.models.iter().map(|m| m.metadata.as_str()).collect();
+        cards.sort_unstable();
+        cards.dedup();
+        let mut hasher = Sha256::new();
+        for path in std::iter::once(self.path.clone()).chain(cards.iter().map(|c| self.dir.join(c))) {
+            let bytes = std::fs::read(&path).map_err(|error| ModelError::Io { path: path.clone(), error })?;
+            let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            hasher.update(name.as_bytes());
+            hasher.update((bytes.len() as u64).to_le_bytes());
+            hasher.update(&bytes);
+        }
+        Ok(format!("sha256:{}", hex(&hasher.finalize())))
+    }
+
     /// Metadata JSON of a model (e.g. `diffusion.json`), read from the manifest's directory.
     pub fn metadata(&self, entry: &ModelEntry) -> Result<serde_json::Value, ModelError> {
         let path = self.dir.join(&entry.metadata);
