@@ -508,23 +508,8 @@ fn compare_messages(a: &Recording, b: &Recording) -> Messages {
     let mut episodes: Vec<u64> = a.finished_episodes().into_iter().filter(|e| fb.contains(e)).collect();
     episodes.sort_unstable();
     episodes.dedup();
-    let all = |r: &Recording| {
-        let mut e: Vec<u64> =
-            r.messages.iter().filter_map(|m| msgs::header_of(&m.data).ok()).map(|h| h.episode).collect();
-        e.sort_unstable();
-        e.dedup();
-        e
-    };
-    let partial = all(a) != episodes || all(b) != episodes;
-    let keep = |e: u64| episodes.binary_search(&e).is_ok();
-    let (a, b) = (a.only_episodes(keep), b.only_episodes(keep));
-    let mask = |topic: Topic, bytes: &mut [u8]| {
-        record::mask_planning_ms(topic, bytes);
-        if partial {
-            record::mask_sequence(topic, bytes);
-        }
-    };
-    let diffs = record::compare_masked(&a, &b, &Topic::ALL, &mask);
+    let c = record::compare_episodes(a, b, &Topic::ALL, &episodes);
+    let (partial, diffs, a, b) = (c.sequence_masked, c.differences, c.a, c.b);
     let difference = |d: &record::TopicDiff| {
         d.first.map(|f| Difference {
             topic: d.topic.service_name(),
@@ -547,10 +532,9 @@ fn compare_messages(a: &Recording, b: &Recording) -> Messages {
             }
         })
         .collect();
-    let order = |t: Topic| Topic::ALL.iter().position(|&x| x == t).unwrap_or(0);
     let first = diffs
         .iter()
-        .filter_map(|d| Some((d.first?.episode, order(d.topic), d)))
+        .filter_map(|d| Some((d.first?.episode, d.topic.index(), d)))
         .min_by_key(|(e, o, _)| (*e, *o))
         .and_then(|(_, _, d)| difference(d));
     Messages { episodes, sequence_masked: partial, topics, first }

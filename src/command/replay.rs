@@ -163,8 +163,8 @@ fn with_episode_ids(rec: &record::Recording, ids: &[u64]) -> record::Recording {
 
 /// Compares the episodes the recorded run finished (those with an outcome). An episode a
 /// restart interrupted, or the recorder's death cut short, is re-run but not compared: its
-/// recording stops where the process died. When there was such an episode the header sequence
-/// is masked too, as a restarted publisher numbers from 0 again.
+/// recording stops where the process died. Returns the differences, the messages compared per
+/// topic and the episodes left out.
 fn compare_finished(
     recorded: &record::Recording,
     replayed: &record::Recording,
@@ -180,22 +180,9 @@ fn compare_finished(
         .collect();
     unfinished.sort_unstable();
     unfinished.dedup();
-    let partial = !unfinished.is_empty();
-    let (a, b) = if partial {
-        let keep = |e: u64| finished.contains(&e);
-        (recorded.only_episodes(keep), replayed.only_episodes(keep))
-    } else {
-        (recorded.clone(), replayed.clone())
-    };
-    let mask = |topic: Topic, bytes: &mut [u8]| {
-        record::mask_planning_ms(topic, bytes);
-        if partial {
-            record::mask_sequence(topic, bytes);
-        }
-    };
-    let differences = record::compare_masked(&a, &b, topics, &mask);
-    let compared = topics.iter().map(|&t| (t, a.by_topic(t).count())).collect();
-    (differences, compared, unfinished)
+    let c = record::compare_episodes(recorded, replayed, topics, &finished);
+    let compared = topics.iter().map(|&t| (t, c.a.by_topic(t).count())).collect();
+    (c.differences, compared, unfinished)
 }
 
 pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {

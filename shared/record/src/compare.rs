@@ -88,6 +88,44 @@ pub fn mask_sequence(_: Topic, bytes: &mut [u8]) {
     zero(bytes, offset_of!(Header, sequence), size_of::<u64>());
 }
 
+/// What [`compare_episodes`] found.
+#[derive(Clone, Debug)]
+pub struct EpisodeComparison {
+    /// The topics whose messages differ (empty: identical).
+    pub differences: Vec<TopicDiff>,
+    /// `a` and `b` restricted to the compared episodes.
+    pub a: Recording,
+    pub b: Recording,
+    /// Whether the header sequence was masked too.
+    pub sequence_masked: bool,
+}
+
+/// Compares the messages of `episodes` in `a` and `b` on `topics`, as `reorient replay
+/// --verify` does: header timestamps and `Outcome.planning_ms` masked, and the header sequence
+/// too when either recording holds messages of other episodes (cut short by a restart, whose
+/// publisher numbered from 0 again, or by the recorder's death).
+pub fn compare_episodes(
+    a: &Recording,
+    b: &Recording,
+    topics: &[Topic],
+    episodes: &[u64],
+) -> EpisodeComparison {
+    let outside = |r: &Recording| {
+        r.messages.iter().any(|m| msgs::header_of(&m.data).is_ok_and(|h| !episodes.contains(&h.episode)))
+    };
+    let sequence_masked = outside(a) || outside(b);
+    let keep = |e: u64| episodes.contains(&e);
+    let (a, b) = (a.only_episodes(keep), b.only_episodes(keep));
+    let mask = |topic: Topic, bytes: &mut [u8]| {
+        mask_planning_ms(topic, bytes);
+        if sequence_masked {
+            mask_sequence(topic, bytes);
+        }
+    };
+    let differences = compare_masked(&a, &b, topics, &mask);
+    EpisodeComparison { differences, a, b, sequence_masked }
+}
+
 fn compare_topic(
     a: &Recording,
     b: &Recording,

@@ -57,7 +57,10 @@ mod scene_set;
 mod scene_view;
 mod writer;
 
-pub use compare::{Difference, TopicDiff, compare, compare_masked, mask_planning_ms, mask_sequence};
+pub use compare::{
+    Difference, EpisodeComparison, TopicDiff, compare, compare_episodes, compare_masked, mask_planning_ms,
+    mask_sequence,
+};
 pub use counts::{Counts, TopicCounts};
 pub use error::{Error, Result};
 pub use layout::{Kind, MESSAGE_ENCODING, METADATA_NAME, schema_name, schema_text};
