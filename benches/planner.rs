@@ -12,7 +12,7 @@
 //! `REORIENT_MODELS_DIR=DIR` benches another models directory.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use episode::{PlanContext, StageTimes};
+use episode::StageTimes;
 use planner::{Kind, LearnedPlanner};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -28,7 +28,6 @@ fn stages(c: &mut Criterion) {
     let scene = Scene::generate(&cat, SEED).expect("scene");
     let task = &scene.tasks[0];
     let frame = scene.camera_frame(&cat);
-    let ctx = PlanContext { catalogue: &cat, scene: &scene, task, frame: &frame };
     // REORIENT_BENCH_THREADS: intra-op threads per ONNX Runtime session (default 1; the machine
     // has 2 cores).
     let threads = std::env::var("REORIENT_BENCH_THREADS").ok().and_then(|t| t.parse().ok()).unwrap_or(1);
@@ -37,7 +36,9 @@ fn stages(c: &mut Criterion) {
         LearnedPlanner::open(Kind::ReorientDiff { guided: false }, &dir, threads).expect("models");
     let mut bot = LearnedPlanner::open(Kind::ReorientBot, &dir, threads).expect("models");
     let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let prep = diff.prepare(&ctx, &mut rng, &mut StageTimes::default()).expect("perception accepts the task");
+    let prep = diff
+        .prepare(&cat, &frame, &task.prompt, &scene.shelf_objects, None, &mut rng, &mut StageTimes::default())
+        .expect("perception accepts the task");
     let frame = scene.camera_frame(&cat);
     let shelf = Shelf::with_objects(&cat, &scene.shelf_objects);
 
@@ -52,7 +53,16 @@ fn stages(c: &mut Criterion) {
     });
     group.bench_function("prepare", |b| {
         b.iter(|| {
-            diff.prepare(&ctx, &mut ChaCha8Rng::seed_from_u64(0), &mut StageTimes::default()).expect("ok")
+            diff.prepare(
+                &cat,
+                &frame,
+                &task.prompt,
+                &scene.shelf_objects,
+                None,
+                &mut ChaCha8Rng::seed_from_u64(0),
+                &mut StageTimes::default(),
+            )
+            .expect("ok")
         })
     });
     group.bench_function("sample_guided", |b| {

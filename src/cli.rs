@@ -409,6 +409,10 @@ pub struct PlannerArgs {
     /// Reorientation planner: random, search, reorientdiff, reorientdiff-noguide, reorientbot.
     #[arg(long, default_value = "search")]
     pub planner: String,
+    /// What the robot knows: belief (what it perceives) or oracle (the simulator's truth, an
+    /// upper bound no robot has).
+    #[arg(long, default_value = "belief")]
+    pub regime: episode::Regime,
     #[command(flatten)]
     pub models: ModelArgs,
     #[command(flatten)]
@@ -457,7 +461,7 @@ pub struct EvalArgs {
         value_name = "DIR,...",
         value_delimiter = ',',
         conflicts_with_all = [
-            "planners", "tasks", "seeds", "seed_base", "shard", "threads", "models", "model_threads",
+            "planners", "tasks", "seeds", "seed_base", "shard", "threads", "models", "model_threads", "regime",
             "steps", "samples", "keep", "w_c", "w_feas", "sigma_g",
         ]
     )]
@@ -465,6 +469,10 @@ pub struct EvalArgs {
     /// Worker threads (default: every core).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// What the robot knows: belief (what it perceives; `random` and `search` see through the
+    /// learned perception) or oracle (the simulator's truth: an upper bound, named in the table).
+    #[arg(long, default_value = "belief")]
+    pub regime: episode::Regime,
     #[command(flatten)]
     pub models: ModelArgs,
     #[command(flatten)]

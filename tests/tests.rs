@@ -283,6 +283,8 @@ mod cli {
             assert!(o.status.success(), "{}", stderr(&o));
             let v: serde_json::Value =
                 serde_json::from_str(&std::fs::read_to_string(out.join("table.json")).unwrap()).unwrap();
+            // The default regime is the robot's: what it perceives.
+            assert_eq!(v["regime"], "belief");
             // Outcomes are deterministic; planning times are wall clock and are not compared.
             let p = &v["planners"][0];
             let keys = ["episodes", "tasks", "reorient_pct", "place_pct", "overall_pct", "single_seed_pct"];
@@ -496,6 +498,10 @@ mod cli {
         refused(&o, &["steps: 20 there, 10 in this run", "w_feas: null there, 2.0 in this run"]);
         refused(&eval(&["--seed-base", "300", "--shard", "1/2"]), &["shard.count: 1 there, 2 in this run"]);
         refused(&eval(&["--seed-base", "301"]), &["seed_base: 300 there, 301 in this run"]);
+        refused(
+            &eval(&["--seed-base", "300", "--regime", "oracle"]),
+            &["regime: \"belief\" there, \"oracle\" in this run"],
+        );
         assert_eq!(lines(), 1, "nothing was run into the directory");
         // The same settings with another thread count resume (nothing left to run).
         let o = eval(&["--seed-base", "300", "--threads", "1"]);

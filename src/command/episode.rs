@@ -6,11 +6,19 @@ use crate::cli::EpisodeArgs;
 
 pub fn run(args: &EpisodeArgs) -> anyhow::Result<()> {
     let mut planner = super::planner(&args.plan.planner, &args.plan.models, &args.plan.sampler)?;
+    let mut eyes = super::eyes(&args.plan.planner, args.plan.regime, &args.plan.models)?;
     let catalogue = super::catalogue(&args.world)?;
     let scene = super::scene(&args.world, &catalogue)?;
-    let outcome =
-        episode::run_episode(&catalogue, &scene, args.task_index, planner.as_mut(), args.episode_seed)
-            .with_context(|| format!("running task {} of scene {}", args.task_index, args.world.seed))?;
+    let outcome = super::run_episode(
+        &catalogue,
+        &scene,
+        args.task_index,
+        planner.as_mut(),
+        args.episode_seed,
+        args.plan.regime,
+        eyes.as_mut(),
+    )
+    .with_context(|| format!("running task {} of scene {}", args.task_index, args.world.seed))?;
     if args.json {
         return super::print(&format!("{}\n", serde_json::to_string_pretty(&outcome.to_json())?));
     }

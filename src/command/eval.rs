@@ -115,6 +115,8 @@ pub fn parse_shard(s: &str) -> Result<Shard, String> {
 /// outside `models_dir` and `shard` give the same episodes on one machine.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RunSettings {
+    /// What the robot knew: `belief` or `oracle`.
+    pub regime: String,
     pub planners: Vec<String>,
     pub tasks: usize,
     pub seeds: u64,
@@ -143,9 +145,12 @@ const NOT_COMPARED: [&str; 1] = ["models_dir"];
 impl RunSettings {
     fn of(args: &EvalArgs, planners: &[String], shard: Shard) -> anyhow::Result<Self> {
         let dir = super::models_dir(&args.models);
-        let learned = planners.iter().any(|p| planner::Kind::by_name(p).is_some());
+        // In the belief regime every planner perceives through the models.
+        let learned = args.regime == ::episode::Regime::Belief
+            || planners.iter().any(|p| planner::Kind::by_name(p).is_some());
         let s = &args.sampler;
         Ok(RunSettings {
+            regime: args.regime.name().to_string(),
             planners: planners.to_vec(),
             tasks: args.tasks,
             seeds: args.seeds,
@@ -430,6 +435,7 @@ fn planner_names(args: &EvalArgs) -> anyhow::Result<Vec<String>> {
     }
     for p in &planners {
         super::planner(p, &args.models, &args.sampler)?;
+        super::eyes(p, args.regime, &args.models)?;
     }
     Ok(planners)
 }
@@ -486,16 +492,18 @@ fn run_jobs(
         let mut handles = Vec::new();
         for _ in 0..threads {
             handles.push(scope.spawn(|| -> anyhow::Result<()> {
-                let mut loaded: BTreeMap<String, Box<dyn ::episode::Planner>> = BTreeMap::new();
+                let mut loaded: BTreeMap<String, Loaded> = BTreeMap::new();
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some((name, s, k)) = todo.get(i) else { return Ok(()) };
                     if !loaded.contains_key(name) {
-                        loaded.insert(name.clone(), super::planner(name, &args.models, &args.sampler)?);
+                        let planner = super::planner(name, &args.models, &args.sampler)?;
+                        let eyes = super::eyes(name, args.regime, &args.models)?;
+                        loaded.insert(name.clone(), Loaded { planner, eyes });
                     }
                     let planner = loaded.get_mut(name).context("planner loaded")?;
                     let scene = shared_scene(&scenes, catalogue, s.seed)?;
-                    let row = episode_row(catalogue, &scene, name, *s, *k, planner.as_mut())?;
+                    let row = episode_row(catalogue, &scene, name, *s, *k, planner, args.regime)?;
                     let line = serde_json::to_string(&row)?;
                     {
                         let mut f = log.lock().map_err(|_| anyhow::anyhow!("poisoned"))?;
@@ -514,6 +522,13 @@ fn run_jobs(
     })?;
     bar.finish_and_clear();
     new_rows.into_inner().map_err(|_| anyhow::anyhow!("poisoned"))
+}
+
+/// A worker's planner and, where it perceives through the models only in the belief regime,
+/// its perception.
+struct Loaded {
+    planner: Box<dyn ::episode::Planner>,
+    eyes: Option<planner::Eyes>,
 }
 
 /// Scene `seed` from the workers' shared cache, generated (outside the lock) on first use.
@@ -541,14 +556,24 @@ fn episode_row(
     planner_name: &str,
     s: Setting,
     k: u64,
-    planner: &mut dyn ::episode::Planner,
+    loaded: &mut Loaded,
+    regime: ::episode::Regime,
 ) -> anyhow::Result<Value> {
-    let o = episode::run_episode(catalogue, scene, s.task, planner, k)
-        .with_context(|| format!("scene {} task {}", s.seed, s.task))?;
+    let o = super::run_episode(
+        catalogue,
+        scene,
+        s.task,
+        loaded.planner.as_mut(),
+        k,
+        regime,
+        loaded.eyes.as_mut(),
+    )
+    .with_context(|| format!("scene {} task {}", s.seed, s.task))?;
     let task = &scene.tasks[s.task];
     let mut row = o.to_json();
     row["key"] = json!(key(planner_name, s, k));
     row["planner"] = json!(planner_name);
+    row["regime"] = json!(regime.name());
     row["target_class"] = json!(task.target_class.ycb_id());
     row["face"] = json!(task.face.name());
     Ok(row)
@@ -562,7 +587,8 @@ fn write_results(
     settings: &[Setting],
     rows: &[Value],
 ) -> anyhow::Result<()> {
-    let table = summarise(&record.planners, settings, rows);
+    let mut table = summarise(&record.planners, settings, rows);
+    table["regime"] = json!(record.regime);
     let write = |name: &str, bytes: &[u8]| {
         let path = out.join(name);
         std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))
@@ -733,6 +759,7 @@ pub fn summarise(planners: &[String], settings: &[Setting], rows: &[Value]) -> V
                 "n": plan.len(),
             },
             "planning_ms_all_episodes": planning_of_all(&mine),
+            "failures": failures_by_cause(&mine),
             "stage_ms_mean": {
                 "perception": mean("perception_ms"),
                 "grasps": mean("grasps_ms"),
@@ -743,6 +770,19 @@ pub fn summarise(planners: &[String], settings: &[Setting], rows: &[Value]) -> V
         results.push(by_task);
     }
     json!({ "settings": settings.len(), "planners": out, "paired": paired_tests(planners, &results) })
+}
+
+/// Episodes per failure reason, most frequent first (ties by name).
+fn failures_by_cause(rows: &[&Value]) -> Value {
+    let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+    for r in rows {
+        if let Some(f) = r["failure"].as_str() {
+            *counts.entry(f).or_default() += 1;
+        }
+    }
+    let mut v: Vec<(&str, usize)> = counts.into_iter().collect();
+    v.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(b.0)));
+    Value::Array(v.into_iter().map(|(f, n)| json!({ "failure": f, "episodes": n })).collect())
 }
 
 /// What the success-against-time plot shows: per planner with planned episodes, its name,
@@ -902,8 +942,8 @@ fn markdown(table: &Value, record: &RunSettings) -> String {
     let f = |v: &Value| v.as_f64().map(|x| format!("{x:.1}")).unwrap_or_else(|| "-".into());
     let split = world::seed::Split::of(record.seed_base).name();
     let mut s = format!(
-        "Scene seeds from {} (the {split} split), {} settings x {} seeds, K = {}.\n\n",
-        record.seed_base, table["settings"], record.seeds, record.steps
+        "Regime: {}. Scene seeds from {} (the {split} split), {} settings x {} seeds, K = {}.\n\n",
+        record.regime, record.seed_base, table["settings"], record.seeds, record.steps
     );
     if record.shard != Shard::WHOLE {
         s = format!(
@@ -1000,7 +1040,14 @@ fn markdown(table: &Value, record: &RunSettings) -> String {
             f(&p["single_seed_one_reorientation_pct"]),
         );
     }
-    s + &again
+    let mut causes = String::from("\nFailures by cause (episodes):\n\n| planner | failures |\n|---|---|\n");
+    for p in table["planners"].as_array().into_iter().flatten() {
+        let list: Vec<String> = (p["failures"].as_array().into_iter().flatten())
+            .map(|c| format!("{} {}", c["failure"].as_str().unwrap_or("?"), c["episodes"]))
+            .collect();
+        causes += &format!("| {} | {} |\n", p["planner"].as_str().unwrap_or("?"), list.join(", "));
+    }
+    s + &again + &causes
 }
 
 #[cfg(test)]

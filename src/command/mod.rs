@@ -61,6 +61,40 @@ pub fn planner(
         .map_err(|_| anyhow::anyhow!("unknown planner {name:?}; planners: {PLANNER_NAMES}"))
 }
 
+/// Perception for planner `name` in `regime`: in the belief regime a planner without its own
+/// (`random`, `search`) sees through the learned perception of the models directory; the
+/// learned planners perceive themselves, and the oracle regime reads the truth.
+pub fn eyes(
+    name: &str,
+    regime: ::episode::Regime,
+    args: &ModelArgs,
+) -> anyhow::Result<Option<planner::Eyes>> {
+    if regime == ::episode::Regime::Oracle || planner::Kind::by_name(name).is_some() {
+        return Ok(None);
+    }
+    let dir = models_dir(args);
+    let manifest = models::Manifest::load(&dir).with_context(|| {
+        format!("loading the perception models from {} (the belief regime needs them)", dir.display())
+    })?;
+    let eyes = planner::Eyes::open(&manifest, args.model_threads)
+        .with_context(|| format!("loading the perception models from {}", dir.display()))?;
+    Ok(Some(eyes))
+}
+
+/// One episode in `regime`, the planner seeing through `eyes` where it has no perception.
+pub fn run_episode(
+    catalogue: &Catalogue,
+    scene: &world::Scene,
+    task_index: usize,
+    planner: &mut dyn ::episode::Planner,
+    episode_seed: u64,
+    regime: ::episode::Regime,
+    eyes: Option<&mut planner::Eyes>,
+) -> Result<::episode::Outcome, ::episode::EpisodeError> {
+    let observer = eyes.map(|e| e as &mut dyn ::episode::Observer);
+    ::episode::run_episode(catalogue, scene, task_index, planner, episode_seed, regime, observer)
+}
+
 /// The object models the arguments ask for: built-in, or with real YCB meshes.
 pub fn catalogue(args: &WorldArgs) -> anyhow::Result<Catalogue> {
     match &args.ycb_dir {

@@ -10,8 +10,16 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     let task = scene.task(args.task_index)?;
     let drawing = if args.episode {
         let mut planner = super::planner(&args.plan.planner, &args.plan.models, &args.plan.sampler)?;
-        let o =
-            episode::run_episode(&catalogue, &scene, args.task_index, planner.as_mut(), args.episode_seed)?;
+        let mut eyes = super::eyes(&args.plan.planner, args.plan.regime, &args.plan.models)?;
+        let o = super::run_episode(
+            &catalogue,
+            &scene,
+            args.task_index,
+            planner.as_mut(),
+            args.episode_seed,
+            args.plan.regime,
+            eyes.as_mut(),
+        )?;
         Some(world::EpisodeDrawing {
             reorientation: o.reorientation_pose,
             settled: o.settled_pose,

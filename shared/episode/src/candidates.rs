@@ -71,13 +71,18 @@ pub fn table_grid(model: &ObjectModel) -> Vec<Pose> {
 
 /// Every candidate pose for pile object `target` whose footprint is clear of the other objects.
 pub fn candidates(catalogue: &Catalogue, pile: &[PlacedObject], target: usize) -> Vec<Pose> {
-    let model = catalogue.model(pile[target].class);
     let others: Vec<Aabb> = pile
         .iter()
         .enumerate()
         .filter(|&(i, _)| i != target)
-        .map(|(_, o)| catalogue.model(o.class).world_aabb(o.pose).loosened(0.01))
+        .map(|(_, o)| catalogue.model(o.class).world_aabb(o.pose))
         .collect();
+    candidates_clear_of(catalogue.model(pile[target].class), &others)
+}
+
+/// Every candidate pose for `model` whose footprint is clear of the boxes `others`.
+pub fn candidates_clear_of(model: &ObjectModel, others: &[Aabb]) -> Vec<Pose> {
+    let others: Vec<Aabb> = others.iter().map(|o| o.loosened(0.01)).collect();
     table_grid(model)
         .into_iter()
         .filter(|pose| {

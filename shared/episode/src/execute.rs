@@ -14,7 +14,9 @@ use robot::collision::panda_capsules;
 use robot::{Joints, Trajectory, panda};
 use world::layout::{StaticPart, environment, table_and_floor};
 use world::sim::{AttachmentId, BodyId};
-use world::{Catalogue, PlacedObject, Scene, Simulation, WorldError};
+use world::{Catalogue, ObjectModel, PlacedObject, Scene, Simulation, WorldError};
+
+use crate::belief::Obstacle;
 
 use crate::failure::Failure;
 use crate::motion::{Plan, Segment};
@@ -28,6 +30,9 @@ pub const RELEASE_SETTLE_STEPS: usize = 480;
 pub const REST_WAIT_STEPS: usize = 480;
 /// A held object that drifts this far from where the cup holds it has been lost, m.
 pub const GRASP_LOST_DRIFT: f32 = 0.02;
+/// Suction takes hold of the object whose surface is within this distance of the cup's
+/// centre when it is switched on, m; with none that close it holds nothing.
+pub const SUCTION_REACH: f32 = 0.015;
 
 /// The world being acted on.
 pub struct Executor {
@@ -35,8 +40,13 @@ pub struct Executor {
     links: Vec<(usize, BodyId)>,
     tip_body: BodyId,
     pile: Vec<(PlacedObject, BodyId)>,
+    /// The pile objects' models, for suction's reach.
+    models: Vec<world::ObjectModel>,
     target: usize,
-    held: Option<(AttachmentId, Pose)>,
+    /// The pile index held, its attachment and where the cup holds it.
+    held: Option<(usize, AttachmentId, Pose)>,
+    /// Whether the cup ever took hold of another pile object than the target.
+    pub held_other: bool,
     q: Joints,
     /// CPU time spent stepping physics, ms.
     pub sim_ms: f64,
@@ -49,8 +59,10 @@ impl Executor {
         let mut sim = Simulation::new();
         sim.add_static(&environment());
         let mut pile = Vec::with_capacity(scene.objects.len());
+        let mut models = Vec::with_capacity(scene.objects.len());
         for o in &scene.objects {
             pile.push((*o, sim.add_object(catalogue.model(o.class), o.pose)?));
+            models.push(catalogue.model(o.class).clone());
         }
         for o in &scene.shelf_objects {
             sim.add_object(catalogue.model(o.class), o.pose)?;
@@ -70,7 +82,7 @@ impl Executor {
             links.push((link, sim.add_kinematic(&shapes, frames[link])));
         }
         let tip_body = links.iter().find(|(l, _)| *l == panda::TIP).map(|(_, b)| *b).unwrap_or(links[0].1);
-        Ok(Self { sim, links, tip_body, pile, target, held: None, q, sim_ms: 0.0 })
+        Ok(Self { sim, links, tip_body, pile, models, target, held: None, held_other: false, q, sim_ms: 0.0 })
     }
 
     /// The arm's configuration.
@@ -144,9 +156,9 @@ impl Executor {
 
     /// Fails with [`Failure::GraspLost`] when the held object has drifted from the cup.
     fn check_hold(&mut self, q: &Joints) -> Result<(), ExecError> {
-        let Some((attachment, rel)) = self.held else { return Ok(()) };
+        let Some((index, attachment, rel)) = self.held else { return Ok(()) };
         let expected = (panda::tip_pose(q) * rel).translation;
-        if (self.target_pose()?.translation - expected).length() > GRASP_LOST_DRIFT {
+        if (self.sim.pose(self.pile[index].1)?.translation - expected).length() > GRASP_LOST_DRIFT {
             self.sim.detach(attachment);
             self.held = None;
             return Err(ExecError::Failed(Failure::GraspLost));
@@ -163,17 +175,37 @@ impl Executor {
         Ok(())
     }
 
+    /// Suction on: the cup holds the pile object nearest its centre, whichever it is, if one
+    /// is within [`SUCTION_REACH`].
     fn attach(&mut self) -> Result<(), ExecError> {
-        let object = self.pile[self.target].1;
         let tip = panda::tip_pose(&self.q);
+        let mut nearest: Option<(usize, f32)> = None;
+        for (i, (_, id)) in self.pile.iter().enumerate() {
+            let pose = self.sim.pose(*id)?;
+            let d = self.surface_distance(i, &pose, tip.translation);
+            if d <= SUCTION_REACH && nearest.is_none_or(|(_, best)| d < best) {
+                nearest = Some((i, d));
+            }
+        }
+        let Some((index, _)) = nearest else { return Err(ExecError::Failed(Failure::SuctionMissed)) };
+        let object = self.pile[index].1;
         let rel = tip.inv_mul(&self.sim.pose(object)?);
         let attachment = self.sim.attach(self.tip_body, object)?;
-        self.held = Some((attachment, rel));
+        self.held_other |= index != self.target;
+        self.held = Some((index, attachment, rel));
         Ok(())
     }
 
+    /// Distance from `point` to pile object `index` at `pose` (0 inside it).
+    fn surface_distance(&self, index: usize, pose: &Pose, point: math::Vector) -> f32 {
+        self.models[index]
+            .parts_at(*pose)
+            .map(|(p, shape)| shape.distance_to_point(&p, point, true))
+            .fold(f32::INFINITY, f32::min)
+    }
+
     fn release(&mut self) -> Result<(), ExecError> {
-        if let Some((attachment, _)) = self.held.take() {
+        if let Some((_, attachment, _)) = self.held.take() {
             self.sim.detach(attachment);
         }
         let start = Instant::now();
@@ -185,33 +217,25 @@ impl Executor {
     }
 }
 
-/// Where pile object `target` released at `pose` comes to rest: its drop simulated alone for
-/// up to [`RELEASE_SETTLE_STEPS`], among the other objects of `pile` held fixed where they
-/// stand and, where given, the arm at the release configuration `arm` (it stays there while
-/// the object settles, and what tips over onto the cup is pushed by it). A sampled
-/// reorientation pose is seldom a stable one (the median turn after a release was 33 deg), and
-/// the regrasp starts from where the object settles. Falls back to `pose` if `target` is not in
-/// `pile` or the simulation cannot take it (a non-finite pose).
+/// Where an object of `model` released at `pose` comes to rest: its drop simulated alone for
+/// up to [`RELEASE_SETTLE_STEPS`], among `obstacles` held fixed where they stand and, where
+/// given, the arm at the release configuration `arm` (it stays there while the object
+/// settles, and what tips over onto the cup is pushed by it). A sampled reorientation pose is
+/// seldom a stable one (the median turn after a release was 33 deg), and the regrasp starts
+/// from where the object settles. Falls back to `pose` if the simulation cannot take it (a
+/// non-finite pose).
 pub fn predicted_rest(
-    catalogue: &Catalogue,
-    pile: &[PlacedObject],
-    target: usize,
+    model: &ObjectModel,
+    obstacles: &[Obstacle],
     pose: &Pose,
     arm: Option<&Joints>,
 ) -> Pose {
-    let Some(held) = pile.get(target) else { return *pose };
     let mut sim = Simulation::new();
     sim.add_static(&table_and_floor());
-    let others: Vec<StaticPart> = (pile.iter().enumerate())
-        .filter(|&(i, _)| i != target)
-        .flat_map(|(_, o)| {
-            catalogue.model(o.class).parts_at(o.pose).map(|(p, shape)| StaticPart {
-                name: "pile object",
-                shape: shape.clone(),
-                pose: p,
-                colour: [0, 0, 0],
-            })
-        })
+    let others: Vec<StaticPart> = obstacles
+        .iter()
+        .flat_map(|o| &o.parts)
+        .map(|(p, shape)| StaticPart { name: "obstacle", shape: shape.clone(), pose: *p, colour: [0, 0, 0] })
         .collect();
     sim.add_static(&others);
     if let Some(q) = arm {
@@ -227,7 +251,7 @@ pub fn predicted_rest(
             .collect();
         sim.add_static(&links);
     }
-    let rest = sim.add_object(catalogue.model(held.class), *pose).and_then(|id| {
+    let rest = sim.add_object(model, *pose).and_then(|id| {
         sim.step_until_asleep(RELEASE_SETTLE_STEPS);
         sim.pose(id)
     });

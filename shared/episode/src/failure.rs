@@ -26,6 +26,15 @@ pub enum Failure {
     NotPlaced,
     /// The planner proposed no reorientation pose (e.g. perception found no target).
     NoCandidate,
+    /// Perception found no target, or no pose for it, to plan with.
+    NotPerceived,
+    /// Suction was switched on with nothing within its reach (the object was not where the
+    /// robot believed).
+    SuctionMissed,
+    /// The cup took hold of another object than the target (a grasp on a neighbour).
+    WrongObject,
+    /// Looking again after a release, the robot did not find the object.
+    LostSight,
 }
 
 impl Failure {
@@ -42,6 +51,10 @@ impl Failure {
             Failure::WrongFacing => "wrong_facing",
             Failure::NotPlaced => "not_placed",
             Failure::NoCandidate => "no_candidate",
+            Failure::NotPerceived => "not_perceived",
+            Failure::SuctionMissed => "suction_missed",
+            Failure::WrongObject => "wrong_object",
+            Failure::LostSight => "lost_sight",
         }
     }
 }

@@ -27,11 +27,16 @@ use world::render::segment_of_pile_object;
 use world::seed::{Stream, rng_for};
 use world::{Catalogue, PlacedObject, RgbdFrame, Scene, Simulation};
 
+use crate::belief::{Belief, Regime, others};
 use crate::candidates::candidates;
-use crate::execute::{ExecError, Executor, RELEASE_SETTLE_STEPS};
+use crate::execute::{ExecError, RELEASE_SETTLE_STEPS};
 use crate::motion::{ABOVE_RELEASE, INSERT_CLEARANCE, LIFT, PRE_GRASP, PRE_PLACE};
-use crate::run::{Episode, EpisodeError, Outcome};
+use crate::port::{SimWorld, WorldPort};
+use crate::run::{EpisodeError, Outcome, Robot};
 use crate::scene_world::{PILE_BASE, attached, collision_world};
+
+/// The labeller plans as the oracle robot: labels are the simulator's ground truth.
+type Episode<'a> = Robot<'a>;
 
 /// How much to label per scene.
 #[derive(Clone, Copy, Debug)]
@@ -101,8 +106,19 @@ pub fn label_scene(
     params: &LabelParams,
 ) -> Result<SceneLabels, EpisodeError> {
     let task = scene.task(task_index)?;
-    let mut ep = Episode::new(catalogue, scene, task, rng_for(scene.seed, Stream::Label, task_index as u64));
     let target = task.target_index;
+    let belief = Belief {
+        prompt: task.prompt.clone(),
+        class: task.target_class,
+        object: scene.objects[target].pose,
+        picks: Vec::new(),
+        places: Vec::new(),
+        placement: task.placement,
+        obstacles: others(catalogue, &scene.objects, target),
+        shelf: scene.shelf_objects.clone(),
+    };
+    let rng = rng_for(scene.seed, Stream::Label, task_index as u64);
+    let mut ep = Episode::new(catalogue, belief, rng, Regime::Oracle, None);
     let frame = scene.camera_frame(catalogue);
     let heightmap = heightmap_from_depth(&frame.depth, &frame.camera, &HeightmapGrid::pile())
         .map_err(|e| EpisodeError::World(e.into()))?;
@@ -130,10 +146,17 @@ pub fn label_scene(
         let m1 = cheap_m1(&mut ep, &pick, &object, &pose, &world, &without);
         let pile = settle(catalogue, scene, target, &pose)?;
         let settled = pile[target].pose;
-        let m2 = over_table(settled.translation) && cheap_m2(&mut ep, &place, &pile, &settled);
+        let m2 = over_table(settled.translation) && cheap_m2(&mut ep, &place, &pile, target, &settled);
         let executed = (params.execute_every > 0 && k % params.execute_every == 0)
             .then(|| {
-                execute_candidate(&mut ep, task_index, [&pick, &place], &object, &pose, [&world, &without])
+                execute_candidate(
+                    &mut ep,
+                    (scene, task_index),
+                    [&pick, &place],
+                    &object,
+                    &pose,
+                    [&world, &without],
+                )
             })
             .transpose()?;
         out.candidates.push(CandidateLabel { pose, pick, place, settled, m1, m2, executed });
@@ -194,15 +217,21 @@ fn cheap_m1(
 
 /// IK and collision checks of the waypoints of regrasping the settled object with `grasp` and
 /// placing it.
-fn cheap_m2(ep: &mut Episode<'_>, grasp: &Grasp, pile: &[PlacedObject], settled: &Pose) -> bool {
-    let placement = ep.task.placement;
+fn cheap_m2(
+    ep: &mut Episode<'_>,
+    grasp: &Grasp,
+    pile: &[PlacedObject],
+    target: usize,
+    settled: &Pose,
+) -> bool {
+    let placement = ep.belief.placement;
     let at_place = grasp.transformed(&placement);
     if at_place.approach().y < std::f32::consts::FRAC_1_SQRT_2 {
         return false;
     }
-    let world = collision_world(ep.catalogue, pile, &ep.scene.shelf_objects);
+    let world = collision_world(ep.catalogue, pile, &ep.belief.shelf);
     let mut without = world.clone();
-    without.remove(PILE_BASE + ep.task.target_index as u32);
+    without.remove(PILE_BASE + target as u32);
     let Some(tip_place) = ep.clear_hold(&at_place, &placement, &without) else { return false };
     let tip_pick = *settled * placement.inv_mul(&tip_place);
     let held = attached(ep.model, settled, &tip_pick);
@@ -238,7 +267,7 @@ fn reach(
 /// Plans and executes the candidate with exactly these grasps.
 fn execute_candidate(
     ep: &mut Episode<'_>,
-    task_index: usize,
+    (scene, task_index): (&Scene, usize),
     [pick, place]: [&Grasp; 2],
     object: &Pose,
     pose: &Pose,
@@ -249,16 +278,20 @@ fn execute_candidate(
     else {
         return Ok(Executed { m1: false, m2: false });
     };
-    let mut exec = Executor::new(ep.catalogue, ep.scene, ep.task.target_index)?;
-    match exec.run(&grasp_plan).and_then(|_| exec.run(&put_down)) {
+    let mut port = SimWorld::new(ep.catalogue, scene, scene.task(task_index)?)?;
+    let world_error = |e: ExecError| match e {
+        ExecError::World(w) => Some(w),
+        ExecError::Failed(_) => None,
+    };
+    match port.execute(&grasp_plan).and_then(|_| port.execute(&put_down)) {
         Ok(()) => {}
-        Err(ExecError::Failed(_)) => return Ok(Executed { m1: false, m2: false }),
-        Err(ExecError::World(w)) => return Err(w.into()),
+        Err(e) => return world_error(e).map_or(Ok(Executed { m1: false, m2: false }), |w| Err(w.into())),
     }
-    if !over_table(exec.target_pose()?.translation) {
+    let released = port.truth()?;
+    if !over_table(released.target.translation) {
         return Ok(Executed { m1: false, m2: false });
     }
-    let mut outcome = Outcome::empty("label", ep.scene, task_index, 0);
-    let placed = ep.regrasp_and_place(&mut exec, std::slice::from_ref(place), &mut outcome)?;
+    let mut outcome = Outcome::empty("label", scene, task_index, 0);
+    let placed = ep.regrasp_and_place(&mut port, std::slice::from_ref(place), &mut outcome)?;
     Ok(Executed { m1: true, m2: placed.is_ok() && outcome.place_success })
 }

@@ -15,18 +15,22 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use world::{Catalogue, RgbdFrame, Scene, Task};
 
-use crate::candidates::candidates;
+use crate::belief::Belief;
+use crate::candidates::candidates_clear_of;
+use crate::run::Observer;
 
 /// What a planner may look at.
 pub struct PlanContext<'a> {
     /// Object models.
     pub catalogue: &'a Catalogue,
-    /// The scene (the pile as observed).
-    pub scene: &'a Scene,
-    /// The task.
-    pub task: &'a Task,
+    /// What the robot believes: the target, its pose, grasps, placement and obstacles.
+    pub belief: &'a Belief,
+    /// The task's sentence.
+    pub prompt: &'a str,
     /// The camera's frame of the scene: the observation planning starts from.
     pub frame: &'a RgbdFrame,
+    /// The scene and task themselves: the oracle regime only.
+    pub truth: Option<(&'a Scene, &'a Task)>,
 }
 
 /// Where a learned planner's proposal time went, ms.
@@ -64,6 +68,10 @@ pub trait Planner {
     fn note(&self) -> Option<String> {
         None
     }
+    /// The planner's own perception, if it has one: it forms the belief in the belief regime.
+    fn observer(&mut self) -> Option<&mut dyn Observer> {
+        None
+    }
 }
 
 /// Random candidates from the grid.
@@ -76,7 +84,8 @@ impl Planner for RandomPlanner {
     }
 
     fn propose(&mut self, ctx: &PlanContext<'_>, rng: &mut ChaCha8Rng) -> Vec<Pose> {
-        let mut c = candidates(ctx.catalogue, &ctx.scene.objects, ctx.task.target_index);
+        let others: Vec<_> = ctx.belief.obstacles.iter().map(|o| o.aabb).collect();
+        let mut c = candidates_clear_of(ctx.belief.model(ctx.catalogue), &others);
         c.shuffle(rng);
         c
     }

@@ -1,7 +1,8 @@
 //! One episode: observe, plan, execute in physics, measure.
 //!
-//! 1. Observation: the camera frame; pick grasps on the target's segment (the true mask until
-//!    perception lands), place grasps on the object model at the placement.
+//! 1. Observation: the camera frame becomes the robot's [`Belief`]: in the belief regime from
+//!    perception (the target, its estimated pose, pick grasps on the predicted mask, the
+//!    placement, obstacles from the observed depth); in the oracle regime from the truth.
 //! 2. A direct pick-and-place is tried first: a pick grasp that, carried unchanged to the
 //!    placement, is approachable through the shelf's front and has motion plans for both.
 //! 3. Otherwise the planner's candidate reorientation poses are tried in order (first checked
@@ -10,9 +11,13 @@
 //!    regrasp looks at it once the scene is at rest, [`REST_WAIT_STEPS`] at most after the
 //!    release's settle and the retreat); a place grasp that serves both the settled pose and
 //!    the placement is planned (from a wider draw of place grasps when the first gives no plan)
-//!    and executed. When none serves the settled pose, the object is picked up again from there
+//!    and executed. The robot sees where the object settled by looking again (the oracle reads
+//!    it). When none serves the settled pose, the object is picked up again from there
 //!    for the next candidates (new pick grasps from a camera over it), up to
 //!    [`MAX_REORIENTATIONS`] in all.
+//!
+//! The robot ([`Robot`]) holds no scene; the world ([`WorldPort`], here [`SimWorld`]) executes
+//! its plans, renders the frames it asks for and judges the outcome on the true poses.
 //! 4. Outcome (docs/reference.md, section 9): reorient success (placement still possible from the
 //!    settled pose), place success (released inside the target compartment), overall success
 //!    (AUC > 0.9 and label within 20 deg of the commanded facing), judged once the scene is at
@@ -36,12 +41,13 @@ use world::seed::{Stream, rng_for};
 use world::shelf::HOLD_YAWS;
 use world::{Catalogue, ObjectModel, PlacedObject, RgbdFrame, Scene, Task, WorldError, pose_json};
 
-use crate::execute::{ExecError, Executor, REST_WAIT_STEPS, predicted_rest};
+use crate::belief::{Belief, Obstacle, Regime, Reobserved, Reobserver, obstacles_around, others, reobserve};
+use crate::execute::{ExecError, predicted_rest};
 use crate::failure::Failure;
-use crate::metrics::{AUC_SUCCESS, FACING_TOLERANCE_DEG, facing_error_deg, model_points, pose_auc};
 use crate::motion::{Check, IkStart, Motion, Plan, PlanningTimes};
 use crate::planner::{PlanContext, Planner, StageTimes};
-use crate::scene_world::{PILE_BASE, attached, collision_world};
+use crate::port::{SimWorld, WorldPort};
+use crate::scene_world::attached;
 
 /// Place grasps a regrasp draws when the first set gave it no plan.
 const REGRASP_PLACE_GRASPS: usize = 128;
@@ -153,6 +159,23 @@ pub enum EpisodeError {
     /// Scene or simulation problem (e.g. a task index out of range).
     #[error(transparent)]
     World(#[from] WorldError),
+    /// The belief regime was asked for without perception to form the belief.
+    #[error(
+        "planner {0:?} has no perception of its own and none was given: the belief regime needs the models (or use the oracle regime)"
+    )]
+    NoPerception(&'static str),
+    /// The world could not do what only an oracle asks of it (a reset, the truth).
+    #[error("the world could not serve the oracle: {0}")]
+    Refused(Failure),
+}
+
+impl From<ExecError> for EpisodeError {
+    fn from(e: ExecError) -> Self {
+        match e {
+            ExecError::World(w) => EpisodeError::World(w),
+            ExecError::Failed(f) => EpisodeError::Refused(f),
+        }
+    }
 }
 
 /// Splits an execution result into an outcome failure (inner) or a broken world (outer).
@@ -164,19 +187,42 @@ fn split(r: Result<(), ExecError>) -> Result<Result<(), Failure>, EpisodeError> 
     }
 }
 
-/// The state of one episode while it is planned and executed (shared with the labeller).
-pub(crate) struct Episode<'a> {
+/// Perception that turns the first frame and the sentence into a [`Belief`] (the shelf map is
+/// known). The learned planners bring their own ([`Planner::observer`]).
+pub trait Observer {
+    /// The belief, or why perception gives none.
+    fn observe(
+        &mut self,
+        catalogue: &Catalogue,
+        frame: &RgbdFrame,
+        prompt: &str,
+        shelf: &[PlacedObject],
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Belief, String>;
+}
+
+/// The robot while it plans and executes one task: what it believes, its motion planner and
+/// its randomness. It holds no scene: what it knows of the world comes from its belief, from
+/// frames it asks the [`WorldPort`] for and, in the oracle regime alone, from
+/// [`WorldPort::truth`].
+pub struct Robot<'a> {
     pub(crate) catalogue: &'a Catalogue,
-    pub(crate) scene: &'a Scene,
-    pub(crate) task: &'a Task,
+    pub(crate) belief: Belief,
     pub(crate) model: &'a ObjectModel,
     pub(crate) motion: Motion,
     pub(crate) rng: ChaCha8Rng,
-    /// The pile as it stands now (the scene's, until a reorientation moved things).
-    pile: Vec<PlacedObject>,
+    regime: Regime,
+    /// Pose estimation for a second look (the belief regime).
+    reobserver: Option<&'a mut dyn Reobserver>,
+    /// Where the object was last put down, and the last look at it after it settled.
+    released: Option<Pose>,
+    last_look: Option<(RgbdFrame, Reobserved)>,
+    /// Where the object was seen to settle after the last release, and the table then.
+    settled: Option<(Pose, Vec<Obstacle>)>,
+    /// Why the last look found nothing, worth reporting.
+    pub(crate) note: Option<String>,
     start: Instant,
     planning_ms: Option<f64>,
-    sim_ms: f64,
 }
 
 /// Where a reorientation starts: the object, the pick grasps seen on it (object frame), the
@@ -189,32 +235,89 @@ struct Start {
     without: CollisionWorld,
 }
 
-/// Runs task `task_index` of `scene` with `planner`.
+/// Runs task `task_index` of `scene` with `planner`, the robot's knowledge as `regime` says:
+/// in the belief regime its belief comes from the planner's own perception
+/// ([`Planner::observer`]) or else from `observer`; in the oracle regime from the truth.
 pub fn run_episode(
     catalogue: &Catalogue,
     scene: &Scene,
     task_index: usize,
     planner: &mut dyn Planner,
     episode_seed: u64,
+    regime: Regime,
+    observer: Option<&mut dyn Observer>,
 ) -> Result<Outcome, EpisodeError> {
     let task = scene.task(task_index)?;
-    let rng =
+    let mut rng =
         rng_for(scene.seed, Stream::Episode, ((task_index as u64) << 32) | (episode_seed & 0xffff_ffff));
     // The camera's picture, taken before the clock starts: planning time runs from the
     // observation, as in the process graph, where the camera publishes it.
     let frame = scene.camera_frame(catalogue);
-    let mut ep = Episode::new(catalogue, scene, task, rng);
+    let start = Instant::now();
     let mut outcome = Outcome::empty(planner.name(), scene, task_index, episode_seed);
-    let result = ep.run(planner, &frame, &mut outcome);
-    outcome.failure = result?.err();
-    outcome.planning_ms = ep.planning_ms;
-    outcome.times = ep.motion.times;
-    outcome.sim_ms = ep.sim_ms;
-    outcome.total_ms = ep.start.elapsed().as_secs_f64() * 1e3;
+    let mut estimator = pose::Estimator::new().seed(world::seed::splitmix64(scene.seed ^ task_index as u64));
+    let belief = match regime {
+        Regime::Oracle => Belief::oracle(catalogue, scene, task, &frame, &mut rng),
+        Regime::Belief => {
+            let seen = match planner.observer() {
+                Some(own) => own.observe(catalogue, &frame, &task.prompt, &scene.shelf_objects, &mut rng),
+                None => match observer {
+                    Some(o) => o.observe(catalogue, &frame, &task.prompt, &scene.shelf_objects, &mut rng),
+                    None => return Err(EpisodeError::NoPerception(planner.name())),
+                },
+            };
+            seen.map_err(|reason| {
+                outcome.planner_note = Some(reason);
+                Failure::NotPerceived
+            })
+        }
+    };
+    let mut port = SimWorld::new(catalogue, scene, task)?;
+    let result = match belief {
+        Ok(belief) => {
+            let reobserver: Option<&mut dyn Reobserver> =
+                (regime == Regime::Belief).then_some(&mut estimator as &mut dyn Reobserver);
+            let mut robot = Robot::new(catalogue, belief, rng, regime, reobserver);
+            robot.start = start;
+            let truth = (regime == Regime::Oracle).then_some((scene, task));
+            let r = robot.run(planner, &frame, truth, &mut port, &mut outcome);
+            if let Some(note) = robot.note.take() {
+                outcome.planner_note = Some(note);
+            }
+            outcome.planning_ms = robot.planning_ms;
+            outcome.times = robot.motion.times;
+            r?
+        }
+        Err(f) => {
+            // Nothing to plan with: the robot cannot tell whether a direct move would have done.
+            outcome.needs_reorientation = true;
+            Err(f)
+        }
+    };
+    outcome.failure = result.err();
+    if port.grasped_other() && !outcome.success {
+        outcome.failure = Some(Failure::WrongObject);
+    }
+    outcome.sim_ms = port.sim_ms();
+    outcome.total_ms = start.elapsed().as_secs_f64() * 1e3;
     Ok(outcome)
 }
 
+/// Pose estimation with the `pose` crate's estimator, resting on the table.
+impl Reobserver for pose::Estimator {
+    fn estimate(&mut self, model: &ObjectModel, frame: &RgbdFrame, mask: &[bool]) -> Result<Pose, String> {
+        pose::Estimator::estimate(self, model, &frame.rgb, &frame.depth, mask, &frame.camera)
+            .map(|e| e.pose)
+            .map_err(|e| format!("pose estimate after the release: {e}"))
+    }
+}
+
 impl Outcome {
+    /// Nothing happened yet in task `task_index` of `scene`.
+    pub fn for_task(planner: &'static str, scene: &Scene, task_index: usize, episode_seed: u64) -> Self {
+        Self::empty(planner, scene, task_index, episode_seed)
+    }
+
     /// Nothing happened yet.
     pub(crate) fn empty(planner: &'static str, scene: &Scene, task_index: usize, episode_seed: u64) -> Self {
         let placement = scene.tasks.get(task_index).map(|t| t.placement).unwrap_or(Pose::IDENTITY);
@@ -247,69 +350,89 @@ impl Outcome {
     }
 }
 
-impl<'a> Episode<'a> {
-    pub(crate) fn new(catalogue: &'a Catalogue, scene: &'a Scene, task: &'a Task, rng: ChaCha8Rng) -> Self {
-        Episode {
+impl<'a> Robot<'a> {
+    /// A robot believing `belief`, drawing from `rng`.
+    pub fn new(
+        catalogue: &'a Catalogue,
+        belief: Belief,
+        rng: ChaCha8Rng,
+        regime: Regime,
+        reobserver: Option<&'a mut dyn Reobserver>,
+    ) -> Self {
+        Robot {
             catalogue,
-            scene,
-            task,
-            model: catalogue.model(task.target_class),
+            model: catalogue.model(belief.class),
+            belief,
             motion: Motion::new(),
             rng,
-            pile: scene.objects.clone(),
+            regime,
+            reobserver,
+            released: None,
+            last_look: None,
+            settled: None,
+            note: None,
             start: Instant::now(),
             planning_ms: None,
-            sim_ms: 0.0,
         }
     }
 
-    /// The episode; the inner result is the failure reason, if any.
-    fn run(
+    /// Observation to the first executable plan, ms (None while there is none).
+    pub fn planning_ms(&self) -> Option<f64> {
+        self.planning_ms
+    }
+
+    /// Time in IK and RRT so far.
+    pub fn planning_times(&self) -> PlanningTimes {
+        self.motion.times
+    }
+
+    /// Counts planning time from `start` (the observation) instead of the robot's creation.
+    pub fn started_at(&mut self, start: Instant) {
+        self.start = start;
+    }
+
+    /// The episode; the inner result is the failure reason, if any. `truth` is the scene and
+    /// task, given in the oracle regime only (the learned planners' own perception uses it).
+    pub fn run(
         &mut self,
         planner: &mut dyn Planner,
         frame: &RgbdFrame,
+        truth: Option<(&Scene, &Task)>,
+        port: &mut dyn WorldPort,
         out: &mut Outcome,
     ) -> Result<Result<(), Failure>, EpisodeError> {
-        let target = self.task.target_index;
-        let mask = mask_of_segment(&frame.segmentation, segment_of_pile_object(target));
-        let Ok(picks) =
-            pick_grasps(&frame.depth, &frame.camera, &mask, &GraspParams::default(), &mut self.rng)
-        else {
-            return Ok(Err(Failure::NoPickGrasp));
-        };
-        let Ok(places) =
-            place_grasps(self.model, &self.task.placement, &GraspParams::default(), &mut self.rng)
-        else {
-            return Ok(Err(Failure::NoPlaceGrasp));
-        };
-        let object = self.scene.objects[target].pose;
-        // Pick grasps in the object frame: they move with the object.
-        let picks: Vec<Grasp> = picks.iter().map(|g| g.transformed(&object.inverse())).collect();
-        let world = collision_world(self.catalogue, &self.scene.objects, &self.scene.shelf_objects);
-        let mut without = world.clone();
-        without.remove(PILE_BASE + target as u32);
+        let object = self.belief.object;
+        let picks = self.belief.picks.clone();
+        let places = self.belief.places.clone();
+        let (world, without) = self.belief.worlds(self.catalogue, &object);
 
         // Direct pick-and-place.
-        match self.plan_transfer(&panda::HOME, &picks, &object, &world, &without) {
+        match self.plan_transfer(&port.joints(), &picks, &object, &world, &without) {
             Ok((pick, place)) => {
                 self.planning_ms.get_or_insert(self.start.elapsed().as_secs_f64() * 1e3);
                 out.reorient_success = true;
-                let mut exec = Executor::new(self.catalogue, self.scene, target)?;
-                return self.execute_place(&mut exec, &pick, &place, out);
+                return self.execute_place(port, &pick, &place, out);
             }
             Err(Failure::NoIk | Failure::NoPath | Failure::Collision) => {}
             Err(other) => return Ok(Err(other)),
         }
 
         out.needs_reorientation = true;
-        let ctx = PlanContext { catalogue: self.catalogue, scene: self.scene, task: self.task, frame };
+        let ctx = PlanContext {
+            catalogue: self.catalogue,
+            belief: &self.belief,
+            prompt: &self.belief.prompt,
+            frame,
+            truth,
+        };
         let candidates = planner.propose(&ctx, &mut self.rng);
         out.stages = planner.stages();
         out.planner_note = planner.note();
         let mut last = if candidates.is_empty() { Failure::NoCandidate } else { Failure::NoPath };
-        let mut start = Start { object, picks, q: panda::HOME, world, without };
-        // The executor of a reorientation whose object is to be picked up again, and when.
-        let mut again: Option<(Executor, Instant)> = None;
+        let mut start = Start { object, picks, q: port.joints(), world, without };
+        // Since when a reorientation's object is to be picked up again.
+        let mut again: Option<Instant> = None;
+        let mut executed = false;
         for pose in candidates.into_iter().take(planner.budget()) {
             out.candidates_tried += 1;
             if planner.prefilter()
@@ -347,16 +470,17 @@ impl<'a> Episode<'a> {
             }
             self.planning_ms.get_or_insert(self.start.elapsed().as_secs_f64() * 1e3);
             out.reorientation_pose = Some(pose);
-            let mut exec = match again.take() {
-                Some((exec, since)) => {
-                    *out.replanning_ms.get_or_insert(0.0) += since.elapsed().as_secs_f64() * 1e3;
-                    exec
-                }
-                None => Executor::new(self.catalogue, self.scene, target)?,
-            };
+            match again.take() {
+                Some(since) => *out.replanning_ms.get_or_insert(0.0) += since.elapsed().as_secs_f64() * 1e3,
+                // The oracle starts each candidate from the untouched scene.
+                None if executed => port.reset()?,
+                None => {}
+            }
+            executed = true;
             out.reorientations += 1;
             out.settled_pose = None;
-            let result = self.execute_reorientation(&mut exec, &pick, &put_down, &places, out)?;
+            self.released = Some(pose);
+            let result = self.execute_reorientation(port, &pick, &put_down, &places, out)?;
             match result {
                 Ok(()) if out.success => return Ok(Ok(())),
                 // The object settled, nothing moved since, and no regrasp serves it there: pick
@@ -367,10 +491,10 @@ impl<'a> Episode<'a> {
                         && out.reorientations < MAX_REORIENTATIONS =>
                 {
                     let since = Instant::now();
-                    match self.start_from(&exec)? {
+                    match self.start_from(port)? {
                         Some(next) => {
                             start = next;
-                            again = Some((exec, since));
+                            again = Some(since);
                             last = f;
                         }
                         None => return Ok(Err(f)),
@@ -380,34 +504,91 @@ impl<'a> Episode<'a> {
                 Ok(()) => last = Failure::NotPlaced,
                 Err(f) => last = f,
             }
-            // The oracle starts over from the untouched scene.
             out.reorient_success = false;
             out.place_success = false;
         }
         Ok(Err(last))
     }
 
-    /// Where a second reorientation starts once `exec`'s object has settled: the pile as it
-    /// lies, the arm where it stopped, pick grasps on the object seen by the camera moved over
-    /// it (None when none are found).
-    fn start_from(&mut self, exec: &Executor) -> Result<Option<Start>, EpisodeError> {
-        let target = self.task.target_index;
-        let object = exec.target_pose()?;
-        let pile = exec.pile_poses()?;
-        let now = Scene { objects: pile.clone(), ..self.scene.clone() };
-        let frame = now.renderer(self.catalogue).render(&camera_over(object.translation));
-        let mask = mask_of_segment(&frame.segmentation, segment_of_pile_object(target));
+    /// Where the object lies once the scene is at rest after a release, and what else lies on
+    /// the table: in the oracle regime the truth; in the belief regime a second look from over
+    /// the release ([`reobserve`]), the obstacles seen then added to those seen before.
+    fn look_after_release(
+        &mut self,
+        port: &mut dyn WorldPort,
+    ) -> Result<Result<(Pose, Vec<Obstacle>), Failure>, EpisodeError> {
+        if let Err(f) = split(port.settle())? {
+            return Ok(Err(f));
+        }
+        if self.regime == Regime::Oracle {
+            return Ok(split_value(port.truth())?
+                .map(|truth| (truth.target, others(self.catalogue, &truth.pile, truth.index))));
+        }
+        let expected = self.released.unwrap_or(self.belief.object);
+        let frame = match split_value(port.look(&camera_over(expected.translation)))? {
+            Ok(frame) => frame,
+            Err(f) => return Ok(Err(f)),
+        };
+        let Some(reobserver) = self.reobserver.as_deref_mut() else {
+            return Ok(Err(Failure::LostSight));
+        };
+        let seen =
+            match reobserve(reobserver, self.model, &frame, expected.translation, &self.belief.obstacles) {
+                Ok(seen) => seen,
+                Err(reason) => {
+                    self.last_look = None;
+                    self.note = Some(reason);
+                    return Ok(Err(Failure::LostSight));
+                }
+            };
+        let mut obstacles = self.belief.obstacles.clone();
+        obstacles.extend(obstacles_around(
+            self.catalogue,
+            &frame,
+            &self.belief.shelf,
+            self.model,
+            &seen.pose,
+            &seen.mask,
+        ));
+        let pose = seen.pose;
+        self.last_look = Some((frame, seen));
+        Ok(Ok((pose, obstacles)))
+    }
+
+    /// Where a second reorientation starts once the object has settled: the table as last
+    /// seen, the arm where it stopped, pick grasps on the object seen from over it (None when
+    /// none are found).
+    fn start_from(&mut self, port: &mut dyn WorldPort) -> Result<Option<Start>, EpisodeError> {
+        let (object, obstacles, frame, mask) = if self.regime == Regime::Oracle {
+            let Ok(truth) = split_value(port.truth())? else { return Ok(None) };
+            let Ok(frame) = split_value(port.look(&camera_over(truth.target.translation)))? else {
+                return Ok(None);
+            };
+            let mask = mask_of_segment(&frame.segmentation, segment_of_pile_object(truth.index));
+            (truth.target, others(self.catalogue, &truth.pile, truth.index), frame, mask)
+        } else {
+            let Some((frame, seen)) = self.last_look.take() else { return Ok(None) };
+            let mut obstacles = self.belief.obstacles.clone();
+            obstacles.extend(obstacles_around(
+                self.catalogue,
+                &frame,
+                &self.belief.shelf,
+                self.model,
+                &seen.pose,
+                &seen.mask,
+            ));
+            (seen.pose, obstacles, frame, seen.mask)
+        };
         let Ok(picks) =
             pick_grasps(&frame.depth, &frame.camera, &mask, &GraspParams::default(), &mut self.rng)
         else {
             return Ok(None);
         };
         let picks = picks.iter().map(|g| g.transformed(&object.inverse())).collect();
-        let world = collision_world(self.catalogue, &pile, &self.scene.shelf_objects);
-        let mut without = world.clone();
-        without.remove(PILE_BASE + target as u32);
-        self.pile = pile;
-        Ok(Some(Start { object, picks, q: exec.joints(), world, without }))
+        self.belief.obstacles = obstacles;
+        self.belief.object = object;
+        let (world, without) = self.belief.worlds(self.catalogue, &object);
+        Ok(Some(Start { object, picks, q: port.joints(), world, without }))
     }
 
     /// Pick the object at `object` with one of `grasps` (object frame) and place it at the task's
@@ -422,7 +603,7 @@ impl<'a> Episode<'a> {
         world: &CollisionWorld,
         without: &CollisionWorld,
     ) -> Result<(Plan, Plan), Failure> {
-        let placement = self.task.placement;
+        let placement = self.belief.placement;
         let mut last = Failure::NoIk;
         for g in grasps {
             let at_place = g.transformed(&placement);
@@ -534,7 +715,9 @@ impl<'a> Episode<'a> {
     }
 
     /// Whether the object released at `pose` (with the arm at `arm` while it settles, where
-    /// given) is foreseen to rest where some place grasp reaches it and the placement.
+    /// given) is foreseen to rest where some place grasp reaches it and the placement. The
+    /// drop is simulated in the believed scene: the model at `pose` among the obstacles the
+    /// robot knows of.
     fn settles_within_reach(
         &mut self,
         places: &[Grasp],
@@ -542,30 +725,29 @@ impl<'a> Episode<'a> {
         arm: Option<&Joints>,
         world: &CollisionWorld,
     ) -> bool {
-        let rest = predicted_rest(self.catalogue, &self.pile, self.task.target_index, pose, arm);
-        reachable(&mut self.motion, &mut self.rng, places, &rest, &self.task.placement, true, world)
+        let rest = predicted_rest(self.model, &self.belief.obstacles, pose, arm);
+        reachable(&mut self.motion, &mut self.rng, places, &rest, &self.belief.placement, true, world)
     }
 
     fn execute_reorientation(
         &mut self,
-        exec: &mut Executor,
+        port: &mut dyn WorldPort,
         pick: &Plan,
         put_down: &Plan,
         places: &[Grasp],
         out: &mut Outcome,
     ) -> Result<Result<(), Failure>, EpisodeError> {
-        let r = split(exec.run(pick).and_then(|_| exec.run(put_down)));
-        self.sim_ms = exec.sim_ms;
+        let r = split(port.execute(pick).and_then(|_| port.execute(put_down)));
         if let Err(f) = r? {
             return Ok(Err(f));
         }
-        match self.regrasp_and_place(exec, places, out)? {
+        match self.regrasp_and_place(port, places, out)? {
             // No regrasp was planned (nothing moved): the object seldom settles at the candidate
             // itself, so a wider choice of holds is worth its planning time.
             Err(f @ (Failure::NoIk | Failure::NoPath | Failure::Collision)) if !out.reorient_success => {
                 let params = GraspParams::default().count(REGRASP_PLACE_GRASPS);
-                match place_grasps(self.model, &self.task.placement, &params, &mut self.rng) {
-                    Ok(more) => self.regrasp_and_place(exec, &more, out),
+                match place_grasps(self.model, &self.belief.placement, &params, &mut self.rng) {
+                    Ok(more) => self.replan_regrasp(port, &more, out),
                     // The same draw gave the first set, so this cannot fail otherwise.
                     Err(_) => Ok(Err(f)),
                 }
@@ -578,67 +760,71 @@ impl<'a> Episode<'a> {
     /// frame) and place it.
     pub(crate) fn regrasp_and_place(
         &mut self,
-        exec: &mut Executor,
+        port: &mut dyn WorldPort,
         places: &[Grasp],
         out: &mut Outcome,
     ) -> Result<Result<(), Failure>, EpisodeError> {
-        exec.wait_for_rest(REST_WAIT_STEPS);
-        let settled = exec.target_pose()?;
+        let (settled, obstacles) = match self.look_after_release(port)? {
+            Ok(seen) => seen,
+            Err(f) => return Ok(Err(f)),
+        };
+        self.settled = Some((settled, obstacles));
+        self.replan_regrasp(port, places, out)
+    }
+
+    /// The regrasp and place from the last look after the release.
+    fn replan_regrasp(
+        &mut self,
+        port: &mut dyn WorldPort,
+        places: &[Grasp],
+        out: &mut Outcome,
+    ) -> Result<Result<(), Failure>, EpisodeError> {
+        let Some((settled, obstacles)) = self.settled.clone() else { return Ok(Err(Failure::LostSight)) };
         out.settled_pose = Some(settled);
         if !over_table(settled.translation) {
             return Ok(Err(Failure::LeftTable));
         }
-        let pile: Vec<PlacedObject> = exec.pile_poses()?;
-        let world = collision_world(self.catalogue, &pile, &self.scene.shelf_objects);
-        let mut without = world.clone();
-        without.remove(PILE_BASE + self.task.target_index as u32);
-        let (regrasp, place) = match self.plan_transfer(&exec.joints(), places, &settled, &world, &without) {
+        let seen_before = std::mem::replace(&mut self.belief.obstacles, obstacles);
+        let (world, without) = self.belief.worlds(self.catalogue, &settled);
+        self.belief.obstacles = seen_before;
+        let (regrasp, place) = match self.plan_transfer(&port.joints(), places, &settled, &world, &without) {
             Ok(p) => p,
             Err(f) => return Ok(Err(f)),
         };
         out.reorient_success = true;
-        self.execute_place(exec, &regrasp, &place, out)
+        self.execute_place(port, &regrasp, &place, out)
     }
 
     fn execute_place(
         &mut self,
-        exec: &mut Executor,
+        port: &mut dyn WorldPort,
         pick: &Plan,
         place: &Plan,
         out: &mut Outcome,
     ) -> Result<Result<(), Failure>, EpisodeError> {
-        let r = split(exec.run(pick).and_then(|_| exec.run(place)));
-        self.sim_ms = exec.sim_ms;
+        let r = split(port.execute(pick).and_then(|_| port.execute(place)));
         if let Err(f) = r? {
             return Ok(Err(f));
         }
-        // Judged once it has stopped moving, not while it may still tip over.
-        exec.wait_for_rest(REST_WAIT_STEPS);
-        let end = exec.target_pose()?;
-        out.final_pose = Some(end);
-        let room = self.task.level.interior();
-        let p = end.translation;
-        out.place_success = p.x > room.mins.x
-            && p.x < room.maxs.x
-            && p.y > room.mins.y
-            && p.y < room.maxs.y
-            && p.z > room.mins.z
-            && p.z < room.maxs.z;
-        let points = model_points(self.model, 400);
-        let auc = pose_auc(self.model, &points, &end, &self.task.placement);
-        let facing = facing_error_deg(&end, self.task.face.direction());
-        out.auc = Some(auc);
-        out.facing_error_deg = Some(facing);
-        out.success = out.place_success && auc > AUC_SUCCESS && facing <= FACING_TOLERANCE_DEG;
-        Ok(if out.success {
-            Ok(())
-        } else if !out.place_success {
-            Err(Failure::NotPlaced)
-        } else if facing > FACING_TOLERANCE_DEG {
-            Err(Failure::WrongFacing)
-        } else {
-            Err(Failure::NotPlaced)
-        })
+        let j = match split_value(port.judge())? {
+            Ok(j) => j,
+            Err(f) => return Ok(Err(f)),
+        };
+        out.final_pose = Some(j.final_pose);
+        out.place_success = j.place_success;
+        out.auc = Some(j.auc);
+        out.facing_error_deg = Some(j.facing_error_deg);
+        out.success = j.success;
+        Ok(j.failure.map_or(Ok(()), Err))
+    }
+}
+
+/// [`split`] for a result with a value.
+fn split_value<T>(r: Result<T, ExecError>) -> Result<Result<T, Failure>, EpisodeError> {
+    match r {
+        Ok(v) => Ok(Ok(v)),
+        Err(ExecError::Failed(f)) => Ok(Err(f)),
+        Err(ExecError::World(w)) => Err(w.into()),
     }
 }
 

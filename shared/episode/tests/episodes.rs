@@ -8,8 +8,9 @@ use world::pile::PileReport;
 use world::task::phrase;
 use world::{Catalogue, Face, Level, ObjectClass, PlacedObject, Reference, Scene, Shelf, Task};
 
+use episode::belief::others;
 use episode::execute::predicted_rest;
-use episode::{Failure, GivenPlanner, RandomPlanner, SearchPlanner, run_episode};
+use episode::{Failure, GivenPlanner, RandomPlanner, Regime, SearchPlanner, run_episode};
 
 /// A scene with one sugar box at `pose` and a task to put it on the middle shelf facing front.
 fn one_box(cat: &Catalogue, pose: Pose) -> Scene {
@@ -51,7 +52,7 @@ fn label_up(x: f32, y: f32) -> Pose {
 fn a_directly_placeable_object_needs_no_reorientation() {
     let cat = Catalogue::builtin();
     let scene = one_box(&cat, label_up(0.5, -0.3));
-    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner, 0).unwrap();
+    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner, 0, Regime::Oracle, None).unwrap();
     assert!(!out.needs_reorientation, "{:?}", out.failure);
     assert!(out.success, "{:?} auc {:?} facing {:?}", out.failure, out.auc, out.facing_error_deg);
     assert!(out.auc.unwrap() > 0.9 && out.facing_error_deg.unwrap() < 20.0);
@@ -64,7 +65,7 @@ fn standing_upright_needs_a_reorientation_and_search_finds_one() {
     // Upright, the camera sees only the top: no top grasp goes into the shelf front-first.
     let upright = Pose::from_translation(Vector::new(0.5, -0.3, TABLE_TOP_Z + 0.0875 + 0.001));
     let scene = one_box(&cat, upright);
-    let out = run_episode(&cat, &scene, 0, &mut SearchPlanner, 0).unwrap();
+    let out = run_episode(&cat, &scene, 0, &mut SearchPlanner, 0, Regime::Oracle, None).unwrap();
     assert!(out.needs_reorientation);
     assert!(out.success, "{:?}", out.failure);
     assert!(out.reorient_success && out.place_success);
@@ -77,7 +78,7 @@ fn an_unreachable_placement_fails_for_lack_of_ik() {
     let mut scene = one_box(&cat, label_up(0.5, -0.3));
     // A placement 1.3 m away, behind the shelf: beyond the arm's reach.
     scene.tasks[0].placement.translation = Vector::new(0.0, 1.3, 0.4);
-    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner, 0).unwrap();
+    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner, 0, Regime::Oracle, None).unwrap();
     assert!(!out.success && !out.reorient_success);
     assert_eq!(out.failure, Some(Failure::NoIk));
 }
@@ -86,8 +87,8 @@ fn an_unreachable_placement_fails_for_lack_of_ik() {
 fn episodes_are_deterministic() {
     let cat = Catalogue::builtin();
     let scene = one_box(&cat, label_up(0.45, -0.35));
-    let a = run_episode(&cat, &scene, 0, &mut RandomPlanner, 3).unwrap();
-    let b = run_episode(&cat, &scene, 0, &mut RandomPlanner, 3).unwrap();
+    let a = run_episode(&cat, &scene, 0, &mut RandomPlanner, 3, Regime::Oracle, None).unwrap();
+    let b = run_episode(&cat, &scene, 0, &mut RandomPlanner, 3, Regime::Oracle, None).unwrap();
     assert_eq!(a.final_pose, b.final_pose);
     assert_eq!(a.failure, b.failure);
     assert_eq!(a.times.ik_calls, b.times.ik_calls);
@@ -97,7 +98,7 @@ fn episodes_are_deterministic() {
 fn task_index_out_of_range_is_an_error() {
     let cat = Catalogue::builtin();
     let scene = one_box(&cat, label_up(0.5, -0.3));
-    let err = run_episode(&cat, &scene, 3, &mut RandomPlanner, 0).unwrap_err();
+    let err = run_episode(&cat, &scene, 3, &mut RandomPlanner, 0, Regime::Oracle, None).unwrap_err();
     assert!(err.to_string().contains("task index 3 is out of range"), "{err}");
 }
 
@@ -106,7 +107,7 @@ fn a_scene_without_a_visible_target_has_no_task_to_run() {
     let cat = Catalogue::builtin();
     let mut scene = one_box(&cat, label_up(0.5, -0.3));
     scene.tasks.clear();
-    let err = run_episode(&cat, &scene, 0, &mut SearchPlanner, 0).unwrap_err();
+    let err = run_episode(&cat, &scene, 0, &mut SearchPlanner, 0, Regime::Oracle, None).unwrap_err();
     assert!(err.to_string().contains("scene 77 has 0 tasks"), "{err}");
 }
 
@@ -120,7 +121,7 @@ fn a_prefiltering_planner_skips_an_unreachable_candidate_with_ik_alone() {
     let run = |prefilter: bool| {
         let mut planner =
             GivenPlanner { name: "given", poses: vec![far], budget: 1, stages: None, note: None, prefilter };
-        run_episode(&cat, &scene, 0, &mut planner, 0).unwrap()
+        run_episode(&cat, &scene, 0, &mut planner, 0, Regime::Oracle, None).unwrap()
     };
     let (checked, planned) = (run(true), run(false));
     for out in [&checked, &planned] {
@@ -148,12 +149,12 @@ fn a_pose_balanced_on_an_edge_is_foreseen_to_topple_and_a_flat_one_to_stay() {
     let turn = |a: &Pose, b: &Pose| a.rotation.angle_between(b.rotation).to_degrees();
     // Lying on its back: stable.
     let flat = resting(Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2));
-    let rest = predicted_rest(&cat, &scene.objects, 0, &flat, None);
+    let rest = predicted_rest(model, &others(&cat, &scene.objects, 0), &flat, None);
     assert!(turn(&flat, &rest) < 2.0, "turned {} deg", turn(&flat, &rest));
     assert!((rest.translation - flat.translation).length() < 0.01);
     // On an edge, 30 deg off lying flat: it falls over.
     let edge = resting(Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2 + 0.52));
-    let rest = predicted_rest(&cat, &scene.objects, 0, &edge, None);
+    let rest = predicted_rest(model, &others(&cat, &scene.objects, 0), &edge, None);
     assert!(turn(&edge, &rest) > 20.0, "turned {} deg", turn(&edge, &rest));
     assert!((rest.rotation * Vector::Y).z.abs() > 0.99, "it ends flat on a face: {rest:?}");
 }
@@ -169,18 +170,18 @@ fn an_arm_standing_where_a_released_box_topples_changes_where_it_rests() {
         [0.5, -0.4],
         Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2 + 0.52),
     );
-    let alone = predicted_rest(&cat, &scene.objects, 0, &edge, None);
+    let alone = predicted_rest(model, &others(&cat, &scene.objects, 0), &edge, None);
     // The cup pointing down, 1 cm above where the fallen box's top face will be: the box
     // lands on it.
     let over = alone.translation + Vector::Z * 0.03;
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let q = episode::motion::Motion::new().ik(over, -Vector::Z, &robot::panda::HOME, &mut rng).unwrap();
-    let beside = predicted_rest(&cat, &scene.objects, 0, &edge, Some(&q));
+    let beside = predicted_rest(model, &others(&cat, &scene.objects, 0), &edge, Some(&q));
     let moved = (beside.translation - alone.translation).length();
     let turned = beside.rotation.angle_between(alone.rotation).to_degrees();
     assert!(moved > 0.01 || turned > 10.0, "the arm changed nothing: {moved} m, {turned} deg");
     // An arm far away changes nothing.
-    let home = predicted_rest(&cat, &scene.objects, 0, &edge, Some(&robot::panda::HOME));
+    let home = predicted_rest(model, &others(&cat, &scene.objects, 0), &edge, Some(&robot::panda::HOME));
     assert!((home.translation - alone.translation).length() < 1e-4, "{home:?} vs {alone:?}");
 }
 
@@ -192,14 +193,14 @@ fn an_object_no_regrasp_serves_where_it_settled_is_reoriented_again_from_there()
     // put down at a later candidate and then placed.
     let cat = Catalogue::builtin();
     let scene = Scene::generate(&cat, 100).unwrap();
-    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner, 0).unwrap();
+    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner, 0, Regime::Oracle, None).unwrap();
     assert!(out.needs_reorientation);
     assert_eq!(out.reorientations, 2, "{:?}", out.failure);
     assert!(out.success, "{:?}", out.failure);
     assert!(out.replanning_ms.is_some_and(|ms| ms > 0.0));
     // The oracle resets the scene after a failure instead: each reorientation starts from the
     // pile, and none is ever replanned from a settle.
-    let search = run_episode(&cat, &scene, 0, &mut SearchPlanner, 0).unwrap();
+    let search = run_episode(&cat, &scene, 0, &mut SearchPlanner, 0, Regime::Oracle, None).unwrap();
     assert!(search.replanning_ms.is_none());
 }
 
@@ -211,7 +212,7 @@ fn an_object_still_rolling_after_the_release_is_regrasped_where_it_comes_to_rest
     // was then grasps it elsewhere, and the pitcher reaches the shelf facing the wrong way.
     let cat = Catalogue::builtin();
     let scene = Scene::generate(&cat, 100029).unwrap();
-    let out = run_episode(&cat, &scene, 2, &mut RandomPlanner, 1).unwrap();
+    let out = run_episode(&cat, &scene, 2, &mut RandomPlanner, 1, Regime::Oracle, None).unwrap();
     assert!(out.needs_reorientation);
     assert_eq!(out.reorientations, 1);
     assert!(out.success, "{:?}", out.failure);

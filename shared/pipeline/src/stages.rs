@@ -3,7 +3,7 @@
 //! header and publishes. Each stage is deterministic given its inputs (randomness comes from
 //! the header's episode seed through [`stage_seed`]).
 
-use episode::{GivenPlanner, StageTimes, run_episode};
+use episode::{GivenPlanner, Regime, StageTimes, run_episode};
 use math::pose_to_array;
 use msgs::{GraspSet, Header, Outcome, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt};
 use planner::{Kind, RankInput, Ranker, Sight, grasps_for};
@@ -213,8 +213,15 @@ impl Executor {
             note: up.reason.clone(),
             prefilter: Kind::by_name(self.planner).is_some_and(Kind::prefilter),
         };
-        let o =
-            run_episode(&self.catalogue, scene, truth.task_index as usize, &mut planner, truth.header.seed)?;
+        let o = run_episode(
+            &self.catalogue,
+            scene,
+            truth.task_index as usize,
+            &mut planner,
+            truth.header.seed,
+            Regime::Oracle,
+            None,
+        )?;
         out.needs_reorientation = u8::from(o.needs_reorientation);
         out.reorient_success = u8::from(o.reorient_success);
         out.place_success = u8::from(o.place_success);

@@ -3,8 +3,9 @@
 use std::path::Path;
 use std::time::Instant;
 
+use episode::belief::obstacles_around;
 use episode::candidates::{resting_pose, table_grid};
-use episode::{PlanContext, Planner, StageTimes};
+use episode::{Belief, Observer, PlanContext, Planner, StageTimes};
 use grasp::{Grasp, GraspParams, pick_grasps, place_grasps};
 use math::{Pose, pose_to_array, quat_from_xyzw};
 use models::sampler::{Noise, Request, SamplerConfig, SamplerModels, Samples, sample};
@@ -13,7 +14,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use vision::CameraModel;
 use world::layout::REORIENT_AREA;
-use world::{Catalogue, ObjectClass, ObjectModel, Shelf};
+use world::{Catalogue, ObjectClass, ObjectModel, PlacedObject, RgbdFrame, Shelf};
 
 use crate::{MIN_MASK_PIXELS, Perceived, Perceiver, PlannerError, RelativeReference, mask_above};
 
@@ -558,6 +559,8 @@ pub struct LearnedPlanner {
     stages: Option<StageTimes>,
     note: Option<String>,
     pub last: Option<Proposal>,
+    /// What [`Observer::observe`] prepared, with its times, for the `propose` that follows.
+    observed: Option<(Prepared, StageTimes)>,
 }
 
 /// A sampled pose made physical: its rotation, resting on the table at its xy moved into the
@@ -579,6 +582,7 @@ impl LearnedPlanner {
             stages: None,
             note: None,
             last: None,
+            observed: None,
         })
     }
 
@@ -593,7 +597,23 @@ impl LearnedPlanner {
 
     fn try_propose(&mut self, ctx: &PlanContext<'_>, rng: &mut ChaCha8Rng) -> Result<Vec<Pose>, String> {
         let mut stages = StageTimes::default();
-        let prepared = self.prepare(ctx, rng, &mut stages);
+        // In the belief regime the observation already prepared the task; the oracle regime
+        // perceives here, the episode planning on the truth.
+        let prepared = match (self.observed.take(), ctx.truth) {
+            (Some((prep, times)), None) => {
+                stages = times;
+                Ok(prep)
+            }
+            (_, truth) => self.prepare(
+                ctx.catalogue,
+                ctx.frame,
+                ctx.prompt,
+                &ctx.belief.shelf,
+                truth.map(|(_, task)| task.target_class),
+                rng,
+                &mut stages,
+            ),
+        };
         let result = prepared.and_then(|prep| {
             let t = Instant::now();
             let ranked = self.rank(&prep, ctx.catalogue, rng);
@@ -613,20 +633,25 @@ impl LearnedPlanner {
         result
     }
 
-    /// Perception, the pose estimate, grasps and the feasibility features of one task.
+    /// Perception, the pose estimate, grasps and the feasibility features of one task. With
+    /// `expected` (the oracle regime's true target) a perception of another class is an error.
+    #[allow(clippy::too_many_arguments)]
     pub fn prepare(
         &mut self,
-        ctx: &PlanContext<'_>,
+        catalogue: &Catalogue,
+        frame: &RgbdFrame,
+        prompt: &str,
+        shelf_objects: &[PlacedObject],
+        expected: Option<ObjectClass>,
         rng: &mut ChaCha8Rng,
         stages: &mut StageTimes,
     ) -> Result<Prepared, String> {
         let t0 = Instant::now();
         self.last = None;
-        let frame = ctx.frame;
-        let shelf = Shelf::with_objects(ctx.catalogue, &ctx.scene.shelf_objects);
+        let shelf = Shelf::with_objects(catalogue, shelf_objects);
         let seen = self
             .sight
-            .see(&frame.rgb, &frame.depth, &frame.camera, &ctx.task.prompt, &shelf, ctx.catalogue)
+            .see(&frame.rgb, &frame.depth, &frame.camera, prompt, &shelf, catalogue)
             .map_err(|e| format!("perception: {e}"))?;
         if let Some(reason) = seen.reason {
             return Err(reason);
@@ -635,18 +660,18 @@ impl LearnedPlanner {
         let (Some(class), Some(estimate)) = (p.target, seen.estimate) else {
             return Err("no target".into());
         };
-        if class != ctx.task.target_class {
+        if let Some(expected) = expected.filter(|&e| e != class) {
             return Err(format!(
                 "perception chose {} but the task's target is {}",
                 class.ycb_id(),
-                ctx.task.target_class.ycb_id()
+                expected.ycb_id()
             ));
         }
         let placement = p.placement.ok_or("no placement on the shelf map")?;
         stages.perception_ms = t0.elapsed().as_secs_f64() * 1e3;
 
         let t1 = Instant::now();
-        let model = ctx.catalogue.model(class);
+        let model = catalogue.model(class);
         let (picks, places) =
             grasps_for(&frame.depth, &frame.camera, &p.mask, model, &estimate.pose, &placement, rng)?;
         stages.grasps_ms = t1.elapsed().as_secs_f64() * 1e3;
@@ -708,6 +733,113 @@ impl Planner for LearnedPlanner {
 
     fn note(&self) -> Option<String> {
         self.note.clone()
+    }
+
+    fn observer(&mut self) -> Option<&mut dyn Observer> {
+        Some(self)
+    }
+}
+
+/// The belief of a perceived task: its class, estimated pose, grasps and placement, and the
+/// rest of the table as seen in `frame`.
+#[allow(clippy::too_many_arguments)]
+pub fn belief_of(
+    catalogue: &Catalogue,
+    frame: &RgbdFrame,
+    prompt: &str,
+    shelf: &[PlacedObject],
+    perceived: &Perceived,
+    pose: &Pose,
+    picks: Vec<Grasp>,
+    places: Vec<Grasp>,
+) -> Result<Belief, String> {
+    let class = perceived.target.ok_or("no target")?;
+    let placement = perceived.placement.ok_or("no placement on the shelf map")?;
+    let model = catalogue.model(class);
+    Ok(Belief {
+        prompt: prompt.to_string(),
+        class,
+        object: *pose,
+        picks,
+        places,
+        placement,
+        obstacles: obstacles_around(catalogue, frame, shelf, model, pose, &perceived.mask),
+        shelf: shelf.to_vec(),
+    })
+}
+
+impl Observer for LearnedPlanner {
+    fn observe(
+        &mut self,
+        catalogue: &Catalogue,
+        frame: &RgbdFrame,
+        prompt: &str,
+        shelf: &[PlacedObject],
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Belief, String> {
+        let mut stages = StageTimes::default();
+        self.observed = None;
+        let prep = self.prepare(catalogue, frame, prompt, shelf, None, rng, &mut stages)?;
+        let t = Instant::now();
+        let belief = belief_of(
+            catalogue,
+            frame,
+            prompt,
+            shelf,
+            &prep.perceived,
+            &prep.estimate.pose,
+            prep.picks.clone(),
+            prep.places.clone(),
+        )?;
+        stages.grasps_ms += t.elapsed().as_secs_f64() * 1e3;
+        self.observed = Some((prep, stages));
+        Ok(belief)
+    }
+}
+
+/// Perception for a planner that has none of its own (`random`, `search`) in the belief
+/// regime: the same [`Sight`] and grasps as the learned planners'.
+pub struct Eyes {
+    pub sight: Sight,
+}
+
+impl Eyes {
+    pub fn open(manifest: &Manifest, threads: usize) -> Result<Self, PlannerError> {
+        Ok(Eyes { sight: Sight::open(manifest, threads)? })
+    }
+}
+
+impl Observer for Eyes {
+    fn observe(
+        &mut self,
+        catalogue: &Catalogue,
+        frame: &RgbdFrame,
+        prompt: &str,
+        shelf: &[PlacedObject],
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Belief, String> {
+        let map = Shelf::with_objects(catalogue, shelf);
+        let seen = self
+            .sight
+            .see(&frame.rgb, &frame.depth, &frame.camera, prompt, &map, catalogue)
+            .map_err(|e| format!("perception: {e}"))?;
+        if let Some(reason) = seen.reason {
+            return Err(reason);
+        }
+        let p = seen.perceived;
+        let (Some(class), Some(estimate), Some(placement)) = (p.target, seen.estimate, p.placement) else {
+            return Err("no target".into());
+        };
+        let (picks, places) = grasps_for(
+            &frame.depth,
+            &frame.camera,
+            &p.mask,
+            catalogue.model(class),
+            &estimate.pose,
+            &placement,
+            rng,
+        )?;
+        belief_of(catalogue, frame, prompt, shelf, &p, &estimate.pose, picks, places)
     }
 }
 

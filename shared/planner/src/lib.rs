@@ -35,7 +35,7 @@ pub enum PlannerError {
 mod learned;
 
 pub use learned::{
-    Claim, Kind, LearnedPlanner, MASK_THRESHOLDS, MIN_RELATIVE_IOU, Prepared, Proposal, REORIENTBOT_BUDGET,
-    RankInput, Ranked, Ranker, SAME_OBJECT_OVERLAP, Seen, Sight, estimate_target, first_owner,
-    first_owner_on_demand, grasps_for, mask_overlap, may_share_object,
+    Claim, Eyes, Kind, LearnedPlanner, MASK_THRESHOLDS, MIN_RELATIVE_IOU, Prepared, Proposal,
+    REORIENTBOT_BUDGET, RankInput, Ranked, Ranker, SAME_OBJECT_OVERLAP, Seen, Sight, belief_of,
+    estimate_target, first_owner, first_owner_on_demand, grasps_for, mask_overlap, may_share_object,
 };

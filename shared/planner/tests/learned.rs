@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use episode::{PlanContext, Planner};
+use episode::{Belief, PlanContext, Planner};
 use grasp::mask_of_segment;
 use planner::{Kind, LearnedPlanner, MASK_THRESHOLDS, Perceived, Perceiver, estimate_target, mask_above};
 use rand::SeedableRng;
@@ -98,7 +98,12 @@ fn sample_scores(
     task: usize,
 ) -> Option<f64> {
     let frame = scene.camera_frame(catalogue);
-    let ctx = PlanContext { catalogue, scene, task: &scene.tasks[task], frame: &frame };
+    let belief =
+        Belief::oracle(catalogue, scene, &scene.tasks[task], &frame, &mut ChaCha8Rng::seed_from_u64(0))
+            .ok()?;
+    let t = &scene.tasks[task];
+    let ctx =
+        PlanContext { catalogue, belief: &belief, prompt: &t.prompt, frame: &frame, truth: Some((scene, t)) };
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     planner.propose(&ctx, &mut rng);
     let s = planner.last.as_ref()?.samples.as_ref()?;
@@ -162,7 +167,18 @@ fn samples_are_valid_poses_in_the_reorientation_area() {
     for seed in HELD_OUT..HELD_OUT + 6 {
         let scene = Scene::generate(&catalogue, seed).expect("scene");
         let frame = scene.camera_frame(&catalogue);
-        let ctx = PlanContext { catalogue: &catalogue, scene: &scene, task: &scene.tasks[0], frame: &frame };
+        let task = &scene.tasks[0];
+        let Ok(belief) = Belief::oracle(&catalogue, &scene, task, &frame, &mut ChaCha8Rng::seed_from_u64(0))
+        else {
+            continue;
+        };
+        let ctx = PlanContext {
+            catalogue: &catalogue,
+            belief: &belief,
+            prompt: &task.prompt,
+            frame: &frame,
+            truth: Some((&scene, task)),
+        };
         let poses = planner.propose(&ctx, &mut ChaCha8Rng::seed_from_u64(1));
         let Some(s) = planner.last.as_ref().and_then(|l| l.samples.as_ref()) else { continue };
         assert_eq!(s.poses.len(), planner.ranker.sampler.samples);

@@ -1,0 +1,417 @@
+//! What the robot knows when it plans: a [`Belief`] made from its observations.
+//!
+//! In the [`Regime::Belief`] (the default) the belief comes from perception alone: the target
+//! class and its estimated pose, the pick grasps sampled on the predicted mask, the placement
+//! read off the shelf map, and the rest of the table as column boxes built from the observed
+//! depth ([`observed_obstacles`]). The shelf map and the object models are known, as in the
+//! paper. After a release the robot looks again ([`reobserve`]) and estimates where the object
+//! came to rest; nothing of the simulator's state reaches it.
+//!
+//! [`Regime::Oracle`] builds the belief from the scene's truth ([`Belief::oracle`]): the true
+//! mask, pose and pile. It is the upper bound the belief regime is measured against, named as
+//! such wherever it is reported.
+
+use grasp::{Grasp, GraspParams, mask_of_segment, pick_grasps, place_grasps};
+use math::{Pose, Vector};
+use parry3d::bounding_volume::Aabb;
+use parry3d::shape::SharedShape;
+use rand_chacha::ChaCha8Rng;
+use robot::CollisionWorld;
+use vision::CameraModel;
+use world::layout::{TABLE_TOP_Z, TABLE_X, TABLE_Y, environment};
+use world::render::segment_of_pile_object;
+use world::{Catalogue, ObjectClass, ObjectModel, PlacedObject, RgbdFrame, Scene, Task};
+
+use crate::failure::Failure;
+use crate::scene_world::{ENVIRONMENT, PILE_BASE, SHELF_BASE};
+
+/// Where the robot's knowledge of the scene comes from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Regime {
+    /// Perception only: what a real robot has.
+    #[default]
+    Belief,
+    /// The simulator's truth: mask, poses and pile (an upper bound, not a robot).
+    Oracle,
+}
+
+impl Regime {
+    /// Both, the default first.
+    pub const ALL: [Regime; 2] = [Regime::Belief, Regime::Oracle];
+
+    /// `belief` or `oracle`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Regime::Belief => "belief",
+            Regime::Oracle => "oracle",
+        }
+    }
+}
+
+impl std::str::FromStr for Regime {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Regime::ALL
+            .into_iter()
+            .find(|r| r.name() == s)
+            .ok_or_else(|| format!("unknown regime {s:?}; regimes: belief, oracle"))
+    }
+}
+
+impl std::fmt::Display for Regime {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Something on the table the arm must avoid: convex parts and their bounding box.
+#[derive(Clone)]
+pub struct Obstacle {
+    /// World poses and shapes.
+    pub parts: Vec<(Pose, SharedShape)>,
+    /// Their bounding box.
+    pub aabb: Aabb,
+}
+
+impl Obstacle {
+    /// An object model at `pose`.
+    pub fn object(model: &ObjectModel, pose: Pose) -> Self {
+        Obstacle {
+            parts: model.parts_at(pose).map(|(p, s)| (p, s.clone())).collect(),
+            aabb: model.world_aabb(pose),
+        }
+    }
+
+    /// A box standing on the table top under `[x0, x1] x [y0, y1]`, up to `top`.
+    pub fn column(x: [f32; 2], y: [f32; 2], top: f32) -> Self {
+        let half = Vector::new(0.5 * (x[1] - x[0]), 0.5 * (y[1] - y[0]), 0.5 * (top - TABLE_TOP_Z));
+        let center = Vector::new(0.5 * (x[0] + x[1]), 0.5 * (y[0] + y[1]), 0.5 * (top + TABLE_TOP_Z));
+        let aabb = Aabb::new(center - half, center + half);
+        Obstacle {
+            parts: vec![(Pose::from_translation(center), SharedShape::cuboid(half.x, half.y, half.z))],
+            aabb,
+        }
+    }
+}
+
+/// What the robot believes of the scene when it plans a task.
+#[derive(Clone)]
+pub struct Belief {
+    /// The sentence of the task.
+    pub prompt: String,
+    /// The object the sentence asks for, as perceived.
+    pub class: ObjectClass,
+    /// Its estimated pose where it lies.
+    pub object: Pose,
+    /// Pick grasps on what was seen of it, in its object frame (they move with it).
+    pub picks: Vec<Grasp>,
+    /// Place grasps on its model at the placement, in the object frame.
+    pub places: Vec<Grasp>,
+    /// Where the sentence asks it to go, from the shelf map.
+    pub placement: Pose,
+    /// Everything else on the table, as seen.
+    pub obstacles: Vec<Obstacle>,
+    /// The shelf's objects (the shelf map is known).
+    pub shelf: Vec<PlacedObject>,
+}
+
+impl Belief {
+    /// The oracle's belief: the target's true mask (pick grasps on it, mapped with its true
+    /// pose), the task's true placement and the true pile as obstacles. The pick and place
+    /// grasps are drawn from `rng` in that order.
+    pub fn oracle(
+        catalogue: &Catalogue,
+        scene: &Scene,
+        task: &Task,
+        frame: &RgbdFrame,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Belief, Failure> {
+        let target = task.target_index;
+        let model = catalogue.model(task.target_class);
+        let mask = mask_of_segment(&frame.segmentation, segment_of_pile_object(target));
+        let picks = pick_grasps(&frame.depth, &frame.camera, &mask, &GraspParams::default(), rng)
+            .map_err(|_| Failure::NoPickGrasp)?;
+        let places = place_grasps(model, &task.placement, &GraspParams::default(), rng)
+            .map_err(|_| Failure::NoPlaceGrasp)?;
+        let object = scene.objects[target].pose;
+        Ok(Belief {
+            prompt: task.prompt.clone(),
+            class: task.target_class,
+            object,
+            picks: picks.iter().map(|g| g.transformed(&object.inverse())).collect(),
+            places,
+            placement: task.placement,
+            obstacles: others(catalogue, &scene.objects, target),
+            shelf: scene.shelf_objects.clone(),
+        })
+    }
+
+    /// The target's model.
+    pub fn model<'a>(&self, catalogue: &'a Catalogue) -> &'a ObjectModel {
+        catalogue.model(self.class)
+    }
+
+    /// Obstacles for motion planning with the target at `object`, and the same without it
+    /// (the target's id is [`PILE_BASE`], the obstacles' follow it).
+    pub fn worlds(&self, catalogue: &Catalogue, object: &Pose) -> (CollisionWorld, CollisionWorld) {
+        let mut without = CollisionWorld::new();
+        for p in environment() {
+            without.add(ENVIRONMENT, p.pose, p.shape);
+        }
+        for (i, o) in self.obstacles.iter().enumerate() {
+            for (pose, shape) in &o.parts {
+                without.add(PILE_BASE + 1 + i as u32, *pose, shape.clone());
+            }
+        }
+        for (j, o) in self.shelf.iter().enumerate() {
+            for (pose, shape) in catalogue.model(o.class).parts_at(o.pose) {
+                without.add(SHELF_BASE + j as u32, pose, shape.clone());
+            }
+        }
+        let mut world = without.clone();
+        for (pose, shape) in self.model(catalogue).parts_at(*object) {
+            world.add(PILE_BASE, pose, shape.clone());
+        }
+        (world, without)
+    }
+}
+
+/// The objects of `pile` other than `target`, as obstacles.
+pub fn others(catalogue: &Catalogue, pile: &[PlacedObject], target: usize) -> Vec<Obstacle> {
+    (pile.iter().enumerate())
+        .filter(|&(i, _)| i != target)
+        .map(|(_, o)| Obstacle::object(catalogue.model(o.class), o.pose))
+        .collect()
+}
+
+/// Edge of an observed column, m: fine enough to leave the gaps between objects open.
+pub const COLUMN_CELL: f32 = 0.01;
+/// A point this close above the table top is the table, m.
+const TABLE_CLEARANCE: f32 = 0.006;
+/// A point this close to the known environment (bin walls, shelf) is the environment, m.
+const ENVIRONMENT_CLEARANCE: f32 = 0.006;
+/// Neighbouring cells whose tops differ by less than this are merged into one box, m.
+const MERGE_TOLERANCE: f32 = 0.015;
+/// Every how many pixels along a row and a column a point is taken: a 1 cm cell is seen by
+/// several pixels at any stride up to this one.
+const PIXEL_STRIDE: usize = 2;
+
+/// The table's contents seen in `frame` as column boxes on a [`COLUMN_CELL`] grid, each from
+/// the table top up to the highest point observed over its cell: what the camera cannot see
+/// under an overhang is taken to be solid. Points on the table top, on the known environment
+/// (the bin, the shelf and `shelf`'s objects) and those `ignore` claims (the target, which is
+/// planned with its model instead) do not count. Neighbouring cells of a grid row with
+/// similar tops share one box.
+pub fn observed_obstacles(
+    catalogue: &Catalogue,
+    frame: &RgbdFrame,
+    shelf: &[PlacedObject],
+    ignore: impl Fn(usize, Vector) -> bool,
+) -> Vec<Obstacle> {
+    let known: Vec<(Pose, SharedShape)> = environment()
+        .into_iter()
+        .filter(|p| p.name != "table")
+        .map(|p| (p.pose, p.shape))
+        .chain(
+            shelf.iter().flat_map(|o| catalogue.model(o.class).parts_at(o.pose).map(|(p, s)| (p, s.clone()))),
+        )
+        .collect();
+    let camera: &CameraModel = &frame.camera;
+    let (width, height) = (camera.intrinsics.width as usize, camera.intrinsics.height as usize);
+    let cols = ((TABLE_Y[1] - TABLE_Y[0]) / COLUMN_CELL).ceil() as usize;
+    let rows = ((TABLE_X[1] - TABLE_X[0]) / COLUMN_CELL).ceil() as usize;
+    let mut top = vec![f32::NEG_INFINITY; rows * cols];
+    for v in (0..height).step_by(PIXEL_STRIDE) {
+        for u in (0..width).step_by(PIXEL_STRIDE) {
+            let pixel = v * width + u;
+            let d = frame.depth.get(pixel).copied().unwrap_or(0.0);
+            if !(d > 0.0 && d.is_finite()) {
+                continue;
+            }
+            let p = camera.unproject(u as u32, v as u32, d);
+            if p.z < TABLE_TOP_Z + TABLE_CLEARANCE || ignore(pixel, p) {
+                continue;
+            }
+            let (r, c) = ((p.x - TABLE_X[0]) / COLUMN_CELL, (p.y - TABLE_Y[0]) / COLUMN_CELL);
+            if r < 0.0 || c < 0.0 || r as usize >= rows || c as usize >= cols {
+                continue;
+            }
+            let near_known = known
+                .iter()
+                .any(|(pose, shape)| shape.distance_to_point(pose, p, true) < ENVIRONMENT_CLEARANCE);
+            if near_known {
+                continue;
+            }
+            let cell = &mut top[r as usize * cols + c as usize];
+            *cell = cell.max(p.z);
+        }
+    }
+    let mut out = Vec::new();
+    for r in 0..rows {
+        let x = [TABLE_X[0] + r as f32 * COLUMN_CELL, TABLE_X[0] + (r + 1) as f32 * COLUMN_CELL];
+        let mut c = 0;
+        while c < cols {
+            let h = top[r * cols + c];
+            if h == f32::NEG_INFINITY {
+                c += 1;
+                continue;
+            }
+            let (start, mut high, mut low) = (c, h, h);
+            c += 1;
+            while c < cols {
+                let next = top[r * cols + c];
+                if next == f32::NEG_INFINITY || next.max(high) - next.min(low) > MERGE_TOLERANCE {
+                    break;
+                }
+                (high, low) = (high.max(next), low.min(next));
+                c += 1;
+            }
+            let y = [TABLE_Y[0] + start as f32 * COLUMN_CELL, TABLE_Y[0] + c as f32 * COLUMN_CELL];
+            out.push(Obstacle::column(x, y, high));
+        }
+    }
+    out
+}
+
+/// Whether world point `p` lies on or within `margin` of `model` at `pose`.
+pub fn explained_by(model: &ObjectModel, pose: &Pose, p: Vector, margin: f32) -> bool {
+    model.parts_at(*pose).any(|(part, shape)| shape.distance_to_point(&part, p, true) < margin)
+}
+
+/// Points within this distance of the estimated target model are the target's, m.
+pub const TARGET_MARGIN: f32 = 0.01;
+
+/// The observed obstacles of `frame` other than the target: the pixels of `mask` and the
+/// points its model at `pose` explains are the target's.
+pub fn obstacles_around(
+    catalogue: &Catalogue,
+    frame: &RgbdFrame,
+    shelf: &[PlacedObject],
+    model: &ObjectModel,
+    pose: &Pose,
+    mask: &[bool],
+) -> Vec<Obstacle> {
+    observed_obstacles(catalogue, frame, shelf, |pixel, p| {
+        mask.get(pixel).copied().unwrap_or(false) || explained_by(model, pose, p, TARGET_MARGIN)
+    })
+}
+
+/// How far from where the robot expects the object a point may lie and still be taken for it
+/// when looking again after a release, m.
+pub const REOBSERVE_RADIUS: f32 = 0.12;
+
+/// The pixels of `frame` that are the released object: above the table, within
+/// [`REOBSERVE_RADIUS`] (in the table's plane) of `expected`, and not inside `obstacles` seen
+/// before. The reorientation area is kept clear of the pile, so what lies there is the object.
+pub fn released_object_mask(frame: &RgbdFrame, expected: Vector, obstacles: &[Obstacle]) -> Vec<bool> {
+    let camera = &frame.camera;
+    let width = camera.intrinsics.width as usize;
+    (frame.depth.iter().enumerate())
+        .map(|(pixel, &d)| {
+            if !(d > 0.0 && d.is_finite()) {
+                return false;
+            }
+            let p = camera.unproject((pixel % width) as u32, (pixel / width) as u32, d);
+            let dx = p.x - expected.x;
+            let dy = p.y - expected.y;
+            p.z > TABLE_TOP_Z + TABLE_CLEARANCE
+                && dx * dx + dy * dy < REOBSERVE_RADIUS * REOBSERVE_RADIUS
+                && !obstacles.iter().any(|o| {
+                    let a = o.aabb;
+                    p.x > a.mins.x - 0.005
+                        && p.x < a.maxs.x + 0.005
+                        && p.y > a.mins.y - 0.005
+                        && p.y < a.maxs.y + 0.005
+                        && p.z < a.maxs.z + 0.005
+                })
+        })
+        .collect()
+}
+
+/// What a second look at the released object gave: its estimated pose and mask.
+#[derive(Clone, Debug)]
+pub struct Reobserved {
+    /// The estimated pose.
+    pub pose: Pose,
+    /// The pixels taken for the object.
+    pub mask: Vec<bool>,
+}
+
+/// Pose estimation on a second look, behind a trait so the episode needs no estimator of its
+/// own choosing (the `pose` crate's, in practice).
+pub trait Reobserver {
+    /// The pose of `model` in `frame` under `mask`, or why there is none.
+    fn estimate(&mut self, model: &ObjectModel, frame: &RgbdFrame, mask: &[bool]) -> Result<Pose, String>;
+}
+
+/// Where the released object lies, from a second look at `frame`: the mask of what lies near
+/// `expected` ([`released_object_mask`]) and the pose `reobserver` fits to it.
+pub fn reobserve(
+    reobserver: &mut dyn Reobserver,
+    model: &ObjectModel,
+    frame: &RgbdFrame,
+    expected: Vector,
+    obstacles: &[Obstacle],
+) -> Result<Reobserved, String> {
+    let mask = released_object_mask(frame, expected, obstacles);
+    if !mask.iter().any(|&m| m) {
+        return Err("nothing seen where the object was released".into());
+    }
+    let pose = reobserver.estimate(model, frame, &mask)?;
+    Ok(Reobserved { pose, mask })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn regimes_parse_by_name_and_unknown_ones_are_named() {
+        assert_eq!("oracle".parse::<Regime>(), Ok(Regime::Oracle));
+        assert_eq!("belief".parse::<Regime>(), Ok(Regime::Belief));
+        assert!("truth".parse::<Regime>().unwrap_err().contains("\"truth\""));
+        assert_eq!(Regime::default(), Regime::Belief);
+    }
+
+    #[test]
+    fn observed_columns_cover_the_pile_and_leave_the_target_out() {
+        let catalogue = Catalogue::builtin();
+        let scene = Scene::generate(&catalogue, 3).unwrap();
+        let frame = scene.camera_frame(&catalogue);
+        let target = scene.tasks[0].target_index;
+        let mask = mask_of_segment(&frame.segmentation, segment_of_pile_object(target));
+        let model = catalogue.model(scene.objects[target].class);
+        let columns = obstacles_around(
+            &catalogue,
+            &frame,
+            &scene.shelf_objects,
+            model,
+            &scene.objects[target].pose,
+            &mask,
+        );
+        assert!(!columns.is_empty());
+        // Every visible pile object other than the target is under some column.
+        for (i, o) in scene.objects.iter().enumerate() {
+            let seen = frame.segmentation.iter().filter(|&&s| s == segment_of_pile_object(i)).count();
+            if i == target || seen < 50 {
+                continue;
+            }
+            let c = o.pose.translation;
+            let covered = columns.iter().any(|col| {
+                col.aabb.mins.x - 0.05 < c.x
+                    && c.x < col.aabb.maxs.x + 0.05
+                    && col.aabb.mins.y - 0.05 < c.y
+                    && c.y < col.aabb.maxs.y + 0.05
+            });
+            assert!(covered, "pile object {i} at {c:?} has no column near it");
+        }
+        // Nothing stands where only the target is: its centre's cell is free unless a
+        // neighbour reaches over it.
+        let t = scene.objects[target].pose.translation;
+        let over_target = columns.iter().filter(|col| {
+            col.aabb.mins.x < t.x && t.x < col.aabb.maxs.x && col.aabb.mins.y < t.y && t.y < col.aabb.maxs.y
+        });
+        assert!(over_target.clone().all(|col| col.aabb.maxs.z < t.z + 0.2), "a column over the target");
+    }
+}

@@ -1,0 +1,96 @@
+//! The robot acts on its belief, and the belief's errors reach the execution.
+
+use math::{Pose, Rotation, Vector};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+use world::layout::TABLE_TOP_Z;
+use world::pile::PileReport;
+use world::task::phrase;
+use world::{Catalogue, Face, Level, ObjectClass, PlacedObject, Reference, Scene, Shelf, Task};
+
+use episode::motion::Plan;
+use episode::port::Logged;
+use episode::{Belief, Failure, GivenPlanner, Outcome, Regime, Robot, SimWorld};
+
+/// A sugar box lying label up at (0.5, -0.3), to go on the middle shelf facing front: a direct
+/// pick-and-place.
+fn one_box(cat: &Catalogue) -> Scene {
+    let class = ObjectClass::SugarBox;
+    let (level, face) = (Level::Middle, Face::Front);
+    let placement = Shelf::empty().find_placement(cat, class, level, face).unwrap();
+    let pose = Pose::from_parts(
+        Vector::new(0.5, -0.3, TABLE_TOP_Z + 0.02),
+        Rotation::from_rotation_x(-std::f32::consts::FRAC_PI_2),
+    );
+    let task = Task {
+        prompt: phrase(1, Reference::Name, class, level, face),
+        target_index: 0,
+        target_class: class,
+        reference: Reference::Name,
+        level,
+        face,
+        template: 1,
+        placement,
+        visible_fraction: 1.0,
+    };
+    Scene {
+        seed: 78,
+        pile_attempt: 0,
+        objects: vec![PlacedObject { class, pose }],
+        shelf_objects: vec![],
+        visible: vec![1.0],
+        tasks: vec![task],
+        pile_report: PileReport::default(),
+    }
+}
+
+/// Runs the robot believing `belief` against the true `scene`: the outcome and the plans sent.
+fn act(cat: &Catalogue, scene: &Scene, belief: Belief) -> (Outcome, Result<(), Failure>, Vec<Plan>) {
+    let frame = scene.camera_frame(cat);
+    let mut world = Logged::new(SimWorld::new(cat, scene, &scene.tasks[0]).unwrap());
+    let mut out = Outcome::for_task("given", scene, 0, 0);
+    let mut robot = Robot::new(cat, belief, ChaCha8Rng::seed_from_u64(5), Regime::Belief, None);
+    let mut planner =
+        GivenPlanner { name: "given", poses: vec![], budget: 1, stages: None, note: None, prefilter: false };
+    let r = robot.run(&mut planner, &frame, None, &mut world, &mut out).unwrap();
+    (out, r, world.plans)
+}
+
+#[test]
+fn an_estimate_three_centimetres_off_changes_the_execution_and_nothing_corrects_it() {
+    let cat = Catalogue::builtin();
+    let scene = one_box(&cat);
+    let frame = scene.camera_frame(&cat);
+    let belief =
+        Belief::oracle(&cat, &scene, &scene.tasks[0], &frame, &mut ChaCha8Rng::seed_from_u64(3)).unwrap();
+    let (right, r, right_plans) = act(&cat, &scene, belief.clone());
+    assert!(r.is_ok() && right.success, "{r:?}");
+
+    // The same belief with the object believed 3 cm further along x: the grasps move with it.
+    let mut off = belief;
+    off.object = Pose::from_parts(off.object.translation + Vector::new(0.03, 0.0, 0.0), off.object.rotation);
+    let (wrong, r, wrong_plans) = act(&cat, &scene, off);
+    assert_ne!(right_plans.first(), wrong_plans.first(), "the plan did not follow the belief");
+    // The cup goes down where the object is believed to be: it misses, or it holds the box
+    // 3 cm off and places it elsewhere (the compartment's walls take up part of the offset).
+    let moved = match (right.final_pose, wrong.final_pose) {
+        (Some(a), Some(b)) => (a.translation - b.translation).length(),
+        _ => f32::INFINITY,
+    };
+    assert!(r.is_err() || moved > 0.005, "the error was corrected: {r:?}, final poses {moved} m apart");
+}
+
+#[test]
+fn suction_on_nothing_is_a_failed_outcome() {
+    let cat = Catalogue::builtin();
+    let scene = one_box(&cat);
+    let frame = scene.camera_frame(&cat);
+    let mut belief =
+        Belief::oracle(&cat, &scene, &scene.tasks[0], &frame, &mut ChaCha8Rng::seed_from_u64(3)).unwrap();
+    // Believed 10 cm away, on empty table: the cup comes down on the table.
+    belief.object =
+        Pose::from_parts(belief.object.translation + Vector::new(0.0, -0.1, 0.0), belief.object.rotation);
+    let (out, r, _) = act(&cat, &scene, belief);
+    assert_eq!(r, Err(Failure::SuctionMissed), "{out:?}");
+    assert!(!out.success);
+}
