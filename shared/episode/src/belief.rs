@@ -274,6 +274,23 @@ pub fn observed_obstacles(
     out
 }
 
+/// What the robot knows is there besides the table top: the bin, the shelf and its objects.
+fn known_parts(catalogue: &Catalogue, shelf: &[PlacedObject]) -> Vec<(Pose, SharedShape)> {
+    environment()
+        .into_iter()
+        .filter(|p| p.name != "table")
+        .map(|p| (p.pose, p.shape))
+        .chain(
+            shelf.iter().flat_map(|o| catalogue.model(o.class).parts_at(o.pose).map(|(p, s)| (p, s.clone()))),
+        )
+        .collect()
+}
+
+/// Whether `p` lies on the known environment ([`ENVIRONMENT_CLEARANCE`]).
+fn near_known(known: &[(Pose, SharedShape)], p: Vector) -> bool {
+    known.iter().any(|(pose, shape)| shape.distance_to_point(pose, p, true) < ENVIRONMENT_CLEARANCE)
+}
+
 /// Whether world point `p` lies on or within `margin` of `model` at `pose`.
 pub fn explained_by(model: &ObjectModel, pose: &Pose, p: Vector, margin: f32) -> bool {
     model.parts_at(*pose).any(|(part, shape)| shape.distance_to_point(&part, p, true) < margin)
@@ -299,15 +316,25 @@ pub fn obstacles_around(
 
 /// How far from where the robot expects the object a point may lie and still be taken for it
 /// when looking again after a release, m.
-pub const REOBSERVE_RADIUS: f32 = 0.12;
+pub const REOBSERVE_RADIUS: f32 = 0.15;
 
 /// The pixels of `frame` that are the released object: above the table, within
-/// [`REOBSERVE_RADIUS`] (in the table's plane) of `expected`, and not inside `obstacles` seen
-/// before. The reorientation area is kept clear of the pile, so what lies there is the object.
-pub fn released_object_mask(frame: &RgbdFrame, expected: Vector, obstacles: &[Obstacle]) -> Vec<bool> {
+/// [`REOBSERVE_RADIUS`] (in the table's plane) of `expected`, not on the known environment
+/// (the bin's wall stands next to the reorientation area) and not inside `obstacles` seen
+/// before; of those, the connected region nearest `expected`. The reorientation area is kept
+/// clear of the pile, so what lies there is the object.
+pub fn released_object_mask(
+    catalogue: &Catalogue,
+    frame: &RgbdFrame,
+    shelf: &[PlacedObject],
+    expected: Vector,
+    obstacles: &[Obstacle],
+) -> Vec<bool> {
+    let known = known_parts(catalogue, shelf);
     let camera = &frame.camera;
     let width = camera.intrinsics.width as usize;
-    (frame.depth.iter().enumerate())
+    let mut nearest: Option<(usize, f32)> = None;
+    let candidates: Vec<bool> = (frame.depth.iter().enumerate())
         .map(|(pixel, &d)| {
             if !(d > 0.0 && d.is_finite()) {
                 return false;
@@ -315,8 +342,9 @@ pub fn released_object_mask(frame: &RgbdFrame, expected: Vector, obstacles: &[Ob
             let p = camera.unproject((pixel % width) as u32, (pixel / width) as u32, d);
             let dx = p.x - expected.x;
             let dy = p.y - expected.y;
-            p.z > TABLE_TOP_Z + TABLE_CLEARANCE
+            let keep = p.z > TABLE_TOP_Z + TABLE_CLEARANCE
                 && dx * dx + dy * dy < REOBSERVE_RADIUS * REOBSERVE_RADIUS
+                && !near_known(&known, p)
                 && !obstacles.iter().any(|o| {
                     let a = o.aabb;
                     p.x > a.mins.x - 0.005
@@ -324,9 +352,35 @@ pub fn released_object_mask(frame: &RgbdFrame, expected: Vector, obstacles: &[Ob
                         && p.y > a.mins.y - 0.005
                         && p.y < a.maxs.y + 0.005
                         && p.z < a.maxs.z + 0.005
-                })
+                });
+            if keep && nearest.is_none_or(|(_, d2)| dx * dx + dy * dy < d2) {
+                nearest = Some((pixel, dx * dx + dy * dy));
+            }
+            keep
         })
-        .collect()
+        .collect();
+    // The object is the connected region nearest where it is expected: another object
+    // nearby is another region.
+    let mut mask = vec![false; candidates.len()];
+    let Some((seed, _)) = nearest else { return mask };
+    let height = candidates.len() / width.max(1);
+    let mut todo = vec![seed];
+    mask[seed] = true;
+    while let Some(i) = todo.pop() {
+        let (u, v) = ((i % width) as i64, (i / width) as i64);
+        for (du, dv) in [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, 1), (-1, 1), (1, -1)] {
+            let (x, y) = (u + du, v + dv);
+            if x < 0 || y < 0 || x >= width as i64 || y >= height as i64 {
+                continue;
+            }
+            let j = y as usize * width + x as usize;
+            if candidates[j] && !mask[j] {
+                mask[j] = true;
+                todo.push(j);
+            }
+        }
+    }
+    mask
 }
 
 /// What a second look at the released object gave: its estimated pose and mask.
@@ -349,12 +403,13 @@ pub trait Reobserver {
 /// `expected` ([`released_object_mask`]) and the pose `reobserver` fits to it.
 pub fn reobserve(
     reobserver: &mut dyn Reobserver,
-    model: &ObjectModel,
+    catalogue: &Catalogue,
+    belief: &Belief,
     frame: &RgbdFrame,
     expected: Vector,
-    obstacles: &[Obstacle],
 ) -> Result<Reobserved, String> {
-    let mask = released_object_mask(frame, expected, obstacles);
+    let model = belief.model(catalogue);
+    let mask = released_object_mask(catalogue, frame, &belief.shelf, expected, &belief.obstacles);
     if !mask.iter().any(|&m| m) {
         return Err("nothing seen where the object was released".into());
     }

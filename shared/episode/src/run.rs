@@ -532,15 +532,14 @@ impl<'a> Robot<'a> {
         let Some(reobserver) = self.reobserver.as_deref_mut() else {
             return Ok(Err(Failure::LostSight));
         };
-        let seen =
-            match reobserve(reobserver, self.model, &frame, expected.translation, &self.belief.obstacles) {
-                Ok(seen) => seen,
-                Err(reason) => {
-                    self.last_look = None;
-                    self.note = Some(reason);
-                    return Ok(Err(Failure::LostSight));
-                }
-            };
+        let seen = match reobserve(reobserver, self.catalogue, &self.belief, &frame, expected.translation) {
+            Ok(seen) => seen,
+            Err(reason) => {
+                self.last_look = None;
+                self.note = Some(reason);
+                return Ok(Err(Failure::LostSight));
+            }
+        };
         let mut obstacles = self.belief.obstacles.clone();
         obstacles.extend(obstacles_around(
             self.catalogue,
@@ -585,9 +584,19 @@ impl<'a> Robot<'a> {
             return Ok(None);
         };
         let picks = picks.iter().map(|g| g.transformed(&object.inverse())).collect();
-        self.belief.obstacles = obstacles;
         self.belief.object = object;
-        let (world, without) = self.belief.worlds(self.catalogue, &object);
+        // The oracle knows the pile as it lies now. The robot plans among what it saw from
+        // over the object as well, but keeps the first look's obstacles as what was there
+        // before: a later look's columns may hold parts of the object it misfitted.
+        let (world, without) = if self.regime == Regime::Oracle {
+            self.belief.obstacles = obstacles;
+            self.belief.worlds(self.catalogue, &object)
+        } else {
+            let first_look = std::mem::replace(&mut self.belief.obstacles, obstacles);
+            let worlds = self.belief.worlds(self.catalogue, &object);
+            self.belief.obstacles = first_look;
+            worlds
+        };
         Ok(Some(Start { object, picks, q: port.joints(), world, without }))
     }
 
