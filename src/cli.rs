@@ -319,6 +319,10 @@ pub struct BenchArgs {
     /// Also run each planner without the recorder, to measure the recorder's overhead.
     #[arg(long)]
     pub recorder_overhead: bool,
+    /// What the robot knows: belief (the executor plans from perception) or oracle (the world
+    /// process plans from the truth).
+    #[arg(long, default_value = "belief")]
+    pub regime: episode::Regime,
     /// Write `bench.md`, `bench.json` and `latency.svg` here.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -355,6 +359,10 @@ pub struct LaunchArgs {
     /// The planner of the sampler process: reorientdiff, reorientdiff-noguide, reorientbot.
     #[arg(long, default_value = "reorientdiff")]
     pub planner: String,
+    /// What the robot knows: belief (the executor plans from perception) or oracle (the world
+    /// process plans from the truth: an upper bound).
+    #[arg(long, default_value = "belief")]
+    pub regime: episode::Regime,
     /// The scene set to replay [default: the launch file's `[run] scenes`].
     #[arg(long)]
     pub scenes: Option<PathBuf>,

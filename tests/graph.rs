@@ -36,7 +36,7 @@ fn build_processes() {
             "building the processes failed:\n{}",
             String::from_utf8_lossy(&out.stderr)
         );
-        for name in ["camera-replay", "perception", "grasp", "sampler", "executor", "recorder"] {
+        for name in ["camera-replay", "perception", "grasp", "sampler", "executor", "world", "recorder"] {
             let bin = profile_dir.join(format!("reorient-{name}"));
             assert!(bin.exists(), "{} was not built", bin.display());
         }

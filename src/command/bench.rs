@@ -168,6 +168,7 @@ fn bench(args: &BenchArgs, config: &Config, set: &Path, n: usize) -> anyhow::Res
             episodes: n,
             record: record.clone(),
             planner: planner.clone(),
+            regime: args.regime,
             scenes: set.to_path_buf(),
             no_camera: false,
             verbose: false,

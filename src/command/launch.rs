@@ -14,7 +14,10 @@ use std::time::Duration;
 use anyhow::Context;
 use graph::{Process, Subscriber};
 use launch::{Config, Event, Supervisor, Vars};
-use msgs::{GraspSet, Header, Outcome, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt, Topic};
+use msgs::{
+    Execution, GraspSet, Header, MotionPlan, Observation, Outcome, PoseBatch, RgbdFrame, SceneTask,
+    SceneTruth, TaskPrompt, Topic,
+};
 use pipeline::clock::ms_between;
 use profile::percentile;
 
@@ -64,6 +67,8 @@ pub struct RunOptions {
     pub episodes: usize,
     pub record: Option<PathBuf>,
     pub planner: String,
+    /// What the robot knows, for `{regime}`.
+    pub regime: episode::Regime,
     /// The scene set for `{scenes}` (absolute).
     pub scenes: PathBuf,
     /// Leave camera-replay out: the graph waits for `reorient play` until interrupted.
@@ -92,6 +97,12 @@ struct Watch {
     grasps: Subscriber<GraspSet>,
     batches: Subscriber<PoseBatch>,
     outcomes: Subscriber<Outcome>,
+    plans: Subscriber<MotionPlan>,
+    executions: Subscriber<Execution>,
+    observations: Subscriber<Observation>,
+    /// When the robot began each episode's first request, ns: its stage runs from there to
+    /// the outcome.
+    acting_since: BTreeMap<u64, u64>,
     /// Messages seen per topic (`Topic::ALL` order): what the graph published, to hold the
     /// recording against.
     seen: Published,
@@ -114,6 +125,10 @@ impl Watch {
             grasps: p.subscriber(Topic::GraspSet)?,
             batches: p.subscriber(Topic::PoseBatch)?,
             outcomes: p.subscriber(Topic::Outcome)?,
+            plans: p.subscriber(Topic::MotionPlan)?,
+            executions: p.subscriber(Topic::Execution)?,
+            observations: p.subscriber(Topic::Observation)?,
+            acting_since: BTreeMap::new(),
             seen: [0; Topic::ALL.len()],
         })
     }
@@ -163,12 +178,29 @@ impl Watch {
                 e.stages.insert("sampling", stage(&b.header));
             }
         }
+        while let Some(m) = self.plans.receive()? {
+            m.header.check(Topic::MotionPlan)?;
+            self.seen[Topic::MotionPlan.index()] += 1;
+            self.acting_since.entry(m.header.episode).or_insert(m.header.stage_start_ns);
+        }
+        while let Some(x) = self.executions.receive()? {
+            x.header.check(Topic::Execution)?;
+            self.seen[Topic::Execution.index()] += 1;
+        }
+        while let Some(f) = self.observations.receive()? {
+            f.header.check(Topic::Observation)?;
+            self.seen[Topic::Observation.index()] += 1;
+        }
         let mut done = Vec::new();
         while let Some(o) = self.outcomes.receive()? {
             o.header.check(Topic::Outcome)?;
             self.seen[Topic::Outcome.index()] += 1;
             if let Some(e) = eps.get_mut(&o.header.episode) {
-                e.stages.insert("executor", stage(&o.header));
+                let executor = match self.acting_since.remove(&o.header.episode) {
+                    Some(since) => ms_between(since, o.header.stage_end_ns),
+                    None => stage(&o.header),
+                };
+                e.stages.insert("executor", executor);
                 e.outcome = Some(*o);
                 e.interrupted = None;
                 done.push(o.header.episode);
@@ -227,6 +259,7 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
         record: opts.record.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
         episodes: opts.episodes.to_string(),
         planner: opts.planner.clone(),
+        regime: opts.regime.name().to_string(),
         scenes: opts.scenes.display().to_string(),
         budget_ms: budget_ms.to_string(),
     };
@@ -239,7 +272,10 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
             .record
             .as_ref()
             .map_or("not recorded".to_string(), |p| format!("recording to {}", p.display()));
-        println!("launch: run {run} ({process_count} processes, planner {}, {recording})", opts.planner);
+        println!(
+            "launch: run {run} ({process_count} processes, planner {}, {} regime, {recording})",
+            opts.planner, opts.regime
+        );
     }
     if opts.no_camera {
         println!("launch: run {run} waits for frames: reorient play FILE --run {run}  (Ctrl-C ends it)");
@@ -435,6 +471,7 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<()> {
         episodes: args.episodes,
         record: record.clone(),
         planner: args.planner.clone(),
+        regime: args.regime,
         scenes,
         no_camera: args.no_camera,
         verbose: true,

@@ -48,6 +48,13 @@ pub fn replay(
         .get("planner")
         .with_context(|| format!("{}: the run's metadata names no planner", run.display()))?
         .clone();
+    // Runs recorded before the robot and the world were separate processes were the oracle's.
+    let regime: episode::Regime = match recorded.metadata.get("regime") {
+        None => episode::Regime::Oracle,
+        Some(r) => {
+            r.parse().map_err(|e: String| anyhow::anyhow!("{}: metadata regime: {e}", run.display()))?
+        }
+    };
     // A recorder killed mid-run may have kept an episode's scene truth but not its frame: the
     // inputs are the episodes whose frame it has.
     let framed: Vec<u64> = recorded
@@ -79,6 +86,7 @@ pub fn replay(
         episodes: entries.len(),
         record: Some(std::path::absolute(out)?),
         planner,
+        regime,
         scenes: std::path::absolute(&scenes)?,
         no_camera: false,
         verbose,

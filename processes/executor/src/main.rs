@@ -1,37 +1,53 @@
-//! executor: the simulated robot and world. `scene_truth` + `scene_task` + `pose_batch` ->
-//! `outcome`: the scene is regenerated from the truth's seed as soon as the truth arrives, and
-//! the executor signals `WorldReady` (lock-step camera replay captures the frame only then, so
-//! building the simulation is not planning time); then the batch's poses are planned and
-//! executed in order (`pipeline::stages::Executor`). Planning time counts from the frame's
-//! capture, carried by the scene task's header.
+//! executor: the robot. `rgbd_frame` + `task_prompt` + `scene_task` + `grasp_set` +
+//! `pose_batch` -> `motion_plan` requests to the world process, answered on `execution` and
+//! `observation`. It never reads `scene_truth`: it plans from its belief
+//! (`pipeline::robot::belief_of_messages`: perception's target, estimated pose, mask and
+//! placement, the grasps, obstacles from the frame's depth) with `episode::Robot`, the batch's
+//! poses in order, and ends each episode with its account, which the world turns into the
+//! outcome. Planning time counts from the frame's capture, carried by the scene task's header.
+//!
+//! With `--regime oracle` the world process plans from the truth instead, and this process
+//! only waits.
 
 use std::process::ExitCode;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use clap::Parser;
-use graph::{GraphError, Process, stamp};
-use msgs::{GraspSet, Header, Outcome, PoseBatch, SceneTask, SceneTruth, Topic};
-use pipeline::clock::now_ns;
-use pipeline::convert::text_lossy;
+use episode::{GivenPlanner, Outcome, Regime, Robot, StageTimes};
+use graph::{GraphError, Process, Publisher, Subscriber, Wake, stamp};
+use msgs::{
+    Execution, GraspSet, Header, MotionPlan, Observation, PoseBatch, RgbdFrame, SceneTask, TaskPrompt, Topic,
+};
+use pipeline::PipelineError;
+use pipeline::clock::{ms_between, now_ns};
+use pipeline::convert::{camera_from, camera_of, pose_of};
 use pipeline::join::Gather;
-use pipeline::stages::{Executor, Upstream};
+use pipeline::robot::{Answer, Link, RemoteWorld, belief_of_messages, world_frame};
+use pipeline::stages::{Stream, stage_seed};
 use planner::Kind;
-use world::Scene;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
 #[derive(Parser)]
-#[command(about = "The executor process (started by `reorient launch`)")]
+#[command(about = "The executor process, the robot (started by `reorient launch`)")]
 struct Args {
     /// The planner whose poses arrive (named in outcomes).
     #[arg(long, default_value = "reorientdiff")]
     planner: String,
+    /// belief: plan from what perception saw; oracle: leave planning to the world process.
+    #[arg(long, default_value = "belief")]
+    regime: Regime,
+    /// How long to wait for the world's answer to a request, ms.
+    #[arg(long, default_value_t = 60_000)]
+    answer_timeout_ms: u64,
 }
 
 #[derive(Default)]
 struct Parts {
-    truth: Option<SceneTruth>,
-    scene: Option<Result<Scene, String>>,
-    task: Option<(Header, Option<String>)>,
-    grasps: Option<Header>,
+    frame: Option<Box<RgbdFrame>>,
+    prompt: Option<TaskPrompt>,
+    task: Option<Box<SceneTask>>,
+    grasps: Option<GraspSet>,
     batch: Option<PoseBatch>,
 }
 
@@ -44,46 +60,68 @@ fn run(args: &Args) -> Result<(), GraphError> {
     let kind = Kind::by_name(&args.planner)
         .ok_or_else(|| GraphError::Other(format!("--planner {:?} is not a learned planner", args.planner)))?;
     let process = Process::from_env()?;
-    // The sampler already cut its batch to its planner's budget.
-    let exec =
-        Executor { catalogue: world::Catalogue::builtin(), planner: kind.name(), budget: msgs::MAX_POSES };
-    let truths = process.subscriber::<SceneTruth>(Topic::SceneTruth)?;
+    if args.regime == Regime::Oracle {
+        // The waiter needs an attachment to sleep on; the batches are the world's to act on.
+        let batches = process.subscriber::<PoseBatch>(Topic::PoseBatch)?;
+        let _a = process.waiter.attach(&batches)?;
+        process.ready()?;
+        while process.wait(Duration::from_secs(1))? != Wake::Terminate {
+            while batches.receive()?.is_some() {}
+        }
+        return Ok(());
+    }
+    let catalogue = world::Catalogue::builtin();
+    let frames = process.subscriber::<RgbdFrame>(Topic::RgbdFrame)?;
+    let prompts = process.subscriber::<TaskPrompt>(Topic::TaskPrompt)?;
     let tasks = process.subscriber::<SceneTask>(Topic::SceneTask)?;
     let grasps = process.subscriber::<GraspSet>(Topic::GraspSet)?;
     let batches = process.subscriber::<PoseBatch>(Topic::PoseBatch)?;
-    let outcomes = process.publisher::<Outcome>(Topic::Outcome)?;
-    let _a = process.waiter.attach(&truths)?;
-    let _b = process.waiter.attach(&tasks)?;
-    let _c = process.waiter.attach(&batches)?;
+    let executions = process.subscriber::<Execution>(Topic::Execution)?;
+    let observations = process.subscriber::<Observation>(Topic::Observation)?;
+    let requests = process.publisher::<MotionPlan>(Topic::MotionPlan)?;
+    let _a = process.waiter.attach(&frames)?;
+    let _b = process.waiter.attach(&prompts)?;
+    let _c = process.waiter.attach(&tasks)?;
     let _d = process.waiter.attach(&grasps)?;
+    let _e = process.waiter.attach(&batches)?;
+    let _f = process.waiter.attach(&executions)?;
+    let _g = process.waiter.attach(&observations)?;
     process.ready()?;
     let mut gather = Gather::<Parts>::default();
-    let mut sequence = 0;
+    let mut episodes = 0;
+    // motion_plan's sequence numbers, over the whole run (the recorder checks for gaps).
+    let sequence = std::cell::Cell::new(0u64);
     loop {
-        if process.wait(Duration::from_secs(1))? == graph::Wake::Terminate {
-            eprintln!("executor: {sequence} episodes executed");
+        if process.wait(Duration::from_secs(1))? == Wake::Terminate {
+            eprintln!("executor: {episodes} episodes acted on");
             return Ok(());
         }
-        while let Some(t) = truths.receive()? {
-            t.header.check(Topic::SceneTruth)?;
-            if let Some(p) = gather.parts(t.header.episode) {
-                p.truth = Some(*t);
-                p.scene = Some(exec.scene(&t).map_err(|e| e.to_string()));
+        while let Some(f) = frames.receive()? {
+            f.header.check(Topic::RgbdFrame)?;
+            if let Some(p) = gather.parts(f.header.episode) {
+                let mut copy = msgs::zeroed::<RgbdFrame>();
+                msgs::copy_checked(&mut *copy, msgs::bytes_of(&*f));
+                p.frame = Some(copy);
             }
-            // Built (or failed, which the outcome will say): the camera may capture.
-            process.world_ready()?;
+        }
+        while let Some(t) = prompts.receive()? {
+            t.header.check(Topic::TaskPrompt)?;
+            if let Some(p) = gather.parts(t.header.episode) {
+                p.prompt = Some(*t);
+            }
         }
         while let Some(t) = tasks.receive()? {
             t.header.check(Topic::SceneTask)?;
-            let reason = (t.target_class < 0).then(|| t.reason.as_str("reason").unwrap_or("?").to_string());
             if let Some(p) = gather.parts(t.header.episode) {
-                p.task = Some((t.header, reason));
+                let mut copy = msgs::zeroed::<SceneTask>();
+                msgs::copy_checked(&mut *copy, msgs::bytes_of(&*t));
+                p.task = Some(copy);
             }
         }
         while let Some(g) = grasps.receive()? {
             g.header.check(Topic::GraspSet)?;
             if let Some(p) = gather.parts(g.header.episode) {
-                p.grasps = Some(g.header);
+                p.grasps = Some(*g);
             }
         }
         while let Some(b) = batches.receive()? {
@@ -92,40 +130,214 @@ fn run(args: &Args) -> Result<(), GraphError> {
                 p.batch = Some(*b);
             }
         }
+        // Answers outside a request are stale (an episode given up on): said, not used.
+        while let Some(e) = executions.receive()? {
+            eprintln!(
+                "executor: episode {}: an answer to step {} came after it was given up",
+                e.header.episode, e.step
+            );
+        }
+        while let Some(o) = observations.receive()? {
+            eprintln!(
+                "executor: episode {}: a frame for step {} came after it was given up",
+                o.header.episode, o.step
+            );
+        }
         for e in gather.abandoned.drain(..) {
             eprintln!("executor: episode {e} abandoned: a newer episode arrived before all its inputs");
         }
         for e in gather.late.drain(..) {
             eprintln!("executor: episode {e}: late input dropped");
         }
-        let Some((episode, parts)) = gather
-            .take_if(|p| p.truth.is_some() && p.task.is_some() && p.grasps.is_some() && p.batch.is_some())
+        let complete = |p: &Parts| {
+            p.frame.is_some()
+                && p.prompt.is_some()
+                && p.task.is_some()
+                && p.grasps.is_some()
+                && p.batch.is_some()
+        };
+        let Some((episode, parts)) = gather.take_if(complete) else { continue };
+        let (Some(frame), Some(prompt), Some(task), Some(grasp_set), Some(batch)) =
+            (parts.frame, parts.prompt, parts.task, parts.grasps, parts.batch)
         else {
             continue;
         };
-        let (Some(truth), Some(scene), Some((task_header, reason)), Some(grasp_header), Some(batch)) =
-            (parts.truth, parts.scene, parts.task, parts.grasps, parts.batch)
-        else {
-            continue;
+        let link = BusLink {
+            process: &process,
+            requests: &requests,
+            executions: &executions,
+            observations: &observations,
+            header: task.header,
+            timeout: Duration::from_millis(args.answer_timeout_ms),
+            sequence: &sequence,
         };
-        let start = now_ns();
-        let up = Upstream { scene_task: task_header, grasp_set: grasp_header, pose_batch: batch, reason };
-        let mut failed = None;
-        outcomes.publish_in_place(|o| {
-            let result = scene.map_err(GraphError::Other).and_then(|scene| {
-                exec.run(&scene, &truth, &up, task_header.capture_ns, start, o).map_err(GraphError::from)
-            });
-            if let Err(e) = result {
-                o.failure = text_lossy(&format!("executor: {e}"));
-                o.planning_ms = f64::NAN;
-                failed = Some(e);
-            }
-            // From the scene task's header: the capture time is the frame's.
-            o.header = stamp(Topic::Outcome, &task_header, sequence, start);
-        })?;
-        if let Some(e) = failed {
+        let inputs =
+            Inputs { frame: &frame, prompt: &prompt, task: &task, grasps: &grasp_set, batch: &batch };
+        if let Err(e) = act(&catalogue, kind, &inputs, link) {
             eprintln!("executor: episode {episode}: {e}");
         }
-        sequence += 1;
+        episodes += 1;
+    }
+}
+
+/// One episode's messages.
+struct Inputs<'a> {
+    frame: &'a RgbdFrame,
+    prompt: &'a TaskPrompt,
+    task: &'a SceneTask,
+    grasps: &'a GraspSet,
+    batch: &'a PoseBatch,
+}
+
+/// The robot's episode: belief, plans executed by the world, the account at the end.
+fn act(
+    catalogue: &world::Catalogue,
+    kind: Kind,
+    inputs: &Inputs<'_>,
+    link: BusLink<'_>,
+) -> Result<(), String> {
+    let start_ns = now_ns();
+    let clock = Instant::now();
+    let header = inputs.task.header;
+    let placement = pose_of(&inputs.task.placement, "scene_task.placement").unwrap_or(math::Pose::IDENTITY);
+    let mut out = Outcome::blank(kind.name(), 0, 0, header.seed, placement);
+    let mut port = RemoteWorld::new(link);
+    let belief = belief_of_messages(catalogue, inputs.frame, inputs.prompt, inputs.task, inputs.grasps);
+    let (result, note, planning) = match belief {
+        Err(e) => (Err(episode::Failure::NotPerceived), Some(e.to_string()), None),
+        Ok(Err(reason)) => (Err(episode::Failure::NotPerceived), Some(reason), None),
+        Ok(Ok(belief)) => {
+            let frame = camera_of(inputs.frame)
+                .map(|camera| world_frame(camera, &inputs.frame.rgb, &inputs.frame.depth))
+                .map_err(|e| e.to_string())?;
+            let poses = inputs
+                .batch
+                .poses()
+                .iter()
+                .map(|p| pose_of(p, "pose_batch.poses"))
+                .collect::<Result<Vec<_>, PipelineError>>()
+                .map_err(|e| e.to_string())?;
+            let stage = |h: &Header| ms_between(h.stage_start_ns, h.stage_end_ns);
+            let mut planner = GivenPlanner {
+                name: kind.name(),
+                poses,
+                budget: msgs::MAX_POSES,
+                stages: Some(StageTimes {
+                    perception_ms: stage(&inputs.task.header),
+                    grasps_ms: stage(&inputs.grasps.header),
+                    sampling_ms: stage(&inputs.batch.header),
+                }),
+                note: None,
+                prefilter: kind.prefilter(),
+            };
+            let seed = stage_seed(header.seed, Stream::Executor);
+            let mut estimator = pose::Estimator::new().seed(seed);
+            let mut robot = Robot::new(
+                catalogue,
+                belief,
+                ChaCha8Rng::seed_from_u64(seed),
+                Regime::Belief,
+                Some(&mut estimator),
+            );
+            robot.started_at(clock);
+            let r = robot.run(&mut planner, &frame, None, &mut port, &mut out).map_err(|e| e.to_string())?;
+            (r, robot.note().or_else(|| port.refused.clone()), robot.planning_ms())
+        }
+    };
+    if result.is_err() {
+        out.needs_reorientation |= planning.is_none();
+    }
+    out.failure = result.err();
+    let planning_ms = planning.map_or(f64::NAN, |ms| ms_between(header.capture_ns, start_ns) + ms);
+    port.finish(&out, planning_ms, note.as_deref())
+}
+
+/// The bus to the world: a request published on `motion_plan`, its answer awaited on
+/// `execution` or `observation` (matched by episode and step).
+struct BusLink<'a> {
+    process: &'a Process,
+    requests: &'a Publisher<MotionPlan>,
+    executions: &'a Subscriber<Execution>,
+    observations: &'a Subscriber<Observation>,
+    /// The scene task's: episode, seed and capture time for the requests' headers.
+    header: Header,
+    timeout: Duration,
+    /// The next request's sequence number.
+    sequence: &'a std::cell::Cell<u64>,
+}
+
+impl BusLink<'_> {
+    fn send(&mut self, msg: &mut MotionPlan) -> Result<(), String> {
+        msg.header.sequence = self.sequence.get();
+        self.sequence.set(self.sequence.get() + 1);
+        self.requests
+            .publish_in_place(|m| msgs::copy_checked(m, msgs::bytes_of(msg)))
+            .map(|_| ())
+            .map_err(|e| format!("publishing motion_plan: {e}"))
+    }
+
+    fn blank(&self, start: u64) -> Box<MotionPlan> {
+        let mut m = msgs::zeroed::<MotionPlan>();
+        m.header = stamp(Topic::MotionPlan, &self.header, 0, start);
+        m
+    }
+}
+
+impl Link for BusLink<'_> {
+    fn request(
+        &mut self,
+        fill: &mut dyn FnMut(&mut MotionPlan) -> Result<(), PipelineError>,
+    ) -> Result<Answer, String> {
+        let start = now_ns();
+        let mut msg = self.blank(start);
+        fill(&mut msg).map_err(|e| format!("motion plan: {e}"))?;
+        msg.header = stamp(Topic::MotionPlan, &self.header, 0, start);
+        self.send(&mut msg)?;
+        let (episode, step) = (self.header.episode, msg.step);
+        let deadline = Instant::now() + self.timeout;
+        loop {
+            while let Some(e) = self.executions.receive().map_err(|e| e.to_string())? {
+                e.header.check(Topic::Execution).map_err(|e| e.to_string())?;
+                if e.header.episode == episode && e.step == step {
+                    return Ok(Answer::Done(Box::new(*e)));
+                }
+                eprintln!(
+                    "executor: episode {episode}: an answer to episode {} step {} ignored",
+                    e.header.episode, e.step
+                );
+            }
+            while let Some(o) = self.observations.receive().map_err(|e| e.to_string())? {
+                o.header.check(Topic::Observation).map_err(|e| e.to_string())?;
+                if o.header.episode == episode && o.step == step {
+                    let camera = camera_from(&o.intrinsics, &o.camera_pose, "observation")
+                        .map_err(|e| e.to_string())?;
+                    return Ok(Answer::Frame(world_frame(camera, &o.rgb, &o.depth)));
+                }
+                eprintln!(
+                    "executor: episode {episode}: a frame of episode {} step {} ignored",
+                    o.header.episode, o.step
+                );
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err(format!(
+                    "no answer from the world to step {step} within {} ms",
+                    self.timeout.as_millis()
+                ));
+            }
+            if self.process.wait(left.min(Duration::from_secs(1))).map_err(|e| e.to_string())?
+                == Wake::Terminate
+            {
+                return Err("shutting down".into());
+            }
+        }
+    }
+
+    fn finish(&mut self, fill: &mut dyn FnMut(&mut MotionPlan)) -> Result<(), String> {
+        let start = now_ns();
+        let mut msg = self.blank(start);
+        fill(&mut msg);
+        msg.header = stamp(Topic::MotionPlan, &self.header, 0, start);
+        self.send(&mut msg)
     }
 }

@@ -14,7 +14,10 @@ use std::time::Duration;
 use clap::Parser;
 use graph::{GraphError, Process, Subscriber, Wake};
 use iceoryx2::prelude::ZeroCopySend;
-use msgs::{GraspSet, Message, Outcome, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt, Topic};
+use msgs::{
+    Execution, GraspSet, Message, MotionPlan, Observation, Outcome, PoseBatch, RgbdFrame, SceneTask,
+    SceneTruth, TaskPrompt, Topic,
+};
 use pipeline::clock::now_ns;
 use record::{Kind, Recorder, RecorderOptions};
 
@@ -106,6 +109,9 @@ fn run(args: &Args) -> Result<(), GraphError> {
     let grasps = process.subscriber::<GraspSet>(Topic::GraspSet)?;
     let batches = process.subscriber::<PoseBatch>(Topic::PoseBatch)?;
     let outcomes = process.subscriber::<Outcome>(Topic::Outcome)?;
+    let plans = process.subscriber::<MotionPlan>(Topic::MotionPlan)?;
+    let executions = process.subscriber::<Execution>(Topic::Execution)?;
+    let observations = process.subscriber::<Observation>(Topic::Observation)?;
     let _attached = [
         process.waiter.attach(&frames)?,
         process.waiter.attach(&prompts)?,
@@ -114,6 +120,9 @@ fn run(args: &Args) -> Result<(), GraphError> {
         process.waiter.attach(&grasps)?,
         process.waiter.attach(&batches)?,
         process.waiter.attach(&outcomes)?,
+        process.waiter.attach(&plans)?,
+        process.waiter.attach(&executions)?,
+        process.waiter.attach(&observations)?,
     ];
     process.ready()?;
     let mut gaps = Gaps::default();
@@ -128,6 +137,9 @@ fn run(args: &Args) -> Result<(), GraphError> {
                 + drain(&tasks, &mut recorder, &mut gaps)?
                 + drain(&grasps, &mut recorder, &mut gaps)?
                 + drain(&batches, &mut recorder, &mut gaps)?
+                + drain(&plans, &mut recorder, &mut gaps)?
+                + drain(&executions, &mut recorder, &mut gaps)?
+                + drain(&observations, &mut recorder, &mut gaps)?
                 + drain(&outcomes, &mut recorder, &mut gaps)?;
             if n == 0 {
                 break;

@@ -35,6 +35,8 @@ pub enum Failure {
     WrongObject,
     /// Looking again after a release, the robot did not find the object.
     LostSight,
+    /// The world could not do what the robot asked (a bad plan, no scene, no answer).
+    WorldRefused,
 }
 
 impl Failure {
@@ -55,7 +57,32 @@ impl Failure {
             Failure::SuctionMissed => "suction_missed",
             Failure::WrongObject => "wrong_object",
             Failure::LostSight => "lost_sight",
+            Failure::WorldRefused => "world_refused",
         }
+    }
+
+    /// Every reason.
+    pub const ALL: [Failure; 15] = [
+        Failure::NoPickGrasp,
+        Failure::NoPlaceGrasp,
+        Failure::NoIk,
+        Failure::NoPath,
+        Failure::Collision,
+        Failure::GraspLost,
+        Failure::LeftTable,
+        Failure::WrongFacing,
+        Failure::NotPlaced,
+        Failure::NoCandidate,
+        Failure::NotPerceived,
+        Failure::SuctionMissed,
+        Failure::WrongObject,
+        Failure::LostSight,
+        Failure::WorldRefused,
+    ];
+
+    /// The reason [`Failure::name`] gives `name`.
+    pub fn by_name(name: &str) -> Option<Failure> {
+        Failure::ALL.into_iter().find(|f| f.name() == name)
     }
 }
 

@@ -68,8 +68,8 @@ pub trait WorldPort {
 /// The world in this process: `scene` in physics, judged on `task`.
 pub struct SimWorld<'a> {
     catalogue: &'a Catalogue,
-    scene: &'a Scene,
-    task: &'a Task,
+    scene: Scene,
+    task: Task,
     exec: Executor,
     /// Physics time of executors reset away.
     earlier_sim_ms: f64,
@@ -78,9 +78,15 @@ pub struct SimWorld<'a> {
 
 impl<'a> SimWorld<'a> {
     /// The scene as generated, the arm at home.
-    pub fn new(catalogue: &'a Catalogue, scene: &'a Scene, task: &'a Task) -> Result<Self, WorldError> {
+    pub fn new(catalogue: &'a Catalogue, scene: &Scene, task: &Task) -> Result<Self, WorldError> {
         let exec = Executor::new(catalogue, scene, task.target_index)?;
+        let (scene, task) = (scene.clone(), task.clone());
         Ok(SimWorld { catalogue, scene, task, exec, earlier_sim_ms: 0.0, grasped_other: false })
+    }
+
+    /// The task it judges.
+    pub fn task(&self) -> &Task {
+        &self.task
     }
 
     /// The scene with its pile as it lies now.
@@ -111,7 +117,7 @@ impl WorldPort for SimWorld<'_> {
 
     fn reset(&mut self) -> Result<(), ExecError> {
         self.earlier_sim_ms += self.exec.sim_ms;
-        self.exec = Executor::new(self.catalogue, self.scene, self.task.target_index)?;
+        self.exec = Executor::new(self.catalogue, &self.scene, self.task.target_index)?;
         Ok(())
     }
 
@@ -126,7 +132,7 @@ impl WorldPort for SimWorld<'_> {
     fn judge(&mut self) -> Result<Judgement, ExecError> {
         // Judged once it has stopped moving, not while it may still tip over.
         self.exec.wait_for_rest(REST_WAIT_STEPS);
-        Ok(judge(self.catalogue, self.task, &self.exec.target_pose()?))
+        Ok(judge(self.catalogue, &self.task, &self.exec.target_pose()?))
     }
 
     fn grasped_other(&self) -> bool {

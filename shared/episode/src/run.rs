@@ -313,6 +313,18 @@ impl Reobserver for pose::Estimator {
 }
 
 impl Outcome {
+    /// Nothing happened yet, in an episode known by its ids alone (the robot's side of the
+    /// graph, which holds no scene).
+    pub fn blank(
+        planner: &'static str,
+        seed: u64,
+        task_index: usize,
+        episode_seed: u64,
+        placement: Pose,
+    ) -> Self {
+        Outcome { seed, task_index, episode_seed, placement, ..Self::empty_of(planner) }
+    }
+
     /// Nothing happened yet in task `task_index` of `scene`.
     pub fn for_task(planner: &'static str, scene: &Scene, task_index: usize, episode_seed: u64) -> Self {
         Self::empty(planner, scene, task_index, episode_seed)
@@ -321,11 +333,15 @@ impl Outcome {
     /// Nothing happened yet.
     pub(crate) fn empty(planner: &'static str, scene: &Scene, task_index: usize, episode_seed: u64) -> Self {
         let placement = scene.tasks.get(task_index).map(|t| t.placement).unwrap_or(Pose::IDENTITY);
+        Outcome { seed: scene.seed, task_index, episode_seed, placement, ..Self::empty_of(planner) }
+    }
+
+    fn empty_of(planner: &'static str) -> Self {
         Outcome {
             planner,
-            seed: scene.seed,
-            task_index,
-            episode_seed,
+            seed: 0,
+            task_index: 0,
+            episode_seed: 0,
             needs_reorientation: false,
             reorient_success: false,
             place_success: false,
@@ -343,7 +359,7 @@ impl Outcome {
             reorientation_pose: None,
             settled_pose: None,
             final_pose: None,
-            placement,
+            placement: Pose::IDENTITY,
             stages: None,
             planner_note: None,
         }
@@ -384,6 +400,11 @@ impl<'a> Robot<'a> {
     /// Time in IK and RRT so far.
     pub fn planning_times(&self) -> PlanningTimes {
         self.motion.times
+    }
+
+    /// What the robot has to report beyond its outcome (why a second look found nothing).
+    pub fn note(&mut self) -> Option<String> {
+        self.note.take()
     }
 
     /// Counts planning time from `start` (the observation) instead of the robot's creation.

@@ -23,7 +23,7 @@ pub enum ConfigError {
 }
 
 /// The placeholders that `args`, `env` values and `record.path` may contain.
-pub const PLACEHOLDERS: [&str; 6] = ["run", "record", "episodes", "planner", "scenes", "budget_ms"];
+pub const PLACEHOLDERS: [&str; 7] = ["run", "record", "episodes", "planner", "regime", "scenes", "budget_ms"];
 
 /// A validated launch file.
 #[derive(Clone, Debug)]

@@ -44,6 +44,8 @@ pub struct Vars {
     pub record: String,
     pub episodes: String,
     pub planner: String,
+    /// What the robot knows: `belief` or `oracle`.
+    pub regime: String,
     /// The scene set camera-replay reads.
     pub scenes: String,
     /// `[run] budget_ms`.
@@ -57,6 +59,7 @@ impl Vars {
             "record" => &self.record,
             "episodes" => &self.episodes,
             "planner" => &self.planner,
+            "regime" => &self.regime,
             "scenes" => &self.scenes,
             "budget_ms" => &self.budget_ms,
             _ => return None,

@@ -32,6 +32,10 @@ pub const TEXT_BYTES: usize = 256;
 pub const MAX_GRASPS: usize = 64;
 /// Most poses in a [`PoseBatch`] (the sampler's 40 samples).
 pub const MAX_POSES: usize = 40;
+/// Most segments (paths and suction events) in a [`MotionPlan`].
+pub const MAX_SEGMENTS: usize = 16;
+/// Most joint waypoints in a [`MotionPlan`], over all its paths.
+pub const MAX_WAYPOINTS: usize = 1024;
 
 /// The graph's topics, in pipeline order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -44,10 +48,13 @@ pub enum Topic {
     GraspSet = 5,
     PoseBatch = 6,
     Outcome = 7,
+    MotionPlan = 8,
+    Execution = 9,
+    Observation = 10,
 }
 
 impl Topic {
-    pub const ALL: [Topic; 7] = [
+    pub const ALL: [Topic; 10] = [
         Topic::RgbdFrame,
         Topic::TaskPrompt,
         Topic::SceneTruth,
@@ -55,6 +62,9 @@ impl Topic {
         Topic::GraspSet,
         Topic::PoseBatch,
         Topic::Outcome,
+        Topic::MotionPlan,
+        Topic::Execution,
+        Topic::Observation,
     ];
 
     /// Position in [`Topic::ALL`], for per-topic arrays (the ids count from 1 in that order).
@@ -82,6 +92,9 @@ impl Topic {
             Topic::GraspSet => "reorient/grasp_set",
             Topic::PoseBatch => "reorient/pose_batch",
             Topic::Outcome => "reorient/outcome",
+            Topic::MotionPlan => "reorient/motion_plan",
+            Topic::Execution => "reorient/execution",
+            Topic::Observation => "reorient/observation",
         }
     }
 
@@ -126,6 +139,9 @@ unsafe impl Zeroable for SceneTask {}
 unsafe impl Zeroable for GraspSet {}
 unsafe impl Zeroable for PoseBatch {}
 unsafe impl Zeroable for Outcome {}
+unsafe impl Zeroable for MotionPlan {}
+unsafe impl Zeroable for Execution {}
+unsafe impl Zeroable for Observation {}
 
 /// The common header of every message.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ZeroCopySend)]
@@ -320,6 +336,120 @@ pub struct Outcome {
     pub reorientations: u32,
 }
 
+/// What a [`MotionPlan`] asks of the world (`MotionPlan::request`).
+pub mod request {
+    /// Execute the plan's segments.
+    pub const EXECUTE: u32 = 1;
+    /// Wait, the arm still, until the scene is at rest.
+    pub const SETTLE: u32 = 2;
+    /// A frame from a camera looking straight down from `eye` (answered on `observation`).
+    pub const LOOK: u32 = 3;
+    /// Judge the target's pose (the robot's last move was the placement).
+    pub const JUDGE: u32 = 4;
+    /// The episode is over; the robot's account is in the message (the world publishes the
+    /// outcome).
+    pub const FINISH: u32 = 5;
+}
+
+/// Kinds of a [`MotionPlan`] segment (`MotionPlan::segments[i][0]`).
+pub mod segment {
+    /// Follow the joint waypoints `[first, first + count)`.
+    pub const PATH: u32 = 1;
+    /// Suction on.
+    pub const SUCTION_ON: u32 = 2;
+    /// Suction off (release).
+    pub const SUCTION_OFF: u32 = 3;
+}
+
+/// `motion_plan`: the robot's request to the world, numbered by `step` within the episode: a
+/// motion plan to execute (joint paths with suction on and off), a wait for rest, a frame, a
+/// judgement, or the end of the episode with the robot's account of it.
+#[derive(Debug, ZeroCopySend)]
+#[repr(C)]
+pub struct MotionPlan {
+    pub header: Header,
+    pub step: u32,
+    /// One of [`request`].
+    pub request: u32,
+    pub segment_count: u32,
+    pub waypoint_count: u32,
+    /// Per segment: kind ([`segment`]), first waypoint, waypoint count.
+    pub segments: [[u32; 3]; MAX_SEGMENTS],
+    /// Joint configurations, rad.
+    pub waypoints: [[f32; 7]; MAX_WAYPOINTS],
+    /// [`request::LOOK`]: the camera's eye, world m.
+    pub eye: [f32; 3],
+    /// [`request::FINISH`]: the robot's account.
+    pub needs_reorientation: u8,
+    pub reorient_success: u8,
+    pub _pad: [u8; 2],
+    pub candidates_tried: u32,
+    pub reorientations: u32,
+    /// Frame capture to the first executable plan, ms (NaN: none).
+    pub planning_ms: f64,
+    /// Why the robot stopped (`episode::Failure::name`), empty when it placed the object.
+    pub failure: Text,
+    /// What else the robot has to say (perception's reason for no target, ...).
+    pub note: Text,
+}
+
+impl MotionPlan {
+    pub fn segments(&self) -> &[[u32; 3]] {
+        &self.segments[..(self.segment_count as usize).min(MAX_SEGMENTS)]
+    }
+
+    pub fn waypoints(&self) -> &[[f32; 7]] {
+        &self.waypoints[..(self.waypoint_count as usize).min(MAX_WAYPOINTS)]
+    }
+}
+
+/// [`Execution::status`] values.
+pub mod status {
+    /// Done as asked.
+    pub const DONE: u32 = 0;
+    /// Done, and the episode failed doing it (`failure` names how: an outcome).
+    pub const FAILED: u32 = 1;
+    /// Not done: the world cannot serve the request (`failure` says why).
+    pub const REFUSED: u32 = 2;
+}
+
+/// `execution`: the world's answer to a `motion_plan` step (a frame is answered on
+/// `observation` instead).
+#[derive(Clone, Copy, Debug, ZeroCopySend)]
+#[repr(C)]
+pub struct Execution {
+    pub header: Header,
+    pub step: u32,
+    /// One of [`status`].
+    pub status: u32,
+    /// The arm's configuration afterwards, rad (its encoders).
+    pub joints: [f32; 7],
+    /// [`request::JUDGE`]: the judgement.
+    pub judged: u8,
+    pub place_success: u8,
+    pub success: u8,
+    pub _pad: u8,
+    pub auc: f32,
+    pub facing_error_deg: f32,
+    pub final_pose: [f32; 7],
+    pub failure: Text,
+}
+
+/// `observation`: a frame the robot asked for (`motion_plan` step `step`); like
+/// [`RgbdFrame`], RGB and depth only.
+#[derive(Debug, ZeroCopySend)]
+#[repr(C)]
+pub struct Observation {
+    pub header: Header,
+    pub step: u32,
+    pub _pad0: u32,
+    pub intrinsics: [f32; 4],
+    pub camera_pose: [f32; 7],
+    pub _pad: u32,
+    pub rgb: [u8; 3 * FRAME_PIXELS],
+    pub depth: [f32; FRAME_PIXELS],
+}
+
 /// The bytes of a message as they lie in shared memory (and in a recording).
 pub fn bytes_of<T: Zeroable>(msg: &T) -> &[u8] {
     // SAFETY: `T: Zeroable` types are `#[repr(C)]` plain numbers without hidden padding (the
@@ -413,6 +543,9 @@ message!(SceneTask, Topic::SceneTask);
 message!(GraspSet, Topic::GraspSet);
 message!(PoseBatch, Topic::PoseBatch);
 message!(Outcome, Topic::Outcome);
+message!(MotionPlan, Topic::MotionPlan);
+message!(Execution, Topic::Execution);
+message!(Observation, Topic::Observation);
 
 /// The header at the start of any message's bytes (every message begins with one).
 pub fn header_of(bytes: &[u8]) -> Result<Header, MsgError> {
@@ -437,6 +570,9 @@ pub fn size_of_topic(topic: Topic) -> usize {
         Topic::GraspSet => size_of::<GraspSet>(),
         Topic::PoseBatch => size_of::<PoseBatch>(),
         Topic::Outcome => size_of::<Outcome>(),
+        Topic::MotionPlan => size_of::<MotionPlan>(),
+        Topic::Execution => size_of::<Execution>(),
+        Topic::Observation => size_of::<Observation>(),
     }
 }
 
@@ -467,6 +603,12 @@ mod tests {
         assert_eq!(size_of::<Text>(), 4 + TEXT_BYTES);
         assert_eq!(size_of::<RgbdFrame>(), 56 + 16 + 28 + 4 + 3 * FRAME_PIXELS + 4 * FRAME_PIXELS);
         assert_eq!(size_of::<SceneTruth>(), 56 + 16);
+        assert_eq!(
+            size_of::<MotionPlan>(),
+            56 + 16 + MAX_SEGMENTS * 12 + MAX_WAYPOINTS * 28 + 12 + 4 + 8 + 8 + 2 * (4 + TEXT_BYTES)
+        );
+        assert_eq!(size_of::<Execution>(), 56 + 8 + 28 + 4 + 8 + 28 + 4 + TEXT_BYTES);
+        assert_eq!(size_of::<Observation>(), 56 + 8 + 16 + 28 + 4 + 3 * FRAME_PIXELS + 4 * FRAME_PIXELS);
         assert_eq!(size_of::<GraspSet>(), 56 + 8 + 2 * MAX_GRASPS * 24);
         assert_eq!(size_of::<PoseBatch>(), 56 + 8 + MAX_POSES * 28 + 2 * MAX_POSES * 4);
         assert_eq!(
@@ -530,6 +672,9 @@ mod tests {
         is::<GraspSet>();
         is::<PoseBatch>();
         is::<Outcome>();
+        is::<MotionPlan>();
+        is::<Execution>();
+        is::<Observation>();
     }
 
     #[test]

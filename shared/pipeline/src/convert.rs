@@ -25,19 +25,28 @@ pub fn pose_of(a: &[f32; 7], what: &'static str) -> Result<Pose, PipelineError> 
 
 /// The camera of a frame message (the frame's size is the wire contract's).
 pub fn camera_of(frame: &msgs::RgbdFrame) -> Result<CameraModel, PipelineError> {
-    let [fx, fy, cx, cy] = frame.intrinsics;
+    camera_from(&frame.intrinsics, &frame.camera_pose, "rgbd_frame")
+}
+
+/// The camera of a frame-carrying message (`what`: its topic, for errors).
+pub fn camera_from(
+    intrinsics: &[f32; 4],
+    camera_pose: &[f32; 7],
+    what: &'static str,
+) -> Result<CameraModel, PipelineError> {
+    let [fx, fy, cx, cy] = *intrinsics;
     if !(fx > 0.0 && fy > 0.0 && cx.is_finite() && cy.is_finite()) {
         return Err(PipelineError::Field {
-            field: "rgbd_frame.intrinsics",
-            problem: format!("{:?} is not a pinhole camera", frame.intrinsics),
+            field: if what == "rgbd_frame" { "rgbd_frame.intrinsics" } else { "observation.intrinsics" },
+            problem: format!("{intrinsics:?} is not a pinhole camera"),
         });
     }
     let intrinsics =
         Intrinsics { width: msgs::FRAME_WIDTH as u32, height: msgs::FRAME_HEIGHT as u32, fx, fy, cx, cy };
-    Ok(CameraModel { intrinsics, camera_to_world: pose_of(&frame.camera_pose, "rgbd_frame.camera_pose")? })
+    let field = if what == "rgbd_frame" { "rgbd_frame.camera_pose" } else { "observation.camera_pose" };
+    Ok(CameraModel { intrinsics, camera_to_world: pose_of(camera_pose, field)? })
 }
 
-/// Writes `camera` into a frame message's camera fields.
 pub fn set_camera(frame: &mut msgs::RgbdFrame, camera: &CameraModel) -> Result<(), PipelineError> {
     let i = camera.intrinsics;
     if i.width as usize != msgs::FRAME_WIDTH || i.height as usize != msgs::FRAME_HEIGHT {

@@ -3,6 +3,8 @@
 //!
 //! - [`camera`]: a scene rendered straight into a frame message, its prompt and truth.
 //! - [`stages`]: the work of perception, grasp, sampler and executor on wire messages.
+//! - [`robot`]: the executor's belief from the wire and the world behind the bus.
+//! - [`simulator`]: the world process's scene in physics, its answers and the outcome.
 //! - [`convert`]: wire types to library types and back, every field checked.
 //! - [`join`]: gathering an episode's messages from several topics.
 //! - [`clock`]: the shared monotonic clock of the headers.
@@ -14,6 +16,8 @@ pub mod camera;
 pub mod clock;
 pub mod convert;
 pub mod join;
+pub mod robot;
+pub mod simulator;
 pub mod stages;
 
 /// Why a stage could not do its work on a message.

@@ -20,6 +20,8 @@ use crate::convert::{camera_of, class_of, pose_of, shelf_of, text_lossy};
 pub enum Stream {
     Grasp = 1,
     Sampler = 2,
+    /// The robot: its motion planning and its second looks.
+    Executor = 3,
 }
 
 /// The seed of `stream` for episode seed `seed` (splitmix64 of both, so streams never overlap).

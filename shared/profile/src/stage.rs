@@ -20,7 +20,8 @@ pub enum Stage {
     Grasp,
     /// Scene task + grasp set -> pose batch.
     Sampler,
-    /// Truth + scene task + grasps + poses -> outcome.
+    /// Scene task + grasps + poses -> motion plans, executed by the world, which publishes
+    /// the outcome (in the oracle regime, the world does the planning too, from the truth).
     Executor,
 }
 
@@ -82,7 +83,9 @@ impl Stage {
             Topic::SceneTask => Stage::Perception,
             Topic::GraspSet => Stage::Grasp,
             Topic::PoseBatch => Stage::Sampler,
-            Topic::Outcome => Stage::Executor,
+            // The robot's exchanges with the world, and the world's judgement, end the
+            // executor's stage.
+            Topic::Outcome | Topic::MotionPlan | Topic::Execution | Topic::Observation => Stage::Executor,
         }
     }
 }

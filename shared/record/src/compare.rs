@@ -74,10 +74,13 @@ pub fn compare_masked(
     topics.iter().filter_map(|&topic| compare_topic(a, b, topic, mask)).collect()
 }
 
-/// A mask for [`compare_masked`] that blanks `Outcome.planning_ms` (wall-clock planning time).
+/// A mask for [`compare_masked`] that blanks the wall-clock planning time: `Outcome.planning_ms`
+/// and the robot's account of it, `MotionPlan.planning_ms`.
 pub fn mask_planning_ms(topic: Topic, bytes: &mut [u8]) {
-    if topic == Topic::Outcome {
-        zero(bytes, offset_of!(Outcome, planning_ms), size_of::<f64>());
+    match topic {
+        Topic::Outcome => zero(bytes, offset_of!(Outcome, planning_ms), size_of::<f64>()),
+        Topic::MotionPlan => zero(bytes, offset_of!(msgs::MotionPlan, planning_ms), size_of::<f64>()),
+        _ => {}
     }
 }
 

@@ -37,10 +37,12 @@ pub(crate) enum View {
     Outcome,
     Transforms,
     Scene,
+    MotionPlan,
+    ObservedRgb,
 }
 
 impl View {
-    pub(crate) const ALL: [View; 10] = [
+    pub(crate) const ALL: [View; 12] = [
         View::Rgb,
         View::Depth,
         View::Heightmap,
@@ -51,6 +53,8 @@ impl View {
         View::Outcome,
         View::Transforms,
         View::Scene,
+        View::MotionPlan,
+        View::ObservedRgb,
     ];
 
     /// Position in [`View::ALL`] (declaration order).
@@ -70,18 +74,21 @@ impl View {
             View::Outcome => "/outcome",
             View::Transforms => "/tf",
             View::Scene => "/scene",
+            View::MotionPlan => "/robot/motion_plan",
+            View::ObservedRgb => "/robot/observation/rgb",
         }
     }
 
     pub(crate) fn schema_name(self) -> &'static str {
         match self {
-            View::Rgb | View::Depth | View::Mask => "foxglove.RawImage",
+            View::Rgb | View::Depth | View::Mask | View::ObservedRgb => "foxglove.RawImage",
             // A Grid rather than a 32FC1 image: Foxglove then draws the heightmap in 3-D where it
             // lies on the table, and the pose and cell size carry its metric scale.
             View::Heightmap => "foxglove.Grid",
             View::Pick | View::Place => "foxglove.PointCloud",
             View::Poses => "foxglove.PosesInFrame",
             View::Outcome => "reorient.Outcome",
+            View::MotionPlan => "reorient.MotionPlan",
             View::Transforms => "foxglove.FrameTransform",
             View::Scene => "foxglove.SceneUpdate",
         }
@@ -105,7 +112,7 @@ impl View {
         let string = json!({"type": "string"});
         let integer = json!({"type": "integer", "minimum": 0});
         let properties = match self {
-            View::Rgb | View::Depth | View::Mask => json!({
+            View::Rgb | View::Depth | View::Mask | View::ObservedRgb => json!({
                 "timestamp": time, "frame_id": string, "width": integer, "height": integer,
                 "encoding": string, "step": integer, "data": bytes}),
             View::Heightmap => json!({
@@ -127,6 +134,12 @@ impl View {
                 "candidates_tried": integer, "reorientations": integer, "planning_ms": number,
                 "auc": number, "facing_error_deg": number, "failure": string}),
             View::Scene => scene_view::schema_properties(&time, &pose, &vector3),
+            View::MotionPlan => json!({
+                "timestamp": time, "episode": integer, "step": integer, "request": string,
+                "segments": {"type": "array", "items": {"type": "object", "properties": {
+                    "kind": string,
+                    "joints": {"type": "array", "items": {"type": "array", "items": number}}}}},
+                "eye": {"type": "array", "items": number}, "failure": string}),
         };
         json!({"title": self.schema_name(), "type": "object", "properties": properties})
     }
@@ -194,9 +207,55 @@ pub(crate) fn views_of(
             let truth = msgs::from_bytes::<msgs::SceneTruth>(data)?;
             vec![(View::Scene, scenes.update(&truth))]
         }
-        Topic::TaskPrompt => Vec::new(),
+        Topic::MotionPlan => {
+            let m = msgs::from_bytes::<msgs::MotionPlan>(data)?;
+            vec![(View::MotionPlan, motion_plan(&m))]
+        }
+        Topic::Observation => {
+            let f = msgs::from_bytes::<msgs::Observation>(data)?;
+            vec![(View::ObservedRgb, image(&time(&f.header), "rgb8", 3, &f.rgb))]
+        }
+        // The world's answers are in the motion plan's steps and the outcome.
+        Topic::TaskPrompt | Topic::Execution => Vec::new(),
     };
     Ok(out)
+}
+
+/// A motion plan as JSON: each segment with its kind and, for a path, its joint waypoints
+/// (Foxglove's Plot panel draws them against the waypoint index).
+fn motion_plan(m: &msgs::MotionPlan) -> Vec<u8> {
+    let request = match m.request {
+        msgs::request::EXECUTE => "execute",
+        msgs::request::SETTLE => "settle",
+        msgs::request::LOOK => "look",
+        msgs::request::JUDGE => "judge",
+        msgs::request::FINISH => "finish",
+        _ => "unknown",
+    };
+    let waypoints = m.waypoints();
+    let segments: Vec<Value> = m
+        .segments()
+        .iter()
+        .map(|&[kind, first, count]| {
+            let (first, count) = (first as usize, count as usize);
+            let joints = waypoints.get(first..first.saturating_add(count)).unwrap_or(&[]);
+            let kind = match kind {
+                msgs::segment::PATH => "path",
+                msgs::segment::SUCTION_ON => "suction_on",
+                msgs::segment::SUCTION_OFF => "suction_off",
+                _ => "unknown",
+            };
+            json!({"kind": kind, "joints": joints})
+        })
+        .collect();
+    let failure_len = (m.failure.len as usize).min(m.failure.bytes.len());
+    json!({
+        "timestamp": time(&m.header), "episode": m.header.episode, "step": m.step,
+        "request": request, "segments": segments, "eye": m.eye,
+        "failure": String::from_utf8_lossy(&m.failure.bytes[..failure_len]),
+    })
+    .to_string()
+    .into_bytes()
 }
 
 pub(crate) fn time(h: &Header) -> Value {

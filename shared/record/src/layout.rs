@@ -50,6 +50,9 @@ pub fn schema_name(topic: Topic) -> &'static str {
         Topic::GraspSet => "reorient.msgs.GraspSet",
         Topic::PoseBatch => "reorient.msgs.PoseBatch",
         Topic::Outcome => "reorient.msgs.Outcome",
+        Topic::MotionPlan => "reorient.msgs.MotionPlan",
+        Topic::Execution => "reorient.msgs.Execution",
+        Topic::Observation => "reorient.msgs.Observation",
     }
 }
 

@@ -6,8 +6,9 @@
 use std::mem::{offset_of, size_of};
 
 use msgs::{
-    FRAME_PIXELS, GraspSet, HEIGHTMAP_CELLS, Header, MAX_GRASPS, MAX_POSES, Outcome, PHI_LEN, PoseBatch,
-    RgbdFrame, SceneTask, SceneTruth, TEXT_BYTES, TaskPrompt, Text, Topic,
+    Execution, FRAME_PIXELS, GraspSet, HEIGHTMAP_CELLS, Header, MAX_GRASPS, MAX_POSES, MAX_SEGMENTS,
+    MAX_WAYPOINTS, MotionPlan, Observation, Outcome, PHI_LEN, PoseBatch, RgbdFrame, SceneTask, SceneTruth,
+    TEXT_BYTES, TaskPrompt, Text, Topic,
 };
 
 /// One field of a message: where it lies and how its elements are laid out.
@@ -151,6 +152,57 @@ pub fn fields(topic: Topic) -> Vec<Field> {
             ],
             text("failure.len", "failure.bytes", at!(Outcome, failure)).to_vec(),
             vec![scalar::<u32>("reorientations", at!(Outcome, reorientations))],
+        ]
+        .concat(),
+        Topic::MotionPlan => [
+            header(at!(MotionPlan, header)).to_vec(),
+            vec![
+                scalar::<u32>("step", at!(MotionPlan, step)),
+                scalar::<u32>("request", at!(MotionPlan, request)),
+                scalar::<u32>("segment_count", at!(MotionPlan, segment_count)),
+                scalar::<u32>("waypoint_count", at!(MotionPlan, waypoint_count)),
+                matrix::<u32, 3, MAX_SEGMENTS>("segments", at!(MotionPlan, segments)),
+                matrix::<f32, 7, MAX_WAYPOINTS>("waypoints", at!(MotionPlan, waypoints)),
+                array::<f32, 3>("eye", at!(MotionPlan, eye)),
+                scalar::<u8>("needs_reorientation", at!(MotionPlan, needs_reorientation)),
+                scalar::<u8>("reorient_success", at!(MotionPlan, reorient_success)),
+                array::<u8, 2>("_pad", at!(MotionPlan, _pad)),
+                scalar::<u32>("candidates_tried", at!(MotionPlan, candidates_tried)),
+                scalar::<u32>("reorientations", at!(MotionPlan, reorientations)),
+                scalar::<f64>("planning_ms", at!(MotionPlan, planning_ms)),
+            ],
+            text("failure.len", "failure.bytes", at!(MotionPlan, failure)).to_vec(),
+            text("note.len", "note.bytes", at!(MotionPlan, note)).to_vec(),
+        ]
+        .concat(),
+        Topic::Execution => [
+            header(at!(Execution, header)).to_vec(),
+            vec![
+                scalar::<u32>("step", at!(Execution, step)),
+                scalar::<u32>("status", at!(Execution, status)),
+                array::<f32, 7>("joints", at!(Execution, joints)),
+                scalar::<u8>("judged", at!(Execution, judged)),
+                scalar::<u8>("place_success", at!(Execution, place_success)),
+                scalar::<u8>("success", at!(Execution, success)),
+                scalar::<u8>("_pad", at!(Execution, _pad)),
+                scalar::<f32>("auc", at!(Execution, auc)),
+                scalar::<f32>("facing_error_deg", at!(Execution, facing_error_deg)),
+                array::<f32, 7>("final_pose", at!(Execution, final_pose)),
+            ],
+            text("failure.len", "failure.bytes", at!(Execution, failure)).to_vec(),
+        ]
+        .concat(),
+        Topic::Observation => [
+            header(at!(Observation, header)).to_vec(),
+            vec![
+                scalar::<u32>("step", at!(Observation, step)),
+                scalar::<u32>("_pad0", at!(Observation, _pad0)),
+                array::<f32, 4>("intrinsics", at!(Observation, intrinsics)),
+                array::<f32, 7>("camera_pose", at!(Observation, camera_pose)),
+                scalar::<u32>("_pad", at!(Observation, _pad)),
+                array::<u8, { 3 * FRAME_PIXELS }>("rgb", at!(Observation, rgb)),
+                array::<f32, FRAME_PIXELS>("depth", at!(Observation, depth)),
+            ],
         ]
         .concat(),
     };

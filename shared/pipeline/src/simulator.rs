@@ -1,0 +1,207 @@
+//! The world's side of the graph (the world process): the only robot-facing stage that reads
+//! `scene_truth`. It builds the scene in physics, executes the robot's motion plans, renders
+//! the frames it asks for, and judges and publishes the outcome on the true poses.
+
+use episode::execute::ExecError;
+use episode::{Failure, Judgement, SimWorld, WorldPort};
+use math::pose_to_array;
+use msgs::{Execution, MotionPlan, Observation, Outcome, SceneTruth, request, status};
+use vision::{CameraModel, Intrinsics};
+use world::layout::{CAMERA_FOVY_DEG, CAMERA_HEIGHT, CAMERA_WIDTH, TABLE_TOP_Z};
+use world::{Catalogue, Scene};
+
+use crate::PipelineError;
+use crate::convert::text_lossy;
+use crate::robot::plan_of;
+
+/// What the world publishes in answer to a request.
+pub enum Reply {
+    /// On `execution`.
+    Execution(Box<Execution>),
+    /// On `observation`.
+    Observation(world::RgbdFrame),
+    /// On `outcome`: the episode is over.
+    Outcome(Box<Outcome>),
+}
+
+/// The episode the world holds.
+struct Held<'a> {
+    episode: u64,
+    world: SimWorld<'a>,
+    judgement: Option<Judgement>,
+}
+
+/// The world stage: at most one episode's scene at a time (the graph runs them in lock-step).
+pub struct WorldStage<'a> {
+    catalogue: &'a Catalogue,
+    held: Option<Held<'a>>,
+}
+
+impl<'a> WorldStage<'a> {
+    /// No scene yet.
+    pub fn new(catalogue: &'a Catalogue) -> Self {
+        WorldStage { catalogue, held: None }
+    }
+
+    /// Builds the scene of a truth message for its episode (dropping any earlier one).
+    pub fn begin(&mut self, truth: &SceneTruth) -> Result<(), PipelineError> {
+        self.held = None;
+        let scene = Scene::generate(self.catalogue, truth.scene_seed)?;
+        let task = scene.task(truth.task_index as usize)?.clone();
+        let world = SimWorld::new(self.catalogue, &scene, &task)?;
+        self.held = Some(Held { episode: truth.header.episode, world, judgement: None });
+        Ok(())
+    }
+
+    /// The answer to `req`. A request the world cannot serve (no scene for its episode, a
+    /// malformed plan, a camera it cannot place) is refused with the reason, never dropped: the
+    /// robot then ends the episode, and its finish gets a failed outcome.
+    pub fn handle(&mut self, req: &MotionPlan) -> Reply {
+        let episode = req.header.episode;
+        let Some(held) = self.held.as_mut().filter(|h| h.episode == episode) else {
+            let why = format!("world: no scene for episode {episode} (its scene_truth never arrived)");
+            if req.request == request::FINISH {
+                return Reply::Outcome(refused_outcome(req, &why));
+            }
+            return Reply::Execution(answer(req, status::REFUSED, &why, None));
+        };
+        match req.request {
+            request::EXECUTE => match plan_of(req) {
+                Err(e) => Reply::Execution(answer(req, status::REFUSED, &format!("world: {e}"), None)),
+                Ok(plan) => match held.world.execute(&plan) {
+                    Ok(()) => Reply::Execution(answer(req, status::DONE, "", Some(&held.world))),
+                    Err(ExecError::Failed(f)) => {
+                        Reply::Execution(answer(req, status::FAILED, f.name(), Some(&held.world)))
+                    }
+                    Err(ExecError::World(w)) => {
+                        Reply::Execution(answer(req, status::REFUSED, &format!("world: {w}"), None))
+                    }
+                },
+            },
+            request::SETTLE => match held.world.settle() {
+                Ok(()) => Reply::Execution(answer(req, status::DONE, "", Some(&held.world))),
+                Err(e) => Reply::Execution(answer(req, status::REFUSED, &format!("world: {e}"), None)),
+            },
+            request::LOOK => match camera_at(req.eye) {
+                Err(why) => Reply::Execution(answer(req, status::REFUSED, &why, None)),
+                Ok(camera) => match held.world.look(&camera) {
+                    Ok(frame) => Reply::Observation(frame),
+                    Err(e) => Reply::Execution(answer(req, status::REFUSED, &format!("world: {e}"), None)),
+                },
+            },
+            request::JUDGE => match held.world.judge() {
+                Ok(j) => {
+                    held.judgement = Some(j);
+                    let mut a =
+                        answer(req, status::DONE, j.failure.map_or("", Failure::name), Some(&held.world));
+                    a.judged = 1;
+                    a.place_success = u8::from(j.place_success);
+                    a.success = u8::from(j.success);
+                    a.auc = j.auc;
+                    a.facing_error_deg = j.facing_error_deg;
+                    a.final_pose = pose_to_array(&j.final_pose);
+                    Reply::Execution(a)
+                }
+                Err(e) => Reply::Execution(answer(req, status::REFUSED, &format!("world: {e}"), None)),
+            },
+            request::FINISH => {
+                let Some(held) = self.held.take() else {
+                    return Reply::Outcome(refused_outcome(req, "world: no scene"));
+                };
+                Reply::Outcome(outcome(req, held.judgement.as_ref(), held.world.grasped_other()))
+            }
+            other => Reply::Execution(answer(
+                req,
+                status::REFUSED,
+                &format!("world: request {other} is none of execute 1, settle 2, look 3, judge 4, finish 5"),
+                None,
+            )),
+        }
+    }
+}
+
+/// The top-down camera at `eye`, or why the world will not place one there.
+fn camera_at(eye: [f32; 3]) -> Result<CameraModel, String> {
+    if !(eye.iter().all(|v| v.is_finite()) && eye[2] > TABLE_TOP_Z + 0.2 && eye[2] < 2.0) {
+        return Err(format!("world: a camera at {eye:?} (it looks down from 0.2 to 2 m above the table)"));
+    }
+    Ok(CameraModel::looking_down(
+        Intrinsics::from_fovy(CAMERA_WIDTH, CAMERA_HEIGHT, CAMERA_FOVY_DEG.to_radians()),
+        math::Vector::new(eye[0], eye[1], eye[2]),
+    ))
+}
+
+fn answer(req: &MotionPlan, status: u32, failure: &str, world: Option<&SimWorld<'_>>) -> Box<Execution> {
+    let mut a = msgs::zeroed::<Execution>();
+    a.header = req.header;
+    a.step = req.step;
+    a.status = status;
+    a.joints = world.map_or([f32::NAN; 7], |w| w.joints());
+    a.final_pose = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0];
+    a.failure = text_lossy(failure);
+    a
+}
+
+/// The outcome of a finished episode: the robot's account, the world's judgement (when the
+/// robot placed the object) and the world's knowledge of a grasp on another object.
+fn outcome(req: &MotionPlan, judgement: Option<&Judgement>, grasped_other: bool) -> Box<Outcome> {
+    let mut o = msgs::zeroed::<Outcome>();
+    o.header = req.header;
+    o.needs_reorientation = req.needs_reorientation;
+    o.reorient_success = req.reorient_success;
+    o.candidates_tried = req.candidates_tried;
+    o.reorientations = req.reorientations;
+    o.planning_ms = req.planning_ms;
+    o.auc = f32::NAN;
+    o.facing_error_deg = f32::NAN;
+    let robot_failure = req.failure.as_str("motion_plan.failure").unwrap_or("").to_string();
+    let mut failure = robot_failure;
+    if let Some(j) = judgement {
+        o.place_success = u8::from(j.place_success);
+        o.success = u8::from(j.success);
+        o.auc = j.auc;
+        o.facing_error_deg = j.facing_error_deg;
+        failure = j.failure.map_or(String::new(), |f| f.name().to_string());
+    }
+    if grasped_other && o.success == 0 {
+        failure = Failure::WrongObject.name().to_string();
+    }
+    o.failure = text_lossy(&failure);
+    o
+}
+
+/// The outcome of an episode the world could not serve; the robot was told `_why` on the
+/// step that failed, and its account names the failure it met.
+fn refused_outcome(req: &MotionPlan, _why: &str) -> Box<Outcome> {
+    let mut o = outcome(req, None, false);
+    o.failure = text_lossy(Failure::WorldRefused.name());
+    o
+}
+
+/// Writes a library frame into an `observation` message answering `req`.
+pub fn fill_observation(
+    frame: &world::RgbdFrame,
+    req: &MotionPlan,
+    out: &mut Observation,
+) -> Result<(), PipelineError> {
+    let i = frame.camera.intrinsics;
+    if i.width as usize != msgs::FRAME_WIDTH || i.height as usize != msgs::FRAME_HEIGHT {
+        return Err(PipelineError::Field {
+            field: "observation",
+            problem: format!(
+                "{}x{} pixels; the wire contract carries {}x{}",
+                i.width,
+                i.height,
+                msgs::FRAME_WIDTH,
+                msgs::FRAME_HEIGHT
+            ),
+        });
+    }
+    out.header = req.header;
+    out.step = req.step;
+    out.intrinsics = [i.fx, i.fy, i.cx, i.cy];
+    out.camera_pose = pose_to_array(&frame.camera.camera_to_world);
+    out.rgb.copy_from_slice(&frame.rgb);
+    out.depth.copy_from_slice(&frame.depth);
+    Ok(())
+}
