@@ -13,20 +13,17 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use clap::Parser;
-use episode::{GivenPlanner, Outcome, Regime, Robot, StageTimes};
+use episode::Regime;
 use graph::{GraphError, Process, Publisher, Subscriber, Wake, stamp};
 use msgs::{
     Execution, GraspSet, Header, MotionPlan, Observation, PoseBatch, RgbdFrame, SceneTask, TaskPrompt, Topic,
 };
 use pipeline::PipelineError;
-use pipeline::clock::{ms_between, now_ns};
-use pipeline::convert::{camera_from, camera_of, pose_of};
+use pipeline::clock::now_ns;
+use pipeline::convert::camera_from;
 use pipeline::join::Gather;
-use pipeline::robot::{Answer, Link, RemoteWorld, belief_of_messages, world_frame};
-use pipeline::stages::{Stream, stage_seed};
+use pipeline::robot::{Answer, Inputs, Link, act, world_frame};
 use planner::Kind;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 
 #[derive(Parser)]
 #[command(about = "The executor process, the robot (started by `reorient launch`)")]
@@ -178,78 +175,6 @@ fn run(args: &Args) -> Result<(), GraphError> {
         }
         episodes += 1;
     }
-}
-
-/// One episode's messages.
-struct Inputs<'a> {
-    frame: &'a RgbdFrame,
-    prompt: &'a TaskPrompt,
-    task: &'a SceneTask,
-    grasps: &'a GraspSet,
-    batch: &'a PoseBatch,
-}
-
-/// The robot's episode: belief, plans executed by the world, the account at the end.
-fn act(
-    catalogue: &world::Catalogue,
-    kind: Kind,
-    inputs: &Inputs<'_>,
-    link: BusLink<'_>,
-) -> Result<(), String> {
-    let start_ns = now_ns();
-    let clock = Instant::now();
-    let header = inputs.task.header;
-    let placement = pose_of(&inputs.task.placement, "scene_task.placement").unwrap_or(math::Pose::IDENTITY);
-    let mut out = Outcome::blank(kind.name(), 0, 0, header.seed, placement);
-    let mut port = RemoteWorld::new(link);
-    let belief = belief_of_messages(catalogue, inputs.frame, inputs.prompt, inputs.task, inputs.grasps);
-    let (result, note, planning) = match belief {
-        Err(e) => (Err(episode::Failure::NotPerceived), Some(e.to_string()), None),
-        Ok(Err(reason)) => (Err(episode::Failure::NotPerceived), Some(reason), None),
-        Ok(Ok(belief)) => {
-            let frame = camera_of(inputs.frame)
-                .map(|camera| world_frame(camera, &inputs.frame.rgb, &inputs.frame.depth))
-                .map_err(|e| e.to_string())?;
-            let poses = inputs
-                .batch
-                .poses()
-                .iter()
-                .map(|p| pose_of(p, "pose_batch.poses"))
-                .collect::<Result<Vec<_>, PipelineError>>()
-                .map_err(|e| e.to_string())?;
-            let stage = |h: &Header| ms_between(h.stage_start_ns, h.stage_end_ns);
-            let mut planner = GivenPlanner {
-                name: kind.name(),
-                poses,
-                budget: msgs::MAX_POSES,
-                stages: Some(StageTimes {
-                    perception_ms: stage(&inputs.task.header),
-                    grasps_ms: stage(&inputs.grasps.header),
-                    sampling_ms: stage(&inputs.batch.header),
-                }),
-                note: None,
-                prefilter: kind.prefilter(),
-            };
-            let seed = stage_seed(header.seed, Stream::Executor);
-            let mut estimator = pose::Estimator::new().seed(seed);
-            let mut robot = Robot::new(
-                catalogue,
-                belief,
-                ChaCha8Rng::seed_from_u64(seed),
-                Regime::Belief,
-                Some(&mut estimator),
-            );
-            robot.started_at(clock);
-            let r = robot.run(&mut planner, &frame, None, &mut port, &mut out).map_err(|e| e.to_string())?;
-            (r, robot.note().or_else(|| port.refused.clone()), robot.planning_ms())
-        }
-    };
-    if result.is_err() {
-        out.needs_reorientation |= planning.is_none();
-    }
-    out.failure = result.err();
-    let planning_ms = planning.map_or(f64::NAN, |ms| ms_between(header.capture_ns, start_ns) + ms);
-    port.finish(&out, planning_ms, note.as_deref())
 }
 
 /// The bus to the world: a request published on `motion_plan`, its answer awaited on

@@ -22,10 +22,27 @@ fn the_shipped_launch_file_is_valid() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../launch.toml");
     let config = Config::load(path.as_ref()).expect("launch.toml");
     let names: Vec<_> = config.start_order().iter().map(|&i| config.processes[i].name.clone()).collect();
-    assert_eq!(names, ["recorder", "executor", "sampler", "grasp", "perception", "camera-replay"]);
+    assert_eq!(names, ["recorder", "world", "executor", "sampler", "grasp", "perception", "camera-replay"]);
     let executor = &config.processes[config.index_of("executor").expect("executor")];
     assert_eq!(executor.restart, Restart::OnFailure { max_restarts: 3, backoff_ms: 200 });
     assert_eq!(config.record.path, "runs/{run}.mcap");
+}
+
+#[test]
+fn only_the_world_and_the_recorder_read_the_truth() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+    let config = Config::load(format!("{root}/launch.toml").as_ref()).expect("launch.toml");
+    let readers: Vec<_> = config
+        .processes
+        .iter()
+        .filter(|p| p.subscribes.contains(&msgs::Topic::SceneTruth))
+        .map(|p| p.name.as_str())
+        .collect();
+    assert_eq!(readers, ["recorder", "world"]);
+    // The robot's code does not subscribe to it behind the launch file's back either.
+    let executor =
+        std::fs::read_to_string(format!("{root}/processes/executor/src/main.rs")).expect("executor");
+    assert!(!executor.contains("SceneTruth"), "the executor names the truth topic");
 }
 
 #[test]

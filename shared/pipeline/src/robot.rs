@@ -7,14 +7,24 @@ use episode::belief::obstacles_around;
 use episode::execute::ExecError;
 use episode::motion::{Plan, Segment};
 use episode::port::{Judgement, Truth};
-use episode::{Belief, Failure, WorldPort};
-use msgs::{Execution, GraspSet, MotionPlan, RgbdFrame, SceneTask, TaskPrompt, request, segment, status};
+use std::time::Instant;
+
+use episode::{Belief, Failure, GivenPlanner, Regime, Robot, StageTimes, WorldPort};
+use msgs::{
+    Execution, GraspSet, Header, MotionPlan, PoseBatch, RgbdFrame, SceneTask, TaskPrompt, request, segment,
+    status,
+};
+use planner::Kind;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use robot::{Joints, panda};
 use vision::CameraModel;
 use world::Catalogue;
 
 use crate::PipelineError;
-use crate::convert::{camera_from, class_of, pose_of, shelf_of};
+use crate::clock::{ms_between, now_ns};
+use crate::convert::{camera_from, camera_of, class_of, pose_of, shelf_of};
+use crate::stages::{Stream, stage_seed};
 
 /// The robot's belief from one episode's messages: perception's target, estimated pose,
 /// placement and mask (`scene_task`), the grasps (`grasp_set`), the frame's depth for the
@@ -316,4 +326,73 @@ pub fn fill_finish(out: &episode::Outcome, planning_ms: f64, note: Option<&str>,
     m.planning_ms = planning_ms;
     m.failure = crate::convert::text_lossy(out.failure.map_or("", |f| f.name()));
     m.note = crate::convert::text_lossy(note.unwrap_or(""));
+}
+
+/// One episode's messages.
+pub struct Inputs<'a> {
+    pub frame: &'a RgbdFrame,
+    pub prompt: &'a TaskPrompt,
+    pub task: &'a SceneTask,
+    pub grasps: &'a GraspSet,
+    pub batch: &'a PoseBatch,
+}
+
+/// The robot's episode: its belief from `inputs`, the batch's poses tried in order, plans
+/// executed by the world behind `link`, and its account as the last request. `Err` when the
+/// episode could not be carried to its end (the link broke, a message is malformed).
+pub fn act<L: Link>(catalogue: &Catalogue, kind: Kind, inputs: &Inputs<'_>, link: L) -> Result<(), String> {
+    let start_ns = now_ns();
+    let clock = Instant::now();
+    let header = inputs.task.header;
+    let placement = pose_of(&inputs.task.placement, "scene_task.placement").unwrap_or(math::Pose::IDENTITY);
+    let mut out = episode::Outcome::blank(kind.name(), 0, 0, header.seed, placement);
+    let mut port = RemoteWorld::new(link);
+    let belief = belief_of_messages(catalogue, inputs.frame, inputs.prompt, inputs.task, inputs.grasps);
+    let (result, note, planning) = match belief {
+        Err(e) => (Err(episode::Failure::NotPerceived), Some(e.to_string()), None),
+        Ok(Err(reason)) => (Err(episode::Failure::NotPerceived), Some(reason), None),
+        Ok(Ok(belief)) => {
+            let frame = camera_of(inputs.frame)
+                .map(|camera| world_frame(camera, &inputs.frame.rgb, &inputs.frame.depth))
+                .map_err(|e| e.to_string())?;
+            let poses = inputs
+                .batch
+                .poses()
+                .iter()
+                .map(|p| pose_of(p, "pose_batch.poses"))
+                .collect::<Result<Vec<_>, PipelineError>>()
+                .map_err(|e| e.to_string())?;
+            let stage = |h: &Header| ms_between(h.stage_start_ns, h.stage_end_ns);
+            let mut planner = GivenPlanner {
+                name: kind.name(),
+                poses,
+                budget: msgs::MAX_POSES,
+                stages: Some(StageTimes {
+                    perception_ms: stage(&inputs.task.header),
+                    grasps_ms: stage(&inputs.grasps.header),
+                    sampling_ms: stage(&inputs.batch.header),
+                }),
+                note: None,
+                prefilter: kind.prefilter(),
+            };
+            let seed = stage_seed(header.seed, Stream::Executor);
+            let mut estimator = pose::Estimator::new().seed(seed);
+            let mut robot = Robot::new(
+                catalogue,
+                belief,
+                ChaCha8Rng::seed_from_u64(seed),
+                Regime::Belief,
+                Some(&mut estimator),
+            );
+            robot.started_at(clock);
+            let r = robot.run(&mut planner, &frame, None, &mut port, &mut out).map_err(|e| e.to_string())?;
+            (r, robot.note().or_else(|| port.refused.clone()), robot.planning_ms())
+        }
+    };
+    if result.is_err() {
+        out.needs_reorientation |= planning.is_none();
+    }
+    out.failure = result.err();
+    let planning_ms = planning.map_or(f64::NAN, |ms| ms_between(header.capture_ns, start_ns) + ms);
+    port.finish(&out, planning_ms, note.as_deref())
 }

@@ -47,9 +47,20 @@ impl<'a> WorldStage<'a> {
     pub fn begin(&mut self, truth: &SceneTruth) -> Result<(), PipelineError> {
         self.held = None;
         let scene = Scene::generate(self.catalogue, truth.scene_seed)?;
-        let task = scene.task(truth.task_index as usize)?.clone();
-        let world = SimWorld::new(self.catalogue, &scene, &task)?;
-        self.held = Some(Held { episode: truth.header.episode, world, judgement: None });
+        self.begin_scene(truth.header.episode, &scene, truth.task_index as usize)
+    }
+
+    /// Builds `scene` with its task `task_index` for `episode` (dropping any earlier one).
+    pub fn begin_scene(
+        &mut self,
+        episode: u64,
+        scene: &Scene,
+        task_index: usize,
+    ) -> Result<(), PipelineError> {
+        self.held = None;
+        let task = scene.task(task_index)?.clone();
+        let world = SimWorld::new(self.catalogue, scene, &task)?;
+        self.held = Some(Held { episode, world, judgement: None });
         Ok(())
     }
 
