@@ -11,6 +11,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::sync::OnceLock;
 
+/// The robot's exchange with the world: any number of messages per episode.
+const EXCHANGE: [msgs::Topic; 3] =
+    [msgs::Topic::MotionPlan, msgs::Topic::Execution, msgs::Topic::Observation];
+
 fn reorient() -> Command {
     build_processes();
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_reorient"));
@@ -100,16 +104,25 @@ fn launch_records_every_topic_and_replay_reproduces_it() {
     assert!(log.contains(&format!("shared memory: nothing of run {run} left behind")), "{log}");
     assert_eq!(leftovers(&run), Vec::<PathBuf>::new());
 
-    // Every topic recorded, one message per episode each.
+    // Every topic recorded: one message per episode each, and the robot's requests to the
+    // world, each episode's ending with its finish.
     let rec = record::read(&run_file).unwrap();
     assert_eq!(rec.kind, record::Kind::Run);
     assert!(!rec.truncated);
     assert_eq!(rec.metadata.get("planner").map(String::as_str), Some("reorientdiff"));
-    for topic in msgs::Topic::ALL {
+    assert_eq!(rec.metadata.get("regime").map(String::as_str), Some("belief"));
+    for topic in msgs::Topic::ALL.into_iter().filter(|t| !EXCHANGE.contains(t)) {
         let episodes: Vec<u64> =
             rec.by_topic(topic).map(|m| msgs::header_of(&m.data).unwrap().episode).collect();
         assert_eq!(episodes, [1, 2], "{}", topic.service_name());
     }
+    let plans = rec.of::<msgs::MotionPlan>().unwrap();
+    for episode in [1, 2] {
+        let last = plans.iter().filter(|p| p.header.episode == episode).last().expect("requests");
+        assert_eq!(last.request, msgs::request::FINISH, "episode {episode} ends with its finish");
+    }
+    let answered = rec.of::<msgs::Execution>().unwrap().len() + rec.of::<msgs::Observation>().unwrap().len();
+    assert_eq!(answered + 2, plans.len(), "every request but the finishes answered");
 
     // Replaying the run reproduces every message.
     let replayed = dir.path().join("replay.mcap");
@@ -469,7 +482,10 @@ fn under_load_a_killed_recorder_keeps_every_episode_finished_before_it() {
     assert!(finished.contains(&1), "{log}");
     let rec = record::read(&run_file).unwrap();
     assert!(rec.truncated, "killed before its summary");
-    for topic in msgs::Topic::ALL {
+    // Every topic of episode 1, its requests to the world among them.
+    for topic in
+        msgs::Topic::ALL.into_iter().filter(|&t| t == msgs::Topic::MotionPlan || !EXCHANGE.contains(&t))
+    {
         let episodes: Vec<u64> =
             rec.by_topic(topic).map(|m| msgs::header_of(&m.data).unwrap().episode).collect();
         assert!(episodes.contains(&1), "{}: {episodes:?}", topic.service_name());

@@ -9,8 +9,7 @@
 //!
 //! What the planners see is what a robot sees: the camera frame, the prompt and the shelf map.
 //! The target's pile pose comes from the `pose` crate's estimate on the predicted mask, not from
-//! the simulator. The episode's executor (the stand-in for the real robot and world) still plans
-//! and executes the motions with the simulator's poses.
+//! the simulator; the robot plans its motions on the same belief (`episode::Belief`).
 //!
 //! Main types: [`LearnedPlanner`] (one of the three [`Kind`]s, opened from a models
 //! directory); [`Perceiver`] and its answer [`Perceived`] (a target, or the reason there is

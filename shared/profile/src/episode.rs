@@ -8,7 +8,7 @@ use record::{Message, Recording};
 
 use crate::ProfileError;
 use crate::path::{CriticalPath, Segment, Wait};
-use crate::stage::{Span, Stage, ms, topic_index};
+use crate::stage::{EXCHANGE, Span, Stage, ms, topic_index};
 
 /// What the executor reported.
 #[derive(Clone, Debug, PartialEq)]
@@ -98,14 +98,14 @@ impl EpisodeProfile {
 /// The first message of each topic of one episode: header, index within its topic, message.
 #[derive(Default)]
 struct Gathered<'a> {
-    first: [Option<(Header, usize, &'a Message)>; 7],
-    duplicates: [usize; 7],
+    first: [Option<(Header, usize, &'a Message)>; Topic::ALL.len()],
+    duplicates: [usize; Topic::ALL.len()],
 }
 
 /// Every episode of `rec`, by episode id.
 pub(crate) fn episodes(rec: &Recording) -> Result<Vec<EpisodeProfile>, ProfileError> {
     let mut by_episode: BTreeMap<u64, Gathered> = BTreeMap::new();
-    let mut per_topic = [0usize; 7];
+    let mut per_topic = [0usize; Topic::ALL.len()];
     for m in &rec.messages {
         let t = topic_index(m.topic);
         let index = per_topic[t];
@@ -123,7 +123,7 @@ pub(crate) fn episodes(rec: &Recording) -> Result<Vec<EpisodeProfile>, ProfileEr
 fn episode_of(rec: &Recording, episode: u64, g: &Gathered) -> Result<EpisodeProfile, ProfileError> {
     let header = |topic: Topic| g.first[topic_index(topic)].map(|(h, _, _)| h);
     let mut notes = Vec::new();
-    for topic in Topic::ALL {
+    for topic in Topic::ALL.into_iter().filter(|t| !EXCHANGE.contains(t)) {
         let n = g.duplicates[topic_index(topic)];
         if n > 0 {
             notes.push(format!("{} more {} message(s); the first is used", n, topic.service_name()));
@@ -207,7 +207,8 @@ fn episode_of(rec: &Recording, episode: u64, g: &Gathered) -> Result<EpisodeProf
             empty.push(Topic::PoseBatch);
         }
     }
-    let missing = Topic::ALL.into_iter().filter(|&t| header(t).is_none()).collect();
+    // The robot's exchange with the world varies per episode (none in the oracle regime).
+    let missing = Topic::ALL.into_iter().filter(|&t| !EXCHANGE.contains(&t) && header(t).is_none()).collect();
     Ok(EpisodeProfile {
         episode,
         capture_ns,

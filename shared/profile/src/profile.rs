@@ -337,6 +337,11 @@ mod tests {
         assert_eq!(p.duration_ns, last - first);
         for t in &p.topics {
             let n = rec.by_topic(t.topic).count();
+            if crate::stage::EXCHANGE.contains(&t.topic) {
+                // These episodes are of the oracle regime: no exchange with a world process.
+                assert_eq!((t.count, n, t.rate_hz), (0, 0, Some(0.0)), "{:?}", t.topic);
+                continue;
+            }
             let want = match t.topic {
                 Topic::PoseBatch | Topic::Outcome => 5,
                 _ => 6,

@@ -61,7 +61,7 @@ impl Stage {
             Stage::Perception => &[Topic::SceneTask],
             Stage::Grasp => &[Topic::GraspSet],
             Stage::Sampler => &[Topic::PoseBatch],
-            Stage::Executor => &[Topic::Outcome],
+            Stage::Executor => &[Topic::MotionPlan, Topic::Execution, Topic::Observation, Topic::Outcome],
         }
     }
 
@@ -121,6 +121,10 @@ impl Span {
 pub fn ms(ns: u64) -> f64 {
     ns as f64 / 1e6
 }
+
+/// The robot's exchange with the world within the executor's stage: any number of messages
+/// per episode (none in the oracle regime), so neither repeated nor missing ones are remarked.
+pub const EXCHANGE: [Topic; 3] = [Topic::MotionPlan, Topic::Execution, Topic::Observation];
 
 /// Index of a topic in `Topic::ALL`, for per-topic arrays.
 pub(crate) fn topic_index(topic: Topic) -> usize {

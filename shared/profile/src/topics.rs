@@ -33,7 +33,7 @@ pub(crate) fn topics(rec: &Recording) -> (Vec<TopicStats>, u64) {
     let duration_ns = last.saturating_sub(first);
     let seconds = (duration_ns > 0).then(|| duration_ns as f64 / 1e9);
     let mut delivery: Vec<Vec<f64>> = vec![Vec::new(); Topic::ALL.len()];
-    let mut bytes = [0u64; 7];
+    let mut bytes = [0u64; Topic::ALL.len()];
     for m in &rec.messages {
         delivery[topic_index(m.topic)].push(ms(m.log_time_ns.saturating_sub(m.publish_time_ns)));
         bytes[topic_index(m.topic)] += m.data.len() as u64;

@@ -1,6 +1,9 @@
 //! Message builders shared by the tests.
 
-use msgs::{GraspSet, Header, Outcome, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt, Text, Topic};
+use msgs::{
+    Execution, GraspSet, Header, MotionPlan, Observation, Outcome, PoseBatch, RgbdFrame, SceneTask,
+    SceneTruth, TaskPrompt, Text, Topic,
+};
 use record::Message;
 
 /// Deterministic bytes that zstd cannot squeeze, so frames fill chunks as real ones do.
@@ -103,7 +106,47 @@ pub fn outcome(episode: u64, t: u64) -> Box<Outcome> {
     o
 }
 
-/// One episode's seven messages, logged 50 ns after each stage ended.
+/// The robot's request: a two-waypoint path with the suction on at its end.
+pub fn motion_plan(episode: u64, t: u64) -> Box<MotionPlan> {
+    let mut m = msgs::zeroed::<MotionPlan>();
+    m.header = Header::new(Topic::MotionPlan, episode, 0, 0, t);
+    stamp(&mut m.header, t + 3_500);
+    m.request = msgs::request::EXECUTE;
+    m.segment_count = msgs::fill(
+        "segments",
+        &mut m.segments,
+        &[[msgs::segment::PATH, 0, 2], [msgs::segment::SUCTION_ON, 0, 0]],
+    )
+    .expect("fits");
+    m.waypoint_count =
+        msgs::fill("waypoints", &mut m.waypoints, &[[0.0, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8]; 2]).expect("fits");
+    m.planning_ms = 90.0;
+    m
+}
+
+/// The world's answer to it.
+pub fn execution(episode: u64, t: u64) -> Box<Execution> {
+    let mut e = msgs::zeroed::<Execution>();
+    e.header = Header::new(Topic::Execution, episode, 0, 0, t);
+    stamp(&mut e.header, t + 3_600);
+    e.joints = [0.0, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8];
+    e.final_pose = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0];
+    e
+}
+
+/// A frame the robot asked for after a release.
+pub fn observation(episode: u64, t: u64) -> Box<Observation> {
+    let mut o = msgs::zeroed::<Observation>();
+    o.header = Header::new(Topic::Observation, episode, 0, 0, t);
+    stamp(&mut o.header, t + 3_700);
+    o.step = 1;
+    o.intrinsics = [300.0, 300.0, 160.0, 120.0];
+    o.camera_pose = [0.5, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0];
+    noise(episode + 100, &mut o.rgb);
+    o
+}
+
+/// One episode's messages, one of each topic, logged 50 ns after each stage ended.
 pub fn episode(episode: u64, t: u64) -> Vec<Message> {
     fn m<T: msgs::Message>(msg: &T) -> Message {
         Message::encode(msg, msg.header().stage_end_ns + 50)
@@ -115,6 +158,9 @@ pub fn episode(episode: u64, t: u64) -> Vec<Message> {
         m(&*scene_task(episode, t)),
         m(&*grasps(episode, t)),
         m(&*poses(episode, t)),
+        m(&*motion_plan(episode, t)),
+        m(&*execution(episode, t)),
+        m(&*observation(episode, t)),
         m(&*outcome(episode, t)),
     ]
 }

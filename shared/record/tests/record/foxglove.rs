@@ -19,8 +19,9 @@ fn views() -> HashMap<String, (String, Value)> {
         recorder.record(m).expect("record");
     }
     let counts = recorder.finish().expect("finish");
-    // rgb, depth, tf; scene; heightmap, mask, tf; pick, place; poses; outcome.
-    assert_eq!(counts.foxglove_messages, 11);
+    // rgb, depth, tf; scene; heightmap, mask, tf; pick, place; poses; motion plan; the
+    // observation's rgb; outcome.
+    assert_eq!(counts.foxglove_messages, 13);
 
     let bytes = std::fs::read(&path).expect("file");
     let mut out = HashMap::new();
@@ -59,6 +60,8 @@ fn every_view_channel_carries_its_well_known_schema() {
         ("/grasps/place", "foxglove.PointCloud"),
         ("/sampler/poses", "foxglove.PosesInFrame"),
         ("/outcome", "reorient.Outcome"),
+        ("/robot/motion_plan", "reorient.MotionPlan"),
+        ("/robot/observation/rgb", "foxglove.RawImage"),
         ("/tf camera", "foxglove.FrameTransform"),
         ("/tf object", "foxglove.FrameTransform"),
         ("/scene", "foxglove.SceneUpdate"),

@@ -1,4 +1,4 @@
-//! A run of all seven topics comes back byte for byte, with its kind, metadata and counts.
+//! A run of every topic comes back byte for byte, with its kind, metadata and counts.
 
 use msgs::{PoseBatch, Topic};
 use record::{Kind, Recorder, RecorderOptions};
