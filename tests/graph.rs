@@ -118,7 +118,7 @@ fn launch_records_every_topic_and_replay_reproduces_it() {
     }
     let plans = rec.of::<msgs::MotionPlan>().unwrap();
     for episode in [1, 2] {
-        let last = plans.iter().filter(|p| p.header.episode == episode).last().expect("requests");
+        let last = plans.iter().rfind(|p| p.header.episode == episode).expect("requests");
         assert_eq!(last.request, msgs::request::FINISH, "episode {episode} ends with its finish");
     }
     let answered = rec.of::<msgs::Execution>().unwrap().len() + rec.of::<msgs::Observation>().unwrap().len();
