@@ -24,6 +24,7 @@ from conftest import REPO_ROOT, find_reorient_bin
 # One message of each per episode, and the robot's requests to the world (motion_plan; the
 # answers, execution and observation, vary per episode).
 TOPICS = ["rgbd_frame", "task_prompt", "scene_truth", "scene_task", "grasp_set", "pose_batch", "motion_plan", "outcome"]
+ANSWERS = {"execution", "observation"}
 
 
 def episode_of(data: bytes) -> int:
@@ -78,4 +79,5 @@ def test_a_killed_recorder_leaves_a_file_the_mcap_reader_reads(tmp_path: Path) -
             if channel.topic.startswith("reorient/"):
                 per_episode[episode_of(message.data)].add(channel.topic.removeprefix("reorient/"))
     for episode in finished:
-        assert set(TOPICS) <= per_episode[episode], f"episode {episode}: {sorted(per_episode[episode])}\n{text}"
+        seen = per_episode[episode]
+        assert set(TOPICS) <= seen <= set(TOPICS) | ANSWERS, f"episode {episode}: {sorted(seen)}\n{text}"

@@ -20,7 +20,7 @@ use msgs::{
 };
 use pipeline::PipelineError;
 use pipeline::clock::now_ns;
-use pipeline::convert::camera_from;
+use pipeline::convert::camera_of_observation;
 use pipeline::join::Gather;
 use pipeline::robot::{Answer, Inputs, Link, act, world_frame};
 use planner::Kind;
@@ -96,9 +96,7 @@ fn run(args: &Args) -> Result<(), GraphError> {
         while let Some(f) = frames.receive()? {
             f.header.check(Topic::RgbdFrame)?;
             if let Some(p) = gather.parts(f.header.episode) {
-                let mut copy = msgs::zeroed::<RgbdFrame>();
-                msgs::copy_checked(&mut *copy, msgs::bytes_of(&*f));
-                p.frame = Some(copy);
+                p.frame = Some(msgs::from_bytes(msgs::bytes_of(&*f))?);
             }
         }
         while let Some(t) = prompts.receive()? {
@@ -110,9 +108,7 @@ fn run(args: &Args) -> Result<(), GraphError> {
         while let Some(t) = tasks.receive()? {
             t.header.check(Topic::SceneTask)?;
             if let Some(p) = gather.parts(t.header.episode) {
-                let mut copy = msgs::zeroed::<SceneTask>();
-                msgs::copy_checked(&mut *copy, msgs::bytes_of(&*t));
-                p.task = Some(copy);
+                p.task = Some(msgs::from_bytes(msgs::bytes_of(&*t))?);
             }
         }
         while let Some(g) = grasps.receive()? {
@@ -200,12 +196,6 @@ impl BusLink<'_> {
             .map(|_| ())
             .map_err(|e| format!("publishing motion_plan: {e}"))
     }
-
-    fn blank(&self, start: u64) -> Box<MotionPlan> {
-        let mut m = msgs::zeroed::<MotionPlan>();
-        m.header = stamp(Topic::MotionPlan, &self.header, 0, start);
-        m
-    }
 }
 
 impl Link for BusLink<'_> {
@@ -214,7 +204,7 @@ impl Link for BusLink<'_> {
         fill: &mut dyn FnMut(&mut MotionPlan) -> Result<(), PipelineError>,
     ) -> Result<Answer, String> {
         let start = now_ns();
-        let mut msg = self.blank(start);
+        let mut msg = msgs::zeroed::<MotionPlan>();
         fill(&mut msg).map_err(|e| format!("motion plan: {e}"))?;
         msg.header = stamp(Topic::MotionPlan, &self.header, 0, start);
         self.send(&mut msg)?;
@@ -234,8 +224,7 @@ impl Link for BusLink<'_> {
             while let Some(o) = self.observations.receive().map_err(|e| e.to_string())? {
                 o.header.check(Topic::Observation).map_err(|e| e.to_string())?;
                 if o.header.episode == episode && o.step == step {
-                    let camera = camera_from(&o.intrinsics, &o.camera_pose, "observation")
-                        .map_err(|e| e.to_string())?;
+                    let camera = camera_of_observation(&o).map_err(|e| e.to_string())?;
                     return Ok(Answer::Frame(world_frame(camera, &o.rgb, &o.depth)));
                 }
                 eprintln!(
@@ -260,7 +249,7 @@ impl Link for BusLink<'_> {
 
     fn finish(&mut self, fill: &mut dyn FnMut(&mut MotionPlan)) -> Result<(), String> {
         let start = now_ns();
-        let mut msg = self.blank(start);
+        let mut msg = msgs::zeroed::<MotionPlan>();
         fill(&mut msg);
         msg.header = stamp(Topic::MotionPlan, &self.header, 0, start);
         self.send(&mut msg)

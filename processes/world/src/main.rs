@@ -94,18 +94,12 @@ fn serve() -> Result<(), GraphError> {
                     })?;
                     answered += 1;
                 }
-                Reply::Observation(frame) => {
-                    let mut failed = None;
+                Reply::Observation { frame, intrinsics, camera_pose } => {
                     observations.publish_in_place(|m| {
-                        if let Err(e) = fill_observation(&frame, &r, m) {
-                            failed = Some(e);
-                        }
+                        fill_observation(&frame, intrinsics, camera_pose, &r, m);
                         m.header = stamp(Topic::Observation, &r.header, looked, start);
                     })?;
                     looked += 1;
-                    if let Some(e) = failed {
-                        eprintln!("world: episode {}: {e}", r.header.episode);
-                    }
                 }
                 Reply::Outcome(o) => {
                     outcomes.publish_in_place(|m| {

@@ -214,6 +214,12 @@ impl Text {
         let n = (self.len as usize).min(TEXT_BYTES);
         std::str::from_utf8(&self.bytes[..n]).map_err(|_| MsgError::NotUtf8 { what })
     }
+
+    /// The text with invalid UTF-8 replaced (for display, where refusing it helps nobody).
+    pub fn lossy(&self) -> std::borrow::Cow<'_, str> {
+        let n = (self.len as usize).min(TEXT_BYTES);
+        String::from_utf8_lossy(&self.bytes[..n])
+    }
 }
 
 /// `rgbd_frame`: what the camera saw (537 KB; write it in place).

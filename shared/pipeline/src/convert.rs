@@ -25,29 +25,35 @@ pub fn pose_of(a: &[f32; 7], what: &'static str) -> Result<Pose, PipelineError> 
 
 /// The camera of a frame message (the frame's size is the wire contract's).
 pub fn camera_of(frame: &msgs::RgbdFrame) -> Result<CameraModel, PipelineError> {
-    camera_from(&frame.intrinsics, &frame.camera_pose, "rgbd_frame")
+    camera_from(&frame.intrinsics, &frame.camera_pose, ["rgbd_frame.intrinsics", "rgbd_frame.camera_pose"])
 }
 
-/// The camera of a frame-carrying message (`what`: its topic, for errors).
-pub fn camera_from(
+/// The camera of a frame the robot asked for.
+pub fn camera_of_observation(o: &msgs::Observation) -> Result<CameraModel, PipelineError> {
+    camera_from(&o.intrinsics, &o.camera_pose, ["observation.intrinsics", "observation.camera_pose"])
+}
+
+/// `fields`: the intrinsics' and the pose's names, for errors.
+fn camera_from(
     intrinsics: &[f32; 4],
     camera_pose: &[f32; 7],
-    what: &'static str,
+    fields: [&'static str; 2],
 ) -> Result<CameraModel, PipelineError> {
     let [fx, fy, cx, cy] = *intrinsics;
     if !(fx > 0.0 && fy > 0.0 && cx.is_finite() && cy.is_finite()) {
         return Err(PipelineError::Field {
-            field: if what == "rgbd_frame" { "rgbd_frame.intrinsics" } else { "observation.intrinsics" },
+            field: fields[0],
             problem: format!("{intrinsics:?} is not a pinhole camera"),
         });
     }
     let intrinsics =
         Intrinsics { width: msgs::FRAME_WIDTH as u32, height: msgs::FRAME_HEIGHT as u32, fx, fy, cx, cy };
-    let field = if what == "rgbd_frame" { "rgbd_frame.camera_pose" } else { "observation.camera_pose" };
-    Ok(CameraModel { intrinsics, camera_to_world: pose_of(camera_pose, field)? })
+    Ok(CameraModel { intrinsics, camera_to_world: pose_of(camera_pose, fields[1])? })
 }
 
-pub fn set_camera(frame: &mut msgs::RgbdFrame, camera: &CameraModel) -> Result<(), PipelineError> {
+/// A camera as a frame-carrying message's fields: intrinsics `fx fy cx cy` and pose; refused
+/// unless its image is the wire contract's size.
+pub fn camera_fields(camera: &CameraModel) -> Result<([f32; 4], [f32; 7]), PipelineError> {
     let i = camera.intrinsics;
     if i.width as usize != msgs::FRAME_WIDTH || i.height as usize != msgs::FRAME_HEIGHT {
         return Err(PipelineError::Field {
@@ -61,8 +67,12 @@ pub fn set_camera(frame: &mut msgs::RgbdFrame, camera: &CameraModel) -> Result<(
             ),
         });
     }
-    frame.intrinsics = [i.fx, i.fy, i.cx, i.cy];
-    frame.camera_pose = pose_to_array(&camera.camera_to_world);
+    Ok(([i.fx, i.fy, i.cx, i.cy], pose_to_array(&camera.camera_to_world)))
+}
+
+/// Writes `camera` into a frame message's camera fields.
+pub fn set_camera(frame: &mut msgs::RgbdFrame, camera: &CameraModel) -> Result<(), PipelineError> {
+    (frame.intrinsics, frame.camera_pose) = camera_fields(camera)?;
     Ok(())
 }
 

@@ -23,7 +23,7 @@ use world::Catalogue;
 
 use crate::PipelineError;
 use crate::clock::{ms_between, now_ns};
-use crate::convert::{camera_from, camera_of, class_of, pose_of, shelf_of};
+use crate::convert::{camera_of, class_of, pose_of, shelf_of};
 use crate::stages::{Stream, stage_seed};
 
 /// The robot's belief from one episode's messages: perception's target, estimated pose,
@@ -52,11 +52,7 @@ pub fn belief_of_messages(
     let placement = pose_of(&task.placement, "scene_task.placement")?;
     let shelf = shelf_of(prompt)?;
     let sentence = prompt.prompt.as_str("task_prompt.prompt")?.to_string();
-    let seen = world_frame(
-        camera_from(&frame.intrinsics, &frame.camera_pose, "rgbd_frame")?,
-        &frame.rgb,
-        &frame.depth,
-    );
+    let seen = world_frame(camera_of(frame)?, &frame.rgb, &frame.depth);
     let mask: Vec<bool> = task.mask.iter().map(|&m| m != 0).collect();
     let model = catalogue.model(class);
     let grasps_of = |a: &[[f32; 6]]| a.iter().map(|g| grasp::Grasp::from_array(*g)).collect::<Vec<_>>();

@@ -11,15 +11,15 @@ use world::layout::{CAMERA_FOVY_DEG, CAMERA_HEIGHT, CAMERA_WIDTH, TABLE_TOP_Z};
 use world::{Catalogue, Scene};
 
 use crate::PipelineError;
-use crate::convert::text_lossy;
+use crate::convert::{camera_fields, text_lossy};
 use crate::robot::plan_of;
 
 /// What the world publishes in answer to a request.
 pub enum Reply {
     /// On `execution`.
     Execution(Box<Execution>),
-    /// On `observation`.
-    Observation(world::RgbdFrame),
+    /// On `observation`: the frame and its camera as the message's fields.
+    Observation { frame: world::RgbdFrame, intrinsics: [f32; 4], camera_pose: [f32; 7] },
     /// On `outcome`: the episode is over.
     Outcome(Box<Outcome>),
 }
@@ -93,12 +93,9 @@ impl<'a> WorldStage<'a> {
                 Ok(()) => Reply::Execution(answer(req, status::DONE, "", Some(&held.world))),
                 Err(e) => Reply::Execution(answer(req, status::REFUSED, &format!("world: {e}"), None)),
             },
-            request::LOOK => match camera_at(req.eye) {
+            request::LOOK => match camera_at(req.eye).and_then(|camera| observe(&mut held.world, &camera)) {
+                Ok(reply) => reply,
                 Err(why) => Reply::Execution(answer(req, status::REFUSED, &why, None)),
-                Ok(camera) => match held.world.look(&camera) {
-                    Ok(frame) => Reply::Observation(frame),
-                    Err(e) => Reply::Execution(answer(req, status::REFUSED, &format!("world: {e}"), None)),
-                },
             },
             request::JUDGE => match held.world.judge() {
                 Ok(j) => {
@@ -140,6 +137,13 @@ fn camera_at(eye: [f32; 3]) -> Result<CameraModel, String> {
         Intrinsics::from_fovy(CAMERA_WIDTH, CAMERA_HEIGHT, CAMERA_FOVY_DEG.to_radians()),
         math::Vector::new(eye[0], eye[1], eye[2]),
     ))
+}
+
+/// The frame from `camera`, as the reply to a look.
+fn observe(world: &mut SimWorld<'_>, camera: &CameraModel) -> Result<Reply, String> {
+    let frame = world.look(camera).map_err(|e| format!("world: {e}"))?;
+    let (intrinsics, camera_pose) = camera_fields(&frame.camera).map_err(|e| format!("world: {e}"))?;
+    Ok(Reply::Observation { frame, intrinsics, camera_pose })
 }
 
 fn answer(req: &MotionPlan, status: u32, failure: &str, world: Option<&SimWorld<'_>>) -> Box<Execution> {
@@ -189,30 +193,18 @@ fn refused_outcome(req: &MotionPlan, _why: &str) -> Box<Outcome> {
     o
 }
 
-/// Writes a library frame into an `observation` message answering `req`.
+/// Writes a frame of [`Reply::Observation`] into an `observation` message answering `req`
+/// (its header is the caller's).
 pub fn fill_observation(
     frame: &world::RgbdFrame,
+    intrinsics: [f32; 4],
+    camera_pose: [f32; 7],
     req: &MotionPlan,
     out: &mut Observation,
-) -> Result<(), PipelineError> {
-    let i = frame.camera.intrinsics;
-    if i.width as usize != msgs::FRAME_WIDTH || i.height as usize != msgs::FRAME_HEIGHT {
-        return Err(PipelineError::Field {
-            field: "observation",
-            problem: format!(
-                "{}x{} pixels; the wire contract carries {}x{}",
-                i.width,
-                i.height,
-                msgs::FRAME_WIDTH,
-                msgs::FRAME_HEIGHT
-            ),
-        });
-    }
-    out.header = req.header;
+) {
     out.step = req.step;
-    out.intrinsics = [i.fx, i.fy, i.cx, i.cy];
-    out.camera_pose = pose_to_array(&frame.camera.camera_to_world);
+    out.intrinsics = intrinsics;
+    out.camera_pose = camera_pose;
     out.rgb.copy_from_slice(&frame.rgb);
     out.depth.copy_from_slice(&frame.depth);
-    Ok(())
 }

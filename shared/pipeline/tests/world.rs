@@ -98,7 +98,7 @@ impl Link for &mut Direct<'_, '_> {
                 self.answers.push(msgs::bytes_of(&*e).to_vec());
                 Ok(Answer::Done(e))
             }
-            Reply::Observation(f) => {
+            Reply::Observation { frame: f, .. } => {
                 self.answers.push(f.depth.iter().flat_map(|d| d.to_le_bytes()).collect());
                 Ok(Answer::Frame(world_frame(f.camera, &f.rgb, &f.depth)))
             }

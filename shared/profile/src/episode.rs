@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use msgs::{GraspSet, Header, Outcome, PoseBatch, SceneTask, Text, Topic};
+use msgs::{GraspSet, Header, Outcome, PoseBatch, SceneTask, Topic};
 use record::{Message, Recording};
 
 use crate::ProfileError;
@@ -178,7 +178,7 @@ fn episode_of(rec: &Recording, episode: u64, g: &Gathered) -> Result<EpisodeProf
                 .map_err(|source| decode_error(rec, Topic::Outcome, index, source))?;
             Some(Verdict {
                 success: o.success != 0,
-                failure: lossy(&o.failure),
+                failure: o.failure.lossy().into_owned(),
                 planning_ms: Some(o.planning_ms).filter(|ms| ms.is_finite()),
             })
         }
@@ -189,7 +189,8 @@ fn episode_of(rec: &Recording, episode: u64, g: &Gathered) -> Result<EpisodeProf
         let t = msgs::from_bytes::<SceneTask>(&m.data)
             .map_err(|source| decode_error(rec, Topic::SceneTask, index, source))?;
         if t.target_class < 0 {
-            no_target = Some(lossy(&t.reason)).filter(|r| !r.is_empty()).or(Some("no target".into()));
+            no_target =
+                Some(t.reason.lossy().into_owned()).filter(|r| !r.is_empty()).or(Some("no target".into()));
         }
     }
     let mut empty = Vec::new();
@@ -225,10 +226,4 @@ fn episode_of(rec: &Recording, episode: u64, g: &Gathered) -> Result<EpisodeProf
 
 fn decode_error(rec: &Recording, topic: Topic, index: usize, source: msgs::MsgError) -> ProfileError {
     ProfileError::Decode { path: rec.path.clone(), topic, index, source }
-}
-
-/// A wire text as a string, invalid UTF-8 replaced.
-fn lossy(t: &Text) -> String {
-    let n = (t.len as usize).min(t.bytes.len());
-    String::from_utf8_lossy(&t.bytes[..n]).into_owned()
 }

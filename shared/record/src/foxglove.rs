@@ -190,7 +190,6 @@ pub(crate) fn views_of(
         }
         Topic::Outcome => {
             let o = msgs::from_bytes::<msgs::Outcome>(data)?;
-            let failure_len = (o.failure.len as usize).min(o.failure.bytes.len());
             let msg = json!({
                 "timestamp": time(&o.header), "episode": o.header.episode,
                 "needs_reorientation": o.needs_reorientation != 0,
@@ -199,7 +198,7 @@ pub(crate) fn views_of(
                 "reorientations": o.reorientations, "planning_ms": o.planning_ms, "auc": o.auc,
                 "facing_error_deg": o.facing_error_deg,
                 // Lossy: a view must not fail the recording over one bad byte in a reason.
-                "failure": String::from_utf8_lossy(&o.failure.bytes[..failure_len]),
+                "failure": o.failure.lossy(),
             });
             vec![(View::Outcome, msg.to_string().into_bytes())]
         }
@@ -248,11 +247,10 @@ fn motion_plan(m: &msgs::MotionPlan) -> Vec<u8> {
             json!({"kind": kind, "joints": joints})
         })
         .collect();
-    let failure_len = (m.failure.len as usize).min(m.failure.bytes.len());
     json!({
         "timestamp": time(&m.header), "episode": m.header.episode, "step": m.step,
         "request": request, "segments": segments, "eye": m.eye,
-        "failure": String::from_utf8_lossy(&m.failure.bytes[..failure_len]),
+        "failure": m.failure.lossy(),
     })
     .to_string()
     .into_bytes()
