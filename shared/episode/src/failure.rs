@@ -40,7 +40,7 @@ pub enum Failure {
 }
 
 impl Failure {
-    /// The snake_case name used in JSON and tables.
+    /// The snake_case name used in JSON and tables (a new reason goes into [`Failure::ALL`] too).
     pub fn name(self) -> &'static str {
         match self {
             Failure::NoPickGrasp => "no_pick_grasp",
@@ -89,5 +89,19 @@ impl Failure {
 impl std::fmt::Display for Failure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_failure_is_found_by_its_name_and_names_are_unique() {
+        for f in Failure::ALL {
+            assert_eq!(Failure::by_name(f.name()), Some(f));
+            assert_eq!(Failure::ALL.iter().filter(|g| g.name() == f.name()).count(), 1, "{f}");
+        }
+        assert_eq!(Failure::by_name("no_such_failure"), None);
     }
 }
