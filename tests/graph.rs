@@ -124,6 +124,10 @@ fn launch_records_every_topic_and_replay_reproduces_it() {
     let answered = rec.of::<msgs::Execution>().unwrap().len() + rec.of::<msgs::Observation>().unwrap().len();
     assert_eq!(answered + 2, plans.len(), "every request but the finishes answered");
 
+    // The graph's outcomes are the library's: each episode's recorded messages, the robot and
+    // the world joined in this process, give the outcome the world process published.
+    for_each_episode_in_process(&rec);
+
     // Replaying the run reproduces every message.
     let replayed = dir.path().join("replay.mcap");
     let out =
@@ -500,6 +504,42 @@ fn under_load_a_killed_recorder_keeps_every_episode_finished_before_it() {
             || log.contains("recording: the recording lacks"),
         "{log}"
     );
+}
+
+/// Re-runs every episode of a belief-regime run in this process (`pipeline::robot::act`
+/// against `pipeline::simulator::WorldStage`) from its recorded inputs, and checks that the
+/// outcome is the recorded one, its header and measured planning time aside.
+fn for_each_episode_in_process(rec: &record::Recording) {
+    use pipeline::simulator::{DirectLink, WorldStage};
+    fn of<T: msgs::Message>(rec: &record::Recording, episode: u64) -> Box<T> {
+        let all = rec.of::<T>().unwrap();
+        all.into_iter().find(|m| m.header().episode == episode).expect("recorded")
+    }
+    let catalogue = world::Catalogue::builtin();
+    let kind = planner::Kind::by_name(&rec.metadata["planner"]).expect("a learned planner");
+    for recorded in rec.of::<msgs::Outcome>().unwrap() {
+        let episode = recorded.header.episode;
+        let (frame, prompt) = (of::<msgs::RgbdFrame>(rec, episode), of::<msgs::TaskPrompt>(rec, episode));
+        let (task, grasps) = (of::<msgs::SceneTask>(rec, episode), of::<msgs::GraspSet>(rec, episode));
+        let batch = of::<msgs::PoseBatch>(rec, episode);
+        let mut stage = WorldStage::new(&catalogue);
+        stage.begin(&of::<msgs::SceneTruth>(rec, episode)).unwrap();
+        let mut link = DirectLink::new(&mut stage, task.header);
+        let inputs = pipeline::robot::Inputs {
+            frame: &frame,
+            prompt: &prompt,
+            task: &task,
+            grasps: &grasps,
+            batch: &batch,
+        };
+        pipeline::robot::act(&catalogue, kind, &inputs, &mut link).unwrap();
+        let mut mine = *link.outcome.take().expect("an outcome");
+        (mine.header, mine.planning_ms) = (recorded.header, recorded.planning_ms);
+        assert!(
+            msgs::bytes_of(&mine) == msgs::bytes_of(&*recorded),
+            "episode {episode}: in-process {mine:?}, graph {recorded:?}"
+        );
+    }
 }
 
 /// A copy of `rec` whose `topic` messages say their stage ended `by_ns` later.

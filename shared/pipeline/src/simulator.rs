@@ -5,14 +5,14 @@
 use episode::execute::ExecError;
 use episode::{Failure, Judgement, SimWorld, WorldPort};
 use math::pose_to_array;
-use msgs::{Execution, MotionPlan, Observation, Outcome, SceneTruth, request, status};
+use msgs::{Execution, Header, MotionPlan, Observation, Outcome, SceneTruth, Topic, request, status};
 use vision::{CameraModel, Intrinsics};
 use world::layout::{CAMERA_FOVY_DEG, CAMERA_HEIGHT, CAMERA_WIDTH, TABLE_TOP_Z};
 use world::{Catalogue, Scene};
 
 use crate::PipelineError;
 use crate::convert::{camera_fields, text_lossy};
-use crate::robot::plan_of;
+use crate::robot::{Answer, Link, plan_of, world_frame};
 
 /// What the world publishes in answer to a request.
 pub enum Reply {
@@ -207,4 +207,81 @@ pub fn fill_observation(
     out.camera_pose = camera_pose;
     out.rgb.copy_from_slice(&frame.rgb);
     out.depth.copy_from_slice(&frame.depth);
+}
+
+/// What the world answered a request with, as [`DirectLink`] keeps it.
+pub enum Answered {
+    Execution(Box<Execution>),
+    /// An observation's frame (its camera, RGB and depth: what the wire carries).
+    Frame(world::RgbdFrame),
+}
+
+/// The robot's [`Link`] to a world stage in this process: each request handed to
+/// [`WorldStage::handle`] where the graph would publish it, the frames stripped to what the
+/// wire carries. Every request and answer is kept, in order, and the outcome of the finish.
+pub struct DirectLink<'w, 'c> {
+    world: &'w mut WorldStage<'c>,
+    /// The requests' header: the scene task's episode, seed and capture time.
+    header: Header,
+    /// The requests, as sent.
+    pub requests: Vec<Box<MotionPlan>>,
+    /// The answers, one per request but the finish.
+    pub answers: Vec<Answered>,
+    /// The world's outcome, once the robot finished.
+    pub outcome: Option<Box<Outcome>>,
+}
+
+impl<'w, 'c> DirectLink<'w, 'c> {
+    /// `world` for the episode of `header` (the scene task's).
+    pub fn new(world: &'w mut WorldStage<'c>, header: Header) -> Self {
+        let header = Header::new(Topic::MotionPlan, header.episode, 0, header.seed, header.capture_ns);
+        DirectLink { world, header, requests: Vec::new(), answers: Vec::new(), outcome: None }
+    }
+
+    fn request_of(&self, fill: impl FnOnce(&mut MotionPlan)) -> Box<MotionPlan> {
+        let mut m = msgs::zeroed::<MotionPlan>();
+        fill(&mut m);
+        m.header = self.header;
+        m
+    }
+}
+
+impl Link for &mut DirectLink<'_, '_> {
+    fn request(
+        &mut self,
+        fill: &mut dyn FnMut(&mut MotionPlan) -> Result<(), PipelineError>,
+    ) -> Result<Answer, String> {
+        let mut failed = None;
+        let m = self.request_of(|m| failed = fill(m).err());
+        if let Some(e) = failed {
+            return Err(format!("motion plan: {e}"));
+        }
+        let reply = self.world.handle(&m);
+        self.requests.push(m);
+        match reply {
+            Reply::Execution(e) => {
+                self.answers.push(Answered::Execution(e.clone()));
+                Ok(Answer::Done(e))
+            }
+            Reply::Observation { frame, .. } => {
+                let seen = world_frame(frame.camera, &frame.rgb, &frame.depth);
+                self.answers.push(Answered::Frame(seen.clone()));
+                Ok(Answer::Frame(seen))
+            }
+            Reply::Outcome(_) => Err("the world answered a request with an outcome".into()),
+        }
+    }
+
+    fn finish(&mut self, fill: &mut dyn FnMut(&mut MotionPlan)) -> Result<(), String> {
+        let m = self.request_of(|m| fill(m));
+        let reply = self.world.handle(&m);
+        self.requests.push(m);
+        match reply {
+            Reply::Outcome(o) => {
+                self.outcome = Some(o);
+                Ok(())
+            }
+            _ => Err("the world did not answer the finish with an outcome".into()),
+        }
+    }
 }

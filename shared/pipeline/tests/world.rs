@@ -5,10 +5,9 @@
 use msgs::{
     GraspSet, Header, MotionPlan, Outcome, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt, Topic,
 };
-use pipeline::PipelineError;
 use pipeline::camera::{render_frame, scene_truth, task_prompt};
-use pipeline::robot::{Answer, Inputs, Link, act, world_frame};
-use pipeline::simulator::{Reply, WorldStage};
+use pipeline::robot::{Inputs, act};
+use pipeline::simulator::{Answered, DirectLink, Reply, WorldStage};
 use pipeline::stages::{Perception, Sampler, grasp_set};
 use planner::{Kind, Ranker, Sight};
 use world::{Catalogue, Scene};
@@ -55,67 +54,19 @@ fn messages(cat: &Catalogue, scene: &Scene, task_index: usize) -> Messages {
     Messages { frame, prompt, truth, task, grasps, batch }
 }
 
-/// The world stage called directly, as the world process would on each `motion_plan`; the
-/// requests and answers kept, frames without their segmentation (it is not on the wire).
-struct Direct<'w, 'c> {
-    world: &'w mut WorldStage<'c>,
-    episode: u64,
-    requests: Vec<Vec<u8>>,
-    answers: Vec<Vec<u8>>,
-    outcome: Option<Box<Outcome>>,
+/// A request's bytes, its measured planning time aside.
+fn request_bytes(m: &MotionPlan) -> Vec<u8> {
+    let mut copy = msgs::zeroed::<MotionPlan>();
+    msgs::copy_checked(&mut *copy, msgs::bytes_of(m));
+    copy.planning_ms = 0.0;
+    msgs::bytes_of(&*copy).to_vec()
 }
 
-impl<'w, 'c> Direct<'w, 'c> {
-    fn new(world: &'w mut WorldStage<'c>, episode: u64) -> Self {
-        Direct { world, episode, requests: Vec::new(), answers: Vec::new(), outcome: None }
-    }
-
-    /// Keeps a request's bytes, its measured planning time aside.
-    fn keep(&mut self, m: &MotionPlan) {
-        let mut copy = msgs::zeroed::<MotionPlan>();
-        msgs::copy_checked(&mut *copy, msgs::bytes_of(m));
-        copy.planning_ms = 0.0;
-        self.requests.push(msgs::bytes_of(&*copy).to_vec());
-    }
-
-    fn blank(&self) -> Box<MotionPlan> {
-        let mut m = msgs::zeroed::<MotionPlan>();
-        m.header = Header::new(Topic::MotionPlan, self.episode, 0, SEED, 0);
-        m
-    }
-}
-
-impl Link for &mut Direct<'_, '_> {
-    fn request(
-        &mut self,
-        fill: &mut dyn FnMut(&mut MotionPlan) -> Result<(), PipelineError>,
-    ) -> Result<Answer, String> {
-        let mut m = self.blank();
-        fill(&mut m).map_err(|e| e.to_string())?;
-        self.keep(&m);
-        match self.world.handle(&m) {
-            Reply::Execution(e) => {
-                self.answers.push(msgs::bytes_of(&*e).to_vec());
-                Ok(Answer::Done(e))
-            }
-            Reply::Observation { frame: f, .. } => {
-                self.answers.push(f.depth.iter().flat_map(|d| d.to_le_bytes()).collect());
-                Ok(Answer::Frame(world_frame(f.camera, &f.rgb, &f.depth)))
-            }
-            Reply::Outcome(_) => Err("an outcome before the episode's finish".into()),
-        }
-    }
-
-    fn finish(&mut self, fill: &mut dyn FnMut(&mut MotionPlan)) -> Result<(), String> {
-        let mut m = self.blank();
-        fill(&mut m);
-        self.keep(&m);
-        match self.world.handle(&m) {
-            Reply::Outcome(o) => {
-                self.outcome = Some(o);
-                Ok(())
-            }
-            _ => Err("the finish was not answered with an outcome".into()),
+fn answer_bytes(a: &Answered) -> Vec<u8> {
+    match a {
+        Answered::Execution(e) => msgs::bytes_of(&**e).to_vec(),
+        Answered::Frame(f) => {
+            f.depth.iter().flat_map(|d| d.to_le_bytes()).chain(f.rgb.iter().copied()).collect()
         }
     }
 }
@@ -129,7 +80,7 @@ fn failure(o: &Outcome) -> String {
 }
 
 /// Runs the robot on `m` against a world holding `scene` (the truth, perhaps not the one `m`
-/// was made from): the exchange and the outcome.
+/// was made from): the requests and answers, as bytes, and the outcome.
 fn episode_against(
     cat: &Catalogue,
     m: &Messages,
@@ -138,10 +89,14 @@ fn episode_against(
 ) -> (Vec<Vec<u8>>, Vec<Vec<u8>>, Box<Outcome>) {
     let mut stage = WorldStage::new(cat);
     stage.begin_scene(EPISODE, scene, task_index).expect("world");
-    let mut link = Direct::new(&mut stage, EPISODE);
+    let mut link = DirectLink::new(&mut stage, m.task.header);
     act(cat, Kind::ReorientDiff { guided: true }, &inputs(m), &mut link).expect("the episode ends");
     let outcome = link.outcome.take().expect("an outcome");
-    (link.requests, link.answers, outcome)
+    (
+        link.requests.iter().map(|r| request_bytes(r)).collect(),
+        link.answers.iter().map(answer_bytes).collect(),
+        outcome,
+    )
 }
 
 #[test]
@@ -151,9 +106,10 @@ fn the_robot_acts_through_the_world_stage_and_repeats_exactly() {
     let m = messages(&cat, &scene, 0);
     let mut stage = WorldStage::new(&cat);
     stage.begin(&m.truth).expect("world from the truth message");
-    let mut link = Direct::new(&mut stage, EPISODE);
+    let mut link = DirectLink::new(&mut stage, m.task.header);
     act(&cat, Kind::ReorientDiff { guided: true }, &inputs(&m), &mut link).expect("the episode ends");
-    let (requests, a) = (link.requests.clone(), link.outcome.take().expect("an outcome"));
+    let requests: Vec<Vec<u8>> = link.requests.iter().map(|r| request_bytes(r)).collect();
+    let a = link.outcome.take().expect("an outcome");
     assert!(requests.len() >= 2, "at least one plan executed and the finish");
     let name = failure(&a);
     assert!(
@@ -271,7 +227,7 @@ fn a_robot_whose_world_holds_another_episode_ends_with_a_refused_outcome() {
     let m = messages(&cat, &scene, 0);
     let mut stage = WorldStage::new(&cat);
     stage.begin_scene(EPISODE + 5, &scene, 0).expect("world");
-    let mut link = Direct::new(&mut stage, EPISODE);
+    let mut link = DirectLink::new(&mut stage, m.task.header);
     act(&cat, Kind::ReorientDiff { guided: true }, &inputs(&m), &mut link).expect("the episode ends");
     let o = link.outcome.take().expect("an outcome");
     assert_eq!((o.success, failure(&o).as_str()), (0, "world_refused"));
