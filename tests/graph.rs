@@ -462,7 +462,7 @@ fn under_load_and_stage_kills_every_episode_is_accounted_for_and_nothing_is_lost
 
     let out = reorient().args(["replay", "--verify"]).arg(&run_file).output().unwrap();
     let replay_log = text(&out);
-    assert!(out.status.success(), "{replay_log}");
+    assert!(out.status.success(), "ORIGINAL {log}\nREPLAY {replay_log}");
     assert!(replay_log.contains("every message identical"), "{replay_log}");
 }
 

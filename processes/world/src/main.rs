@@ -101,6 +101,7 @@ fn serve() -> Result<(), GraphError> {
                     })?;
                     looked += 1;
                 }
+                Reply::Superseded(why) => eprintln!("{why}: its finish publishes no outcome"),
                 Reply::Outcome(o) => {
                     outcomes.publish_in_place(|m| {
                         *m = *o;

@@ -22,6 +22,9 @@ pub enum Reply {
     Observation { frame: world::RgbdFrame, intrinsics: [f32; 4], camera_pose: [f32; 7] },
     /// On `outcome`: the episode is over.
     Outcome(Box<Outcome>),
+    /// Nothing to publish: the finish of an episode the run gave up (a newer episode's truth
+    /// came first, so camera replay reported it interrupted); why, for the log.
+    Superseded(String),
 }
 
 /// The episode the world holds.
@@ -35,17 +38,20 @@ struct Held<'a> {
 pub struct WorldStage<'a> {
     catalogue: &'a Catalogue,
     held: Option<Held<'a>>,
+    /// The newest episode whose truth arrived (built or not).
+    newest: Option<u64>,
 }
 
 impl<'a> WorldStage<'a> {
     /// No scene yet.
     pub fn new(catalogue: &'a Catalogue) -> Self {
-        WorldStage { catalogue, held: None }
+        WorldStage { catalogue, held: None, newest: None }
     }
 
     /// Builds the scene of a truth message for its episode (dropping any earlier one).
     pub fn begin(&mut self, truth: &SceneTruth) -> Result<(), PipelineError> {
         self.held = None;
+        self.newest = Some(truth.header.episode);
         let scene = Scene::generate(self.catalogue, truth.scene_seed)?;
         self.begin_scene(truth.header.episode, &scene, truth.task_index as usize)
     }
@@ -58,6 +64,7 @@ impl<'a> WorldStage<'a> {
         task_index: usize,
     ) -> Result<(), PipelineError> {
         self.held = None;
+        self.newest = Some(episode);
         let task = scene.task(task_index)?.clone();
         let world = SimWorld::new(self.catalogue, scene, &task)?;
         self.held = Some(Held { episode, world, judgement: None });
@@ -66,12 +73,22 @@ impl<'a> WorldStage<'a> {
 
     /// The answer to `req`. A request the world cannot serve (no scene for its episode, a
     /// malformed plan, a camera it cannot place) is refused with the reason, never dropped: the
-    /// robot then ends the episode, and its finish gets a failed outcome.
+    /// robot then ends the episode, and its finish gets a failed outcome. An episode that a
+    /// newer one's truth superseded is refused too, but its finish publishes nothing: the run
+    /// already gave it up, and an outcome decided by when the new truth came would be noise.
     pub fn handle(&mut self, req: &MotionPlan) -> Reply {
         let episode = req.header.episode;
         let Some(held) = self.held.as_mut().filter(|h| h.episode == episode) else {
-            let why = format!("world: no scene for episode {episode} (its scene_truth never arrived)");
+            let why = match self.newest {
+                Some(newest) if episode < newest => {
+                    format!("world: episode {episode} was superseded by episode {newest}")
+                }
+                _ => format!("world: no scene for episode {episode} (its scene_truth never arrived)"),
+            };
             if req.request == request::FINISH {
+                if self.newest.is_some_and(|newest| episode < newest) {
+                    return Reply::Superseded(why);
+                }
                 return Reply::Outcome(refused_outcome(req, &why));
             }
             return Reply::Execution(answer(req, status::REFUSED, &why, None));
@@ -268,7 +285,9 @@ impl Link for &mut DirectLink<'_, '_> {
                 self.answers.push(Answered::Frame(seen.clone()));
                 Ok(Answer::Frame(seen))
             }
-            Reply::Outcome(_) => Err("the world answered a request with an outcome".into()),
+            Reply::Outcome(_) | Reply::Superseded(_) => {
+                Err("the world answered a request as a finish".into())
+            }
         }
     }
 
@@ -281,6 +300,7 @@ impl Link for &mut DirectLink<'_, '_> {
                 self.outcome = Some(o);
                 Ok(())
             }
+            Reply::Superseded(why) => Err(why),
             _ => Err("the world did not answer the finish with an outcome".into()),
         }
     }

@@ -221,14 +221,32 @@ fn the_world_refuses_what_it_cannot_serve_by_name_and_fails_the_outcome() {
 }
 
 #[test]
-fn a_robot_whose_world_holds_another_episode_ends_with_a_refused_outcome() {
+fn a_robot_whose_world_has_no_scene_ends_with_a_refused_outcome() {
     let cat = Catalogue::builtin();
     let scene = Scene::generate(&cat, HELD_OUT).expect("scene");
     let m = messages(&cat, &scene, 0);
+    // The truth never arrived: every request is refused, and the finish gets a failed outcome.
     let mut stage = WorldStage::new(&cat);
-    stage.begin_scene(EPISODE + 5, &scene, 0).expect("world");
     let mut link = DirectLink::new(&mut stage, m.task.header);
     act(&cat, Kind::ReorientDiff { guided: true }, &inputs(&m), &mut link).expect("the episode ends");
     let o = link.outcome.take().expect("an outcome");
     assert_eq!((o.success, failure(&o).as_str()), (0, "world_refused"));
+}
+
+#[test]
+fn an_episode_superseded_by_a_newer_truth_is_refused_and_publishes_no_outcome() {
+    let cat = Catalogue::builtin();
+    let scene = Scene::generate(&cat, HELD_OUT).expect("scene");
+    let m = messages(&cat, &scene, 0);
+    // The run moved on to a newer episode (camera replay gave this one up after a restart).
+    let mut stage = WorldStage::new(&cat);
+    stage.begin_scene(EPISODE + 1, &scene, 0).expect("world");
+    let mut link = DirectLink::new(&mut stage, m.task.header);
+    let e = act(&cat, Kind::ReorientDiff { guided: true }, &inputs(&m), &mut link).expect_err("no outcome");
+    assert!(e.contains("episode 1 was superseded by episode 2"), "{e}");
+    assert!(link.outcome.is_none());
+    for a in &link.answers {
+        let Answered::Execution(x) = a else { panic!("a frame for a superseded episode") };
+        assert_eq!(x.status, msgs::status::REFUSED);
+    }
 }
