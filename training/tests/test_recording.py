@@ -36,12 +36,12 @@ def test_a_killed_recorder_leaves_a_file_the_mcap_reader_reads(tmp_path: Path) -
     exe = find_reorient_bin()
     if exe is None:
         pytest.fail("reorient binary not found: set REORIENT_BIN or run `cargo build` in the repo root")
-    for name in ("recorder", "camera-replay", "perception", "grasp", "sampler", "executor"):
+    for name in ("recorder", "camera-replay", "perception", "grasp", "sampler", "executor", "world"):
         if not (exe.parent / f"reorient-{name}").is_file():
             pytest.fail(f"reorient-{name} not found next to {exe}: run `cargo test` first")
     out = tmp_path / "run.mcap"
     launcher = subprocess.Popen(
-        [str(exe), "launch", "--episodes", "3", "--record", str(out)],
+        [str(exe), "launch", "--episodes", "8", "--record", str(out)],
         cwd=REPO_ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
