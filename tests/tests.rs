@@ -343,6 +343,34 @@ mod cli {
         assert!(o.status.success(), "{}", stderr(&o));
     }
 
+    /// Each path at which `a` and `b` differ, with both values.
+    fn json_differences(a: &serde_json::Value, b: &serde_json::Value, path: &str) -> Vec<String> {
+        use serde_json::Value;
+        match (a, b) {
+            (Value::Object(x), Value::Object(y)) => {
+                let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+                let null = Value::Null;
+                keys.into_iter()
+                    .flat_map(|k| {
+                        json_differences(
+                            x.get(k).unwrap_or(&null),
+                            y.get(k).unwrap_or(&null),
+                            &format!("{path}.{k}"),
+                        )
+                    })
+                    .collect()
+            }
+            (Value::Array(x), Value::Array(y)) if x.len() == y.len() => x
+                .iter()
+                .zip(y)
+                .enumerate()
+                .flat_map(|(i, (u, v))| json_differences(u, v, &format!("{path}[{i}]")))
+                .collect(),
+            _ if a == b => Vec::new(),
+            _ => vec![format!("{path}: {a} against {b}")],
+        }
+    }
+
     fn read_json(path: &Path) -> serde_json::Value {
         serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
     }
@@ -366,14 +394,17 @@ mod cli {
                 assert!(p.remove("stage_ms_mean").is_some() && p.remove("replanning_ms_mean").is_some());
                 let n = p["planning_ms"]["n"].clone();
                 p["planning_ms"] = serde_json::json!({ "n": n });
-                // Counts and the budget share stay; the times go.
+                // Counts stay; the times go, and the budget share with them (an episode near
+                // the budget lands on either side of it from run to run).
                 let all = p["planning_ms_all_episodes"].as_object_mut().unwrap();
                 assert!(all.remove("p50").is_some() && all.remove("p99").is_some());
+                assert!(all.remove("within_budget_pct").is_some());
             }
             v
         };
         let whole = table("whole");
-        assert_eq!(table("merged"), whole);
+        let differ = json_differences(&table("merged"), &whole, "table");
+        assert!(differ.is_empty(), "merged against whole: {differ:#?}");
         assert_eq!(whole["planners"][0]["episodes"], 8);
         for s in ["s1", "s2"] {
             assert_eq!(table(s)["planners"][0]["episodes"], 4, "{s} holds half the episodes");
