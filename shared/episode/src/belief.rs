@@ -12,7 +12,7 @@
 //! such wherever it is reported.
 
 use grasp::{Grasp, GraspParams, mask_of_segment, pick_grasps, place_grasps};
-use math::{Pose, Vector};
+use math::{Pose, Rotation, Vector};
 use parry3d::bounding_volume::Aabb;
 use parry3d::shape::SharedShape;
 use rand_chacha::ChaCha8Rng;
@@ -395,25 +395,34 @@ pub struct Reobserved {
 /// Pose estimation on a second look, behind a trait so the episode needs no estimator of its
 /// own choosing (the `pose` crate's, in practice).
 pub trait Reobserver {
-    /// The pose of `model` in `frame` under `mask`, or why there is none.
-    fn estimate(&mut self, model: &ObjectModel, frame: &RgbdFrame, mask: &[bool]) -> Result<Pose, String>;
+    /// The pose of `model` in `frame` under `mask`, or why there is none; where the frame
+    /// cannot tell symmetric poses apart, the one nearest `prior` (what the robot expects).
+    fn estimate(
+        &mut self,
+        model: &ObjectModel,
+        frame: &RgbdFrame,
+        mask: &[bool],
+        prior: Rotation,
+    ) -> Result<Pose, String>;
 }
 
 /// Where the released object lies, from a second look at `frame`: the mask of what lies near
-/// `expected` ([`released_object_mask`]) and the pose `reobserver` fits to it.
+/// `expected` ([`released_object_mask`]) and the pose `reobserver` fits to it, the symmetric
+/// variant nearest the orientation `prior` where the frame cannot tell.
 pub fn reobserve(
     reobserver: &mut dyn Reobserver,
     catalogue: &Catalogue,
     belief: &Belief,
     frame: &RgbdFrame,
     expected: Vector,
+    prior: Rotation,
 ) -> Result<Reobserved, String> {
     let model = belief.model(catalogue);
     let mask = released_object_mask(catalogue, frame, &belief.shelf, expected, &belief.obstacles);
     if !mask.iter().any(|&m| m) {
         return Err("nothing seen where the object was released".into());
     }
-    let pose = reobserver.estimate(model, frame, &mask)?;
+    let pose = reobserver.estimate(model, frame, &mask, prior)?;
     Ok(Reobserved { pose, mask })
 }
 

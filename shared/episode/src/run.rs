@@ -216,6 +216,8 @@ pub struct Robot<'a> {
     reobserver: Option<&'a mut dyn Reobserver>,
     /// Where the object was last put down, and the last look at it after it settled.
     released: Option<Pose>,
+    /// Where the last checked candidate was foreseen to come to rest once released.
+    foreseen_rest: Option<Pose>,
     last_look: Option<(RgbdFrame, Reobserved)>,
     /// Where the object was seen to settle after the last release, and the table then.
     settled: Option<(Pose, Vec<Obstacle>)>,
@@ -305,8 +307,14 @@ pub fn run_episode(
 
 /// Pose estimation with the `pose` crate's estimator, resting on the table.
 impl Reobserver for pose::Estimator {
-    fn estimate(&mut self, model: &ObjectModel, frame: &RgbdFrame, mask: &[bool]) -> Result<Pose, String> {
-        pose::Estimator::estimate(self, model, &frame.rgb, &frame.depth, mask, &frame.camera)
+    fn estimate(
+        &mut self,
+        model: &ObjectModel,
+        frame: &RgbdFrame,
+        mask: &[bool],
+        prior: Rotation,
+    ) -> Result<Pose, String> {
+        self.estimate_near(model, &frame.rgb, &frame.depth, mask, &frame.camera, prior)
             .map(|e| e.pose)
             .map_err(|e| format!("pose estimate after the release: {e}"))
     }
@@ -384,6 +392,7 @@ impl<'a> Robot<'a> {
             regime,
             reobserver,
             released: None,
+            foreseen_rest: None,
             last_look: None,
             settled: None,
             note: None,
@@ -456,6 +465,7 @@ impl<'a> Robot<'a> {
         let mut executed = false;
         for pose in candidates.into_iter().take(planner.budget()) {
             out.candidates_tried += 1;
+            self.foreseen_rest = None;
             if planner.prefilter()
                 && !self.feasible(&start.picks, &places, &start.object, &pose, &start.without)
             {
@@ -546,6 +556,11 @@ impl<'a> Robot<'a> {
                 .map(|truth| (truth.target, others(self.catalogue, &truth.pile, truth.index))));
         }
         let expected = self.released.unwrap_or(self.belief.object);
+        // How the robot expects the object to lie: its drop foreseen in the believed scene.
+        let prior = self
+            .foreseen_rest
+            .take()
+            .unwrap_or_else(|| predicted_rest(self.model, &self.belief.obstacles, &expected, None));
         let frame = match split_value(port.look(&camera_over(expected.translation)))? {
             Ok(frame) => frame,
             Err(f) => return Ok(Err(f)),
@@ -553,7 +568,14 @@ impl<'a> Robot<'a> {
         let Some(reobserver) = self.reobserver.as_deref_mut() else {
             return Ok(Err(Failure::LostSight));
         };
-        let seen = match reobserve(reobserver, self.catalogue, &self.belief, &frame, expected.translation) {
+        let seen = match reobserve(
+            reobserver,
+            self.catalogue,
+            &self.belief,
+            &frame,
+            expected.translation,
+            prior.rotation,
+        ) {
             Ok(seen) => seen,
             Err(reason) => {
                 self.last_look = None;
@@ -756,6 +778,7 @@ impl<'a> Robot<'a> {
         world: &CollisionWorld,
     ) -> bool {
         let rest = predicted_rest(self.model, &self.belief.obstacles, pose, arm);
+        self.foreseen_rest = Some(rest);
         reachable(&mut self.motion, &mut self.rng, places, &rest, &self.belief.placement, true, world)
     }
 

@@ -2,7 +2,7 @@
 
 use std::f32::consts::PI;
 
-use math::{Pose, Vector, rotation_angle_between};
+use math::{Pose, Rotation, Vector, rotation_angle_between};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
@@ -37,6 +37,11 @@ const RENDER_SLACK: (f32, f32) = (2.0, 0.03);
 const FINE: Schedule = Schedule { iterations: 15, radius: (0.015, 0.005), sigma: 0.004, point_share: 0.0 };
 /// The winner's last steps.
 const POLISH: Schedule = Schedule { iterations: 6, radius: (0.006, 0.004), sigma: 0.003, point_share: 0.0 };
+/// Symmetric variants of the winner whose coloured fit is within this of the best one's are
+/// ones the colours cannot tell apart (the label is out of sight): a prior chooses among them.
+/// The variants share their geometry, so only label pixels matched or not move the cost; a
+/// visible label moves it by its share of the points, tenths.
+const PRIOR_SLACK: f32 = 0.02;
 /// Slides of the winner by the silhouettes' centroid difference, at most, and the smallest one
 /// worth a rendering, pixels.
 const SLIDES: usize = 2;
@@ -173,12 +178,22 @@ impl Estimator {
         self.estimate_with(&self.template(model), rgb, depth, mask, camera)
     }
 
+    /// [`Estimator::estimate`] where the orientation is roughly known beforehand (`prior`: the
+    /// pose a robot expects after its own action): of the symmetric variants the colours seen
+    /// cannot tell apart (a box with its label out of sight), the one nearest `prior`.
+    pub fn estimate_near(
+        &self,
+        model: &ObjectModel,
+        rgb: &[u8],
+        depth: &[f32],
+        mask: &[bool],
+        camera: &CameraModel,
+        prior: Rotation,
+    ) -> Result<PoseEstimate, PoseError> {
+        self.estimate_from(&self.template(model), rgb, depth, mask, camera, Some(prior))
+    }
+
     /// [`Estimator::estimate`] with a template built once (see [`Estimator::template`]).
-    ///
-    /// The steps: the observed points drawn and classified by colour; orientation hypotheses
-    /// placed and quickly fitted (`hypotheses_fitted`); the best distinct ones refined
-    /// (`finalists`); the finalists rendered and compared (`rendered_best`); the winner
-    /// polished (`polished`) and slid across the line of sight (`slid`).
     pub fn estimate_with(
         &self,
         template: &ModelTemplate,
@@ -186,6 +201,25 @@ impl Estimator {
         depth: &[f32],
         mask: &[bool],
         camera: &CameraModel,
+    ) -> Result<PoseEstimate, PoseError> {
+        self.estimate_from(template, rgb, depth, mask, camera, None)
+    }
+
+    /// The estimate, with or without a prior orientation.
+    ///
+    /// The steps: the observed points drawn and classified by colour; orientation hypotheses
+    /// placed and quickly fitted (`hypotheses_fitted`); the best distinct ones refined
+    /// (`finalists`); the finalists rendered and compared (`rendered_best`); the winner
+    /// polished (`polished`) and slid across the line of sight (`slid`); with a prior, the
+    /// variant nearest it (`nearest_variant`).
+    fn estimate_from(
+        &self,
+        template: &ModelTemplate,
+        rgb: &[u8],
+        depth: &[f32],
+        mask: &[bool],
+        camera: &CameraModel,
+        prior: Option<Rotation>,
     ) -> Result<PoseEstimate, PoseError> {
         let obs = Observation::new(camera, rgb, depth, mask, self.min_points)?;
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
@@ -202,6 +236,7 @@ impl Estimator {
             .ok_or(PoseError::NoHypothesisConverged { hypotheses: seeds })?;
         let best = self.polished(template, &fits.polish, &obs, &mut scratch, best);
         let (score, pose) = self.slid(template, camera, &obs, &mut scratch, best);
+        let pose = prior.map_or(pose, |prior| nearest_variant(template, &fits.polish, pose, prior));
         Ok(PoseEstimate {
             pose,
             depth_rmse: score.depth_rmse,
@@ -402,6 +437,26 @@ impl Estimator {
     fn rests(&self, template: &ModelTemplate, pose: &Pose) -> bool {
         self.support_z.is_none_or(|z| template.lowest_z(pose) >= z - SUPPORT_SLACK)
     }
+}
+
+/// Of the symmetric variants of `pose` that fit the colours as well as the best one
+/// ([`PRIOR_SLACK`]), the one nearest `prior`.
+fn nearest_variant(template: &ModelTemplate, fit: &Fit<'_>, pose: Pose, prior: Rotation) -> Pose {
+    let variants: Vec<(f32, Pose)> = template
+        .symmetries()
+        .iter()
+        .map(|&s| Pose::from_parts(pose.translation, (pose.rotation * s).normalize()))
+        .map(|p| (fit.cost(&p, FINE_TAU), p))
+        .collect();
+    let best = variants.iter().map(|(c, _)| *c).fold(f32::INFINITY, f32::min);
+    variants
+        .into_iter()
+        .filter(|(c, _)| *c <= best + PRIOR_SLACK)
+        .map(|(_, p)| p)
+        .min_by(|a, b| {
+            rotation_angle_between(a.rotation, prior).total_cmp(&rotation_angle_between(b.rotation, prior))
+        })
+        .unwrap_or(pose)
 }
 
 /// The fits of one estimate: which observed points and model samples each stage matches
