@@ -15,7 +15,8 @@ use world::{Catalogue, Scene};
 fn episodes(c: &mut Criterion) {
     let cat = Catalogue::builtin();
     let scene = Scene::generate(&cat, 2).expect("scene");
-    let direct = run_episode(&cat, &scene, 1, &mut RandomPlanner, 0, Regime::Oracle, None).expect("episode");
+    let direct = run_episode(&cat, &scene, 1, &mut RandomPlanner::default(), 0, Regime::Oracle, None)
+        .expect("episode");
     let reorient =
         run_episode(&cat, &scene, 0, &mut SearchPlanner, 0, Regime::Oracle, None).expect("episode");
     // Benchmark what the names say, or nothing.
@@ -27,7 +28,10 @@ fn episodes(c: &mut Criterion) {
     let mut group = c.benchmark_group("episode");
     group.sample_size(10);
     group.bench_function("direct", |b| {
-        b.iter(|| run_episode(&cat, &scene, 1, &mut RandomPlanner, 0, Regime::Oracle, None).expect("episode"))
+        b.iter(|| {
+            run_episode(&cat, &scene, 1, &mut RandomPlanner::default(), 0, Regime::Oracle, None)
+                .expect("episode")
+        })
     });
     group.bench_function("reorient", |b| {
         b.iter(|| run_episode(&cat, &scene, 0, &mut SearchPlanner, 0, Regime::Oracle, None).expect("episode"))

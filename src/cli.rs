@@ -20,7 +20,8 @@ pub struct Cli {
 }
 
 const CLI_HELP: &str = "\
-Planners: random, search (an oracle that may reset the world), reorientdiff,
+Planners: random, random-ik (random, each candidate checked with IK first as the learned
+planners' are), search (an oracle that may reset the world), reorientdiff,
 reorientdiff-noguide, reorientbot (the last three need the models in models/).
 
 Quick start:
@@ -414,7 +415,8 @@ pub struct SamplerArgs {
 /// One planner and its settings (`render --episode`, `episode`).
 #[derive(Debug, Args)]
 pub struct PlannerArgs {
-    /// Reorientation planner: random, search, reorientdiff, reorientdiff-noguide, reorientbot.
+    /// Reorientation planner: random, random-ik, search, reorientdiff, reorientdiff-noguide,
+    /// reorientbot.
     #[arg(long, default_value = "search")]
     pub planner: String,
     /// What the robot knows: belief (what it perceives) or oracle (the simulator's truth, an
@@ -431,7 +433,7 @@ pub struct PlannerArgs {
 #[derive(Debug, Args)]
 pub struct EvalArgs {
     /// Comma-separated planners.
-    #[arg(long, default_value = "random,reorientbot,reorientdiff-noguide,reorientdiff")]
+    #[arg(long, default_value = "random,random-ik,reorientbot,reorientdiff-noguide,reorientdiff")]
     pub planners: String,
     /// Scene-task settings, balanced over target objects and faces.
     #[arg(long, default_value_t = 120)]

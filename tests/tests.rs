@@ -187,7 +187,7 @@ mod cli {
         let o = reorient(&["episode", "--seed", "2", "--planner", "magic"]);
         assert!(!o.status.success());
         let e = stderr(&o);
-        assert!(e.contains("unknown planner \"magic\"") && e.contains("random, search"), "{e}");
+        assert!(e.contains("unknown planner \"magic\"") && e.contains("random, random-ik, search"), "{e}");
     }
 
     #[test]

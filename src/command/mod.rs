@@ -20,7 +20,7 @@ use world::Catalogue;
 use crate::cli::{ModelArgs, SamplerArgs, WorldArgs};
 
 /// Every planner name the tool accepts.
-pub const PLANNER_NAMES: &str = "random, search, reorientdiff, reorientdiff-noguide, reorientbot";
+pub const PLANNER_NAMES: &str = "random, random-ik, search, reorientdiff, reorientdiff-noguide, reorientbot";
 
 /// The models directory: `--models`, else `$REORIENT_MODELS_DIR`, else the repository's.
 pub fn models_dir(args: &ModelArgs) -> std::path::PathBuf {

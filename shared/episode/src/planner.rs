@@ -74,13 +74,18 @@ pub trait Planner {
     }
 }
 
-/// Random candidates from the grid.
+/// Random candidates from the grid: `random`, or with `ik_check` (`random-ik`) each checked
+/// with IK and the foreseen settle first, as the learned planners' are, so that planners
+/// compare on equal terms.
 #[derive(Clone, Copy, Debug, Default)]
-pub struct RandomPlanner;
+pub struct RandomPlanner {
+    /// Check each candidate with IK (carry and regrasp) and the foreseen settle first.
+    pub ik_check: bool,
+}
 
 impl Planner for RandomPlanner {
     fn name(&self) -> &'static str {
-        "random"
+        if self.ik_check { "random-ik" } else { "random" }
     }
 
     fn propose(&mut self, ctx: &PlanContext<'_>, rng: &mut ChaCha8Rng) -> Vec<Pose> {
@@ -94,6 +99,10 @@ impl Planner for RandomPlanner {
     fn budget(&self) -> usize {
         20
     }
+
+    fn prefilter(&self) -> bool {
+        self.ik_check
+    }
 }
 
 /// The IK-checked oracle search.
@@ -106,7 +115,7 @@ impl Planner for SearchPlanner {
     }
 
     fn propose(&mut self, ctx: &PlanContext<'_>, rng: &mut ChaCha8Rng) -> Vec<Pose> {
-        RandomPlanner.propose(ctx, rng)
+        RandomPlanner::default().propose(ctx, rng)
     }
 
     fn budget(&self) -> usize {
@@ -167,12 +176,13 @@ impl Planner for GivenPlanner {
 }
 
 /// The planners by name.
-pub const PLANNERS: [&str; 2] = ["random", "search"];
+pub const PLANNERS: [&str; 3] = ["random", "random-ik", "search"];
 
 /// The planner called `name`.
 pub fn planner_by_name(name: &str) -> Result<Box<dyn Planner>, UnknownPlanner> {
     match name {
-        "random" => Ok(Box::new(RandomPlanner)),
+        "random" => Ok(Box::new(RandomPlanner { ik_check: false })),
+        "random-ik" => Ok(Box::new(RandomPlanner { ik_check: true })),
         "search" => Ok(Box::new(SearchPlanner)),
         _ => Err(UnknownPlanner(name.to_string())),
     }
@@ -180,5 +190,5 @@ pub fn planner_by_name(name: &str) -> Result<Box<dyn Planner>, UnknownPlanner> {
 
 /// A planner name that is not one of [`PLANNERS`].
 #[derive(Debug, thiserror::Error, PartialEq)]
-#[error("unknown planner {0:?}; planners: random, search")]
+#[error("unknown planner {0:?}; planners: random, random-ik, search")]
 pub struct UnknownPlanner(pub String);

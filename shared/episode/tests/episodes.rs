@@ -52,7 +52,7 @@ fn label_up(x: f32, y: f32) -> Pose {
 fn a_directly_placeable_object_needs_no_reorientation() {
     let cat = Catalogue::builtin();
     let scene = one_box(&cat, label_up(0.5, -0.3));
-    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner, 0, Regime::Oracle, None).unwrap();
+    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner::default(), 0, Regime::Oracle, None).unwrap();
     assert!(!out.needs_reorientation, "{:?}", out.failure);
     assert!(out.success, "{:?} auc {:?} facing {:?}", out.failure, out.auc, out.facing_error_deg);
     assert!(out.auc.unwrap() > 0.9 && out.facing_error_deg.unwrap() < 20.0);
@@ -78,7 +78,7 @@ fn an_unreachable_placement_fails_for_lack_of_ik() {
     let mut scene = one_box(&cat, label_up(0.5, -0.3));
     // A placement 1.3 m away, behind the shelf: beyond the arm's reach.
     scene.tasks[0].placement.translation = Vector::new(0.0, 1.3, 0.4);
-    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner, 0, Regime::Oracle, None).unwrap();
+    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner::default(), 0, Regime::Oracle, None).unwrap();
     assert!(!out.success && !out.reorient_success);
     assert_eq!(out.failure, Some(Failure::NoIk));
 }
@@ -87,8 +87,8 @@ fn an_unreachable_placement_fails_for_lack_of_ik() {
 fn episodes_are_deterministic() {
     let cat = Catalogue::builtin();
     let scene = one_box(&cat, label_up(0.45, -0.35));
-    let a = run_episode(&cat, &scene, 0, &mut RandomPlanner, 3, Regime::Oracle, None).unwrap();
-    let b = run_episode(&cat, &scene, 0, &mut RandomPlanner, 3, Regime::Oracle, None).unwrap();
+    let a = run_episode(&cat, &scene, 0, &mut RandomPlanner::default(), 3, Regime::Oracle, None).unwrap();
+    let b = run_episode(&cat, &scene, 0, &mut RandomPlanner::default(), 3, Regime::Oracle, None).unwrap();
     assert_eq!(a.final_pose, b.final_pose);
     assert_eq!(a.failure, b.failure);
     assert_eq!(a.times.ik_calls, b.times.ik_calls);
@@ -98,7 +98,8 @@ fn episodes_are_deterministic() {
 fn task_index_out_of_range_is_an_error() {
     let cat = Catalogue::builtin();
     let scene = one_box(&cat, label_up(0.5, -0.3));
-    let err = run_episode(&cat, &scene, 3, &mut RandomPlanner, 0, Regime::Oracle, None).unwrap_err();
+    let err =
+        run_episode(&cat, &scene, 3, &mut RandomPlanner::default(), 0, Regime::Oracle, None).unwrap_err();
     assert!(err.to_string().contains("task index 3 is out of range"), "{err}");
 }
 
@@ -193,7 +194,7 @@ fn an_object_no_regrasp_serves_where_it_settled_is_reoriented_again_from_there()
     // put down at a later candidate and then placed.
     let cat = Catalogue::builtin();
     let scene = Scene::generate(&cat, 100).unwrap();
-    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner, 0, Regime::Oracle, None).unwrap();
+    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner::default(), 0, Regime::Oracle, None).unwrap();
     assert!(out.needs_reorientation);
     assert_eq!(out.reorientations, 2, "{:?}", out.failure);
     assert!(out.success, "{:?}", out.failure);
@@ -212,7 +213,7 @@ fn an_object_still_rolling_after_the_release_is_regrasped_where_it_comes_to_rest
     // was then grasps it elsewhere, and the pitcher reaches the shelf facing the wrong way.
     let cat = Catalogue::builtin();
     let scene = Scene::generate(&cat, 100029).unwrap();
-    let out = run_episode(&cat, &scene, 2, &mut RandomPlanner, 1, Regime::Oracle, None).unwrap();
+    let out = run_episode(&cat, &scene, 2, &mut RandomPlanner::default(), 1, Regime::Oracle, None).unwrap();
     assert!(out.needs_reorientation);
     assert_eq!(out.reorientations, 1);
     assert!(out.success, "{:?}", out.failure);
