@@ -506,24 +506,35 @@ fn under_load_a_killed_recorder_keeps_every_episode_finished_before_it() {
     );
 }
 
-/// Re-runs every episode of a belief-regime run in this process (`pipeline::robot::act`
-/// against `pipeline::simulator::WorldStage`) from its recorded inputs, and checks that the
-/// outcome is the recorded one, its header and measured planning time aside.
+/// Re-runs every episode of a belief-regime run in this process, twice, and checks that each
+/// gives the outcome the world process published, its header and measured planning time aside:
+/// the robot and the world joined directly (`pipeline::robot::act` against
+/// `pipeline::simulator::WorldStage`) on the recorded messages; and the whole episode from its
+/// scene truth alone through the stages `reorient episode` and `eval` run
+/// (`pipeline::local`), which also reproduce the recorded perception, grasp and sampler
+/// messages.
 fn for_each_episode_in_process(rec: &record::Recording) {
     use pipeline::simulator::{DirectLink, WorldStage};
     fn of<T: msgs::Message>(rec: &record::Recording, episode: u64) -> Box<T> {
         let all = rec.of::<T>().unwrap();
         all.into_iter().find(|m| m.header().episode == episode).expect("recorded")
     }
+    /// A message's bytes past its header (which carries times and sequence numbers).
+    fn body<T: msgs::Message + msgs::Zeroable>(m: &T) -> Vec<u8> {
+        msgs::bytes_of(m)[std::mem::size_of::<msgs::Header>()..].to_vec()
+    }
     let catalogue = world::Catalogue::builtin();
     let kind = planner::Kind::by_name(&rec.metadata["planner"]).expect("a learned planner");
+    let manifest = models::Manifest::load(&models::env_models_dir()).expect("models");
+    let mut local = pipeline::local::LocalGraph::open(kind, &manifest, 1, &catalogue).expect("stages");
     for recorded in rec.of::<msgs::Outcome>().unwrap() {
         let episode = recorded.header.episode;
         let (frame, prompt) = (of::<msgs::RgbdFrame>(rec, episode), of::<msgs::TaskPrompt>(rec, episode));
         let (task, grasps) = (of::<msgs::SceneTask>(rec, episode), of::<msgs::GraspSet>(rec, episode));
         let batch = of::<msgs::PoseBatch>(rec, episode);
+        let truth = of::<msgs::SceneTruth>(rec, episode);
         let mut stage = WorldStage::new(&catalogue);
-        stage.begin(&of::<msgs::SceneTruth>(rec, episode)).unwrap();
+        stage.begin(&truth).unwrap();
         let mut link = DirectLink::new(&mut stage, task.header);
         let inputs = pipeline::robot::Inputs {
             frame: &frame,
@@ -539,6 +550,27 @@ fn for_each_episode_in_process(rec: &record::Recording) {
             msgs::bytes_of(&mine) == msgs::bytes_of(&*recorded),
             "episode {episode}: in-process {mine:?}, graph {recorded:?}"
         );
+
+        // From the truth alone, as `reorient episode --seed S --task-index T --episode-seed K`.
+        let scene = world::Scene::generate(&catalogue, truth.scene_seed).unwrap();
+        let (task_index, seed) = (truth.task_index as usize, truth.header.seed);
+        let m = local.upstream(&catalogue, &scene, task_index, seed).unwrap();
+        assert!(body(&*m.frame) == body(&*frame), "episode {episode}: the frame differs");
+        assert!(body(&*m.task) == body(&*task), "episode {episode}: scene_task differs");
+        assert!(body(&*m.grasps) == body(&*grasps), "episode {episode}: grasp_set differs");
+        assert!(body(&*m.batch) == body(&*batch), "episode {episode}: pose_batch differs");
+        let o = local.run(&catalogue, &scene, task_index, seed, episode::Regime::Belief).unwrap();
+        let failure = recorded.failure.as_str("failure").unwrap();
+        let got = (o.success, o.place_success, o.reorient_success, o.failure.map_or("", |f| f.name()));
+        let want =
+            (recorded.success != 0, recorded.place_success != 0, recorded.reorient_success != 0, failure);
+        assert_eq!(got, want, "episode {episode} (scene {}, task {task_index}, seed {seed})", scene.seed);
+        assert_eq!(
+            (o.candidates_tried as u32, o.reorientations as u32),
+            (recorded.candidates_tried, recorded.reorientations),
+            "episode {episode}"
+        );
+        assert_eq!(o.auc.map(f32::to_bits), recorded.auc.is_finite().then_some(recorded.auc.to_bits()));
     }
 }
 

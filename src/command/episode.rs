@@ -1,24 +1,14 @@
 //! `reorient episode`: one task run in physics with a planner.
 
-use anyhow::Context;
-
 use crate::cli::EpisodeArgs;
 
 pub fn run(args: &EpisodeArgs) -> anyhow::Result<()> {
-    let mut planner = super::planner(&args.plan.planner, &args.plan.models, &args.plan.sampler)?;
-    let mut eyes = super::eyes(&args.plan.planner, args.plan.regime, &args.plan.models)?;
     let catalogue = super::catalogue(&args.world)?;
+    let plan = &args.plan;
+    let mut runner =
+        super::Runner::open(&plan.planner, &plan.models, &plan.sampler, plan.regime, &catalogue)?;
     let scene = super::scene(&args.world, &catalogue)?;
-    let outcome = super::run_episode(
-        &catalogue,
-        &scene,
-        args.task_index,
-        planner.as_mut(),
-        args.episode_seed,
-        args.plan.regime,
-        eyes.as_mut(),
-    )
-    .with_context(|| format!("running task {} of scene {}", args.task_index, args.world.seed))?;
+    let outcome = runner.run(&catalogue, &scene, args.task_index, args.episode_seed, plan.regime)?;
     if args.json {
         return super::print(&format!("{}\n", serde_json::to_string_pretty(&outcome.to_json())?));
     }

@@ -433,9 +433,9 @@ fn planner_names(args: &EvalArgs) -> anyhow::Result<Vec<String>> {
     if planners.is_empty() || args.tasks == 0 || args.seeds == 0 {
         anyhow::bail!("--planners, --tasks and --seeds must each be non-empty / positive");
     }
+    let catalogue = Catalogue::builtin();
     for p in &planners {
-        super::planner(p, &args.models, &args.sampler)?;
-        super::eyes(p, args.regime, &args.models)?;
+        super::Runner::open(p, &args.models, &args.sampler, args.regime, &catalogue)?;
     }
     Ok(planners)
 }
@@ -492,14 +492,14 @@ fn run_jobs(
         let mut handles = Vec::new();
         for _ in 0..threads {
             handles.push(scope.spawn(|| -> anyhow::Result<()> {
-                let mut loaded: BTreeMap<String, Loaded> = BTreeMap::new();
+                let mut loaded: BTreeMap<String, super::Runner> = BTreeMap::new();
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some((name, s, k)) = todo.get(i) else { return Ok(()) };
                     if !loaded.contains_key(name) {
-                        let planner = super::planner(name, &args.models, &args.sampler)?;
-                        let eyes = super::eyes(name, args.regime, &args.models)?;
-                        loaded.insert(name.clone(), Loaded { planner, eyes });
+                        let runner =
+                            super::Runner::open(name, &args.models, &args.sampler, args.regime, catalogue)?;
+                        loaded.insert(name.clone(), runner);
                     }
                     let planner = loaded.get_mut(name).context("planner loaded")?;
                     let scene = shared_scene(&scenes, catalogue, s.seed)?;
@@ -522,13 +522,6 @@ fn run_jobs(
     })?;
     bar.finish_and_clear();
     new_rows.into_inner().map_err(|_| anyhow::anyhow!("poisoned"))
-}
-
-/// A worker's planner and, where it perceives through the models only in the belief regime,
-/// its perception.
-struct Loaded {
-    planner: Box<dyn ::episode::Planner>,
-    eyes: Option<planner::Eyes>,
 }
 
 /// Scene `seed` from the workers' shared cache, generated (outside the lock) on first use.
@@ -556,19 +549,10 @@ fn episode_row(
     planner_name: &str,
     s: Setting,
     k: u64,
-    loaded: &mut Loaded,
+    runner: &mut super::Runner,
     regime: ::episode::Regime,
 ) -> anyhow::Result<Value> {
-    let o = super::run_episode(
-        catalogue,
-        scene,
-        s.task,
-        loaded.planner.as_mut(),
-        k,
-        regime,
-        loaded.eyes.as_mut(),
-    )
-    .with_context(|| format!("scene {} task {}", s.seed, s.task))?;
+    let o = runner.run(catalogue, scene, s.task, k, regime)?;
     let task = &scene.tasks[s.task];
     let mut row = o.to_json();
     row["key"] = json!(key(planner_name, s, k));

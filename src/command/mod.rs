@@ -27,22 +27,46 @@ pub fn models_dir(args: &ModelArgs) -> std::path::PathBuf {
     args.models.clone().unwrap_or_else(models::env_models_dir)
 }
 
-/// The planner called `name`; the learned ones load their models.
-pub fn planner(
-    name: &str,
-    args: &ModelArgs,
-    sampler: &SamplerArgs,
-) -> anyhow::Result<Box<dyn ::episode::Planner>> {
-    if let Some(kind) = planner::Kind::by_name(name) {
+/// How episodes of one planner run in this process. A learned planner runs the graph's own
+/// stages (`pipeline::local`: perception, grasp, sampler, then the robot against the world),
+/// so an in-process episode is the graph's episode of the same scene, task and episode seed;
+/// `random`, `random-ik` and `search` run in the episode library, seeing through the learned
+/// perception in the belief regime.
+pub enum Runner {
+    Graph(Box<pipeline::local::LocalGraph>),
+    Library { planner: Box<dyn ::episode::Planner>, eyes: Option<Box<planner::Eyes>> },
+}
+
+impl Runner {
+    /// The runner of planner `name`; the learned ones and the belief regime load their models.
+    pub fn open(
+        name: &str,
+        args: &ModelArgs,
+        sampler: &SamplerArgs,
+        regime: ::episode::Regime,
+        catalogue: &Catalogue,
+    ) -> anyhow::Result<Self> {
+        let Some(kind) = planner::Kind::by_name(name) else {
+            let planner = ::episode::planner_by_name(name)
+                .map_err(|_| anyhow::anyhow!("unknown planner {name:?}; planners: {PLANNER_NAMES}"))?;
+            return Ok(Runner::Library { planner, eyes: eyes(regime, args)?.map(Box::new) });
+        };
         let dir = models_dir(args);
-        let mut p = planner::LearnedPlanner::open(kind, &dir, args.model_threads)
-            .with_context(|| format!("loading the models of planner {name} from {}", dir.display()))?;
-        let cfg = &mut p.ranker.sampler;
+        let load = || format!("loading the models of planner {name} from {}", dir.display());
+        let manifest = models::Manifest::load(&dir).with_context(load)?;
+        let mut graph = pipeline::local::LocalGraph::open(kind, &manifest, args.model_threads, catalogue)
+            .with_context(load)?;
+        let cfg = &mut graph.sampler.ranker.sampler;
         cfg.steps = sampler.steps;
         if let Some(n) = sampler.samples {
             cfg.samples = n;
         }
         if let Some(k) = sampler.keep {
+            anyhow::ensure!(
+                k <= msgs::MAX_POSES,
+                "--keep {k}: a pose batch holds at most {} poses",
+                msgs::MAX_POSES
+            );
             cfg.keep = k;
         }
         if let Some(w) = sampler.w_c {
@@ -55,21 +79,44 @@ pub fn planner(
         if let Some(s) = sampler.sigma_g {
             cfg.sigma_g = s;
         }
-        return Ok(Box::new(p));
+        Ok(Runner::Graph(Box::new(graph)))
     }
-    ::episode::planner_by_name(name)
-        .map_err(|_| anyhow::anyhow!("unknown planner {name:?}; planners: {PLANNER_NAMES}"))
+
+    /// Task `task_index` of `scene` with `episode_seed`, the robot knowing what `regime` says.
+    pub fn run(
+        &mut self,
+        catalogue: &Catalogue,
+        scene: &world::Scene,
+        task_index: usize,
+        episode_seed: u64,
+        regime: ::episode::Regime,
+    ) -> anyhow::Result<::episode::Outcome> {
+        let context = || format!("running task {task_index} of scene {}", scene.seed);
+        match self {
+            Runner::Graph(graph) => {
+                graph.run(catalogue, scene, task_index, episode_seed, regime).with_context(context)
+            }
+            Runner::Library { planner, eyes } => {
+                let observer = eyes.as_deref_mut().map(|e| e as &mut dyn ::episode::Observer);
+                ::episode::run_episode(
+                    catalogue,
+                    scene,
+                    task_index,
+                    planner.as_mut(),
+                    episode_seed,
+                    regime,
+                    observer,
+                )
+                .with_context(context)
+            }
+        }
+    }
 }
 
-/// Perception for planner `name` in `regime`: in the belief regime a planner without its own
-/// (`random`, `search`) sees through the learned perception of the models directory; the
-/// learned planners perceive themselves, and the oracle regime reads the truth.
-pub fn eyes(
-    name: &str,
-    regime: ::episode::Regime,
-    args: &ModelArgs,
-) -> anyhow::Result<Option<planner::Eyes>> {
-    if regime == ::episode::Regime::Oracle || planner::Kind::by_name(name).is_some() {
+/// Perception for a planner without its own in `regime`: in the belief regime the learned
+/// perception of the models directory; the oracle regime reads the truth.
+fn eyes(regime: ::episode::Regime, args: &ModelArgs) -> anyhow::Result<Option<planner::Eyes>> {
+    if regime == ::episode::Regime::Oracle {
         return Ok(None);
     }
     let dir = models_dir(args);
@@ -79,20 +126,6 @@ pub fn eyes(
     let eyes = planner::Eyes::open(&manifest, args.model_threads)
         .with_context(|| format!("loading the perception models from {}", dir.display()))?;
     Ok(Some(eyes))
-}
-
-/// One episode in `regime`, the planner seeing through `eyes` where it has no perception.
-pub fn run_episode(
-    catalogue: &Catalogue,
-    scene: &world::Scene,
-    task_index: usize,
-    planner: &mut dyn ::episode::Planner,
-    episode_seed: u64,
-    regime: ::episode::Regime,
-    eyes: Option<&mut planner::Eyes>,
-) -> Result<::episode::Outcome, ::episode::EpisodeError> {
-    let observer = eyes.map(|e| e as &mut dyn ::episode::Observer);
-    ::episode::run_episode(catalogue, scene, task_index, planner, episode_seed, regime, observer)
 }
 
 /// The object models the arguments ask for: built-in, or with real YCB meshes.

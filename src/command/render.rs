@@ -9,17 +9,10 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     let scene = super::scene(&args.world, &catalogue)?;
     let task = scene.task(args.task_index)?;
     let drawing = if args.episode {
-        let mut planner = super::planner(&args.plan.planner, &args.plan.models, &args.plan.sampler)?;
-        let mut eyes = super::eyes(&args.plan.planner, args.plan.regime, &args.plan.models)?;
-        let o = super::run_episode(
-            &catalogue,
-            &scene,
-            args.task_index,
-            planner.as_mut(),
-            args.episode_seed,
-            args.plan.regime,
-            eyes.as_mut(),
-        )?;
+        let plan = &args.plan;
+        let mut runner =
+            super::Runner::open(&plan.planner, &plan.models, &plan.sampler, plan.regime, &catalogue)?;
+        let o = runner.run(&catalogue, &scene, args.task_index, args.episode_seed, plan.regime)?;
         Some(world::EpisodeDrawing {
             reorientation: o.reorientation_pose,
             settled: o.settled_pose,

@@ -20,9 +20,8 @@ use msgs::{
 };
 use pipeline::PipelineError;
 use pipeline::clock::now_ns;
-use pipeline::convert::camera_of_observation;
 use pipeline::join::Gather;
-use pipeline::robot::{Answer, Inputs, Link, act, world_frame};
+use pipeline::robot::{Answer, Inputs, Link, act, frame_of_observation};
 use planner::Kind;
 
 #[derive(Parser)]
@@ -224,8 +223,7 @@ impl Link for BusLink<'_> {
             while let Some(o) = self.observations.receive().map_err(|e| e.to_string())? {
                 o.header.check(Topic::Observation).map_err(|e| e.to_string())?;
                 if o.header.episode == episode && o.step == step {
-                    let camera = camera_of_observation(&o).map_err(|e| e.to_string())?;
-                    return Ok(Answer::Frame(world_frame(camera, &o.rgb, &o.depth)));
+                    return Ok(Answer::Frame(frame_of_observation(&o).map_err(|e| e.to_string())?));
                 }
                 eprintln!(
                     "executor: episode {episode}: a frame of episode {} step {} ignored",

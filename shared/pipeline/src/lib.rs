@@ -7,6 +7,7 @@
 //! - [`simulator`]: the world process's scene in physics, its answers and the outcome.
 //! - [`convert`]: wire types to library types and back, every field checked.
 //! - [`join`]: gathering an episode's messages from several topics.
+//! - [`local`]: the stages run in one process in the graph's order (`reorient episode`, `eval`).
 //! - [`clock`]: the shared monotonic clock of the headers.
 //!
 //! Main items, one per process: [`stages::Perception`], [`stages::grasp_set`] (a function),
@@ -16,6 +17,7 @@ pub mod camera;
 pub mod clock;
 pub mod convert;
 pub mod join;
+pub mod local;
 pub mod robot;
 pub mod simulator;
 pub mod stages;

@@ -68,6 +68,11 @@ pub fn belief_of_messages(
     }))
 }
 
+/// The frame an `observation` carries, as the robot takes it.
+pub fn frame_of_observation(o: &msgs::Observation) -> Result<world::RgbdFrame, PipelineError> {
+    Ok(world_frame(crate::convert::camera_of_observation(o)?, &o.rgb, &o.depth))
+}
+
 /// A frame as the library takes it; the segmentation, ground truth, is not on the wire.
 pub fn world_frame(camera: CameraModel, rgb: &[u8], depth: &[f32]) -> world::RgbdFrame {
     world::RgbdFrame { camera, rgb: rgb.to_vec(), depth: depth.to_vec(), segmentation: vec![0; depth.len()] }
@@ -334,9 +339,15 @@ pub struct Inputs<'a> {
 }
 
 /// The robot's episode: its belief from `inputs`, the batch's poses tried in order, plans
-/// executed by the world behind `link`, and its account as the last request. `Err` when the
-/// episode could not be carried to its end (the link broke, a message is malformed).
-pub fn act<L: Link>(catalogue: &Catalogue, kind: Kind, inputs: &Inputs<'_>, link: L) -> Result<(), String> {
+/// executed by the world behind `link`, and its account as the last request, which it also
+/// returns (the world's outcome adds what only the world knows). `Err` when the episode could
+/// not be carried to its end (the link broke, a message is malformed).
+pub fn act<L: Link>(
+    catalogue: &Catalogue,
+    kind: Kind,
+    inputs: &Inputs<'_>,
+    link: L,
+) -> Result<episode::Outcome, String> {
     let start_ns = now_ns();
     let clock = Instant::now();
     let header = inputs.task.header;
@@ -382,6 +393,7 @@ pub fn act<L: Link>(catalogue: &Catalogue, kind: Kind, inputs: &Inputs<'_>, link
             );
             robot.started_at(clock);
             let r = robot.run(&mut planner, &frame, None, &mut port, &mut out).map_err(|e| e.to_string())?;
+            out.times = robot.planning_times();
             (r, robot.note().or_else(|| port.refused.clone()), robot.planning_ms())
         }
     };
@@ -390,5 +402,9 @@ pub fn act<L: Link>(catalogue: &Catalogue, kind: Kind, inputs: &Inputs<'_>, link
     }
     out.failure = result.err();
     let planning_ms = planning.map_or(f64::NAN, |ms| ms_between(header.capture_ns, start_ns) + ms);
-    port.finish(&out, planning_ms, note.as_deref())
+    port.finish(&out, planning_ms, note.as_deref())?;
+    out.planning_ms = planning_ms.is_finite().then_some(planning_ms);
+    out.planner_note = note;
+    out.total_ms = clock.elapsed().as_secs_f64() * 1e3 + ms_between(header.capture_ns, start_ns);
+    Ok(out)
 }

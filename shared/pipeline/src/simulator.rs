@@ -12,7 +12,7 @@ use world::{Catalogue, Scene};
 
 use crate::PipelineError;
 use crate::convert::{camera_fields, text_lossy};
-use crate::robot::{Answer, Link, plan_of, world_frame};
+use crate::robot::{Answer, Link, frame_of_observation, plan_of};
 
 /// What the world publishes in answer to a request.
 pub enum Reply {
@@ -40,12 +40,14 @@ pub struct WorldStage<'a> {
     held: Option<Held<'a>>,
     /// The newest episode whose truth arrived (built or not).
     newest: Option<u64>,
+    /// CPU time the physics of the last finished episode took, ms.
+    finished_sim_ms: f64,
 }
 
 impl<'a> WorldStage<'a> {
     /// No scene yet.
     pub fn new(catalogue: &'a Catalogue) -> Self {
-        WorldStage { catalogue, held: None, newest: None }
+        WorldStage { catalogue, held: None, newest: None, finished_sim_ms: 0.0 }
     }
 
     /// Builds the scene of a truth message for its episode (dropping any earlier one).
@@ -69,6 +71,12 @@ impl<'a> WorldStage<'a> {
         let world = SimWorld::new(self.catalogue, scene, &task)?;
         self.held = Some(Held { episode, world, judgement: None });
         Ok(())
+    }
+
+    /// CPU time the physics took in the held episode so far, or else in the last finished one,
+    /// ms.
+    pub fn sim_ms(&self) -> f64 {
+        self.held.as_ref().map_or(self.finished_sim_ms, |h| h.world.sim_ms())
     }
 
     /// The answer to `req`. A request the world cannot serve (no scene for its episode, a
@@ -133,6 +141,7 @@ impl<'a> WorldStage<'a> {
                 let Some(held) = self.held.take() else {
                     return Reply::Outcome(refused_outcome(req, "world: no scene"));
                 };
+                self.finished_sim_ms = held.world.sim_ms();
                 Reply::Outcome(outcome(req, held.judgement.as_ref(), held.world.grasped_other()))
             }
             other => Reply::Execution(answer(
@@ -274,21 +283,26 @@ impl Link for &mut DirectLink<'_, '_> {
             return Err(format!("motion plan: {e}"));
         }
         let reply = self.world.handle(&m);
-        self.requests.push(m);
-        match reply {
-            Reply::Execution(e) => {
-                self.answers.push(Answered::Execution(e.clone()));
-                Ok(Answer::Done(e))
-            }
-            Reply::Observation { frame, .. } => {
-                let seen = world_frame(frame.camera, &frame.rgb, &frame.depth);
-                self.answers.push(Answered::Frame(seen.clone()));
-                Ok(Answer::Frame(seen))
+        let answer = match reply {
+            Reply::Execution(e) => Ok(Answered::Execution(e)),
+            Reply::Observation { frame, intrinsics, camera_pose } => {
+                // Through the message, as the executor reads it: the camera as its fields say.
+                let mut o = msgs::zeroed::<Observation>();
+                fill_observation(&frame, intrinsics, camera_pose, &m, &mut o);
+                frame_of_observation(&o).map(Answered::Frame).map_err(|e| format!("observation: {e}"))
             }
             Reply::Outcome(_) | Reply::Superseded(_) => {
                 Err("the world answered a request as a finish".into())
             }
-        }
+        };
+        self.requests.push(m);
+        let answer = answer?;
+        let to_robot = match &answer {
+            Answered::Execution(e) => Answer::Done(e.clone()),
+            Answered::Frame(f) => Answer::Frame(f.clone()),
+        };
+        self.answers.push(answer);
+        Ok(to_robot)
     }
 
     fn finish(&mut self, fill: &mut dyn FnMut(&mut MotionPlan)) -> Result<(), String> {
