@@ -55,6 +55,9 @@ const REGRASP_PLACE_GRASPS: usize = 128;
 /// settled (and nothing moved since), the robot picks it up again from there and puts it down
 /// at the next candidate, as an operator would rather than give up; the oracle resets instead.
 pub const MAX_REORIENTATIONS: usize = 3;
+/// How far the settle foresight tilts a release to see whether it still comes to rest within
+/// reach, rad.
+const RELEASE_TILT: f32 = 4.0 * std::f32::consts::PI / 180.0;
 /// Smallest +y component of a shelf-placement approach (through the open front).
 const FRONT_APPROACH: f32 = std::f32::consts::FRAC_1_SQRT_2;
 
@@ -489,7 +492,7 @@ impl<'a> Robot<'a> {
             // The check again, now that the hold is chosen: the arm stands at the release while
             // the object settles, and what tips onto the cup comes to rest elsewhere.
             if planner.prefilter()
-                && !self.settles_within_reach(
+                && !self.settles_within_reach_robustly(
                     &places,
                     &pose,
                     put_down.release_config().as_ref(),
@@ -780,6 +783,25 @@ impl<'a> Robot<'a> {
         let rest = predicted_rest(self.model, &self.belief.obstacles, pose, arm);
         self.foreseen_rest = Some(rest);
         reachable(&mut self.motion, &mut self.rng, places, &rest, &self.belief.placement, true, world)
+    }
+
+    /// [`Robot::settles_within_reach`] for `pose` and for `pose` tilted by [`RELEASE_TILT`]
+    /// about the world's x and y axes: a release the foresight calls good only when nothing
+    /// goes wrong is one a small error in the belief or the release spoils.
+    fn settles_within_reach_robustly(
+        &mut self,
+        places: &[Grasp],
+        pose: &Pose,
+        arm: Option<&Joints>,
+        world: &CollisionWorld,
+    ) -> bool {
+        let tilted = |axis: Vector| {
+            Pose::from_parts(pose.translation, Rotation::from_axis_angle(axis, RELEASE_TILT) * pose.rotation)
+        };
+        let variants = [tilted(Vector::X), tilted(-Vector::Y)];
+        // The pose itself last: its foreseen rest is the prior of the look after the release.
+        variants.iter().all(|p| self.settles_within_reach(places, p, arm, world))
+            && self.settles_within_reach(places, pose, arm, world)
     }
 
     fn execute_reorientation(
