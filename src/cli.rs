@@ -153,7 +153,7 @@ DIR gets episodes.jsonl (one line per finished episode: rerunning the same comma
 table.md and table.json (reorient / place / overall success, single-seed success, planning time
 mean / p50 / p99 and its split per stage, the share of episodes picked up again from a settle,
 their replanning time, and success with one reorientation, the paper's method), and the plot
-success_vs_time.svg / .png. The full run (120 x 3 x 4 planners) takes 5-13 minutes on 2 cores.
+success_vs_time.svg / .png. The full run (120 x 3 x 5 planners) takes 6-14 minutes on 2 cores.
 
 Example: reorient eval --planners reorientdiff,reorientbot --tasks 120 --seeds 3 --out eval/";
 
@@ -194,7 +194,7 @@ Runs the scene set through the launched graph once per planner, in this one invo
 planning (frame captured -> first executable motion plan), end-to-end and per-stage latency
 (p50 / p90 / p99 / max), the share within the budget, throughput and success. With
 --recorder-overhead each planner also runs without the recorder on the same episodes. DIR gets
-bench.md, bench.json and latency.svg.
+bench.md, bench.json and latency.svg / .png.
 
 Example: reorient bench --repeat 2 --recorder-overhead --out bench/";
 
@@ -324,7 +324,7 @@ pub struct BenchArgs {
     /// process plans from the truth).
     #[arg(long, default_value = "belief")]
     pub regime: episode::Regime,
-    /// Write `bench.md`, `bench.json` and `latency.svg` here.
+    /// Write `bench.md`, `bench.json` and `latency.svg` / `.png` here.
     #[arg(long)]
     pub out: Option<PathBuf>,
 }

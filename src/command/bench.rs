@@ -15,6 +15,8 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use launch::Config;
+use plotters::coord::Shift;
+use plotters::prelude::*;
 use serde_json::{Value, json};
 
 use super::launch::{EpisodeReport, RunOptions, RunReport, graph_planner, run_graph, scenes_path};
@@ -135,8 +137,10 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         let json = json!({"scenes": scenes.display().to_string(), "repeat": args.repeat, "runs": rows.iter().map(Row::json).collect::<Vec<_>>()});
         std::fs::write(dir.join("bench.json"), serde_json::to_string_pretty(&json)?)?;
         std::fs::write(dir.join("bench.md"), format!("{table}\n{}\n", overhead_lines(&rows)))?;
-        std::fs::write(dir.join("latency.svg"), latency_svg(&rows))?;
-        println!("wrote {}/bench.md, bench.json, latency.svg", dir.display());
+        let chart = LatencyChart { rows: &rows };
+        std::fs::write(dir.join("latency.svg"), plot::svg(&chart)?)?;
+        std::fs::write(dir.join("latency.png"), plot::png(&chart)?)?;
+        println!("wrote {}/bench.md, bench.json, latency.svg, latency.png", dir.display());
     }
     if rows.iter().any(|r| r.report.failed) {
         anyhow::bail!("a process failed for good in one of the runs (see above)");
@@ -270,33 +274,86 @@ fn overhead_lines(rows: &[Row]) -> String {
     out.join("\n")
 }
 
-/// Planning latency per run: a bar from p50 to p99, a tick at p90 and one at max, the budget as
-/// a red dashed line.
-fn latency_svg(rows: &[Row]) -> String {
-    let budget = rows.first().map_or(1000.0, |r| r.report.budget_ms as f64);
-    let (w, row_h, left, right, top) = (760.0, 34.0, 230.0, 30.0, 40.0);
-    let axis = top + row_h * rows.len() as f64 + 10.0;
-    let t_max = rows.iter().filter_map(|r| spread(&r.planning()).map(|v| v[3])).fold(budget, f64::max) * 1.05;
-    let x = |ms: f64| left + (w - left - right) * ms / t_max;
-    let mut svg = profile::Svg::new(w, axis + 40.0);
-    let title = "planning latency through the graph (bar p50 to p99, ticks p90 and max; red: budget)";
-    svg.text((left, 22.0), 12.0, "start", "#000", title);
-    for (i, r) in rows.iter().enumerate() {
-        let y = top + row_h * i as f64 + row_h / 2.0;
-        let label = format!("{}{}", r.planner, if r.recorder { "" } else { " (no recorder)" });
-        svg.text((left - 8.0, y + 4.0), 12.0, "end", "#000", &label);
-        if let Some([p50, p90, p99, max]) = spread(&r.planning()) {
-            let hover = format!("p50 {p50:.0} ms, p90 {p90:.0} ms, p99 {p99:.0} ms, max {max:.0} ms");
-            svg.rect(x(p50), y - 7.0, (x(p99) - x(p50)).max(1.0), 14.0, "#7aa6cf", Some(&hover));
-            svg.line((x(p90), y - 9.0), (x(p90), y + 9.0), "#000", false);
-            svg.line((x(p99), y), (x(max), y), "#555", false);
-            svg.line((x(max), y - 5.0), (x(max), y + 5.0), "#555", false);
+/// Planning latency per run, one row each: a bar from p50 to p99, a tick at p90, a whisker to
+/// the max, and the budget as a red dashed line.
+struct LatencyChart<'a> {
+    rows: &'a [Row],
+}
+
+impl plot::Chart for LatencyChart<'_> {
+    fn size(&self) -> (u32, u32) {
+        (760, 120 + 34 * self.rows.len() as u32)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> plot::DrawResult<DB> {
+        let budget = self.rows.first().map_or(1000.0, |r| r.report.budget_ms as f64);
+        let spreads: Vec<Option<[f64; 4]>> = self.rows.iter().map(|r| spread(&r.planning())).collect();
+        let t_max = spreads.iter().flatten().map(|v| v[3]).fold(budget, f64::max) * 1.05;
+        let labels: Vec<String> = self
+            .rows
+            .iter()
+            .map(|r| format!("{}{}", r.planner, if r.recorder { "" } else { " (no recorder)" }))
+            .collect();
+        let n = self.rows.len();
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(root)
+            .caption("Planning latency through the graph", (plot::FONT, 16))
+            .margin(12)
+            .x_label_area_size(44)
+            .y_label_area_size(200)
+            .build_cartesian_2d(0.0..t_max, (0..n).into_segmented())?;
+        chart
+            .configure_mesh()
+            .disable_y_mesh()
+            .x_desc("planning time, ms")
+            .y_label_formatter(&|v| match v {
+                SegmentValue::CenterOf(i) => labels.get(*i).cloned().unwrap_or_default(),
+                _ => String::new(),
+            })
+            .label_style((plot::FONT, 12))
+            .axis_desc_style((plot::FONT, 13))
+            .draw()?;
+        let bar_colour = plot::colour(0);
+        for (i, s) in spreads.iter().enumerate() {
+            let Some([p50, p90, p99, max]) = *s else { continue };
+            let (low, high) = (|| SegmentValue::Exact(i), || SegmentValue::Exact(i + 1));
+            let mut bar =
+                Rectangle::new([(p50, low()), (p99.max(p50), high())], bar_colour.mix(0.7).filled());
+            bar.set_margin(8, 8, 0, 0);
+            let bars = chart.draw_series(std::iter::once(bar))?;
+            if i == 0 {
+                bars.label("p50 to p99").legend(move |(x, y)| {
+                    Rectangle::new([(x - 6, y - 4), (x + 6, y + 4)], bar_colour.filled())
+                });
+            }
+            let centre = || SegmentValue::CenterOf(i);
+            let ticks = chart.draw_series([
+                PathElement::new(vec![(p99, centre()), (max, centre())], BLACK.mix(0.6)),
+                PathElement::new(vec![(max, low()), (max, high())], BLACK.mix(0.6)),
+                PathElement::new(vec![(p90, low()), (p90, high())], BLACK.stroke_width(2)),
+            ])?;
+            if i == 0 {
+                ticks
+                    .label("p90 (thick), max (thin)")
+                    .legend(|(x, y)| PathElement::new(vec![(x, y - 5), (x, y + 5)], BLACK));
+            }
         }
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(budget, SegmentValue::Exact(0)), (budget, SegmentValue::Exact(n))],
+                6,
+                4,
+                RED.stroke_width(2),
+            ))?
+            .label(format!("budget {budget:.0} ms"))
+            .legend(|(x, y)| PathElement::new(vec![(x - 8, y), (x + 8, y)], RED.stroke_width(2)));
+        chart
+            .configure_series_labels()
+            .label_font((plot::FONT, 12))
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()?;
+        Ok(())
     }
-    svg.line((left, axis), (w - right, axis), "#000", false);
-    for t in profile::ticks(0.0, t_max, 5) {
-        svg.text((x(t), axis + 16.0), 11.0, "middle", "#000", &profile::ms_label(t));
-    }
-    svg.line((x(budget), top), (x(budget), axis), profile::BUDGET_COLOUR, true);
-    svg.finish()
 }

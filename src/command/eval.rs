@@ -17,6 +17,8 @@ use std::sync::{Arc, Mutex};
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
+use plotters::coord::Shift;
+use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use world::{Catalogue, ObjectClass, Scene};
@@ -580,9 +582,9 @@ fn write_results(
     write("table.json", (serde_json::to_string_pretty(&table)? + "\n").as_bytes())?;
     let md = markdown(&table, record);
     write("table.md", md.as_bytes())?;
-    write("success_vs_time.svg", plot_svg(&table).as_bytes())?;
-    let png = out.join("success_vs_time.png");
-    plot_png(&table).write_png(&png).with_context(|| format!("writing {}", png.display()))?;
+    let chart = SuccessChart::of(&table);
+    write("success_vs_time.svg", plot::svg(&chart)?.as_bytes())?;
+    write("success_vs_time.png", &plot::png(&chart)?)?;
     super::print(&md)
 }
 
@@ -769,133 +771,98 @@ fn failures_by_cause(rows: &[&Value]) -> Value {
     Value::Array(v.into_iter().map(|(f, n)| json!({ "failure": f, "episodes": n })).collect())
 }
 
-/// What the success-against-time plot shows: per planner with planned episodes, its name,
-/// planning p50 and p99 (ms) and overall success (%), and the time axis's end.
-struct Plot {
-    points: Vec<(String, f64, f64, f64)>,
+/// Overall success against planning time (all tasks): per planner with planned episodes a dot
+/// at (planning p50, overall %), a bar from it to the p99 and one across the success's 95%
+/// interval; one colour per planner, named in the legend.
+struct SuccessChart {
+    points: Vec<PlannerPoint>,
     t_max: f64,
 }
 
-const PLOT_W: f64 = 640.0;
-const PLOT_H: f64 = 400.0;
-const PLOT_MARGIN: f64 = 60.0;
-const PLOT_COLOURS: [[u8; 3]; 6] = [
-    [0x1f, 0x77, 0xb4],
-    [0xd6, 0x27, 0x28],
-    [0x2c, 0xa0, 0x2c],
-    [0x94, 0x67, 0xbd],
-    [0xff, 0x7f, 0x0e],
-    [0x8c, 0x56, 0x4b],
-];
+struct PlannerPoint {
+    name: String,
+    p50: f64,
+    p99: f64,
+    pct: f64,
+    ci95: Option<(f64, f64)>,
+}
 
-impl Plot {
+impl SuccessChart {
     fn of(table: &Value) -> Self {
-        let rows: Vec<&Value> = table["planners"].as_array().map(|a| a.iter().collect()).unwrap_or_default();
-        let points: Vec<(String, f64, f64, f64)> = rows
-            .iter()
+        let points: Vec<PlannerPoint> = table["planners"]
+            .as_array()
+            .into_iter()
+            .flatten()
             .filter_map(|p| {
                 let ms = &p["planning_ms"];
-                Some((
-                    p["planner"].as_str().unwrap_or("?").to_string(),
-                    ms["p50"].as_f64()?,
-                    ms["p99"].as_f64()?,
-                    p["overall_pct"].as_f64()?,
-                ))
+                let ci = &p["overall_ci95"];
+                Some(PlannerPoint {
+                    name: p["planner"].as_str().unwrap_or("?").to_string(),
+                    p50: ms["p50"].as_f64()?,
+                    p99: ms["p99"].as_f64()?,
+                    pct: p["overall_pct"].as_f64()?,
+                    ci95: ci[0].as_f64().zip(ci[1].as_f64()),
+                })
             })
             .collect();
-        let t_max = points.iter().map(|p| p.2).fold(100.0f64, f64::max) * 1.1;
-        Plot { points, t_max }
-    }
-
-    fn x(&self, ms: f64) -> f64 {
-        PLOT_MARGIN + (PLOT_W - 2.0 * PLOT_MARGIN) * ms / self.t_max
-    }
-
-    fn y(&self, pct: f64) -> f64 {
-        PLOT_H - PLOT_MARGIN - (PLOT_H - 2.0 * PLOT_MARGIN) * pct / 100.0
+        let t_max = points.iter().map(|p| p.p99).fold(profile::DEFAULT_BUDGET_MS, f64::max) * 1.05;
+        SuccessChart { points, t_max }
     }
 }
 
-fn hex(c: [u8; 3]) -> String {
-    format!("#{:02x}{:02x}{:02x}", c[0], c[1], c[2])
-}
+impl plot::Chart for SuccessChart {
+    fn size(&self) -> (u32, u32) {
+        (640, 400)
+    }
 
-/// Overall success against planning time (p50 dot, bar to p99), one colour per planner.
-fn plot_svg(table: &Value) -> String {
-    let plot = Plot::of(table);
-    let (w, h, m) = (PLOT_W, PLOT_H, PLOT_MARGIN);
-    let mut s = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n\
-         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
-         <line x1=\"{m}\" y1=\"{b}\" x2=\"{r}\" y2=\"{b}\" stroke=\"black\"/>\n\
-         <line x1=\"{m}\" y1=\"{m}\" x2=\"{m}\" y2=\"{b}\" stroke=\"black\"/>\n\
-         <text x=\"{cx}\" y=\"{xl}\" text-anchor=\"middle\">planning time, ms (dot p50, bar to p99)</text>\n\
-         <text x=\"16\" y=\"{cy}\" transform=\"rotate(-90 16 {cy})\" text-anchor=\"middle\">overall success, %</text>\n",
-        b = h - m,
-        r = w - m,
-        cx = w / 2.0,
-        xl = h - 20.0,
-        cy = h / 2.0
-    );
-    for k in 0..=4 {
-        let pct = 25.0 * k as f64;
-        s += &format!(
-            "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{pct:.0}</text>\n",
-            m - 6.0,
-            plot.y(pct) + 4.0
-        );
-        let ms = plot.t_max * k as f64 / 4.0;
-        s += &format!(
-            "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{ms:.0}</text>\n",
-            plot.x(ms),
-            h - m + 16.0
-        );
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> plot::DrawResult<DB> {
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(root)
+            .caption("Overall success against planning time, all tasks", (plot::FONT, 16))
+            .margin(12)
+            .x_label_area_size(44)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..self.t_max, 0.0..100.0)?;
+        chart
+            .configure_mesh()
+            .x_desc("planning time, ms (dot p50, bar to p99)")
+            .y_desc("overall success, % (bar: 95% interval)")
+            .x_label_formatter(&|ms| format!("{ms:.0}"))
+            .y_label_formatter(&|pct| format!("{pct:.0}"))
+            .label_style((plot::FONT, 12))
+            .axis_desc_style((plot::FONT, 13))
+            .draw()?;
+        let budget = profile::DEFAULT_BUDGET_MS;
+        chart
+            .draw_series(DashedLineSeries::new([(budget, 0.0), (budget, 100.0)], 6, 4, RED.stroke_width(2)))?
+            .label(format!("budget {budget:.0} ms"))
+            .legend(|(x, y)| PathElement::new(vec![(x - 8, y), (x + 8, y)], RED.stroke_width(2)));
+        for (i, p) in self.points.iter().enumerate() {
+            let c = plot::colour(i);
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![(p.p50, p.pct), (p.p99, p.pct)],
+                c.stroke_width(2),
+            )))?;
+            if let Some((low, high)) = p.ci95 {
+                chart.draw_series(std::iter::once(PathElement::new(
+                    vec![(p.p50, low), (p.p50, high)],
+                    c.stroke_width(1),
+                )))?;
+            }
+            chart
+                .draw_series(std::iter::once(Circle::new((p.p50, p.pct), 5, c.filled())))?
+                .label(format!("{} {:.1}%", p.name, p.pct))
+                .legend(move |(x, y)| Circle::new((x, y), 4, c.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .label_font((plot::FONT, 12))
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()?;
+        Ok(())
     }
-    for (i, (name, p50, p99, pct)) in plot.points.iter().enumerate() {
-        let c = hex(PLOT_COLOURS[i % PLOT_COLOURS.len()]);
-        s += &format!(
-            "<line x1=\"{}\" y1=\"{yy}\" x2=\"{}\" y2=\"{yy}\" stroke=\"{c}\" stroke-width=\"2\"/>\n\
-             <circle cx=\"{}\" cy=\"{yy}\" r=\"5\" fill=\"{c}\"/>\n\
-             <text x=\"{}\" y=\"{}\" fill=\"{c}\">{name} {pct:.1}%</text>\n",
-            plot.x(*p50),
-            plot.x(*p99),
-            plot.x(*p50),
-            plot.x(*p50) + 8.0,
-            plot.y(*pct) - 8.0,
-            yy = plot.y(*pct)
-        );
-    }
-    s + "</svg>\n"
-}
-
-/// The same plot as [`plot_svg`], rasterised: text in an 8 x 8 bitmap font, the y axis's title
-/// above the axis rather than along it.
-fn plot_png(table: &Value) -> world::Image {
-    let plot = Plot::of(table);
-    let (w, h, m) = (PLOT_W, PLOT_H, PLOT_MARGIN);
-    let black = [0, 0, 0];
-    let mut img = world::Image::filled(w as usize, h as usize, [255, 255, 255]);
-    img.line((m, h - m), (w - m, h - m), 1.0, black);
-    img.line((m, m), (m, h - m), 1.0, black);
-    let title = "planning time, ms (dot p50, bar to p99)";
-    img.text((w / 2.0) as i64 - 4 * title.len() as i64, (h - 24.0) as i64, title, 1, black);
-    img.text(8, (m - 28.0) as i64, "overall success, %", 1, black);
-    for k in 0..=4 {
-        let pct = 25.0 * k as f64;
-        let label = format!("{pct:.0}");
-        img.text((m - 8.0) as i64 - 8 * label.len() as i64, plot.y(pct) as i64 - 4, &label, 1, black);
-        let ms = plot.t_max * k as f64 / 4.0;
-        let label = format!("{ms:.0}");
-        img.text(plot.x(ms) as i64 - 4 * label.len() as i64, (h - m + 8.0) as i64, &label, 1, black);
-    }
-    for (i, (name, p50, p99, pct)) in plot.points.iter().enumerate() {
-        let c = PLOT_COLOURS[i % PLOT_COLOURS.len()];
-        let y = plot.y(*pct);
-        img.line((plot.x(*p50), y), (plot.x(*p99), y), 2.0, c);
-        img.disc((plot.x(*p50), y), 5.0, c);
-        img.text(plot.x(*p50) as i64 + 8, y as i64 - 16, &format!("{name} {pct:.1}%"), 1, c);
-    }
-    img
 }
 
 /// Says which split (`world::seed::Split`) the settings' scene seeds are in, warning loudly on

@@ -65,54 +65,6 @@ impl Image {
         Self { width, height, rgb: c.repeat(width * height) }
     }
 
-    /// Sets the pixel at `(x, y)` where it lies inside the image; plots clip at the border.
-    pub fn plot(&mut self, x: i64, y: i64, c: [u8; 3]) {
-        if (0..self.width as i64).contains(&x) && (0..self.height as i64).contains(&y) {
-            self.put(x as usize, y as usize, c);
-        }
-    }
-
-    /// A straight line `width` pixels thick, sampled every half pixel along its length.
-    pub fn line(&mut self, from: (f64, f64), to: (f64, f64), width: f64, c: [u8; 3]) {
-        let steps = (2.0 * (to.0 - from.0).hypot(to.1 - from.1)).ceil().max(1.0) as usize;
-        for k in 0..=steps {
-            let t = k as f64 / steps as f64;
-            self.disc((from.0 + t * (to.0 - from.0), from.1 + t * (to.1 - from.1)), width / 2.0, c);
-        }
-    }
-
-    /// The pixels whose centres lie within `radius` of `centre` (at least the nearest one).
-    pub fn disc(&mut self, centre: (f64, f64), radius: f64, c: [u8; 3]) {
-        let r = radius.max(0.5);
-        for y in (centre.1 - r).floor() as i64..=(centre.1 + r).ceil() as i64 {
-            for x in (centre.0 - r).floor() as i64..=(centre.0 + r).ceil() as i64 {
-                if (x as f64 + 0.5 - centre.0).hypot(y as f64 + 0.5 - centre.1) <= r {
-                    self.plot(x, y, c);
-                }
-            }
-        }
-    }
-
-    /// ASCII text in the 8 x 8 bitmap font, each font pixel `scale` pixels square, its top left
-    /// corner at `(x, y)`; a character outside ASCII is drawn as '?'. Returns the width drawn.
-    pub fn text(&mut self, x: i64, y: i64, s: &str, scale: i64, c: [u8; 3]) -> i64 {
-        for (i, ch) in s.chars().enumerate() {
-            let code = if ch.is_ascii() { ch as usize } else { '?' as usize };
-            for (row, bits) in font8x8::legacy::BASIC_LEGACY[code].iter().enumerate() {
-                for col in 0..8 {
-                    // Bit 0 is the leftmost pixel of a row.
-                    if bits >> col & 1 == 1 {
-                        for (dy, dx) in (0..scale).flat_map(|dy| (0..scale).map(move |dx| (dy, dx))) {
-                            let gx = x + (8 * i as i64 + col) * scale + dx;
-                            self.plot(gx, y + row as i64 * scale + dy, c);
-                        }
-                    }
-                }
-            }
-        }
-        8 * scale * s.chars().count() as i64
-    }
-
     /// PNG bytes (deterministic: same image, same bytes).
     pub fn encode_png(&self) -> Result<Vec<u8>, String> {
         let mut out = Vec::new();
