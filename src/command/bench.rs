@@ -282,13 +282,14 @@ struct LatencyChart<'a> {
 
 impl plot::Chart for LatencyChart<'_> {
     fn size(&self) -> (u32, u32) {
-        (760, 120 + 34 * self.rows.len() as u32)
+        (860, 130 + 40 * self.rows.len() as u32)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> plot::DrawResult<DB> {
         let budget = self.rows.first().map_or(1000.0, |r| r.report.budget_ms as f64);
         let spreads: Vec<Option<[f64; 4]>> = self.rows.iter().map(|r| spread(&r.planning())).collect();
-        let t_max = spreads.iter().flatten().map(|v| v[3]).fold(budget, f64::max) * 1.05;
+        // Room right of the budget line for the legend.
+        let t_max = spreads.iter().flatten().map(|v| v[3]).fold(budget, f64::max) * 1.35;
         let labels: Vec<String> = self
             .rows
             .iter()
@@ -296,16 +297,19 @@ impl plot::Chart for LatencyChart<'_> {
             .collect();
         let n = self.rows.len();
         root.fill(&WHITE)?;
+        // A segmented range's end is a segment of its own.
+        let last = n.max(1) - 1;
         let mut chart = ChartBuilder::on(root)
             .caption("Planning latency through the graph", (plot::FONT, 16))
             .margin(12)
             .x_label_area_size(44)
             .y_label_area_size(200)
-            .build_cartesian_2d(0.0..t_max, (0..n).into_segmented())?;
+            .build_cartesian_2d(0.0..t_max, (0..last).into_segmented())?;
         chart
             .configure_mesh()
             .disable_y_mesh()
             .x_desc("planning time, ms")
+            .x_label_formatter(&|ms| format!("{ms:.0}"))
             .y_label_formatter(&|v| match v {
                 SegmentValue::CenterOf(i) => labels.get(*i).cloned().unwrap_or_default(),
                 _ => String::new(),
