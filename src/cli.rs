@@ -201,7 +201,8 @@ Example: reorient bench --repeat 2 --recorder-overhead --out bench/";
 const PROFILE_HELP: &str = "\
 From the run's message headers: per-stage latency distributions and waits, each episode's
 critical path, budget violations with the stage to blame, sizes and rates per topic. DIR gets
-trace.json (Chrome trace events: open it in Perfetto), timeline.svg and histogram.svg.
+trace.json (Chrome trace events: open it in Perfetto), timeline.svg / .png and
+histogram.svg / .png.
 
 Example: reorient profile runs/<time>.mcap --out profile/";
 
@@ -337,7 +338,7 @@ pub struct ProfileArgs {
     /// The planning budget, ms [default: the run's `budget_ms` metadata, else 1000].
     #[arg(long)]
     pub budget_ms: Option<f64>,
-    /// Write `trace.json` (Chrome trace events), `timeline.svg` and `histogram.svg` here.
+    /// Write `trace.json` (Chrome trace events), the timeline and histogram charts (SVG and PNG) here.
     #[arg(long)]
     pub out: Option<PathBuf>,
 }

@@ -638,9 +638,11 @@ mod profile_cli {
             .map(|e| e["dur"].as_f64().unwrap())
             .collect();
         assert_eq!(perception, [120_000.0, 140_000.0, 100_000.0]);
-        for svg in ["timeline.svg", "histogram.svg"] {
-            let text = std::fs::read_to_string(out.join(svg)).unwrap();
-            assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"), "{svg}");
+        for chart in ["timeline", "histogram"] {
+            let text = std::fs::read_to_string(out.join(format!("{chart}.svg"))).unwrap();
+            assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"), "{chart}");
+            let png = std::fs::read(out.join(format!("{chart}.png"))).unwrap();
+            assert_eq!(&png[1..4], b"PNG", "{chart}");
         }
     }
 

@@ -1,7 +1,7 @@
 //! `reorient profile`: the latency profile of a recorded run (`profile::profile`) as tables:
 //! stages, episodes with their critical paths, critical-path shares, budget violations, topics
 //! and unusual episodes; with `--out DIR` also `trace.json` (Chrome trace events, for Perfetto),
-//! `timeline.svg` and `histogram.svg`.
+//! `timeline.svg` / `.png` and `histogram.svg` / `.png`.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -28,10 +28,13 @@ pub fn run(args: &ProfileArgs) -> anyhow::Result<()> {
 fn write_files(p: &Profile, dir: &Path) -> anyhow::Result<String> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let trace = serde_json::to_vec(&profile::chrome_trace(p))?;
+    let (timeline, histograms) = (profile::Timeline::of(p), profile::Histograms::of(p));
     let files = [
         ("trace.json", trace),
-        ("timeline.svg", profile::timeline_svg(p).into_bytes()),
-        ("histogram.svg", profile::histogram_svg(p).into_bytes()),
+        ("timeline.svg", plot::svg(&timeline)?.into_bytes()),
+        ("timeline.png", plot::png(&timeline)?),
+        ("histogram.svg", plot::svg(&histograms)?.into_bytes()),
+        ("histogram.png", plot::png(&histograms)?),
     ];
     let mut written = Vec::new();
     for (name, bytes) in files {

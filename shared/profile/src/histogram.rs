@@ -1,92 +1,154 @@
 //! The latency histograms: one panel per stage, then end to end and capture to plan.
 
+use plot::{Chart, DrawResult, FONT};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
 use crate::Profile;
+use crate::charts::{BUDGET, colour, ms_label};
 use crate::stage::{Stage, ms};
 use crate::stats::Distribution;
-use crate::svg::{BUDGET, Svg, color, ms_label, ticks};
 
-const WIDTH: f64 = 960.0;
-const LEFT: f64 = 60.0;
-const RIGHT: f64 = 30.0;
-const TOP: f64 = 34.0;
-const PANEL: f64 = 120.0;
-const GAP: f64 = 38.0;
-
-/// The histograms as an SVG document: for each stage its span, then capture to outcome and
-/// capture to plan, each over its own range (the last two reaching to the budget, drawn as a
-/// dashed red line). `2 sqrt(n)` bins, between 5 and 40.
-pub fn histogram_svg(p: &Profile) -> String {
-    let mut panels: Vec<(String, &str, Vec<f64>, bool)> = Stage::ALL
-        .into_iter()
-        .map(|stage| {
-            let values = p.episodes.iter().filter_map(|e| e.span(stage)).map(|s| s.ms()).collect();
-            (stage.name().to_string(), color(stage), values, false)
-        })
-        .collect();
-    let end_to_end = p.episodes.iter().filter_map(|e| e.end_to_end_ns()).map(ms).collect();
-    panels.push(("end to end (capture -> outcome)".into(), "#555555", end_to_end, true));
-    let planning = p.episodes.iter().filter_map(|e| e.verdict.as_ref().and_then(|v| v.planning_ms)).collect();
-    panels.push(("planning (capture -> plan)".into(), "#222222", planning, true));
-
-    let height = TOP + (PANEL + GAP) * panels.len() as f64;
-    let mut svg = Svg::new(WIDTH, height);
-    svg.text((10.0, 18.0), 13.0, "start", "#000", &format!("{}: latency histograms", p.path.display()));
-    for (i, (name, fill, values, with_budget)) in panels.iter().enumerate() {
-        let y0 = TOP + (PANEL + GAP) * i as f64;
-        panel(&mut svg, y0, name, fill, values, with_budget.then_some(p.budget_ms));
-    }
-    svg.finish()
+/// The histograms ([`Chart`]): for each stage its span, then capture to outcome and capture to
+/// plan, each over its own range (the last two reaching to the budget, drawn as a dashed red
+/// line). `2 sqrt(n)` bins, between 5 and 40; each panel's caption gives n, p50, p99 and max.
+pub struct Histograms {
+    panels: Vec<Panel>,
+    budget_ms: f64,
 }
 
-fn panel(svg: &mut Svg, y0: f64, name: &str, fill: &str, values: &[f64], budget_ms: Option<f64>) {
-    let plot = WIDTH - LEFT - RIGHT;
-    let (top, bottom) = (y0 + 24.0, y0 + PANEL);
-    let Some(d) = Distribution::of(values) else {
-        svg.text((LEFT, y0 + 8.0), 12.0, "start", "#000", &format!("{name}: no episodes"));
-        return;
+struct Panel {
+    name: String,
+    colour: RGBColor,
+    values: Vec<f64>,
+    with_budget: bool,
+}
+
+impl Histograms {
+    /// The histograms of `p`.
+    pub fn of(p: &Profile) -> Self {
+        let mut panels: Vec<Panel> = Stage::ALL
+            .into_iter()
+            .map(|stage| Panel {
+                name: stage.name().to_string(),
+                colour: colour(stage),
+                values: p.episodes.iter().filter_map(|e| e.span(stage)).map(|s| s.ms()).collect(),
+                with_budget: false,
+            })
+            .collect();
+        panels.push(Panel {
+            name: "end to end (capture -> outcome)".into(),
+            colour: RGBColor(0x55, 0x55, 0x55),
+            values: p.episodes.iter().filter_map(|e| e.end_to_end_ns()).map(ms).collect(),
+            with_budget: true,
+        });
+        panels.push(Panel {
+            name: "planning (capture -> plan)".into(),
+            colour: RGBColor(0x22, 0x22, 0x22),
+            values: p
+                .episodes
+                .iter()
+                .filter_map(|e| e.verdict.as_ref().and_then(|v| v.planning_ms))
+                .collect(),
+            with_budget: true,
+        });
+        Histograms { panels, budget_ms: p.budget_ms }
+    }
+
+    /// Each panel's caption: its name and distribution.
+    pub fn captions(&self) -> Vec<String> {
+        self.panels.iter().map(caption).collect()
+    }
+}
+
+fn caption(panel: &Panel) -> String {
+    match Distribution::of(&panel.values) {
+        Some(d) => format!(
+            "{}: n {}, p50 {:.1} ms, p99 {:.1} ms, max {:.1} ms",
+            panel.name, d.n, d.p50, d.p99, d.max
+        ),
+        None => format!("{}: no episodes", panel.name),
+    }
+}
+
+/// Bin counts of `values` over `lo..hi` in `bins` bins.
+pub(crate) fn bin_counts(values: &[f64], lo: f64, hi: f64, bins: usize) -> Vec<usize> {
+    let width = (hi - lo) / bins as f64;
+    let mut counts = vec![0usize; bins];
+    for v in values.iter().filter(|v| v.is_finite()) {
+        counts[(((v - lo) / width).max(0.0) as usize).min(bins - 1)] += 1;
+    }
+    counts
+}
+
+impl Chart for Histograms {
+    fn size(&self) -> (u32, u32) {
+        (960, 160 * self.panels.len() as u32)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        root.fill(&WHITE)?;
+        for (panel, area) in self.panels.iter().zip(root.split_evenly((self.panels.len(), 1))) {
+            draw_panel(panel, &area, panel.with_budget.then_some(self.budget_ms))?;
+        }
+        Ok(())
+    }
+}
+
+fn draw_panel<DB: DrawingBackend>(
+    panel: &Panel,
+    area: &DrawingArea<DB, Shift>,
+    budget_ms: Option<f64>,
+) -> DrawResult<DB> {
+    let Some(d) = Distribution::of(&panel.values) else {
+        area.draw(&Text::new(caption(panel), (60, 10), (FONT, 13)))?;
+        return Ok(());
     };
-    svg.text(
-        (LEFT, y0 + 8.0),
-        12.0,
-        "start",
-        "#000",
-        &format!("{name}: n {}, p50 {:.1} ms, p99 {:.1} ms, max {:.1} ms", d.n, d.p50, d.p99, d.max),
-    );
-    let mut lo = d.min;
-    let mut hi = d.max;
+    let (mut lo, mut hi) = (d.min, d.max);
     if let Some(b) = budget_ms {
-        lo = lo.min(b);
-        hi = hi.max(b);
+        (lo, hi) = (lo.min(b), hi.max(b));
     }
     if hi - lo < 1e-6 {
         (lo, hi) = ((lo - 0.5).max(0.0), lo + 0.5);
     }
     let pad = (hi - lo) * 0.03;
     let (lo, hi) = ((lo - pad).max(0.0), hi + pad);
-    let x = |v: f64| LEFT + plot * ((v - lo) / (hi - lo)).clamp(0.0, 1.0);
     let bins = ((2.0 * (d.n as f64).sqrt()).ceil() as usize).clamp(5, 40);
-    let width = (hi - lo) / bins as f64;
-    let mut counts = vec![0usize; bins];
-    for v in values.iter().filter(|v| v.is_finite()) {
-        counts[(((v - lo) / width) as usize).min(bins - 1)] += 1;
-    }
+    let counts = bin_counts(&panel.values, lo, hi, bins);
     let most = counts.iter().copied().max().unwrap_or(1).max(1);
-    for (b, &n) in counts.iter().enumerate().filter(|(_, n)| **n > 0) {
-        let (a, z) = (lo + width * b as f64, lo + width * (b + 1) as f64);
-        let h = (bottom - top) * n as f64 / most as f64;
-        let tip = format!("{n} episode(s) in {a:.1}..{z:.1} ms");
-        svg.rect(x(a) + 0.5, bottom - h, (x(z) - x(a) - 1.0).max(0.8), h, fill, Some(&tip));
-    }
-    svg.line((LEFT, bottom), (WIDTH - RIGHT, bottom), "#000", false);
-    svg.line((LEFT, top), (LEFT, bottom), "#000", false);
-    svg.text((LEFT - 6.0, top + 8.0), 10.0, "end", "#444", &most.to_string());
-    svg.text((LEFT - 6.0, bottom), 10.0, "end", "#444", "0");
-    for t in ticks(lo, hi, 8) {
-        svg.line((x(t), bottom), (x(t), bottom + 4.0), "#000", false);
-        svg.text((x(t), bottom + 15.0), 10.0, "middle", "#444", &ms_label(t));
-    }
+    let width = (hi - lo) / bins as f64;
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption(panel), (FONT, 13))
+        .margin(8)
+        .x_label_area_size(28)
+        .y_label_area_size(48)
+        .build_cartesian_2d(lo..hi, 0usize..most + most.div_ceil(10))?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_label_formatter(&|t| ms_label(*t))
+        .y_desc("episodes")
+        .label_style((FONT, 11))
+        .axis_desc_style((FONT, 11))
+        .draw()?;
+    chart.draw_series(counts.iter().enumerate().filter(|(_, n)| **n > 0).map(|(b, &n)| {
+        let a = lo + width * b as f64;
+        let mut bar = Rectangle::new([(a, 0), (a + width, n)], panel.colour.filled());
+        bar.set_margin(0, 0, 1, 1);
+        bar
+    }))?;
     if let Some(b) = budget_ms {
-        svg.line((x(b), top - 4.0), (x(b), bottom), BUDGET, true);
-        svg.text((x(b) + 3.0, top - 3.0), 10.0, "start", BUDGET, &format!("budget {}", ms_label(b)));
+        chart
+            .draw_series(DashedLineSeries::new([(b, 0), (b, most)], 6, 4, BUDGET.stroke_width(2)))?
+            .label(format!("budget {}", ms_label(b)))
+            .legend(|(x, y)| PathElement::new(vec![(x - 8, y), (x + 8, y)], BUDGET.stroke_width(2)));
+        chart
+            .configure_series_labels()
+            .label_font((FONT, 11))
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()?;
     }
+    Ok(())
 }

@@ -15,7 +15,7 @@
 //! noise (`reorient compare`).
 //!
 //! [`chrome_trace`] turns a profile into Chrome trace-event JSON (one track per process;
-//! Perfetto opens it), [`timeline_svg`] and [`histogram_svg`] into charts.
+//! Perfetto opens it), [`Timeline`] and [`Histograms`] into charts (`plot`: SVG and PNG).
 //!
 //! # Example
 //!
@@ -61,6 +61,7 @@
 #![warn(missing_docs)]
 
 mod budget;
+mod charts;
 mod episode;
 mod error;
 mod histogram;
@@ -70,7 +71,6 @@ mod profile;
 mod significance;
 mod stage;
 mod stats;
-mod svg;
 mod timeline;
 mod topics;
 mod trace;
@@ -79,9 +79,10 @@ mod trace;
 mod testing;
 
 pub use budget::{Blame, DEFAULT_BUDGET_MS, Violation, budget_ms};
+pub use charts::ms_label;
 pub use episode::{EpisodeProfile, Measure, Verdict};
 pub use error::ProfileError;
-pub use histogram::histogram_svg;
+pub use histogram::Histograms;
 pub use paired::{BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, Paired, bootstrap_rate, mcnemar_exact, paired};
 pub use path::{CriticalPath, Segment, Step, Wait};
 pub use profile::{Profile, StageStats, StepShare, profile};
@@ -90,7 +91,6 @@ pub use significance::{
 };
 pub use stage::{Span, Stage, ms};
 pub use stats::{Distribution, percentile};
-pub use svg::{BUDGET as BUDGET_COLOUR, Svg, ms_label, ticks};
-pub use timeline::{TIMELINE_ROWS, timeline_svg};
+pub use timeline::{TIMELINE_ROWS, Timeline};
 pub use topics::TopicStats;
 pub use trace::chrome_trace;

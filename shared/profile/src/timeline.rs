@@ -1,98 +1,159 @@
 //! The timeline chart: one row per episode, one lane per stage, time since the capture on the
 //! x axis, the plan's moment marked and the budget drawn across.
 
+use plot::{Chart, DrawResult, FONT};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
 use crate::Profile;
+use crate::charts::{BUDGET, colour, ms_label};
 use crate::stage::{Stage, ms};
-use crate::svg::{BUDGET, Svg, color, ms_label, ticks};
 
 /// Most episodes drawn; a longer run is cut, saying so.
 pub const TIMELINE_ROWS: usize = 200;
 
-const WIDTH: f64 = 960.0;
-const LEFT: f64 = 130.0;
-const RIGHT: f64 = 30.0;
-const TOP: f64 = 64.0;
-const LANE: f64 = 8.0;
-const ROW: f64 = 5.0 * LANE + 14.0;
-const BOTTOM: f64 = 40.0;
+/// The timeline ([`Chart`]): for each episode (at most [`TIMELINE_ROWS`]) the span of each
+/// stage from the frame's capture, a black tick where the plan was ready, and the budget as a
+/// dashed red line; each row is named by its episode and outcome.
+pub struct Timeline {
+    title: String,
+    rows: Vec<Row>,
+    x_max: f64,
+    budget_ms: f64,
+}
 
-/// The timeline as an SVG document: for each episode (at most [`TIMELINE_ROWS`]) the span of
-/// each stage, from the frame's capture, a black tick where the plan was ready and the budget
-/// as a dashed red line. Hovering a bar shows its stage, episode and time.
-pub fn timeline_svg(p: &Profile) -> String {
-    let rows = &p.episodes[..p.episodes.len().min(TIMELINE_ROWS)];
-    let longest = rows
-        .iter()
-        .flat_map(|e| e.spans.iter().flatten().map(move |s| ms(s.end_ns.saturating_sub(e.capture_ns))))
-        .fold(p.budget_ms, f64::max);
-    let x_max = longest * 1.05;
-    let plot = WIDTH - LEFT - RIGHT;
-    let x = |t_ms: f64| LEFT + plot * (t_ms / x_max).clamp(0.0, 1.0);
-    let height = TOP + ROW * rows.len().max(1) as f64 + BOTTOM;
-    let bottom = height - BOTTOM;
-    let mut svg = Svg::new(WIDTH, height);
+struct Row {
+    label: String,
+    /// Each stage's start and end, ms since the capture, by [`Stage::index`].
+    spans: [Option<(f64, f64)>; 5],
+    plan_ms: Option<f64>,
+}
 
-    let mut title = format!("{}: stages per episode, from capture", p.path.display());
-    if rows.len() < p.episodes.len() {
-        title.push_str(&format!(" (first {} of {} episodes)", rows.len(), p.episodes.len()));
+impl Timeline {
+    /// The timeline of `p`.
+    pub fn of(p: &Profile) -> Self {
+        let episodes = &p.episodes[..p.episodes.len().min(TIMELINE_ROWS)];
+        let rows: Vec<Row> = episodes
+            .iter()
+            .map(|e| {
+                let verdict = match &e.verdict {
+                    None => "no outcome".to_string(),
+                    Some(v) if v.success => "success".into(),
+                    Some(v) if v.failure.is_empty() => "failed".into(),
+                    Some(v) => v.failure.clone(),
+                };
+                let since = |ns: u64| ms(ns.saturating_sub(e.capture_ns));
+                Row {
+                    label: format!("episode {} ({verdict})", e.episode),
+                    spans: Stage::ALL
+                        .map(|stage| e.span(stage).map(|s| (since(s.start_ns), since(s.end_ns)))),
+                    plan_ms: e.verdict.as_ref().and_then(|v| v.planning_ms),
+                }
+            })
+            .collect();
+        let longest =
+            rows.iter().flat_map(|r| r.spans.iter().flatten().map(|s| s.1)).fold(p.budget_ms, f64::max);
+        let mut title = format!("{}: stages per episode, from capture", p.path.display());
+        if rows.len() < p.episodes.len() {
+            title.push_str(&format!(" (first {} of {} episodes)", rows.len(), p.episodes.len()));
+        }
+        // Room right of the longest span for the legend.
+        Timeline { title, rows, x_max: longest * 1.3, budget_ms: p.budget_ms }
     }
-    svg.text((10.0, 18.0), 13.0, "start", "#000", &title);
-    let mut lx = LEFT;
-    for stage in Stage::ALL {
-        svg.rect(lx, 30.0, 10.0, 10.0, color(stage), None);
-        svg.text((lx + 14.0, 39.0), 11.0, "start", "#000", stage.name());
-        lx += 90.0;
-    }
-    svg.line((lx, 29.0), (lx, 41.0), "#000", false);
-    svg.text((lx + 5.0, 39.0), 11.0, "start", "#000", "plan ready");
-    svg.line((lx + 90.0, 29.0), (lx + 90.0, 41.0), BUDGET, true);
-    svg.text((lx + 95.0, 39.0), 11.0, "start", BUDGET, &format!("budget {}", ms_label(p.budget_ms)));
 
-    for t in ticks(0.0, x_max, 8) {
-        svg.line((x(t), TOP - 6.0), (x(t), bottom), "#e0e0e0", false);
-        svg.text((x(t), bottom + 16.0), 10.0, "middle", "#444", &ms_label(t));
+    /// The rows' names, top to bottom.
+    pub fn labels(&self) -> Vec<&str> {
+        self.rows.iter().map(|r| r.label.as_str()).collect()
     }
-    svg.text((LEFT + plot / 2.0, bottom + 32.0), 11.0, "middle", "#000", "time since capture");
+}
 
-    for (row, e) in rows.iter().enumerate() {
-        let y0 = TOP + ROW * row as f64;
-        let verdict = match &e.verdict {
-            None => "no outcome".to_string(),
-            Some(v) if v.success => "success".into(),
-            Some(v) if v.failure.is_empty() => "failed".into(),
-            Some(v) => v.failure.clone(),
-        };
-        svg.text((LEFT - 8.0, y0 + 16.0), 11.0, "end", "#000", &format!("episode {}", e.episode));
-        svg.text((LEFT - 8.0, y0 + 29.0), 9.0, "end", "#666", &verdict);
+impl Chart for Timeline {
+    fn size(&self) -> (u32, u32) {
+        (960, 110 + 44 * self.rows.len().max(1) as u32)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        root.fill(&WHITE)?;
+        let n = self.rows.len().max(1);
+        // Row i is centred on y = n - 1 - i, so the first episode is on top.
+        let centre = |i: usize| (n - 1 - i) as f64;
+        let mut chart = ChartBuilder::on(root)
+            .caption(&self.title, (FONT, 14))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(190)
+            .build_cartesian_2d(0.0..self.x_max, -0.5..n as f64 - 0.5)?;
+        chart
+            .configure_mesh()
+            .disable_y_mesh()
+            .y_labels(n.min(50))
+            .y_label_formatter(&|y| {
+                let k = y.round();
+                let index = n as f64 - 1.0 - k;
+                match self.rows.get(index as usize) {
+                    Some(r) if (y - k).abs() < 1e-6 && index >= 0.0 => r.label.clone(),
+                    _ => String::new(),
+                }
+            })
+            .x_label_formatter(&|t| ms_label(*t))
+            .x_desc("time since capture")
+            .label_style((FONT, 11))
+            .axis_desc_style((FONT, 12))
+            .draw()?;
+        let lane = 0.8 / Stage::ALL.len() as f64;
         for stage in Stage::ALL {
-            let Some(span) = e.span(stage) else { continue };
-            let (a, b) = (
-                x(ms(span.start_ns.saturating_sub(e.capture_ns))),
-                x(ms(span.end_ns.saturating_sub(e.capture_ns))),
-            );
-            let y = y0 + LANE * stage.index() as f64;
-            let tip = format!("{stage}, episode {}: {:.1} ms", e.episode, span.ms());
-            svg.rect(a, y + 1.0, (b - a).max(0.8), LANE - 2.0, color(stage), Some(&tip));
+            let c = colour(stage);
+            let k = stage.index();
+            chart
+                .draw_series(self.rows.iter().enumerate().filter_map(|(i, r)| {
+                    let (a, b) = r.spans[k]?;
+                    let top = centre(i) + 0.4 - lane * k as f64;
+                    Some(Rectangle::new([(a, top), (b.max(a), top - 0.85 * lane)], c.filled()))
+                }))?
+                .label(stage.name())
+                .legend(move |(x, y)| Rectangle::new([(x - 5, y - 5), (x + 5, y + 5)], c.filled()));
         }
-        if let Some(planning) = e.verdict.as_ref().and_then(|v| v.planning_ms) {
-            svg.line((x(planning), y0 - 1.0), (x(planning), y0 + 5.0 * LANE + 1.0), "#000", false);
-        }
-        svg.line((LEFT, y0 + ROW - 5.0), (WIDTH - RIGHT, y0 + ROW - 5.0), "#f0f0f0", false);
+        chart
+            .draw_series(self.rows.iter().enumerate().filter_map(|(i, r)| {
+                let t = r.plan_ms?;
+                Some(PathElement::new(
+                    vec![(t, centre(i) - 0.45), (t, centre(i) + 0.45)],
+                    BLACK.stroke_width(2),
+                ))
+            }))?
+            .label("plan ready")
+            .legend(|(x, y)| PathElement::new(vec![(x, y - 5), (x, y + 5)], BLACK.stroke_width(2)));
+        let b = self.budget_ms;
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(b, -0.5), (b, n as f64 - 0.5)],
+                6,
+                4,
+                BUDGET.stroke_width(2),
+            ))?
+            .label(format!("budget {}", ms_label(b)))
+            .legend(|(x, y)| PathElement::new(vec![(x - 8, y), (x + 8, y)], BUDGET.stroke_width(2)));
+        chart
+            .configure_series_labels()
+            .label_font((FONT, 11))
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()?;
+        Ok(())
     }
-    svg.line((x(p.budget_ms), TOP - 6.0), (x(p.budget_ms), bottom), BUDGET, true);
-    svg.line((LEFT, bottom), (WIDTH - RIGHT, bottom), "#000", false);
-    svg.finish()
 }
 
 #[cfg(test)]
 mod tests {
     use record::Kind;
 
+    use crate::histogram::bin_counts;
     use crate::testing::{episode, write};
-    use crate::{histogram_svg, profile};
+    use crate::{Histograms, Timeline, profile};
 
     #[test]
-    fn the_charts_draw_every_span_and_the_budget() {
+    fn the_charts_draw_every_episode_and_the_budget() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("run <a&b>.mcap");
         let mut eps: Vec<_> = (0..4)
@@ -101,21 +162,24 @@ mod tests {
         eps[3].stages[4] = None;
         write(&path, Kind::Run, &eps);
         let p = profile(&record::read(&path).unwrap(), 250.0).unwrap();
-        let timeline = super::timeline_svg(&p);
-        assert!(timeline.starts_with("<svg ") && timeline.ends_with("</svg>\n"));
-        // One bar with a hover title per span, and the path escaped.
-        assert_eq!(timeline.matches("<title>").count(), 19);
-        assert!(timeline.contains("run &lt;a&amp;b&gt;.mcap") && timeline.contains("budget 250 ms"));
-        assert!(timeline.contains("no outcome"));
-        let histogram = histogram_svg(&p);
-        assert!(histogram.ends_with("</svg>\n") && histogram.contains("perception: n 4"));
-        assert!(histogram.contains("planning (capture -&gt; plan): n 3"));
-        // Every bar of a panel together holds every episode.
-        let bars: usize = histogram
-            .split("<title>")
-            .skip(1)
-            .filter_map(|t| t.split(' ').next()?.parse::<usize>().ok())
-            .sum();
-        assert_eq!(bars, 5 * 4 - 1 + 3 + 3);
+        let timeline = Timeline::of(&p);
+        assert_eq!(timeline.labels().len(), 4);
+        assert!(timeline.labels()[3].contains("no outcome"), "{:?}", timeline.labels());
+        let svg = plot::svg(&timeline).unwrap();
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        assert!(svg.contains("budget 250 ms") && svg.contains("plan ready") && svg.contains("perception"));
+        assert!(svg.contains("episode 1 (success)"), "rows are named");
+        let png = plot::png(&timeline).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+
+        let histograms = Histograms::of(&p);
+        let captions = histograms.captions();
+        assert!(captions.iter().any(|c| c.starts_with("perception: n 4")), "{captions:?}");
+        assert!(captions.iter().any(|c| c.starts_with("planning (capture -> plan): n 3")), "{captions:?}");
+        let svg = plot::svg(&histograms).unwrap();
+        assert!(svg.contains("perception: n 4") && svg.contains("budget 250 ms"));
+        // Every bin together holds every value, the extremes included.
+        let values = [1.0, 2.0, 2.5, 9.0, 10.0];
+        assert_eq!(bin_counts(&values, 1.0, 10.0, 5).iter().sum::<usize>(), values.len());
     }
 }
