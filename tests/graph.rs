@@ -574,6 +574,49 @@ fn for_each_episode_in_process(rec: &record::Recording) {
     }
 }
 
+#[test]
+fn an_oracle_launch_gives_the_in_process_oracle_outcomes() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_file = dir.path().join("oracle.mcap");
+    let out = reorient()
+        .args(["launch", "--episodes", "3", "--regime", "oracle", "--record"])
+        .arg(&run_file)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+    let rec = record::read(&run_file).unwrap();
+    assert_eq!(rec.metadata.get("regime").map(String::as_str), Some("oracle"));
+    // The world planned on the truth; the robot sent nothing.
+    assert!(rec.of::<msgs::MotionPlan>().unwrap().is_empty());
+    let catalogue = world::Catalogue::builtin();
+    let kind = planner::Kind::by_name(&rec.metadata["planner"]).expect("a learned planner");
+    let manifest = models::Manifest::load(&models::env_models_dir()).expect("models");
+    let mut local = pipeline::local::LocalGraph::open(kind, &manifest, 1, &catalogue).expect("stages");
+    let truths = rec.of::<msgs::SceneTruth>().unwrap();
+    let outcomes = rec.of::<msgs::Outcome>().unwrap();
+    assert_eq!(outcomes.len(), 3);
+    for recorded in outcomes {
+        let episode = recorded.header.episode;
+        let truth = truths.iter().find(|t| t.header.episode == episode).expect("its truth");
+        let scene = world::Scene::generate(&catalogue, truth.scene_seed).unwrap();
+        let (task_index, seed) = (truth.task_index as usize, truth.header.seed);
+        let o = local.run(&catalogue, &scene, task_index, seed, episode::Regime::Oracle).unwrap();
+        let failure = recorded.failure.as_str("failure").unwrap();
+        assert_eq!(
+            (o.success, o.place_success, o.reorient_success, o.failure.map_or("", |f| f.name())),
+            (recorded.success != 0, recorded.place_success != 0, recorded.reorient_success != 0, failure),
+            "episode {episode} (scene {}, task {task_index}, seed {seed})",
+            scene.seed
+        );
+        assert_eq!(
+            (o.candidates_tried as u32, o.reorientations as u32),
+            (recorded.candidates_tried, recorded.reorientations),
+            "episode {episode}"
+        );
+        assert_eq!(o.auc.map(f32::to_bits), recorded.auc.is_finite().then_some(recorded.auc.to_bits()));
+    }
+}
+
 /// A copy of `rec` whose `topic` messages say their stage ended `by_ns` later.
 fn slow_stage(rec: &record::Recording, topic: msgs::Topic, by_ns: u64, path: &Path) {
     let at = std::mem::offset_of!(msgs::Header, stage_end_ns);
