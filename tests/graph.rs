@@ -560,18 +560,29 @@ fn for_each_episode_in_process(rec: &record::Recording) {
         assert!(body(&*m.grasps) == body(&*grasps), "episode {episode}: grasp_set differs");
         assert!(body(&*m.batch) == body(&*batch), "episode {episode}: pose_batch differs");
         let o = local.run(&catalogue, &scene, task_index, seed, episode::Regime::Belief).unwrap();
-        let failure = recorded.failure.as_str("failure").unwrap();
-        let got = (o.success, o.place_success, o.reorient_success, o.failure.map_or("", |f| f.name()));
-        let want =
-            (recorded.success != 0, recorded.place_success != 0, recorded.reorient_success != 0, failure);
-        assert_eq!(got, want, "episode {episode} (scene {}, task {task_index}, seed {seed})", scene.seed);
-        assert_eq!(
-            (o.candidates_tried as u32, o.reorientations as u32),
-            (recorded.candidates_tried, recorded.reorientations),
-            "episode {episode}"
+        assert_is_recorded(
+            &o,
+            &recorded,
+            &format!("episode {episode} (scene {}, task {task_index}, seed {seed})", scene.seed),
         );
-        assert_eq!(o.auc.map(f32::to_bits), recorded.auc.is_finite().then_some(recorded.auc.to_bits()));
     }
+}
+
+/// The in-process outcome `o` is the recorded one: flags, failure, candidates, reorientations
+/// and the AUC to the bit.
+fn assert_is_recorded(o: &episode::Outcome, recorded: &msgs::Outcome, what: &str) {
+    let failure = recorded.failure.as_str("failure").unwrap();
+    assert_eq!(
+        (o.success, o.place_success, o.reorient_success, o.failure.map_or("", |f| f.name())),
+        (recorded.success != 0, recorded.place_success != 0, recorded.reorient_success != 0, failure),
+        "{what}"
+    );
+    assert_eq!(
+        (o.candidates_tried as u32, o.reorientations as u32),
+        (recorded.candidates_tried, recorded.reorientations),
+        "{what}"
+    );
+    assert_eq!(o.auc.map(f32::to_bits), recorded.auc.is_finite().then_some(recorded.auc.to_bits()), "{what}");
 }
 
 #[test]
@@ -601,19 +612,11 @@ fn an_oracle_launch_gives_the_in_process_oracle_outcomes() {
         let scene = world::Scene::generate(&catalogue, truth.scene_seed).unwrap();
         let (task_index, seed) = (truth.task_index as usize, truth.header.seed);
         let o = local.run(&catalogue, &scene, task_index, seed, episode::Regime::Oracle).unwrap();
-        let failure = recorded.failure.as_str("failure").unwrap();
-        assert_eq!(
-            (o.success, o.place_success, o.reorient_success, o.failure.map_or("", |f| f.name())),
-            (recorded.success != 0, recorded.place_success != 0, recorded.reorient_success != 0, failure),
-            "episode {episode} (scene {}, task {task_index}, seed {seed})",
-            scene.seed
+        assert_is_recorded(
+            &o,
+            &recorded,
+            &format!("episode {episode} (scene {}, task {task_index}, seed {seed})", scene.seed),
         );
-        assert_eq!(
-            (o.candidates_tried as u32, o.reorientations as u32),
-            (recorded.candidates_tried, recorded.reorientations),
-            "episode {episode}"
-        );
-        assert_eq!(o.auc.map(f32::to_bits), recorded.auc.is_finite().then_some(recorded.auc.to_bits()));
     }
 }
 

@@ -351,13 +351,7 @@ impl plot::Chart for LatencyChart<'_> {
             ))?
             .label(format!("budget {budget:.0} ms"))
             .legend(|(x, y)| PathElement::new(vec![(x - 8, y), (x + 8, y)], RED.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .label_font((plot::FONT, 12))
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()?;
+        plot::legend(&mut chart, SeriesLabelPosition::UpperRight, 12)?;
         Ok(())
     }
 }

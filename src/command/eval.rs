@@ -854,13 +854,7 @@ impl plot::Chart for SuccessChart {
                 .label(format!("{} {:.1}%", p.name, p.pct))
                 .legend(move |(x, y)| Circle::new((x, y), 4, c.filled()));
         }
-        chart
-            .configure_series_labels()
-            .label_font((plot::FONT, 12))
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()?;
+        plot::legend(&mut chart, SeriesLabelPosition::LowerRight, 12)?;
         Ok(())
     }
 }

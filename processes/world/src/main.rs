@@ -150,7 +150,7 @@ fn oracle(args: &Args) -> Result<(), GraphError> {
         }
         while let Some(t) = tasks.receive()? {
             t.header.check(Topic::SceneTask)?;
-            let reason = (t.target_class < 0).then(|| t.reason.as_str("reason").unwrap_or("?").to_string());
+            let reason = pipeline::stages::no_target_reason(&t);
             if let Some(p) = gather.parts(t.header.episode) {
                 p.task = Some((t.header, reason));
             }

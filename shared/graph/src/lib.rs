@@ -16,7 +16,7 @@ pub use serve::{Served, serve};
 use std::time::{Duration, Instant};
 
 use bus::{BusError, Domain, Lifecycle, ProcessEnv, Sizes, Waiter};
-use msgs::{Header, Topic};
+use msgs::Topic;
 
 pub use bus::{Publisher, Subscriber, Wake};
 
@@ -132,14 +132,7 @@ impl Process {
     }
 }
 
-/// Stamps an output header: the input's episode, seed and capture time, this stage's sequence
-/// number and its start and end on the shared clock (the end is now).
-pub fn stamp(topic: Topic, input: &Header, sequence: u64, start_ns: u64) -> Header {
-    let mut h = Header::new(topic, input.episode, sequence, input.seed, input.capture_ns);
-    h.stage_start_ns = start_ns;
-    h.stage_end_ns = pipeline::clock::now_ns();
-    h
-}
+pub use pipeline::clock::stamp;
 
 /// Runs `f`, printing its error as the process's last words and exiting non-zero.
 pub fn main_with(name: &str, f: impl FnOnce() -> Result<(), GraphError>) -> std::process::ExitCode {

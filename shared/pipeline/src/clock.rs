@@ -11,6 +11,15 @@ pub fn now_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// Stamps an output header: the input's episode, seed and capture time, this stage's sequence
+/// number and its start and end on the shared clock (the end is now).
+pub fn stamp(topic: msgs::Topic, input: &msgs::Header, sequence: u64, start_ns: u64) -> msgs::Header {
+    let mut h = msgs::Header::new(topic, input.episode, sequence, input.seed, input.capture_ns);
+    h.stage_start_ns = start_ns;
+    h.stage_end_ns = now_ns();
+    h
+}
+
 /// Milliseconds between two clock readings (0 when `end` precedes `start`).
 pub fn ms_between(start_ns: u64, end_ns: u64) -> f64 {
     end_ns.saturating_sub(start_ns) as f64 / 1e6

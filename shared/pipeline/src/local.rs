@@ -11,10 +11,10 @@ use world::{Catalogue, Scene};
 
 use crate::PipelineError;
 use crate::camera::{render_frame, scene_truth, task_prompt};
-use crate::clock::now_ns;
+use crate::clock::{now_ns, stamp};
 use crate::robot::{Inputs, act};
 use crate::simulator::{DirectLink, WorldStage};
-use crate::stages::{Executor, Perception, Sampler, Upstream, grasp_set};
+use crate::stages::{Executor, Perception, Sampler, Upstream, grasp_set, no_target_reason};
 
 /// The graph's number for the one episode a local run holds.
 const EPISODE: u64 = 1;
@@ -83,25 +83,25 @@ impl LocalGraph {
         // The frame is captured once rendered: planning time runs from here.
         let capture_ns = now_ns();
         let input = Header::new(Topic::RgbdFrame, EPISODE, 0, seed, capture_ns);
-        frame.header = stamped(Topic::RgbdFrame, &input, capture_ns);
-        prompt.header = stamped(Topic::TaskPrompt, &input, capture_ns);
-        truth.header = stamped(Topic::SceneTruth, &input, capture_ns);
+        frame.header = stamp(Topic::RgbdFrame, &input, 0, capture_ns);
+        prompt.header = stamp(Topic::TaskPrompt, &input, 0, capture_ns);
+        truth.header = stamp(Topic::SceneTruth, &input, 0, capture_ns);
 
         let mut task = msgs::zeroed::<SceneTask>();
         let start = now_ns();
         self.perception.run(&frame, &prompt, &mut task)?;
-        task.header = stamped(Topic::SceneTask, &frame.header, start);
+        task.header = stamp(Topic::SceneTask, &frame.header, 0, start);
 
         let mut grasps = msgs::zeroed::<GraspSet>();
         let start = now_ns();
         // Why there are none is the robot's to find ("no grasps"), as in the graph.
         let _ = grasp_set(catalogue, &frame, &task, seed, &mut grasps)?;
-        grasps.header = stamped(Topic::GraspSet, &task.header, start);
+        grasps.header = stamp(Topic::GraspSet, &task.header, 0, start);
 
         let mut batch = msgs::zeroed::<PoseBatch>();
         let start = now_ns();
         let _ = self.sampler.run(&task, &grasps, seed, &mut batch)?;
-        batch.header = stamped(Topic::PoseBatch, &task.header, start);
+        batch.header = stamp(Topic::PoseBatch, &task.header, 0, start);
         Ok(Messages { frame, prompt, truth, task, grasps, batch })
     }
 
@@ -165,8 +165,7 @@ impl LocalGraph {
     /// The oracle regime: the world process's executor on the sampler's poses. Its planning
     /// time, as the outcome message's, runs from the frame's capture.
     fn oracle(&self, scene: &Scene, m: &Messages) -> Result<episode::Outcome, PipelineError> {
-        let reason =
-            (m.task.target_class < 0).then(|| m.task.reason.as_str("reason").unwrap_or("?").to_string());
+        let reason = no_target_reason(&m.task);
         let up =
             Upstream { scene_task: m.task.header, grasp_set: m.grasps.header, pose_batch: *m.batch, reason };
         let mut out = msgs::zeroed::<msgs::Outcome>();
@@ -174,12 +173,4 @@ impl LocalGraph {
         o.planning_ms = out.planning_ms.is_finite().then_some(out.planning_ms);
         Ok(o)
     }
-}
-
-/// A stage's output header: its input's ids, this stage's start and end now.
-fn stamped(topic: Topic, input: &Header, start_ns: u64) -> Header {
-    let mut h = Header::new(topic, input.episode, 0, input.seed, input.capture_ns);
-    h.stage_start_ns = start_ns;
-    h.stage_end_ns = now_ns();
-    h
 }

@@ -157,6 +157,11 @@ impl Sampler {
     }
 }
 
+/// Perception's reason for "no target", if the scene task has none.
+pub fn no_target_reason(task: &SceneTask) -> Option<String> {
+    (task.target_class < 0).then(|| task.reason.as_str("scene_task.reason").unwrap_or("?").to_string())
+}
+
 /// What the executor keeps of the upstream messages of one episode.
 #[derive(Clone, Debug)]
 pub struct Upstream {

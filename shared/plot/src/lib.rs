@@ -7,7 +7,7 @@
 //!
 //! ```
 //! use plot::{Chart, DrawResult, FONT};
-//! use plotters::coord::Shift;
+//! use plotters::coord::{CoordTranslate, Shift};
 //! use plotters::prelude::*;
 //!
 //! struct Line;
@@ -35,7 +35,7 @@
 
 use std::sync::OnceLock;
 
-use plotters::coord::Shift;
+use plotters::coord::{CoordTranslate, Shift};
 use plotters::drawing::DrawingAreaErrorKind;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
@@ -69,6 +69,22 @@ pub trait Chart {
     fn size(&self) -> (u32, u32);
     /// Draws the whole chart onto `root` (it fills the background itself).
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>;
+}
+
+/// Draws `chart`'s legend at `position`, text `size` px, on a white box with a black border:
+/// every chart's legend looks alike.
+pub fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    size: u32,
+) -> DrawResult<DB> {
+    chart
+        .configure_series_labels()
+        .label_font((FONT, size))
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .position(position)
+        .draw()
 }
 
 /// Why a chart could not be written.

@@ -142,13 +142,7 @@ fn draw_panel<DB: DrawingBackend>(
             .draw_series(DashedLineSeries::new([(b, 0), (b, most)], 6, 4, BUDGET.stroke_width(2)))?
             .label(format!("budget {}", ms_label(b)))
             .legend(|(x, y)| PathElement::new(vec![(x - 8, y), (x + 8, y)], BUDGET.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .label_font((FONT, 11))
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()?;
+        plot::legend(&mut chart, SeriesLabelPosition::UpperRight, 11)?;
     }
     Ok(())
 }

@@ -79,7 +79,6 @@ mod trace;
 mod testing;
 
 pub use budget::{Blame, DEFAULT_BUDGET_MS, Violation, budget_ms};
-pub use charts::ms_label;
 pub use episode::{EpisodeProfile, Measure, Verdict};
 pub use error::ProfileError;
 pub use histogram::Histograms;

@@ -133,13 +133,7 @@ impl Chart for Timeline {
             ))?
             .label(format!("budget {}", ms_label(b)))
             .legend(|(x, y)| PathElement::new(vec![(x - 8, y), (x + 8, y)], BUDGET.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .label_font((FONT, 11))
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()?;
+        plot::legend(&mut chart, SeriesLabelPosition::UpperRight, 11)?;
         Ok(())
     }
 }
