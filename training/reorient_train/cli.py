@@ -37,8 +37,9 @@ def _parser() -> argparse.ArgumentParser:
     common(sub.add_parser("feasibility", help="train the feasibility models M1 (pick) and M2 (place)"))
 
     def scene_task_args(sp, prefix=""):
-        sp.add_argument(f"--{prefix}epochs", type=int, default=60,
-                        help="scene-task training epochs (default 60, as the committed model)")
+        sp.add_argument(f"--{prefix}epochs", type=int, default=30,
+                        help="scene-task training epochs (default 30, as the committed model: "
+                             "on the 2560-scene data set as many steps as 60 epochs of 1280 scenes)")
         sp.add_argument(f"--{prefix}batch-size", type=int, default=16)
         sp.add_argument(f"--{prefix}lr", type=float, default=2e-3)
         sp.add_argument("--holdout-template", type=int, default=7,
