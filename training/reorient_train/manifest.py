@@ -139,14 +139,22 @@ def build_manifest(models_dir: Path, dataset: dict | None, repo: Path) -> str:
 
 
 def dataset_summary(data_dir: Path) -> dict:
+    """The data set's size, seeds and the command that regenerates it, with the first shard's
+    SHA-256: a test regenerates that shard with the current `reorient datagen` and compares."""
     index = json.loads((Path(data_dir) / "index.json").read_text())
     cands = sum(s["candidates"] for s in index["shards"])
     base = int(index["seed_base"])
-    return {"scenes": int(index["scenes"]), "candidates": int(cands), "seed_base": base,
-            "seeds": [base, base + int(index["scenes"])], "candidates_per_scene": int(index["candidates_per_scene"]),
-            "execute_every": int(index["execute_every"]),
-            "regenerate": f"reorient datagen --scenes {index['scenes']} --seed-base {base} "
-                          f"--candidates {index['candidates_per_scene']} --execute-every {index['execute_every']} --out DIR"}
+    summary = {"scenes": int(index["scenes"]), "candidates": int(cands), "seed_base": base,
+               "seeds": [base, base + int(index["scenes"])], "candidates_per_scene": int(index["candidates_per_scene"]),
+               "execute_every": int(index["execute_every"]),
+               "regenerate": f"reorient datagen --scenes {index['scenes']} --seed-base {base} "
+                             f"--candidates {index['candidates_per_scene']} --execute-every {index['execute_every']} --out DIR"}
+    first = index["shards"][0] if index["shards"] else None
+    if first is not None:
+        name = first["file"]
+        summary["first_shard"] = name
+        summary["first_shard_sha256"] = sha256_file(Path(data_dir) / name)
+    return summary
 
 
 def write_manifest(models_dir: Path, data_dir: Path | None, repo: Path) -> Path:
