@@ -9,8 +9,10 @@
 //! Run: `cargo bench --bench episode` (single-threaded).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use episode::{RandomPlanner, Regime, SearchPlanner, run_episode};
-use world::{Catalogue, Scene};
+use episode::{RandomPlanner, Regime, SearchPlanner};
+use scene::Scene;
+use simworld::run_episode;
+use world::Catalogue;
 
 fn episodes(c: &mut Criterion) {
     let cat = Catalogue::builtin();

@@ -16,7 +16,8 @@ use episode::StageTimes;
 use planner::{Kind, LearnedPlanner};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use world::{Catalogue, Scene, Shelf};
+use scene::Scene;
+use world::{Catalogue, Shelf};
 
 /// The demo scene (README's main job): task 0 needs a reorientation and perception accepts it.
 /// (A training scene; for timing that does not matter.)

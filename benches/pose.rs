@@ -15,10 +15,11 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use pose::Estimator;
+use scene::Scene;
 use vision::CameraModel;
 use world::layout::pile_camera;
 use world::render::segment_of_pile_object;
-use world::{Catalogue, ObjectModel, Scene};
+use world::{Catalogue, ObjectModel};
 
 struct Frame {
     name: &'static str,

@@ -23,8 +23,9 @@ use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use robot::{CollisionWorld, IkSolver, Joints, RobotChecker, RrtParams, SuctionTarget, panda, rrt_connect};
+use scene::Scene;
+use world::Catalogue;
 use world::layout::{environment, table_and_floor};
-use world::{Catalogue, Scene};
 
 fn ik(c: &mut Criterion) {
     let mut rng = ChaCha8Rng::seed_from_u64(3);

@@ -16,11 +16,12 @@ use std::hint::black_box;
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use math::{Pose, Rotation, Vector};
 use parry3d::query::Ray;
+use scene::Scene;
+use scene::pile::generate_pile;
 use world::layout::{TABLE_TOP_Z, environment, pile_camera};
-use world::pile::generate_pile;
 use world::render::{SEGMENT_BACKGROUND, segment_of_pile_object};
 use world::seed::{Stream, rng_for};
-use world::{Catalogue, ObjectClass, RgbdFrame, Scene, Simulation};
+use world::{Catalogue, ObjectClass, RgbdFrame, Simulation};
 
 const SEED: u64 = 1;
 

@@ -509,12 +509,12 @@ fn under_load_a_killed_recorder_keeps_every_episode_finished_before_it() {
 /// Re-runs every episode of a belief-regime run in this process, twice, and checks that each
 /// gives the outcome the world process published, its header and measured planning time aside:
 /// the robot and the world joined directly (`pipeline::robot::act` against
-/// `pipeline::simulator::WorldStage`) on the recorded messages; and the whole episode from its
+/// `simworld::simulator::WorldStage`) on the recorded messages; and the whole episode from its
 /// scene truth alone through the stages `reorient episode` and `eval` run
-/// (`pipeline::local`), which also reproduce the recorded perception, grasp and sampler
+/// (`simworld::local`), which also reproduce the recorded perception, grasp and sampler
 /// messages.
 fn for_each_episode_in_process(rec: &record::Recording) {
-    use pipeline::simulator::{DirectLink, WorldStage};
+    use simworld::simulator::{DirectLink, WorldStage};
     fn of<T: msgs::Message>(rec: &record::Recording, episode: u64) -> Box<T> {
         let all = rec.of::<T>().unwrap();
         all.into_iter().find(|m| m.header().episode == episode).expect("recorded")
@@ -526,7 +526,7 @@ fn for_each_episode_in_process(rec: &record::Recording) {
     let catalogue = world::Catalogue::builtin();
     let kind = planner::Kind::by_name(&rec.metadata["planner"]).expect("a learned planner");
     let manifest = models::Manifest::load(&models::env_models_dir()).expect("models");
-    let mut local = pipeline::local::LocalGraph::open(kind, &manifest, 1, &catalogue).expect("stages");
+    let mut local = simworld::local::LocalGraph::open(kind, &manifest, 1, &catalogue).expect("stages");
     for recorded in rec.of::<msgs::Outcome>().unwrap() {
         let episode = recorded.header.episode;
         let (frame, prompt) = (of::<msgs::RgbdFrame>(rec, episode), of::<msgs::TaskPrompt>(rec, episode));
@@ -552,7 +552,7 @@ fn for_each_episode_in_process(rec: &record::Recording) {
         );
 
         // From the truth alone, as `reorient episode --seed S --task-index T --episode-seed K`.
-        let scene = world::Scene::generate(&catalogue, truth.scene_seed).unwrap();
+        let scene = scene::Scene::generate(&catalogue, truth.scene_seed).unwrap();
         let (task_index, seed) = (truth.task_index as usize, truth.header.seed);
         let m = local.upstream(&catalogue, &scene, task_index, seed).unwrap();
         assert!(body(&*m.frame) == body(&*frame), "episode {episode}: the frame differs");
@@ -602,14 +602,14 @@ fn an_oracle_launch_gives_the_in_process_oracle_outcomes() {
     let catalogue = world::Catalogue::builtin();
     let kind = planner::Kind::by_name(&rec.metadata["planner"]).expect("a learned planner");
     let manifest = models::Manifest::load(&models::env_models_dir()).expect("models");
-    let mut local = pipeline::local::LocalGraph::open(kind, &manifest, 1, &catalogue).expect("stages");
+    let mut local = simworld::local::LocalGraph::open(kind, &manifest, 1, &catalogue).expect("stages");
     let truths = rec.of::<msgs::SceneTruth>().unwrap();
     let outcomes = rec.of::<msgs::Outcome>().unwrap();
     assert_eq!(outcomes.len(), 3);
     for recorded in outcomes {
         let episode = recorded.header.episode;
         let truth = truths.iter().find(|t| t.header.episode == episode).expect("its truth");
-        let scene = world::Scene::generate(&catalogue, truth.scene_seed).unwrap();
+        let scene = scene::Scene::generate(&catalogue, truth.scene_seed).unwrap();
         let (task_index, seed) = (truth.task_index as usize, truth.header.seed);
         let o = local.run(&catalogue, &scene, task_index, seed, episode::Regime::Oracle).unwrap();
         assert_is_recorded(

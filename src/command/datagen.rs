@@ -7,8 +7,8 @@ use std::time::Instant;
 use anyhow::Context;
 use datagen::{DatasetSpec, SHARD_SCENES, finished_shard, generate_shard};
 use dataset::{DATASET_VERSION, ShardMeta};
-use episode::label::LabelParams;
 use indicatif::{ProgressBar, ProgressStyle};
+use simworld::label::LabelParams;
 use world::Catalogue;
 
 use crate::cli::DatagenArgs;

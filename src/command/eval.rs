@@ -15,13 +15,14 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
+use ::scene::Scene;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
-use world::{Catalogue, ObjectClass, Scene};
+use world::{Catalogue, ObjectClass};
 
 use crate::cli::EvalArgs;
 

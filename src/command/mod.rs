@@ -28,12 +28,12 @@ pub fn models_dir(args: &ModelArgs) -> std::path::PathBuf {
 }
 
 /// How episodes of one planner run in this process. A learned planner runs the graph's own
-/// stages (`pipeline::local`: perception, grasp, sampler, then the robot against the world),
+/// stages (`simworld::local`: perception, grasp, sampler, then the robot against the world),
 /// so an in-process episode is the graph's episode of the same scene, task and episode seed;
 /// `random`, `random-ik` and `search` run in the episode library, seeing through the learned
 /// perception in the belief regime.
 pub enum Runner {
-    Graph(Box<pipeline::local::LocalGraph>),
+    Graph(Box<simworld::local::LocalGraph>),
     Library { planner: Box<dyn ::episode::Planner>, eyes: Option<Box<planner::Eyes>> },
 }
 
@@ -54,7 +54,7 @@ impl Runner {
         let dir = models_dir(args);
         let load = || format!("loading the models of planner {name} from {}", dir.display());
         let manifest = models::Manifest::load(&dir).with_context(load)?;
-        let mut graph = pipeline::local::LocalGraph::open(kind, &manifest, args.model_threads, catalogue)
+        let mut graph = simworld::local::LocalGraph::open(kind, &manifest, args.model_threads, catalogue)
             .with_context(load)?;
         let cfg = &mut graph.sampler.ranker.sampler;
         cfg.steps = sampler.steps;
@@ -86,7 +86,7 @@ impl Runner {
     pub fn run(
         &mut self,
         catalogue: &Catalogue,
-        scene: &world::Scene,
+        scene: &::scene::Scene,
         task_index: usize,
         episode_seed: u64,
         regime: ::episode::Regime,
@@ -98,7 +98,7 @@ impl Runner {
             }
             Runner::Library { planner, eyes } => {
                 let observer = eyes.as_deref_mut().map(|e| e as &mut dyn ::episode::Observer);
-                ::episode::run_episode(
+                ::simworld::run_episode(
                     catalogue,
                     scene,
                     task_index,
@@ -139,8 +139,8 @@ pub fn catalogue(args: &WorldArgs) -> anyhow::Result<Catalogue> {
 }
 
 /// The scene of `args.seed`.
-pub fn scene(args: &WorldArgs, catalogue: &Catalogue) -> anyhow::Result<world::Scene> {
-    world::Scene::generate(catalogue, args.seed).with_context(|| format!("generating scene {}", args.seed))
+pub fn scene(args: &WorldArgs, catalogue: &Catalogue) -> anyhow::Result<::scene::Scene> {
+    ::scene::Scene::generate(catalogue, args.seed).with_context(|| format!("generating scene {}", args.seed))
 }
 
 /// Writes `text` to standard output; a closed pipe (`reorient scene | head`) ends quietly.

@@ -3,9 +3,9 @@
 
 use std::time::Duration;
 
+use ::replay::{Mode, Options, replay};
 use anyhow::Context;
 use graph::Process;
-use graph::replay::{Mode, Options, replay};
 
 use crate::cli::PlayArgs;
 

@@ -13,7 +13,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         let mut runner =
             super::Runner::open(&plan.planner, &plan.models, &plan.sampler, plan.regime, &catalogue)?;
         let o = runner.run(&catalogue, &scene, args.task_index, args.episode_seed, plan.regime)?;
-        Some(world::EpisodeDrawing {
+        Some(::scene::EpisodeDrawing {
             reorientation: o.reorientation_pose,
             settled: o.settled_pose,
             final_pose: o.final_pose,
@@ -22,7 +22,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     } else {
         None
     };
-    let panel = world::render_panel(&catalogue, &scene, args.task_index, drawing.as_ref())?;
+    let panel = ::scene::render_panel(&catalogue, &scene, args.task_index, drawing.as_ref())?;
     panel.write_png(&args.out).with_context(|| "writing the panel")?;
     super::print(&format!("{}: \"{}\" -> {}\n", args.out.display(), task.prompt, task.target_class))
 }

@@ -63,7 +63,7 @@ pub fn replay(
         .map(|h| h.episode)
         .collect();
     // Fed stage outputs: only the episodes that have every one of them can be replayed so.
-    let feed = graph::replay::Feed::of(&recorded, fed)?;
+    let feed = ::replay::Feed::of(&recorded, fed)?;
     let replayable = |e: u64| framed.contains(&e) && feed.covers(e);
     let entries = record::entries_of(&recorded.only_episodes(replayable))?;
     let first = entries[0].episode();
@@ -110,7 +110,7 @@ pub fn replay(
 /// The topics a replay fed from the recording `--from` implies: those before `from` and
 /// `from` itself, among the stage outputs (rgbd_frame: none).
 pub fn fed_topics(from: Topic) -> anyhow::Result<Vec<Topic>> {
-    use graph::replay::FEEDABLE;
+    use ::replay::FEEDABLE;
     if from == Topic::RgbdFrame {
         return Ok(Vec::new());
     }

@@ -3,12 +3,13 @@
 //! straight into the message, its prompt with the shelf map, its scene truth. Capture times are
 //! spaced one second apart, the timing `camera-replay --mode recorded:SPEED` replays.
 
+use ::scene::Scene;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use msgs::{Header, SceneTruth, TaskPrompt, Topic};
-use pipeline::camera::{render_frame, scene_truth, task_prompt};
 use record::SceneSetEntry;
-use world::{Catalogue, Scene};
+use simworld::camera::{render_frame, scene_truth, task_prompt};
+use world::Catalogue;
 
 use crate::cli::ScenesArgs;
 use crate::command::eval::balanced_settings;

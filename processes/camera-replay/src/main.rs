@@ -1,13 +1,13 @@
 //! camera-replay: publishes a scene set's `rgbd_frame`, `task_prompt` and `scene_truth`
-//! episode by episode (`graph::replay`), then exits: its end is the run's end.
+//! episode by episode (the `replay` crate), then exits: its end is the run's end.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::Parser;
-use graph::replay::{FEEDABLE, Feed, Mode, Options, replay};
-use graph::{GraphError, Process};
+use graph::Process;
+use replay::{FEEDABLE, Feed, Mode, Options, replay};
 
 #[derive(Parser)]
 #[command(about = "The camera-replay process (started by `reorient launch`)")]
@@ -47,7 +47,7 @@ fn main() -> ExitCode {
     graph::main_with("camera-replay", || run(&args))
 }
 
-fn run(args: &Args) -> Result<(), GraphError> {
+fn run(args: &Args) -> anyhow::Result<()> {
     let entries = record::read_scene_set(&args.scenes)?;
     let feed = match &args.feed {
         Some(run) => feed_of(run, &args.feed_topics)?,
@@ -75,23 +75,23 @@ fn run(args: &Args) -> Result<(), GraphError> {
         s.interrupted
     );
     if s.terminated {
-        return Err(GraphError::Other("stopped by a signal before the scene set was done".into()));
+        anyhow::bail!("stopped by a signal before the scene set was done");
     }
     Ok(())
 }
 
 /// The stage outputs of `topics` (their names in launch files) recorded in `run`.
-fn feed_of(run: &std::path::Path, topics: &[String]) -> Result<Feed, GraphError> {
+fn feed_of(run: &std::path::Path, topics: &[String]) -> anyhow::Result<Feed> {
     let topics = topics
         .iter()
         .map(|name| {
             msgs::Topic::by_name(name).filter(|t| FEEDABLE.contains(t)).ok_or_else(|| {
                 let known: Vec<&str> = FEEDABLE.iter().map(|t| t.name()).collect();
-                GraphError::Other(format!("--feed-topics {name:?}: expected one of {}", known.join(", ")))
+                anyhow::anyhow!("--feed-topics {name:?}: expected one of {}", known.join(", "))
             })
         })
         .collect::<Result<Vec<_>, _>>()?;
-    Feed::of(&record::read(run)?, &topics)
+    Ok(Feed::of(&record::read(run)?, &topics)?)
 }
 
 /// How long the executor took to build each world, when the replay waited for it.

@@ -67,7 +67,7 @@ fn drain<T: Message + std::fmt::Debug + ZeroCopySend + 'static>(
     sub: &Subscriber<T>,
     recorder: &mut Recorder,
     gaps: &mut Gaps,
-) -> Result<usize, GraphError> {
+) -> anyhow::Result<usize> {
     let mut n = 0;
     while let Some(s) = sub.receive()? {
         let msg = record::Message::encode(&*s, now_ns());
@@ -78,9 +78,9 @@ fn drain<T: Message + std::fmt::Debug + ZeroCopySend + 'static>(
     Ok(n)
 }
 
-fn run(args: &Args) -> Result<(), GraphError> {
+fn run(args: &Args) -> anyhow::Result<()> {
     if args.out.as_os_str().is_empty() {
-        return Err(GraphError::Other("--out: no file given".into()));
+        anyhow::bail!("--out: no file given");
     }
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| GraphError::Other(format!("{}: {e}", dir.display())))?;
@@ -153,9 +153,7 @@ fn run(args: &Args) -> Result<(), GraphError> {
     eprintln!("recorder: {}\n{counts}", args.out.display());
     let missing: u64 = gaps.missing.iter().sum();
     if missing > 0 {
-        return Err(GraphError::Other(format!(
-            "{missing} message(s) were published but never reached the recorder"
-        )));
+        anyhow::bail!("{missing} message(s) were published but never reached the recorder");
     }
     Ok(())
 }

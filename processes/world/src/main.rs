@@ -3,12 +3,12 @@
 //! Belief regime (the default): the scene is built from the truth's seed as soon as the truth
 //! arrives, and the world signals `WorldReady` (lock-step camera replay captures the frame only
 //! then, so building the simulation is not planning time). It then answers the robot's
-//! `motion_plan` requests (`pipeline::simulator::WorldStage`): executes plans in physics
+//! `motion_plan` requests (`simworld::simulator::WorldStage`): executes plans in physics
 //! (`execution`), renders the frames asked for (`observation`), judges the placement, and on
 //! the robot's finish publishes the `outcome`.
 //!
 //! Oracle regime (`--regime oracle`): the world plans as well, from the truth: the batch's
-//! poses are planned and executed in order in-process (`pipeline::stages::Executor`), an upper
+//! poses are planned and executed in order in-process (`simworld::oracle::Executor`), an upper
 //! bound no robot reaches. Planning time counts from the frame's capture, carried by the scene
 //! task's header.
 
@@ -22,10 +22,11 @@ use msgs::{GraspSet, Header, MotionPlan, Outcome, PoseBatch, SceneTask, SceneTru
 use pipeline::clock::now_ns;
 use pipeline::convert::text_lossy;
 use pipeline::join::Gather;
-use pipeline::simulator::{Reply, WorldStage, fill_observation};
-use pipeline::stages::{Executor, Upstream};
+use pipeline::stages::Upstream;
 use planner::Kind;
-use world::Scene;
+use scene::Scene;
+use simworld::oracle::Executor;
+use simworld::simulator::{Reply, WorldStage, fill_observation};
 
 #[derive(Parser)]
 #[command(about = "The world process (started by `reorient launch`)")]

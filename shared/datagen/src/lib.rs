@@ -1,5 +1,5 @@
 //! Training-data generation: one shard of scenes, each scene's first task observed and its
-//! reorientation candidates labelled ([`episode::label`]), written as a [`dataset`] shard.
+//! reorientation candidates labelled ([`simworld::label`]), written as a [`dataset`] shard.
 //!
 //! Main items: [`DatasetSpec`] (scene count, seed base, what to label per scene) and
 //! [`generate_shard`]; [`finished_shard`] tells a resumed run which shards are done.
@@ -24,9 +24,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use dataset::{Array, DATASET_VERSION, NpzWriter, ShardMeta, read_npz, shard_file_stem};
-use episode::label::{LabelParams, SceneLabels, label_scene};
 use math::pose_to_array;
-use world::{Catalogue, ObjectClass, Scene};
+use scene::Scene;
+use simworld::label::{LabelParams, SceneLabels, label_scene};
+use world::{Catalogue, ObjectClass};
 
 /// Scenes per shard.
 pub const SHARD_SCENES: usize = 16;
@@ -199,7 +200,7 @@ fn write_arrays(path: &Path, rows: &[(Scene, SceneLabels)]) -> Result<ShardMeta,
         ),
     )?;
 
-    let cands: Vec<(usize, &episode::label::CandidateLabel)> =
+    let cands: Vec<(usize, &simworld::label::CandidateLabel)> =
         rows.iter().enumerate().flat_map(|(i, (_, l))| l.candidates.iter().map(move |c| (i, c))).collect();
     let c = cands.len();
     w.add("cand_scene", &Array::i32(vec![c], cands.iter().map(|(i, _)| *i as i32).collect()))?;
@@ -216,7 +217,7 @@ fn write_arrays(path: &Path, rows: &[(Scene, SceneLabels)]) -> Result<ShardMeta,
         "cand_settled",
         &Array::f32(vec![c, 7], cands.iter().flat_map(|(_, x)| pose_to_array(&x.settled)).collect()),
     )?;
-    let flag = |f: &dyn Fn(&episode::label::CandidateLabel) -> bool| {
+    let flag = |f: &dyn Fn(&simworld::label::CandidateLabel) -> bool| {
         Array::u8(vec![c], cands.iter().map(|(_, x)| f(x) as u8).collect())
     };
     w.add("m1", &flag(&|x| x.m1))?;

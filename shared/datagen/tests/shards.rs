@@ -1,7 +1,7 @@
 //! Shards: determinism, resumption, and clear errors for bad files.
 
 use datagen::{DatasetSpec, finished_shard, generate_shard, shard_paths};
-use episode::label::LabelParams;
+use simworld::label::LabelParams;
 use world::Catalogue;
 
 fn spec() -> DatasetSpec {

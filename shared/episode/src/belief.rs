@@ -7,22 +7,19 @@
 //! paper. After a release the robot looks again ([`reobserve`]) and estimates where the object
 //! came to rest; nothing of the simulator's state reaches it.
 //!
-//! [`Regime::Oracle`] builds the belief from the scene's truth ([`Belief::oracle`]): the true
-//! mask, pose and pile. It is the upper bound the belief regime is measured against, named as
-//! such wherever it is reported.
+//! [`Regime::Oracle`] builds the belief from the scene's truth (`simworld::oracle_belief`, on
+//! the world side, which alone holds the scene): the true mask, pose and pile. It is the upper
+//! bound the belief regime is measured against, named as such wherever it is reported.
 
-use grasp::{Grasp, GraspParams, mask_of_segment, pick_grasps, place_grasps};
+use grasp::Grasp;
 use math::{Pose, Rotation, Vector};
 use parry3d::bounding_volume::Aabb;
 use parry3d::shape::SharedShape;
-use rand_chacha::ChaCha8Rng;
 use robot::CollisionWorld;
 use vision::CameraModel;
 use world::layout::{TABLE_TOP_Z, TABLE_X, TABLE_Y, environment};
-use world::render::segment_of_pile_object;
-use world::{Catalogue, ObjectClass, ObjectModel, PlacedObject, RgbdFrame, Scene, Task};
+use world::{Catalogue, ObjectClass, ObjectModel, PlacedObject, RgbdFrame};
 
-use crate::failure::Failure;
 use crate::scene_world::{ENVIRONMENT, PILE_BASE, SHELF_BASE};
 
 /// Where the robot's knowledge of the scene comes from.
@@ -117,36 +114,6 @@ pub struct Belief {
 }
 
 impl Belief {
-    /// The oracle's belief: the target's true mask (pick grasps on it, mapped with its true
-    /// pose), the task's true placement and the true pile as obstacles. The pick and place
-    /// grasps are drawn from `rng` in that order.
-    pub fn oracle(
-        catalogue: &Catalogue,
-        scene: &Scene,
-        task: &Task,
-        frame: &RgbdFrame,
-        rng: &mut ChaCha8Rng,
-    ) -> Result<Belief, Failure> {
-        let target = task.target_index;
-        let model = catalogue.model(task.target_class);
-        let mask = mask_of_segment(&frame.segmentation, segment_of_pile_object(target));
-        let picks = pick_grasps(&frame.depth, &frame.camera, &mask, &GraspParams::default(), rng)
-            .map_err(|_| Failure::NoPickGrasp)?;
-        let places = place_grasps(model, &task.placement, &GraspParams::default(), rng)
-            .map_err(|_| Failure::NoPlaceGrasp)?;
-        let object = scene.objects[target].pose;
-        Ok(Belief {
-            prompt: task.prompt.clone(),
-            class: task.target_class,
-            object,
-            picks: picks.iter().map(|g| g.transformed(&object.inverse())).collect(),
-            places,
-            placement: task.placement,
-            obstacles: others(catalogue, &scene.objects, target),
-            shelf: scene.shelf_objects.clone(),
-        })
-    }
-
     /// The target's model.
     pub fn model<'a>(&self, catalogue: &'a Catalogue) -> &'a ObjectModel {
         catalogue.model(self.class)
@@ -429,6 +396,9 @@ pub fn reobserve(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use grasp::mask_of_segment;
+    use scene::Scene;
+    use world::render::segment_of_pile_object;
 
     #[test]
     fn regimes_parse_by_name_and_unknown_ones_are_named() {

@@ -14,7 +14,7 @@ use robot::collision::panda_capsules;
 use robot::{Joints, Trajectory, panda};
 use world::layout::{StaticPart, environment, table_and_floor};
 use world::sim::{AttachmentId, BodyId};
-use world::{Catalogue, ObjectModel, PlacedObject, Scene, Simulation, WorldError};
+use world::{Catalogue, ObjectModel, PlacedObject, Simulation, WorldError};
 
 use crate::belief::Obstacle;
 
@@ -53,18 +53,23 @@ pub struct Executor {
 }
 
 impl Executor {
-    /// The scene's pile and shelf objects in physics, the arm at home; `target` is the pile
-    /// index of the object the task moves.
-    pub fn new(catalogue: &Catalogue, scene: &Scene, target: usize) -> Result<Self, WorldError> {
+    /// The `pile` and `shelf` objects in physics, the arm at home; `target` is the pile index
+    /// of the object the task moves.
+    pub fn new(
+        catalogue: &Catalogue,
+        pile_objects: &[PlacedObject],
+        shelf_objects: &[PlacedObject],
+        target: usize,
+    ) -> Result<Self, WorldError> {
         let mut sim = Simulation::new();
         sim.add_static(&environment());
-        let mut pile = Vec::with_capacity(scene.objects.len());
-        let mut models = Vec::with_capacity(scene.objects.len());
-        for o in &scene.objects {
+        let mut pile = Vec::with_capacity(pile_objects.len());
+        let mut models = Vec::with_capacity(pile_objects.len());
+        for o in pile_objects {
             pile.push((*o, sim.add_object(catalogue.model(o.class), o.pose)?));
             models.push(catalogue.model(o.class).clone());
         }
-        for o in &scene.shelf_objects {
+        for o in shelf_objects {
             sim.add_object(catalogue.model(o.class), o.pose)?;
         }
         let q = panda::HOME;

@@ -13,7 +13,7 @@
 use math::Pose;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use world::{Catalogue, RgbdFrame, Scene, Task};
+use world::{Catalogue, ObjectClass, RgbdFrame};
 
 use crate::belief::Belief;
 use crate::candidates::candidates_clear_of;
@@ -29,8 +29,8 @@ pub struct PlanContext<'a> {
     pub prompt: &'a str,
     /// The camera's frame of the scene: the observation planning starts from.
     pub frame: &'a RgbdFrame,
-    /// The scene and task themselves: the oracle regime only.
-    pub truth: Option<(&'a Scene, &'a Task)>,
+    /// The task's true target class: the oracle regime only (the world side gives it).
+    pub oracle_target: Option<ObjectClass>,
 }
 
 /// Where a learned planner's proposal time went, ms.

@@ -16,8 +16,9 @@
 //!    for the next candidates (new pick grasps from a camera over it), up to
 //!    [`MAX_REORIENTATIONS`] in all.
 //!
-//! The robot ([`Robot`]) holds no scene; the world ([`WorldPort`], here [`SimWorld`]) executes
-//! its plans, renders the frames it asks for and judges the outcome on the true poses.
+//! The robot ([`Robot`]) holds no scene; the world ([`WorldPort`]: `simworld::SimWorld` in one
+//! process, the world process over the bus) executes its plans, renders the frames it asks for
+//! and judges the outcome on the true poses.
 //! 4. Outcome (docs/reference.md, section 9): reorient success (placement still possible from the
 //!    settled pose), place success (released inside the target compartment), overall success
 //!    (AUC > 0.9 and label within 20 deg of the commanded facing), judged once the scene is at
@@ -37,16 +38,15 @@ use robot::{CollisionWorld, Joints, panda};
 use serde_json::{Value, json};
 use world::layout::{camera_over, over_table};
 use world::render::segment_of_pile_object;
-use world::seed::{Stream, rng_for};
 use world::shelf::HOLD_YAWS;
-use world::{Catalogue, ObjectModel, PlacedObject, RgbdFrame, Scene, Task, WorldError, pose_json};
+use world::{Catalogue, ObjectClass, ObjectModel, PlacedObject, RgbdFrame, WorldError, pose_json};
 
 use crate::belief::{Belief, Obstacle, Regime, Reobserved, Reobserver, obstacles_around, others, reobserve};
 use crate::execute::{ExecError, predicted_rest};
 use crate::failure::Failure;
 use crate::motion::{Check, IkStart, Motion, Plan, PlanningTimes};
 use crate::planner::{PlanContext, Planner, StageTimes};
-use crate::port::{SimWorld, WorldPort};
+use crate::port::WorldPort;
 use crate::scene_world::attached;
 
 /// Place grasps a regrasp draws when the first set gave it no plan.
@@ -209,11 +209,16 @@ pub trait Observer {
 /// frames it asks the [`WorldPort`] for and, in the oracle regime alone, from
 /// [`WorldPort::truth`].
 pub struct Robot<'a> {
-    pub(crate) catalogue: &'a Catalogue,
-    pub(crate) belief: Belief,
-    pub(crate) model: &'a ObjectModel,
-    pub(crate) motion: Motion,
-    pub(crate) rng: ChaCha8Rng,
+    /// The object models.
+    pub catalogue: &'a Catalogue,
+    /// What it knows of the scene.
+    pub belief: Belief,
+    /// The target's model.
+    pub model: &'a ObjectModel,
+    /// IK and motion planning, with their times.
+    pub motion: Motion,
+    /// Its randomness (the episode's stream).
+    pub rng: ChaCha8Rng,
     regime: Regime,
     /// Pose estimation for a second look (the belief regime).
     reobserver: Option<&'a mut dyn Reobserver>,
@@ -238,74 +243,6 @@ struct Start {
     q: Joints,
     world: CollisionWorld,
     without: CollisionWorld,
-}
-
-/// Runs task `task_index` of `scene` with `planner`, the robot's knowledge as `regime` says:
-/// in the belief regime its belief comes from the planner's own perception
-/// ([`Planner::observer`]) or else from `observer`; in the oracle regime from the truth.
-pub fn run_episode(
-    catalogue: &Catalogue,
-    scene: &Scene,
-    task_index: usize,
-    planner: &mut dyn Planner,
-    episode_seed: u64,
-    regime: Regime,
-    observer: Option<&mut dyn Observer>,
-) -> Result<Outcome, EpisodeError> {
-    let task = scene.task(task_index)?;
-    let mut rng =
-        rng_for(scene.seed, Stream::Episode, ((task_index as u64) << 32) | (episode_seed & 0xffff_ffff));
-    // The camera's picture, taken before the clock starts: planning time runs from the
-    // observation, as in the process graph, where the camera publishes it.
-    let frame = scene.camera_frame(catalogue);
-    let start = Instant::now();
-    let mut outcome = Outcome::empty(planner.name(), scene, task_index, episode_seed);
-    let mut estimator = pose::Estimator::new().seed(world::seed::splitmix64(scene.seed ^ task_index as u64));
-    let belief = match regime {
-        Regime::Oracle => Belief::oracle(catalogue, scene, task, &frame, &mut rng),
-        Regime::Belief => {
-            let seen = match planner.observer() {
-                Some(own) => own.observe(catalogue, &frame, &task.prompt, &scene.shelf_objects, &mut rng),
-                None => match observer {
-                    Some(o) => o.observe(catalogue, &frame, &task.prompt, &scene.shelf_objects, &mut rng),
-                    None => return Err(EpisodeError::NoPerception(planner.name())),
-                },
-            };
-            seen.map_err(|reason| {
-                outcome.planner_note = Some(reason);
-                Failure::NotPerceived
-            })
-        }
-    };
-    let mut port = SimWorld::new(catalogue, scene, task)?;
-    let result = match belief {
-        Ok(belief) => {
-            let reobserver: Option<&mut dyn Reobserver> =
-                (regime == Regime::Belief).then_some(&mut estimator as &mut dyn Reobserver);
-            let mut robot = Robot::new(catalogue, belief, rng, regime, reobserver);
-            robot.start = start;
-            let truth = (regime == Regime::Oracle).then_some((scene, task));
-            let r = robot.run(planner, &frame, truth, &mut port, &mut outcome);
-            if let Some(note) = robot.note.take() {
-                outcome.planner_note = Some(note);
-            }
-            outcome.planning_ms = robot.planning_ms;
-            outcome.times = robot.motion.times;
-            r?
-        }
-        Err(f) => {
-            // Nothing to plan with: the robot cannot tell whether a direct move would have done.
-            outcome.needs_reorientation = true;
-            Err(f)
-        }
-    };
-    outcome.failure = result.err();
-    if port.grasped_other() && !outcome.success {
-        outcome.failure = Some(Failure::WrongObject);
-    }
-    outcome.sim_ms = port.sim_ms();
-    outcome.total_ms = start.elapsed().as_secs_f64() * 1e3;
-    Ok(outcome)
 }
 
 /// Pose estimation with the `pose` crate's estimator, resting on the table.
@@ -334,17 +271,6 @@ impl Outcome {
         placement: Pose,
     ) -> Self {
         Outcome { seed, task_index, episode_seed, placement, ..Self::empty_of(planner) }
-    }
-
-    /// Nothing happened yet in task `task_index` of `scene`.
-    pub fn for_task(planner: &'static str, scene: &Scene, task_index: usize, episode_seed: u64) -> Self {
-        Self::empty(planner, scene, task_index, episode_seed)
-    }
-
-    /// Nothing happened yet.
-    pub(crate) fn empty(planner: &'static str, scene: &Scene, task_index: usize, episode_seed: u64) -> Self {
-        let placement = scene.tasks.get(task_index).map(|t| t.placement).unwrap_or(Pose::IDENTITY);
-        Outcome { seed: scene.seed, task_index, episode_seed, placement, ..Self::empty_of(planner) }
     }
 
     fn empty_of(planner: &'static str) -> Self {
@@ -424,13 +350,14 @@ impl<'a> Robot<'a> {
         self.start = start;
     }
 
-    /// The episode; the inner result is the failure reason, if any. `truth` is the scene and
-    /// task, given in the oracle regime only (the learned planners' own perception uses it).
+    /// The episode; the inner result is the failure reason, if any. `oracle_target` is the
+    /// task's true target class, given in the oracle regime only (the learned planners' own
+    /// perception uses it in place of the predicted class).
     pub fn run(
         &mut self,
         planner: &mut dyn Planner,
         frame: &RgbdFrame,
-        truth: Option<(&Scene, &Task)>,
+        oracle_target: Option<ObjectClass>,
         port: &mut dyn WorldPort,
         out: &mut Outcome,
     ) -> Result<Result<(), Failure>, EpisodeError> {
@@ -456,7 +383,7 @@ impl<'a> Robot<'a> {
             belief: &self.belief,
             prompt: &self.belief.prompt,
             frame,
-            truth,
+            oracle_target,
         };
         let candidates = planner.propose(&ctx, &mut self.rng);
         out.stages = planner.stages();
@@ -650,7 +577,7 @@ impl<'a> Robot<'a> {
     /// placement: the hold (tip frame in the object frame) is chosen where it is hardest, at the
     /// placement (approach through the front, and a rotation about it that keeps the wrist clear
     /// of the compartment), and the pick must then reach the same hold.
-    pub(crate) fn plan_transfer(
+    pub fn plan_transfer(
         &mut self,
         q: &Joints,
         grasps: &[Grasp],
@@ -684,7 +611,7 @@ impl<'a> Robot<'a> {
 
     /// Pick with one of `grasps`, the arm starting at `q`, and put the object down at `pose`.
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn plan_reorientation(
+    pub fn plan_reorientation(
         &mut self,
         q: &Joints,
         grasps: &[Grasp],
@@ -716,7 +643,7 @@ impl<'a> Robot<'a> {
     /// A tip frame on `grasp` (world) with the object at `pose` whose configuration is
     /// collision-free with the object held: the rotation about the approach is free at grasp
     /// time, so [`HOLD_YAWS`] rotations are tried.
-    pub(crate) fn clear_hold(&mut self, grasp: &Grasp, pose: &Pose, world: &CollisionWorld) -> Option<Pose> {
+    pub fn clear_hold(&mut self, grasp: &Grasp, pose: &Pose, world: &CollisionWorld) -> Option<Pose> {
         let base = Rotation::from_rotation_arc(Vector::Z, grasp.approach());
         let tips: Vec<Pose> = (0..HOLD_YAWS)
             .map(|k| {
@@ -833,7 +760,7 @@ impl<'a> Robot<'a> {
 
     /// After a release on the table: regrasp the settled object with one of `places` (object
     /// frame) and place it.
-    pub(crate) fn regrasp_and_place(
+    pub fn regrasp_and_place(
         &mut self,
         port: &mut dyn WorldPort,
         places: &[Grasp],

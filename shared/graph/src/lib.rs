@@ -1,14 +1,12 @@
 //! What every process of the graph shares: joining the run's domain from the launcher's
 //! environment, announcing readiness, sleeping until data arrives with a heartbeat in between,
-//! the topics' service sizes (one place, so publishers and subscribers agree), header stamping,
-//! and the camera-replay loop (used by the camera-replay process and by `reorient play`).
+//! the topics' service sizes (one place, so publishers and subscribers agree) and header
+//! stamping. The camera-replay loop is the `replay` crate's.
 //!
 //! Main types: [`Process`] (a process's node, waiter and lifecycle), [`serve()`] (the two-input
-//! serve loop of perception, grasp and the sampler), [`replay::replay`] with its
-//! [`replay::Options`] and [`replay::Feed`] (recorded stage outputs fed in place of their
-//! stages, `reorient replay --from`), and [`sizes`] (every topic's service sizes).
+//! serve loop of perception, grasp and the sampler), and [`sizes`] (every topic's service
+//! sizes).
 
-pub mod replay;
 pub mod serve;
 
 pub use serve::{Served, serve};
@@ -29,8 +27,6 @@ pub enum GraphError {
     Msg(#[from] msgs::MsgError),
     #[error(transparent)]
     Stage(#[from] pipeline::PipelineError),
-    #[error(transparent)]
-    Record(#[from] record::Error),
     #[error("{0}")]
     Other(String),
 }
@@ -135,11 +131,14 @@ impl Process {
 pub use pipeline::clock::stamp;
 
 /// Runs `f`, printing its error as the process's last words and exiting non-zero.
-pub fn main_with(name: &str, f: impl FnOnce() -> Result<(), GraphError>) -> std::process::ExitCode {
+pub fn main_with<E: std::fmt::Display>(
+    name: &str,
+    f: impl FnOnce() -> Result<(), E>,
+) -> std::process::ExitCode {
     match f() {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("{name}: error: {e}");
+            eprintln!("{name}: error: {e:#}");
             std::process::ExitCode::FAILURE
         }
     }

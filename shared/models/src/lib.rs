@@ -29,7 +29,7 @@ pub use diffusion::{PoseNorm, ScoreModel};
 pub use error::ModelError;
 pub use feasibility::{Feasibility, FeasibilityInput, GRAD_BATCH};
 pub use graph::{Graph, Input, Signature};
-pub use manifest::{Manifest, ModelEntry, TensorSpec};
+pub use manifest::{Manifest, ModelEntry, TensorSpec, sha256_hex};
 pub use scene_task::{IMAGE_HEIGHT, IMAGE_WIDTH, PHI_DIM, PHI_TOKENS, SceneTask, SceneTaskOutput};
 pub use text::{EMBED_DIM, TextEncoder};
 

@@ -109,7 +109,7 @@ impl Manifest {
             }
             Err(error) => return Err(ModelError::Io { path, error }),
         };
-        let actual = hex(&Sha256::digest(&bytes));
+        let actual = sha256_hex(&bytes);
         if actual != entry.sha256 || bytes.len() as u64 != entry.bytes {
             return Err(ModelError::HashMismatch { path, expected: entry.sha256.clone(), actual });
         }
@@ -143,6 +143,41 @@ impl Manifest {
     }
 }
 
+impl Manifest {
+    /// Why the models do not come from one clean, documented training run, if they do not:
+    /// the training commit must be a full commit id of a clean tree (no `-dirty`), and every
+    /// model's command must be one `reorient-train all`.
+    pub fn provenance_problem(&self) -> Option<String> {
+        let c = &self.training_commit;
+        if c.ends_with("-dirty") {
+            return Some(format!(
+                "{}: training_commit {c:?} had uncommitted changes: retrain from a clean commit",
+                self.path.display()
+            ));
+        }
+        if c.len() != 40 || !c.bytes().all(|b| b.is_ascii_hexdigit()) {
+            return Some(format!("{}: training_commit {c:?} is not a full commit id", self.path.display()));
+        }
+        let other = self.models.iter().find(|m| {
+            m.name != "text_encoder"
+                && !m.command.as_deref().is_some_and(|c| c.starts_with("reorient-train all"))
+        });
+        other.map(|m| {
+            format!(
+                "{}: model {:?} was trained by {:?}, not by the one `reorient-train all` run",
+                self.path.display(),
+                m.name,
+                m.command.as_deref().unwrap_or("no recorded command")
+            )
+        })
+    }
+}
+
+/// SHA-256 of `bytes` as lowercase hex, as the manifest writes it.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    hex(&Sha256::digest(bytes))
+}
+
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
@@ -163,6 +198,26 @@ metadata = "m1.json"
 inputs = [{ name = "q", shape = [40, 7], dtype = "float32" }]
 outputs = [{ name = "score", shape = [-1], dtype = "float32" }]
 "#;
+
+    #[test]
+    fn provenance_needs_a_clean_full_commit_and_one_training_run() {
+        let with = |commit: &str, command: &str| {
+            let text = GOOD
+                .replace("\"abc\"", &format!("{commit:?}"))
+                .replace("metadata = \"m1.json\"", &format!("metadata = \"m1.json\"\ncommand = {command:?}"));
+            Manifest::parse(Path::new("."), Path::new("manifest.toml"), &text).expect("parses")
+        };
+        let clean = "0123456789abcdef0123456789abcdef01234567";
+        assert_eq!(with(clean, "reorient-train all --data DATA --out models/").provenance_problem(), None);
+        let dirty =
+            with(&format!("{clean}-dirty"), "reorient-train all").provenance_problem().expect("dirty");
+        assert!(dirty.contains("-dirty") && dirty.contains("clean commit"), "{dirty}");
+        let short = with("abc", "reorient-train all").provenance_problem().expect("short");
+        assert!(short.contains("not a full commit id"), "{short}");
+        let piecemeal =
+            with(clean, "reorient-train feasibility --models m1").provenance_problem().expect("one model");
+        assert!(piecemeal.contains("\"m1\"") && piecemeal.contains("feasibility"), "{piecemeal}");
+    }
 
     #[test]
     fn parses_and_finds_entries() {

@@ -255,7 +255,7 @@ pub struct TaskPrompt {
 #[repr(C)]
 pub struct SceneTruth {
     pub header: Header,
-    /// The scene regenerates bit for bit from its seed (`world::Scene::generate`).
+    /// The scene regenerates bit for bit from its seed (`scene::Scene::generate`).
     pub scene_seed: u64,
     pub task_index: u32,
     pub _pad: u32,

@@ -3,16 +3,14 @@
 //! header and publishes. Each stage is deterministic given its inputs (randomness comes from
 //! the header's episode seed through [`stage_seed`]).
 
-use episode::{GivenPlanner, Regime, StageTimes, run_episode};
 use math::pose_to_array;
-use msgs::{GraspSet, Header, Outcome, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt};
+use msgs::{GraspSet, Header, PoseBatch, RgbdFrame, SceneTask, TaskPrompt};
 use planner::{Kind, RankInput, Ranker, Sight, grasps_for};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use world::{Catalogue, Face, Level, Scene, Shelf};
+use world::{Catalogue, Face, Level, Shelf};
 
 use crate::PipelineError;
-use crate::clock::ms_between;
 use crate::convert::{camera_of, class_of, pose_of, shelf_of, text_lossy};
 
 /// Which stage draws from an episode seed (each its own stream).
@@ -170,75 +168,4 @@ pub struct Upstream {
     pub pose_batch: PoseBatch,
     /// Perception's reason for "no target", if any.
     pub reason: Option<String>,
-}
-
-/// The executor: the simulated world and robot. It regenerates the scene from the truth's seed
-/// (the only stage that may), plans and executes the batch's poses in order.
-pub struct Executor {
-    pub catalogue: Catalogue,
-    /// Name reported in outcomes.
-    pub planner: &'static str,
-    /// Most poses tried.
-    pub budget: usize,
-}
-
-impl Executor {
-    /// The scene of a truth message.
-    pub fn scene(&self, truth: &SceneTruth) -> Result<Scene, PipelineError> {
-        let scene = Scene::generate(&self.catalogue, truth.scene_seed)?;
-        scene.task(truth.task_index as usize)?;
-        Ok(scene)
-    }
-
-    /// Runs the episode and fills `out`; `planning_ms` counts from the frame's capture
-    /// (`capture_ns`) to the first executable plan, the executor's start being `start_ns`.
-    pub fn run(
-        &self,
-        scene: &Scene,
-        truth: &SceneTruth,
-        up: &Upstream,
-        capture_ns: u64,
-        start_ns: u64,
-        out: &mut Outcome,
-    ) -> Result<episode::Outcome, PipelineError> {
-        let poses = up
-            .pose_batch
-            .poses()
-            .iter()
-            .map(|p| pose_of(p, "pose_batch.poses"))
-            .collect::<Result<Vec<_>, _>>()?;
-        let stage = |h: &Header| ms_between(h.stage_start_ns, h.stage_end_ns);
-        let mut planner = GivenPlanner {
-            name: self.planner,
-            poses,
-            budget: self.budget,
-            stages: Some(StageTimes {
-                perception_ms: stage(&up.scene_task),
-                grasps_ms: stage(&up.grasp_set),
-                sampling_ms: stage(&up.pose_batch.header),
-            }),
-            note: up.reason.clone(),
-            prefilter: Kind::by_name(self.planner).is_some_and(Kind::prefilter),
-        };
-        let o = run_episode(
-            &self.catalogue,
-            scene,
-            truth.task_index as usize,
-            &mut planner,
-            truth.header.seed,
-            Regime::Oracle,
-            None,
-        )?;
-        out.needs_reorientation = u8::from(o.needs_reorientation);
-        out.reorient_success = u8::from(o.reorient_success);
-        out.place_success = u8::from(o.place_success);
-        out.success = u8::from(o.success);
-        out.candidates_tried = o.candidates_tried as u32;
-        out.reorientations = o.reorientations as u32;
-        out.planning_ms = o.planning_ms.map_or(f64::NAN, |ms| ms_between(capture_ns, start_ns) + ms);
-        out.auc = o.auc.unwrap_or(f32::NAN);
-        out.facing_error_deg = o.facing_error_deg.unwrap_or(f32::NAN);
-        out.failure = text_lossy(o.failure.map_or("", |f| f.name()));
-        Ok(o)
-    }
 }

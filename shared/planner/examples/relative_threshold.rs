@@ -5,7 +5,8 @@
 //! `cargo run --release -p planner --example relative_threshold [SCENES]` (default 40).
 
 use planner::{Claim, Perceiver, RelativeReference, estimate_target, first_owner};
-use world::{Catalogue, ObjectClass, Reference, Scene, Shelf};
+use scene::{Reference, Scene};
+use world::{Catalogue, ObjectClass, Shelf};
 
 const THRESHOLDS: [f32; 6] = [0.0, 0.2, 0.3, 0.35, 0.4, 0.5];
 

@@ -599,17 +599,17 @@ impl LearnedPlanner {
         let mut stages = StageTimes::default();
         // In the belief regime the observation already prepared the task; the oracle regime
         // perceives here, the episode planning on the truth.
-        let prepared = match (self.observed.take(), ctx.truth) {
+        let prepared = match (self.observed.take(), ctx.oracle_target) {
             (Some((prep, times)), None) => {
                 stages = times;
                 Ok(prep)
             }
-            (_, truth) => self.prepare(
+            (_, oracle_target) => self.prepare(
                 ctx.catalogue,
                 ctx.frame,
                 ctx.prompt,
                 &ctx.belief.shelf,
-                truth.map(|(_, task)| task.target_class),
+                oracle_target,
                 rng,
                 &mut stages,
             ),

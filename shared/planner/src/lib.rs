@@ -13,7 +13,7 @@
 //!
 //! Main types: [`LearnedPlanner`] (one of the three [`Kind`]s, opened from a models
 //! directory, behind `episode::Planner` for the planner benchmark and tests; the commands run
-//! the same [`Sight`] and [`Ranker`] as the graph's stages, through `pipeline::local`); [`Perceiver`] and its answer [`Perceived`] (a target, or the reason there is
+//! the same [`Sight`] and [`Ranker`] as the graph's stages, through `simworld::local`); [`Perceiver`] and its answer [`Perceived`] (a target, or the reason there is
 //! none); [`Sight`], perception followed by the target's pose estimate (the perception
 //! process); [`Ranker`], the feasibility models and the sampler (the sampler process).
 

@@ -3,14 +3,15 @@
 
 use std::path::PathBuf;
 
-use episode::{Belief, PlanContext, Planner};
+use episode::{PlanContext, Planner};
 use grasp::mask_of_segment;
 use planner::{Kind, LearnedPlanner, MASK_THRESHOLDS, Perceived, Perceiver, estimate_target, mask_above};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use scene::task::{eligible_targets, phrase};
+use scene::{Reference, Scene};
 use world::render::segment_of_pile_object;
-use world::task::{eligible_targets, phrase};
-use world::{Catalogue, Face, Level, Reference, Scene, Shelf};
+use world::{Catalogue, Face, Level, Shelf};
 
 /// Held-out scene seeds: the committed models were trained on seeds below 2560.
 const HELD_OUT: u64 = 50_000;
@@ -98,12 +99,22 @@ fn sample_scores(
     task: usize,
 ) -> Option<f64> {
     let frame = scene.camera_frame(catalogue);
-    let belief =
-        Belief::oracle(catalogue, scene, &scene.tasks[task], &frame, &mut ChaCha8Rng::seed_from_u64(0))
-            .ok()?;
+    let belief = simworld::oracle_belief(
+        catalogue,
+        scene,
+        &scene.tasks[task],
+        &frame,
+        &mut ChaCha8Rng::seed_from_u64(0),
+    )
+    .ok()?;
     let t = &scene.tasks[task];
-    let ctx =
-        PlanContext { catalogue, belief: &belief, prompt: &t.prompt, frame: &frame, truth: Some((scene, t)) };
+    let ctx = PlanContext {
+        catalogue,
+        belief: &belief,
+        prompt: &t.prompt,
+        frame: &frame,
+        oracle_target: Some(t.target_class),
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     planner.propose(&ctx, &mut rng);
     let s = planner.last.as_ref()?.samples.as_ref()?;
@@ -168,7 +179,8 @@ fn samples_are_valid_poses_in_the_reorientation_area() {
         let scene = Scene::generate(&catalogue, seed).expect("scene");
         let frame = scene.camera_frame(&catalogue);
         let task = &scene.tasks[0];
-        let Ok(belief) = Belief::oracle(&catalogue, &scene, task, &frame, &mut ChaCha8Rng::seed_from_u64(0))
+        let Ok(belief) =
+            simworld::oracle_belief(&catalogue, &scene, task, &frame, &mut ChaCha8Rng::seed_from_u64(0))
         else {
             continue;
         };
@@ -177,7 +189,7 @@ fn samples_are_valid_poses_in_the_reorientation_area() {
             belief: &belief,
             prompt: &task.prompt,
             frame: &frame,
-            truth: Some((&scene, task)),
+            oracle_target: Some(task.target_class),
         };
         let poses = planner.propose(&ctx, &mut ChaCha8Rng::seed_from_u64(1));
         let Some(s) = planner.last.as_ref().and_then(|l| l.samples.as_ref()) else { continue };

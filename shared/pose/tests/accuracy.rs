@@ -10,9 +10,10 @@
 use math::Pose;
 use pose::metrics::{mean_surface_distance, position_error, rotation_error};
 use pose::{Estimator, ModelTemplate};
+use scene::Scene;
 use world::layout::pile_camera;
 use world::render::segment_of_pile_object;
-use world::{Catalogue, ObjectClass, Scene};
+use world::{Catalogue, ObjectClass};
 
 /// How one estimate went; an estimator error counts as infinitely wrong.
 struct Outcome {
@@ -43,7 +44,7 @@ fn evaluate(seeds: std::ops::Range<u64>, all_visible: bool) -> Vec<Outcome> {
         let scene = Scene::generate(&cat, seed).expect("scene");
         let frame = scene.camera_frame(&cat);
         let mut targets: Vec<usize> = if all_visible {
-            (0..scene.objects.len()).filter(|&i| scene.visible[i] >= world::task::MIN_VISIBLE).collect()
+            (0..scene.objects.len()).filter(|&i| scene.visible[i] >= scene::task::MIN_VISIBLE).collect()
         } else {
             scene.tasks.iter().map(|t| t.target_index).collect()
         };

@@ -5,10 +5,11 @@
 
 use math::{Rotation, Vector, rotation_angle_between};
 use pose::{Estimator, ModelTemplate};
+use scene::Scene;
 use world::catalogue::FRONT;
 use world::layout::pile_camera;
 use world::render::segment_of_pile_object;
-use world::{Catalogue, ObjectClass, Scene};
+use world::{Catalogue, ObjectClass};
 
 /// A box in a generated pile: its scene, its index, its label pixels seen, and where its
 /// label faces (world z of the label's normal).

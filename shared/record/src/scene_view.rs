@@ -2,7 +2,7 @@
 //! `scene_truth` is recorded.
 //!
 //! A scene truth carries only a seed and a task index; the scene regenerates bit for bit from
-//! the seed (`world::Scene::generate`, with the built-in catalogue every process of the graph
+//! the seed (`scene::Scene::generate`, with the built-in catalogue every process of the graph
 //! uses), so the view shows the world the executor acts in. One update per truth, every entity
 //! in frame `world`, kept until the next update (zero lifetime):
 //!
@@ -31,10 +31,11 @@ use msgs::SceneTruth;
 use parry3d::shape::Shape;
 use robot::collision::panda_capsules;
 use robot::panda::{self, HOME, TIP};
+use scene::Scene;
 use serde_json::{Value, json};
 use world::layout::{StaticPart, table_and_floor};
 use world::shelf::shelf_parts;
-use world::{Catalogue, ObjectModel, Scene};
+use world::{Catalogue, ObjectModel};
 
 use crate::foxglove::{pose, time};
 

@@ -1,4 +1,6 @@
-//! camera-replay: publishes a scene set's frames, prompts and scene truths episode by episode.
+//! camera-replay: publishes a scene set's frames, prompts and scene truths episode by episode
+//! (the camera-replay process and `reorient play`). A world-side crate: it publishes the truth,
+//! and the robot's processes do not depend on it.
 //!
 //! Modes: lock-step (the next episode when the outcome of this one arrives, the default), a
 //! fixed rate, or the recorded capture times scaled by a speed factor. In lock-step an episode
@@ -14,7 +16,7 @@ use msgs::{GraspSet, Header, Outcome, PoseBatch, RgbdFrame, SceneTask, SceneTrut
 use pipeline::clock::now_ns;
 use record::SceneSetEntry;
 
-use crate::{GraphError, Process, stamp};
+use graph::{GraphError, Process, stamp};
 
 /// When the next episode is published.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -105,9 +107,9 @@ impl Feed {
 
 /// The publishers of the fed topics.
 struct Fed {
-    tasks: Option<crate::Publisher<SceneTask>>,
-    grasps: Option<crate::Publisher<GraspSet>>,
-    batches: Option<crate::Publisher<PoseBatch>>,
+    tasks: Option<graph::Publisher<SceneTask>>,
+    grasps: Option<graph::Publisher<GraspSet>>,
+    batches: Option<graph::Publisher<PoseBatch>>,
 }
 
 impl Fed {
@@ -154,7 +156,7 @@ impl Fed {
 
 /// Publishes a recorded message's bytes with its header replaced.
 fn publish_fed<T: msgs::Message + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static>(
-    publisher: &Option<crate::Publisher<T>>,
+    publisher: &Option<graph::Publisher<T>>,
     bytes: &[u8],
     header: impl Fn(&Header) -> Header,
 ) -> Result<(), GraphError> {

@@ -18,12 +18,13 @@ use std::path::Path;
 
 use vision::{HeightmapGrid, heightmap_from_depth};
 
-use crate::layout::{environment, pile_camera, shelf_camera};
-use crate::render::{
+use crate::Scene;
+use world::layout::{environment, pile_camera, shelf_camera};
+use world::render::{
     SEGMENT_BACKGROUND, SEGMENT_PREVIEW, SEGMENT_SHELF_OBJECT, SceneRenderer, segment_of_pile_object,
 };
-use crate::seed::splitmix64;
-use crate::{Catalogue, Scene, WorldError};
+use world::seed::splitmix64;
+use world::{Catalogue, WorldError};
 
 const TILE_W: usize = 320;
 const TOP_H: usize = 240;

@@ -19,12 +19,12 @@ use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::catalogue::{Catalogue, ObjectClass};
-use crate::layout::{
+use world::catalogue::{Catalogue, ObjectClass};
+use world::layout::{
     BIN_HEIGHT, BIN_INNER, BIN_WALL, DROP_Z, PILE_CENTER, PILE_HALF, TABLE_TOP_Z, environment, in_pile_area,
 };
-use crate::sim::{BodyId, Simulation};
-use crate::{PlacedObject, WorldError};
+use world::sim::{BodyId, Simulation};
+use world::{PlacedObject, WorldError};
 
 /// Objects per pile.
 pub const PILE_SIZE: usize = 8;
@@ -216,7 +216,7 @@ fn reseat(catalogue: &Catalogue, objects: &mut [PlacedObject]) -> Result<(f32, b
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::seed::{Stream, rng_for};
+    use world::seed::{Stream, rng_for};
 
     #[test]
     fn random_rotations_are_unit_and_spread() {

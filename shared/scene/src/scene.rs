@@ -1,22 +1,22 @@
 //! A scene: a pile on the table, objects already on the shelf, and tasks, all from one seed.
 //!
-//! Seed use (see [`crate::seed`]): pile attempt `a` draws from stream `Pile`, index `a`; the
+//! Seed use (see [`world::seed`]): pile attempt `a` draws from stream `Pile`, index `a`; the
 //! shelf's contents from stream `Shelf`; task `i` from stream `Task`, index `i`. A pile that does
 //! not come to rest (about 1 in 60) or has no eligible target is replaced by the next attempt,
 //! so every seed yields a settled scene with tasks.
 
-use math::{Pose, quat_to_xyzw};
+use math::quat_to_xyzw;
 use rand::RngExt;
 use serde_json::{Value, json};
 
-use crate::WorldError;
-use crate::catalogue::{Catalogue, ObjectClass};
-use crate::layout::{environment, pile_camera};
 use crate::pile::{PileReport, generate_pile};
-use crate::render::{RgbdFrame, SEGMENT_SHELF_OBJECT, SceneRenderer, segment_of_pile_object};
-use crate::seed::{Stream, rng_for};
-use crate::shelf::{Face, Level, Shelf};
 use crate::task::{Task, eligible_targets, generate_task};
+use world::catalogue::{Catalogue, ObjectClass};
+use world::layout::{environment, pile_camera};
+use world::render::{RgbdFrame, SEGMENT_SHELF_OBJECT, SceneRenderer, segment_of_pile_object};
+use world::seed::{Stream, rng_for};
+use world::shelf::{Face, Level, Shelf};
+use world::{PlacedObject, WorldError, pose_json};
 
 /// Tasks drawn per scene.
 pub const TASKS_PER_SCENE: usize = 4;
@@ -24,15 +24,6 @@ pub const TASKS_PER_SCENE: usize = 4;
 pub const MAX_PILE_ATTEMPTS: u32 = 16;
 /// Objects put on the shelf before the tasks, per compartment (drawn from 0 to this).
 pub const MAX_SHELF_OBJECTS_PER_LEVEL: usize = 2;
-
-/// An object and where it is.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PlacedObject {
-    /// Which object.
-    pub class: ObjectClass,
-    /// Its pose in the world.
-    pub pose: Pose,
-}
 
 /// A generated scene.
 #[derive(Clone, Debug)]
@@ -166,11 +157,6 @@ impl Scene {
             "pile": self.pile_report,
         })
     }
-}
-
-/// `{"position": [x, y, z], "quaternion": [x, y, z, w]}`.
-pub fn pose_json(pose: &Pose) -> Value {
-    json!({ "position": pose.translation.to_array(), "quaternion": quat_to_xyzw(pose.rotation) })
 }
 
 /// Distractors already on the shelf: 0 to [`MAX_SHELF_OBJECTS_PER_LEVEL`] per compartment,

@@ -12,10 +12,10 @@ use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::catalogue::{Catalogue, ObjectClass};
-use crate::shelf::{Face, Level, Shelf};
-use crate::{PlacedObject, WorldError};
 use math::Pose;
+use world::catalogue::{Catalogue, ObjectClass};
+use world::shelf::{Face, Level, Shelf};
+use world::{PlacedObject, WorldError};
 
 /// A target must be at least this visible from the camera (fraction of its unoccluded pixels).
 pub const MIN_VISIBLE: f32 = 0.95;

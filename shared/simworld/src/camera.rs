@@ -2,12 +2,13 @@
 //! when the message is a loaned sample), and its task prompt and scene truth.
 
 use msgs::{RgbdFrame, SceneTruth, TaskPrompt};
+use scene::Scene;
+use world::Catalogue;
 use world::layout::pile_camera;
 use world::render::RgbdFrameMut;
-use world::{Catalogue, Scene};
 
-use crate::PipelineError;
-use crate::convert::{fill_prompt, set_camera};
+use pipeline::PipelineError;
+use pipeline::convert::{fill_prompt, set_camera};
 
 /// Renders `scene`'s top-down frame into `out`; `segmentation` is scratch space (the
 /// segmentation is ground truth and does not go on the wire).

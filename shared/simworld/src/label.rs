@@ -21,19 +21,21 @@ use math::{Pose, Vector};
 use rand::RngExt;
 use rand::seq::SliceRandom;
 use robot::{CollisionWorld, Joints, panda};
+use scene::Scene;
 use vision::{Heightmap, HeightmapGrid, heightmap_from_depth};
 use world::layout::{environment, over_table};
 use world::render::segment_of_pile_object;
 use world::seed::{Stream, rng_for};
-use world::{Catalogue, PlacedObject, RgbdFrame, Scene, Simulation};
+use world::{Catalogue, PlacedObject, RgbdFrame, Simulation};
 
-use crate::belief::{Belief, Regime, others};
-use crate::candidates::candidates;
-use crate::execute::{ExecError, RELEASE_SETTLE_STEPS};
-use crate::motion::{ABOVE_RELEASE, INSERT_CLEARANCE, LIFT, PRE_GRASP, PRE_PLACE};
-use crate::port::{SimWorld, WorldPort};
-use crate::run::{EpisodeError, Outcome, Robot};
-use crate::scene_world::{PILE_BASE, attached, collision_world};
+use episode::belief::{Belief, Regime, others};
+use episode::candidates::candidates;
+use episode::execute::{ExecError, RELEASE_SETTLE_STEPS};
+use episode::motion::{ABOVE_RELEASE, INSERT_CLEARANCE, LIFT, PRE_GRASP, PRE_PLACE};
+use episode::scene_world::{PILE_BASE, attached, collision_world};
+use episode::{EpisodeError, Robot, WorldPort};
+
+use crate::{SimWorld, outcome_for_task};
 
 /// The labeller plans as the oracle robot: labels are the simulator's ground truth.
 type Episode<'a> = Robot<'a>;
@@ -291,7 +293,7 @@ fn execute_candidate(
     if !over_table(released.target.translation) {
         return Ok(Executed { m1: false, m2: false });
     }
-    let mut outcome = Outcome::empty("label", scene, task_index, 0);
+    let mut outcome = outcome_for_task("label", scene, task_index, 0);
     let placed = ep.regrasp_and_place(&mut port, std::slice::from_ref(place), &mut outcome)?;
     Ok(Executed { m1: true, m2: placed.is_ok() && outcome.place_success })
 }

@@ -7,21 +7,26 @@
 use episode::{Failure, Regime};
 use msgs::{GraspSet, Header, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt, Topic};
 use planner::{Kind, Ranker, Sight};
-use world::{Catalogue, Scene};
+use scene::Scene;
+use world::Catalogue;
 
-use crate::PipelineError;
+use pipeline::PipelineError;
+use pipeline::clock::{now_ns, stamp};
+use pipeline::robot::{Inputs, act};
+use pipeline::stages::{Perception, Sampler, Upstream, grasp_set, no_target_reason};
+
 use crate::camera::{render_frame, scene_truth, task_prompt};
-use crate::clock::{now_ns, stamp};
-use crate::robot::{Inputs, act};
+use crate::oracle::Executor;
 use crate::simulator::{DirectLink, WorldStage};
-use crate::stages::{Executor, Perception, Sampler, Upstream, grasp_set, no_target_reason};
 
 /// The graph's number for the one episode a local run holds.
 const EPISODE: u64 = 1;
 
 /// The learned stages of a graph, loaded once and run episode after episode.
 pub struct LocalGraph {
+    /// The perception stage (scene-task network, pose estimate).
     pub perception: Perception,
+    /// The sampler stage (diffusion or grid, ranked by M1 and M2).
     pub sampler: Sampler,
     /// The world's planner on the truth (the oracle regime).
     executor: Executor,
@@ -29,11 +34,17 @@ pub struct LocalGraph {
 
 /// One episode's messages, as the graph would have published them.
 pub struct Messages {
+    /// `rgbd_frame`, the camera's.
     pub frame: Box<RgbdFrame>,
+    /// `task_prompt`, the camera's.
     pub prompt: Box<TaskPrompt>,
+    /// `scene_truth`: the world side's alone.
     pub truth: Box<SceneTruth>,
+    /// `scene_task`, perception's.
     pub task: Box<SceneTask>,
+    /// `grasp_set`, the grasp stage's.
     pub grasps: Box<GraspSet>,
+    /// `pose_batch`, the sampler's.
     pub batch: Box<PoseBatch>,
 }
 

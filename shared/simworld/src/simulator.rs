@@ -3,23 +3,33 @@
 //! the frames it asks for, and judges and publishes the outcome on the true poses.
 
 use episode::execute::ExecError;
-use episode::{Failure, Judgement, SimWorld, WorldPort};
+use episode::{Failure, Judgement, WorldPort};
 use math::pose_to_array;
 use msgs::{Execution, Header, MotionPlan, Observation, Outcome, SceneTruth, Topic, request, status};
+use scene::Scene;
 use vision::{CameraModel, Intrinsics};
+use world::Catalogue;
 use world::layout::{CAMERA_FOVY_DEG, CAMERA_HEIGHT, CAMERA_WIDTH, TABLE_TOP_Z};
-use world::{Catalogue, Scene};
 
-use crate::PipelineError;
-use crate::convert::{camera_fields, text_lossy};
-use crate::robot::{Answer, Link, frame_of_observation, plan_of};
+use pipeline::PipelineError;
+use pipeline::convert::{camera_fields, text_lossy};
+use pipeline::robot::{Answer, Link, frame_of_observation, plan_of};
+
+use crate::SimWorld;
 
 /// What the world publishes in answer to a request.
 pub enum Reply {
     /// On `execution`.
     Execution(Box<Execution>),
     /// On `observation`: the frame and its camera as the message's fields.
-    Observation { frame: world::RgbdFrame, intrinsics: [f32; 4], camera_pose: [f32; 7] },
+    Observation {
+        /// The rendered frame.
+        frame: world::RgbdFrame,
+        /// fx, fy, cx, cy.
+        intrinsics: [f32; 4],
+        /// Camera to world: x y z qx qy qz qw.
+        camera_pose: [f32; 7],
+    },
     /// On `outcome`: the episode is over.
     Outcome(Box<Outcome>),
     /// Nothing to publish: the finish of an episode the run gave up (a newer episode's truth
@@ -237,6 +247,7 @@ pub fn fill_observation(
 
 /// What the world answered a request with, as [`DirectLink`] keeps it.
 pub enum Answered {
+    /// An execution's answer.
     Execution(Box<Execution>),
     /// An observation's frame (its camera, RGB and depth: what the wire carries).
     Frame(world::RgbdFrame),

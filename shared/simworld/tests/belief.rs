@@ -3,14 +3,16 @@
 use math::{Pose, Rotation, Vector};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
+use scene::pile::PileReport;
+use scene::task::phrase;
+use scene::{Reference, Scene, Task};
 use world::layout::TABLE_TOP_Z;
-use world::pile::PileReport;
-use world::task::phrase;
-use world::{Catalogue, Face, Level, ObjectClass, PlacedObject, Reference, Scene, Shelf, Task};
+use world::{Catalogue, Face, Level, ObjectClass, PlacedObject, Shelf};
 
 use episode::motion::Plan;
 use episode::port::Logged;
-use episode::{Belief, Failure, GivenPlanner, Outcome, Regime, Robot, SimWorld};
+use episode::{Belief, Failure, GivenPlanner, Outcome, Regime, Robot};
+use simworld::SimWorld;
 
 /// A sugar box lying label up at (0.5, -0.3), to go on the middle shelf facing front: a direct
 /// pick-and-place.
@@ -48,7 +50,7 @@ fn one_box(cat: &Catalogue) -> Scene {
 fn act(cat: &Catalogue, scene: &Scene, belief: Belief) -> (Outcome, Result<(), Failure>, Vec<Plan>) {
     let frame = scene.camera_frame(cat);
     let mut world = Logged::new(SimWorld::new(cat, scene, &scene.tasks[0]).unwrap());
-    let mut out = Outcome::for_task("given", scene, 0, 0);
+    let mut out = simworld::outcome_for_task("given", scene, 0, 0);
     let mut robot = Robot::new(cat, belief, ChaCha8Rng::seed_from_u64(5), Regime::Belief, None);
     let mut planner =
         GivenPlanner { name: "given", poses: vec![], budget: 1, stages: None, note: None, prefilter: false };
@@ -62,7 +64,8 @@ fn an_estimate_three_centimetres_off_changes_the_execution_and_nothing_corrects_
     let scene = one_box(&cat);
     let frame = scene.camera_frame(&cat);
     let belief =
-        Belief::oracle(&cat, &scene, &scene.tasks[0], &frame, &mut ChaCha8Rng::seed_from_u64(3)).unwrap();
+        simworld::oracle_belief(&cat, &scene, &scene.tasks[0], &frame, &mut ChaCha8Rng::seed_from_u64(3))
+            .unwrap();
     let (right, r, right_plans) = act(&cat, &scene, belief.clone());
     assert!(r.is_ok() && right.success, "{r:?}");
 
@@ -86,7 +89,8 @@ fn suction_on_nothing_is_a_failed_outcome() {
     let scene = one_box(&cat);
     let frame = scene.camera_frame(&cat);
     let mut belief =
-        Belief::oracle(&cat, &scene, &scene.tasks[0], &frame, &mut ChaCha8Rng::seed_from_u64(3)).unwrap();
+        simworld::oracle_belief(&cat, &scene, &scene.tasks[0], &frame, &mut ChaCha8Rng::seed_from_u64(3))
+            .unwrap();
     // Believed 10 cm away, on empty table: the cup comes down on the table.
     belief.object =
         Pose::from_parts(belief.object.translation + Vector::new(0.0, -0.1, 0.0), belief.object.rotation);

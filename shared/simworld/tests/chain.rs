@@ -2,10 +2,12 @@
 //! the transport. Every stage is deterministic from its input bytes.
 
 use msgs::{GraspSet, Header, Outcome, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt, Topic};
-use pipeline::camera::{render_frame, scene_truth, task_prompt};
-use pipeline::stages::{Executor, Perception, Sampler, Upstream, grasp_set};
+use pipeline::stages::{Perception, Sampler, Upstream, grasp_set};
 use planner::{Kind, Ranker, Sight};
-use world::{Catalogue, Scene};
+use scene::Scene;
+use simworld::camera::{render_frame, scene_truth, task_prompt};
+use simworld::oracle::Executor;
+use world::Catalogue;
 
 /// Held-out scene seeds: the committed models were trained on seeds below 2560.
 const HELD_OUT: u64 = 60_001;

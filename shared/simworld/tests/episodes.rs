@@ -3,14 +3,16 @@
 use math::{Pose, Rotation, Vector};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
+use scene::pile::PileReport;
+use scene::task::phrase;
+use scene::{Reference, Scene, Task};
 use world::layout::TABLE_TOP_Z;
-use world::pile::PileReport;
-use world::task::phrase;
-use world::{Catalogue, Face, Level, ObjectClass, PlacedObject, Reference, Scene, Shelf, Task};
+use world::{Catalogue, Face, Level, ObjectClass, PlacedObject, Shelf};
 
 use episode::belief::others;
 use episode::execute::predicted_rest;
-use episode::{Failure, GivenPlanner, RandomPlanner, Regime, SearchPlanner, run_episode};
+use episode::{Failure, GivenPlanner, RandomPlanner, Regime, SearchPlanner};
+use simworld::run_episode;
 
 /// A scene with one sugar box at `pose` and a task to put it on the middle shelf facing front.
 fn one_box(cat: &Catalogue, pose: Pose) -> Scene {
@@ -223,7 +225,7 @@ fn an_object_still_rolling_after_the_release_is_regrasped_where_it_comes_to_rest
 fn waiting_for_rest_ends_with_nothing_moving() {
     let cat = Catalogue::builtin();
     let scene = Scene::generate(&cat, 104).unwrap();
-    let mut exec = episode::execute::Executor::new(&cat, &scene, 0).unwrap();
+    let mut exec = episode::execute::Executor::new(&cat, &scene.objects, &scene.shelf_objects, 0).unwrap();
     // The tuna fish can of this pile rolls off the table first (about 6 s).
     assert!(exec.wait_for_rest(10 * episode::execute::REST_WAIT_STEPS), "the pile never came to rest");
     let before = exec.pile_poses().unwrap();

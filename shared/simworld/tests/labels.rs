@@ -1,7 +1,8 @@
 //! Candidate labels: shapes, determinism, and agreement with execution.
 
-use episode::label::{LabelParams, label_scene};
-use world::{Catalogue, Scene};
+use scene::Scene;
+use simworld::label::{LabelParams, label_scene};
+use world::Catalogue;
 
 #[test]
 fn labels_are_deterministic_and_complete() {

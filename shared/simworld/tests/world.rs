@@ -5,12 +5,13 @@
 use msgs::{
     GraspSet, Header, MotionPlan, Outcome, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt, Topic,
 };
-use pipeline::camera::{render_frame, scene_truth, task_prompt};
 use pipeline::robot::{Inputs, act};
-use pipeline::simulator::{Answered, DirectLink, Reply, WorldStage};
 use pipeline::stages::{Perception, Sampler, grasp_set};
 use planner::{Kind, Ranker, Sight};
-use world::{Catalogue, Scene};
+use scene::Scene;
+use simworld::camera::{render_frame, scene_truth, task_prompt};
+use simworld::simulator::{Answered, DirectLink, Reply, WorldStage};
+use world::Catalogue;
 
 /// Held-out scene seeds: the committed models were trained on seeds below 2560.
 const HELD_OUT: u64 = 60_001;

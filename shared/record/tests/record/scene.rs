@@ -5,8 +5,9 @@ use std::collections::BTreeSet;
 use math::{Pose, Rotation, Vector};
 use msgs::{Header, SceneTruth, Topic};
 use record::{Message, Recorder, RecorderOptions};
+use scene::Scene;
 use serde_json::Value;
-use world::{Catalogue, Scene};
+use world::Catalogue;
 
 /// Foxglove's published field names (docs.foxglove.dev, message schemas), per type.
 const UPDATE: &[&str] = &["deletions", "entities"];

@@ -1,0 +1,126 @@
+//! An episode in one process: the robot ([`episode::Robot`]) against the scene in physics
+//! ([`SimWorld`]), for the commands and benchmarks that need no graph, and the oracle's belief.
+
+use std::time::Instant;
+
+use episode::{
+    Belief, EpisodeError, Failure, Observer, Outcome, Planner, Regime, Reobserver, Robot, WorldPort,
+};
+use grasp::{GraspParams, mask_of_segment, pick_grasps, place_grasps};
+use math::Pose;
+use rand_chacha::ChaCha8Rng;
+use scene::{Scene, Task};
+use world::render::segment_of_pile_object;
+use world::seed::{Stream, rng_for};
+use world::{Catalogue, RgbdFrame};
+
+use crate::SimWorld;
+
+/// Runs task `task_index` of `scene` with `planner`, the robot's knowledge as `regime` says:
+/// in the belief regime its belief comes from the planner's own perception
+/// ([`Planner::observer`]) or else from `observer`; in the oracle regime from the truth.
+pub fn run_episode(
+    catalogue: &Catalogue,
+    scene: &Scene,
+    task_index: usize,
+    planner: &mut dyn Planner,
+    episode_seed: u64,
+    regime: Regime,
+    observer: Option<&mut dyn Observer>,
+) -> Result<Outcome, EpisodeError> {
+    let task = scene.task(task_index)?;
+    let mut rng =
+        rng_for(scene.seed, Stream::Episode, ((task_index as u64) << 32) | (episode_seed & 0xffff_ffff));
+    // The camera's picture, taken before the clock starts: planning time runs from the
+    // observation, as in the process graph, where the camera publishes it.
+    let frame = scene.camera_frame(catalogue);
+    let start = Instant::now();
+    let mut outcome = outcome_for_task(planner.name(), scene, task_index, episode_seed);
+    let mut estimator = pose::Estimator::new().seed(world::seed::splitmix64(scene.seed ^ task_index as u64));
+    let belief = match regime {
+        Regime::Oracle => oracle_belief(catalogue, scene, task, &frame, &mut rng),
+        Regime::Belief => {
+            let seen = match planner.observer() {
+                Some(own) => own.observe(catalogue, &frame, &task.prompt, &scene.shelf_objects, &mut rng),
+                None => match observer {
+                    Some(o) => o.observe(catalogue, &frame, &task.prompt, &scene.shelf_objects, &mut rng),
+                    None => return Err(EpisodeError::NoPerception(planner.name())),
+                },
+            };
+            seen.map_err(|reason| {
+                outcome.planner_note = Some(reason);
+                Failure::NotPerceived
+            })
+        }
+    };
+    let mut port = SimWorld::new(catalogue, scene, task)?;
+    let result = match belief {
+        Ok(belief) => {
+            let reobserver: Option<&mut dyn Reobserver> =
+                (regime == Regime::Belief).then_some(&mut estimator as &mut dyn Reobserver);
+            let mut robot = Robot::new(catalogue, belief, rng, regime, reobserver);
+            robot.started_at(start);
+            let oracle_target = (regime == Regime::Oracle).then_some(task.target_class);
+            let r = robot.run(planner, &frame, oracle_target, &mut port, &mut outcome);
+            if let Some(note) = robot.note() {
+                outcome.planner_note = Some(note);
+            }
+            outcome.planning_ms = robot.planning_ms();
+            outcome.times = robot.planning_times();
+            r?
+        }
+        Err(f) => {
+            // Nothing to plan with: the robot cannot tell whether a direct move would have done.
+            outcome.needs_reorientation = true;
+            Err(f)
+        }
+    };
+    outcome.failure = result.err();
+    if port.grasped_other() && !outcome.success {
+        outcome.failure = Some(Failure::WrongObject);
+    }
+    outcome.sim_ms = port.sim_ms();
+    outcome.total_ms = start.elapsed().as_secs_f64() * 1e3;
+    Ok(outcome)
+}
+
+/// Nothing happened yet in task `task_index` of `scene` (its placement, if the task exists).
+pub fn outcome_for_task(
+    planner: &'static str,
+    scene: &Scene,
+    task_index: usize,
+    episode_seed: u64,
+) -> Outcome {
+    let placement = scene.tasks.get(task_index).map_or(Pose::IDENTITY, |t| t.placement);
+    Outcome::blank(planner, scene.seed, task_index, episode_seed, placement)
+}
+
+/// The oracle's belief: the target's true mask (pick grasps on it, mapped with its true pose),
+/// the task's true placement and the true pile as obstacles. The pick and place grasps are
+/// drawn from `rng` in that order.
+pub fn oracle_belief(
+    catalogue: &Catalogue,
+    scene: &Scene,
+    task: &Task,
+    frame: &RgbdFrame,
+    rng: &mut ChaCha8Rng,
+) -> Result<Belief, Failure> {
+    let target = task.target_index;
+    let model = catalogue.model(task.target_class);
+    let mask = mask_of_segment(&frame.segmentation, segment_of_pile_object(target));
+    let picks = pick_grasps(&frame.depth, &frame.camera, &mask, &GraspParams::default(), rng)
+        .map_err(|_| Failure::NoPickGrasp)?;
+    let places = place_grasps(model, &task.placement, &GraspParams::default(), rng)
+        .map_err(|_| Failure::NoPlaceGrasp)?;
+    let object = scene.objects[target].pose;
+    Ok(Belief {
+        prompt: task.prompt.clone(),
+        class: task.target_class,
+        object,
+        picks: picks.iter().map(|g| g.transformed(&object.inverse())).collect(),
+        places,
+        placement: task.placement,
+        obstacles: episode::belief::others(catalogue, &scene.objects, target),
+        shelf: scene.shelf_objects.clone(),
+    })
+}

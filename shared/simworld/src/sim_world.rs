@@ -1,0 +1,123 @@
+//! The world in one process: the scene in physics, executing the robot's plans, rendering the
+//! frames it asks for, and the judge. The process graph's world process holds the same
+//! [`SimWorld`] and carries the calls over the bus ([`crate::simulator`]).
+
+use episode::execute::{ExecError, Executor, REST_WAIT_STEPS};
+use episode::metrics::{AUC_SUCCESS, FACING_TOLERANCE_DEG, facing_error_deg, model_points, pose_auc};
+use episode::motion::Plan;
+use episode::{Failure, Judgement, Truth, WorldPort};
+use math::Pose;
+use robot::Joints;
+use scene::{Scene, Task};
+use vision::CameraModel;
+use world::{Catalogue, RgbdFrame, WorldError};
+
+/// The world in this process: `scene` in physics, judged on `task`.
+pub struct SimWorld<'a> {
+    catalogue: &'a Catalogue,
+    scene: Scene,
+    task: Task,
+    exec: Executor,
+    /// Physics time of executors reset away.
+    earlier_sim_ms: f64,
+    grasped_other: bool,
+}
+
+impl<'a> SimWorld<'a> {
+    /// The scene as generated, the arm at home.
+    pub fn new(catalogue: &'a Catalogue, scene: &Scene, task: &Task) -> Result<Self, WorldError> {
+        let exec = Executor::new(catalogue, &scene.objects, &scene.shelf_objects, task.target_index)?;
+        let (scene, task) = (scene.clone(), task.clone());
+        Ok(SimWorld { catalogue, scene, task, exec, earlier_sim_ms: 0.0, grasped_other: false })
+    }
+
+    /// The task it judges.
+    pub fn task(&self) -> &Task {
+        &self.task
+    }
+
+    /// The scene with its pile as it lies now.
+    fn now(&self) -> Result<Scene, WorldError> {
+        Ok(Scene { objects: self.exec.pile_poses()?, ..self.scene.clone() })
+    }
+}
+
+impl WorldPort for SimWorld<'_> {
+    fn execute(&mut self, plan: &Plan) -> Result<(), ExecError> {
+        let r = self.exec.run(plan);
+        self.grasped_other |= self.exec.held_other;
+        r
+    }
+
+    fn settle(&mut self) -> Result<(), ExecError> {
+        self.exec.wait_for_rest(REST_WAIT_STEPS);
+        Ok(())
+    }
+
+    fn look(&mut self, camera: &CameraModel) -> Result<RgbdFrame, ExecError> {
+        Ok(self.now()?.renderer(self.catalogue).render(camera))
+    }
+
+    fn joints(&self) -> Joints {
+        self.exec.joints()
+    }
+
+    fn reset(&mut self) -> Result<(), ExecError> {
+        self.earlier_sim_ms += self.exec.sim_ms;
+        self.exec = Executor::new(
+            self.catalogue,
+            &self.scene.objects,
+            &self.scene.shelf_objects,
+            self.task.target_index,
+        )?;
+        Ok(())
+    }
+
+    fn truth(&mut self) -> Result<Truth, ExecError> {
+        Ok(Truth {
+            index: self.task.target_index,
+            target: self.exec.target_pose()?,
+            pile: self.exec.pile_poses()?,
+        })
+    }
+
+    fn judge(&mut self) -> Result<Judgement, ExecError> {
+        // Judged once it has stopped moving, not while it may still tip over.
+        self.exec.wait_for_rest(REST_WAIT_STEPS);
+        Ok(judge(self.catalogue, &self.task, &self.exec.target_pose()?))
+    }
+
+    fn grasped_other(&self) -> bool {
+        self.grasped_other
+    }
+
+    fn sim_ms(&self) -> f64 {
+        self.earlier_sim_ms + self.exec.sim_ms
+    }
+}
+
+/// The target at `end` judged against `task` (docs/reference.md, section 9): inside the target
+/// compartment, AUC above [`AUC_SUCCESS`] and the label within [`FACING_TOLERANCE_DEG`].
+pub fn judge(catalogue: &Catalogue, task: &Task, end: &Pose) -> Judgement {
+    let model = catalogue.model(task.target_class);
+    let room = task.level.interior();
+    let p = end.translation;
+    let place_success = p.x > room.mins.x
+        && p.x < room.maxs.x
+        && p.y > room.mins.y
+        && p.y < room.maxs.y
+        && p.z > room.mins.z
+        && p.z < room.maxs.z;
+    let points = model_points(model, 400);
+    let auc = pose_auc(model, &points, end, &task.placement);
+    let facing = facing_error_deg(end, task.face.direction());
+    let success = place_success && auc > AUC_SUCCESS && facing <= FACING_TOLERANCE_DEG;
+    let failure = if success {
+        None
+    } else if place_success && facing > FACING_TOLERANCE_DEG {
+        Some(Failure::WrongFacing)
+    } else {
+        Some(Failure::NotPlaced)
+    };
+    Judgement { final_pose: *end, place_success, auc, facing_error_deg: facing, success, failure }
+}
