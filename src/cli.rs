@@ -58,6 +58,9 @@ pub enum Command {
     /// Run perception on a scene's camera frame, as the perception process does.
     #[command(after_help = PERCEIVE_HELP)]
     Perceive(PerceiveArgs),
+    /// Perception on a file of sentences with their expected answers, over held-out scenes.
+    #[command(after_help = LANGUAGE_HELP)]
+    Language(LanguageArgs),
     /// Success rates and planning times of planners on many held-out tasks, in-process.
     #[command(after_help = EVAL_HELP)]
     Eval(EvalArgs),
@@ -129,6 +132,19 @@ bit reproducible. Ends with a summary table. The training package reads DIR:
 uv run --project training reorient-train all --data DIR --out models/
 
 Example: reorient datagen --scenes 64 --out data/";
+
+const LANGUAGE_HELP: &str = "\
+Each sentence of the file (TOML, [[sentence]] with text and class = YCB id, or refers =
+heaviest / lightest, with level and face; or class = \"absent\" for nothing in the catalogue)
+is asked of scenes where its object is a possible target, and must be answered with its
+class, level and face; a named object is also asked of a scene without it, and nothing in the
+catalogue must be refused as such. The same scenes are asked the data generator's template
+sentence for the same answer, the baseline. Prints a table by kind: right, wrong object, wrong
+level or face, refused wrongly, answered wrongly, refused for the other reason, and
+perception's time. --out DIR writes language.md, language.json and trials.jsonl (one line per
+sentence and scene).
+
+Example: reorient language --seed-base 100000 --scenes 60 --out runs/language";
 
 const PERCEIVE_HELP: &str = "\
 Perception: the heightmap from depth, the sentence through the text encoder, the scene-task
@@ -500,6 +516,28 @@ pub struct ModelArgs {
     /// Intra-op threads per ONNX Runtime session.
     #[arg(long, default_value_t = 1)]
     pub model_threads: usize,
+}
+
+/// `reorient language`.
+#[derive(Debug, Args)]
+pub struct LanguageArgs {
+    /// The sentences (default: the committed held-out set, benches/phrasings/heldout.toml).
+    #[arg(long)]
+    pub prompts: Option<PathBuf>,
+    /// Scenes in the pool, from --seed-base on.
+    #[arg(long, default_value_t = 60)]
+    pub scenes: usize,
+    /// First scene seed (validation seeds by default; the test range starts at 900,000).
+    #[arg(long, default_value_t = 100_000)]
+    pub seed_base: u64,
+    /// Scenes each sentence about an object in the pile is asked of.
+    #[arg(long, default_value_t = 2)]
+    pub per_sentence: usize,
+    #[command(flatten)]
+    pub models: ModelArgs,
+    /// Directory for language.md, language.json and trials.jsonl.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// `reorient perceive`.

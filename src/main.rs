@@ -16,6 +16,7 @@ fn main() -> std::process::ExitCode {
         cli::Command::Episode(args) => command::episode::run(&args),
         cli::Command::Datagen(args) => command::datagen::run(&args),
         cli::Command::Perceive(args) => command::perceive::run(&args),
+        cli::Command::Language(args) => command::language::run(&args),
         cli::Command::Eval(args) => command::eval::run(&args),
         cli::Command::Scenes(args) => command::scenes::run(&args),
         cli::Command::Launch(args) => command::launch::run(&args),

@@ -182,6 +182,76 @@ mod cli {
         assert!(v["predicted"].is_string(), "{v}");
     }
 
+    /// `language` asks each sentence of scenes that fit it and judges the answers: the
+    /// template sentence of scene 3's relative task is answered, a sentence naming nothing in
+    /// the catalogue is refused as such, and each trial is written down.
+    #[test]
+    fn language_judges_sentences_over_scenes() {
+        let dir = tempfile::tempdir().unwrap();
+        let prompts = dir.path().join("prompts.toml");
+        std::fs::write(
+            &prompts,
+            "[[sentence]]\ntext = \"put the banana on the top shelf facing front\"\nclass = \"absent\"\n\n\
+             [[sentence]]\ntext = \"place the sugar box on the middle shelf facing left\"\n\
+             class = \"004_sugar_box\"\nlevel = \"middle\"\nface = \"left\"\n",
+        )
+        .unwrap();
+        let out = dir.path().join("run");
+        let o = reorient(&[
+            "language",
+            "--prompts",
+            prompts.to_str().unwrap(),
+            "--seed-base",
+            "0",
+            "--scenes",
+            "8",
+            "--per-sentence",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let table = String::from_utf8_lossy(&o.stdout);
+        assert!(table.contains("| held-out | nothing in the catalogue | 1 | 100.0 |"), "{table}");
+        let trials: Vec<serde_json::Value> = std::fs::read_to_string(out.join("trials.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        // The banana once; the sugar box in one scene that has it and one that has not, each
+        // with its template twin.
+        assert_eq!(trials.len(), 5, "{trials:?}");
+        let banana = &trials[0];
+        assert_eq!(banana["verdict"], "right", "{banana}");
+        assert!(banana["reason"].as_str().unwrap().contains("names no known object"), "{banana}");
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("language.json")).unwrap()).unwrap();
+        assert!(summary["rows"].as_array().unwrap().len() >= 4, "{summary}");
+    }
+
+    #[test]
+    fn language_refuses_a_bad_sentence_file_naming_the_problem() {
+        let dir = tempfile::tempdir().unwrap();
+        let prompts = dir.path().join("bad.toml");
+        for (body, expected) in [
+            ("[[sentence]]\ntext = \"the mug\"\nclass = \"mug\"\n", "sentence 1 (\"the mug\"): class"),
+            (
+                "[[sentence]]\ntext = \"the drill up top\"\nclass = \"035_power_drill\"\nlevel = \"top\"\n",
+                "level and face are both needed",
+            ),
+            (
+                "[[sentence]]\ntext = \"x\"\nrefers = \"biggest\"\nlevel = \"top\"\nface = \"left\"\n",
+                "refers \"biggest\"",
+            ),
+            ("[[sentence]]\ntext = \"x\"\nclass = \"absent\"\ncolour = \"red\"\n", "colour"),
+        ] {
+            std::fs::write(&prompts, body).unwrap();
+            let o = reorient(&["language", "--prompts", prompts.to_str().unwrap()]);
+            let e = stderr(&o);
+            assert!(!o.status.success() && e.contains("bad.toml") && e.contains(expected), "{e}");
+        }
+    }
+
     #[test]
     fn unknown_planner_is_a_clear_error() {
         let o = reorient(&["episode", "--seed", "2", "--planner", "magic"]);

@@ -5,6 +5,7 @@ pub mod compare;
 pub mod datagen;
 pub mod episode;
 pub mod eval;
+pub mod language;
 pub mod launch;
 pub mod perceive;
 pub mod play;

@@ -1,0 +1,417 @@
+//! `reorient language`: perception on a file of sentences with their expected answers, over
+//! held-out scenes, as the perception process sees them (`planner::Sight::see`: the scene-task
+//! network, relative references resolved by name, the target's pose estimate).
+//!
+//! Each sentence about a target object is asked of scenes where that object is a possible target
+//! (in the pile, alone of its class, visible) and must be answered with its class, level and
+//! face; it is also asked of a scene without the object, where it must be refused. A sentence by
+//! mass ("the heaviest thing there") is asked of scenes where the heaviest (lightest) target
+//! object of the pile is a possible target. A sentence naming nothing in the catalogue must be
+//! refused with that reason. The same scenes are also asked the data generator's template
+//! sentence for the same class (or reference), level and face, the baseline the held-out
+//! sentences are compared with. Scenes come from `--seed-base` on; sentence `i` takes the first
+//! fitting scenes from the `i * 13`-th of the pool on, so sentences spread over the pool.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use ::scene::task::{eligible_targets, phrase, relative_references};
+use ::scene::{Reference, Scene};
+use anyhow::{Context, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Deserialize;
+use serde_json::{Value, json};
+use world::{Catalogue, Face, Level, ObjectClass, Shelf};
+
+use crate::cli::LanguageArgs;
+
+/// The words of the refusal that says a sentence names nothing in the catalogue.
+const UNKNOWN_OBJECT: &str = "names no known object";
+
+/// One sentence of the file, as written.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSentence {
+    text: String,
+    class: Option<String>,
+    refers: Option<String>,
+    level: Option<String>,
+    face: Option<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFile {
+    sentence: Vec<RawSentence>,
+}
+
+/// Whom a sentence asks for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Wanted {
+    Named(ObjectClass),
+    ByMass(Reference),
+    /// Nothing in the catalogue.
+    Unknown,
+}
+
+/// A sentence with its expected answer.
+struct Sentence {
+    text: String,
+    wanted: Wanted,
+    /// Level and face (none for `Unknown`).
+    goal: Option<(Level, Face)>,
+}
+
+/// What a trial asks of its scene.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum Kind {
+    /// A named target object in the pile.
+    Named,
+    /// The heaviest or lightest target object of the pile.
+    ByMass,
+    /// A named catalogue object that is not in the pile: a refusal.
+    NotInPile,
+    /// Nothing in the catalogue: a refusal that says so.
+    Unknown,
+}
+
+impl Kind {
+    fn label(self) -> &'static str {
+        match self {
+            Kind::Named => "a named object in the pile",
+            Kind::ByMass => "the heaviest / lightest object",
+            Kind::NotInPile => "a named object not in the pile",
+            Kind::Unknown => "nothing in the catalogue",
+        }
+    }
+}
+
+/// How a trial went.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum Verdict {
+    Right,
+    WrongObject,
+    WrongLevelOrFace,
+    /// Refused though the object is there.
+    RefusedWrongly,
+    /// Answered though there is nothing to answer.
+    AnsweredWrongly,
+    /// Refused, but with the other reason (a known object called unknown, or the reverse).
+    WrongReason,
+}
+
+impl Verdict {
+    const ALL: [Verdict; 6] = [
+        Verdict::Right,
+        Verdict::WrongObject,
+        Verdict::WrongLevelOrFace,
+        Verdict::RefusedWrongly,
+        Verdict::AnsweredWrongly,
+        Verdict::WrongReason,
+    ];
+
+    fn name(self) -> &'static str {
+        match self {
+            Verdict::Right => "right",
+            Verdict::WrongObject => "wrong_object",
+            Verdict::WrongLevelOrFace => "wrong_level_or_face",
+            Verdict::RefusedWrongly => "refused_wrongly",
+            Verdict::AnsweredWrongly => "answered_wrongly",
+            Verdict::WrongReason => "wrong_reason",
+        }
+    }
+}
+
+/// One sentence asked of one scene.
+struct Trial {
+    sentence: usize,
+    text: String,
+    /// From the held-out file, or the template baseline.
+    held_out: bool,
+    kind: Kind,
+    pool_index: usize,
+    /// The expected class, level and face (present objects).
+    expected: Option<(ObjectClass, Level, Face)>,
+}
+
+fn parse_sentences(path: &Path) -> anyhow::Result<Vec<Sentence>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let raw: RawFile = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e))?;
+    if raw.sentence.is_empty() {
+        bail!("{}: no [[sentence]] entries", path.display());
+    }
+    raw.sentence
+        .into_iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let at = || format!("{}: sentence {} ({:?})", path.display(), i + 1, s.text);
+            if s.text.trim().is_empty() {
+                bail!("{}: text is empty", at());
+            }
+            let wanted = match (s.class.as_deref(), s.refers.as_deref()) {
+                (Some("absent"), None) => Wanted::Unknown,
+                (Some(c), None) => {
+                    let class: ObjectClass = c.parse().with_context(|| format!("{}: class", at()))?;
+                    if !class.is_target() {
+                        bail!("{}: class {c:?} is not one of the target objects", at());
+                    }
+                    Wanted::Named(class)
+                }
+                (None, Some("heaviest")) => Wanted::ByMass(Reference::Heaviest),
+                (None, Some("lightest")) => Wanted::ByMass(Reference::Lightest),
+                (None, Some(r)) => bail!("{}: refers {r:?}: expected \"heaviest\" or \"lightest\"", at()),
+                (Some(_), Some(_)) => bail!("{}: give class or refers, not both", at()),
+                (None, None) => bail!("{}: give class (a YCB id, or \"absent\") or refers", at()),
+            };
+            let goal = match (wanted, s.level.as_deref(), s.face.as_deref()) {
+                (Wanted::Unknown, None, None) => None,
+                (Wanted::Unknown, _, _) => bail!("{}: a sentence about nothing has no level or face", at()),
+                (_, Some(l), Some(f)) => Some((
+                    l.parse::<Level>().map_err(|e| anyhow::anyhow!("{}: level: {e}", at()))?,
+                    f.parse::<Face>().map_err(|e| anyhow::anyhow!("{}: face: {e}", at()))?,
+                )),
+                _ => bail!("{}: level and face are both needed", at()),
+            };
+            Ok(Sentence { text: s.text, wanted, goal })
+        })
+        .collect()
+}
+
+/// The pool's scene indices fitting `fits`, at most `n`, from sentence `i`'s offset on.
+fn pick(pool: &[Scene], i: usize, n: usize, fits: impl Fn(&Scene) -> bool) -> Vec<usize> {
+    (0..pool.len()).map(|k| (i * 13 + k) % pool.len()).filter(|&k| fits(&pool[k])).take(n).collect()
+}
+
+/// The pile index of the possible target of `class`, if the class is one there.
+fn target_of(scene: &Scene, class: ObjectClass) -> Option<usize> {
+    eligible_targets(&scene.objects, &scene.visible).into_iter().find(|&i| scene.objects[i].class == class)
+}
+
+/// The pile index of the object `reference` is true of, if it is a possible target.
+fn target_by_mass(scene: &Scene, reference: Reference) -> Option<usize> {
+    eligible_targets(&scene.objects, &scene.visible)
+        .into_iter()
+        .find(|&i| relative_references(&scene.objects, i).contains(&reference))
+}
+
+/// Every trial: held-out sentences, then their template baselines on the same scenes.
+fn trials(sentences: &[Sentence], pool: &[Scene], per_sentence: usize) -> Vec<Trial> {
+    let mut out = Vec::new();
+    for (i, s) in sentences.iter().enumerate() {
+        let mut add = |kind, k: usize, expected, text: &str, held_out| {
+            out.push(Trial { sentence: i, text: text.to_string(), held_out, kind, pool_index: k, expected })
+        };
+        let template =
+            |reference, class, (level, face): (Level, Face)| phrase(i, reference, class, level, face);
+        match (s.wanted, s.goal) {
+            (Wanted::Named(class), Some(goal)) => {
+                for k in pick(pool, i, per_sentence, |sc| target_of(sc, class).is_some()) {
+                    let expected = Some((class, goal.0, goal.1));
+                    add(Kind::Named, k, expected, &s.text, true);
+                    add(Kind::Named, k, expected, &template(Reference::Name, class, goal), false);
+                }
+                for k in pick(pool, i, 1, |sc| sc.objects.iter().all(|o| o.class != class)) {
+                    add(Kind::NotInPile, k, None, &s.text, true);
+                    add(Kind::NotInPile, k, None, &template(Reference::Name, class, goal), false);
+                }
+            }
+            (Wanted::ByMass(reference), Some(goal)) => {
+                for k in pick(pool, i, per_sentence, |sc| target_by_mass(sc, reference).is_some()) {
+                    let Some(t) = target_by_mass(&pool[k], reference) else { continue };
+                    let class = pool[k].objects[t].class;
+                    let expected = Some((class, goal.0, goal.1));
+                    add(Kind::ByMass, k, expected, &s.text, true);
+                    add(Kind::ByMass, k, expected, &template(reference, class, goal), false);
+                }
+            }
+            _ => {
+                for k in pick(pool, i, 1, |_| true) {
+                    add(Kind::Unknown, k, None, &s.text, true);
+                }
+            }
+        }
+    }
+    out
+}
+
+fn judge(trial: &Trial, seen: &planner::Seen) -> Verdict {
+    let p = &seen.perceived;
+    let answered = p.target.filter(|_| seen.estimate.is_some());
+    let unknown = seen.reason.as_deref().is_some_and(|r| r.contains(UNKNOWN_OBJECT));
+    match (trial.expected, answered) {
+        (Some((class, level, face)), Some(got)) => {
+            if got != class {
+                Verdict::WrongObject
+            } else if (p.level, p.face) != (level, face) {
+                Verdict::WrongLevelOrFace
+            } else {
+                Verdict::Right
+            }
+        }
+        (Some(_), None) => Verdict::RefusedWrongly,
+        (None, Some(_)) => Verdict::AnsweredWrongly,
+        (None, None) if unknown == (trial.kind == Kind::Unknown) => Verdict::Right,
+        (None, None) => Verdict::WrongReason,
+    }
+}
+
+/// The committed held-out set.
+fn default_prompts() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/phrasings/heldout.toml")
+}
+
+pub fn run(args: &LanguageArgs) -> anyhow::Result<()> {
+    let prompts = args.prompts.clone().unwrap_or_else(default_prompts);
+    let sentences = parse_sentences(&prompts)?;
+    if let Some(out) = &args.out {
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        // One run's trials: a rerun into the same directory starts the file afresh.
+        std::fs::write(out.join("trials.jsonl"), "").with_context(|| format!("writing {}", out.display()))?;
+    }
+    let catalogue = Catalogue::builtin();
+    let bar = |n: usize, what: &str| {
+        let bar = ProgressBar::new(n as u64);
+        bar.set_style(
+            ProgressStyle::with_template(&format!(
+                "{{bar:40}} {{pos}}/{{len}} {what} {{elapsed}} (eta {{eta}})"
+            ))
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar
+    };
+    let scenes = bar(args.scenes, "scenes");
+    let pool: Vec<Scene> = (0..args.scenes as u64)
+        .map(|k| {
+            scenes.inc(1);
+            let seed = args.seed_base + k;
+            Scene::generate(&catalogue, seed).with_context(|| format!("generating scene {seed}"))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    scenes.finish_and_clear();
+    let todo = trials(&sentences, &pool, args.per_sentence);
+    let dir = super::models_dir(&args.models);
+    let manifest = models::Manifest::load(&dir).with_context(|| format!("models in {}", dir.display()))?;
+    let mut sight = planner::Sight::open(&manifest, args.models.model_threads)?;
+    let mut frames = BTreeMap::new();
+    let progress = bar(todo.len(), "sentences");
+    let mut rows = Vec::with_capacity(todo.len());
+    for trial in &todo {
+        let scene = &pool[trial.pool_index];
+        let frame = frames.entry(trial.pool_index).or_insert_with(|| scene.camera_frame(&catalogue));
+        let shelf = Shelf::with_objects(&catalogue, &scene.shelf_objects);
+        let t0 = std::time::Instant::now();
+        let seen = sight.see(&frame.rgb, &frame.depth, &frame.camera, &trial.text, &shelf, &catalogue)?;
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        let verdict = judge(trial, &seen);
+        let p = &seen.perceived;
+        rows.push((trial, verdict, ms));
+        if let Some(out) = &args.out {
+            let line = json!({
+                "sentence": trial.sentence + 1,
+                "text": trial.text,
+                "held_out": trial.held_out,
+                "kind": format!("{:?}", trial.kind),
+                "scene_seed": scene.seed,
+                "expected": trial.expected.map(|(c, l, f)| json!([c.ycb_id(), l.name(), f.name()])),
+                "answer": p.target.filter(|_| seen.estimate.is_some()).map(|c| json!([c.ycb_id(), p.level.name(), p.face.name()])),
+                "reason": seen.reason,
+                "verdict": verdict.name(),
+                "perception_ms": ms,
+            });
+            append_line(&out.join("trials.jsonl"), &line)?;
+        }
+        progress.inc(1);
+    }
+    progress.finish_and_clear();
+    let summary = summarise(&rows);
+    let table = markdown(&summary, &sentences, &prompts, args);
+    super::print(&table)?;
+    if let Some(out) = &args.out {
+        std::fs::write(out.join("language.json"), serde_json::to_string_pretty(&summary)? + "\n")
+            .with_context(|| format!("writing {}", out.join("language.json").display()))?;
+        std::fs::write(out.join("language.md"), &table)
+            .with_context(|| format!("writing {}", out.join("language.md").display()))?;
+    }
+    Ok(())
+}
+
+fn append_line(path: &Path, line: &Value) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .with_context(|| format!("opening {}", path.display()))?;
+    writeln!(f, "{line}").with_context(|| format!("writing {}", path.display()))
+}
+
+/// Per (held out or template, kind): trials, verdict counts, perception times.
+fn summarise(rows: &[(&Trial, Verdict, f64)]) -> Value {
+    let mut groups: BTreeMap<(bool, Kind), Vec<(Verdict, f64)>> = BTreeMap::new();
+    for (t, v, ms) in rows {
+        groups.entry((!t.held_out, t.kind)).or_default().push((*v, *ms));
+    }
+    let row = |held_out: bool, kind: Option<Kind>, items: Vec<(Verdict, f64)>| {
+        let mut ms: Vec<f64> = items.iter().map(|(_, ms)| *ms).collect();
+        ms.sort_by(f64::total_cmp);
+        let counts: serde_json::Map<String, Value> = Verdict::ALL
+            .iter()
+            .map(|v| (v.name().to_string(), json!(items.iter().filter(|(w, _)| w == v).count())))
+            .collect();
+        let right = items.iter().filter(|(v, _)| *v == Verdict::Right).count();
+        json!({
+            "sentences": if held_out { "held-out" } else { "template" },
+            "kind": kind.map_or("all", Kind::label),
+            "trials": items.len(),
+            "right_pct": if items.is_empty() { Value::Null } else { json!(100.0 * right as f64 / items.len() as f64) },
+            "verdicts": counts,
+            "perception_ms": {"p50": profile::percentile(&ms, 50.0), "p99": profile::percentile(&ms, 99.0)},
+        })
+    };
+    let mut out = Vec::new();
+    for held_out in [true, false] {
+        let mut all = Vec::new();
+        for ((template, kind), items) in &groups {
+            if *template != held_out {
+                out.push(row(held_out, Some(*kind), items.clone()));
+                all.extend(items.iter().copied());
+            }
+        }
+        if !all.is_empty() {
+            out.push(row(held_out, None, all));
+        }
+    }
+    json!({ "rows": out })
+}
+
+fn markdown(summary: &Value, sentences: &[Sentence], prompts: &Path, args: &LanguageArgs) -> String {
+    let mut s = format!(
+        "{} sentences from {}, over scene seeds {}..{} ({} per sentence with its object)\n\n",
+        sentences.len(),
+        prompts.file_name().map_or(prompts.display().to_string(), |n| n.to_string_lossy().into_owned()),
+        args.seed_base,
+        args.seed_base + args.scenes as u64,
+        args.per_sentence
+    );
+    s += "| sentences | asking for | trials | right % | wrong object | wrong level / face | refused wrongly | answered wrongly | wrong reason | perception p50 / p99 ms |\n";
+    s += "|---|---|---|---|---|---|---|---|---|---|\n";
+    for r in summary["rows"].as_array().into_iter().flatten() {
+        let v = &r["verdicts"];
+        let ms = |k: &str| r["perception_ms"][k].as_f64().map_or("-".to_string(), |x| format!("{x:.0}"));
+        s += &format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} / {} |\n",
+            r["sentences"].as_str().unwrap_or("?"),
+            r["kind"].as_str().unwrap_or("?"),
+            r["trials"],
+            r["right_pct"].as_f64().map_or("-".to_string(), |x| format!("{x:.1}")),
+            v["wrong_object"],
+            v["wrong_level_or_face"],
+            v["refused_wrongly"],
+            v["answered_wrongly"],
+            v["wrong_reason"],
+            ms("p50"),
+            ms("p99"),
+        );
+    }
+    s
+}
