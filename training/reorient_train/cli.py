@@ -17,6 +17,9 @@ import numpy as np
 
 from .sampler import CHOSEN_SAMPLER
 
+# The repository this package lives in (its training commit is recorded in the manifest).
+REPO = Path(__file__).resolve().parents[2]
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="reorient-train", description="Train the reorient models and export them to ONNX.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -269,7 +272,7 @@ def run_sampler(args) -> int:
     return 0
 
 
-def run_manifest(args) -> int:
+def run_manifest(args, commit: str | None = None) -> int:
     from .data import open_dataset
     from .diffusion import scene_split
     from .fixtures import write_scene_task_fixture, write_text_fixture
@@ -284,7 +287,7 @@ def run_manifest(args) -> int:
     scene = int(val[0]) if len(val) else 0
     write_scene_task_fixture(ds, scene, emb[scene], args.out / "scene_task.onnx",
                              args.out / "fixtures" / "scene_task.npz")
-    path = write_manifest(args.out, args.data, Path(__file__).resolve().parents[2])
+    path = write_manifest(args.out, args.data, REPO, commit)
     print(f"manifest written to {path}", flush=True)
     return 0
 
@@ -361,7 +364,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "feasibility":
             _summary(run_feasibility(args))
             return 0
-        # all
+        # all: the commit is read before anything is written, so it is the code that trained.
+        from .manifest import git_commit
+
+        commit = git_commit(REPO, args.out)
         t0 = time.perf_counter()
         times = {}
         if not (args.out / "text_encoder.onnx").is_file():
@@ -375,7 +381,7 @@ def main(argv: list[str] | None = None) -> int:
             ("feasibility M1, M2", lambda: _summary(run_feasibility(args))),
             ("diffusion", lambda: run_diffusion(args)),
             ("sampler evaluation", lambda: run_sampler(args)),
-            ("manifest", lambda: run_manifest(args)),
+            ("manifest", lambda: run_manifest(args, commit)),
         ]:
             t = time.perf_counter()
             step()
