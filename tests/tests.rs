@@ -212,7 +212,7 @@ mod cli {
         ]);
         assert!(o.status.success(), "{}", stderr(&o));
         let table = String::from_utf8_lossy(&o.stdout);
-        assert!(table.contains("| held-out | nothing in the catalogue | 1 | 100.0 |"), "{table}");
+        assert!(table.contains("| prompts.toml | nothing in the catalogue | 1 | 100.0 |"), "{table}");
         let trials: Vec<serde_json::Value> = std::fs::read_to_string(out.join("trials.jsonl"))
             .unwrap()
             .lines()

@@ -126,8 +126,8 @@ impl Verdict {
 struct Trial {
     sentence: usize,
     text: String,
-    /// From the held-out file, or the template baseline.
-    held_out: bool,
+    /// From the file, or the template baseline.
+    from_file: bool,
     kind: Kind,
     pool_index: usize,
     /// The expected class, level and face (present objects).
@@ -198,8 +198,8 @@ fn target_by_mass(scene: &Scene, reference: Reference) -> Option<usize> {
 fn trials(sentences: &[Sentence], pool: &[Scene], per_sentence: usize) -> Vec<Trial> {
     let mut out = Vec::new();
     for (i, s) in sentences.iter().enumerate() {
-        let mut add = |kind, k: usize, expected, text: &str, held_out| {
-            out.push(Trial { sentence: i, text: text.to_string(), held_out, kind, pool_index: k, expected })
+        let mut add = |kind, k: usize, expected, text: &str, from_file| {
+            out.push(Trial { sentence: i, text: text.to_string(), from_file, kind, pool_index: k, expected })
         };
         let template =
             |reference, class, (level, face): (Level, Face)| phrase(i, reference, class, level, face);
@@ -309,7 +309,7 @@ pub fn run(args: &LanguageArgs) -> anyhow::Result<()> {
             let line = json!({
                 "sentence": trial.sentence + 1,
                 "text": trial.text,
-                "held_out": trial.held_out,
+                "from_file": trial.from_file,
                 "kind": format!("{:?}", trial.kind),
                 "scene_seed": scene.seed,
                 "expected": trial.expected.map(|(c, l, f)| json!([c.ycb_id(), l.name(), f.name()])),
@@ -323,8 +323,10 @@ pub fn run(args: &LanguageArgs) -> anyhow::Result<()> {
         progress.inc(1);
     }
     progress.finish_and_clear();
-    let summary = summarise(&rows);
-    let table = markdown(&summary, &sentences, &prompts, args);
+    let file =
+        prompts.file_name().map_or(prompts.display().to_string(), |n| n.to_string_lossy().into_owned());
+    let summary = summarise(&rows, &file);
+    let table = markdown(&summary, &sentences, &file, args);
     super::print(&table)?;
     if let Some(out) = &args.out {
         std::fs::write(out.join("language.json"), serde_json::to_string_pretty(&summary)? + "\n")
@@ -346,12 +348,12 @@ fn append_line(path: &Path, line: &Value) -> anyhow::Result<()> {
 }
 
 /// Per (held out or template, kind): trials, verdict counts, perception times.
-fn summarise(rows: &[(&Trial, Verdict, f64)]) -> Value {
+fn summarise(rows: &[(&Trial, Verdict, f64)], file: &str) -> Value {
     let mut groups: BTreeMap<(bool, Kind), Vec<(Verdict, f64)>> = BTreeMap::new();
     for (t, v, ms) in rows {
-        groups.entry((!t.held_out, t.kind)).or_default().push((*v, *ms));
+        groups.entry((!t.from_file, t.kind)).or_default().push((*v, *ms));
     }
-    let row = |held_out: bool, kind: Option<Kind>, items: Vec<(Verdict, f64)>| {
+    let row = |from_file: bool, kind: Option<Kind>, items: Vec<(Verdict, f64)>| {
         let mut ms: Vec<f64> = items.iter().map(|(_, ms)| *ms).collect();
         ms.sort_by(f64::total_cmp);
         let counts: serde_json::Map<String, Value> = Verdict::ALL
@@ -360,7 +362,7 @@ fn summarise(rows: &[(&Trial, Verdict, f64)]) -> Value {
             .collect();
         let right = items.iter().filter(|(v, _)| *v == Verdict::Right).count();
         json!({
-            "sentences": if held_out { "held-out" } else { "template" },
+            "sentences": if from_file { file } else { "template" },
             "kind": kind.map_or("all", Kind::label),
             "trials": items.len(),
             "right_pct": if items.is_empty() { Value::Null } else { json!(100.0 * right as f64 / items.len() as f64) },
@@ -369,26 +371,26 @@ fn summarise(rows: &[(&Trial, Verdict, f64)]) -> Value {
         })
     };
     let mut out = Vec::new();
-    for held_out in [true, false] {
+    for from_file in [true, false] {
         let mut all = Vec::new();
         for ((template, kind), items) in &groups {
-            if *template != held_out {
-                out.push(row(held_out, Some(*kind), items.clone()));
+            if *template != from_file {
+                out.push(row(from_file, Some(*kind), items.clone()));
                 all.extend(items.iter().copied());
             }
         }
         if !all.is_empty() {
-            out.push(row(held_out, None, all));
+            out.push(row(from_file, None, all));
         }
     }
     json!({ "rows": out })
 }
 
-fn markdown(summary: &Value, sentences: &[Sentence], prompts: &Path, args: &LanguageArgs) -> String {
+fn markdown(summary: &Value, sentences: &[Sentence], file: &str, args: &LanguageArgs) -> String {
     let mut s = format!(
         "{} sentences from {}, over scene seeds {}..{} ({} per sentence with its object)\n\n",
         sentences.len(),
-        prompts.file_name().map_or(prompts.display().to_string(), |n| n.to_string_lossy().into_owned()),
+        file,
         args.seed_base,
         args.seed_base + args.scenes as u64,
         args.per_sentence
