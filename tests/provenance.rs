@@ -36,8 +36,9 @@ fn the_current_generator_reproduces_the_models_first_shard() {
     let expected = dataset_field(&m, "first_shard_sha256").as_str().expect("[dataset] first_shard_sha256");
     let dir = tempfile::tempdir().unwrap();
     // The first shard's scenes alone: a shard's content does not depend on how many follow it.
+    let scenes = datagen::SHARD_SCENES.to_string();
     let out = Command::new(env!("CARGO_BIN_EXE_reorient"))
-        .args(["datagen", "--scenes", "16", "--seed-base", &int("seed_base")])
+        .args(["datagen", "--scenes", &scenes, "--seed-base", &int("seed_base")])
         .args(["--candidates", &int("candidates_per_scene"), "--execute-every", &int("execute_every")])
         .arg("--out")
         .arg(dir.path())

@@ -263,11 +263,18 @@ fn default_prompts() -> std::path::PathBuf {
 pub fn run(args: &LanguageArgs) -> anyhow::Result<()> {
     let prompts = args.prompts.clone().unwrap_or_else(default_prompts);
     let sentences = parse_sentences(&prompts)?;
-    if let Some(out) = &args.out {
-        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-        // One run's trials: a rerun into the same directory starts the file afresh.
-        std::fs::write(out.join("trials.jsonl"), "").with_context(|| format!("writing {}", out.display()))?;
-    }
+    // One run's trials, one line each as it is judged: a rerun into the same directory starts
+    // the file afresh.
+    let mut log = match &args.out {
+        Some(out) => {
+            std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+            let path = out.join("trials.jsonl");
+            let file =
+                std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+            Some((std::io::LineWriter::new(file), path))
+        }
+        None => None,
+    };
     let catalogue = Catalogue::builtin();
     let bar = |n: usize, what: &str| {
         let bar = ProgressBar::new(n as u64);
@@ -292,20 +299,23 @@ pub fn run(args: &LanguageArgs) -> anyhow::Result<()> {
     let dir = super::models_dir(&args.models);
     let manifest = models::Manifest::load(&dir).with_context(|| format!("models in {}", dir.display()))?;
     let mut sight = planner::Sight::open(&manifest, args.models.model_threads)?;
-    let mut frames = BTreeMap::new();
+    // Each scene's frame and shelf map, made once for all the sentences asked of it.
+    let mut views = BTreeMap::new();
     let progress = bar(todo.len(), "sentences");
     let mut rows = Vec::with_capacity(todo.len());
     for trial in &todo {
         let scene = &pool[trial.pool_index];
-        let frame = frames.entry(trial.pool_index).or_insert_with(|| scene.camera_frame(&catalogue));
-        let shelf = Shelf::with_objects(&catalogue, &scene.shelf_objects);
+        let (frame, shelf) = views.entry(trial.pool_index).or_insert_with(|| {
+            (scene.camera_frame(&catalogue), Shelf::with_objects(&catalogue, &scene.shelf_objects))
+        });
         let t0 = std::time::Instant::now();
-        let seen = sight.see(&frame.rgb, &frame.depth, &frame.camera, &trial.text, &shelf, &catalogue)?;
+        let seen = sight.see(&frame.rgb, &frame.depth, &frame.camera, &trial.text, shelf, &catalogue)?;
         let ms = t0.elapsed().as_secs_f64() * 1e3;
         let verdict = judge(trial, &seen);
         let p = &seen.perceived;
         rows.push((trial, verdict, ms));
-        if let Some(out) = &args.out {
+        if let Some((log, path)) = &mut log {
+            use std::io::Write;
             let line = json!({
                 "sentence": trial.sentence + 1,
                 "text": trial.text,
@@ -318,7 +328,7 @@ pub fn run(args: &LanguageArgs) -> anyhow::Result<()> {
                 "verdict": verdict.name(),
                 "perception_ms": ms,
             });
-            append_line(&out.join("trials.jsonl"), &line)?;
+            writeln!(log, "{line}").with_context(|| format!("writing {}", path.display()))?;
         }
         progress.inc(1);
     }
@@ -337,22 +347,9 @@ pub fn run(args: &LanguageArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn append_line(path: &Path, line: &Value) -> anyhow::Result<()> {
-    use std::io::Write;
-    let mut f = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(path)
-        .with_context(|| format!("opening {}", path.display()))?;
-    writeln!(f, "{line}").with_context(|| format!("writing {}", path.display()))
-}
-
-/// Per (held out or template, kind): trials, verdict counts, perception times.
+/// Per kind, the file's sentences first, then the templates': trials, verdict counts,
+/// perception times, and a row over all kinds of each.
 fn summarise(rows: &[(&Trial, Verdict, f64)], file: &str) -> Value {
-    let mut groups: BTreeMap<(bool, Kind), Vec<(Verdict, f64)>> = BTreeMap::new();
-    for (t, v, ms) in rows {
-        groups.entry((!t.from_file, t.kind)).or_default().push((*v, *ms));
-    }
     let row = |from_file: bool, kind: Option<Kind>, items: Vec<(Verdict, f64)>| {
         let mut ms: Vec<f64> = items.iter().map(|(_, ms)| *ms).collect();
         ms.sort_by(f64::total_cmp);
@@ -372,12 +369,13 @@ fn summarise(rows: &[(&Trial, Verdict, f64)], file: &str) -> Value {
     };
     let mut out = Vec::new();
     for from_file in [true, false] {
-        let mut all = Vec::new();
-        for ((template, kind), items) in &groups {
-            if *template != from_file {
-                out.push(row(from_file, Some(*kind), items.clone()));
-                all.extend(items.iter().copied());
-            }
+        let mut by_kind: BTreeMap<Kind, Vec<(Verdict, f64)>> = BTreeMap::new();
+        for (t, v, ms) in rows.iter().filter(|(t, _, _)| t.from_file == from_file) {
+            by_kind.entry(t.kind).or_default().push((*v, *ms));
+        }
+        let all: Vec<(Verdict, f64)> = by_kind.values().flatten().copied().collect();
+        for (kind, items) in by_kind {
+            out.push(row(from_file, Some(kind), items));
         }
         if !all.is_empty() {
             out.push(row(from_file, None, all));
