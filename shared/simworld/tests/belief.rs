@@ -1,13 +1,13 @@
 //! The robot acts on its belief, and the belief's errors reach the execution.
 
+mod common;
+
 use math::{Pose, Rotation, Vector};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
-use scene::pile::PileReport;
-use scene::task::phrase;
-use scene::{Reference, Scene, Task};
+use scene::Scene;
+use world::Catalogue;
 use world::layout::TABLE_TOP_Z;
-use world::{Catalogue, Face, Level, ObjectClass, PlacedObject, Shelf};
 
 use episode::motion::Plan;
 use episode::port::Logged;
@@ -17,33 +17,11 @@ use simworld::SimWorld;
 /// A sugar box lying label up at (0.5, -0.3), to go on the middle shelf facing front: a direct
 /// pick-and-place.
 fn one_box(cat: &Catalogue) -> Scene {
-    let class = ObjectClass::SugarBox;
-    let (level, face) = (Level::Middle, Face::Front);
-    let placement = Shelf::empty().find_placement(cat, class, level, face).unwrap();
     let pose = Pose::from_parts(
         Vector::new(0.5, -0.3, TABLE_TOP_Z + 0.02),
         Rotation::from_rotation_x(-std::f32::consts::FRAC_PI_2),
     );
-    let task = Task {
-        prompt: phrase(1, Reference::Name, class, level, face),
-        target_index: 0,
-        target_class: class,
-        reference: Reference::Name,
-        level,
-        face,
-        template: 1,
-        placement,
-        visible_fraction: 1.0,
-    };
-    Scene {
-        seed: 78,
-        pile_attempt: 0,
-        objects: vec![PlacedObject { class, pose }],
-        shelf_objects: vec![],
-        visible: vec![1.0],
-        tasks: vec![task],
-        pile_report: PileReport::default(),
-    }
+    common::one_box(cat, 78, pose)
 }
 
 /// Runs the robot believing `belief` against the true `scene`: the outcome and the plans sent.

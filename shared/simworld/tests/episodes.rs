@@ -1,13 +1,13 @@
 //! Whole episodes on constructed scenes: outcomes and failure reasons.
 
+mod common;
+
 use math::{Pose, Rotation, Vector};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
-use scene::pile::PileReport;
-use scene::task::phrase;
-use scene::{Reference, Scene, Task};
+use scene::Scene;
 use world::layout::TABLE_TOP_Z;
-use world::{Catalogue, Face, Level, ObjectClass, PlacedObject, Shelf};
+use world::{Catalogue, ObjectClass};
 
 use episode::belief::others;
 use episode::execute::predicted_rest;
@@ -16,29 +16,7 @@ use simworld::run_episode;
 
 /// A scene with one sugar box at `pose` and a task to put it on the middle shelf facing front.
 fn one_box(cat: &Catalogue, pose: Pose) -> Scene {
-    let class = ObjectClass::SugarBox;
-    let (level, face) = (Level::Middle, Face::Front);
-    let placement = Shelf::empty().find_placement(cat, class, level, face).unwrap();
-    let task = Task {
-        prompt: phrase(1, Reference::Name, class, level, face),
-        target_index: 0,
-        target_class: class,
-        reference: Reference::Name,
-        level,
-        face,
-        template: 1,
-        placement,
-        visible_fraction: 1.0,
-    };
-    Scene {
-        seed: 77,
-        pile_attempt: 0,
-        objects: vec![PlacedObject { class, pose }],
-        shelf_objects: vec![],
-        visible: vec![1.0],
-        tasks: vec![task],
-        pile_report: PileReport::default(),
-    }
+    common::one_box(cat, 77, pose)
 }
 
 /// Lying on its back: the label face (-y) points up, so a grasp on it, seen from above, is the
