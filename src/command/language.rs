@@ -325,6 +325,13 @@ pub fn run(args: &LanguageArgs) -> anyhow::Result<()> {
                 "expected": trial.expected.map(|(c, l, f)| json!([c.ycb_id(), l.name(), f.name()])),
                 "answer": p.target.filter(|_| seen.estimate.is_some()).map(|c| json!([c.ycb_id(), p.level.name(), p.face.name()])),
                 "reason": seen.reason,
+                "asked": p.asked,
+                "fit": seen.estimate.or(seen.refuted).map(|e| json!({
+                    "mask_iou": e.mask_iou,
+                    "colour_agreement": e.colour_agreement,
+                    "see_through": e.see_through,
+                    "inlier_fraction": e.inlier_fraction,
+                })),
                 "verdict": verdict.name(),
                 "perception_ms": ms,
             });

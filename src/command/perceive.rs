@@ -23,7 +23,7 @@ pub fn run(args: &PerceiveArgs) -> anyhow::Result<()> {
         let perceived =
             sight.perceiver.perceive(&frame.rgb, &frame.depth, &frame.camera, &prompt, &shelf, &catalogue)?;
         let reason = perceived.reason.clone();
-        planner::Seen { perceived, estimate: None, reason }
+        planner::Seen { perceived, estimate: None, reason, refuted: None }
     } else {
         sight.see(&frame.rgb, &frame.depth, &frame.camera, &prompt, &shelf, &catalogue)?
     };

@@ -71,4 +71,30 @@ impl TextEncoder {
         let out = self.graph.run(&[Input::I64(vec![1, n], &ids), Input::I64(vec![1, n], &mask)])?;
         Ok(out.into_iter().next().map(|(_, d)| d).unwrap_or_default())
     }
+
+    /// The embeddings of `sentences` in one call, each as [`TextEncoder::embed`] gives it: the
+    /// shorter ones padded, and the padding masked out of the pooling.
+    pub fn embed_batch<S: AsRef<str>>(&mut self, sentences: &[S]) -> Result<Vec<Vec<f32>>, ModelError> {
+        if sentences.is_empty() {
+            return Ok(Vec::new());
+        }
+        let tokens: Vec<Vec<i64>> = sentences.iter().map(|s| self.tokenize(s.as_ref())).collect::<Result<_, _>>()?;
+        let width = tokens.iter().map(Vec::len).max().unwrap_or(0);
+        let (mut ids, mut mask) = (Vec::new(), Vec::new());
+        for t in &tokens {
+            ids.extend(t.iter().copied().chain(std::iter::repeat_n(0, width - t.len())));
+            mask.extend(std::iter::repeat_n(1i64, t.len()).chain(std::iter::repeat_n(0, width - t.len())));
+        }
+        let shape = vec![tokens.len() as i64, width as i64];
+        let out = self.graph.run(&[Input::I64(shape.clone(), &ids), Input::I64(shape, &mask)])?;
+        let flat = out.into_iter().next().map(|(_, d)| d).unwrap_or_default();
+        if flat.len() != tokens.len() * EMBED_DIM {
+            return Err(ModelError::Input(format!(
+                "text encoder gave {} values for {} sentences of {EMBED_DIM}",
+                flat.len(),
+                tokens.len()
+            )));
+        }
+        Ok(flat.chunks(EMBED_DIM).map(<[f32]>::to_vec).collect())
+    }
 }

@@ -79,6 +79,15 @@ fn text_embeddings_match_python() {
             assert!(c < cos - 0.01, "embedding of {s:?}: cosine {c} to sentence {j}'s, {cos} to its own");
         }
     }
+    // One padded batch gives each sentence's own embedding.
+    let texts: Vec<&str> = sentences.iter().map(|s| s.as_str().expect("string")).collect();
+    let batch = enc.embed_batch(&texts).expect("embeds a batch");
+    assert_eq!(batch.len(), texts.len());
+    for (i, got) in batch.iter().enumerate() {
+        let cos = cosine(got, &want_all[i]);
+        assert!(cos > TEXT_MIN_COSINE, "batched embedding of {:?}: cosine {cos}", texts[i]);
+    }
+    assert!(enc.embed_batch::<&str>(&[]).expect("empty batch").is_empty());
 }
 
 #[test]

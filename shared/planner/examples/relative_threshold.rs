@@ -1,10 +1,11 @@
-//! How `MIN_RELATIVE_IOU` was checked: on validation scenes (seeds 20000 up, never evaluated
+//! How `MIN_PRESENT_IOU` was checked: on validation scenes (seeds 20000 up, never evaluated
 //! on), every relative-reference task's target chosen by name with each of a few IoU
 //! thresholds, against the network's own answer.
 //!
 //! `cargo run --release -p planner --example relative_threshold [SCENES]` (default 40).
 
-use planner::{Claim, Perceiver, RelativeReference, estimate_target, first_owner};
+use planner::grounding::{Extreme, Referent};
+use planner::{Claim, Perceiver, by_property, estimate_target, first_owner};
 use scene::{Reference, Scene};
 use world::{Catalogue, ObjectClass, Shelf};
 
@@ -15,7 +16,7 @@ fn main() -> anyhow::Result<()> {
     let catalogue = Catalogue::builtin();
     let manifest = models::Manifest::load(&models::env_models_dir())?;
     let mut perceiver =
-        Perceiver::new(models::TextEncoder::open(&manifest, 2)?, models::SceneTask::open(&manifest, 2)?);
+        Perceiver::new(models::TextEncoder::open(&manifest, 2)?, models::SceneTask::open(&manifest, 2)?)?;
     let estimator = pose::Estimator::new();
     let (mut tasks, mut network) = (0, 0);
     let mut right = [0usize; THRESHOLDS.len()];
@@ -24,7 +25,11 @@ fn main() -> anyhow::Result<()> {
         let frame = scene.camera_frame(&catalogue);
         let shelf = Shelf::with_objects(&catalogue, &scene.shelf_objects);
         for task in scene.tasks.iter().filter(|t| t.reference != Reference::Name) {
-            let Some(relative) = RelativeReference::in_prompt(&task.prompt) else { continue };
+            let reading = perceiver.read(&task.prompt)?;
+            let Some(Referent::Extreme(extreme @ (Extreme::Heaviest | Extreme::Lightest))) = reading.referent
+            else {
+                continue;
+            };
             tasks += 1;
             let own = perceiver.perceive(
                 &frame.rgb,
@@ -35,15 +40,11 @@ fn main() -> anyhow::Result<()> {
                 &catalogue,
             )?;
             network += usize::from(own.target == Some(task.target_class));
-            let mut classes = ObjectClass::TARGETS;
-            classes.sort_by(|a, b| b.mass().total_cmp(&a.mass()));
-            if relative.lightest {
-                classes.reverse();
-            }
+            let classes = by_property(extreme, &catalogue);
             // Every class the network finds by name and a pose explains, in the order asked.
             let mut found: Vec<(ObjectClass, Vec<bool>, f32, f32)> = Vec::new();
             for class in classes {
-                let named = relative.naming(&task.prompt, class);
+                let named = reading.restated_for(class);
                 let mut p = perceiver.perceive(
                     &frame.rgb,
                     &frame.depth,

@@ -16,7 +16,8 @@ use vision::CameraModel;
 use world::layout::REORIENT_AREA;
 use world::{Catalogue, ObjectClass, ObjectModel, PlacedObject, RgbdFrame, Shelf};
 
-use crate::{MIN_MASK_PIXELS, Perceived, Perceiver, PlannerError, RelativeReference, mask_above};
+use crate::grounding::{Extreme, Property, Reading, Referent};
+use crate::{MIN_MASK_PIXELS, Perceived, Perceiver, PlannerError, mask_above};
 
 /// Which learned planner.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -214,11 +215,56 @@ impl Ranker {
 pub const MASK_THRESHOLDS: [f32; 4] = [0.0, 2.0, 4.0, -2.0];
 
 /// Share of a class's predicted mask its pose estimate must explain (IoU of the rendered model
-/// and the mask) for a relative reference to count the class as present. Read off the
+/// and the mask) for the class to count as present: a named target, or a relative
+/// reference's candidate. The network draws a mask for a named object that is not there,
+/// often on a look-alike, and a model fitted to another object's pixels explains little of
+/// them. Read off the
 /// evaluation's relative tasks (the right class had 0.64-0.97 but for one task at 0.33, a mask
 /// drawn for an absent class as little as 0.34); on 72 validation tasks any threshold from 0 to
 /// 0.5 chooses the same (`cargo run --release -p planner --example relative_threshold`).
-pub const MIN_RELATIVE_IOU: f32 = 0.35;
+pub const MIN_PRESENT_IOU: f32 = 0.35;
+
+/// Why `estimate` is no sign of its object, if it is not: it explains too little of its mask, or
+/// the camera sees through where the model would be.
+pub fn absence(estimate: &pose::PoseEstimate) -> Option<String> {
+    if estimate.mask_iou < MIN_PRESENT_IOU {
+        Some(format!(
+            "its pose explains {:.2} of the mask drawn for it, below {MIN_PRESENT_IOU}",
+            estimate.mask_iou
+        ))
+    } else if estimate.see_through > MAX_SEE_THROUGH {
+        Some(format!(
+            "the camera sees through {:.2} of where its fitted model would be, above {MAX_SEE_THROUGH}",
+            estimate.see_through
+        ))
+    } else {
+        None
+    }
+}
+
+/// A named target's fit this good (IoU, and see-through below [`CLEAR_SEE_THROUGH`]) is taken
+/// as the object without fitting the other catalogue models to its mask.
+pub const CLEAR_IOU: f32 = 0.85;
+/// See-through of a clear fit, at most.
+pub const CLEAR_SEE_THROUGH: f32 = 0.05;
+/// How much more of a named target's mask another catalogue model must explain ([`explained`])
+/// to be taken as the object there instead. On the validation scenes every absent target's
+/// best rival but one was ahead, and no present target's rival was between -0.04 and 0.11
+/// (docs/evaluation.md, "Language").
+pub const RIVAL_MARGIN: f32 = 0.02;
+/// A fitted model seen through over more than this share of its pixels is not there (present
+/// targets on the validation scenes reached 0.27 where their pose explained their mask).
+pub const MAX_SEE_THROUGH: f32 = 0.35;
+
+/// How much of its mask an estimate explains, in shape and colour: IoU times colour agreement.
+pub fn explained(estimate: &pose::PoseEstimate) -> f32 {
+    estimate.mask_iou * estimate.colour_agreement
+}
+
+/// Whether `estimate` is so good a fit that no other model is worth trying on its mask.
+pub fn clear_fit(estimate: &pose::PoseEstimate) -> bool {
+    estimate.mask_iou >= CLEAR_IOU && estimate.see_through <= CLEAR_SEE_THROUGH
+}
 
 /// Two masks whose intersection covers more than this share of the smaller one are one object.
 pub const SAME_OBJECT_OVERLAP: f32 = 0.5;
@@ -324,6 +370,21 @@ pub fn mask_overlap(a: &[bool], b: &[bool]) -> f32 {
     if smaller == 0 { 0.0 } else { both as f32 / smaller as f32 }
 }
 
+/// The target classes in the order a relative reference tries them: the most of the property
+/// first (the least for "lightest" and "smallest").
+pub fn by_property(extreme: Extreme, catalogue: &Catalogue) -> Vec<ObjectClass> {
+    let value = |c: ObjectClass| match extreme.property() {
+        Property::Mass => c.mass(),
+        Property::Size => catalogue.model(c).volume(),
+    };
+    let mut classes = ObjectClass::TARGETS.to_vec();
+    classes.sort_by(|&a, &b| value(b).total_cmp(&value(a)));
+    if extreme.least() {
+        classes.reverse();
+    }
+    classes
+}
+
 /// Perception followed by the target's pose estimate (the perception process).
 pub struct Sight {
     pub perceiver: Perceiver,
@@ -339,12 +400,15 @@ pub struct Seen {
     pub estimate: Option<pose::PoseEstimate>,
     /// Why there is nothing to plan for: perception's reason or the estimate's failure.
     pub reason: Option<String>,
+    /// A pose estimated for a named target but judged no sign of it ([`Sight::see`]'s
+    /// presence check), kept for reports.
+    pub refuted: Option<pose::PoseEstimate>,
 }
 
 impl Sight {
     pub fn open(manifest: &Manifest, threads: usize) -> Result<Self, PlannerError> {
         let perceiver =
-            Perceiver::new(TextEncoder::open(manifest, threads)?, SceneTask::open(manifest, threads)?);
+            Perceiver::new(TextEncoder::open(manifest, threads)?, SceneTask::open(manifest, threads)?)?;
         Ok(Sight { perceiver, estimator: pose::Estimator::new() })
     }
 
@@ -357,20 +421,66 @@ impl Sight {
         shelf: &Shelf,
         catalogue: &Catalogue,
     ) -> Result<Seen, PlannerError> {
-        if let Some(relative) = RelativeReference::in_prompt(prompt) {
-            return self.see_relative(rgb, depth, camera, prompt, relative, shelf, catalogue);
+        let reading = self.perceiver.read(prompt)?;
+        if let Some(Referent::Extreme(extreme)) = reading.referent {
+            return self.see_relative(rgb, depth, camera, prompt, &reading, extreme, shelf, catalogue);
         }
         let perceived = self.perceiver.perceive(rgb, depth, camera, prompt, shelf, catalogue)?;
-        self.estimate(perceived, rgb, depth, camera, catalogue)
+        let mut seen = self.estimate(perceived, rgb, depth, camera, catalogue)?;
+        // The network found the class by name; its pose must explain the mask, and the object
+        // look like the model, for it to be there.
+        if let (Some(e), Some(class)) = (seen.estimate, seen.perceived.target) {
+            let why = match absence(&e) {
+                Some(why) => Some(why),
+                None if clear_fit(&e) => None,
+                None => self.better_model(class, &e, &seen.perceived.mask, rgb, depth, camera, catalogue),
+            };
+            if let Some(why) = why {
+                seen.reason = Some(format!("no target: {} is not in view ({why})", class.ycb_id()));
+                (seen.estimate, seen.refuted) = (None, Some(e));
+            }
+        }
+        Ok(seen)
     }
 
-    /// "The heaviest object": the network is asked for each target class by name and the pose
-    /// estimate checks each mask it draws; of the classes confirmed, the heaviest (lightest) is
-    /// the target. The network resolves names far better than comparisons, but it also draws a
-    /// mask for a named object that is not there, often on a look-alike ("bleach cleanser" on
-    /// the mustard bottle), so a class counts only when its pose explains at least
-    /// [`MIN_RELATIVE_IOU`] of its mask, and when two classes claim one object the one whose
-    /// model fits it better keeps it ([`first_owner`]).
+    /// Another catalogue object whose model, fitted to `mask`, explains it better than
+    /// `class`'s estimate `fit` does (by [`RIVAL_MARGIN`], with no more see-through), as why
+    /// `class` is not there: the named object's look-alike is there instead.
+    #[allow(clippy::too_many_arguments)]
+    fn better_model(
+        &self,
+        class: ObjectClass,
+        fit: &pose::PoseEstimate,
+        mask: &[bool],
+        rgb: &[u8],
+        depth: &[f32],
+        camera: &CameraModel,
+        catalogue: &Catalogue,
+    ) -> Option<String> {
+        let (other, e) = ObjectClass::ALL
+            .into_iter()
+            .filter(|&c| c != class)
+            .filter_map(|c| Some((c, self.estimator.estimate(catalogue.model(c), rgb, depth, mask, camera).ok()?)))
+            .filter(|(_, e)| e.see_through <= fit.see_through)
+            .max_by(|a, b| explained(&a.1).total_cmp(&explained(&b.1)))?;
+        (explained(&e) >= explained(fit) + RIVAL_MARGIN).then(|| {
+            format!(
+                "{}'s model explains the mask drawn for it better: IoU x colour agreement {:.2} against {:.2}",
+                other.ycb_id(),
+                explained(&e),
+                explained(fit)
+            )
+        })
+    }
+
+    /// A relative reference ("the heaviest object", "whichever is biggest"): the network is
+    /// asked for each target class by name and the pose estimate checks each mask it draws; of
+    /// the classes confirmed, the one with the most (least) of the property is the target. The
+    /// network resolves names far better than comparisons, but it also draws a mask for a named
+    /// object that is not there, often on a look-alike ("bleach cleanser" on the mustard
+    /// bottle), so a class counts only when its pose explains at least [`MIN_PRESENT_IOU`] of
+    /// its mask, and when two classes claim one object the one whose model fits it better keeps
+    /// it ([`first_owner`]). Mass is the catalogue's; size is the volume of the class's model.
     ///
     /// A pose estimate costs as much as a few network calls, so estimates are made only where
     /// they can change the answer: in the order asked, and for a claim that would win, those
@@ -383,27 +493,24 @@ impl Sight {
         depth: &[f32],
         camera: &CameraModel,
         prompt: &str,
-        relative: RelativeReference,
+        reading: &Reading,
+        extreme: Extreme,
         shelf: &Shelf,
         catalogue: &Catalogue,
     ) -> Result<Seen, PlannerError> {
-        let mut classes = ObjectClass::TARGETS;
-        classes.sort_by(|a, b| b.mass().total_cmp(&a.mass()));
-        if relative.lightest {
-            classes.reverse();
-        }
-        let named: Vec<String> = classes.iter().map(|&c| relative.naming(prompt, c)).collect();
-        let perceived = self.perceiver.perceive_each(rgb, depth, camera, &named, shelf, catalogue)?;
+        let classes = by_property(extreme, catalogue);
+        let perceived =
+            self.perceiver.perceive_as_each(rgb, depth, camera, prompt, reading, &classes, shelf, catalogue)?;
         let loosest: Vec<Vec<bool>> =
             perceived.iter().map(|p| mask_above(&p.mask_logits, LOOSEST_MASK_THRESHOLD).0).collect();
         // Estimated where the network found the class by name.
         let mut seen: Vec<Option<Seen>> = vec![None; classes.len()];
-        let owner = first_owner_on_demand(&loosest, MIN_RELATIVE_IOU, |i| {
+        let owner = first_owner_on_demand(&loosest, MIN_PRESENT_IOU, |i| {
             if perceived[i].target != Some(classes[i]) {
                 return Ok(None);
             }
             let s = self.estimate(perceived[i].clone(), rgb, depth, camera, catalogue)?;
-            let claim = s.estimate.is_some().then(|| Claim::of(&s));
+            let claim = s.estimate.as_ref().is_some_and(|e| absence(e).is_none()).then(|| Claim::of(&s));
             seen[i] = Some(s);
             Ok::<_, PlannerError>(claim)
         })?;
@@ -421,12 +528,8 @@ impl Sight {
                 }
                 Some(seen) => match &seen.estimate {
                     Some(e) => {
-                        if e.mask_iou < MIN_RELATIVE_IOU {
-                            rejected.push(format!(
-                                "{}: pose explains {:.2} of the mask",
-                                class.ycb_id(),
-                                e.mask_iou
-                            ));
+                        if let Some(why) = absence(e) {
+                            rejected.push(format!("{}: {why}", class.ycb_id()));
                         }
                         last_estimated = Some(seen.perceived);
                     }
@@ -437,9 +540,9 @@ impl Sight {
                 },
             }
         }
-        let reason = format!("no target: {:?} matched none of {}", relative.phrase, rejected.join(", "));
+        let reason = format!("no target: {:?} matched none of {}", reading.object_words, rejected.join(", "));
         match last_estimated.or(last) {
-            Some(perceived) => Ok(Seen { perceived, estimate: None, reason: Some(reason) }),
+            Some(perceived) => Ok(Seen { perceived, estimate: None, reason: Some(reason), refuted: None }),
             // TARGETS is not empty, so some class was tried and left its perception here.
             None => Err(PlannerError::Input(reason)),
         }
@@ -456,7 +559,7 @@ impl Sight {
     ) -> Result<Seen, PlannerError> {
         let Some(class) = perceived.target else {
             let reason = Some(format!("no target: {}", perceived.reason.clone().unwrap_or_default()));
-            return Ok(Seen { perceived, estimate: None, reason });
+            return Ok(Seen { perceived, estimate: None, reason, refuted: None });
         };
         let mut perceived = perceived;
         let (estimate, reason) = match estimate_target(
@@ -470,13 +573,13 @@ impl Sight {
             Ok(e) => (Some(e), None),
             Err(reason) => (None, Some(reason)),
         };
-        Ok(Seen { perceived, estimate, reason })
+        Ok(Seen { perceived, estimate, reason, refuted: None })
     }
 }
 
 /// The target's pile pose from `perceived`'s mask logits, thresholded at each of
 /// [`MASK_THRESHOLDS`] in turn while no pose hypothesis explains the mask, or the best one
-/// explains less than [`MIN_RELATIVE_IOU`] of it (a mask spilling onto neighbours: its core
+/// explains less than [`MIN_PRESENT_IOU`] of it (a mask spilling onto neighbours: its core
 /// may be the target alone); of those, the estimate that explains its mask best. `perceived`'s
 /// mask, pixel count and threshold become those of the mask fitted, so grasps are sampled on
 /// the pixels the pose explains. The error names the thresholds tried.
@@ -501,7 +604,7 @@ pub fn estimate_target(
         tried.push(threshold.to_string());
         match estimator.estimate_with(&template, rgb, depth, &mask, camera) {
             Ok(e) => {
-                let explained = e.mask_iou >= MIN_RELATIVE_IOU;
+                let explained = e.mask_iou >= MIN_PRESENT_IOU;
                 if best.as_ref().is_none_or(|(b, ..)| e.mask_iou > b.mask_iou) {
                     best = Some((e, mask, pixels, threshold));
                 }
@@ -887,9 +990,9 @@ mod tests {
             }
             let all: Vec<usize> = (0..n).filter(|&i| claims[i].is_some()).collect();
             let made: Vec<Claim> = all.iter().filter_map(|&i| claims[i].clone()).collect();
-            let expected = first_owner(&made, MIN_RELATIVE_IOU).map(|k| all[k]);
+            let expected = first_owner(&made, MIN_PRESENT_IOU).map(|k| all[k]);
             let mut calls = 0;
-            let owner = first_owner_on_demand(&loosest, MIN_RELATIVE_IOU, |i| {
+            let owner = first_owner_on_demand(&loosest, MIN_PRESENT_IOU, |i| {
                 calls += 1;
                 Ok::<_, ()>(claims[i].clone())
             })

@@ -17,10 +17,11 @@
 //! none); [`Sight`], perception followed by the target's pose estimate (the perception
 //! process); [`Ranker`], the feasibility models and the sampler (the sampler process).
 
+pub mod grounding;
 mod perception;
 
 pub use perception::{
-    MIN_CONFIDENCE, MIN_MASK_PIXELS, Perceived, Perceiver, RelativeReference, mask_above, named_classes,
+    MIN_CONFIDENCE, MIN_MASK_PIXELS, Perceived, Perceiver, mask_above,
 };
 
 /// Why perception or a planner could not run (not "no target": that is a result).
@@ -35,7 +36,8 @@ pub enum PlannerError {
 mod learned;
 
 pub use learned::{
-    Claim, Eyes, Kind, LearnedPlanner, MASK_THRESHOLDS, MIN_RELATIVE_IOU, Prepared, Proposal,
-    REORIENTBOT_BUDGET, RankInput, Ranked, Ranker, SAME_OBJECT_OVERLAP, Seen, Sight, belief_of,
+    Claim, Eyes, Kind, LearnedPlanner, MASK_THRESHOLDS, MIN_PRESENT_IOU, Prepared, Proposal,
+    REORIENTBOT_BUDGET, RankInput, Ranked, Ranker, SAME_OBJECT_OVERLAP, Seen, Sight, absence,
+    belief_of, by_property,
     estimate_target, first_owner, first_owner_on_demand, grasps_for, mask_overlap, may_share_object,
 };

@@ -2,17 +2,22 @@
 //!
 //! Only what a real robot has goes in: the camera frame, the prompt, and the shelf map (the
 //! shelf is a mapped fixture outside the camera's view; where an object fits on it comes from
-//! the map, not from the image). The scene-task network picks the target; it always outputs
-//! some class, so its answer is accepted only when
-//! - the prompt is not empty and names a catalogue object or a relative reference
-//!   ("heaviest", "lightest"),
-//! - an object the prompt names is the class the network picked,
+//! the map, not from the image). The sentence is first read by the text encoder
+//! ([`crate::grounding`]: which object, or which relative reference, which level and face) and
+//! restated as the template sentence the scene-task network was trained on; the network,
+//! asked that sentence, picks the target. It always outputs some class, so its answer is
+//! accepted only when
+//! - the sentence names a catalogue object the robot reorients, or a relative reference,
+//! - the network picked the class the sentence names,
 //! - the class probability is at least [`MIN_CONFIDENCE`], and
 //! - the predicted mask has at least [`MIN_MASK_PIXELS`] pixels.
 //!
-//! Otherwise the result is "no target" with the reason.
+//! Otherwise the result is "no target" with the reason. Whether a named object is really in
+//! the pile is the pose estimate's to say ([`crate::Sight`]).
 
 use models::{ModelError, SceneTask, TextEncoder};
+
+use crate::grounding::{Extreme, Grounder, MIN_OBJECT_SIMILARITY, Reading, Referent};
 use vision::{CameraModel, HeightmapGrid, heightmap_from_depth};
 use world::{Catalogue, Face, Level, ObjectClass, Shelf};
 
@@ -51,11 +56,17 @@ pub struct Perceived {
     pub placement: Option<math::Pose>,
     /// Why there is no target.
     pub reason: Option<String>,
+    /// What the sentence was read as asking.
+    pub reading: Reading,
+    /// The sentence the scene-task network was asked (the reading restated, or the prompt as
+    /// given when it names nothing the network knows).
+    pub asked: String,
 }
 
-/// The text encoder and the scene-task network.
+/// The text encoder, the grounding's lexicon and the scene-task network.
 pub struct Perceiver {
     pub text: TextEncoder,
+    pub grounder: Grounder,
     pub scene_task: SceneTask,
 }
 
@@ -66,62 +77,6 @@ fn softmax_argmax(logits: &[f32]) -> (usize, f32) {
     let (i, e) =
         exp.iter().enumerate().fold((0, f32::NEG_INFINITY), |b, (i, &e)| if e > b.1 { (i, e) } else { b });
     (i, e / sum)
-}
-
-/// Catalogue objects the sentence names (spoken names and ids, e.g. "sugar box", "004_sugar_box").
-pub fn named_classes(prompt: &str) -> Vec<ObjectClass> {
-    let text = prompt.to_ascii_lowercase().replace('_', " ");
-    ObjectClass::ALL
-        .into_iter()
-        .filter(|c| {
-            let spoken = c.spoken_name().to_ascii_lowercase();
-            let id = c.ycb_id()[4..].replace('_', " ");
-            text.contains(&spoken) || text.contains(&id)
-        })
-        .collect()
-}
-
-/// A relative reference in a prompt ("the heaviest object"), and the span it covers.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RelativeReference {
-    /// "lightest" rather than "heaviest".
-    pub lightest: bool,
-    /// The words as written ("heaviest object").
-    pub phrase: String,
-    /// Byte range of `phrase` in the prompt.
-    span: std::ops::Range<usize>,
-}
-
-impl RelativeReference {
-    /// Nouns a reference may end in ("the heaviest object", "the lightest one").
-    const NOUNS: [&'static str; 4] = ["object", "one", "item", "thing"];
-
-    /// The first "heaviest" or "lightest" in `prompt`, with the noun after it if there is one.
-    pub fn in_prompt(prompt: &str) -> Option<Self> {
-        let lower = prompt.to_ascii_lowercase();
-        let (start, lightest) = [("heaviest", false), ("lightest", true)]
-            .into_iter()
-            .filter_map(|(word, lightest)| lower.find(word).map(|i| (i, lightest)))
-            .min()?;
-        let mut end = start + "heaviest".len();
-        let rest = &lower[end..];
-        let trimmed = rest.trim_start();
-        if let Some(noun) = Self::NOUNS.into_iter().find(|n| {
-            trimmed.starts_with(n) && !trimmed[n.len()..].starts_with(|c: char| c.is_ascii_alphanumeric())
-        }) {
-            end += rest.len() - trimmed.len() + noun.len();
-        }
-        Some(RelativeReference { lightest, phrase: prompt[start..end].to_string(), span: start..end })
-    }
-
-    /// `prompt` with the reference replaced by `class`'s spoken name ("the sugar box").
-    pub fn naming(&self, prompt: &str, class: ObjectClass) -> String {
-        format!("{}{}{}", &prompt[..self.span.start], class.spoken_name(), &prompt[self.span.end..])
-    }
-}
-
-fn has_relative_reference(prompt: &str) -> bool {
-    RelativeReference::in_prompt(prompt).is_some()
 }
 
 /// The pixels whose logit is above `threshold`, and their count.
@@ -139,10 +94,17 @@ fn pile_heightmap(depth: &[f32], camera: &CameraModel) -> Result<Vec<f32>, Plann
 }
 
 impl Perceiver {
-    pub fn new(text: TextEncoder, scene_task: SceneTask) -> Self {
-        Perceiver { text, scene_task }
+    pub fn new(mut text: TextEncoder, scene_task: SceneTask) -> Result<Self, PlannerError> {
+        let grounder = Grounder::new(&mut text)?;
+        Ok(Perceiver { text, grounder, scene_task })
     }
 
+    /// What `prompt` asks for.
+    pub fn read(&mut self, prompt: &str) -> Result<Reading, PlannerError> {
+        Ok(self.grounder.read(&mut self.text, prompt)?)
+    }
+
+    /// The prompt read, restated and asked of the network.
     pub fn perceive(
         &mut self,
         rgb: &[u8],
@@ -152,34 +114,79 @@ impl Perceiver {
         shelf: &Shelf,
         catalogue: &Catalogue,
     ) -> Result<Perceived, PlannerError> {
+        let reading = self.read(prompt)?;
         let heightmap = pile_heightmap(depth, camera)?;
-        self.perceive_on(heightmap, rgb, depth, prompt, shelf, catalogue)
+        self.perceive_on(heightmap, rgb, depth, prompt, &reading, None, shelf, catalogue)
     }
 
-    /// [`Perceiver::perceive`] for each of `prompts` on one frame (its heightmap made once).
-    pub fn perceive_each(
+    /// [`Perceiver::perceive`] of `reading` restated for each of `classes` in turn (a relative
+    /// reference tried as each object), on one frame (its heightmap made once).
+    #[allow(clippy::too_many_arguments)]
+    pub fn perceive_as_each(
         &mut self,
         rgb: &[u8],
         depth: &[f32],
         camera: &CameraModel,
-        prompts: &[String],
+        prompt: &str,
+        reading: &Reading,
+        classes: &[ObjectClass],
         shelf: &Shelf,
         catalogue: &Catalogue,
     ) -> Result<Vec<Perceived>, PlannerError> {
         let heightmap = pile_heightmap(depth, camera)?;
-        prompts.iter().map(|p| self.perceive_on(heightmap.clone(), rgb, depth, p, shelf, catalogue)).collect()
+        classes
+            .iter()
+            .map(|&c| self.perceive_on(heightmap.clone(), rgb, depth, prompt, reading, Some(c), shelf, catalogue))
+            .collect()
     }
 
+    /// Why `reading` of `prompt` leaves nothing to ask the network about, if it does.
+    fn unanswerable(prompt: &str, reading: &Reading, as_class: Option<ObjectClass>) -> Option<String> {
+        if prompt.trim().is_empty() {
+            return Some("the prompt is empty".to_string());
+        }
+        match (reading.referent, as_class) {
+            (_, Some(_)) => None,
+            (None, None) => Some(format!(
+                "the prompt {prompt:?} names no known object (its nearest words, {:?}, are {:.2} like a \
+                 catalogue object or a relative reference, below {MIN_OBJECT_SIMILARITY})",
+                reading.object_words, reading.object_similarity
+            )),
+            (Some(Referent::Named(c)), None) if !c.is_target() => {
+                Some(format!("{} is not one of the objects the robot reorients", c.ycb_id()))
+            }
+            (Some(Referent::Extreme(e @ (Extreme::Largest | Extreme::Smallest))), None) => Some(format!(
+                "\"{}\" compares the objects' {}: it is resolved with each object's pose estimate (the perception process), not by the network alone",
+                e.name(),
+                e.property().name()
+            )),
+            (Some(_), None) => None,
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
     fn perceive_on(
         &mut self,
         heightmap: Vec<f32>,
         rgb: &[u8],
         depth: &[f32],
         prompt: &str,
+        reading: &Reading,
+        as_class: Option<ObjectClass>,
         shelf: &Shelf,
         catalogue: &Catalogue,
     ) -> Result<Perceived, PlannerError> {
-        let embedding = self.text.embed(prompt)?;
+        let unanswerable = Self::unanswerable(prompt, reading, as_class);
+        let asked = match (unanswerable.is_some(), as_class) {
+            (false, Some(c)) => reading.restated_for(c),
+            (false, None) => reading.restated().unwrap_or_else(|| prompt.to_string()),
+            (true, _) => prompt.to_string(),
+        };
+        let named = as_class.or(match reading.referent {
+            Some(Referent::Named(c)) => Some(c),
+            _ => None,
+        });
+        let embedding = self.text.embed(&asked)?;
         let out = self.scene_task.run(rgb, depth, &embedding)?;
         let (ci, confidence) = softmax_argmax(&out.class_logits);
         let predicted = *ObjectClass::ALL.get(ci).ok_or_else(|| {
@@ -190,18 +197,12 @@ impl Perceiver {
         let level = Level::ALL[softmax_argmax(&out.level_logits).0.min(2)];
         let face = Face::ALL[softmax_argmax(&out.face_logits).0.min(3)];
         let (mask, mask_pixels) = mask_above(&out.mask_logits, 0.0);
-        let named = named_classes(prompt);
-        let reason = if prompt.trim().is_empty() {
-            Some("the prompt is empty".to_string())
-        } else if named.is_empty() && !has_relative_reference(prompt) {
-            Some(format!(
-                "the prompt {prompt:?} names no known object (and no heaviest / lightest reference)"
-            ))
-        } else if !named.is_empty() && !named.contains(&predicted) {
-            let names: Vec<&str> = named.iter().map(|c| c.ycb_id()).collect();
+        let reason = if let Some(why) = unanswerable {
+            Some(why)
+        } else if named.is_some_and(|c| c != predicted) {
             Some(format!(
                 "the prompt names {} but the scene-task network found {} (p = {confidence:.2}): not in view",
-                names.join(", "),
+                named.map_or("", |c| c.ycb_id()),
                 predicted.ycb_id()
             ))
         } else if confidence < MIN_CONFIDENCE {
@@ -245,6 +246,8 @@ impl Perceiver {
             heightmap,
             placement,
             reason,
+            reading: reading.clone(),
+            asked,
         })
     }
 }
@@ -253,31 +256,31 @@ impl Perceiver {
 mod tests {
     use super::*;
 
-    #[test]
-    fn names_in_prompts() {
-        assert_eq!(named_classes("Reorient the sugar box to face right"), vec![ObjectClass::SugarBox]);
-        assert!(named_classes("place the banana on the top shelf").is_empty());
-        assert!(has_relative_reference("the HEAVIEST object"));
+    fn reading(referent: Option<Referent>) -> Reading {
+        Reading {
+            referent,
+            level: Level::Top,
+            face: Face::Left,
+            object_similarity: 0.4,
+            object_words: "pear".into(),
+        }
     }
 
     #[test]
-    fn a_relative_reference_is_replaced_by_a_name() {
-        let prompt = "Turn the Heaviest object to face left, then put it on the middle shelf";
-        let r = RelativeReference::in_prompt(prompt).unwrap();
-        assert!(!r.lightest);
-        assert_eq!(r.phrase, "Heaviest object");
-        assert_eq!(
-            r.naming(prompt, ObjectClass::SugarBox),
-            "Turn the sugar box to face left, then put it on the middle shelf"
-        );
-        let prompt = "put the lightest one on the top shelf";
-        let r = RelativeReference::in_prompt(prompt).unwrap();
-        assert!(r.lightest);
-        assert_eq!(r.naming(prompt, ObjectClass::PitcherBase), "put the pitcher on the top shelf");
-        // A word that only begins like a noun is not taken with it.
-        let prompt = "the lightest onesie";
-        assert_eq!(RelativeReference::in_prompt(prompt).unwrap().phrase, "lightest");
-        assert!(RelativeReference::in_prompt("the sugar box").is_none());
+    fn sentences_the_network_cannot_answer_are_refused_with_the_reason() {
+        let why = |prompt: &str, r: Option<Referent>| Perceiver::unanswerable(prompt, &reading(r), None);
+        assert_eq!(why("  ", Some(Referent::Named(ObjectClass::SugarBox))).unwrap(), "the prompt is empty");
+        let unknown = why("the pear up high", None).unwrap();
+        assert!(unknown.contains("names no known object") && unknown.contains("\"pear\""), "{unknown}");
+        let fixed = why("the tuna can up high", Some(Referent::Named(ObjectClass::TunaFishCan))).unwrap();
+        assert!(fixed.contains("007_tuna_fish_can") && fixed.contains("not one of the objects"), "{fixed}");
+        let size = why("the biggest one", Some(Referent::Extreme(Extreme::Largest))).unwrap();
+        assert!(size.contains("size") && size.contains("pose"), "{size}");
+        assert!(why("the sugar box", Some(Referent::Named(ObjectClass::SugarBox))).is_none());
+        assert!(why("the heaviest one", Some(Referent::Extreme(Extreme::Heaviest))).is_none());
+        // Tried as a named class, a size reference is a question the network can answer.
+        let r = reading(Some(Referent::Extreme(Extreme::Largest)));
+        assert!(Perceiver::unanswerable("the biggest one", &r, Some(ObjectClass::PitcherBase)).is_none());
     }
 
     #[test]

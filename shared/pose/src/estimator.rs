@@ -242,6 +242,8 @@ impl Estimator {
             depth_rmse: score.depth_rmse,
             mask_iou: score.iou,
             inlier_fraction: fits.polish.inlier_fraction(&pose, INLIER_TOL),
+            colour_agreement: score.colour_agreement,
+            see_through: score.see_through,
         })
     }
 

@@ -104,4 +104,12 @@ pub struct PoseEstimate {
     pub mask_iou: f32,
     /// Share of the observed points used for the fit that lie within 5 mm of the model surface.
     pub inlier_fraction: f32,
+    /// Share of the pixels both the rendered model and the mask cover whose observed colour is
+    /// the rendered one (chromaticity and brightness): how much the masked object looks like
+    /// the model where the two overlap.
+    pub colour_agreement: f32,
+    /// Share of the rendered model's pixels where the camera sees more than 1 cm beyond its
+    /// surface: free space where the model would be. A model fitted to a smaller object's
+    /// pixels sticks out over what lies behind it.
+    pub see_through: f32,
 }

@@ -47,6 +47,12 @@ pub(crate) struct RenderScore {
     pub(crate) iou: f32,
     /// Root mean square depth difference where both see the target, m.
     pub(crate) depth_rmse: f32,
+    /// Share of the pixels both the rendering and the mask cover whose observed colour is the
+    /// rendered one (0 when none overlap).
+    pub(crate) colour_agreement: f32,
+    /// Share of the rendered pixels where the camera sees more than [`OCCLUSION`] beyond the
+    /// model's surface, through where the model would be (0 when nothing is rendered).
+    pub(crate) see_through: f32,
     /// Centroid of the mask less that of the visible rendering, pixels: how far the rendering
     /// should move across the image (zero when either is empty).
     pub(crate) shift: (f32, f32),
@@ -85,7 +91,15 @@ pub(crate) fn render_score(
     scratch: &mut Scratch,
 ) -> RenderScore {
     let worst =
-        RenderScore { cost: MISS, iou: 0.0, depth_rmse: f32::INFINITY, shift: (0.0, 0.0), depth_mean: 0.0 };
+        RenderScore {
+        cost: MISS,
+        iou: 0.0,
+        depth_rmse: f32::INFINITY,
+        colour_agreement: 0.0,
+        see_through: 1.0,
+        shift: (0.0, 0.0),
+        depth_mean: 0.0,
+    };
     let mut renderer = SceneRenderer::new();
     renderer.add_object(model, *pose, SEGMENT, None);
     let frame = RgbdFrameMut {
@@ -97,7 +111,8 @@ pub(crate) fn render_score(
         return worst;
     }
     let rect = projected_rect(obs, model, pose).union(&obs.mask_rect);
-    let (mut cost, mut union, mut overlap) = (0.0f32, 0usize, 0usize);
+    let (mut cost, mut union, mut overlap, mut differ) = (0.0f32, 0usize, 0usize, 0usize);
+    let (mut rendered_n, mut beyond) = (0usize, 0usize);
     let (mut depth_sq, mut depth_n) = (0.0f32, 0usize);
     // Pixel sums of the mask and of the visible rendering (with its depth), for the shift.
     let (mut mask_sum, mut mask_n) = ((0.0f64, 0.0f64), 0usize);
@@ -113,6 +128,10 @@ pub(crate) fn render_score(
             if target {
                 mask_sum = (mask_sum.0 + u as f64, mask_sum.1 + v as f64);
                 mask_n += 1;
+            }
+            if rendered {
+                rendered_n += 1;
+                beyond += usize::from(has_depth && observed > scratch.depth[i] + OCCLUSION);
             }
             if rendered && !occluded {
                 seen_sum = (seen_sum.0 + u as f64, seen_sum.1 + v as f64);
@@ -131,6 +150,7 @@ pub(crate) fn render_score(
                     }
                     if colours_differ(&obs.rgb[3 * i..3 * i + 3], &scratch.rgb[3 * i..3 * i + 3]) {
                         cost += 1.0;
+                        differ += 1;
                     }
                 }
                 (true, false) => {
@@ -163,6 +183,8 @@ pub(crate) fn render_score(
         cost: cost / union as f32,
         iou: overlap as f32 / union as f32,
         depth_rmse: if depth_n > 0 { (depth_sq / depth_n as f32).sqrt() } else { f32::INFINITY },
+        colour_agreement: if overlap > 0 { 1.0 - differ as f32 / overlap as f32 } else { 0.0 },
+        see_through: if rendered_n > 0 { beyond as f32 / rendered_n as f32 } else { 1.0 },
         shift,
         depth_mean,
     }

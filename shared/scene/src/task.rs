@@ -32,17 +32,7 @@ pub enum Reference {
     Lightest,
 }
 
-/// Sentence templates: `{obj}`, `{face}` and `{level}` are filled in.
-pub const TEMPLATES: [&str; 8] = [
-    "reorient {obj} to face {face} and place it on the {level} shelf",
-    "place {obj} on the {level} shelf facing {face}",
-    "put {obj} on the {level} shelf so that it faces {face}",
-    "move {obj} to the {level} shelf, facing {face}",
-    "reorient {obj} to face {face} and place it on the {level} of the shelf",
-    "pick up {obj} and set it on the {level} shelf facing {face}",
-    "i want {obj} on the {level} shelf, turned to face {face}",
-    "turn {obj} to face {face}, then put it on the {level} shelf",
-];
+pub use world::instruction::TEMPLATES;
 
 /// A structured task with its sentence.
 #[derive(Clone, Debug, PartialEq)]
@@ -69,17 +59,12 @@ pub struct Task {
 
 /// Writes the sentence for a task.
 pub fn phrase(template: usize, reference: Reference, class: ObjectClass, level: Level, face: Face) -> String {
-    let obj = match reference {
+    let object = match reference {
         Reference::Name => format!("the {}", class.spoken_name()),
         Reference::Heaviest => "the heaviest object".to_string(),
         Reference::Lightest => "the lightest object".to_string(),
     };
-    let text = TEMPLATES[template % TEMPLATES.len()]
-        .replace("{obj}", &obj)
-        .replace("{face}", face.name())
-        .replace("{level}", level.name());
-    let mut chars = text.chars();
-    chars.next().map(|c| c.to_uppercase().chain(chars).collect()).unwrap_or_default()
+    world::instruction::fill(template, &object, level, face)
 }
 
 /// Indices of the pile objects that may be targets, given each object's visible fraction.

@@ -7,6 +7,7 @@
 //! - [`Catalogue`]: the twelve YCB objects as compound convex shapes (or V-HACD decompositions
 //!   of real YCB meshes), each in a canonical upright frame with its label face along -y.
 //! - [`Shelf`]: three compartments and the grid search for collision-free placements.
+//! - [`instruction`]: the sentence templates tasks are asked in.
 //! - [`layout`]: the table, the pile area, the cameras.
 //! - [`SceneRenderer`]: the RGB-D camera, ray cast with parry into caller-owned buffers.
 //! - [`Simulation`]: rapier with z up: add and remove bodies, suction attachments, settle.
@@ -23,6 +24,7 @@
 
 pub mod catalogue;
 mod error;
+pub mod instruction;
 pub mod layout;
 pub mod mesh;
 mod placed;
