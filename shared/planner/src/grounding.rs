@@ -363,7 +363,7 @@ mod tests {
         assert_eq!(w, ["put", "the", "cheez-it", "box", "please"]);
         let s = spans(&w);
         assert_eq!(s, ["put", "cheez-it", "box", "cheez-it box", "put the cheez-it"]);
-        assert_eq!(spans(&words("box of sugar, box")), ["box", "sugar", "box of sugar", "sugar box"]);
+        assert_eq!(spans(&words("box of sugar, box")), ["box", "sugar", "sugar box", "box of sugar"]);
         assert!(spans(&words("  ,. ")).is_empty());
     }
 
