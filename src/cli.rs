@@ -489,7 +489,7 @@ pub struct EvalArgs {
         value_delimiter = ',',
         conflicts_with_all = [
             "planners", "tasks", "seeds", "seed_base", "shard", "threads", "models", "model_threads", "regime",
-            "steps", "samples", "keep", "w_c", "w_feas", "sigma_g",
+            "steps", "samples", "keep", "w_c", "w_feas", "sigma_g", "sentences",
         ]
     )]
     pub merge: Option<Vec<PathBuf>>,
@@ -500,6 +500,12 @@ pub struct EvalArgs {
     /// learned perception) or oracle (the simulator's truth: an upper bound, named in the table).
     #[arg(long, default_value = "belief")]
     pub regime: episode::Regime,
+    /// Ask each task in a sentence from FILE (a phrasings file such as
+    /// benches/phrasings/heldout.toml) instead of the data generator's template: one that asks
+    /// for the same target, level and face, by the same kind of reference where the file has
+    /// one (else by name), chosen by the scene seed and task index.
+    #[arg(long, value_name = "FILE")]
+    pub sentences: Option<PathBuf>,
     #[command(flatten)]
     pub models: ModelArgs,
     #[command(flatten)]

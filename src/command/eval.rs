@@ -24,6 +24,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use world::{Catalogue, ObjectClass};
 
+use super::phrasings::{Sentence, for_task};
 use crate::cli::EvalArgs;
 
 /// One scene-task setting.
@@ -140,6 +141,9 @@ pub struct RunSettings {
     /// each machine may hold them elsewhere).
     pub models_dir: String,
     pub shard: Shard,
+    /// The phrasings file the tasks were asked in (its name and SHA-256), or null for the
+    /// generator's templates.
+    pub sentences: Option<String>,
 }
 
 /// Fields of `settings.json` that may differ between runs whose episodes are the same.
@@ -168,6 +172,16 @@ impl RunSettings {
             model_threads: learned.then_some(args.models.model_threads),
             models_dir: dir.display().to_string(),
             shard,
+            sentences: args
+                .sentences
+                .as_deref()
+                .map(|p| -> anyhow::Result<String> {
+                    let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
+                    let name =
+                        p.file_name().map_or(p.display().to_string(), |n| n.to_string_lossy().into_owned());
+                    Ok(format!("{name} sha256:{}", models::sha256_hex(&bytes)))
+                })
+                .transpose()?,
         })
     }
 
@@ -318,7 +332,8 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         jobs.len() - todo.len(),
         todo.len()
     );
-    rows.extend(run_jobs(args, &catalogue, &todo, &log_path, threads)?);
+    let sentences = args.sentences.as_deref().map(super::phrasings::parse).transpose()?;
+    rows.extend(run_jobs(args, &catalogue, sentences.as_deref(), &todo, &log_path, threads)?);
     write_results(&args.out, &record, &settings, &in_job_order(&jobs, rows, |r| r))
 }
 
@@ -472,6 +487,7 @@ fn read_log_lines(log_path: &Path) -> Vec<(Value, String)> {
 fn run_jobs(
     args: &EvalArgs,
     catalogue: &Catalogue,
+    sentences: Option<&[Sentence]>,
     todo: &[Job],
     log_path: &std::path::Path,
     threads: usize,
@@ -505,7 +521,7 @@ fn run_jobs(
                         loaded.insert(name.clone(), runner);
                     }
                     let planner = loaded.get_mut(name).context("planner loaded")?;
-                    let scene = shared_scene(&scenes, catalogue, s.seed)?;
+                    let scene = shared_scene(&scenes, catalogue, sentences, s.seed)?;
                     let row = episode_row(catalogue, &scene, name, *s, *k, planner, args.regime)?;
                     let line = serde_json::to_string(&row)?;
                     {
@@ -527,17 +543,35 @@ fn run_jobs(
     new_rows.into_inner().map_err(|_| anyhow::anyhow!("poisoned"))
 }
 
-/// Scene `seed` from the workers' shared cache, generated (outside the lock) on first use.
+/// Scene `seed` from the workers' shared cache, generated (outside the lock) on first use, its
+/// tasks asked in `sentences` when given ([`for_task`]).
 fn shared_scene(
     scenes: &Mutex<BTreeMap<u64, Arc<Scene>>>,
     catalogue: &Catalogue,
+    sentences: Option<&[Sentence]>,
     seed: u64,
 ) -> anyhow::Result<Arc<Scene>> {
     let cached = scenes.lock().map_err(|_| anyhow::anyhow!("poisoned"))?.get(&seed).cloned();
     Ok(match cached {
         Some(sc) => sc,
         None => {
-            let sc = Arc::new(Scene::generate(catalogue, seed)?);
+            let mut scene = Scene::generate(catalogue, seed)?;
+            if let Some(sentences) = sentences {
+                for (i, task) in scene.tasks.iter_mut().enumerate() {
+                    let pick = seed.wrapping_mul(31).wrapping_add(i as u64);
+                    task.prompt = for_task(sentences, task, pick)
+                        .with_context(|| {
+                            format!(
+                                "--sentences has no sentence asking for {} on the {} shelf facing {} (scene {seed}, task {i})",
+                                task.target_class.ycb_id(),
+                                task.level.name(),
+                                task.face.name()
+                            )
+                        })?
+                        .to_string();
+                }
+            }
+            let sc = Arc::new(scene);
             scenes.lock().map_err(|_| anyhow::anyhow!("poisoned"))?.insert(seed, sc.clone());
             sc
         }
@@ -563,6 +597,7 @@ fn episode_row(
     row["regime"] = json!(regime.name());
     row["target_class"] = json!(task.target_class.ycb_id());
     row["face"] = json!(task.face.name());
+    row["prompt"] = json!(task.prompt);
     Ok(row)
 }
 

@@ -15,60 +15,27 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use ::scene::task::{eligible_targets, phrase, relative_references};
+use ::scene::task::{eligible_targets, phrase};
 use ::scene::{Reference, Scene};
-use anyhow::{Context, bail};
+use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
-use serde::Deserialize;
 use serde_json::{Value, json};
 use world::{Catalogue, Face, Level, ObjectClass, Shelf};
 
+use super::phrasings::{self, Sentence, Wanted, target_by};
 use crate::cli::LanguageArgs;
+use planner::grounding::Extreme;
 
 /// The words of the refusal that says a sentence names nothing in the catalogue.
 const UNKNOWN_OBJECT: &str = "names no known object";
-
-/// One sentence of the file, as written.
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawSentence {
-    text: String,
-    class: Option<String>,
-    refers: Option<String>,
-    level: Option<String>,
-    face: Option<String>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawFile {
-    sentence: Vec<RawSentence>,
-}
-
-/// Whom a sentence asks for.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Wanted {
-    Named(ObjectClass),
-    ByMass(Reference),
-    /// Nothing in the catalogue.
-    Unknown,
-}
-
-/// A sentence with its expected answer.
-struct Sentence {
-    text: String,
-    wanted: Wanted,
-    /// Level and face (none for `Unknown`).
-    goal: Option<(Level, Face)>,
-}
 
 /// What a trial asks of its scene.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 enum Kind {
     /// A named target object in the pile.
     Named,
-    /// The heaviest or lightest target object of the pile.
-    ByMass,
+    /// The target object of the pile with the most or least of a property (mass, size).
+    Extreme,
     /// A named catalogue object that is not in the pile: a refusal.
     NotInPile,
     /// Nothing in the catalogue: a refusal that says so.
@@ -79,7 +46,7 @@ impl Kind {
     fn label(self) -> &'static str {
         match self {
             Kind::Named => "a named object in the pile",
-            Kind::ByMass => "the heaviest / lightest object",
+            Kind::Extreme => "the heaviest / lightest / largest / smallest",
             Kind::NotInPile => "a named object not in the pile",
             Kind::Unknown => "nothing in the catalogue",
         }
@@ -134,49 +101,6 @@ struct Trial {
     expected: Option<(ObjectClass, Level, Face)>,
 }
 
-fn parse_sentences(path: &Path) -> anyhow::Result<Vec<Sentence>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let raw: RawFile = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e))?;
-    if raw.sentence.is_empty() {
-        bail!("{}: no [[sentence]] entries", path.display());
-    }
-    raw.sentence
-        .into_iter()
-        .enumerate()
-        .map(|(i, s)| {
-            let at = || format!("{}: sentence {} ({:?})", path.display(), i + 1, s.text);
-            if s.text.trim().is_empty() {
-                bail!("{}: text is empty", at());
-            }
-            let wanted = match (s.class.as_deref(), s.refers.as_deref()) {
-                (Some("absent"), None) => Wanted::Unknown,
-                (Some(c), None) => {
-                    let class: ObjectClass = c.parse().with_context(|| format!("{}: class", at()))?;
-                    if !class.is_target() {
-                        bail!("{}: class {c:?} is not one of the target objects", at());
-                    }
-                    Wanted::Named(class)
-                }
-                (None, Some("heaviest")) => Wanted::ByMass(Reference::Heaviest),
-                (None, Some("lightest")) => Wanted::ByMass(Reference::Lightest),
-                (None, Some(r)) => bail!("{}: refers {r:?}: expected \"heaviest\" or \"lightest\"", at()),
-                (Some(_), Some(_)) => bail!("{}: give class or refers, not both", at()),
-                (None, None) => bail!("{}: give class (a YCB id, or \"absent\") or refers", at()),
-            };
-            let goal = match (wanted, s.level.as_deref(), s.face.as_deref()) {
-                (Wanted::Unknown, None, None) => None,
-                (Wanted::Unknown, _, _) => bail!("{}: a sentence about nothing has no level or face", at()),
-                (_, Some(l), Some(f)) => Some((
-                    l.parse::<Level>().map_err(|e| anyhow::anyhow!("{}: level: {e}", at()))?,
-                    f.parse::<Face>().map_err(|e| anyhow::anyhow!("{}: face: {e}", at()))?,
-                )),
-                _ => bail!("{}: level and face are both needed", at()),
-            };
-            Ok(Sentence { text: s.text, wanted, goal })
-        })
-        .collect()
-}
-
 /// The pool's scene indices fitting `fits`, at most `n`, from sentence `i`'s offset on.
 fn pick(pool: &[Scene], i: usize, n: usize, fits: impl Fn(&Scene) -> bool) -> Vec<usize> {
     (0..pool.len()).map(|k| (i * 13 + k) % pool.len()).filter(|&k| fits(&pool[k])).take(n).collect()
@@ -187,15 +111,8 @@ fn target_of(scene: &Scene, class: ObjectClass) -> Option<usize> {
     eligible_targets(&scene.objects, &scene.visible).into_iter().find(|&i| scene.objects[i].class == class)
 }
 
-/// The pile index of the object `reference` is true of, if it is a possible target.
-fn target_by_mass(scene: &Scene, reference: Reference) -> Option<usize> {
-    eligible_targets(&scene.objects, &scene.visible)
-        .into_iter()
-        .find(|&i| relative_references(&scene.objects, i).contains(&reference))
-}
-
 /// Every trial: held-out sentences, then their template baselines on the same scenes.
-fn trials(sentences: &[Sentence], pool: &[Scene], per_sentence: usize) -> Vec<Trial> {
+fn trials(sentences: &[Sentence], pool: &[Scene], per_sentence: usize, catalogue: &Catalogue) -> Vec<Trial> {
     let mut out = Vec::new();
     for (i, s) in sentences.iter().enumerate() {
         let mut add = |kind, k: usize, expected, text: &str, from_file| {
@@ -203,6 +120,12 @@ fn trials(sentences: &[Sentence], pool: &[Scene], per_sentence: usize) -> Vec<Tr
         };
         let template =
             |reference, class, (level, face): (Level, Face)| phrase(i, reference, class, level, face);
+        // The generator has no size references; its templates are filled in the same way.
+        let relative_template = |e: Extreme, class, goal: (Level, Face)| match e {
+            Extreme::Heaviest => template(Reference::Heaviest, class, goal),
+            Extreme::Lightest => template(Reference::Lightest, class, goal),
+            _ => world::instruction::fill(i, &format!("the {} object", e.name()), goal.0, goal.1),
+        };
         match (s.wanted, s.goal) {
             (Wanted::Named(class), Some(goal)) => {
                 for k in pick(pool, i, per_sentence, |sc| target_of(sc, class).is_some()) {
@@ -215,13 +138,13 @@ fn trials(sentences: &[Sentence], pool: &[Scene], per_sentence: usize) -> Vec<Tr
                     add(Kind::NotInPile, k, None, &template(Reference::Name, class, goal), false);
                 }
             }
-            (Wanted::ByMass(reference), Some(goal)) => {
-                for k in pick(pool, i, per_sentence, |sc| target_by_mass(sc, reference).is_some()) {
-                    let Some(t) = target_by_mass(&pool[k], reference) else { continue };
+            (Wanted::Extreme(e), Some(goal)) => {
+                for k in pick(pool, i, per_sentence, |sc| target_by(sc, e, catalogue).is_some()) {
+                    let Some(t) = target_by(&pool[k], e, catalogue) else { continue };
                     let class = pool[k].objects[t].class;
                     let expected = Some((class, goal.0, goal.1));
-                    add(Kind::ByMass, k, expected, &s.text, true);
-                    add(Kind::ByMass, k, expected, &template(reference, class, goal), false);
+                    add(Kind::Extreme, k, expected, &s.text, true);
+                    add(Kind::Extreme, k, expected, &relative_template(e, class, goal), false);
                 }
             }
             _ => {
@@ -262,7 +185,7 @@ fn default_prompts() -> std::path::PathBuf {
 
 pub fn run(args: &LanguageArgs) -> anyhow::Result<()> {
     let prompts = args.prompts.clone().unwrap_or_else(default_prompts);
-    let sentences = parse_sentences(&prompts)?;
+    let sentences = phrasings::parse(&prompts)?;
     // One run's trials, one line each as it is judged: a rerun into the same directory starts
     // the file afresh.
     let mut log = match &args.out {
@@ -295,7 +218,7 @@ pub fn run(args: &LanguageArgs) -> anyhow::Result<()> {
         })
         .collect::<anyhow::Result<_>>()?;
     scenes.finish_and_clear();
-    let todo = trials(&sentences, &pool, args.per_sentence);
+    let todo = trials(&sentences, &pool, args.per_sentence, &catalogue);
     let dir = super::models_dir(&args.models);
     let manifest = models::Manifest::load(&dir).with_context(|| format!("models in {}", dir.display()))?;
     let mut sight = planner::Sight::open(&manifest, args.models.model_threads)?;

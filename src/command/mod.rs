@@ -8,6 +8,7 @@ pub mod eval;
 pub mod language;
 pub mod launch;
 pub mod perceive;
+pub mod phrasings;
 pub mod play;
 pub mod profile;
 pub mod render;

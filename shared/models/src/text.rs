@@ -78,7 +78,8 @@ impl TextEncoder {
         if sentences.is_empty() {
             return Ok(Vec::new());
         }
-        let tokens: Vec<Vec<i64>> = sentences.iter().map(|s| self.tokenize(s.as_ref())).collect::<Result<_, _>>()?;
+        let tokens: Vec<Vec<i64>> =
+            sentences.iter().map(|s| self.tokenize(s.as_ref())).collect::<Result<_, _>>()?;
         let width = tokens.iter().map(Vec::len).max().unwrap_or(0);
         let (mut ids, mut mask) = (Vec::new(), Vec::new());
         for t in &tokens {

@@ -28,7 +28,10 @@ fn main() -> anyhow::Result<()> {
             _ => anyhow::bail!("{path}: {sentence:?} has no class or refers"),
         };
         let goal = match (field("level"), field("face")) {
-            (Some(l), Some(f)) => Some((l.parse::<Level>().map_err(anyhow::Error::msg)?, f.parse::<Face>().map_err(anyhow::Error::msg)?)),
+            (Some(l), Some(f)) => Some((
+                l.parse::<Level>().map_err(anyhow::Error::msg)?,
+                f.parse::<Face>().map_err(anyhow::Error::msg)?,
+            )),
             _ => None,
         };
         cases.push((sentence.to_string(), expected, goal));
@@ -59,8 +62,8 @@ fn main() -> anyhow::Result<()> {
             Some(_) => named_min = named_min.min(reading.object_similarity),
             None => absent_max = absent_max.max(reading.object_similarity),
         }
-        let ok = reading.referent == expected
-            && goal.is_none_or(|(l, f)| reading.level == l && reading.face == f);
+        let ok =
+            reading.referent == expected && goal.is_none_or(|(l, f)| reading.level == l && reading.face == f);
         total += 1;
         if ok && k < file_cases {
             right += 1;
@@ -70,7 +73,10 @@ fn main() -> anyhow::Result<()> {
             let matches = grounder.matches(&mut text, sentence)?;
             println!("MISS {sentence:?}\n  expected {expected:?} {goal:?}\n  read {reading:?}");
             for m in matches.iter().take(12) {
-                println!("    {:.3} ({:+.3}) {:?} {:?} ~ {:?}", m.similarity, m.evidence, m.meaning, m.span, m.description);
+                println!(
+                    "    {:.3} ({:+.3}) {:?} {:?} ~ {:?}",
+                    m.similarity, m.evidence, m.meaning, m.span, m.description
+                );
             }
         }
     }

@@ -163,13 +163,16 @@ pub fn lexicon() -> Vec<(Meaning, Vec<String>)> {
         ),
         (
             Meaning::Referent(Referent::Extreme(Extreme::Largest)),
-            words(&["largest", "the largest object", "biggest", "the biggest one"]),
+            words(&["largest", "the largest object", "biggest", "the biggest one", "bulkiest"]),
         ),
         (
             Meaning::Referent(Referent::Extreme(Extreme::Smallest)),
-            words(&["smallest", "the smallest object", "tiniest", "the smallest one"]),
+            words(&["smallest", "the smallest object", "tiniest", "the smallest one", "littlest"]),
         ),
-        (Meaning::Level(Level::Top), words(&["top", "top shelf", "on top", "upper shelf", "highest shelf", "up high"])),
+        (
+            Meaning::Level(Level::Top),
+            words(&["top", "top shelf", "on top", "upper shelf", "highest shelf", "up high"]),
+        ),
         (
             Meaning::Level(Level::Middle),
             words(&["middle", "middle shelf", "in the middle", "centre shelf", "center shelf"]),
@@ -180,7 +183,14 @@ pub fn lexicon() -> Vec<(Meaning, Vec<String>)> {
         ),
         (
             Meaning::Face(Face::Front),
-            words(&["front", "facing front", "facing forward", "towards the front", "facing out", "facing outwards"]),
+            words(&[
+                "front",
+                "facing front",
+                "facing forward",
+                "towards the front",
+                "facing out",
+                "facing outwards",
+            ]),
         ),
         (
             Meaning::Face(Face::Back),
@@ -203,9 +213,8 @@ pub fn words(sentence: &str) -> Vec<String> {
 /// Words that carry no object, level or face by themselves: a span may hold them inside
 /// ("box of sugar") but not begin or end with them, which roughly halves the spans to embed.
 pub const FUNCTION_WORDS: [&str; 30] = [
-    "a", "an", "the", "it", "its", "this", "that", "these", "those", "on", "in", "at", "to", "of",
-    "and", "or", "then", "so", "with", "for", "from", "into", "onto", "is", "be", "please", "can",
-    "you", "i", "me",
+    "a", "an", "the", "it", "its", "this", "that", "these", "those", "on", "in", "at", "to", "of", "and",
+    "or", "then", "so", "with", "for", "from", "into", "onto", "is", "be", "please", "can", "you", "i", "me",
 ];
 
 /// Every distinct run of 1 to [`MAX_SPAN_WORDS`] consecutive words that neither begins nor ends
@@ -322,28 +331,28 @@ impl Grounder {
         let matches = self.matches(text, sentence)?;
         let referent = matches.iter().find(|m| matches!(m.meaning, Meaning::Referent(_)));
         let by_evidence = |m: &&Match, n: &&Match| m.evidence.total_cmp(&n.evidence);
-        let level = matches
-            .iter()
-            .filter(|m| matches!(m.meaning, Meaning::Level(_)))
-            .max_by(by_evidence)
-            .and_then(|m| match m.meaning {
-                Meaning::Level(l) => Some(l),
-                _ => None,
-            });
-        let face = matches
-            .iter()
-            .filter(|m| matches!(m.meaning, Meaning::Face(_)))
-            .max_by(by_evidence)
-            .and_then(|m| match m.meaning {
-                Meaning::Face(f) => Some(f),
-                _ => None,
-            });
+        let level =
+            matches.iter().filter(|m| matches!(m.meaning, Meaning::Level(_))).max_by(by_evidence).and_then(
+                |m| match m.meaning {
+                    Meaning::Level(l) => Some(l),
+                    _ => None,
+                },
+            );
+        let face =
+            matches.iter().filter(|m| matches!(m.meaning, Meaning::Face(_))).max_by(by_evidence).and_then(
+                |m| match m.meaning {
+                    Meaning::Face(f) => Some(f),
+                    _ => None,
+                },
+            );
         let (object_similarity, object_words) =
             referent.map(|m| (m.similarity, m.span.clone())).unwrap_or((0.0, String::new()));
         Ok(Reading {
-            referent: referent.filter(|m| m.similarity >= MIN_OBJECT_SIMILARITY).and_then(|m| match m.meaning {
-                Meaning::Referent(r) => Some(r),
-                _ => None,
+            referent: referent.filter(|m| m.similarity >= MIN_OBJECT_SIMILARITY).and_then(|m| {
+                match m.meaning {
+                    Meaning::Referent(r) => Some(r),
+                    _ => None,
+                }
             }),
             level: level.unwrap_or(Level::Middle),
             face: face.unwrap_or(Face::Front),

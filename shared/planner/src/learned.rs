@@ -460,7 +460,9 @@ impl Sight {
         let (other, e) = ObjectClass::ALL
             .into_iter()
             .filter(|&c| c != class)
-            .filter_map(|c| Some((c, self.estimator.estimate(catalogue.model(c), rgb, depth, mask, camera).ok()?)))
+            .filter_map(|c| {
+                Some((c, self.estimator.estimate(catalogue.model(c), rgb, depth, mask, camera).ok()?))
+            })
             .filter(|(_, e)| e.see_through <= fit.see_through)
             .max_by(|a, b| explained(&a.1).total_cmp(&explained(&b.1)))?;
         (explained(&e) >= explained(fit) + RIVAL_MARGIN).then(|| {
@@ -499,8 +501,9 @@ impl Sight {
         catalogue: &Catalogue,
     ) -> Result<Seen, PlannerError> {
         let classes = by_property(extreme, catalogue);
-        let perceived =
-            self.perceiver.perceive_as_each(rgb, depth, camera, prompt, reading, &classes, shelf, catalogue)?;
+        let perceived = self
+            .perceiver
+            .perceive_as_each(rgb, depth, camera, prompt, reading, &classes, shelf, catalogue)?;
         let loosest: Vec<Vec<bool>> =
             perceived.iter().map(|p| mask_above(&p.mask_logits, LOOSEST_MASK_THRESHOLD).0).collect();
         // Estimated where the network found the class by name.

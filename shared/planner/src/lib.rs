@@ -20,9 +20,7 @@
 pub mod grounding;
 mod perception;
 
-pub use perception::{
-    MIN_CONFIDENCE, MIN_MASK_PIXELS, Perceived, Perceiver, mask_above,
-};
+pub use perception::{MIN_CONFIDENCE, MIN_MASK_PIXELS, Perceived, Perceiver, mask_above};
 
 /// Why perception or a planner could not run (not "no target": that is a result).
 #[derive(Debug, thiserror::Error)]
@@ -37,7 +35,7 @@ mod learned;
 
 pub use learned::{
     Claim, Eyes, Kind, LearnedPlanner, MASK_THRESHOLDS, MIN_PRESENT_IOU, Prepared, Proposal,
-    REORIENTBOT_BUDGET, RankInput, Ranked, Ranker, SAME_OBJECT_OVERLAP, Seen, Sight, absence,
-    belief_of, by_property,
-    estimate_target, first_owner, first_owner_on_demand, grasps_for, mask_overlap, may_share_object,
+    REORIENTBOT_BUDGET, RankInput, Ranked, Ranker, SAME_OBJECT_OVERLAP, Seen, Sight, absence, belief_of,
+    by_property, estimate_target, first_owner, first_owner_on_demand, grasps_for, mask_overlap,
+    may_share_object,
 };

@@ -136,7 +136,9 @@ impl Perceiver {
         let heightmap = pile_heightmap(depth, camera)?;
         classes
             .iter()
-            .map(|&c| self.perceive_on(heightmap.clone(), rgb, depth, prompt, reading, Some(c), shelf, catalogue))
+            .map(|&c| {
+                self.perceive_on(heightmap.clone(), rgb, depth, prompt, reading, Some(c), shelf, catalogue)
+            })
             .collect()
     }
 

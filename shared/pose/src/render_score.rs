@@ -90,8 +90,7 @@ pub(crate) fn render_score(
     obs: &Observation<'_>,
     scratch: &mut Scratch,
 ) -> RenderScore {
-    let worst =
-        RenderScore {
+    let worst = RenderScore {
         cost: MISS,
         iou: 0.0,
         depth_rmse: f32::INFINITY,
