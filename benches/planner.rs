@@ -1,6 +1,10 @@
 //! The learned planners' stages on one task.
 //!
-//! - `planner/perception`: heightmap, text encoder, scene-task network (one frame + sentence).
+//! - `planner/reading`: the sentence read by the text encoder against the grounding lexicon.
+//! - `planner/perception_unread`: heightmap, text encoder and scene-task network on the
+//!   sentence as given, what perception cost before it read the sentence first.
+//! - `planner/perception`: the reading, then heightmap, text encoder, scene-task network on the
+//!   restated sentence (one frame + sentence).
 //! - `planner/prepare`: perception + pose estimate + grasps + the two heightmap encodings.
 //! - `planner/sample_guided`: 40 poses, K = 20, classifier-free + feasibility guidance, ranked.
 //! - `planner/sample_unguided`: the same without feasibility guidance.
@@ -45,6 +49,17 @@ fn stages(c: &mut Criterion) {
 
     let mut group = c.benchmark_group("planner");
     group.sample_size(20);
+    group.bench_function("reading", |b| b.iter(|| diff.perceiver().read(&task.prompt).expect("reads")));
+    group.bench_function("perception_unread", |b| {
+        b.iter(|| {
+            let heights =
+                vision::heightmap_from_depth(&frame.depth, &frame.camera, &vision::HeightmapGrid::pile())
+                    .expect("heightmap");
+            let p = diff.perceiver();
+            let embedding = p.text.embed(&task.prompt).expect("embeds");
+            (heights, p.scene_task.run(&frame.rgb, &frame.depth, &embedding).expect("runs"))
+        })
+    });
     group.bench_function("perception", |b| {
         b.iter(|| {
             diff.perceiver()

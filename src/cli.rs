@@ -135,7 +135,8 @@ Example: reorient datagen --scenes 64 --out data/";
 
 const LANGUAGE_HELP: &str = "\
 Each sentence of the file (TOML, [[sentence]] with text and class = YCB id, or refers =
-heaviest / lightest, with level and face; or class = \"absent\" for nothing in the catalogue)
+heaviest / lightest / largest / smallest, with level and face; or class = \"absent\" for
+nothing in the catalogue)
 is asked of scenes where its object is a possible target, and must be answered with its
 class, level and face; a named object is also asked of a scene without it, and nothing in the
 catalogue must be refused as such. The same scenes are asked the data generator's template
@@ -147,16 +148,17 @@ sentence and scene).
 Example: reorient language --seed-base 100000 --scenes 60 --out runs/language";
 
 const PERCEIVE_HELP: &str = "\
-Perception: the heightmap from depth, the sentence through the text encoder, the scene-task
-network's target, mask, level and face; a relative reference (\"the heaviest object\") is
-resolved by naming each class, and the target's pile pose is estimated from the mask. The
-answer is refused (target null, with the reason) for an empty prompt, one naming no known
-object, an object the network does not find, low confidence, an empty mask or a failed pose
-estimate.
+Perception: the sentence read by the text encoder (which object or relative reference, level
+and face) and restated as a training template; the heightmap from depth; the scene-task
+network's target, mask, level and face; a relative reference (heaviest, lightest, largest,
+smallest) is resolved by naming each class, and the target's pile pose is estimated from the
+mask. The answer is refused (target null, with the reason) for an empty prompt, one naming no
+known object, an object the network does not find, low confidence, an empty mask, a failed
+pose estimate, or a pose that shows the object is not there.
 
---json prints {prompt, target (YCB id or null), predicted, confidence, level, face,
-mask_pixels, placement, pose (or null), mask_iou, inlier_fraction, reason (null or why),
-perception_ms}.
+--json prints {prompt, asked (the restated sentence), target (YCB id or null), predicted,
+confidence, level, face, mask_pixels, placement, pose (or null), mask_iou, inlier_fraction,
+see_through, reason (null or why), perception_ms}.
 
 Example: reorient perceive --seed 100004 --prompt \"place the heaviest object on the top shelf facing left\"";
 

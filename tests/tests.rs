@@ -182,6 +182,38 @@ mod cli {
         assert!(v["predicted"].is_string(), "{v}");
     }
 
+    /// Instructions as people say them (validation sentences): a paraphrase is read and asked
+    /// as its template, a named object that is not in the pile is refused for not being seen,
+    /// and a sentence about nothing in the catalogue for naming nothing known.
+    #[test]
+    fn perceive_reads_paraphrases_and_refuses_absent_objects_with_the_reason() {
+        let perceive = |seed: &str, prompt: &str| -> serde_json::Value {
+            let o = reorient(&["perceive", "--seed", seed, "--prompt", prompt, "--json"]);
+            assert!(o.status.success(), "{}", stderr(&o));
+            serde_json::from_slice(&o.stdout).unwrap()
+        };
+        let v = perceive(
+            "100046",
+            "can you shelve the box of crackers up high with the label turned to the right",
+        );
+        assert_eq!(v["asked"], "Reorient the cracker box to face right and place it on the top shelf", "{v}");
+        assert_eq!(
+            (&v["target"], &v["level"], &v["face"]),
+            (&"003_cracker_box".into(), &"top".into(), &"right".into()),
+            "{v}"
+        );
+        assert!(v["pose"].is_object(), "{v}");
+        let v = perceive("100013", "crackers on the middle one, label to the back please");
+        assert!(v["target"].is_null(), "{v}");
+        let why = v["reason"].as_str().unwrap();
+        assert!(why.contains("003_cracker_box") && !why.contains("names no known object"), "{v}");
+        let v = perceive("100013", "put the pear on the top shelf facing front");
+        assert!(
+            v["target"].is_null() && v["reason"].as_str().unwrap().contains("names no known object"),
+            "{v}"
+        );
+    }
+
     /// `language` asks each sentence of scenes that fit it and judges the answers: the
     /// template sentence of scene 3's relative task is answered, a sentence naming nothing in
     /// the catalogue is refused as such, and each trial is written down.

@@ -1,12 +1,13 @@
 //! `reorient language`: perception on a file of sentences with their expected answers, over
-//! held-out scenes, as the perception process sees them (`planner::Sight::see`: the scene-task
-//! network, relative references resolved by name, the target's pose estimate).
+//! held-out scenes, as the perception process sees them (`planner::Sight::see`: the reading,
+//! the scene-task network on the restated sentence, relative references resolved by name, the
+//! target's pose estimate and presence checks).
 //!
 //! Each sentence about a target object is asked of scenes where that object is a possible target
 //! (in the pile, alone of its class, visible) and must be answered with its class, level and
 //! face; it is also asked of a scene without the object, where it must be refused. A sentence by
-//! mass ("the heaviest thing there") is asked of scenes where the heaviest (lightest) target
-//! object of the pile is a possible target. A sentence naming nothing in the catalogue must be
+//! mass or size ("the heaviest thing there", "whichever is biggest") is asked of scenes where
+//! the pile's target object with the most (least) of it is a possible target. A sentence naming nothing in the catalogue must be
 //! refused with that reason. The same scenes are also asked the data generator's template
 //! sentence for the same class (or reference), level and face, the baseline the held-out
 //! sentences are compared with. Scenes come from `--seed-base` on; sentence `i` takes the first

@@ -34,6 +34,7 @@ pub fn run(args: &PerceiveArgs) -> anyhow::Result<()> {
     if args.json {
         let doc = json!({
             "prompt": prompt,
+            "asked": p.asked,
             "target": target.map(|c| c.ycb_id()),
             "predicted": p.predicted.ycb_id(),
             "confidence": p.confidence,
@@ -44,6 +45,7 @@ pub fn run(args: &PerceiveArgs) -> anyhow::Result<()> {
             "pose": seen.estimate.as_ref().map(|e| pose_json(&e.pose)),
             "mask_iou": seen.estimate.as_ref().map(|e| e.mask_iou),
             "inlier_fraction": seen.estimate.as_ref().map(|e| e.inlier_fraction),
+            "see_through": seen.estimate.as_ref().map(|e| e.see_through),
             "reason": seen.reason,
             "perception_ms": ms,
         });
@@ -65,5 +67,5 @@ pub fn run(args: &PerceiveArgs) -> anyhow::Result<()> {
         }
         (None, reason) => format!("no target: {}", reason.clone().unwrap_or_default()),
     };
-    super::print(&format!("\"{prompt}\": {what} [{ms:.1} ms]\n"))
+    super::print(&format!("\"{prompt}\" (read as \"{}\"): {what} [{ms:.1} ms]\n", p.asked))
 }

@@ -213,7 +213,10 @@ impl Perceiver {
                 predicted.ycb_id()
             ))
         } else if mask_pixels < MIN_MASK_PIXELS {
-            Some(format!("no visible target: {mask_pixels} mask pixels < {MIN_MASK_PIXELS}"))
+            Some(format!(
+                "no visible target: {} has {mask_pixels} mask pixels < {MIN_MASK_PIXELS}",
+                predicted.ycb_id()
+            ))
         } else {
             None
         };
