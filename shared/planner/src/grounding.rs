@@ -155,7 +155,7 @@ pub fn lexicon() -> Vec<(Meaning, Vec<String>)> {
         named(C::WoodBlock, &["wooden block", "block of wood"]),
         (
             Meaning::Referent(Referent::Extreme(Extreme::Heaviest)),
-            words(&["heaviest", "the heaviest object", "weighs the most", "most heavy"]),
+            words(&["heaviest", "the heaviest object", "weighs the most", "most heavy", "heftiest"]),
         ),
         (
             Meaning::Referent(Referent::Extreme(Extreme::Lightest)),
@@ -175,7 +175,7 @@ pub fn lexicon() -> Vec<(Meaning, Vec<String>)> {
         ),
         (
             Meaning::Level(Level::Middle),
-            words(&["middle", "middle shelf", "in the middle", "centre shelf", "center shelf"]),
+            words(&["middle", "middle shelf", "in the middle", "centre shelf", "center shelf", "in between"]),
         ),
         (
             Meaning::Level(Level::Bottom),
@@ -190,11 +190,21 @@ pub fn lexicon() -> Vec<(Meaning, Vec<String>)> {
                 "towards the front",
                 "facing out",
                 "facing outwards",
+                "toward me",
+                "facing me",
             ]),
         ),
         (
             Meaning::Face(Face::Back),
-            words(&["back", "facing back", "facing backwards", "towards the back", "facing away"]),
+            words(&[
+                "back",
+                "facing back",
+                "facing backwards",
+                "towards the back",
+                "facing away",
+                "turned around",
+                "facing the wall",
+            ]),
         ),
         (Meaning::Face(Face::Left), words(&["left", "facing left", "towards the left", "turned left"])),
         (Meaning::Face(Face::Right), words(&["right", "facing right", "towards the right", "turned right"])),
@@ -212,9 +222,9 @@ pub fn words(sentence: &str) -> Vec<String> {
 
 /// Words that carry no object, level or face by themselves: a span may hold them inside
 /// ("box of sugar") but not begin or end with them, which roughly halves the spans to embed.
-pub const FUNCTION_WORDS: [&str; 30] = [
+pub const FUNCTION_WORDS: [&str; 28] = [
     "a", "an", "the", "it", "its", "this", "that", "these", "those", "on", "in", "at", "to", "of", "and",
-    "or", "then", "so", "with", "for", "from", "into", "onto", "is", "be", "please", "can", "you", "i", "me",
+    "or", "then", "so", "with", "for", "from", "into", "onto", "is", "be", "please", "can", "i",
 ];
 
 /// Every distinct run of 1 to [`MAX_SPAN_WORDS`] consecutive words that neither begins nor ends
