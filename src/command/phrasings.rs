@@ -158,6 +158,35 @@ mod tests {
     }
 
     #[test]
+    fn a_task_is_asked_in_a_sentence_that_asks_the_same() {
+        let (_d, path) = write(
+            "[[sentence]]\ntext = \"sugar, top, left\"\nclass = \"004_sugar_box\"\nlevel = \"top\"\nface = \"left\"\n\
+             [[sentence]]\ntext = \"the sugar box up high, label to the left\"\nclass = \"004_sugar_box\"\nlevel = \"top\"\nface = \"left\"\n\
+             [[sentence]]\ntext = \"sugar, top, right\"\nclass = \"004_sugar_box\"\nlevel = \"top\"\nface = \"right\"\n\
+             [[sentence]]\ntext = \"heaviest, top, left\"\nrefers = \"heaviest\"\nlevel = \"top\"\nface = \"left\"\n",
+        );
+        let s = parse(&path).expect("parses");
+        let task = |reference, face| Task {
+            prompt: String::new(),
+            target_index: 0,
+            target_class: ObjectClass::SugarBox,
+            reference,
+            level: Level::Top,
+            face,
+            template: 0,
+            placement: math::Pose::IDENTITY,
+            visible_fraction: 1.0,
+        };
+        let named = task(Reference::Name, Face::Left);
+        assert_eq!(for_task(&s, &named, 0), Some("sugar, top, left"));
+        assert_eq!(for_task(&s, &named, 1), Some("the sugar box up high, label to the left"));
+        assert_eq!(for_task(&s, &task(Reference::Heaviest, Face::Left), 5), Some("heaviest, top, left"));
+        // No heaviest sentence for this face: the target by name.
+        assert_eq!(for_task(&s, &task(Reference::Heaviest, Face::Right), 5), Some("sugar, top, right"));
+        assert_eq!(for_task(&s, &task(Reference::Name, Face::Back), 0), None);
+    }
+
+    #[test]
     fn bad_sentences_name_the_file_the_sentence_and_the_field() {
         for (text, expect) in [
             (

@@ -390,3 +390,70 @@ fn a_spilled_mask_the_pose_explains_poorly_is_fitted_on_its_core_too() {
     let error = (e.pose.translation - scene.objects[task.target_index].pose.translation).length();
     assert!(error < 0.01, "estimate {error} m from the truth (scene {})", scene.seed);
 }
+
+/// Every kind of template sentence reads as what it was filled in with (a third of them: each
+/// template, object and reference, with every level and face among them), and a few ways of
+/// saying the same read the same.
+#[test]
+fn instructions_read_as_what_they_ask() {
+    use planner::grounding::{Extreme, Referent};
+    use world::instruction::{TEMPLATES, fill};
+    let mut p = perceiver();
+    let mut objects: Vec<(String, Referent)> = world::ObjectClass::TARGETS
+        .into_iter()
+        .map(|c| (format!("the {}", c.spoken_name()), Referent::Named(c)))
+        .collect();
+    objects.push(("the heaviest object".into(), Referent::Extreme(Extreme::Heaviest)));
+    objects.push(("the lightest object".into(), Referent::Extreme(Extreme::Lightest)));
+    let mut read = 0;
+    for (t, _) in TEMPLATES.iter().enumerate() {
+        for (o, (object, referent)) in objects.iter().enumerate() {
+            for (l, level) in Level::ALL.into_iter().enumerate() {
+                for (f, face) in Face::ALL.into_iter().enumerate() {
+                    if (t + o + l + f) % 3 != 0 {
+                        continue;
+                    }
+                    let sentence = fill(t, object, level, face);
+                    let r = p.read(&sentence).expect("reads");
+                    assert_eq!((r.referent, r.level, r.face), (Some(*referent), level, face), "{sentence:?}");
+                    read += 1;
+                }
+            }
+        }
+    }
+    assert!(read >= 250, "{read} sentences");
+    use world::ObjectClass as C;
+    for (sentence, referent, level, face) in [
+        (
+            "can you shelve the box of crackers up high with the label turned to the right",
+            Some(Referent::Named(C::CrackerBox)),
+            Level::Top,
+            Face::Right,
+        ),
+        (
+            "jug on the middle one, turned backwards",
+            Some(Referent::Named(C::PitcherBase)),
+            Level::Middle,
+            Face::Back,
+        ),
+        (
+            "whichever is lightest on top, turned to its left",
+            Some(Referent::Extreme(Extreme::Lightest)),
+            Level::Top,
+            Face::Left,
+        ),
+        (
+            "the biggest object up high, facing left",
+            Some(Referent::Extreme(Extreme::Largest)),
+            Level::Top,
+            Face::Left,
+        ),
+    ] {
+        let r = p.read(sentence).expect("reads");
+        assert_eq!((r.referent, r.level, r.face), (referent, level, face), "{sentence:?}");
+        assert!(r.restated_for(C::SugarBox).starts_with("Reorient the sugar box to face"), "{r:?}");
+    }
+    let r = p.read("put the pear on the top shelf facing front").expect("reads");
+    assert_eq!(r.referent, None, "{r:?}");
+    assert!(r.object_similarity < planner::grounding::MIN_OBJECT_SIMILARITY, "{r:?}");
+}
