@@ -8,6 +8,8 @@
 //!   M2, best first.
 //!
 //! What the planners see is what a robot sees: the camera frame, the prompt and the shelf map.
+//! The prompt is read first ([`grounding`]: which object or relative reference, level and face,
+//! in the text encoder's space) and restated as a training template for the network.
 //! The target's pile pose comes from the `pose` crate's estimate on the predicted mask, not from
 //! the simulator; the robot plans its motions on the same belief (`episode::Belief`).
 //!
