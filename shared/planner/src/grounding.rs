@@ -3,8 +3,10 @@
 //! An instruction names an object (or a relative reference such as "whichever weighs least"),
 //! a shelf level and a facing, in any words. Each of these is read by comparing the
 //! instruction's word spans (one to [`MAX_SPAN_WORDS`] words) with a short lexicon of
-//! descriptions per meaning ([`LEXICON`]), all embedded by the frozen text encoder: the meaning
-//! of a factor is the one with the most similar (description, span) pair. The encoder carries
+//! descriptions per meaning ([`lexicon`]), all embedded by the frozen text encoder. The object
+//! is the meaning with the most similar (description, span) pair; a level or a face is the
+//! value whose best span is most like it and least like the other values ([`RIVAL_WEIGHT`]).
+//! The encoder carries
 //! the generalisation ("the box of crackers" is near "cracker box", "uppermost" near "top
 //! shelf"); the lexicon only says what the catalogue's objects and the shelf's levels and
 //! faces are called, not how instructions are phrased.
@@ -20,7 +22,7 @@ use world::{Face, Level, ObjectClass};
 /// Longest word span compared with the lexicon.
 pub const MAX_SPAN_WORDS: usize = 3;
 /// Below this cosine between the best span and the best object description, the instruction
-/// names no known object (tuned on the validation phrasings: docs/evaluation.md, "Language").
+/// names no known object (tuned on the validation phrasings: docs/decisions.md, 2026-12-20).
 pub const MIN_OBJECT_SIMILARITY: f32 = 0.7;
 /// How much a span's likeness to a rival value of the same factor counts against it (tuned on
 /// the validation phrasings and the templates).
@@ -263,8 +265,8 @@ pub struct Match {
     pub similarity: f32,
     /// For a level or face, the span's similarity less [`RIVAL_WEIGHT`] times its similarity to
     /// the nearest other value of the same factor (for an object, the similarity); the span is
-    /// the one where this is largest. A word like
-    /// "turned" is as near "turned left" as "turned right", and says little of the side.
+    /// the one where this is largest. A word like "turned" is as near "turned left" as "turned
+    /// right", and says little of the side.
     pub evidence: f32,
     pub span: String,
     pub description: String,

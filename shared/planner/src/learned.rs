@@ -250,7 +250,7 @@ pub const CLEAR_SEE_THROUGH: f32 = 0.05;
 /// How much more of a named target's mask another catalogue model must explain ([`explained`])
 /// to be taken as the object there instead. On the validation scenes every absent target's
 /// best rival but one was ahead, and no present target's rival was between -0.04 and 0.11
-/// (docs/evaluation.md, "Language").
+/// (docs/decisions.md, 2026-12-20).
 pub const RIVAL_MARGIN: f32 = 0.02;
 /// A fitted model seen through over more than this share of its pixels is not there (present
 /// targets on the validation scenes reached 0.27 where their pose explained their mask).
