@@ -121,12 +121,9 @@ fn trials(sentences: &[Sentence], pool: &[Scene], per_sentence: usize, catalogue
         };
         let template =
             |reference, class, (level, face): (Level, Face)| phrase(i, reference, class, level, face);
-        // The generator has no size references; its templates are filled in the same way.
-        let relative_template = |e: Extreme, class, goal: (Level, Face)| match e {
-            Extreme::Heaviest => template(Reference::Heaviest, class, goal),
-            Extreme::Lightest => template(Reference::Lightest, class, goal),
-            _ => world::instruction::fill(i, &format!("the {} object", e.name()), goal.0, goal.1),
-        };
+        // As the generator fills its templates; it has no size references, but they fill alike.
+        let relative_template =
+            |e: Extreme, (level, face): (Level, Face)| world::instruction::fill(i, &e.object(), level, face);
         match (s.wanted, s.goal) {
             (Wanted::Named(class), Some(goal)) => {
                 for k in pick(pool, i, per_sentence, |sc| target_of(sc, class).is_some()) {
@@ -145,7 +142,7 @@ fn trials(sentences: &[Sentence], pool: &[Scene], per_sentence: usize, catalogue
                     let class = pool[k].objects[t].class;
                     let expected = Some((class, goal.0, goal.1));
                     add(Kind::Extreme, k, expected, &s.text, true);
-                    add(Kind::Extreme, k, expected, &relative_template(e, class, goal), false);
+                    add(Kind::Extreme, k, expected, &relative_template(e, goal), false);
                 }
             }
             _ => {

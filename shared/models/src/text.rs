@@ -65,11 +65,7 @@ impl TextEncoder {
 
     /// The unit-norm embedding of one sentence.
     pub fn embed(&mut self, sentence: &str) -> Result<Vec<f32>, ModelError> {
-        let ids = self.tokenize(sentence)?;
-        let mask = vec![1i64; ids.len()];
-        let n = ids.len() as i64;
-        let out = self.graph.run(&[Input::I64(vec![1, n], &ids), Input::I64(vec![1, n], &mask)])?;
-        Ok(out.into_iter().next().map(|(_, d)| d).unwrap_or_default())
+        Ok(self.embed_batch(&[sentence])?.pop().unwrap_or_default())
     }
 
     /// The embeddings of `sentences` in one call, each as [`TextEncoder::embed`] gives it: the

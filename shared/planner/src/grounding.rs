@@ -74,6 +74,11 @@ impl Extreme {
         }
     }
 
+    /// The noun phrase as the templates say it: "the heaviest object".
+    pub fn object(self) -> String {
+        format!("the {} object", self.name())
+    }
+
     /// Whether the extreme is the property's least value.
     pub fn least(self) -> bool {
         matches!(self, Extreme::Lightest | Extreme::Smallest)
@@ -115,9 +120,9 @@ impl Reading {
     pub fn restated(&self) -> Option<String> {
         match self.referent? {
             Referent::Named(class) => Some(self.restated_for(class)),
-            Referent::Extreme(e @ (Extreme::Heaviest | Extreme::Lightest)) => Some(
-                world::instruction::canonical(&format!("the {} object", e.name()), self.level, self.face),
-            ),
+            Referent::Extreme(e @ (Extreme::Heaviest | Extreme::Lightest)) => {
+                Some(world::instruction::canonical(&e.object(), self.level, self.face))
+            }
             Referent::Extreme(_) => None,
         }
     }
@@ -252,8 +257,10 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
 
 /// The lexicon's descriptions, embedded once.
 pub struct Grounder {
+    /// Each meaning once, in the lexicon's order.
     meanings: Vec<Meaning>,
-    descriptions: Vec<String>,
+    /// Each distinct description, with the index of its meaning in `meanings`.
+    descriptions: Vec<(String, usize)>,
     embeddings: Vec<Vec<f32>>,
 }
 
@@ -279,14 +286,18 @@ fn same_factor(a: Meaning, b: Meaning) -> bool {
 
 impl Grounder {
     pub fn new(text: &mut TextEncoder) -> Result<Self, ModelError> {
-        let (mut meanings, mut descriptions) = (Vec::new(), Vec::new());
+        let (mut meanings, mut descriptions) = (Vec::new(), Vec::<(String, usize)>::new());
         for (meaning, words) in lexicon() {
+            meanings.push(meaning);
             for w in words {
-                meanings.push(meaning);
-                descriptions.push(w);
+                // A spoken name can equal the YCB id's words ("sugar box").
+                if !descriptions.iter().any(|(d, _)| *d == w) {
+                    descriptions.push((w, meanings.len() - 1));
+                }
             }
         }
-        let embeddings = text.embed_batch(&descriptions)?;
+        let texts: Vec<&str> = descriptions.iter().map(|(d, _)| d.as_str()).collect();
+        let embeddings = text.embed_batch(&texts)?;
         Ok(Grounder { meanings, descriptions, embeddings })
     }
 
@@ -294,20 +305,14 @@ impl Grounder {
     pub fn matches(&self, text: &mut TextEncoder, sentence: &str) -> Result<Vec<Match>, ModelError> {
         let spans = spans(&words(sentence));
         let embedded = text.embed_batch(&spans)?;
-        let mut distinct: Vec<Meaning> = Vec::new();
-        for m in &self.meanings {
-            if !distinct.contains(m) {
-                distinct.push(*m);
-            }
-        }
+        let distinct = &self.meanings;
         // best[i][j]: meaning i's most similar description to span j, and which.
         let mut best = vec![vec![(f32::NEG_INFINITY, 0usize); spans.len()]; distinct.len()];
-        for (k, (meaning, d)) in self.meanings.iter().zip(&self.embeddings).enumerate() {
-            let i = distinct.iter().position(|m| m == meaning).unwrap_or_default();
+        for (k, ((_, i), d)) in self.descriptions.iter().zip(&self.embeddings).enumerate() {
             for (j, s) in embedded.iter().enumerate() {
                 let similarity = dot(d, s);
-                if similarity > best[i][j].0 {
-                    best[i][j] = (similarity, k);
+                if similarity > best[*i][j].0 {
+                    best[*i][j] = (similarity, k);
                 }
             }
         }
@@ -329,7 +334,7 @@ impl Grounder {
                 similarity: best[i][j].0,
                 evidence: evidence(j),
                 span: spans[j].clone(),
-                description: self.descriptions[best[i][j].1].clone(),
+                description: self.descriptions[best[i][j].1].0.clone(),
             });
         }
         out.sort_by(|a, b| b.similarity.total_cmp(&a.similarity));
