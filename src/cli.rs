@@ -389,6 +389,17 @@ pub struct LaunchArgs {
     /// Leave camera-replay out: the graph runs until Ctrl-C, fed by `reorient play`.
     #[arg(long)]
     pub no_camera: bool,
+    /// Run only this host's processes (a launch file with `[host.NAME]` tables), joined to the
+    /// other hosts over Zenoh [default: every host, each by its own launcher, on this machine].
+    #[arg(long)]
+    pub host: Option<String>,
+    /// The run's name, the same on every host [default: a new one, unique on this machine].
+    #[arg(long)]
+    pub run: Option<String>,
+    /// Serve the graph's Foxglove views live over WebSocket on host:port (port 0: any free
+    /// port; the process prints the address). Open it in Foxglove while the run goes on.
+    #[arg(long, value_name = "ADDR")]
+    pub live: Option<String>,
 }
 
 /// `reorient scenes`.

@@ -112,6 +112,8 @@ fn the_world_side_is_where_the_truth_is() {
         ("reorient-world", "simworld"),
         ("reorient-camera-replay", "replay"),
         ("reorient-recorder", "record"),
+        // An observer like the recorder: it draws the scene, from the same views.
+        ("reorient-live", "record"),
     ] {
         let reached = closure(&graph, world);
         assert!(reached.contains(truth) && reached.contains("scene"), "{world}: {reached:?}");

@@ -40,7 +40,17 @@ fn build_processes() {
             "building the processes failed:\n{}",
             String::from_utf8_lossy(&out.stderr)
         );
-        for name in ["camera-replay", "perception", "grasp", "sampler", "executor", "world", "recorder"] {
+        for name in [
+            "camera-replay",
+            "perception",
+            "grasp",
+            "sampler",
+            "executor",
+            "world",
+            "recorder",
+            "bridge",
+            "live",
+        ] {
             let bin = profile_dir.join(format!("reorient-{name}"));
             assert!(bin.exists(), "{} was not built", bin.display());
         }
@@ -167,6 +177,57 @@ fn launch_records_every_topic_and_replay_reproduces_it() {
     let log = text(&out);
     assert!(!out.status.success() && log.contains("differs: reorient/outcome"), "{log}");
     assert!(!log.contains("grasp started"), "grasp re-ran:\n{log}");
+}
+
+#[test]
+fn a_graph_split_over_two_hosts_gives_the_one_host_messages() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_file = dir.path().join("two-hosts.mcap");
+    let out = reorient()
+        .args(["launch", "launch.two-hosts.toml", "--episodes", "2", "--record"])
+        .arg(&run_file)
+        .output()
+        .unwrap();
+    let log = text(&out);
+    assert!(out.status.success(), "{log}");
+
+    // Two launchers, one per host, joined by their bridges; the ending host reports the
+    // episodes, the other ends with it; neither domain leaves anything behind.
+    assert!(log.contains("bridge arm: joined gpu") && log.contains("bridge gpu: joined arm"), "{log}");
+    assert!(
+        log.contains("launch: host gpu: run ") && log.contains("its episodes are reported on host arm"),
+        "{log}"
+    );
+    let lines = episode_lines(&log);
+    assert_eq!(lines.iter().map(|(e, _)| *e).collect::<Vec<_>>(), [1, 2], "{log}");
+    let run = run_name(&log);
+    for host in ["arm", "gpu"] {
+        assert_eq!(leftovers(&format!("{run}-{host}")), Vec::<PathBuf>::new(), "{host}");
+    }
+    assert!(log.contains("recording: every published message is in it"), "{log}");
+    // What crossed, as each bridge counted it: a frame and a prompt per episode one way, a
+    // scene task, grasp set and pose batch per episode back.
+    assert!(
+        log.contains("bridge gpu: sent scene_task 2 (") && log.contains("received rgbd_frame 2 ("),
+        "{log}"
+    );
+
+    // The recording holds every topic of both hosts, one message per episode each, the gpu
+    // host's as they were published there (the recorder checks their sequence numbers).
+    let rec = record::read(&run_file).unwrap();
+    for topic in msgs::Topic::ALL.into_iter().filter(|t| !EXCHANGE.contains(t)) {
+        let episodes: Vec<u64> =
+            rec.by_topic(topic).map(|m| msgs::header_of(&m.data).unwrap().episode).collect();
+        assert_eq!(episodes, [1, 2], "{}", topic.service_name());
+    }
+    for_each_episode_in_process(&rec);
+
+    // The one-host graph (launch.toml) on the same inputs gives every message the same,
+    // outcomes included.
+    let out = reorient().args(["replay", "--verify"]).arg(&run_file).output().unwrap();
+    let log = text(&out);
+    assert!(out.status.success(), "{log}");
+    assert!(log.contains("every message identical"), "{log}");
 }
 
 /// A copy of `rec` at `path`, its metadata kept, each message passed through `edit` first.

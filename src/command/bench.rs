@@ -175,6 +175,9 @@ fn bench(args: &BenchArgs, config: &Config, set: &Path, n: usize) -> anyhow::Res
             regime: args.regime,
             scenes: set.to_path_buf(),
             no_camera: false,
+            host: None,
+            run: None,
+            live: None,
             verbose: false,
             progress: Some(bar.clone()),
         };

@@ -51,6 +51,10 @@ impl EpisodeReport {
 #[derive(Debug)]
 pub struct RunReport {
     pub run: String,
+    /// The host this launcher ran, in a graph across hosts.
+    pub host: Option<String>,
+    /// Whether the episodes were watched here (false on a host without the ending process).
+    pub watches_episodes: bool,
     pub episodes: Vec<EpisodeReport>,
     pub record: Option<PathBuf>,
     pub failed: bool,
@@ -77,6 +81,12 @@ pub struct RunOptions {
     pub verbose: bool,
     /// Advanced once per finished or interrupted episode.
     pub progress: Option<indicatif::ProgressBar>,
+    /// The host to run, in a launch file with hosts.
+    pub host: Option<String>,
+    /// The run's name [default: [`new_run_name`]]; every host's launcher is given the same.
+    pub run: Option<String>,
+    /// Serve the graph's Foxglove views live on this host:port (the `live` process).
+    pub live: Option<String>,
 }
 
 /// The process that publishes frames and whose end ends the run.
@@ -252,10 +262,14 @@ fn episode_line(e: &EpisodeReport, budget_ms: u64) -> String {
 /// Launches `config`'s graph for one run: the graph as asked for, started and watched until
 /// camera-replay is done (or Ctrl-C), then stopped producers first.
 pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport> {
-    let run = new_run_name();
+    let run = opts.run.clone().unwrap_or_else(new_run_name);
+    let domain = launch::domain_name(&run, opts.host.as_deref());
+    // The episodes are watched where they end: on the host of the run's ending process.
+    let watches_episodes = opts.host.is_none() || config.ending_host() == opts.host.as_deref();
     let budget_ms = config.run.budget_ms;
     let vars = Vars {
         run: run.clone(),
+        host: opts.host.clone().unwrap_or_default(),
         record: opts.record.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
         episodes: opts.episodes.to_string(),
         planner: opts.planner.clone(),
@@ -266,14 +280,15 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
     let config = graph_as_asked(config, opts)?;
     let process_count = config.processes.len();
     let mut sup = Supervisor::new(config, vars, log_sink(opts.verbose))?;
-    let observer = Process::standalone(&run, "launcher-watch")?;
+    let observer = Process::standalone(&domain, "launcher-watch")?;
     if opts.verbose {
         let recording = opts
             .record
             .as_ref()
             .map_or("not recorded".to_string(), |p| format!("recording to {}", p.display()));
+        let host = opts.host.as_ref().map_or(String::new(), |h| format!(" host {h},"));
         println!(
-            "launch: run {run} ({process_count} processes, planner {}, {} regime, {recording})",
+            "launch: run {run} ({process_count} processes,{host} planner {}, {} regime, {recording})",
             opts.planner, opts.regime
         );
     }
@@ -286,9 +301,15 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
     let report = sup.shutdown()?;
     watch.drain(&mut eps)?;
     for (name, ending) in &report.processes {
-        if !matches!(ending, launch::Ending::Terminated(_) | launch::Ending::Exited(_)) || opts.verbose {
+        let here = !matches!(ending, launch::Ending::OtherHost);
+        if here
+            && (!matches!(ending, launch::Ending::Terminated(_) | launch::Ending::Exited(_)) || opts.verbose)
+        {
             println!("launch: {name}: {}", ending.describe());
         }
+    }
+    if !watches_episodes {
+        eps.clear();
     }
     for e in eps.values_mut().filter(|e| e.outcome.is_none() && e.interrupted.is_none()) {
         e.interrupted = Some("no outcome before the run ended".into());
@@ -297,9 +318,11 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
     drop(watch);
     drop(observer);
     // Every node is gone now; what iceoryx2 files of this run remain would be stale.
-    let leftovers = bus::Domain::new(&run)?.leftovers();
+    let leftovers = bus::Domain::new(&domain)?.leftovers();
     Ok(RunReport {
         run,
+        host: opts.host.clone(),
+        watches_episodes,
         episodes: eps.into_values().collect(),
         record: opts.record.clone(),
         failed: report.failed,
@@ -324,6 +347,47 @@ fn graph_as_asked(mut config: Config, opts: &RunOptions) -> anyhow::Result<Confi
         for p in config.processes.iter_mut().filter(|p| p.name == RECORDER) {
             p.args.push("--no-foxglove".into());
         }
+    }
+    if let Some(addr) = &opts.live {
+        config = with_live(config, addr)?;
+    }
+    Ok(config)
+}
+
+/// The process serving the graph's Foxglove views for `--live`.
+pub const LIVE: &str = "live";
+
+/// `config` with the live view appended: it reads every topic, starts after the recorder (if
+/// any) and before camera-replay (so it listens before the first frame), is never restarted
+/// and is not required (it only watches).
+fn with_live(mut config: Config, addr: &str) -> anyhow::Result<Config> {
+    if config.processes.iter().any(|p| p.name == LIVE) {
+        anyhow::bail!("--live: the launch file already has a process named {LIVE:?}");
+    }
+    // Every host's launcher must number the processes alike; one host's extra process would not.
+    if !config.hosts.is_empty() {
+        anyhow::bail!("--live: not available in a launch file with hosts");
+    }
+    if config.processes.len() >= bus::MAX_PROCESSES {
+        anyhow::bail!("--live: the graph already has {} processes, the most a run holds", bus::MAX_PROCESSES);
+    }
+    let after = config.processes.iter().filter(|p| p.name == RECORDER).map(|p| p.name.clone()).collect();
+    config.processes.push(launch::ProcessSpec {
+        name: LIVE.into(),
+        command: "reorient-live".into(),
+        args: vec!["--bind".into(), addr.into()],
+        subscribes: Topic::ALL.to_vec(),
+        publishes: Vec::new(),
+        after,
+        restart: launch::Restart::Never,
+        required: false,
+        ends_run: false,
+        env: BTreeMap::new(),
+        shutdown_timeout_ms: None,
+        host: None,
+    });
+    for p in config.processes.iter_mut().filter(|p| p.name == CAMERA) {
+        p.after.push(LIVE.into());
     }
     Ok(config)
 }
@@ -398,6 +462,9 @@ fn watch_until_done(
                     println!("launch: {name} started (pid {pid})")
                 }
                 Event::Ready { name } if opts.verbose => println!("launch: {name} ready"),
+                Event::ReadyElsewhere { name } if opts.verbose => {
+                    println!("launch: {name} ready on its host")
+                }
                 _ => {}
             }
         }
@@ -467,6 +534,14 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<()> {
     let stamp = format!("{}", std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH)?.as_secs());
     let record = record_path(args, &config, &stamp)?;
     let scenes = scenes_path(args.scenes.as_deref(), &config)?;
+    if let Some(run) = &args.run {
+        check_run_name(run, &config)?;
+    }
+    if !config.hosts.is_empty() && args.host.is_none() {
+        return run_every_host(args, &config, record.as_deref(), &scenes);
+    }
+    let ending_host = config.ending_host().unwrap_or("(none)").to_string();
+    let recorder_host = config.processes.iter().find(|p| p.name == RECORDER).and_then(|p| p.host.clone());
     let opts = RunOptions {
         episodes: args.episodes,
         record: record.clone(),
@@ -476,14 +551,79 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<()> {
         no_camera: args.no_camera,
         verbose: true,
         progress: None,
+        host: args.host.clone(),
+        run: args.run.clone(),
+        live: args.live.clone(),
     };
     let report = run_graph(config, &opts)?;
+    if !report.watches_episodes {
+        println!(
+            "launch: host {}: run {} over; its episodes are reported on host {}",
+            report.host.as_deref().unwrap_or_default(),
+            report.run,
+            ending_host
+        );
+        if report.failed {
+            anyhow::bail!("a process failed for good (see above)");
+        }
+        return Ok(());
+    }
     print_summary(&report);
-    if let Some(path) = &report.record {
+    let recorded_here = report.host.is_none() || recorder_host == report.host;
+    if let Some(path) = report.record.as_ref().filter(|_| recorded_here) {
         print_recording(path, &report.published)?;
     }
     if report.failed {
         anyhow::bail!("a process failed for good (see above)");
+    }
+    Ok(())
+}
+
+/// A run name every host's domain can be made of: `<run>-<host>` within iceoryx2's 32 bytes.
+fn check_run_name(run: &str, config: &Config) -> anyhow::Result<()> {
+    let longest = config.hosts.iter().map(|h| h.name.as_str()).max_by_key(|h| h.len());
+    let domain = launch::domain_name(run, longest);
+    bus::Domain::new(&domain).with_context(|| format!("--run {run}"))?;
+    Ok(())
+}
+
+/// A launch file with hosts and no `--host`: every host on this machine, each by a launcher of
+/// its own (`reorient launch FILE --host NAME --run RUN`, as on separate machines), all with
+/// the same run name, recording path and scene set; fails when any of them fails.
+fn run_every_host(
+    args: &LaunchArgs,
+    config: &Config,
+    record: Option<&Path>,
+    scenes: &Path,
+) -> anyhow::Result<()> {
+    let run = args.run.clone().unwrap_or_else(new_run_name);
+    let exe = std::env::current_exe().context("finding this executable")?;
+    println!("launch: run {run} on hosts {} (one launcher each)", config.host_names());
+    let mut children = Vec::new();
+    for host in &config.hosts {
+        let mut cmd = std::process::Command::new(&exe);
+        cmd.arg("launch").arg(&args.file).args(["--host", &host.name, "--run", &run]);
+        cmd.args(["--episodes", &args.episodes.to_string(), "--planner", &args.planner]);
+        cmd.args(["--regime", args.regime.name()]).arg("--scenes").arg(scenes);
+        match record {
+            Some(path) => cmd.arg("--record").arg(path),
+            None => cmd.arg("--no-record"),
+        };
+        if args.no_camera {
+            cmd.arg("--no-camera");
+        }
+        let child = cmd.spawn().with_context(|| format!("starting the launcher of host {}", host.name))?;
+        children.push((host.name.clone(), child));
+    }
+    let mut failed = Vec::new();
+    for (host, mut child) in children {
+        let status = child.wait().with_context(|| format!("waiting for the launcher of host {host}"))?;
+        if !status.success() {
+            failed.push(format!("{host} ({status})"));
+        }
+    }
+    if !failed.is_empty() {
+        anyhow::bail!("the launcher of host {} failed (see above)", failed.join(", "));
     }
     Ok(())
 }

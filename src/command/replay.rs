@@ -89,6 +89,9 @@ pub fn replay(
         regime,
         scenes: std::path::absolute(&scenes)?,
         no_camera: false,
+        host: None,
+        run: None,
+        live: None,
         verbose,
         progress: None,
     };

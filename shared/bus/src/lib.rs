@@ -14,7 +14,8 @@
 //!   per topic (`reorient/<topic>/ready`), so a process sleeps in [`Waiter::wait`] until data
 //!   may be there instead of spinning (six processes share two cores).
 //! - [`Lifecycle`] / [`LifecycleListener`]: ready, heartbeat and restarted signals between the
-//!   processes and the launcher over one event service, `reorient/lifecycle`.
+//!   processes and the launcher over one event service, `reorient/lifecycle`;
+//!   [`LifecycleRelay`] notifies another host's signals there.
 //! - [`Domain::cleanup_dead_nodes`] / [`Domain::leftovers`]: removal of what a crashed process
 //!   left behind, and a read-only check that a finished run left nothing.
 
@@ -584,6 +585,27 @@ impl Lifecycle {
     /// The world of the latest `scene_truth` is built ([`Signal::WorldReady`]).
     pub fn world_ready(&self) -> Result<(), BusError> {
         notify(&self.notifier, &self.domain, self.index, Signal::WorldReady)
+    }
+}
+
+/// Signals of processes in another domain, notified here as if their own (a bridge between
+/// hosts passes on the other hosts' signals with it).
+pub struct LifecycleRelay {
+    notifier: Notifier,
+    domain: String,
+}
+
+impl LifecycleRelay {
+    pub fn new(domain: &Domain, node: &Node<ipc::Service>) -> Result<Self, BusError> {
+        let notifier = lifecycle_event(domain, node)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| domain.err(format!("{LIFECYCLE}: notifier: {e:?}")))?;
+        Ok(LifecycleRelay { notifier, domain: domain.name.clone() })
+    }
+
+    pub fn relay(&self, event: LifecycleEvent) -> Result<(), BusError> {
+        notify(&self.notifier, &self.domain, event.index, event.signal)
     }
 }
 

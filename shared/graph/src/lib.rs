@@ -34,15 +34,16 @@ pub enum GraphError {
 /// How often an idle process says it is alive.
 pub const HEARTBEAT: Duration = Duration::from_secs(1);
 
-/// Service sizes of `topic`. Subscribers: every consumer in launch.toml, the recorder, and
-/// one observer (the launcher or a test). Buffers hold a few episodes: lock-step replay keeps
-/// one in flight; the recorder counts sequence gaps if a burst ever overflows one.
+/// Service sizes of `topic`. Subscribers: every consumer in launch.toml, the recorder, and the
+/// observers (the launcher or a test, the live view, a bridge). Buffers hold a few episodes:
+/// lock-step replay keeps one in flight; the recorder counts sequence gaps if a burst ever
+/// overflows one.
 pub fn sizes(topic: Topic) -> Sizes {
     let buffer = match topic {
         Topic::RgbdFrame | Topic::SceneTask => 4,
         _ => 16,
     };
-    Sizes { publishers: 2, subscribers: 6, nodes: 24, buffer, history: 0 }
+    Sizes { publishers: 2, subscribers: 8, nodes: 24, buffer, history: 0 }
 }
 
 /// A process of the graph: its place in the run and its iceoryx2 node.

@@ -20,6 +20,8 @@ pub enum ConfigError {
     Syntax { file: String, line: usize, message: String },
     #[error("reading {path}: {source}")]
     Read { path: PathBuf, source: std::io::Error },
+    #[error("{0}")]
+    Host(String),
 }
 
 /// The placeholders that `args`, `env` values and `record.path` may contain.
@@ -34,6 +36,39 @@ pub struct Config {
     pub record: RecordSettings,
     /// In file order; a process's index here is its lifecycle index.
     pub processes: Vec<ProcessSpec>,
+    /// `[host.NAME]` tables, by name; empty: the whole graph runs in one iceoryx2 domain.
+    pub hosts: Vec<HostSpec>,
+}
+
+/// One host of a graph that spans several: its processes share an iceoryx2 domain, and its
+/// bridge joins that domain to the other hosts' over Zenoh.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct HostSpec {
+    pub name: String,
+    /// Zenoh endpoints (`tcp/ADDRESS:PORT`) the host's bridge listens on.
+    pub listen: Vec<String>,
+    /// Zenoh endpoints the host's bridge connects to (another host's `listen`).
+    pub connect: Vec<String>,
+}
+
+/// The command of the bridge process each host of a multi-host graph gets.
+pub const BRIDGE_COMMAND: &str = "reorient-bridge";
+
+/// Longest host name: the host's domain, `<run>-<host>`, must fit iceoryx2's 32 bytes.
+pub const MAX_HOST_NAME: usize = 12;
+
+/// The name of host `host`'s bridge process.
+pub fn bridge_name(host: &str) -> String {
+    format!("bridge-{host}")
+}
+
+/// The iceoryx2 domain of host `host` of run `run` (`run` itself for a one-host graph). A `-`
+/// joins them: host names have none of iceoryx2's `_`, so no host's domain prefixes another's.
+pub fn domain_name(run: &str, host: Option<&str>) -> String {
+    match host {
+        Some(h) => format!("{run}-{h}"),
+        None => run.to_string(),
+    }
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -96,6 +131,8 @@ pub struct ProcessSpec {
     /// SIGTERM, then SIGKILL after this; `None`: the run's `shutdown_timeout_ms`. A recorder
     /// gets longer, to finish writing what it was given.
     pub shutdown_timeout_ms: Option<u64>,
+    /// The host it runs on, in a graph with `[host.NAME]` tables (then every process has one).
+    pub host: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -106,6 +143,17 @@ struct RawFile {
     record: RawRecord,
     #[serde(default)]
     process: Vec<Spanned<RawProcess>>,
+    #[serde(default)]
+    host: BTreeMap<String, Spanned<RawHost>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawHost {
+    #[serde(default)]
+    listen: Vec<Spanned<String>>,
+    #[serde(default)]
+    connect: Vec<Spanned<String>>,
 }
 
 #[derive(Default, Deserialize)]
@@ -140,6 +188,8 @@ struct RawProcess {
     env: BTreeMap<String, Spanned<String>>,
     #[serde(default)]
     shutdown_timeout_ms: Option<u64>,
+    #[serde(default)]
+    host: Option<Spanned<String>>,
 }
 
 const RESTART_FORMS: &str =
@@ -307,6 +357,7 @@ impl Config {
                 ends_run: p.ends_run.as_ref().is_some_and(|e| *e.get_ref()),
                 shutdown_timeout_ms: p.shutdown_timeout_ms,
                 env: p.env.iter().map(|(k, v)| (k.clone(), v.get_ref().clone())).collect(),
+                host: p.host.as_ref().map(|h| h.get_ref().clone()),
             });
         }
         if ends_run.is_none() {
@@ -327,6 +378,7 @@ impl Config {
                 }
             }
         }
+        let hosts = hosts_of(&raw, &processes, &field)?;
         let record_path = raw.record.path.as_ref();
         if let Some(path) = record_path {
             check_placeholders(path.get_ref()).map_err(|m| field(path.span(), "record.path".into(), m))?;
@@ -339,6 +391,7 @@ impl Config {
                 foxglove: raw.record.foxglove,
             },
             processes,
+            hosts,
         };
         if let Some(cycle) = config.find_cycle() {
             let names: Vec<_> = cycle.iter().map(|&i| config.processes[i].name.as_str()).collect();
@@ -392,6 +445,205 @@ impl Config {
         }
         let mut done = vec![false; self.processes.len()];
         (0..self.processes.len()).find_map(|i| visit(self, i, &mut Vec::new(), &mut done))
+    }
+}
+
+type FieldError<'a> = &'a dyn Fn(Range<usize>, String, String) -> ConfigError;
+
+/// The `[host.NAME]` tables, checked against the processes: with hosts, every process names
+/// one, each host can reach the others, and a topic's publishers are on one host (a bridge
+/// forwards what its own host publishes, so a topic published on two would loop).
+fn hosts_of(
+    raw: &RawFile,
+    processes: &[ProcessSpec],
+    field: FieldError,
+) -> Result<Vec<HostSpec>, ConfigError> {
+    let mut hosts = Vec::new();
+    for (name, h) in &raw.host {
+        let at = |what: &str| format!("host.{name}{what}");
+        if name.is_empty()
+            || name.len() > MAX_HOST_NAME
+            || !name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-')
+        {
+            let message = format!("{name:?}: a host name is 1-{MAX_HOST_NAME} letters, digits or '-'");
+            return Err(field(h.span(), at(""), message));
+        }
+        let endpoints = |list: &[Spanned<String>], what: &str| {
+            let mut out = Vec::new();
+            for (j, e) in list.iter().enumerate() {
+                let text = e.get_ref();
+                let port = text.strip_prefix("tcp/").and_then(|a| a.rsplit_once(':')).map(|(_, p)| p);
+                if port.is_none_or(|p| p.parse::<u16>().is_err()) {
+                    let message = format!(
+                        "{text:?}: a Zenoh endpoint here is tcp/ADDRESS:PORT (the bridge speaks TCP only)"
+                    );
+                    return Err(field(e.span(), at(&format!(".{what}[{j}]")), message));
+                }
+                out.push(text.clone());
+            }
+            Ok(out)
+        };
+        let h_ref = h.get_ref();
+        let host = HostSpec {
+            name: name.clone(),
+            listen: endpoints(&h_ref.listen, "listen")?,
+            connect: endpoints(&h_ref.connect, "connect")?,
+        };
+        if raw.host.len() > 1 && host.listen.is_empty() && host.connect.is_empty() {
+            let message =
+                "a host of several needs `listen` or `connect` endpoints to reach the others".into();
+            return Err(field(h.span(), at(""), message));
+        }
+        hosts.push(host);
+    }
+    let known = || hosts.iter().map(|h| h.name.as_str()).collect::<Vec<_>>().join(", ");
+    for (i, (p, raw_p)) in processes.iter().zip(&raw.process).enumerate() {
+        let raw_p = raw_p.get_ref();
+        match (&raw_p.host, hosts.is_empty()) {
+            (Some(h), true) => {
+                let message = format!("host `{}`, but the file has no `[host.NAME]` tables", h.get_ref());
+                return Err(field(h.span(), format!("process[{i}].host"), message));
+            }
+            (Some(h), false) if !hosts.iter().any(|k| &k.name == h.get_ref()) => {
+                let message = format!("unknown host `{}`; the file's hosts: {}", h.get_ref(), known());
+                return Err(field(h.span(), format!("process[{i}].host"), message));
+            }
+            (None, false) => {
+                let message =
+                    format!("no `host`: with `[host.NAME]` tables every process names one ({})", known());
+                return Err(field(raw_p.name.span(), format!("process[{i}]"), message));
+            }
+            _ => {}
+        }
+        if !hosts.is_empty() && p.name.starts_with("bridge-") {
+            let message = format!("`{}`: names `bridge-HOST` are the hosts' bridges'", p.name);
+            return Err(field(raw_p.name.span(), format!("process[{i}].name"), message));
+        }
+    }
+    for topic in Topic::ALL {
+        let mut on: Vec<&str> = processes
+            .iter()
+            .filter(|p| p.publishes.contains(&topic))
+            .filter_map(|p| p.host.as_deref())
+            .collect();
+        on.sort_unstable();
+        on.dedup();
+        if on.len() > 1 {
+            let message = format!(
+                "`{}` is published on hosts {}; a bridged topic has its publishers on one host",
+                topic_name(topic),
+                on.join(" and ")
+            );
+            return Err(field(0..0, "process".into(), message));
+        }
+    }
+    if processes.len() + hosts.len() > bus::MAX_PROCESSES {
+        let message = format!(
+            "{} processes and {} bridges: a launch file runs at most {} in all",
+            processes.len(),
+            hosts.len(),
+            bus::MAX_PROCESSES
+        );
+        return Err(field(0..0, "process".into(), message));
+    }
+    Ok(hosts)
+}
+
+/// The topics one host exchanges with the others.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Crossings {
+    /// Published on this host, subscribed on another.
+    pub send: Vec<Topic>,
+    /// Subscribed on this host, published on another.
+    pub receive: Vec<Topic>,
+}
+
+impl Config {
+    pub fn host(&self, name: &str) -> Option<&HostSpec> {
+        self.hosts.iter().find(|h| h.name == name)
+    }
+
+    /// The hosts' names, for messages.
+    pub fn host_names(&self) -> String {
+        self.hosts.iter().map(|h| h.name.as_str()).collect::<Vec<_>>().join(", ")
+    }
+
+    /// What host `host` sends to and receives from the other hosts, in `Topic::ALL` order.
+    pub fn crossings(&self, host: &str) -> Crossings {
+        let here = |p: &&ProcessSpec| p.host.as_deref() == Some(host);
+        let there = |p: &&ProcessSpec| p.host.as_deref().is_some_and(|h| h != host);
+        let mut c = Crossings::default();
+        for topic in Topic::ALL {
+            let published_here = self.processes.iter().filter(here).any(|p| p.publishes.contains(&topic));
+            let published_there = self.processes.iter().filter(there).any(|p| p.publishes.contains(&topic));
+            let read_here = self.processes.iter().filter(here).any(|p| p.subscribes.contains(&topic));
+            let read_there = self.processes.iter().filter(there).any(|p| p.subscribes.contains(&topic));
+            if published_here && read_there {
+                c.send.push(topic);
+            }
+            if published_there && read_here {
+                c.receive.push(topic);
+            }
+        }
+        c
+    }
+
+    /// The host whose process ends the run.
+    pub fn ending_host(&self) -> Option<&str> {
+        self.processes.iter().find(|p| p.ends_run).and_then(|p| p.host.as_deref())
+    }
+
+    /// The graph with each host's bridge appended (after the file's processes, in host-name
+    /// order, so every host's launcher gives the same lifecycle indices) and every process
+    /// started after its host's bridge. A bridge forwards its host's crossings and the lifecycle
+    /// signals of its processes; it is required (the run fails when a host drops out), and on a
+    /// host without the run's ending process it ends the run there once the other hosts have
+    /// left. A file without hosts is returned as it is.
+    pub fn with_bridges(&self) -> Config {
+        let mut config = self.clone();
+        for p in &mut config.processes {
+            if let Some(h) = &p.host {
+                p.after.insert(0, bridge_name(h));
+            }
+        }
+        for host in &self.hosts {
+            let crossings = self.crossings(&host.name);
+            let mut args = vec!["--run".to_string(), "{run}".into(), "--host".into(), host.name.clone()];
+            let pairs = |flag: &'static str, values: Vec<String>| {
+                values.into_iter().flat_map(move |v| [flag.to_string(), v])
+            };
+            args.extend(pairs("--listen", host.listen.clone()));
+            args.extend(pairs("--connect", host.connect.clone()));
+            args.extend(pairs("--send", crossings.send.iter().map(|t| topic_name(*t).to_string()).collect()));
+            args.extend(pairs(
+                "--receive",
+                crossings.receive.iter().map(|t| topic_name(*t).to_string()).collect(),
+            ));
+            let local =
+                self.processes.iter().enumerate().filter(|(_, p)| p.host.as_ref() == Some(&host.name));
+            args.extend(pairs("--relay", local.map(|(i, _)| i.to_string()).collect()));
+            let peers = self.hosts.iter().filter(|h| h.name != host.name);
+            args.extend(pairs("--peer", peers.map(|h| h.name.clone()).collect()));
+            let ends_elsewhere = self.ending_host() != Some(host.name.as_str());
+            if ends_elsewhere {
+                args.push("--end-with-peers".into());
+            }
+            config.processes.push(ProcessSpec {
+                name: bridge_name(&host.name),
+                command: BRIDGE_COMMAND.into(),
+                args,
+                subscribes: crossings.send,
+                publishes: crossings.receive,
+                after: Vec::new(),
+                restart: Restart::Never,
+                required: true,
+                ends_run: ends_elsewhere,
+                env: BTreeMap::new(),
+                shutdown_timeout_ms: None,
+                host: Some(host.name.clone()),
+            });
+        }
+        config
     }
 }
 

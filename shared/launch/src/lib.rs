@@ -30,7 +30,8 @@
 //! - **command**: containing a `/`, a path relative to the launch file's directory; otherwise
 //!   looked up first in the directory of the running `reorient` executable (its sibling
 //!   binaries in `target/release/`), then on `PATH`.
-//! - **Placeholders** in `args` and `env` values: `{run}` (the run's name and iceoryx2 domain),
+//! - **Placeholders** in `args` and `env` values: `{run}` (the run's name and, on one host, its
+//!   iceoryx2 domain),
 //!   `{record}` (the recording path), `{episodes}`, `{planner}`. `record.path` may use `{run}`.
 //!   Any other `{...}` is an error.
 //! - **Topics** (`subscribes`, `publishes`): `rgbd_frame`, `task_prompt`, `scene_truth`,
@@ -42,6 +43,28 @@
 //! - **after** must name other processes and form no cycle. Start order: every process after
 //!   its `after`, otherwise in file order.
 //! - Unknown keys are errors. Every error reads ``launch.toml:LINE: field `process[2].restart`: ...``.
+//!
+//! # A graph across hosts
+//!
+//! ```toml
+//! [host.arm]                  # one table per host: 1-12 letters, digits, '-'
+//! listen = ["tcp/127.0.0.1:7447"]   # Zenoh endpoints its bridge listens on
+//! [host.gpu]
+//! connect = ["tcp/127.0.0.1:7447"]  # ...and connects to (another host's listen)
+//!
+//! [[process]]
+//! name = "perception"
+//! host = "gpu"                # with [host.*] tables, every process names its host
+//! ```
+//!
+//! Each host runs its processes in its own iceoryx2 domain, `<run>-<host>`, under a launcher of
+//! its own (`reorient launch FILE --host NAME --run RUN`; without `--host`, one per host on this
+//! machine). Every host gets a bridge process, `bridge-<host>` (the `reorient-bridge` binary),
+//! started before its other processes: it carries the topics published on its host and
+//! subscribed on another (and back) over Zenoh, byte for byte, and the lifecycle signals, so
+//! `after` may name another host's process. A topic's publishers must all be on one host; the
+//! run ends with the ending process's host, and the other hosts end when its bridge leaves. See
+//! [`Config::with_bridges`] and the `bridge` crate.
 //!
 //! # What a process sees
 //!
@@ -85,7 +108,8 @@ use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, OnceLock};
 
 pub use config::{
-    Config, ConfigError, PLACEHOLDERS, ProcessSpec, RecordSettings, Restart, RunSettings, expand, topic_name,
+    BRIDGE_COMMAND, Config, ConfigError, Crossings, HostSpec, MAX_HOST_NAME, PLACEHOLDERS, ProcessSpec,
+    RecordSettings, Restart, RunSettings, bridge_name, domain_name, expand, topic_name,
 };
 pub use supervisor::{
     Ending, Event, LaunchError, LogLine, LogSink, ShutdownReport, Supervisor, Vars, stdout_sink,

@@ -30,16 +30,24 @@ pub enum LaunchError {
     Bus(#[from] bus::BusError),
     #[error(transparent)]
     Config(#[from] ConfigError),
+    #[error("{0}")]
+    Host(String),
 }
 
 /// `[run] episode_timeout_ms`, for camera-replay.
 pub const ENV_EPISODE_TIMEOUT_MS: &str = "REORIENT_EPISODE_TIMEOUT_MS";
 
+/// `[run] startup_timeout_ms`, for a bridge waiting for the other hosts.
+pub const ENV_STARTUP_TIMEOUT_MS: &str = "REORIENT_STARTUP_TIMEOUT_MS";
+
 /// Values of the placeholders in `args` and `env`.
 #[derive(Clone, Debug, Default)]
 pub struct Vars {
-    /// The run's domain name (also `REORIENT_RUN`).
+    /// The run's name: its iceoryx2 domain (`REORIENT_RUN`) in a one-host graph; with hosts,
+    /// shared by every host's launcher, each host's domain being [`crate::domain_name`].
     pub run: String,
+    /// The host this launcher runs, in a graph with hosts (empty otherwise).
+    pub host: String,
     /// The recording's path.
     pub record: String,
     pub episodes: String,
@@ -101,6 +109,10 @@ pub enum Event {
     Ready {
         name: String,
     },
+    /// Another host's process reported ready (its bridge relayed the signal).
+    ReadyElsewhere {
+        name: String,
+    },
     Exited {
         name: String,
         status: ExitStatus,
@@ -123,6 +135,8 @@ pub enum Event {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Ending {
     NeverStarted,
+    /// Another host's launcher runs it.
+    OtherHost,
     /// Exited on its own before the shutdown (for good, if it had restarts left).
     Exited(ExitStatus),
     /// Exited after SIGTERM.
@@ -149,6 +163,8 @@ enum State {
 }
 
 struct Proc {
+    /// Started by this launcher; otherwise on another host, known only by its lifecycle signals.
+    local: bool,
     path: PathBuf,
     args: Vec<String>,
     env: Vec<(String, String)>,
@@ -166,7 +182,6 @@ struct Proc {
 /// that thread ends (`PR_SET_PDEATHSIG`), so a killed launcher leaves no orphans.
 pub struct Supervisor {
     config: Config,
-    vars: Vars,
     // Dropped by `shutdown` (port before node) so that the domain is left empty.
     lifecycle: Option<LifecycleListener>,
     node: Option<bus::IpcNode>,
@@ -186,13 +201,36 @@ const REAP_INTERVAL: Duration = Duration::from_millis(50);
 
 impl Supervisor {
     /// Resolves every command and expands every placeholder (failing before anything starts),
-    /// and opens the lifecycle service in domain `vars.run`. Starts nothing: `poll` does.
+    /// and opens the lifecycle service in the run's domain. Starts nothing: `poll` does.
+    ///
+    /// A graph with hosts runs one host per supervisor (`vars.host`), in the host's own domain,
+    /// with the bridges of [`Config::with_bridges`]; the other hosts' processes are only
+    /// watched for their ready signals (which their bridges relay), for `after`.
     pub fn new(config: Config, vars: Vars, log: LogSink) -> Result<Self, LaunchError> {
-        let domain = Domain::new(&vars.run)?;
+        let host = match (config.hosts.is_empty(), vars.host.as_str()) {
+            (true, "") => None,
+            (true, h) => return Err(LaunchError::Host(format!("--host {h}: the launch file has no hosts"))),
+            (false, "") => {
+                return Err(LaunchError::Host(format!(
+                    "the launch file has hosts ({}): a supervisor runs one of them",
+                    config.host_names()
+                )));
+            }
+            (false, h) if config.host(h).is_none() => {
+                return Err(LaunchError::Host(format!(
+                    "--host {h}: not a host of the launch file ({})",
+                    config.host_names()
+                )));
+            }
+            (false, h) => Some(h.to_string()),
+        };
+        let config = config.with_bridges();
+        let domain = Domain::new(&crate::domain_name(&vars.run, host.as_deref()))?;
         let node = domain.node("launcher")?;
         let lifecycle = LifecycleListener::new(&domain, &node)?;
         let mut procs = Vec::new();
         for p in &config.processes {
+            let local = host.is_none() || p.host == host;
             let exp = |field: String, text: &str| {
                 expand(text, |n| vars.get(n)).map_err(|message| LaunchError::Expand {
                     process: p.name.clone(),
@@ -204,11 +242,18 @@ impl Supervisor {
             let args = args.collect::<Result<_, LaunchError>>()?;
             let env = p.env.iter().map(|(k, v)| Ok((k.clone(), exp(format!("env.{k}"), v)?)));
             let env = env.collect::<Result<_, LaunchError>>()?;
-            let path = resolve(&p.command, &config.base_dir).map_err(|looked| {
-                LaunchError::MissingBinary { process: p.name.clone(), command: p.command.clone(), looked }
-            })?;
+            let path = if local {
+                resolve(&p.command, &config.base_dir).map_err(|looked| LaunchError::MissingBinary {
+                    process: p.name.clone(),
+                    command: p.command.clone(),
+                    looked,
+                })?
+            } else {
+                PathBuf::new()
+            };
             let state = State::Waiting;
             procs.push(Proc {
+                local,
                 path,
                 args,
                 env,
@@ -222,7 +267,6 @@ impl Supervisor {
         let order = config.start_order();
         Ok(Supervisor {
             config,
-            vars,
             lifecycle: Some(lifecycle),
             node: Some(node),
             domain,
@@ -265,6 +309,14 @@ impl Supervisor {
         let Some(lifecycle) = &self.lifecycle else { return Ok(()) };
         for s in lifecycle.wait(wait)? {
             let Some(p) = self.procs.get_mut(s.index) else { continue };
+            if !p.local {
+                // Another host's process: its first ready lets its dependents here start.
+                if s.signal == Signal::Ready && !std::mem::replace(&mut p.ever_ready, true) {
+                    p.state = State::Ready;
+                    events.push(Event::ReadyElsewhere { name: self.config.processes[s.index].name.clone() });
+                }
+                continue;
+            }
             // Heartbeats and our own Restarted notices need nothing here.
             if s.signal == Signal::Ready && matches!(p.state, State::Starting(_)) {
                 p.state = State::Ready;
@@ -328,6 +380,7 @@ impl Supervisor {
             let deps = &self.config.processes[i].after;
             let dep = |n: &String| self.config.index_of(n).map(|d| &self.procs[d]);
             let due = match self.procs[i].state {
+                _ if !self.procs[i].local => false,
                 State::Backoff(at, _) => now >= at,
                 State::Waiting => deps.iter().all(|n| dep(n).is_some_and(|d| d.ever_ready)),
                 _ => false,
@@ -375,10 +428,11 @@ impl Supervisor {
         cmd.current_dir(&self.config.base_dir)
             .args(&p.args)
             .envs(p.env.iter().map(|(k, v)| (k, v)))
-            .env(bus::ENV_RUN, &self.vars.run)
+            .env(bus::ENV_RUN, self.domain.name())
             .env(bus::ENV_PROCESS, &spec.name)
             .env(bus::ENV_PROCESS_INDEX, i.to_string())
             .env(ENV_EPISODE_TIMEOUT_MS, self.config.run.episode_timeout_ms.to_string())
+            .env(ENV_STARTUP_TIMEOUT_MS, self.config.run.startup_timeout_ms.to_string())
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -427,6 +481,7 @@ impl Supervisor {
             .iter()
             .enumerate()
             .map(|(i, p)| match p.state {
+                _ if !p.local => Ending::OtherHost,
                 State::Exited(s) | State::Failed(s) | State::Backoff(_, s) => Ending::Exited(s),
                 _ if !self.started.contains(&i) => Ending::NeverStarted,
                 _ => Ending::Killed, // overwritten below if it exits in time
@@ -523,6 +578,7 @@ impl Ending {
         };
         match self {
             Ending::NeverStarted => "never started".into(),
+            Ending::OtherHost => "runs on another host".into(),
             Ending::Exited(s) => format!("exited on its own ({})", status(s)),
             Ending::Terminated(s) => format!("stopped by SIGTERM ({})", status(s)),
             Ending::Killed => "still running at its shutdown deadline after SIGTERM, killed".into(),

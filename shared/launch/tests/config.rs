@@ -121,3 +121,91 @@ fn start_order_follows_after_then_file_order() {
     let config = Config::parse(&format!("{HEAD}{body}"), "launch.toml").expect("valid");
     assert_eq!(config.start_order(), [1, 2, 0, 3]);
 }
+
+/// `ok_graph` on two hosts: `a` (publishing outcome) on `x`, `b` on `y`.
+fn two_hosts(host_tables: &str) -> String {
+    host_tables.to_string()
+        + &proc("a", "publishes = [\"outcome\"]\nhost = \"x\"")
+        + &proc("b", "subscribes = [\"outcome\"]\nends_run = true\nhost = \"y\"")
+}
+
+const TABLES: &str =
+    "[host.x]\nlisten = [\"tcp/127.0.0.1:7447\"]\n[host.y]\nconnect = [\"tcp/127.0.0.1:7447\"]\n";
+
+#[test]
+fn the_shipped_two_host_file_splits_the_graph_at_perception() {
+    use msgs::Topic::*;
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../launch.two-hosts.toml");
+    let config = Config::load(path.as_ref()).expect("launch.two-hosts.toml");
+    let one = Config::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../../launch.toml").as_ref())
+        .expect("launch.toml");
+    let names = |c: &Config| c.processes.iter().map(|p| p.name.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&config), names(&one), "the same processes in the same order");
+    let arm = config.crossings("arm");
+    assert_eq!(arm.send, [RgbdFrame, TaskPrompt]);
+    assert_eq!(arm.receive, [SceneTask, GraspSet, PoseBatch]);
+    let gpu = config.crossings("gpu");
+    assert_eq!((gpu.send, gpu.receive), (arm.receive, arm.send));
+    assert_eq!(config.ending_host(), Some("arm"));
+
+    // Each host's bridge comes after the file's processes, starts before its host's others,
+    // forwards the crossings and relays its host's lifecycle indices; the host without the
+    // ending process ends with the other host.
+    let bridged = config.with_bridges();
+    assert_eq!(names(&bridged)[7..], ["bridge-arm", "bridge-gpu"]);
+    for p in &bridged.processes[..7] {
+        assert_eq!(p.after[0], launch::bridge_name(p.host.as_deref().unwrap()), "{}", p.name);
+    }
+    let gpu_bridge = &bridged.processes[8];
+    assert!(gpu_bridge.ends_run && gpu_bridge.required);
+    let args = gpu_bridge.args.join(" ");
+    assert_eq!(
+        args,
+        "--run {run} --host gpu --connect tcp/127.0.0.1:7447 --send scene_task --send grasp_set \
+         --send pose_batch --receive rgbd_frame --receive task_prompt --relay 3 --relay 4 --relay 5 \
+         --peer arm --end-with-peers"
+    );
+    let arm_bridge = &bridged.processes[7];
+    assert!(!arm_bridge.ends_run && arm_bridge.required);
+    assert!(!arm_bridge.args.contains(&"--end-with-peers".to_string()));
+    // The one-host file is left as it is.
+    assert_eq!(names(&one.with_bridges()), names(&one));
+}
+
+#[test]
+fn hosts_are_checked_against_the_processes() {
+    assert!(Config::parse(&format!("{HEAD}{}", two_hosts(TABLES)), "l.toml").is_ok());
+    let e = err(&two_hosts(TABLES).replace("host = \"y\"", "host = \"z\""));
+    assert!(e.contains("field `process[1].host`: unknown host `z`; the file's hosts: x, y"), "{e}");
+    let e = err(&two_hosts(TABLES).replace("host = \"y\"", ""));
+    assert!(
+        e.contains("field `process[1]`: no `host`: with `[host.NAME]` tables every process names one"),
+        "{e}"
+    );
+    let e = err(&(ok_graph("host = \"x\"")));
+    assert!(e.contains("field `process[1].host`: host `x`, but the file has no `[host.NAME]` tables"), "{e}");
+    let e = err(&two_hosts(
+        &TABLES.replace("tcp/127.0.0.1:7447\"]\n[host.y]", "udp/127.0.0.1:7447\"]\n[host.y]"),
+    ));
+    assert!(
+        e.contains(
+            "field `host.x.listen[0]`: \"udp/127.0.0.1:7447\": a Zenoh endpoint here is tcp/ADDRESS:PORT"
+        ),
+        "{e}"
+    );
+    let e = err(&two_hosts(&TABLES.replace("connect = [\"tcp/127.0.0.1:7447\"]", "")));
+    assert!(e.contains("field `host.y`: a host of several needs `listen` or `connect`"), "{e}");
+    let e = err(&two_hosts(&TABLES.replace("[host.y]", "[host.way_too_long_name]"))
+        .replace("\"y\"", "\"way_too_long_name\""));
+    assert!(e.contains("a host name is 1-12 letters, digits or '-'"), "{e}");
+    let e = err(&(two_hosts(TABLES) + &proc("c", "publishes = [\"outcome\"]\nhost = \"y\"")));
+    assert!(
+        e.contains("`outcome` is published on hosts x and y; a bridged topic has its publishers on one host"),
+        "{e}"
+    );
+    let e = err(&(two_hosts(TABLES) + &proc("bridge-x", "host = \"x\"")));
+    assert!(
+        e.contains("field `process[2].name`: `bridge-x`: names `bridge-HOST` are the hosts' bridges'"),
+        "{e}"
+    );
+}

@@ -1,6 +1,8 @@
 //! Foxglove views of the lossless messages: JSON messages of Foxglove's well-known schemas, so
 //! a recording opens in Foxglove with images, the heightmap, grasps, poses and the scene drawn
-//! (the scene in [`crate::scene_view`]).
+//! (the scene in [`crate::scene_view`]). Public as [`crate::views`]: the recorder's MCAP writer
+//! and the live WebSocket view both take their channels and bytes from here, so the two show
+//! the same thing.
 //!
 //! Foxglove's JSON encoding: bytes fields are base64 strings, times are `{sec, nsec}`, numeric
 //! field types use its `NumericType` numbers (7 = FLOAT32). The JSON Schemas below are written
@@ -24,9 +26,15 @@ const PILE_BASE_Z: f64 = 0.025;
 /// Foxglove's `NumericType` for f32 fields.
 const FLOAT32: u32 = 7;
 
-/// One Foxglove channel.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) enum View {
+/// The message encoding of every view channel (the lossless channels' is
+/// [`crate::MESSAGE_ENCODING`]).
+pub const MESSAGE_ENCODING: &str = "json";
+/// The encoding of every view channel's schema: [`View::schema`] is a JSON Schema.
+pub const SCHEMA_ENCODING: &str = "jsonschema";
+
+/// One Foxglove channel: its topic, schema name and schema (the same in a recording and live).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum View {
     Rgb,
     Depth,
     Heightmap,
@@ -42,7 +50,8 @@ pub(crate) enum View {
 }
 
 impl View {
-    pub(crate) const ALL: [View; 12] = [
+    /// Every view, in declaration order.
+    pub const ALL: [View; 12] = [
         View::Rgb,
         View::Depth,
         View::Heightmap,
@@ -58,11 +67,28 @@ impl View {
     ];
 
     /// Position in [`View::ALL`] (declaration order).
-    pub(crate) fn index(self) -> usize {
+    pub fn index(self) -> usize {
         self as usize
     }
 
-    pub(crate) fn topic(self) -> &'static str {
+    /// The views `topic`'s messages give: [`Views::convert`] returns at most these (none for
+    /// the task prompt and the world's executions, which the other views already show).
+    pub fn of(topic: Topic) -> &'static [View] {
+        match topic {
+            Topic::RgbdFrame => &[View::Rgb, View::Depth, View::Transforms],
+            Topic::SceneTask => &[View::Heightmap, View::Mask, View::Transforms],
+            Topic::GraspSet => &[View::Pick, View::Place],
+            Topic::PoseBatch => &[View::Poses],
+            Topic::Outcome => &[View::Outcome],
+            Topic::SceneTruth => &[View::Scene],
+            Topic::MotionPlan => &[View::MotionPlan],
+            Topic::Observation => &[View::ObservedRgb],
+            Topic::TaskPrompt | Topic::Execution => &[],
+        }
+    }
+
+    /// The channel's topic, e.g. `/camera/rgb`.
+    pub fn topic(self) -> &'static str {
         match self {
             View::Rgb => "/camera/rgb",
             View::Depth => "/camera/depth",
@@ -79,7 +105,9 @@ impl View {
         }
     }
 
-    pub(crate) fn schema_name(self) -> &'static str {
+    /// The schema's name: a Foxglove well-known schema (`foxglove.RawImage`) or our own
+    /// (`reorient.Outcome`).
+    pub fn schema_name(self) -> &'static str {
         match self {
             View::Rgb | View::Depth | View::Mask | View::ObservedRgb => "foxglove.RawImage",
             // A Grid rather than a 32FC1 image: Foxglove then draws the heightmap in 3-D where it
@@ -92,6 +120,11 @@ impl View {
             View::Transforms => "foxglove.FrameTransform",
             View::Scene => "foxglove.SceneUpdate",
         }
+    }
+
+    /// The schema's data ([`SCHEMA_ENCODING`]): the JSON Schema of the view's messages as text.
+    pub fn schema(self) -> String {
+        self.json_schema().to_string()
     }
 
     /// The JSON Schema of the view's messages.
@@ -145,79 +178,132 @@ impl View {
     }
 }
 
-/// The Foxglove messages showing one lossless message (none for topics without a view);
-/// `scenes` draws scene truths.
-pub(crate) fn views_of(
-    topic: Topic,
-    data: &[u8],
-    scenes: &mut SceneView,
-) -> Result<Vec<(View, Vec<u8>)>, MsgError> {
-    let out = match topic {
-        Topic::RgbdFrame => {
-            let f = msgs::from_bytes::<msgs::RgbdFrame>(data)?;
-            let t = time(&f.header);
-            let depth: Vec<u8> = f.depth.iter().flat_map(|d| d.to_le_bytes()).collect();
-            vec![
-                (View::Rgb, image(&t, "rgb8", 3, &f.rgb)),
-                (View::Depth, image(&t, "32FC1", 4, &depth)),
-                (View::Transforms, transform(&t, "camera", &f.camera_pose)),
-            ]
-        }
-        Topic::SceneTask => {
-            let s = msgs::from_bytes::<msgs::SceneTask>(data)?;
-            let t = time(&s.header);
-            let mask: Vec<u8> = s.mask.iter().map(|&m| if m == 0 { 0 } else { 255 }).collect();
-            let mut out = vec![
-                (View::Heightmap, heightmap(&t, &s.heightmap)),
-                (View::Mask, image(&t, "mono8", 1, &mask)),
-            ];
-            if s.target_class >= 0 {
-                // The frame the grasp sets are expressed in: the target's estimated pile pose.
-                out.push((View::Transforms, transform(&t, "object", &s.object_pose)));
+/// Converts lossless messages to their views. It keeps state between messages: the `/scene`
+/// view regenerates each scene truth's scene, and keeps the last one for the next truth of the
+/// same scene.
+#[derive(Default)]
+pub struct Views {
+    scenes: SceneView,
+}
+
+impl Views {
+    pub fn new() -> Views {
+        Views::default()
+    }
+
+    /// Every view of one lossless message of `topic` (exactly `msgs::bytes_of` of it), as
+    /// (view, JSON message) in [`View::of`] order; none for topics without a view.
+    ///
+    /// # Errors
+    ///
+    /// The bytes are not a whole message of `topic` in this build's schema version.
+    pub fn convert(&mut self, topic: Topic, data: &[u8]) -> Result<Vec<(View, Vec<u8>)>, MsgError> {
+        self.convert_wanted(topic, data, |_| true)
+    }
+
+    /// As [`Views::convert`], but builds only the views `wanted` accepts: a view nobody
+    /// watches costs no conversion.
+    ///
+    /// # Errors
+    ///
+    /// The bytes are not a whole message of `topic` in this build's schema version (checked
+    /// for every topic with views, even when none of them is wanted).
+    pub fn convert_wanted(
+        &mut self,
+        topic: Topic,
+        data: &[u8],
+        wanted: impl Fn(View) -> bool,
+    ) -> Result<Vec<(View, Vec<u8>)>, MsgError> {
+        let mut out = Out { wanted: &wanted, views: Vec::new() };
+        match topic {
+            Topic::RgbdFrame => {
+                let f = msgs::from_bytes::<msgs::RgbdFrame>(data)?;
+                let t = time(&f.header);
+                out.add(View::Rgb, || image(&t, "rgb8", 3, &f.rgb));
+                out.add(View::Depth, || {
+                    let depth: Vec<u8> = f.depth.iter().flat_map(|d| d.to_le_bytes()).collect();
+                    image(&t, "32FC1", 4, &depth)
+                });
+                out.add(View::Transforms, || transform(&t, "camera", &f.camera_pose));
             }
-            out
+            Topic::SceneTask => {
+                let s = msgs::from_bytes::<msgs::SceneTask>(data)?;
+                let t = time(&s.header);
+                out.add(View::Heightmap, || heightmap(&t, &s.heightmap));
+                out.add(View::Mask, || {
+                    let mask: Vec<u8> = s.mask.iter().map(|&m| if m == 0 { 0 } else { 255 }).collect();
+                    image(&t, "mono8", 1, &mask)
+                });
+                if s.target_class >= 0 {
+                    // The frame the grasp sets are expressed in: the target's estimated pile pose.
+                    out.add(View::Transforms, || transform(&t, "object", &s.object_pose));
+                }
+            }
+            Topic::GraspSet => {
+                let g = msgs::from_bytes::<msgs::GraspSet>(data)?;
+                let t = time(&g.header);
+                out.add(View::Pick, || grasp_cloud(&t, g.picks()));
+                out.add(View::Place, || grasp_cloud(&t, g.places()));
+            }
+            Topic::PoseBatch => {
+                let b = msgs::from_bytes::<msgs::PoseBatch>(data)?;
+                out.add(View::Poses, || {
+                    let poses: Vec<Value> = b.poses().iter().map(pose).collect();
+                    json!({"timestamp": time(&b.header), "frame_id": "world", "poses": poses})
+                        .to_string()
+                        .into_bytes()
+                });
+            }
+            Topic::Outcome => {
+                let o = msgs::from_bytes::<msgs::Outcome>(data)?;
+                out.add(View::Outcome, || {
+                    json!({
+                        "timestamp": time(&o.header), "episode": o.header.episode,
+                        "needs_reorientation": o.needs_reorientation != 0,
+                        "reorient_success": o.reorient_success != 0,
+                        "place_success": o.place_success != 0,
+                        "success": o.success != 0, "candidates_tried": o.candidates_tried,
+                        "reorientations": o.reorientations, "planning_ms": o.planning_ms,
+                        "auc": o.auc, "facing_error_deg": o.facing_error_deg,
+                        // Lossy: a view must not fail the recording over one bad byte in a reason.
+                        "failure": o.failure.lossy(),
+                    })
+                    .to_string()
+                    .into_bytes()
+                });
+            }
+            Topic::SceneTruth => {
+                let truth = msgs::from_bytes::<msgs::SceneTruth>(data)?;
+                out.add(View::Scene, || self.scenes.update(&truth));
+            }
+            Topic::MotionPlan => {
+                let m = msgs::from_bytes::<msgs::MotionPlan>(data)?;
+                out.add(View::MotionPlan, || motion_plan(&m));
+            }
+            Topic::Observation => {
+                let f = msgs::from_bytes::<msgs::Observation>(data)?;
+                out.add(View::ObservedRgb, || image(&time(&f.header), "rgb8", 3, &f.rgb));
+            }
+            // The prompt is in the scene's label; the world's answers are in the motion plan's
+            // steps and the outcome.
+            Topic::TaskPrompt | Topic::Execution => {}
         }
-        Topic::GraspSet => {
-            let g = msgs::from_bytes::<msgs::GraspSet>(data)?;
-            let t = time(&g.header);
-            vec![(View::Pick, grasp_cloud(&t, g.picks())), (View::Place, grasp_cloud(&t, g.places()))]
+        Ok(out.views)
+    }
+}
+
+/// The views of one message being built, only those wanted.
+struct Out<'a> {
+    wanted: &'a dyn Fn(View) -> bool,
+    views: Vec<(View, Vec<u8>)>,
+}
+
+impl Out<'_> {
+    fn add(&mut self, view: View, make: impl FnOnce() -> Vec<u8>) {
+        if (self.wanted)(view) {
+            self.views.push((view, make()));
         }
-        Topic::PoseBatch => {
-            let b = msgs::from_bytes::<msgs::PoseBatch>(data)?;
-            let poses: Vec<Value> = b.poses().iter().map(pose).collect();
-            let msg = json!({"timestamp": time(&b.header), "frame_id": "world", "poses": poses});
-            vec![(View::Poses, msg.to_string().into_bytes())]
-        }
-        Topic::Outcome => {
-            let o = msgs::from_bytes::<msgs::Outcome>(data)?;
-            let msg = json!({
-                "timestamp": time(&o.header), "episode": o.header.episode,
-                "needs_reorientation": o.needs_reorientation != 0,
-                "reorient_success": o.reorient_success != 0, "place_success": o.place_success != 0,
-                "success": o.success != 0, "candidates_tried": o.candidates_tried,
-                "reorientations": o.reorientations, "planning_ms": o.planning_ms, "auc": o.auc,
-                "facing_error_deg": o.facing_error_deg,
-                // Lossy: a view must not fail the recording over one bad byte in a reason.
-                "failure": o.failure.lossy(),
-            });
-            vec![(View::Outcome, msg.to_string().into_bytes())]
-        }
-        Topic::SceneTruth => {
-            let truth = msgs::from_bytes::<msgs::SceneTruth>(data)?;
-            vec![(View::Scene, scenes.update(&truth))]
-        }
-        Topic::MotionPlan => {
-            let m = msgs::from_bytes::<msgs::MotionPlan>(data)?;
-            vec![(View::MotionPlan, motion_plan(&m))]
-        }
-        Topic::Observation => {
-            let f = msgs::from_bytes::<msgs::Observation>(data)?;
-            vec![(View::ObservedRgb, image(&time(&f.header), "rgb8", 3, &f.rgb))]
-        }
-        // The world's answers are in the motion plan's steps and the outcome.
-        Topic::TaskPrompt | Topic::Execution => Vec::new(),
-    };
-    Ok(out)
+    }
 }
 
 /// A motion plan as JSON: each segment with its kind and, for a path, its joint waypoints
@@ -365,6 +451,46 @@ mod tests {
             assert!((f(&p["y"]) + w[1] - cy as f64).abs() < 1e-5, "row {row} col {col}");
             assert!((f(&p["z"]) + w[2] - g.base_z as f64).abs() < 1e-6);
         }
+    }
+
+    /// A zeroed message of `topic`, with its header's topic set.
+    fn zeroed_bytes(topic: Topic) -> Vec<u8> {
+        let mut data = vec![0u8; msgs::size_of_topic(topic)];
+        let header = Header::new(topic, 3, 0, 7, 2_000_000_001);
+        let bytes = msgs::bytes_of(&header);
+        data[..bytes.len()].copy_from_slice(bytes);
+        data
+    }
+
+    #[test]
+    fn conversions_give_the_views_of_their_topic_and_only_the_wanted_ones() {
+        let mut views = Views::new();
+        let mut seen = std::collections::BTreeSet::new();
+        for topic in Topic::ALL {
+            let data = zeroed_bytes(topic);
+            let all = views.convert(topic, &data).expect("a whole message");
+            let of = View::of(topic);
+            for (view, json) in &all {
+                assert!(of.contains(view), "{topic:?} gave {view:?}, not in View::of");
+                let json: Value = serde_json::from_slice(json).expect("json");
+                // A SceneUpdate stamps its deletions and entities instead.
+                let stamped = if *view == View::Scene { &json["deletions"][0] } else { &json };
+                assert_eq!(stamped["timestamp"], json!({"sec": 2, "nsec": 1}), "{view:?}");
+                seen.insert(view.index());
+            }
+            // Only the wanted views are built, each the same bytes as unfiltered.
+            for wanted in of {
+                let some = views.convert_wanted(topic, &data, |v| v == *wanted).expect("whole");
+                let expected: Vec<_> = all.iter().filter(|(v, _)| v == wanted).cloned().collect();
+                assert_eq!(some, expected, "{wanted:?}");
+            }
+            assert!(views.convert_wanted(topic, &data, |_| false).expect("whole").is_empty());
+        }
+        // A zeroed scene task has target class 0, so its object transform is there too: every
+        // view but none is reached.
+        assert_eq!(seen.len(), View::ALL.len());
+        let short = views.convert(Topic::RgbdFrame, &[0u8; 8]);
+        assert!(short.is_err(), "a short frame converts");
     }
 
     #[test]

@@ -20,7 +20,9 @@
 //!   (PosesInFrame, frame `world`), `/tf` (FrameTransform world -> camera and world -> object),
 //!   `/scene` (SceneUpdate, frame `world`: per scene truth, the regenerated scene's table, shelf,
 //!   pile and shelf objects with the target highlighted and labelled, and the robot at home) and
-//!   `/outcome` (`reorient.Outcome`, our own schema). Reading ignores them.
+//!   `/outcome` (`reorient.Outcome`, our own schema). Reading ignores them. The channels and
+//!   the conversion are public in [`views`] ([`views::View`], [`views::Views`]): the live
+//!   process serves the very same channels and bytes over Foxglove's WebSocket protocol.
 //! - zstd chunks, closed after every outcome and at least once a second while messages wait
 //!   (so a killed recorder leaves every complete chunk readable), message indexes and the summary.
 //!
@@ -68,3 +70,26 @@ pub use message::Message;
 pub use reader::{Recording, read};
 pub use recorder::{Recorder, RecorderOptions};
 pub use scene_set::{SceneSetEntry, entries_of, read_scene_set, write_scene_set};
+
+/// The Foxglove views of the lossless messages, for any sink: the recorder writes them into
+/// the MCAP file, the live process serves them over WebSocket. [`View`](views::View) names a
+/// channel (topic, schema name, JSON Schema); [`Views`](views::Views) converts one lossless
+/// message (its `msgs::bytes_of`) to the JSON messages of its views.
+///
+/// ```
+/// use msgs::{Header, Outcome, Topic};
+/// use record::views::{View, Views};
+///
+/// let mut outcome = msgs::zeroed::<Outcome>();
+/// outcome.header = Header::new(Topic::Outcome, 0, 0, 7, 1_500_000_000);
+/// let views = Views::new().convert(Topic::Outcome, msgs::bytes_of(&*outcome)).unwrap();
+/// assert_eq!(views.len(), 1);
+/// let (view, json) = &views[0];
+/// assert_eq!((view.topic(), view.schema_name()), ("/outcome", "reorient.Outcome"));
+/// let json: serde_json::Value = serde_json::from_slice(json).unwrap();
+/// assert_eq!(json["timestamp"]["sec"], 1);
+/// assert!(View::of(Topic::TaskPrompt).is_empty());
+/// ```
+pub mod views {
+    pub use crate::foxglove::{MESSAGE_ENCODING, SCHEMA_ENCODING, View, Views};
+}

@@ -20,9 +20,8 @@ use mcap::records::{MessageHeader, Metadata};
 use mcap::write::NoSeek;
 use msgs::Topic;
 
-use crate::foxglove::{View, views_of};
+use crate::foxglove::{self, View, Views};
 use crate::layout::{MESSAGE_ENCODING, METADATA_NAME, index, schema_name, schema_text};
-use crate::scene_view::SceneView;
 use crate::{Counts, Error, Kind, Message, Result};
 
 /// One MCAP channel and its next sequence number.
@@ -86,10 +85,13 @@ impl Out {
             for (slot, view) in views.iter_mut().zip(View::ALL) {
                 // Views sharing a schema (three RawImages) get one schema record: the writer
                 // deduplicates identical schemas.
-                let text = view.json_schema().to_string();
-                let schema =
-                    mcap.add_schema(view.schema_name(), "jsonschema", text.as_bytes()).map_err(mcap_err)?;
-                let id = mcap.add_channel(schema, view.topic(), "json", &no_metadata).map_err(mcap_err)?;
+                let text = view.schema();
+                let schema = mcap
+                    .add_schema(view.schema_name(), foxglove::SCHEMA_ENCODING, text.as_bytes())
+                    .map_err(mcap_err)?;
+                let id = mcap
+                    .add_channel(schema, view.topic(), foxglove::MESSAGE_ENCODING, &no_metadata)
+                    .map_err(mcap_err)?;
                 *slot = Channel { id, sequence: 0 };
             }
             Some(views)
@@ -279,9 +281,10 @@ struct Shown {
 
 /// The view thread: converts each message it is handed until the writer hangs up.
 fn convert_views(rx: Receiver<Message>, tx: Sender<Result<Shown>>, path: PathBuf) {
-    let mut scenes = SceneView::default();
+    let mut converter = Views::new();
     for msg in rx {
-        let views = views_of(msg.topic, &msg.data, &mut scenes)
+        let views = converter
+            .convert(msg.topic, &msg.data)
             .map(|views| Shown { log_time_ns: msg.log_time_ns, publish_time_ns: msg.publish_time_ns, views })
             .map_err(|source| Error::Invalid { path: path.clone(), source });
         let failed = views.is_err();
