@@ -201,7 +201,7 @@ const INBOUND_QUEUE: usize = 8;
 /// the thread that made them.
 pub struct Bridge {
     spec: BridgeSpec,
-    session: zenoh::Session,
+    zenoh_session: zenoh::Session,
     inbound: Receiver<Inbound>,
     inlets: Vec<(Topic, Box<dyn Inlet>)>,
     signals: LifecycleRelay,
@@ -229,12 +229,13 @@ impl Bridge {
             inlets.push((topic, inlet(&node, topic, (spec.sizes)(topic))?));
         }
         let signals = LifecycleRelay::new(&domain, &node)?;
-        let session = zenoh::open(spec.zenoh_config()?).wait().map_err(zenoh_err("opening the session"))?;
+        let zenoh_session =
+            zenoh::open(spec.zenoh_config()?).wait().map_err(zenoh_err("opening the Zenoh session"))?;
         let (tx, inbound) = crossbeam_channel::bounded(INBOUND_QUEUE);
         let mut subscribers = Vec::new();
         for &topic in &spec.receive {
             let tx = tx.clone();
-            let sub = session
+            let sub = zenoh_session
                 .declare_subscriber(spec.topic_key(topic))
                 .callback(move |s| {
                     // Blocks while the queue is full (back-pressure); fails only once the
@@ -247,7 +248,7 @@ impl Bridge {
         }
         for peer in &spec.peers {
             let (tx, from) = (tx.clone(), peer.clone());
-            let sub = session
+            let sub = zenoh_session
                 .declare_subscriber(spec.lifecycle_key(peer))
                 .callback(move |s| {
                     let _ = tx.send(Inbound::Signal(from.clone(), s.payload().clone()));
@@ -258,7 +259,7 @@ impl Bridge {
         }
         let host_prefix = spec.host_key("");
         let presence_tx = tx.clone();
-        let presence = session
+        let presence = zenoh_session
             .liveliness()
             .declare_subscriber(spec.host_key("*"))
             .history(true)
@@ -272,20 +273,20 @@ impl Bridge {
         subscribers.push(presence);
         let mut publishers = Vec::new();
         for &topic in &spec.send {
-            let publisher = session
+            let publisher = zenoh_session
                 .declare_publisher(spec.topic_key(topic))
                 .congestion_control(CongestionControl::Block)
                 .wait()
                 .map_err(zenoh_err(format!("publishing {}", spec.topic_key(topic))))?;
             publishers.push((topic, publisher));
         }
-        let signal_publisher = session
+        let signal_publisher = zenoh_session
             .declare_publisher(spec.lifecycle_key(&spec.host))
             .congestion_control(CongestionControl::Block)
             .wait()
             .map_err(zenoh_err(format!("publishing {}", spec.lifecycle_key(&spec.host))))?;
         // Declared last: a peer that sees it finds every subscriber above in place.
-        let token = session
+        let token = zenoh_session
             .liveliness()
             .declare_token(spec.host_key(&spec.host))
             .wait()
@@ -317,7 +318,7 @@ impl Bridge {
         };
         Ok(Bridge {
             spec,
-            session,
+            zenoh_session,
             inbound,
             inlets,
             signals,
@@ -456,7 +457,7 @@ impl Bridge {
     }
 
     /// Stops the sending thread (if it still runs), delivers what already arrived, closes the
-    /// session.
+    /// Zenoh session.
     fn finish(mut self) -> Result<Traffic, BridgeError> {
         self.stop_sender.store(true, Ordering::Relaxed);
         for sender in self.senders.drain(..) {
@@ -471,7 +472,7 @@ impl Bridge {
             }
         }
         let traffic = self.traffic.clone();
-        self.session.close().wait().map_err(zenoh_err("closing the session"))?;
+        self.zenoh_session.close().wait().map_err(zenoh_err("closing the Zenoh session"))?;
         Ok(traffic)
     }
 }
