@@ -191,7 +191,13 @@ recording's per-topic counts. Stops on Ctrl-C or when camera-replay is done, and
 when a process failed for good. The process binaries are found next to this one (build them
 with cargo build --release --workspace --bins); scripts/demo builds and runs this.
 
-Example: reorient launch --planner reorientbot --record runs/bot.mcap";
+A launch file with [host.NAME] tables (launch.two-hosts.toml) spans hosts joined by Zenoh:
+--host NAME --run RUN runs one host's processes and its bridge (give every host's launcher the
+same RUN); without --host every host runs here, each under a launcher of its own. --live ADDR
+serves the recording's Foxglove views over WebSocket (connect Foxglove to ws://ADDR).
+
+Example: reorient launch --planner reorientbot --record runs/bot.mcap
+Example: reorient launch launch.two-hosts.toml --episodes 2";
 
 const REPLAY_HELP: &str = "\
 Re-runs the run's camera inputs through a fresh graph with the run's planner and compares every

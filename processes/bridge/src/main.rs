@@ -81,7 +81,9 @@ fn run(args: &Args) -> anyhow::Result<()> {
         sizes: graph::sizes,
     };
     let mut bridge = Bridge::open(spec)?;
-    if !bridge.connect(Duration::from_millis(args.connect_timeout_ms))? {
+    // Within the launcher's own start-up deadline, so that the error says which host is missing.
+    let wait = Duration::from_millis(args.connect_timeout_ms.saturating_sub(2_000).max(1_000));
+    if !bridge.connect(wait)? {
         return Ok(());
     }
     process.ready()?;
