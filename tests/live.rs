@@ -19,7 +19,7 @@ use tungstenite::http::HeaderValue;
 use tungstenite::stream::MaybeTlsStream;
 use tungstenite::{Message, WebSocket};
 
-/// The processes of `launch.toml` and the live view.
+/// The processes of `launch.toml` and the live view, checked to be built.
 const PROCESSES: [&str; 8] =
     ["camera-replay", "perception", "grasp", "sampler", "executor", "world", "recorder", "live"];
 
@@ -34,15 +34,18 @@ fn build_processes() {
     let exe = PathBuf::from(env!("CARGO_BIN_EXE_reorient"));
     let profile_dir = exe.parent().expect("the binary's directory");
     let mut cmd = Command::new(env!("CARGO"));
-    cmd.current_dir(env!("CARGO_MANIFEST_DIR")).args(["build", "--locked", "--bins"]);
-    for name in PROCESSES {
-        cmd.args(["-p", &format!("reorient-{name}")]);
-    }
+    // The whole workspace, as tests/graph.rs builds it: a subset of packages would unify other
+    // features and rebuild the dependencies.
+    cmd.current_dir(env!("CARGO_MANIFEST_DIR")).args(["build", "--locked", "--workspace", "--bins"]);
     if profile_dir.file_name().is_some_and(|n| n == "release") {
         cmd.arg("--release");
     }
     let out = cmd.output().expect("run cargo build");
     assert!(out.status.success(), "building the processes failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    for name in PROCESSES {
+        let bin = profile_dir.join(format!("reorient-{name}"));
+        assert!(bin.exists(), "{} was not built", bin.display());
+    }
 }
 
 /// Every line of the child's stdout and stderr, as they come.
