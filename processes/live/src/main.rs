@@ -41,15 +41,12 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use anyhow::Context as _;
+use bus::RawSubscriber;
 use clap::Parser;
 use foxglove::websocket::{ChannelView, Client, ServerListener};
 use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
-use graph::{Process, Subscriber, Wake};
-use iceoryx2::prelude::ZeroCopySend;
-use msgs::{
-    Execution, GraspSet, Message, MotionPlan, Observation, Outcome, PoseBatch, RgbdFrame, SceneTask,
-    SceneTruth, TaskPrompt, Topic, Zeroable,
-};
+use graph::{Process, Wake};
+use msgs::Topic;
 use pipeline::clock::now_ns;
 use record::views::{self, View, Views};
 
@@ -172,11 +169,8 @@ impl Drain<'_> {
     /// Receives every waiting sample of `sub`, keeps the last and hands a copy of those with a
     /// watched view to the converter. Returns how many it received, or that the converter is
     /// gone (its error, if any, is its join's).
-    fn drain<T: Message + Zeroable + std::fmt::Debug + ZeroCopySend + 'static>(
-        &self,
-        sub: &Subscriber<T>,
-    ) -> anyhow::Result<Result<usize, Disconnected>> {
-        let topic = T::TOPIC;
+    fn drain(&self, sub: &RawSubscriber) -> anyhow::Result<Result<usize, Disconnected>> {
+        let topic = sub.topic();
         let views = View::of(topic);
         let mut n = 0;
         while let Some(sample) = sub.receive()? {
@@ -186,7 +180,7 @@ impl Drain<'_> {
                 continue;
             }
             let log_time_ns = now_ns();
-            let bytes = msgs::bytes_of(&*sample);
+            let bytes = sample.bytes();
             {
                 // Only the converter shares the lock, for one copy when a client subscribes.
                 let mut latest = self.latest.lock().unwrap_or_else(PoisonError::into_inner);
@@ -261,28 +255,25 @@ fn convert(
 fn run(args: &Args) -> anyhow::Result<()> {
     let (host, port) = host_port(&args.bind)?;
     let process = Process::from_env()?;
-    let frames = process.subscriber::<RgbdFrame>(Topic::RgbdFrame)?;
-    let prompts = process.subscriber::<TaskPrompt>(Topic::TaskPrompt)?;
-    let truths = process.subscriber::<SceneTruth>(Topic::SceneTruth)?;
-    let tasks = process.subscriber::<SceneTask>(Topic::SceneTask)?;
-    let grasps = process.subscriber::<GraspSet>(Topic::GraspSet)?;
-    let batches = process.subscriber::<PoseBatch>(Topic::PoseBatch)?;
-    let outcomes = process.subscriber::<Outcome>(Topic::Outcome)?;
-    let plans = process.subscriber::<MotionPlan>(Topic::MotionPlan)?;
-    let executions = process.subscriber::<Execution>(Topic::Execution)?;
-    let observations = process.subscriber::<Observation>(Topic::Observation)?;
-    let _attached = [
-        process.waiter.attach(&frames)?,
-        process.waiter.attach(&prompts)?,
-        process.waiter.attach(&truths)?,
-        process.waiter.attach(&tasks)?,
-        process.waiter.attach(&grasps)?,
-        process.waiter.attach(&batches)?,
-        process.waiter.attach(&outcomes)?,
-        process.waiter.attach(&plans)?,
-        process.waiter.attach(&executions)?,
-        process.waiter.attach(&observations)?,
+    // Pipeline order, as the recorder drains: a client sees an episode's views in publishing
+    // order.
+    const ORDER: [Topic; 10] = [
+        Topic::TaskPrompt,
+        Topic::SceneTruth,
+        Topic::RgbdFrame,
+        Topic::SceneTask,
+        Topic::GraspSet,
+        Topic::PoseBatch,
+        Topic::MotionPlan,
+        Topic::Execution,
+        Topic::Observation,
+        Topic::Outcome,
     ];
+    let subscribers = ORDER
+        .into_iter()
+        .map(|t| Ok(RawSubscriber::new(&process.node, t, graph::sizes(t))?))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let _attached = subscribers.iter().map(|s| process.waiter.attach(s)).collect::<Result<Vec<_>, _>>()?;
 
     // A context of our own: only these channels are served, whatever else logs to the default.
     let context = Context::new();
@@ -313,23 +304,11 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut converter_gone = false;
     'run: loop {
         let wake = process.wait(Duration::from_secs(1))?;
-        // Pipeline order, as the recorder: a client sees an episode's views in publishing order.
         let d = Drain { channels: &channels, to_converter: &to_converter, latest: &latest, counts: &counts };
         loop {
             let mut n = 0;
-            for drained in [
-                d.drain(&prompts)?,
-                d.drain(&truths)?,
-                d.drain(&frames)?,
-                d.drain(&tasks)?,
-                d.drain(&grasps)?,
-                d.drain(&batches)?,
-                d.drain(&plans)?,
-                d.drain(&executions)?,
-                d.drain(&observations)?,
-                d.drain(&outcomes)?,
-            ] {
-                match drained {
+            for sub in &subscribers {
+                match d.drain(sub)? {
                     Ok(k) => n += k,
                     Err(Disconnected) => {
                         converter_gone = true;

@@ -30,19 +30,17 @@
 //! and [`Traffic`] (what it forwarded).
 
 use std::collections::BTreeSet;
-use std::fmt::Debug;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use bus::{
-    Domain, LifecycleEvent, LifecycleListener, LifecycleRelay, Publisher, Signal, Sizes, Subscriber, Waiter,
-    Wake,
+    Domain, LifecycleEvent, LifecycleListener, LifecycleRelay, RawPublishError, RawPublisher, RawSubscriber,
+    Signal, Sizes, Waiter, Wake,
 };
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender};
-use iceoryx2::prelude::ZeroCopySend;
-use msgs::{Message, Topic, Zeroable};
+use msgs::Topic;
 use zenoh::Wait;
 use zenoh::bytes::ZBytes;
 use zenoh::qos::CongestionControl;
@@ -203,7 +201,7 @@ pub struct Bridge {
     spec: BridgeSpec,
     zenoh_session: zenoh::Session,
     inbound: Receiver<Inbound>,
-    inlets: Vec<(Topic, Box<dyn Inlet>)>,
+    inlets: Vec<RawPublisher>,
     signals: LifecycleRelay,
     _node: bus::IpcNode,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
@@ -226,7 +224,7 @@ impl Bridge {
         let node = domain.node(&format!("bridge-{}", spec.host))?;
         let mut inlets = Vec::new();
         for &topic in &spec.receive {
-            inlets.push((topic, inlet(&node, topic, (spec.sizes)(topic))?));
+            inlets.push(RawPublisher::new(&node, topic, (spec.sizes)(topic))?);
         }
         let signals = LifecycleRelay::new(&domain, &node)?;
         let zenoh_session =
@@ -445,10 +443,12 @@ impl Bridge {
     /// Publishes an arrived message locally, once its bytes are a whole message of `topic`.
     fn deliver(&mut self, topic: Topic, payload: &ZBytes) -> Result<(), BridgeError> {
         let bytes = payload.to_bytes();
-        let Some((_, inlet)) = self.inlets.iter().find(|(t, _)| *t == topic) else { return Ok(()) };
+        let Some(inlet) = self.inlets.iter().find(|p| p.topic() == topic) else { return Ok(()) };
         inlet.publish(&bytes).map_err(|e| match e {
-            InletError::Msg(source) => BridgeError::Message { from: self.spec.peers.join("/"), source },
-            InletError::Bus(b) => BridgeError::Bus(b),
+            RawPublishError::Invalid(source) => {
+                BridgeError::Message { from: self.spec.peers.join("/"), source }
+            }
+            RawPublishError::Bus(b) => BridgeError::Bus(b),
         })?;
         let slot = &mut self.traffic.received[topic.index()];
         slot.0 += 1;
@@ -506,11 +506,11 @@ fn send_loop(
     let waiter = Waiter::new(&domain)?;
     let mut outlets = Vec::new();
     for (topic, publisher) in publishers {
-        outlets.push((outlet(&node, *topic, (spec.sizes)(*topic))?, publisher));
+        outlets.push((RawSubscriber::new(&node, *topic, (spec.sizes)(*topic))?, publisher));
     }
     let mut attached = Vec::new();
     for (o, _) in &outlets {
-        attached.push(o.attach(&waiter)?);
+        attached.push(waiter.attach(o)?);
     }
     let _ = ready.send(Inbound::SenderReady);
     let mut sent = [(0u64, 0u64); Topic::ALL.len()];
@@ -529,7 +529,8 @@ fn send_loop(
         loop {
             let mut n = 0;
             for (o, publisher) in &outlets {
-                n += o.drain(&mut |bytes| {
+                while let Some(sample) = o.receive()? {
+                    let bytes = sample.bytes();
                     publisher
                         .put(bytes.to_vec())
                         .wait()
@@ -537,8 +538,8 @@ fn send_loop(
                     let slot = &mut sent[o.topic().index()];
                     slot.0 += 1;
                     slot.1 += bytes.len() as u64;
-                    Ok(())
-                })?;
+                    n += 1;
+                }
             }
             if n == 0 {
                 break;
@@ -597,91 +598,6 @@ fn decode_signal(bytes: &[u8]) -> Option<LifecycleEvent> {
         _ => return None,
     };
     (index < bus::MAX_PROCESSES).then_some(LifecycleEvent { index, signal })
-}
-
-enum InletError {
-    Msg(msgs::MsgError),
-    Bus(bus::BusError),
-}
-
-/// A local publisher of one topic, taking a message's bytes.
-trait Inlet {
-    /// Checks `bytes` (size, schema version, topic) and publishes them in place.
-    fn publish(&self, bytes: &[u8]) -> Result<usize, InletError>;
-}
-
-impl<T: Message + Zeroable + Debug + ZeroCopySend + 'static> Inlet for Publisher<T> {
-    fn publish(&self, bytes: &[u8]) -> Result<usize, InletError> {
-        msgs::check_bytes::<T>(bytes).map_err(InletError::Msg)?;
-        self.publish_in_place(|m| msgs::copy_checked(m, bytes)).map_err(InletError::Bus)
-    }
-}
-
-/// A local subscriber of one topic, giving each message's bytes.
-trait Outlet {
-    fn topic(&self) -> Topic;
-    fn drain(&self, forward: &mut dyn FnMut(&[u8]) -> Result<(), BridgeError>) -> Result<usize, BridgeError>;
-    fn attach<'w>(&'w self, waiter: &'w Waiter) -> Result<bus::Attachment<'w, 'w>, bus::BusError>;
-}
-
-impl<T: Message + Zeroable + Debug + ZeroCopySend + 'static> Outlet for Subscriber<T> {
-    fn topic(&self) -> Topic {
-        T::TOPIC
-    }
-
-    fn drain(&self, forward: &mut dyn FnMut(&[u8]) -> Result<(), BridgeError>) -> Result<usize, BridgeError> {
-        let mut n = 0;
-        while let Some(sample) = self.receive()? {
-            forward(msgs::bytes_of(&*sample))?;
-            n += 1;
-        }
-        Ok(n)
-    }
-
-    fn attach<'w>(&'w self, waiter: &'w Waiter) -> Result<bus::Attachment<'w, 'w>, bus::BusError> {
-        waiter.attach(self)
-    }
-}
-
-/// Calls `$make::<msgs::Type>` for the message type of `$topic` (each topic's type has the
-/// topic's name).
-macro_rules! typed {
-    ($topic:expr, $make:ident, $($arg:expr),*) => {
-        match $topic {
-            Topic::RgbdFrame => $make::<msgs::RgbdFrame>($($arg),*),
-            Topic::TaskPrompt => $make::<msgs::TaskPrompt>($($arg),*),
-            Topic::SceneTruth => $make::<msgs::SceneTruth>($($arg),*),
-            Topic::SceneTask => $make::<msgs::SceneTask>($($arg),*),
-            Topic::GraspSet => $make::<msgs::GraspSet>($($arg),*),
-            Topic::PoseBatch => $make::<msgs::PoseBatch>($($arg),*),
-            Topic::Outcome => $make::<msgs::Outcome>($($arg),*),
-            Topic::MotionPlan => $make::<msgs::MotionPlan>($($arg),*),
-            Topic::Execution => $make::<msgs::Execution>($($arg),*),
-            Topic::Observation => $make::<msgs::Observation>($($arg),*),
-        }
-    };
-}
-
-fn inlet(node: &bus::IpcNode, topic: Topic, sizes: Sizes) -> Result<Box<dyn Inlet>, bus::BusError> {
-    fn make<T: Message + Zeroable + Debug + ZeroCopySend + 'static>(
-        node: &bus::IpcNode,
-        topic: Topic,
-        sizes: Sizes,
-    ) -> Result<Box<dyn Inlet>, bus::BusError> {
-        Ok(Box::new(Publisher::<T>::new(node, topic, sizes)?))
-    }
-    typed!(topic, make, node, topic, sizes)
-}
-
-fn outlet(node: &bus::IpcNode, topic: Topic, sizes: Sizes) -> Result<Box<dyn Outlet>, bus::BusError> {
-    fn make<T: Message + Zeroable + Debug + ZeroCopySend + 'static>(
-        node: &bus::IpcNode,
-        topic: Topic,
-        sizes: Sizes,
-    ) -> Result<Box<dyn Outlet>, bus::BusError> {
-        Ok(Box::new(Subscriber::<T>::new(node, topic, sizes)?))
-    }
-    typed!(topic, make, node, topic, sizes)
 }
 
 #[cfg(test)]

@@ -12,7 +12,8 @@
 //!   [`Publisher`] reports every wait and every sample a stuck subscriber did not get.
 //! - [`Publisher`] / [`Subscriber`] / [`Waiter`]: the same ports paired with an event service
 //!   per topic (`reorient/<topic>/ready`), so a process sleeps in [`Waiter::wait`] until data
-//!   may be there instead of spinning (six processes share two cores).
+//!   may be there instead of spinning (six processes share two cores). [`RawSubscriber`] /
+//!   [`RawPublisher`]: the same for a topic chosen at run time, as message bytes.
 //! - [`Lifecycle`] / [`LifecycleListener`]: ready, heartbeat and restarted signals between the
 //!   processes and the launcher over one event service, `reorient/lifecycle`;
 //!   [`LifecycleRelay`] notifies another host's signals there.
@@ -379,6 +380,146 @@ impl<T: Debug + ZeroCopySend + 'static> Subscriber<T> {
 impl<T: Debug + ZeroCopySend + 'static> Attachable for Subscriber<T> {
     fn listener(&self) -> &Rc<Listener> {
         &self.listener
+    }
+}
+
+/// Calls `$make::<msgs::Type>` for the message type of `$topic` (each topic's type has the
+/// topic's name): the one place a topic chosen at run time meets its type.
+macro_rules! typed {
+    ($topic:expr, $make:ident, $($arg:expr),*) => {
+        match $topic {
+            Topic::RgbdFrame => $make::<msgs::RgbdFrame>($($arg),*),
+            Topic::TaskPrompt => $make::<msgs::TaskPrompt>($($arg),*),
+            Topic::SceneTruth => $make::<msgs::SceneTruth>($($arg),*),
+            Topic::SceneTask => $make::<msgs::SceneTask>($($arg),*),
+            Topic::GraspSet => $make::<msgs::GraspSet>($($arg),*),
+            Topic::PoseBatch => $make::<msgs::PoseBatch>($($arg),*),
+            Topic::Outcome => $make::<msgs::Outcome>($($arg),*),
+            Topic::MotionPlan => $make::<msgs::MotionPlan>($($arg),*),
+            Topic::Execution => $make::<msgs::Execution>($($arg),*),
+            Topic::Observation => $make::<msgs::Observation>($($arg),*),
+        }
+    };
+}
+
+/// A received sample of a [`RawSubscriber`]: the message's bytes where they lie in shared
+/// memory, given back when dropped.
+pub struct RawSample(Box<dyn SampleBytes>);
+
+impl RawSample {
+    pub fn bytes(&self) -> &[u8] {
+        self.0.bytes()
+    }
+}
+
+trait SampleBytes {
+    fn bytes(&self) -> &[u8];
+}
+
+impl<T: Debug + ZeroCopySend + Zeroable + 'static> SampleBytes for Sample<T> {
+    fn bytes(&self) -> &[u8] {
+        msgs::bytes_of(&**self)
+    }
+}
+
+trait RawReceive {
+    fn receive(&self) -> Result<Option<RawSample>, BusError>;
+    fn listener(&self) -> &Rc<Listener>;
+}
+
+impl<T: Debug + ZeroCopySend + Zeroable + 'static> RawReceive for Subscriber<T> {
+    fn receive(&self) -> Result<Option<RawSample>, BusError> {
+        Ok(Subscriber::receive(self)?.map(|s| RawSample(Box::new(s))))
+    }
+
+    fn listener(&self) -> &Rc<Listener> {
+        &self.listener
+    }
+}
+
+/// A [`Subscriber`] of a topic chosen at run time, giving each message as its bytes: for the
+/// processes that pass messages on or show them without acting on them (a bridge, a viewer).
+pub struct RawSubscriber {
+    port: Box<dyn RawReceive>,
+    topic: Topic,
+}
+
+impl RawSubscriber {
+    pub fn new(node: &Node<ipc::Service>, topic: Topic, sizes: Sizes) -> Result<Self, BusError> {
+        fn make<T: Debug + ZeroCopySend + Zeroable + 'static>(
+            node: &Node<ipc::Service>,
+            topic: Topic,
+            sizes: Sizes,
+        ) -> Result<Box<dyn RawReceive>, BusError> {
+            Ok(Box::new(Subscriber::<T>::new(node, topic, sizes)?))
+        }
+        Ok(RawSubscriber { port: typed!(topic, make, node, topic, sizes)?, topic })
+    }
+
+    pub fn topic(&self) -> Topic {
+        self.topic
+    }
+
+    /// The next unread sample, if any (see [`Subscriber::receive`]).
+    pub fn receive(&self) -> Result<Option<RawSample>, BusError> {
+        self.port.receive()
+    }
+}
+
+impl Attachable for RawSubscriber {
+    fn listener(&self) -> &Rc<Listener> {
+        self.port.listener()
+    }
+}
+
+/// Why [`RawPublisher::publish`] did not publish.
+#[derive(Debug, thiserror::Error)]
+pub enum RawPublishError {
+    /// The bytes are not a whole message of the topic in this build's schema.
+    #[error(transparent)]
+    Invalid(msgs::MsgError),
+    #[error(transparent)]
+    Bus(BusError),
+}
+
+trait RawSend {
+    fn publish(&self, bytes: &[u8]) -> Result<usize, RawPublishError>;
+}
+
+impl<T: msgs::Message + Debug + ZeroCopySend + 'static> RawSend for Publisher<T> {
+    fn publish(&self, bytes: &[u8]) -> Result<usize, RawPublishError> {
+        msgs::check_bytes::<T>(bytes).map_err(RawPublishError::Invalid)?;
+        self.publish_in_place(|m| msgs::copy_checked(m, bytes)).map_err(RawPublishError::Bus)
+    }
+}
+
+/// A [`Publisher`] of a topic chosen at run time, publishing a message's bytes (a bridge's
+/// side toward its own host).
+pub struct RawPublisher {
+    port: Box<dyn RawSend>,
+    topic: Topic,
+}
+
+impl RawPublisher {
+    pub fn new(node: &Node<ipc::Service>, topic: Topic, sizes: Sizes) -> Result<Self, BusError> {
+        fn make<T: msgs::Message + Debug + ZeroCopySend + 'static>(
+            node: &Node<ipc::Service>,
+            topic: Topic,
+            sizes: Sizes,
+        ) -> Result<Box<dyn RawSend>, BusError> {
+            Ok(Box::new(Publisher::<T>::new(node, topic, sizes)?))
+        }
+        Ok(RawPublisher { port: typed!(topic, make, node, topic, sizes)?, topic })
+    }
+
+    pub fn topic(&self) -> Topic {
+        self.topic
+    }
+
+    /// Checks `bytes` (size, schema version, topic) and publishes them in place, as
+    /// [`Publisher::publish_in_place`]; returns how many subscribers received them.
+    pub fn publish(&self, bytes: &[u8]) -> Result<usize, RawPublishError> {
+        self.port.publish(bytes)
     }
 }
 
