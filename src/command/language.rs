@@ -16,11 +16,12 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use ::scene::task::{eligible_targets, phrase};
+use ::scene::task::{RELATIVE_NOUNS, eligible_targets, phrase};
 use ::scene::{Reference, Scene};
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{Value, json};
+use world::instruction::Wording;
 use world::{Catalogue, Face, Level, ObjectClass, Shelf};
 
 use super::phrasings::{self, Sentence, Wanted, target_by};
@@ -119,11 +120,14 @@ fn trials(sentences: &[Sentence], pool: &[Scene], per_sentence: usize, catalogue
         let mut add = |kind, k: usize, expected, text: &str, from_file| {
             out.push(Trial { sentence: i, text: text.to_string(), from_file, kind, pool_index: k, expected })
         };
+        let wording = Wording::nth(i);
         let template =
-            |reference, class, (level, face): (Level, Face)| phrase(i, reference, class, level, face);
-        // As the generator fills its templates; it has no size references, but they fill alike.
-        let relative_template =
-            |e: Extreme, (level, face): (Level, Face)| world::instruction::fill(i, &e.object(), level, face);
+            |reference, class, (level, face): (Level, Face)| phrase(wording, reference, class, level, face);
+        // As the generator words its sentences; it has no size references, but they fill alike.
+        let relative_template = |e: Extreme, (level, face): (Level, Face)| {
+            let object = format!("the {} {}", e.name(), wording.pick(&RELATIVE_NOUNS));
+            world::instruction::say(wording, &object, level, face)
+        };
         match (s.wanted, s.goal) {
             (Wanted::Named(class), Some(goal)) => {
                 for k in pick(pool, i, per_sentence, |sc| target_of(sc, class).is_some()) {

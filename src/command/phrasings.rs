@@ -173,7 +173,7 @@ mod tests {
             reference,
             level: Level::Top,
             face,
-            template: 0,
+            wording: world::instruction::Wording::CANONICAL,
             placement: math::Pose::IDENTITY,
             visible_fraction: 1.0,
         };
@@ -184,6 +184,43 @@ mod tests {
         // No heaviest sentence for this face: the target by name.
         assert_eq!(for_task(&s, &task(Reference::Heaviest, Face::Right), 5), Some("sugar, top, right"));
         assert_eq!(for_task(&s, &task(Reference::Name, Face::Back), 0), None);
+    }
+
+    /// The committed sentence sets say nothing the data generator says: no training scene is
+    /// asked in one of their sentences (case and end punctuation aside).
+    #[test]
+    fn no_committed_sentence_is_one_the_generator_says() {
+        let norm = |s: &str| s.trim().trim_end_matches(['.', '?', '!']).to_lowercase();
+        let mut generated = std::collections::HashSet::new();
+        for class in ObjectClass::TARGETS {
+            for reference in [Reference::Name, Reference::Heaviest, Reference::Lightest] {
+                for level in Level::ALL {
+                    for face in Face::ALL {
+                        let said = ::scene::task::every_phrase(reference, class, level, face);
+                        generated.extend(said.iter().map(|s| norm(s)));
+                    }
+                }
+            }
+        }
+        assert!(generated.len() > 10_000, "{} generator sentences", generated.len());
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/phrasings");
+        let mut files = 0;
+        for entry in std::fs::read_dir(&dir).expect("benches/phrasings") {
+            let path = entry.expect("entry").path();
+            if path.extension().is_none_or(|e| e != "toml") {
+                continue;
+            }
+            files += 1;
+            for s in parse(&path).expect("parses") {
+                assert!(
+                    !generated.contains(&norm(&s.text)),
+                    "{}: {:?} is a generator sentence",
+                    path.display(),
+                    s.text
+                );
+            }
+        }
+        assert!(files >= 3, "{files} sentence files");
     }
 
     #[test]

@@ -20,6 +20,16 @@ from .sampler import CHOSEN_SAMPLER
 # The repository this package lives in (its training commit is recorded in the manifest).
 REPO = Path(__file__).resolve().parents[2]
 
+def _templates(text: str) -> tuple[int, ...]:
+    """`--holdout-templates`: 'none' or comma-separated template indices."""
+    if text.strip().lower() == "none":
+        return ()
+    try:
+        return tuple(int(t) for t in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is neither 'none' nor comma-separated template indices")
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="reorient-train", description="Train the reorient models and export them to ONNX.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -45,8 +55,9 @@ def _parser() -> argparse.ArgumentParser:
                              "on the 2560-scene data set as many steps as 60 epochs of 1280 scenes)")
         sp.add_argument(f"--{prefix}batch-size", type=int, default=16)
         sp.add_argument(f"--{prefix}lr", type=float, default=2e-3)
-        sp.add_argument("--holdout-template", type=int, default=7,
-                        help="prompt template never trained on, reported separately on validation (-1: none)")
+        sp.add_argument("--holdout-templates", type=_templates, default=None,
+                        help="prompt templates never trained on, reported separately on validation: "
+                             "comma-separated indices or 'none' (default: the data set's held-out family)")
         sp.add_argument("--time-limit", type=float, default=None,
                         help="stop scene-task training after the epoch in which this many seconds have passed")
 
@@ -170,12 +181,12 @@ def run_scene_task(args, epochs: int, batch_size: int, lr: float) -> int:
     emb = sentence_embeddings(ds, args.out, encoder=_encoder(args.out), log=lambda s: print(s, flush=True))
     cfg = SceneTaskConfig(epochs=epochs, batch_size=batch_size, lr=lr, seed=args.seed,
                           val_fraction=args.val_fraction,
-                          holdout_template=None if args.holdout_template < 0 else args.holdout_template,
+                          holdout_templates=args.holdout_templates,
                           time_limit_s=args.time_limit)
     res = train_scene_task(ds, emb, cfg, log=lambda s: print(s, flush=True))
     onnx_path = args.out / "scene_task.onnx"
     t0 = time.perf_counter()
-    _, val_idx = split_scenes(ds, cfg.val_fraction, cfg.holdout_template)
+    _, val_idx = split_scenes(ds, cfg.val_fraction, cfg.holdout_templates)
     i = int(val_idx[0]) if len(val_idx) else 0
     example = (_image_batch(ds, [i]), torch.from_numpy(emb[[i]]))
     export_onnx(res.model, onnx_path, example)

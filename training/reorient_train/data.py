@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 # name -> (dtype, trailing shape); `None` in a shape means "whatever the first shard has".
 SCENE_ARRAYS: dict[str, tuple[np.dtype, tuple]] = {
@@ -77,6 +77,7 @@ class Dataset:
     scenes: dict[str, np.ndarray]
     candidates: dict[str, np.ndarray]
     sidecars: list[dict] = field(default_factory=list)
+    held_out_templates: tuple[int, ...] = ()
 
     @property
     def num_scenes(self) -> int:
@@ -171,6 +172,7 @@ def open_dataset(root: str | Path) -> Dataset:
     classes: list[str] | None = None
     prompts: list[str] = []
     sidecars: list[dict] = []
+    held_out: tuple[int, ...] = ()
     scene_offset = 0
 
     for entry in shards:
@@ -190,6 +192,10 @@ def open_dataset(root: str | Path) -> Dataset:
             classes = side_classes
         elif side_classes != classes:
             raise DatasetError(side_path, "class order differs from the first shard's")
+        held = tuple(int(t) for t in _require(side_path, side, "held_out_templates"))
+        if sidecars and held != held_out:
+            raise DatasetError(side_path, f"held_out_templates {list(held)} differ from the first shard's {list(held_out)}")
+        held_out = held
         side_prompts = list(side.get("prompts", []))
         if len(side_prompts) != n_scenes:
             raise DatasetError(side_path, f"{len(side_prompts)} prompts for {n_scenes} scenes")
@@ -223,7 +229,7 @@ def open_dataset(root: str | Path) -> Dataset:
     scenes = {k: np.concatenate(v, axis=0) for k, v in scene_parts.items()}
     cands = {k: np.concatenate(v, axis=0) for k, v in cand_parts.items()}
     return Dataset(root=root, index=index, classes=classes or [], prompts=prompts, scenes=scenes,
-                   candidates=cands, sidecars=sidecars)
+                   candidates=cands, sidecars=sidecars, held_out_templates=held_out)
 
 
 def heightmap_input(heightmap: np.ndarray) -> np.ndarray:

@@ -31,8 +31,9 @@ the language token) concatenated with the language token.
 
 Losses: mask BCE + dice, class CE, level CE, face CE.
 Split: the scenes with the highest seeds (last `val_fraction`) are validation; scenes whose prompt
-template is `holdout_template` (default 7) are never trained on, and validation metrics are also
-reported separately for that template (unseen phrasing) and the others.
+template is one of `holdout_templates` (by default the data set's held-out family, which the
+generator names in every shard's sidecar) are never trained on, and validation metrics are also
+reported separately for that family (an unseen sentence shape) and the others.
 """
 
 from __future__ import annotations
@@ -207,7 +208,7 @@ class SceneTaskConfig:
     weight_decay: float = 1e-4
     seed: int = 0
     val_fraction: float = 0.1
-    holdout_template: int | None = 7
+    holdout_templates: tuple[int, ...] | None = None   # None: the data set's held-out family
     dice: bool = True
     max_steps: int | None = None        # stop after this many optimiser steps (tests)
     time_limit_s: float | None = None   # stop after the epoch in which this is exceeded
@@ -225,17 +226,23 @@ class SceneTaskResult:
     steps: int = 0
 
 
+def held_out(ds: Dataset, holdout_templates: tuple[int, ...] | None) -> tuple[int, ...]:
+    """The templates training leaves out: the data set's held-out family unless given."""
+    return ds.held_out_templates if holdout_templates is None else tuple(holdout_templates)
+
+
 def split_scenes(ds: Dataset, val_fraction: float = 0.1,
-                 holdout_template: int | None = 7) -> tuple[np.ndarray, np.ndarray]:
-    """Scene indices (train, val): val = highest seeds; train excludes `holdout_template` scenes."""
+                 holdout_templates: tuple[int, ...] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Scene indices (train, val): val = highest seeds; train excludes held-out template scenes."""
     seeds = ds.scenes["scene_seed"]
     order = np.argsort(seeds, kind="stable")
     n = len(order)
     n_val = max(1, int(round(n * val_fraction))) if (n >= 2 and val_fraction > 0) else 0
     val = np.sort(order[n - n_val:]) if n_val else np.zeros(0, dtype=np.int64)
     train = np.sort(order[:n - n_val])
-    if holdout_template is not None:
-        train = train[ds.scenes["template"][train] != holdout_template]
+    held = held_out(ds, holdout_templates)
+    if held:
+        train = train[~np.isin(ds.scenes["template"][train], held)]
     return train, val
 
 
@@ -311,22 +318,23 @@ def metrics_from(ds: Dataset, idx: np.ndarray, pred: dict, sel: np.ndarray | Non
 
 
 def evaluate(net: SceneTaskNet, ds: Dataset, emb: np.ndarray, idx: np.ndarray,
-             holdout_template: int | None = 7) -> dict:
+             holdout_templates: tuple[int, ...] | None = None) -> dict:
     if len(idx) == 0:
         return {"all": None}
     pred = predict(net, ds, emb, idx)
     res = {"all": metrics_from(ds, idx, pred)}
-    if holdout_template is not None:
-        is_ho = ds.scenes["template"][idx] == holdout_template
-        res[f"template_{holdout_template}_unseen"] = metrics_from(ds, idx, pred, is_ho)
-        res["other_templates"] = metrics_from(ds, idx, pred, ~is_ho)
+    held = held_out(ds, holdout_templates)
+    if held:
+        is_ho = np.isin(ds.scenes["template"][idx], held)
+        res["held_out_family"] = metrics_from(ds, idx, pred, is_ho)
+        res["training_families"] = metrics_from(ds, idx, pred, ~is_ho)
     return res
 
 
 def train_scene_task(ds: Dataset, emb: np.ndarray, cfg: SceneTaskConfig, log=print) -> SceneTaskResult:
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    train_idx, val_idx = split_scenes(ds, cfg.val_fraction, cfg.holdout_template)
+    train_idx, val_idx = split_scenes(ds, cfg.val_fraction, cfg.holdout_templates)
     if len(train_idx) == 0:
         raise ValueError("no training scenes (data set too small for the split / template hold-out)")
     net = SceneTaskNet(num_classes=max(NUM_CLASSES, ds.num_classes))
@@ -375,7 +383,7 @@ def train_scene_task(ds: Dataset, emb: np.ndarray, cfg: SceneTaskConfig, log=pri
             break
     seconds = time.perf_counter() - t0
     net.eval()
-    metrics = evaluate(net, ds, emb, val_idx, cfg.holdout_template)
+    metrics = evaluate(net, ds, emb, val_idx, cfg.holdout_templates)
     return SceneTaskResult(model=net, metrics=metrics, history=history, seconds=seconds,
                            n_train=int(len(train_idx)), n_val=int(len(val_idx)), epochs_run=epoch, steps=step)
 

@@ -8,7 +8,7 @@ import shutil
 import numpy as np
 import pytest
 
-from reorient_train.data import DatasetError, heightmap_input, open_dataset
+from reorient_train.data import FORMAT_VERSION, DatasetError, heightmap_input, open_dataset
 
 
 def test_shapes_dtypes_values(tiny_dir):
@@ -133,9 +133,18 @@ def test_garbage_shard(tiny_copy):
 def test_sidecar_version_mismatch(tiny_copy):
     p = tiny_copy / "shard-00000.json"
     side = json.loads(p.read_text())
-    side["version"] = 2
+    side["version"] = FORMAT_VERSION + 1
     p.write_text(json.dumps(side))
     with _raises_naming(p, "version"):
+        open_dataset(tiny_copy)
+
+
+def test_sidecar_without_the_held_out_family(tiny_copy):
+    p = tiny_copy / "shard-00000.json"
+    side = json.loads(p.read_text())
+    del side["held_out_templates"]
+    p.write_text(json.dumps(side))
+    with _raises_naming(p, "held_out_templates"):
         open_dataset(tiny_copy)
 
 

@@ -19,7 +19,7 @@ def _quiet(_msg):
     pass
 
 
-CFG = dict(epochs=3, batch_size=2, seed=0, val_fraction=0.0, holdout_template=None, max_steps=3)
+CFG = dict(epochs=3, batch_size=2, seed=0, val_fraction=0.0, holdout_templates=(), max_steps=3)
 
 
 @pytest.fixture(scope="module")
@@ -54,12 +54,17 @@ def test_make_image(tiny):
 
 def test_split_holds_out_template(tiny):
     ds, _, _ = tiny
-    tr, va = split_scenes(ds, 0.1, holdout_template=None)
+    tr, va = split_scenes(ds, 0.1, holdout_templates=())
     assert len(tr) == 1 and len(va) == 1
     assert int(ds["scene_seed"][va[0]]) == int(ds["scene_seed"].max())
     t = int(ds["template"][tr[0]])
-    tr2, _ = split_scenes(ds, 0.1, holdout_template=t)
+    tr2, _ = split_scenes(ds, 0.1, holdout_templates=(t,))
     assert len(tr2) == 0
+    # By default, the family the generator names in the sidecars.
+    assert ds.held_out_templates and all(s["held_out_templates"] == list(ds.held_out_templates)
+                                         for s in ds.sidecars)
+    tr3, _ = split_scenes(ds, 0.1)
+    assert len(tr3) == (0 if t in ds.held_out_templates else 1)
 
 
 def test_training_steps_finite(tiny, trained):
@@ -103,7 +108,7 @@ def test_cli_scene_task(tiny_dir, tmp_path):
 
     out = tmp_path / "out"
     assert main(["scene-task", "--data", str(tiny_dir), "--out", str(out), "--epochs", "1",
-                 "--batch-size", "2", "--holdout-template", "-1"]) == 0
+                 "--batch-size", "2", "--holdout-templates", "none"]) == 0
     doc = json.loads((out / "scene_task.json").read_text())
     assert doc["n_train"] == 1 and doc["n_val"] == 1
     assert max(doc["onnx_check_max_abs_diff"].values()) < 1e-4

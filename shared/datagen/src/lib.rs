@@ -143,7 +143,7 @@ fn write_arrays(path: &Path, rows: &[(Scene, SceneLabels)]) -> Result<ShardMeta,
     w.add("level", &per_scene_i32(&|sc| sc.tasks[0].level as i32))?;
     w.add("face", &per_scene_i32(&|sc| sc.tasks[0].face as i32))?;
     w.add("reference", &per_scene_i32(&|sc| sc.tasks[0].reference as i32))?;
-    w.add("template", &per_scene_i32(&|sc| sc.tasks[0].template as i32))?;
+    w.add("template", &per_scene_i32(&|sc| sc.tasks[0].wording.template as i32))?;
     w.add(
         "object_pose",
         &Array::f32(vec![s, 7], rows.iter().flat_map(|(_, l)| pose_to_array(&l.object_pose)).collect()),
@@ -242,6 +242,7 @@ fn write_arrays(path: &Path, rows: &[(Scene, SceneLabels)]) -> Result<ShardMeta,
         m2_agree: compared.iter().filter(|(x, e)| x.m2 == e.m2).count(),
         m2_compared: compared.len(),
         prompts: rows.iter().map(|(sc, _)| sc.tasks[0].prompt.clone()).collect(),
+        held_out_templates: world::instruction::held_out_templates(),
         classes: ObjectClass::ALL.iter().map(|c| c.ycb_id().to_string()).collect(),
         seconds: 0.0,
     })

@@ -37,7 +37,8 @@ fn shards_are_bit_for_bit_reproducible_and_resumable() {
     let err = finished_shard(a.path(), 0, &spec()).unwrap_err().to_string();
     assert!(err.contains("shard-00000.npz"), "{err}");
     // A sidecar from another dataset version is refused by name.
-    let text = std::fs::read_to_string(&json_a).unwrap().replace("\"version\": 1", "\"version\": 99");
+    let this_version = format!("\"version\": {}", dataset::DATASET_VERSION);
+    let text = std::fs::read_to_string(&json_a).unwrap().replace(&this_version, "\"version\": 99");
     std::fs::write(&json_a, text).unwrap();
     let err = finished_shard(a.path(), 0, &spec()).unwrap_err().to_string();
     assert!(err.contains("shard-00000.json") && err.contains("dataset version 99"), "{err}");

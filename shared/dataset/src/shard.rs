@@ -6,8 +6,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::DatasetError;
 
-/// Version of the arrays' layout; a reader refuses other versions.
-pub const DATASET_VERSION: u32 = 1;
+/// Version of the arrays' layout and meaning (what a template index names); a reader refuses
+/// other versions.
+pub const DATASET_VERSION: u32 = 2;
 
 /// `shard-00007` for shard 7.
 pub fn shard_file_stem(index: usize) -> String {
@@ -41,6 +42,8 @@ pub struct ShardMeta {
     pub m2_compared: usize,
     /// The sentence of each scene's task.
     pub prompts: Vec<String>,
+    /// Template indices of the family training leaves out (`world::instruction::HELD_OUT`).
+    pub held_out_templates: Vec<usize>,
     /// Class names in one-hot order.
     pub classes: Vec<String>,
     /// CPU seconds the shard took.
@@ -94,6 +97,7 @@ mod tests {
             m2_agree: 5,
             m2_compared: 6,
             prompts: vec!["Place the sugar box on the top shelf facing left".into()],
+            held_out_templates: vec![18, 19],
             classes: vec!["003_cracker_box".into()],
             seconds: 1.5,
         }

@@ -7,6 +7,9 @@
 //! (default `benches/phrasings/validation.toml`).
 
 use planner::grounding::{Extreme, Grounder, Referent};
+use scene::Reference;
+use scene::task::phrase;
+use world::instruction::Wording;
 use world::{Face, Level, ObjectClass};
 
 fn main() -> anyhow::Result<()> {
@@ -37,17 +40,18 @@ fn main() -> anyhow::Result<()> {
         cases.push((sentence.to_string(), expected, goal));
     }
     let file_cases = cases.len();
-    let mut objects: Vec<(String, Referent)> = ObjectClass::TARGETS
-        .into_iter()
-        .map(|c| (format!("the {}", c.spoken_name()), Referent::Named(c)))
-        .collect();
-    objects.push(("the heaviest object".into(), Referent::Extreme(Extreme::Heaviest)));
-    objects.push(("the lightest object".into(), Referent::Extreme(Extreme::Lightest)));
-    for t in 0..world::instruction::TEMPLATES.len() {
-        for (object, referent) in &objects {
-            for level in Level::ALL {
-                for face in Face::ALL {
-                    let sentence = world::instruction::fill(t, object, level, face);
+    let mut objects: Vec<(Reference, ObjectClass, Referent)> =
+        ObjectClass::TARGETS.into_iter().map(|c| (Reference::Name, c, Referent::Named(c))).collect();
+    objects.push((Reference::Heaviest, ObjectClass::SugarBox, Referent::Extreme(Extreme::Heaviest)));
+    objects.push((Reference::Lightest, ObjectClass::SugarBox, Referent::Extreme(Extreme::Lightest)));
+    // Every template with every object, level and face, the words varying among them.
+    let templates = world::instruction::TEMPLATES.len();
+    for t in 0..templates {
+        for (o, (reference, class, referent)) in objects.iter().enumerate() {
+            for (l, level) in Level::ALL.into_iter().enumerate() {
+                for (f, face) in Face::ALL.into_iter().enumerate() {
+                    let words = Wording::nth(t + templates * (o + 3 * l + 5 * f));
+                    let sentence = phrase(Wording { template: t, ..words }, *reference, *class, level, face);
                     cases.push((sentence, Some(*referent), Some((level, face))));
                 }
             }

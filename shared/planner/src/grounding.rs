@@ -137,29 +137,35 @@ pub enum Meaning {
 }
 
 /// What the objects, relative references, levels and faces are called. The object names are
-/// the catalogue's spoken names and what the YCB objects are (brands included: the crackers
-/// are Cheez-It, the cleanser Soft Scrub), not phrasings of instructions.
+/// the catalogue's spoken names, the YCB ids' words and more of what the YCB objects are
+/// (brands included: the crackers are Cheez-It, the cleanser Soft Scrub), not phrasings of
+/// instructions.
 pub fn lexicon() -> Vec<(Meaning, Vec<String>)> {
     use ObjectClass as C;
     let named = |class: C, more: &[&str]| {
-        let mut words = vec![class.spoken_name().to_string(), class.ycb_id()[4..].replace('_', " ")];
-        words.extend(more.iter().map(|s| s.to_string()));
+        let mut words: Vec<String> = class.spoken_names().iter().map(|s| s.to_string()).collect();
+        let id_words = class.ycb_id()[4..].replace('_', " ");
+        for w in std::iter::once(id_words.as_str()).chain(more.iter().copied()) {
+            if !words.iter().any(|have| have == w) {
+                words.push(w.to_string());
+            }
+        }
         (Meaning::Referent(Referent::Named(class)), words)
     };
     let words = |w: &[&str]| w.iter().map(|s| s.to_string()).collect::<Vec<_>>();
     vec![
-        named(C::CrackerBox, &["box of crackers", "crackers", "cheez-it box", "cheez-it crackers"]),
-        named(C::SugarBox, &["box of sugar", "sugar", "domino sugar box"]),
-        named(C::TomatoSoupCan, &["can of tomato soup", "soup can", "tomato soup", "campbell's soup"]),
-        named(C::MustardBottle, &["bottle of mustard", "mustard", "french's mustard"]),
-        named(C::TunaFishCan, &["can of tuna", "tuna", "tuna fish"]),
-        named(C::PuddingBox, &["box of pudding", "pudding", "pudding mix"]),
-        named(C::GelatinBox, &["box of gelatin", "gelatin", "jell-o box"]),
-        named(C::PottedMeatCan, &["can of potted meat", "potted meat", "spam can"]),
-        named(C::PitcherBase, &["pitcher", "jug", "water pitcher"]),
-        named(C::BleachCleanser, &["bleach bottle", "bottle of bleach", "bleach", "cleanser", "soft scrub"]),
-        named(C::PowerDrill, &["drill", "cordless drill", "electric drill"]),
-        named(C::WoodBlock, &["wooden block", "block of wood"]),
+        named(C::CrackerBox, &["box of crackers", "cheez-it crackers"]),
+        named(C::SugarBox, &["box of sugar"]),
+        named(C::TomatoSoupCan, &["tomato soup", "campbell's soup"]),
+        named(C::MustardBottle, &["french's mustard"]),
+        named(C::TunaFishCan, &["tuna", "tuna fish"]),
+        named(C::PuddingBox, &["pudding mix"]),
+        named(C::GelatinBox, &["box of gelatin"]),
+        named(C::PottedMeatCan, &["can of potted meat"]),
+        named(C::PitcherBase, &[]),
+        named(C::BleachCleanser, &["bottle of bleach", "bleach", "soft scrub"]),
+        named(C::PowerDrill, &["drill", "cordless drill"]),
+        named(C::WoodBlock, &[]),
         (
             Meaning::Referent(Referent::Extreme(Extreme::Heaviest)),
             words(&["heaviest", "the heaviest object", "weighs the most", "most heavy", "heftiest"]),

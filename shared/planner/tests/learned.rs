@@ -76,7 +76,8 @@ fn a_sentence_naming_another_object_selects_that_object() {
         let frame = scene.camera_frame(&catalogue);
         let shelf = Shelf::with_objects(&catalogue, &scene.shelf_objects);
         for &c in &unique[..2] {
-            let prompt = phrase(0, Reference::Name, c, Level::Middle, Face::Left);
+            let prompt =
+                phrase(world::instruction::Wording::CANONICAL, Reference::Name, c, Level::Middle, Face::Left);
             let r = p
                 .perceive(&frame.rgb, &frame.depth, &frame.camera, &prompt, &shelf, &catalogue)
                 .expect("runs");
@@ -391,29 +392,29 @@ fn a_spilled_mask_the_pose_explains_poorly_is_fitted_on_its_core_too() {
     assert!(error < 0.01, "estimate {error} m from the truth (scene {})", scene.seed);
 }
 
-/// Every kind of template sentence reads as what it was filled in with (a third of them: each
-/// template, object and reference, with every level and face among them), and a few ways of
-/// saying the same read the same.
+/// Every kind of generator sentence reads as what it was filled in with (a third of them: each
+/// template, object and reference, with every level and face among them, in words that vary
+/// with them), and a few ways of saying the same read the same.
 #[test]
 fn instructions_read_as_what_they_ask() {
     use planner::grounding::{Extreme, Referent};
-    use world::instruction::{TEMPLATES, fill};
+    use world::instruction::{TEMPLATES, Wording};
     let mut p = perceiver();
-    let mut objects: Vec<(String, Referent)> = world::ObjectClass::TARGETS
-        .into_iter()
-        .map(|c| (format!("the {}", c.spoken_name()), Referent::Named(c)))
-        .collect();
-    objects.push(("the heaviest object".into(), Referent::Extreme(Extreme::Heaviest)));
-    objects.push(("the lightest object".into(), Referent::Extreme(Extreme::Lightest)));
+    let mut objects: Vec<(Reference, world::ObjectClass, Referent)> =
+        world::ObjectClass::TARGETS.into_iter().map(|c| (Reference::Name, c, Referent::Named(c))).collect();
+    let any = world::ObjectClass::SugarBox;
+    objects.push((Reference::Heaviest, any, Referent::Extreme(Extreme::Heaviest)));
+    objects.push((Reference::Lightest, any, Referent::Extreme(Extreme::Lightest)));
     let mut read = 0;
-    for (t, _) in TEMPLATES.iter().enumerate() {
-        for (o, (object, referent)) in objects.iter().enumerate() {
+    for t in 0..TEMPLATES.len() {
+        for (o, (reference, class, referent)) in objects.iter().enumerate() {
             for (l, level) in Level::ALL.into_iter().enumerate() {
                 for (f, face) in Face::ALL.into_iter().enumerate() {
                     if (t + o + l + f) % 3 != 0 {
                         continue;
                     }
-                    let sentence = fill(t, object, level, face);
+                    let words = Wording::nth(t + TEMPLATES.len() * (o + 3 * l + 5 * f));
+                    let sentence = phrase(Wording { template: t, ..words }, *reference, *class, level, face);
                     let r = p.read(&sentence).expect("reads");
                     assert_eq!((r.referent, r.level, r.face), (Some(*referent), level, face), "{sentence:?}");
                     read += 1;
@@ -421,7 +422,7 @@ fn instructions_read_as_what_they_ask() {
             }
         }
     }
-    assert!(read >= 250, "{read} sentences");
+    assert!(read >= 700, "{read} sentences");
     use world::ObjectClass as C;
     for (sentence, referent, level, face) in [
         (

@@ -142,7 +142,8 @@ impl Scene {
                     "reference": t.reference,
                     "level": t.level,
                     "face": t.face,
-                    "template": t.template,
+                    "template": t.wording.template,
+                    "held_out_template": t.wording.held_out(),
                     "visible_fraction": t.visible_fraction,
                     "placement": pose_json(&t.placement),
                 })

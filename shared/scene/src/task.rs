@@ -4,9 +4,9 @@
 //! [`MIN_VISIBLE`] visible from the camera, and is the only one of its class in the pile (so
 //! that its name is unambiguous). The sentence names it either absolutely ("the sugar box") or
 //! relatively ("the heaviest object", "the lightest object"); a relative reference is used only
-//! when it is true among the pile's reorientable (target-class) objects. Every sentence comes from
-//! one of [`TEMPLATES`]; the template index is stored with the task so that training can hold
-//! phrasings out.
+//! when it is true among the pile's reorientable (target-class) objects. Every sentence is one of
+//! [`TEMPLATES`] in a drawn [`Wording`] (names and phrases); the wording is stored with the task
+//! so that training can hold a family of templates out.
 
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
@@ -32,7 +32,7 @@ pub enum Reference {
     Lightest,
 }
 
-pub use world::instruction::TEMPLATES;
+pub use world::instruction::{TEMPLATES, Wording};
 
 /// A structured task with its sentence.
 #[derive(Clone, Debug, PartialEq)]
@@ -49,22 +49,61 @@ pub struct Task {
     pub level: Level,
     /// Facing.
     pub face: Face,
-    /// Index into [`TEMPLATES`].
-    pub template: usize,
+    /// The template and words the sentence uses.
+    pub wording: Wording,
     /// Where the object goes on the shelf.
     pub placement: Pose,
     /// Visible fraction of the target from the camera.
     pub visible_fraction: f32,
 }
 
+/// The nouns a relative reference is said with: "the heaviest object", "the heaviest item".
+pub const RELATIVE_NOUNS: [&str; 3] = ["object", "item", "thing"];
+
 /// Writes the sentence for a task.
-pub fn phrase(template: usize, reference: Reference, class: ObjectClass, level: Level, face: Face) -> String {
+pub fn phrase(
+    wording: Wording,
+    reference: Reference,
+    class: ObjectClass,
+    level: Level,
+    face: Face,
+) -> String {
     let object = match reference {
-        Reference::Name => format!("the {}", class.spoken_name()),
-        Reference::Heaviest => "the heaviest object".to_string(),
-        Reference::Lightest => "the lightest object".to_string(),
+        Reference::Name => format!("the {}", wording.pick(class.spoken_names())),
+        Reference::Heaviest => format!("the heaviest {}", wording.pick(&RELATIVE_NOUNS)),
+        Reference::Lightest => format!("the lightest {}", wording.pick(&RELATIVE_NOUNS)),
     };
-    world::instruction::fill(template, &object, level, face)
+    world::instruction::say(wording, &object, level, face)
+}
+
+/// Every sentence the generator can say for a reference to `class` at `level` and `face`.
+pub fn every_phrase(reference: Reference, class: ObjectClass, level: Level, face: Face) -> Vec<String> {
+    use world::instruction::{FACING_PHRASES, LEVEL_PHRASES, MAX_NAMES};
+    let mut out = Vec::new();
+    for template in 0..TEMPLATES.len() {
+        for name in 0..MAX_NAMES {
+            for level_words in 0..LEVEL_PHRASES {
+                for facing in 0..FACING_PHRASES.len() {
+                    let w = Wording { template, name, level: level_words, facing };
+                    out.push(phrase(w, reference, class, level, face));
+                }
+            }
+        }
+    }
+    out.sort();
+    out.dedup();
+    out
+}
+
+/// Draws a wording: every template, name and phrase alike likely.
+pub fn draw_wording(rng: &mut ChaCha8Rng) -> Wording {
+    use world::instruction::{FACING_PHRASES, LEVEL_PHRASES, MAX_NAMES};
+    Wording {
+        template: rng.random_range(0..TEMPLATES.len()),
+        name: rng.random_range(0..MAX_NAMES),
+        level: rng.random_range(0..LEVEL_PHRASES),
+        facing: rng.random_range(0..FACING_PHRASES.len()),
+    }
 }
 
 /// Indices of the pile objects that may be targets, given each object's visible fraction.
@@ -112,20 +151,20 @@ pub fn generate_task(
     references.extend(relative_references(objects, target_index));
     let reference = references[rng.random_range(0..references.len())];
     let face = Face::ALL[rng.random_range(0..Face::ALL.len())];
-    let template = rng.random_range(0..TEMPLATES.len());
+    let wording = draw_wording(rng);
     let first = rng.random_range(0..Level::ALL.len());
     for k in 0..Level::ALL.len() {
         let level = Level::ALL[(first + k) % Level::ALL.len()];
         match shelf.find_placement(catalogue, target_class, level, face) {
             Ok(placement) => {
                 return Ok(Some(Task {
-                    prompt: phrase(template, reference, target_class, level, face),
+                    prompt: phrase(wording, reference, target_class, level, face),
                     target_index,
                     target_class,
                     reference,
                     level,
                     face,
-                    template,
+                    wording,
                     placement,
                     visible_fraction: visible[target_index],
                 }));
@@ -147,10 +186,14 @@ mod tests {
 
     #[test]
     fn sentences_read_like_the_paper() {
-        let s = phrase(0, Reference::Name, ObjectClass::SugarBox, Level::Middle, Face::Right);
+        let s =
+            phrase(Wording::CANONICAL, Reference::Name, ObjectClass::SugarBox, Level::Middle, Face::Right);
         assert_eq!(s, "Reorient the sugar box to face right and place it on the middle shelf");
-        let s = phrase(4, Reference::Heaviest, ObjectClass::BleachCleanser, Level::Top, Face::Back);
-        assert_eq!(s, "Reorient the heaviest object to face back and place it on the top of the shelf");
+        let w = Wording { template: 15, name: 1, level: 2, facing: 3 };
+        let s = phrase(w, Reference::Heaviest, ObjectClass::BleachCleanser, Level::Top, Face::Back);
+        assert_eq!(s, "The heaviest item should go on the highest shelf, with its label facing back");
+        let s = phrase(w, Reference::Name, ObjectClass::PowerDrill, Level::Bottom, Face::Left);
+        assert_eq!(s, "The electric drill should go on the lowest shelf, with its label facing left");
     }
 
     #[test]

@@ -87,11 +87,10 @@ mod piles {
                 assert_eq!(target.class, t.target_class);
                 assert!(t.target_class.is_target());
                 assert!(t.visible_fraction >= 0.95);
-                assert!(
-                    t.prompt.contains(t.level.name()) && t.prompt.contains(t.face.name()),
-                    "{}",
-                    t.prompt
-                );
+                let level_words = world::instruction::level_phrase(t.level, t.wording.level);
+                assert!(t.prompt.contains(level_words) && t.prompt.contains(t.face.name()), "{}", t.prompt);
+                let said = scene::task::phrase(t.wording, t.reference, t.target_class, t.level, t.face);
+                assert_eq!(t.prompt, said);
             }
             let err = scene.task(scene.tasks.len()).unwrap_err();
             assert!(matches!(err, WorldError::TaskIndex { .. }));

@@ -114,6 +114,25 @@ impl ObjectClass {
         }
     }
 
+    /// The names sentences use for it, [`ObjectClass::spoken_name`] first (at most
+    /// [`crate::instruction::MAX_NAMES`]).
+    pub fn spoken_names(self) -> &'static [&'static str] {
+        match self {
+            Self::CrackerBox => &["cracker box", "crackers", "cheez-it box"],
+            Self::SugarBox => &["sugar box", "sugar", "domino sugar box"],
+            Self::TomatoSoupCan => &["tomato soup can", "soup can", "can of tomato soup"],
+            Self::MustardBottle => &["mustard bottle", "mustard", "bottle of mustard"],
+            Self::TunaFishCan => &["tuna can", "tuna fish can", "can of tuna"],
+            Self::PuddingBox => &["pudding box", "pudding", "box of pudding"],
+            Self::GelatinBox => &["gelatin box", "gelatin", "jell-o box"],
+            Self::PottedMeatCan => &["potted meat can", "potted meat", "spam can"],
+            Self::PitcherBase => &["pitcher", "jug", "water pitcher"],
+            Self::BleachCleanser => &["bleach cleanser", "cleanser", "bleach bottle"],
+            Self::PowerDrill => &["power drill", "electric drill"],
+            Self::WoodBlock => &["wood block", "wooden block", "block of wood"],
+        }
+    }
+
     /// Mass in kilograms (YCB tables; the pitcher as ReorientBot uses it).
     pub fn mass(self) -> f32 {
         match self {
@@ -477,6 +496,9 @@ mod tests {
             assert_eq!(c.ycb_id().parse::<ObjectClass>().unwrap(), c);
             assert_eq!(c.spoken_name().parse::<ObjectClass>().unwrap(), c);
             assert_eq!(c.ycb_id()[4..].parse::<ObjectClass>().unwrap(), c);
+            let names = c.spoken_names();
+            assert_eq!(names[0], c.spoken_name());
+            assert!(names.len() <= crate::instruction::MAX_NAMES, "{c:?}");
         }
         let err = "banana".parse::<ObjectClass>().unwrap_err().to_string();
         assert!(err.contains("\"banana\"") && err.contains("003_cracker_box"), "{err}");

@@ -2,7 +2,7 @@
 
 use math::Pose;
 use scene::pile::PileReport;
-use scene::task::phrase;
+use scene::task::{Wording, phrase};
 use scene::{Reference, Scene, Task};
 use world::{Catalogue, Face, Level, ObjectClass, PlacedObject, Shelf};
 
@@ -13,13 +13,13 @@ pub fn one_box(cat: &Catalogue, seed: u64, pose: Pose) -> Scene {
     let (level, face) = (Level::Middle, Face::Front);
     let placement = Shelf::empty().find_placement(cat, class, level, face).unwrap();
     let task = Task {
-        prompt: phrase(1, Reference::Name, class, level, face),
+        prompt: phrase(Wording { template: 1, ..Wording::CANONICAL }, Reference::Name, class, level, face),
         target_index: 0,
         target_class: class,
         reference: Reference::Name,
         level,
         face,
-        template: 1,
+        wording: Wording { template: 1, ..Wording::CANONICAL },
         placement,
         visible_fraction: 1.0,
     };
