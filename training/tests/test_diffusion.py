@@ -26,8 +26,9 @@ def _quiet(_msg):
 
 @pytest.fixture(scope="session")
 def small_dir(tmp_path_factory):
-    """3 scenes x 16 candidates from seed 0: scene 1 has three successful candidates."""
-    return datagen(tmp_path_factory.mktemp("small"), scenes=3, candidates=16)
+    """4 scenes x 16 candidates from seed 0: scenes 2 (training) and 3 (validation) have a
+    successful candidate each."""
+    return datagen(tmp_path_factory.mktemp("small"), scenes=4, candidates=16)
 
 
 def _phi(ds, seed=0):
@@ -184,7 +185,7 @@ def test_all_writes_every_model_and_the_manifest(all_out):
         assert path.is_file(), m["file"]
         assert m["sha256"] == sha256_file(path) and m["bytes"] == path.stat().st_size
         assert m["inputs"] and m["outputs"]
-    assert manifest["dataset"]["scenes"] == 3 and manifest["dataset"]["candidates"] == 48
+    assert manifest["dataset"]["scenes"] == 4 and manifest["dataset"]["candidates"] == 64
     # Each trained model names the data set it came from (the text encoder is not trained).
     for m in manifest["model"]:
         assert m.get("dataset") == (None if m["name"] == "text_encoder" else manifest["dataset"]), m["name"]
