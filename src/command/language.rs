@@ -120,7 +120,8 @@ fn trials(sentences: &[Sentence], pool: &[Scene], per_sentence: usize, catalogue
         let mut add = |kind, k: usize, expected, text: &str, from_file| {
             out.push(Trial { sentence: i, text: text.to_string(), from_file, kind, pool_index: k, expected })
         };
-        let wording = Wording::nth(i);
+        // Sentence by sentence every template in turn, the names and phrases varying too.
+        let wording = Wording::nth(i * (world::instruction::TEMPLATES.len() + 1));
         let template =
             |reference, class, (level, face): (Level, Face)| phrase(wording, reference, class, level, face);
         // As the generator words its sentences; it has no size references, but they fill alike.
