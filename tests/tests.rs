@@ -52,7 +52,17 @@ mod cli {
             assert_eq!(objects[i]["class"], t["target_class"]);
             assert!(["bottom", "middle", "top"].contains(&t["level"].as_str().unwrap()));
             assert!(["front", "back", "left", "right"].contains(&t["face"].as_str().unwrap()));
-            assert!(t["prompt"].as_str().unwrap().contains(t["level"].as_str().unwrap()));
+            // The prompt says the level in one of the generator's phrases, and the face by name.
+            let prompt = t["prompt"].as_str().unwrap().to_lowercase();
+            let level: world::Level = t["level"].as_str().unwrap().parse().unwrap();
+            let phrases = 0..world::instruction::LEVEL_PHRASES;
+            assert!(
+                phrases.map(|k| world::instruction::level_phrase(level, k)).any(|p| prompt.contains(p)),
+                "{prompt}"
+            );
+            assert!(prompt.contains(t["face"].as_str().unwrap()), "{prompt}");
+            assert!(t["template"].as_u64().unwrap() < world::instruction::TEMPLATES.len() as u64);
+            assert!(t["held_out_template"].is_boolean());
             assert_eq!(t["placement"]["position"].as_array().unwrap().len(), 3);
             assert_eq!(t["placement"]["quaternion"].as_array().unwrap().len(), 4);
         }
