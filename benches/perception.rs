@@ -6,18 +6,14 @@
 //!   perception did before it read sentences;
 //! - `after`: the reading, then the same on the restated sentence (`Perceiver::perceive`);
 //! - `after, full stage`: the perception stage as the perception process runs it, with the pose
-//!   estimate and the presence checks (`StageTimes::perception_ms` of `LearnedPlanner::prepare`,
-//!   the tasks it accepts).
+//!   estimate and the presence checks (`Sight::see`), whether it accepts the task or not.
 //!
 //! Prints p50 / p99 / max of each. Run: `cargo bench --bench perception [-- SCENES]` (default
 //! 40; one intra-op thread per ONNX Runtime session, `REORIENT_MODELS_DIR` as everywhere).
 
 use std::time::Instant;
 
-use episode::StageTimes;
 use planner::{Kind, LearnedPlanner};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use scene::Scene;
 use world::{Catalogue, Shelf};
 
@@ -59,12 +55,16 @@ fn main() -> anyhow::Result<()> {
         )?);
         after.push(t.elapsed().as_secs_f64() * 1e3);
 
-        let mut times = StageTimes::default();
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        if diff.prepare(&cat, &frame, &task.prompt, &scene.shelf_objects, None, &mut rng, &mut times).is_ok()
-        {
-            full.push(times.perception_ms);
-        }
+        let t = Instant::now();
+        std::hint::black_box(diff.sight.see(
+            &frame.rgb,
+            &frame.depth,
+            &frame.camera,
+            &task.prompt,
+            &shelf,
+            &cat,
+        )?);
+        full.push(t.elapsed().as_secs_f64() * 1e3);
     }
     println!(
         "perception over the first task of {scenes} test-range scenes (from seed {SEED_BASE}), one thread:\n"

@@ -8,8 +8,6 @@
 
 use planner::grounding::{Extreme, Grounder, Referent};
 use scene::Reference;
-use scene::task::phrase;
-use world::instruction::Wording;
 use world::{Face, Level, ObjectClass};
 
 fn main() -> anyhow::Result<()> {
@@ -40,22 +38,13 @@ fn main() -> anyhow::Result<()> {
         cases.push((sentence.to_string(), expected, goal));
     }
     let file_cases = cases.len();
-    let mut objects: Vec<(Reference, ObjectClass, Referent)> =
-        ObjectClass::TARGETS.into_iter().map(|c| (Reference::Name, c, Referent::Named(c))).collect();
-    objects.push((Reference::Heaviest, ObjectClass::SugarBox, Referent::Extreme(Extreme::Heaviest)));
-    objects.push((Reference::Lightest, ObjectClass::SugarBox, Referent::Extreme(Extreme::Lightest)));
-    // Every template with every object, level and face, the words varying among them.
-    let templates = world::instruction::TEMPLATES.len();
-    for t in 0..templates {
-        for (o, (reference, class, referent)) in objects.iter().enumerate() {
-            for (l, level) in Level::ALL.into_iter().enumerate() {
-                for (f, face) in Face::ALL.into_iter().enumerate() {
-                    let words = Wording::nth(t + templates * (o + 3 * l + 5 * f));
-                    let sentence = phrase(Wording { template: t, ..words }, *reference, *class, level, face);
-                    cases.push((sentence, Some(*referent), Some((level, face))));
-                }
-            }
-        }
+    for said in scene::task::sample_of_phrases() {
+        let asked = match said.reference {
+            Reference::Name => Referent::Named(said.class),
+            Reference::Heaviest => Referent::Extreme(Extreme::Heaviest),
+            Reference::Lightest => Referent::Extreme(Extreme::Lightest),
+        };
+        cases.push((said.sentence, Some(asked), Some((said.level, said.face))));
     }
     let (mut total, mut right, mut templates_right) = (0, 0, 0);
     let t0 = std::time::Instant::now();

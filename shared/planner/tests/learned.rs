@@ -392,35 +392,33 @@ fn a_spilled_mask_the_pose_explains_poorly_is_fitted_on_its_core_too() {
     assert!(error < 0.01, "estimate {error} m from the truth (scene {})", scene.seed);
 }
 
-/// Every kind of generator sentence reads as what it was filled in with (a third of them: each
-/// template, object and reference, with every level and face among them, in words that vary
-/// with them), and a few ways of saying the same read the same.
+/// Every kind of generator sentence reads as what it was filled in with (a third of
+/// `sample_of_phrases`: each template, object and reference, with every level and face among
+/// them, in words that vary with them), and a few ways of saying the same read the same.
 #[test]
 fn instructions_read_as_what_they_ask() {
     use planner::grounding::{Extreme, Referent};
-    use world::instruction::{TEMPLATES, Wording};
     let mut p = perceiver();
-    let mut objects: Vec<(Reference, world::ObjectClass, Referent)> =
-        world::ObjectClass::TARGETS.into_iter().map(|c| (Reference::Name, c, Referent::Named(c))).collect();
-    let any = world::ObjectClass::SugarBox;
-    objects.push((Reference::Heaviest, any, Referent::Extreme(Extreme::Heaviest)));
-    objects.push((Reference::Lightest, any, Referent::Extreme(Extreme::Lightest)));
     let mut read = 0;
-    for t in 0..TEMPLATES.len() {
-        for (o, (reference, class, referent)) in objects.iter().enumerate() {
-            for (l, level) in Level::ALL.into_iter().enumerate() {
-                for (f, face) in Face::ALL.into_iter().enumerate() {
-                    if (t + o + l + f) % 3 != 0 {
-                        continue;
-                    }
-                    let words = Wording::nth(t + TEMPLATES.len() * (o + 3 * l + 5 * f));
-                    let sentence = phrase(Wording { template: t, ..words }, *reference, *class, level, face);
-                    let r = p.read(&sentence).expect("reads");
-                    assert_eq!((r.referent, r.level, r.face), (Some(*referent), level, face), "{sentence:?}");
-                    read += 1;
-                }
-            }
-        }
+    let sample = scene::task::sample_of_phrases();
+    let per_template = sample.len() / world::instruction::TEMPLATES.len();
+    // A third, the third shifting from one template to the next, so every object, level and
+    // face combination is among them.
+    for (_, said) in sample.into_iter().enumerate().filter(|(k, _)| (k + k / per_template).is_multiple_of(3))
+    {
+        let r = p.read(&said.sentence).expect("reads");
+        let asked = match said.reference {
+            Reference::Name => Referent::Named(said.class),
+            Reference::Heaviest => Referent::Extreme(Extreme::Heaviest),
+            Reference::Lightest => Referent::Extreme(Extreme::Lightest),
+        };
+        assert_eq!(
+            (r.referent, r.level, r.face),
+            (Some(asked), said.level, said.face),
+            "{:?}",
+            said.sentence
+        );
+        read += 1;
     }
     assert!(read >= 700, "{read} sentences");
     use world::ObjectClass as C;

@@ -95,6 +95,44 @@ pub fn every_phrase(reference: Reference, class: ObjectClass, level: Level, face
     out
 }
 
+/// A sentence the generator says, with what it asks for.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Said {
+    /// The sentence.
+    pub sentence: String,
+    /// How it refers to the target.
+    pub reference: Reference,
+    /// The target's class (for a relative reference, the one it is said of).
+    pub class: ObjectClass,
+    /// The level asked for.
+    pub level: Level,
+    /// The facing asked for.
+    pub face: Face,
+}
+
+/// A sample of what the generator says, template by template: every template with every
+/// target class by name, the heaviest and the lightest, every level and every face, the names
+/// and phrases varying among them (`TEMPLATES.len()` x 8 x 12 sentences).
+pub fn sample_of_phrases() -> Vec<Said> {
+    let mut asked: Vec<(Reference, ObjectClass)> =
+        ObjectClass::TARGETS.into_iter().map(|c| (Reference::Name, c)).collect();
+    asked.push((Reference::Heaviest, ObjectClass::TARGETS[0]));
+    asked.push((Reference::Lightest, ObjectClass::TARGETS[0]));
+    let mut out = Vec::new();
+    for template in 0..TEMPLATES.len() {
+        for (o, &(reference, class)) in asked.iter().enumerate() {
+            for (l, level) in Level::ALL.into_iter().enumerate() {
+                for (f, face) in Face::ALL.into_iter().enumerate() {
+                    let words = Wording::nth(template + TEMPLATES.len() * (o + 3 * l + 5 * f));
+                    let sentence = phrase(Wording { template, ..words }, reference, class, level, face);
+                    out.push(Said { sentence, reference, class, level, face });
+                }
+            }
+        }
+    }
+    out
+}
+
 /// Draws a wording: every template, name and phrase alike likely.
 pub fn draw_wording(rng: &mut ChaCha8Rng) -> Wording {
     use world::instruction::{FACING_PHRASES, LEVEL_PHRASES, MAX_NAMES};

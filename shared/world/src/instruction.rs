@@ -164,7 +164,7 @@ impl Wording {
 
     /// Picks the name among `names` (at least one).
     pub fn pick<'a>(self, names: &[&'a str]) -> &'a str {
-        names[self.name % names.len().max(1)]
+        names[self.name % names.len()]
     }
 }
 
