@@ -12,9 +12,11 @@
 //!   them host a's bridge (its subscriber, a Zenoh put over TCP on 127.0.0.1) and host b's (the
 //!   Zenoh subscriber, the checks, a copy into a loaned sample of domain b): two hosts as
 //!   `launch.two-hosts.toml` runs them, on one machine.
+//! - `bridge_hop/zenoh_bridge_tls`: the same over mutual TLS with the access control on, as
+//!   the shipped two-host file runs (certificates of a throw-away CA).
 //!
-//! After the group, stderr gets p50 and p99 over 1,000 further hops per case and the ratio of
-//! the p50s. Nothing random. The domains are `bh_<pid>...`, checked empty at the end.
+//! After the group, stderr gets p50 and p99 over 1,000 further hops per case and the ratios of
+//! the p50s to iceoryx2's and of TLS to TCP. Nothing random. The domains are `bh_<pid>...`, checked empty at the end.
 //!
 //! Run: `cargo bench --bench bridge -- --warm-up-time 1 --measurement-time 5`.
 
@@ -25,7 +27,8 @@ use std::sync::mpsc::{Receiver, Sender, channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use bridge::{Bridge, BridgeSpec};
+use bridge::certs::{Deployment, files_in};
+use bridge::{Bridge, BridgeSpec, Grant, Security};
 use bus::{Domain, Publisher, Sizes, Subscriber, Waiter, Wake};
 use criterion::{Criterion, criterion_group};
 use msgs::{Header, RgbdFrame, Topic};
@@ -110,20 +113,28 @@ impl Drop for HostBridge {
     }
 }
 
-/// Hosts a and b of run `run`, joined on `port`: a sends frames, b receives them.
-fn two_host_bridges(run: &str) -> [HostBridge; 2] {
+/// Hosts a and b of run `run`, joined on a free port: a sends frames, b receives them; over
+/// TLS with the certificates in `certs`, else plain TCP.
+fn two_host_bridges(run: &str, certs: Option<&std::path::Path>) -> [HostBridge; 2] {
     let port = TcpListener::bind("127.0.0.1:0").expect("a free port").local_addr().expect("port").port();
-    let endpoint = vec![format!("tcp/127.0.0.1:{port}")];
+    let scheme = if certs.is_some() { "tls" } else { "tcp" };
+    let endpoint = vec![format!("{scheme}/127.0.0.1:{port}")];
+    let frames = vec![Topic::RgbdFrame];
     let spec = |host: &str, peer: &str| BridgeSpec {
         run: run.into(),
         host: host.into(),
         domain: format!("{run}-{host}"),
         listen: if host == "a" { endpoint.clone() } else { vec![] },
         connect: if host == "b" { endpoint.clone() } else { vec![] },
-        send: if host == "a" { vec![Topic::RgbdFrame] } else { vec![] },
-        receive: if host == "b" { vec![Topic::RgbdFrame] } else { vec![] },
+        security: certs.map_or(Security::LoopbackTcp, |dir| Security::Tls(files_in(dir, host))),
+        send: if host == "a" { frames.clone() } else { vec![] },
+        receive: if host == "b" { frames.clone() } else { vec![] },
         relay: vec![],
-        peers: vec![peer.into()],
+        peers: vec![if host == "a" {
+            Grant { host: peer.into(), sends: vec![], receives: frames.clone() }
+        } else {
+            Grant { host: peer.into(), sends: frames.clone(), receives: vec![] }
+        }],
         sizes,
     };
     let (a_ready, a) = HostBridge::start(spec("a", "b"));
@@ -171,10 +182,13 @@ fn bridge_hop(c: &mut Criterion) {
     let mut group = c.benchmark_group("bridge_hop");
     let mut p50 = Vec::new();
     let mut summary = Vec::new();
-    for case in ["iceoryx2", "zenoh_bridge"] {
+    let certs = tempfile::tempdir().expect("a directory for certificates");
+    Deployment::make("bench", &["a", "b"]).expect("certificates").write(certs.path()).expect("written");
+    for case in ["iceoryx2", "zenoh_bridge", "zenoh_bridge_tls"] {
         let (bridges, reader_domain, writer_domain) = match case {
             "iceoryx2" => (None, &local, &local),
-            _ => (Some(two_host_bridges(&run)), &b, &a),
+            "zenoh_bridge" => (Some(two_host_bridges(&run, None)), &b, &a),
+            _ => (Some(two_host_bridges(&run, Some(certs.path()))), &b, &a),
         };
         let node = writer_domain.node("writer").expect("node");
         let publisher =
@@ -195,7 +209,9 @@ fn bridge_hop(c: &mut Criterion) {
         size_of::<RgbdFrame>()
     );
     summary.iter().for_each(|line| eprintln!("  {line}"));
-    eprintln!("  zenoh_bridge / iceoryx2 at p50: {:.1}x", p50[1].as_secs_f64() / p50[0].as_secs_f64());
+    let ratio = |i: usize, j: usize| p50[i].as_secs_f64() / p50[j].as_secs_f64();
+    eprintln!("  zenoh_bridge / iceoryx2 at p50: {:.1}x", ratio(1, 0));
+    eprintln!("  zenoh_bridge_tls / zenoh_bridge at p50: {:.2}x", ratio(2, 1));
     for d in [&local, &a, &b] {
         let left = d.leftovers();
         assert!(left.is_empty(), "domain {} left files behind: {left:?}", d.name());

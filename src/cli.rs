@@ -85,6 +85,30 @@ pub enum Command {
     /// Compare two runs (recordings, bench or eval outputs): latency per stage, success, outcomes.
     #[command(after_help = COMPARE_HELP)]
     Compare(CompareArgs),
+    /// Make a CA and one certificate per host for a graph across machines (tls/ endpoints).
+    #[command(after_help = CERTS_HELP)]
+    Certs(CertsArgs),
+}
+
+const CERTS_HELP: &str = "\
+Writes DIR/ca.pem, and per host DIR/HOST.pem (its certificate, common name HOST, signed by the
+CA, valid 365 days) and DIR/HOST.key (its private key, mode 0600). The CA's own key is not kept:
+to add a host, make a new set. Copy ca.pem, HOST.pem and HOST.key to each machine, name them
+in its [host.HOST] table (ca, certificate, key) or pass --certs DIR to reorient launch. A host
+whose certificate the CA did not sign is refused at the TLS handshake, and each host may
+publish only the topics the launch file gives it. Never commit the keys.
+
+Example: reorient certs --hosts arm,gpu --out certs";
+
+/// `reorient certs`.
+#[derive(Debug, Args)]
+pub struct CertsArgs {
+    /// The hosts, comma-separated (the launch file's `[host.NAME]` names).
+    #[arg(long, value_delimiter = ',', required = true)]
+    pub hosts: Vec<String>,
+    /// Directory to write the files into (made if missing).
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 const RENDER_HELP: &str = "\
@@ -193,8 +217,12 @@ with cargo build --release --workspace --bins); scripts/demo builds and runs thi
 
 A launch file with [host.NAME] tables (launch.two-hosts.toml) spans hosts joined by Zenoh:
 --host NAME --run RUN runs one host's processes and its bridge (give every host's launcher the
-same RUN); without --host every host runs here, each under a launcher of its own. --live ADDR
-serves the recording's Foxglove views over WebSocket (connect Foxglove to ws://ADDR).
+same RUN); without --host every host runs here, each under a launcher of its own. Hosts joined
+by tls/ endpoints authenticate each other with certificates of one CA: make them with reorient
+certs and give each host its files ([host.NAME] ca, certificate, key, or --certs DIR); with
+every host here and none given, the run makes a throw-away CA of its own. Plain tcp/ endpoints
+are allowed on loopback only. --live [ADDR] serves the recording's Foxglove views over
+WebSocket (default 127.0.0.1:8765; connect Foxglove to ws://ADDR).
 
 Example: reorient launch --planner reorientbot --record runs/bot.mcap
 Example: reorient launch launch.two-hosts.toml --episodes 2";
@@ -402,9 +430,14 @@ pub struct LaunchArgs {
     /// The run's name, the same on every host [default: a new one, unique on this machine].
     #[arg(long)]
     pub run: Option<String>,
+    /// A directory of certificates made by `reorient certs` (ca.pem, HOST.pem, HOST.key) for
+    /// the hosts whose `[host.NAME]` table names none (tls/ endpoints).
+    #[arg(long, value_name = "DIR")]
+    pub certs: Option<PathBuf>,
     /// Serve the graph's Foxglove views live over WebSocket on host:port (port 0: any free
-    /// port; the process prints the address). Open it in Foxglove while the run goes on.
-    #[arg(long, value_name = "ADDR")]
+    /// port; the process prints the address). Open it in Foxglove while the run goes on. Any
+    /// address but loopback lets other machines watch, unauthenticated: it is warned about.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
     pub live: Option<String>,
 }
 

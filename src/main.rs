@@ -25,6 +25,7 @@ fn main() -> std::process::ExitCode {
         cli::Command::Bench(args) => command::bench::run(&args),
         cli::Command::Profile(args) => command::profile::run(&args),
         cli::Command::Compare(args) => command::compare::run(&args),
+        cli::Command::Certs(args) => command::certs::run(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

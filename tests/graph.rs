@@ -179,17 +179,142 @@ fn launch_records_every_topic_and_replay_reproduces_it() {
     assert!(!log.contains("grasp started"), "grasp re-ran:\n{log}");
 }
 
+/// A Zenoh session in client mode that tries `endpoint` once: over TLS with the CA and, when
+/// given, a certificate and key; plain otherwise. What an outsider on the network would open.
+fn outside_peer(
+    endpoint: &str,
+    tls: Option<(&Path, Option<(&Path, &Path)>)>,
+) -> zenoh::Result<zenoh::Session> {
+    use zenoh::Wait;
+    let mut config = zenoh::Config::default();
+    let s = |p: &Path| format!("{:?}", p.display().to_string());
+    let mut entries = vec![
+        ("mode", "\"client\"".to_string()),
+        ("connect/endpoints", format!("[{endpoint:?}]")),
+        ("scouting/multicast/enabled", "false".into()),
+    ];
+    if let Some((ca, files)) = tls {
+        entries.push(("transport/link/tls/root_ca_certificate", s(ca)));
+        entries.push(("transport/link/tls/verify_name_on_connect", "false".into()));
+        if let Some((certificate, key)) = files {
+            entries.push(("transport/link/tls/enable_mtls", "true".into()));
+            entries.push(("transport/link/tls/connect_certificate", s(certificate)));
+            entries.push(("transport/link/tls/connect_private_key", s(key)));
+        }
+    }
+    for (k, v) in entries {
+        config.insert_json5(k, &v).unwrap();
+    }
+    zenoh::open(config).wait()
+}
+
+/// Puts `bytes` on `key` `n` times once the Zenoh session `peer` knows a subscriber of it (a Zenoh client
+/// sends only what someone subscribes to); false if none appears within 10 s.
+fn put_when_matched(peer: &zenoh::Session, key: &str, bytes: &[u8], n: usize) -> bool {
+    use zenoh::Wait;
+    let publisher = peer.declare_publisher(key.to_string()).wait().unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    while !publisher.matching_status().wait().unwrap().matching() {
+        if std::time::Instant::now() > deadline {
+            return false;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    for _ in 0..n {
+        publisher.put(bytes.to_vec()).wait().unwrap();
+    }
+    true
+}
+
+/// Until `child` exits: `attempt` every 200 ms (it returns true once it has done its part).
+fn while_running(child: &mut std::process::Child, mut attempt: impl FnMut() -> bool) -> (usize, bool) {
+    let (mut tries, mut done) = (0, false);
+    while child.try_wait().unwrap().is_none() {
+        if !done {
+            tries += 1;
+            done = attempt();
+        }
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+    (tries, done)
+}
+
+/// A launch with its output read on threads (so that a full pipe never stalls it) and joined
+/// by `finish`.
+struct Launched {
+    child: std::process::Child,
+    out: [std::thread::JoinHandle<String>; 2],
+}
+
+impl Launched {
+    fn start(cmd: &mut Command) -> Launched {
+        let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+        let read = |r: Box<dyn std::io::Read + Send>| {
+            std::thread::spawn(move || {
+                let mut text = String::new();
+                let mut r = r;
+                r.read_to_string(&mut text).unwrap();
+                text
+            })
+        };
+        let out =
+            [read(Box::new(child.stdout.take().unwrap())), read(Box::new(child.stderr.take().unwrap()))];
+        Launched { child, out }
+    }
+
+    fn finish(mut self) -> (std::process::ExitStatus, String) {
+        let status = self.child.wait().unwrap();
+        let [a, b] = self.out;
+        (status, a.join().unwrap() + &b.join().unwrap())
+    }
+}
+
 #[test]
-fn a_graph_split_over_two_hosts_gives_the_one_host_messages() {
+fn a_graph_split_over_two_hosts_gives_the_one_host_messages_and_lets_no_one_else_in() {
+    use zenoh::Wait;
     let dir = tempfile::tempdir().unwrap();
     let run_file = dir.path().join("two-hosts.mcap");
-    let out = reorient()
-        .args(["launch", "launch.two-hosts.toml", "--episodes", "2", "--record"])
-        .arg(&run_file)
-        .output()
-        .unwrap();
-    let log = text(&out);
-    assert!(out.status.success(), "{log}");
+    let certs = dir.path().join("certs");
+    let out = reorient().args(["certs", "--hosts", "arm,gpu", "--out"]).arg(&certs).output().unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+    let run = format!("r{}1", std::process::id());
+    let mut launched = Launched::start(
+        reorient()
+            .args(["launch", "launch.two-hosts.toml", "--episodes", "2", "--run", &run, "--certs"])
+            .arg(&certs)
+            .arg("--record")
+            .arg(&run_file),
+    );
+
+    // While it runs: a peer without a certificate never gets a Zenoh session (so reads and injects
+    // nothing); one with host gpu's own certificate gets in, but what it publishes on host
+    // arm's topic and lifecycle key is refused by the access control.
+    let (endpoint, ca) = ("tls/127.0.0.1:7447", certs.join("ca.pem"));
+    let (gpu_cert, gpu_key) = (certs.join("gpu.pem"), certs.join("gpu.key"));
+    let mut strangers_in = 0;
+    let (tries, forged) = while_running(&mut launched.child, || {
+        strangers_in += outside_peer(endpoint, Some((&ca, None))).is_ok() as usize;
+        strangers_in += outside_peer("tcp/127.0.0.1:7447", None).is_ok() as usize;
+        let Ok(insider) = outside_peer(endpoint, Some((&ca, Some((&gpu_cert, &gpu_key))))) else {
+            return false;
+        };
+        let frames = put_when_matched(&insider, &format!("reorient/{run}/topic/rgbd_frame"), &[0; 64], 3);
+        let signals =
+            put_when_matched(&insider, &format!("reorient/{run}/lifecycle/arm"), &[6, 0, 0, 0, 0], 3);
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        insider.close().wait().unwrap();
+        assert!(frames && signals, "the hosts' subscribers never showed");
+        true
+    });
+    let (status, log) = launched.finish();
+    assert!(status.success(), "{log}");
+    assert!(tries >= 1 && forged, "the run ended before the outside peers tried ({tries} tries)\n{log}");
+    assert_eq!(strangers_in, 0, "a peer without a certificate connected\n{log}");
+    let arm_line = log.lines().find(|l| l.contains("bridge arm: sent ")).unwrap_or_else(|| panic!("{log}"));
+    assert!(arm_line.contains("; refused 6 by access control ("), "{arm_line}");
+    assert!(arm_line.contains(&format!("3 Put on reorient/{run}/topic/rgbd_frame from peer ")), "{arm_line}");
+    assert!(arm_line.contains(&format!("3 Put on reorient/{run}/lifecycle/arm from peer ")), "{arm_line}");
+    assert!(arm_line.contains("refused 0 failing the checks"), "{arm_line}");
 
     // Two launchers, one per host, joined by their bridges; the ending host reports the
     // episodes, the other ends with it; neither domain leaves anything behind.
@@ -200,13 +325,13 @@ fn a_graph_split_over_two_hosts_gives_the_one_host_messages() {
     );
     let lines = episode_lines(&log);
     assert_eq!(lines.iter().map(|(e, _)| *e).collect::<Vec<_>>(), [1, 2], "{log}");
-    let run = run_name(&log);
+    assert_eq!(run_name(&log), run);
     for host in ["arm", "gpu"] {
         assert_eq!(leftovers(&format!("{run}-{host}")), Vec::<PathBuf>::new(), "{host}");
     }
     assert!(log.contains("recording: every published message is in it"), "{log}");
     // What crossed, as each bridge counted it: a frame and a prompt per episode one way, a
-    // scene task, grasp set and pose batch per episode back.
+    // scene task, grasp set and pose batch per episode back; nothing forged among them.
     assert!(
         log.contains("bridge gpu: sent scene_task 2 (") && log.contains("received rgbd_frame 2 ("),
         "{log}"
@@ -228,6 +353,50 @@ fn a_graph_split_over_two_hosts_gives_the_one_host_messages() {
     let log = text(&out);
     assert!(out.status.success(), "{log}");
     assert!(log.contains("every message identical"), "{log}");
+}
+
+#[test]
+fn over_loopback_tcp_a_malformed_message_from_the_wire_is_dropped_and_counted_and_the_run_completes() {
+    use zenoh::Wait;
+    let dir = tempfile::tempdir().unwrap();
+    // The shipped two-host graph over plain TCP on a port of its own.
+    let file = dir.path().join("two-hosts-tcp.toml");
+    let shipped =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("launch.two-hosts.toml")).unwrap();
+    std::fs::write(&file, shipped.replace("tls/127.0.0.1:7447", "tcp/127.0.0.1:7449")).unwrap();
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/demo.mcap");
+    let run = format!("r{}2", std::process::id());
+    let mut launched = Launched::start(
+        reorient()
+            .arg("launch")
+            .arg(&file)
+            .args(["--episodes", "2", "--run", &run, "--no-record", "--scenes"])
+            .arg(&scenes),
+    );
+    let key = format!("reorient/{run}/topic/pose_batch");
+    let (_, injected) = while_running(&mut launched.child, || {
+        let Ok(peer) = outside_peer("tcp/127.0.0.1:7449", None) else { return false };
+        assert!(put_when_matched(&peer, &key, &[0; 64], 3), "host arm's subscriber never showed");
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        peer.close().wait().unwrap();
+        true
+    });
+    let (status, log) = launched.finish();
+    assert!(status.success(), "{log}");
+    assert!(injected, "the run ended before the message was injected\n{log}");
+    assert!(log.contains("bridge arm: plain tcp/ on loopback: the hosts are not authenticated"), "{log}");
+    let size = std::mem::size_of::<msgs::PoseBatch>();
+    let dropped = format!(
+        "bridge arm: dropped a message from a peer on the unauthenticated tcp/ link (the launch file gives it \
+         to host gpu): reorient/pose_batch: 64 bytes, a message of this schema is {size}"
+    );
+    assert_eq!(log.matches(&dropped).count(), 3, "{log}");
+    let arm_line = log.lines().find(|l| l.contains("bridge arm: sent ")).unwrap_or_else(|| panic!("{log}"));
+    assert!(arm_line.contains("refused 3 failing the checks (3 on host gpu's keys)"), "{arm_line}");
+    assert_eq!(episode_lines(&log).iter().map(|(e, _)| *e).collect::<Vec<_>>(), [1, 2], "{log}");
+    for host in ["arm", "gpu"] {
+        assert_eq!(leftovers(&format!("{run}-{host}")), Vec::<PathBuf>::new(), "{host}");
+    }
 }
 
 /// A copy of `rec` at `path`, its metadata kept, each message passed through `edit` first.

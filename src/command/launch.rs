@@ -530,7 +530,10 @@ pub fn scenes_path(given: Option<&Path>, config: &Config) -> anyhow::Result<Path
 
 pub fn run(args: &LaunchArgs) -> anyhow::Result<()> {
     graph_planner(&args.planner)?;
-    let config = Config::load(&args.file)?;
+    let mut config = Config::load(&args.file)?;
+    if let Some(dir) = &args.certs {
+        config = config.with_certificates_from(dir);
+    }
     let stamp = format!("{}", std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH)?.as_secs());
     let record = record_path(args, &config, &stamp)?;
     let scenes = scenes_path(args.scenes.as_deref(), &config)?;
@@ -539,6 +542,9 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<()> {
     }
     if !config.hosts.is_empty() && args.host.is_none() {
         return run_every_host(args, &config, record.as_deref(), &scenes);
+    }
+    if let Some(host) = &args.host {
+        check_certificates(&config, host)?;
     }
     let ending_host = config.ending_host().unwrap_or("(none)").to_string();
     let recorder_host = config.processes.iter().find(|p| p.name == RECORDER).and_then(|p| p.host.clone());
@@ -587,9 +593,30 @@ fn check_run_name(run: &str, config: &Config) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Over tls/ endpoints, host `host` needs its certificate files, and they must be there.
+fn check_certificates(config: &Config, host: &str) -> anyhow::Result<()> {
+    if config.transport() != Some(launch::Transport::Tls) {
+        return Ok(());
+    }
+    let spec = config.host(host).with_context(|| format!("--host {host}: not a host of the launch file"))?;
+    let Some(c) = &spec.certificates else {
+        anyhow::bail!(
+            "host {host}: tls/ endpoints need its certificate: name `ca`, `certificate` and `key` in \
+             [host.{host}], or pass --certs DIR (made by `reorient certs --hosts {} --out DIR`)",
+            config.hosts.iter().map(|h| h.name.as_str()).collect::<Vec<_>>().join(",")
+        );
+    };
+    for (what, file) in [("CA certificate", &c.ca), ("certificate", &c.certificate), ("key", &c.key)] {
+        std::fs::metadata(file).with_context(|| format!("host {host}: its {what} {}", file.display()))?;
+    }
+    Ok(())
+}
+
 /// A launch file with hosts and no `--host`: every host on this machine, each by a launcher of
 /// its own (`reorient launch FILE --host NAME --run RUN`, as on separate machines), all with
-/// the same run name, recording path and scene set; fails when any of them fails.
+/// the same run name, recording path and scene set; fails when any of them fails. Over tls/
+/// endpoints, hosts without certificate files get a throw-away CA's, made for this run in a
+/// private temporary directory and removed with it.
 fn run_every_host(
     args: &LaunchArgs,
     config: &Config,
@@ -599,10 +626,35 @@ fn run_every_host(
     let run = args.run.clone().unwrap_or_else(new_run_name);
     let exe = std::env::current_exe().context("finding this executable")?;
     println!("launch: run {run} on hosts {} (one launcher each)", config.host_names());
+    let needs_certs = config.transport() == Some(launch::Transport::Tls)
+        && config.hosts.iter().any(|h| h.certificates.is_none());
+    let throwaway = if needs_certs && args.certs.is_none() {
+        let mut builder = tempfile::Builder::new();
+        builder.prefix("reorient-certs-");
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            builder.permissions(std::fs::Permissions::from_mode(0o700));
+        }
+        let dir = builder.tempdir().context("a private directory for the run's certificates")?;
+        let hosts: Vec<&str> = config.hosts.iter().map(|h| h.name.as_str()).collect();
+        bridge::certs::Deployment::make(&run, &hosts)?.write(dir.path())?;
+        println!(
+            "launch: a throw-away CA and certificates for hosts {} (this run only)",
+            config.host_names()
+        );
+        Some(dir)
+    } else {
+        None
+    };
+    let certs = throwaway.as_ref().map(|d| d.path()).or(args.certs.as_deref());
     let mut children = Vec::new();
     for host in &config.hosts {
         let mut cmd = std::process::Command::new(&exe);
         cmd.arg("launch").arg(&args.file).args(["--host", &host.name, "--run", &run]);
+        if let Some(dir) = certs {
+            cmd.arg("--certs").arg(dir);
+        }
         cmd.args(["--episodes", &args.episodes.to_string(), "--planner", &args.planner]);
         cmd.args(["--regime", args.regime.name()]).arg("--scenes").arg(scenes);
         match record {

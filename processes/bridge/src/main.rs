@@ -3,13 +3,14 @@
 //! from the launch file's hosts: it reports ready once every other host's bridge is there, so
 //! no process of this host publishes before the messages can cross; it ends at SIGTERM, or,
 //! with `--end-with-peers` (the hosts without the run's ending process), once the other hosts'
-//! bridges are gone, and prints what it forwarded.
+//! bridges are gone, and prints what it forwarded and what it refused.
 
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::Context;
-use bridge::{Bridge, BridgeSpec};
+use bridge::{Bridge, BridgeSpec, Grant, Security, TlsFiles};
 use clap::Parser;
 use graph::Process;
 use msgs::Topic;
@@ -23,7 +24,7 @@ struct Args {
     /// This host.
     #[arg(long)]
     host: String,
-    /// Zenoh endpoint to listen on (repeatable), e.g. tcp/127.0.0.1:7447.
+    /// Zenoh endpoint to listen on (repeatable), e.g. tls/10.0.0.2:7447.
     #[arg(long)]
     listen: Vec<String>,
     /// Zenoh endpoint of another host to connect to (repeatable).
@@ -38,9 +39,20 @@ struct Args {
     /// Lifecycle index of a process of this host, whose signals the other hosts get (repeatable).
     #[arg(long)]
     relay: Vec<usize>,
-    /// Another host of the run (repeatable).
+    /// Another host of the run and the topics it sends and receives, NAME:SENDS:RECEIVES with
+    /// topics comma-separated (repeatable), e.g. gpu:scene_task,pose_batch:rgbd_frame.
     #[arg(long)]
     peer: Vec<String>,
+    /// The deployment's CA certificate (PEM): with --tls-certificate and --tls-key, the links
+    /// are mutual TLS with access control; without, plain TCP on loopback.
+    #[arg(long, requires_all = ["tls_certificate", "tls_key"])]
+    tls_ca: Option<PathBuf>,
+    /// This host's certificate (PEM), signed by the CA, its common name the host's name.
+    #[arg(long, requires = "tls_ca")]
+    tls_certificate: Option<PathBuf>,
+    /// This host's private key (PEM).
+    #[arg(long, requires = "tls_ca")]
+    tls_key: Option<PathBuf>,
     /// End (exit 0) once every other host's bridge has left, instead of at SIGTERM only.
     #[arg(long)]
     end_with_peers: bool,
@@ -68,16 +80,42 @@ fn topics(names: &[String], flag: &str) -> anyhow::Result<Vec<Topic>> {
 
 fn run(args: &Args) -> anyhow::Result<()> {
     let process = Process::from_env()?;
+    let peers = args
+        .peer
+        .iter()
+        .map(|p| Grant::parse(p).map_err(|e| anyhow::anyhow!("--peer {e}")))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let security = match (&args.tls_ca, &args.tls_certificate, &args.tls_key) {
+        (Some(ca), Some(certificate), Some(key)) => {
+            for (flag, path) in [("--tls-ca", ca), ("--tls-certificate", certificate), ("--tls-key", key)] {
+                std::fs::metadata(path).with_context(|| format!("{flag} {}", path.display()))?;
+            }
+            if !bridge::security::count_refusals() {
+                eprintln!("bridge {}: access-control refusals cannot be counted here", args.host);
+            }
+            Security::Tls(TlsFiles { ca: ca.clone(), certificate: certificate.clone(), key: key.clone() })
+        }
+        _ => {
+            eprintln!(
+                "bridge {}: plain tcp/ on loopback: the hosts are not authenticated and anything on \
+                 this machine can connect; across machines use tls/ endpoints",
+                args.host
+            );
+            Security::LoopbackTcp
+        }
+    };
+    let names: Vec<String> = peers.iter().map(|p| p.host.clone()).collect();
     let spec = BridgeSpec {
         run: args.run.clone(),
         host: args.host.clone(),
         domain: process.env.run.clone(),
         listen: args.listen.clone(),
         connect: args.connect.clone(),
+        security,
         send: topics(&args.send, "send")?,
         receive: topics(&args.receive, "receive")?,
         relay: args.relay.clone(),
-        peers: args.peer.clone(),
+        peers,
         sizes: graph::sizes,
     };
     let mut bridge = Bridge::open(spec)?;
@@ -87,7 +125,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
         return Ok(());
     }
     process.ready()?;
-    eprintln!("bridge {}: joined {}", args.host, args.peer.join(", "));
+    eprintln!("bridge {}: joined {}", args.host, names.join(", "));
     let traffic = bridge.run(args.end_with_peers)?;
     eprintln!("bridge {}: {traffic}", args.host);
     Ok(())

@@ -23,13 +23,23 @@
 //!   stopped: [`Bridge::run`] ends there (ordinarily on the hosts without the run's ending
 //!   process, when the ending host shut down).
 //!
+//! - **Who**: over `tls/` endpoints, only hosts with a certificate of the deployment's CA get
+//!   in, and each may publish only its own topics ([`security`]); plain `tcp/` is for loopback.
+//! - **Bad bytes**: an arriving message that fails the checks (size, schema version, topic) is
+//!   dropped, counted and reported with the host it came from; it never ends the run. A host
+//!   that sends [`MAX_REFUSED`] of them is stopped: its messages are no longer taken, and the
+//!   rest of the graph goes on.
+//!
 //! Zenoh runs as a peer with explicit endpoints: multicast and gossip scouting are off, so a
 //! bridge talks to exactly the endpoints of the launch file.
 //!
 //! Main types: [`BridgeSpec`] (what one host's bridge forwards), [`Bridge`] (open, connect, run)
 //! and [`Traffic`] (what it forwarded).
 
-use std::collections::BTreeSet;
+pub mod certs;
+pub mod security;
+
+use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
@@ -46,6 +56,9 @@ use zenoh::bytes::ZBytes;
 use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
 
+use security::keys;
+pub use security::{Grant, Security, TlsFiles};
+
 /// Why a bridge stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum BridgeError {
@@ -53,10 +66,6 @@ pub enum BridgeError {
     Bus(#[from] bus::BusError),
     #[error("zenoh: {what}: {message}")]
     Zenoh { what: String, message: String },
-    #[error("a message from host {from}: {source}")]
-    Message { from: String, source: msgs::MsgError },
-    #[error("lifecycle signal from host {from}: {message}")]
-    Lifecycle { from: String, message: String },
     #[error("host {host} left the run while this host's part of it was still running")]
     PeerLeft { host: String },
     #[error(
@@ -81,40 +90,65 @@ pub struct BridgeSpec {
     pub host: String,
     /// This host's iceoryx2 domain.
     pub domain: String,
-    /// Zenoh endpoints to listen on and to connect to (`tcp/ADDRESS:PORT`).
+    /// Zenoh endpoints to listen on and to connect to (`tls/ADDRESS:PORT`, or `tcp/` on
+    /// loopback).
     pub listen: Vec<String>,
     pub connect: Vec<String>,
+    /// How the links are secured: this host's certificate, or none on loopback.
+    pub security: Security,
     /// Topics published here and read on another host.
     pub send: Vec<Topic>,
     /// Topics read here and published on another host.
     pub receive: Vec<Topic>,
     /// Lifecycle indices of this host's processes, whose signals the other hosts get.
     pub relay: Vec<usize>,
-    /// The other hosts.
-    pub peers: Vec<String>,
+    /// The other hosts, with what each sends and receives (what the access control grants).
+    pub peers: Vec<Grant>,
     /// Service sizes of each topic (the graph's, so that the bridge's ports fit its services).
     pub sizes: fn(Topic) -> Sizes,
 }
 
 impl BridgeSpec {
     fn topic_key(&self, topic: Topic) -> String {
-        format!("reorient/{}/topic/{}", self.run, topic.name())
+        keys::topic(&self.run, topic)
     }
 
     fn lifecycle_key(&self, host: &str) -> String {
-        format!("reorient/{}/lifecycle/{host}", self.run)
+        keys::lifecycle(&self.run, host)
     }
 
     fn host_key(&self, host: &str) -> String {
-        format!("reorient/{}/host/{host}", self.run)
+        keys::host(&self.run, host)
     }
 
-    /// The Zenoh session's configuration: a peer with this host's endpoints, no scouting.
+    fn peer_names(&self) -> impl Iterator<Item = &str> {
+        self.peers.iter().map(|p| p.host.as_str())
+    }
+
+    /// The host that publishes `topic`, by the launch file.
+    fn owner_of(&self, topic: Topic) -> &str {
+        self.peers.iter().find(|p| p.sends.contains(&topic)).map_or("(none)", |p| p.host.as_str())
+    }
+
+    /// Who a message on a key of `owner` came from, as far as the links can tell: over TLS the
+    /// access control lets only `owner`'s certificate put there; plain TCP proves nothing.
+    fn sender(&self, owner: &str) -> String {
+        match self.security {
+            Security::Tls(_) => format!("host {owner} (by its certificate)"),
+            Security::LoopbackTcp => {
+                format!("a peer on the unauthenticated tcp/ link (the launch file gives it to host {owner})")
+            }
+        }
+    }
+
+    /// The Zenoh session's configuration: a peer with this host's endpoints, no scouting; over
+    /// TLS, mutual authentication and access control by certificate name.
     fn zenoh_config(&self) -> Result<zenoh::Config, BridgeError> {
         let mut config = zenoh::Config::default();
         let list =
             |v: &[String]| format!("[{}]", v.iter().map(|e| format!("{e:?}")).collect::<Vec<_>>().join(","));
-        let entries = [
+        let mut entries = vec![
+            ("id", format!("{:?}", security::zenoh_id(&self.host))),
             ("mode", "\"peer\"".to_string()),
             ("listen/endpoints", list(&self.listen)),
             ("connect/endpoints", list(&self.connect)),
@@ -123,6 +157,21 @@ impl BridgeSpec {
             // A host started before the one it connects to keeps trying, briefly spaced.
             ("connect/retry", "{ period_init_ms: 100, period_max_ms: 1000 }".into()),
         ];
+        if let Security::Tls(files) = &self.security {
+            let path = |p: &std::path::Path| format!("{:?}", p.display().to_string());
+            entries.extend([
+                ("transport/link/tls/root_ca_certificate", path(&files.ca)),
+                ("transport/link/tls/listen_certificate", path(&files.certificate)),
+                ("transport/link/tls/listen_private_key", path(&files.key)),
+                ("transport/link/tls/connect_certificate", path(&files.certificate)),
+                ("transport/link/tls/connect_private_key", path(&files.key)),
+                ("transport/link/tls/enable_mtls", "true".into()),
+                // A peer is known by its certificate's name, which the access control checks,
+                // not by the address it is reached at.
+                ("transport/link/tls/verify_name_on_connect", "false".into()),
+                ("access_control", security::access_control(&self.run, &self.host, &self.peers).to_string()),
+            ]);
+        }
         for (key, value) in entries {
             config.insert_json5(key, &value).map_err(|e| BridgeError::Zenoh {
                 what: format!("config {key} = {value}"),
@@ -133,13 +182,21 @@ impl BridgeSpec {
     }
 }
 
-/// Messages and bytes forwarded per topic, in [`Topic::ALL`] order.
+/// Messages and bytes forwarded per topic, in [`Topic::ALL`] order, and what was refused.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Traffic {
     pub sent: [(u64, u64); Topic::ALL.len()],
     pub received: [(u64, u64); Topic::ALL.len()],
     pub signals_sent: u64,
     pub signals_received: u64,
+    /// Arrived messages and signals dropped for failing the checks, by the host whose keys
+    /// they came on (over TLS, only that host's certificate may put there).
+    pub refused: BTreeMap<String, u64>,
+    /// Hosts whose messages were no longer taken, having sent [`MAX_REFUSED`] bad ones.
+    pub stopped: Vec<String>,
+    /// Messages Zenoh's access control refused on this process's links, by the link's host (or
+    /// Zenoh id), kind and key (when [`security::count_refusals`] is on).
+    pub access_refused: BTreeMap<(String, String, String), u64>,
 }
 
 impl std::fmt::Display for Traffic {
@@ -160,9 +217,36 @@ impl std::fmt::Display for Traffic {
             list(&self.received),
             self.signals_sent,
             self.signals_received
-        )
+        )?;
+        let refused: u64 = self.refused.values().sum();
+        let by_host = |m: &BTreeMap<String, u64>| {
+            m.iter().map(|(h, n)| format!("{n} on host {h}'s keys")).collect::<Vec<_>>().join(", ")
+        };
+        write!(f, "; refused {refused} failing the checks")?;
+        if refused > 0 {
+            write!(f, " ({})", by_host(&self.refused))?;
+        }
+        if !self.stopped.is_empty() {
+            write!(f, "; stopped taking messages from {}", self.stopped.join(", "))?;
+        }
+        let access: u64 = self.access_refused.values().sum();
+        write!(f, "; refused {access} by access control")?;
+        if access > 0 {
+            let items: Vec<String> = self
+                .access_refused
+                .iter()
+                .map(|((who, kind, key), n)| format!("{n} {kind} on {key} from {who}"))
+                .collect();
+            write!(f, " ({})", items.join(", "))?;
+        }
+        Ok(())
     }
 }
+
+/// Bad messages a host may send before the bridge stops taking its messages: a well-behaved
+/// host sends none (its bridge forwards what its own processes published), so a few means a
+/// broken or hostile peer, not noise.
+pub const MAX_REFUSED: u64 = 10;
 
 fn size(bytes: u64) -> String {
     match bytes {
@@ -175,6 +259,7 @@ fn size(bytes: u64) -> String {
 /// What the Zenoh callbacks and the sending thread hand the bridge's main loop.
 enum Inbound {
     Message(Topic, ZBytes),
+    /// A lifecycle signal, from the host whose key it arrived on.
     Signal(String, ZBytes),
     Peer {
         host: String,
@@ -205,6 +290,8 @@ pub struct Bridge {
     signals: LifecycleRelay,
     _node: bus::IpcNode,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    /// The subscribers of each peer's keys, by peer: dropped when it is stopped.
+    peer_subscribers: BTreeMap<String, Vec<zenoh::pubsub::Subscriber<()>>>,
     _token: zenoh::liveliness::LivelinessToken,
     publishers: Arc<Vec<(Topic, zenoh::pubsub::Publisher<'static>)>>,
     senders: Vec<JoinHandle<()>>,
@@ -231,6 +318,7 @@ impl Bridge {
             zenoh::open(spec.zenoh_config()?).wait().map_err(zenoh_err("opening the Zenoh session"))?;
         let (tx, inbound) = crossbeam_channel::bounded(INBOUND_QUEUE);
         let mut subscribers = Vec::new();
+        let mut peer_subscribers: BTreeMap<String, Vec<_>> = BTreeMap::new();
         for &topic in &spec.receive {
             let tx = tx.clone();
             let sub = zenoh_session
@@ -242,10 +330,10 @@ impl Bridge {
                 })
                 .wait()
                 .map_err(zenoh_err(format!("subscribing to {}", spec.topic_key(topic))))?;
-            subscribers.push(sub);
+            peer_subscribers.entry(spec.owner_of(topic).to_string()).or_default().push(sub);
         }
-        for peer in &spec.peers {
-            let (tx, from) = (tx.clone(), peer.clone());
+        for peer in spec.peer_names() {
+            let (tx, from) = (tx.clone(), peer.to_string());
             let sub = zenoh_session
                 .declare_subscriber(spec.lifecycle_key(peer))
                 .callback(move |s| {
@@ -253,7 +341,7 @@ impl Bridge {
                 })
                 .wait()
                 .map_err(zenoh_err(format!("subscribing to {}", spec.lifecycle_key(peer))))?;
-            subscribers.push(sub);
+            peer_subscribers.entry(peer.to_string()).or_default().push(sub);
         }
         let host_prefix = spec.host_key("");
         let presence_tx = tx.clone();
@@ -322,6 +410,7 @@ impl Bridge {
             signals,
             _node: node,
             _subscribers: subscribers,
+            peer_subscribers,
             _token: token,
             publishers,
             senders: vec![messages, signals_thread],
@@ -339,19 +428,14 @@ impl Bridge {
     pub fn connect(&mut self, timeout: Duration) -> Result<bool, BridgeError> {
         let deadline = Instant::now() + timeout;
         loop {
-            let peers_in = self.spec.peers.iter().all(|p| self.peers_present.contains(p));
+            let peers_in = self.spec.peer_names().all(|p| self.peers_present.contains(p));
             if peers_in && self.senders_ready == SENDING_THREADS && self.sends_matched()? {
                 return Ok(true);
             }
             let now = Instant::now();
             if now >= deadline {
-                let missing: Vec<&str> = self
-                    .spec
-                    .peers
-                    .iter()
-                    .filter(|p| !self.peers_present.contains(*p))
-                    .map(String::as_str)
-                    .collect();
+                let missing: Vec<&str> =
+                    self.spec.peer_names().filter(|p| !self.peers_present.contains(*p)).collect();
                 let missing = if missing.is_empty() {
                     "(the subscribers of this host's topics)".to_string()
                 } else {
@@ -414,15 +498,8 @@ impl Bridge {
         };
         match item {
             Inbound::Message(topic, payload) => self.deliver(topic, &payload)?,
-            Inbound::Signal(from, payload) => {
-                let event = decode_signal(&payload.to_bytes()).ok_or_else(|| BridgeError::Lifecycle {
-                    from: from.clone(),
-                    message: format!("{} bytes, not a signal", payload.len()),
-                })?;
-                self.signals.relay(event)?;
-                self.traffic.signals_received += 1;
-            }
-            Inbound::Peer { host, present } if self.spec.peers.contains(&host) => {
+            Inbound::Signal(from, payload) => self.deliver_signal(&from, &payload)?,
+            Inbound::Peer { host, present } if self.spec.peer_names().any(|p| p == host) => {
                 if present {
                     self.peers_present.insert(host);
                 } else if self.peers_present.remove(&host) {
@@ -440,20 +517,62 @@ impl Bridge {
         Ok(None)
     }
 
-    /// Publishes an arrived message locally, once its bytes are a whole message of `topic`.
+    /// Publishes an arrived message locally, once its bytes are a whole message of `topic`;
+    /// one that is not is refused.
     fn deliver(&mut self, topic: Topic, payload: &ZBytes) -> Result<(), BridgeError> {
+        let owner = self.spec.owner_of(topic).to_string();
+        if self.traffic.stopped.contains(&owner) {
+            return Ok(());
+        }
         let bytes = payload.to_bytes();
         let Some(inlet) = self.inlets.iter().find(|p| p.topic() == topic) else { return Ok(()) };
-        inlet.publish(&bytes).map_err(|e| match e {
-            RawPublishError::Invalid(source) => {
-                BridgeError::Message { from: self.spec.peers.join("/"), source }
+        match inlet.publish(&bytes) {
+            Ok(_) => {}
+            Err(RawPublishError::Invalid(why)) => {
+                self.refuse(&owner, &format!("{why}"));
+                return Ok(());
             }
-            RawPublishError::Bus(b) => BridgeError::Bus(b),
-        })?;
+            Err(RawPublishError::Bus(b)) => return Err(BridgeError::Bus(b)),
+        }
         let slot = &mut self.traffic.received[topic.index()];
         slot.0 += 1;
         slot.1 += bytes.len() as u64;
         Ok(())
+    }
+
+    /// Relays a lifecycle signal that arrived on host `from`'s key; bytes that are not one are
+    /// refused.
+    fn deliver_signal(&mut self, from: &str, payload: &ZBytes) -> Result<(), BridgeError> {
+        if self.traffic.stopped.iter().any(|h| h == from) {
+            return Ok(());
+        }
+        match decode_signal(&payload.to_bytes()) {
+            Some(event) => {
+                self.signals.relay(event)?;
+                self.traffic.signals_received += 1;
+            }
+            None => self.refuse(from, &format!("lifecycle signal: {} bytes, not a signal", payload.len())),
+        }
+        Ok(())
+    }
+
+    /// Drops a message of host `owner`'s keys that failed the checks: counted, reported, and
+    /// at [`MAX_REFUSED`] the host's messages are no longer taken.
+    fn refuse(&mut self, owner: &str, why: &str) {
+        let count = self.traffic.refused.entry(owner.to_string()).or_default();
+        *count += 1;
+        let n = *count;
+        let host = &self.spec.host;
+        eprintln!("bridge {host}: dropped a message from {}: {why}", self.spec.sender(owner));
+        if n >= MAX_REFUSED {
+            // Dropping the subscribers undeclares them: the peer's messages stop coming here.
+            self.peer_subscribers.remove(owner);
+            self.traffic.stopped.push(owner.to_string());
+            eprintln!(
+                "bridge {host}: {n} messages from host {owner} failed the checks: no longer taking its \
+                 messages; the rest of the graph goes on"
+            );
+        }
     }
 
     /// Stops the sending thread (if it still runs), delivers what already arrived, closes the
@@ -471,7 +590,15 @@ impl Bridge {
                 Inbound::Signal(..) | Inbound::Peer { .. } | Inbound::SenderReady => {}
             }
         }
-        let traffic = self.traffic.clone();
+        let mut traffic = self.traffic.clone();
+        let hosts: Vec<&str> = self.spec.peer_names().collect();
+        for ((zid, kind, key), n) in security::refusals() {
+            if key.starts_with(&format!("reorient/{}/", self.spec.run)) {
+                let who = security::host_of_zid(&zid, hosts.iter().copied())
+                    .map_or(format!("peer {zid}"), |h| format!("host {h}"));
+                *traffic.access_refused.entry((who, kind, key)).or_default() += n;
+            }
+        }
         self.zenoh_session.close().wait().map_err(zenoh_err("closing the Zenoh session"))?;
         Ok(traffic)
     }

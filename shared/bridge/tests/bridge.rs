@@ -1,15 +1,19 @@
 //! Two bridges joined over Zenoh on 127.0.0.1, each in its own iceoryx2 domain as two hosts
-//! would be: messages arrive byte for byte, lifecycle signals cross, bad bytes are refused
-//! with the topic named, and a bridge that ends with its peers does.
+//! would be: messages arrive byte for byte over mutual TLS, lifecycle signals cross, bad bytes
+//! are dropped and counted and a peer that keeps sending them is stopped, a bridge that ends
+//! with its peers does, and a peer without a certificate, or with one that does not own a
+//! topic, gets nothing in.
 
 use std::net::TcpListener;
+use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::Receiver;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use bridge::{Bridge, BridgeError, BridgeSpec, Traffic};
+use bridge::certs::{Deployment, files_in};
+use bridge::{Bridge, BridgeError, BridgeSpec, Grant, Security, Traffic};
 use bus::{Domain, LifecycleListener, Signal, Sizes, Wake};
 use msgs::{Header, RgbdFrame, Topic};
 
@@ -22,23 +26,39 @@ fn free_port() -> u16 {
     TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
-fn spec(run: &str, host: &str, peer: &str, port: u16, listens: bool) -> BridgeSpec {
-    let endpoint = vec![format!("tcp/127.0.0.1:{port}")];
+/// Host `host`'s bridge: the listening host sends frames, the other receives them; over TLS
+/// with the certificates in `certs`, else plain TCP.
+fn spec(run: &str, host: &str, peer: &str, port: u16, listens: bool, certs: Option<&Path>) -> BridgeSpec {
+    let scheme = if certs.is_some() { "tls" } else { "tcp" };
+    let endpoint = vec![format!("{scheme}/127.0.0.1:{port}")];
     let (listen, connect) = if listens { (endpoint, vec![]) } else { (vec![], endpoint) };
-    let (send, receive) =
-        if listens { (vec![Topic::RgbdFrame], vec![]) } else { (vec![], vec![Topic::RgbdFrame]) };
+    let frames = vec![Topic::RgbdFrame];
+    let (send, receive) = if listens { (frames.clone(), vec![]) } else { (vec![], frames.clone()) };
+    let peer = if listens {
+        Grant { host: peer.into(), sends: vec![], receives: frames }
+    } else {
+        Grant { host: peer.into(), sends: frames, receives: vec![] }
+    };
     BridgeSpec {
         run: run.into(),
         host: host.into(),
         domain: format!("{run}-{host}"),
         listen,
         connect,
+        security: certs.map_or(Security::LoopbackTcp, |dir| Security::Tls(files_in(dir, host))),
         send,
         receive,
         relay: if listens { vec![3] } else { vec![] },
-        peers: vec![peer.into()],
+        peers: vec![peer],
         sizes,
     }
+}
+
+/// A CA and certificates for hosts a and b, in a directory of their own.
+fn certificates() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    Deployment::make("test", &["a", "b"]).unwrap().write(dir.path()).unwrap();
+    dir
 }
 
 /// A bridge on a thread of its own (its iceoryx2 ports stay there): its stop handle arrives once
@@ -67,10 +87,13 @@ fn frame_in_place(f: &mut RgbdFrame, sequence: u64) {
 }
 
 #[test]
-fn frames_and_signals_cross_byte_for_byte_and_the_far_side_ends_with_its_peer() {
+fn frames_and_signals_cross_byte_for_byte_over_tls_and_the_far_side_ends_with_its_peer() {
     let run = format!("bt{}", std::process::id());
     let port = free_port();
-    let (a_spec, b_spec) = (spec(&run, "a", "b", port, true), spec(&run, "b", "a", port, false));
+    let certs = certificates();
+    let certs = Some(certs.path());
+    let (a_spec, b_spec) =
+        (spec(&run, "a", "b", port, true, certs), spec(&run, "b", "a", port, false, certs));
     // Host a's bridge sends frames; host b's receives them into b's domain and ends once a's
     // bridge is gone.
     let (a_stop, a_thread) = spawn_bridge(a_spec, false);
@@ -133,33 +156,163 @@ fn frames_and_signals_cross_byte_for_byte_and_the_far_side_ends_with_its_peer() 
     assert!(traffic_a.signals_sent >= 1 && traffic_b.signals_received >= 1);
 }
 
+/// Waits until host `domain`'s listener sees process 3's ready signal: everything host a sent
+/// before it has been handled by host b's bridge (one link, one queue, in order).
+fn wait_for_ready(signals: &LifecycleListener) {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let events = signals.wait(Duration::from_millis(100)).unwrap();
+        if events.iter().any(|e| e.index == 3 && e.signal == Signal::Ready) {
+            return;
+        }
+        assert!(Instant::now() < deadline, "the ready signal did not cross");
+    }
+}
+
 #[test]
-fn a_message_of_another_schema_is_refused_naming_the_topic() {
+fn messages_of_another_schema_are_dropped_and_counted_and_a_peer_that_keeps_sending_them_is_stopped() {
     let run = format!("bs{}", std::process::id());
     let port = free_port();
-    let (a_spec, b_spec) = (spec(&run, "a", "b", port, true), spec(&run, "b", "a", port, false));
-    let (a_connected, a_thread) = spawn_bridge(a_spec, false);
+    let (a_spec, b_spec) = (spec(&run, "a", "b", port, true, None), spec(&run, "b", "a", port, false, None));
+    let (a_stop, a_thread) = spawn_bridge(a_spec, false);
     let (b_connected, b) = spawn_bridge(b_spec, true);
-    a_connected.recv().expect("a connected");
+    let stop_a = a_stop.recv().expect("a connected");
     b_connected.recv().expect("b connected");
     let domain_a = Domain::new(&format!("{run}-a")).unwrap();
-    let node_a = domain_a.node("writer").unwrap();
+    let domain_b = Domain::new(&format!("{run}-b")).unwrap();
+    let (node_a, node_b) = (domain_a.node("writer").unwrap(), domain_b.node("reader").unwrap());
+    let signals_b = LifecycleListener::new(&domain_b, &node_b).unwrap();
     let writer =
         bus::Publisher::<RgbdFrame>::new(&node_a, Topic::RgbdFrame, sizes(Topic::RgbdFrame)).unwrap();
-    writer
-        .publish_in_place(|f| {
-            frame_in_place(f, 0);
-            f.header.schema = msgs::SCHEMA_VERSION + 1;
-        })
-        .unwrap();
-    let e = b.join().unwrap().expect_err("refused").to_string();
-    let version = msgs::SCHEMA_VERSION;
-    let expected = format!(
-        "a message from host a: reorient/rgbd_frame: message has schema version {}, this build speaks version {version}",
-        version + 1
+    let lifecycle_a = bus::Lifecycle::new(&domain_a, &node_a, 3).unwrap();
+    let bad = |sequence: u64| {
+        writer
+            .publish_in_place(|f| {
+                frame_in_place(f, sequence);
+                f.header.schema = msgs::SCHEMA_VERSION + 1;
+            })
+            .unwrap();
+    };
+
+    // One good frame, then bad ones short of the limit: the good one and the run go on.
+    writer.publish_in_place(|f| frame_in_place(f, 0)).unwrap();
+    for sequence in 1..bridge::MAX_REFUSED {
+        bad(sequence);
+    }
+    lifecycle_a.ready().unwrap();
+    wait_for_ready(&signals_b);
+    assert!(!b.is_finished(), "a bad message ended host b's bridge");
+
+    // The limit: host a is stopped, and its frames, good or bad, no longer arrive.
+    bad(bridge::MAX_REFUSED);
+    writer.publish_in_place(|f| frame_in_place(f, bridge::MAX_REFUSED + 1)).unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    stop_a.store(true, Ordering::Relaxed);
+    let traffic_b = b.join().unwrap().expect("host b's bridge ends with its peer, not on bad bytes");
+    assert_eq!(traffic_b.received[Topic::RgbdFrame.index()].0, 1, "{traffic_b}");
+    assert_eq!(traffic_b.refused.get("a"), Some(&bridge::MAX_REFUSED), "{traffic_b}");
+    assert_eq!(traffic_b.stopped, ["a"], "{traffic_b}");
+    let line = traffic_b.to_string();
+    assert!(
+        line.contains(&format!("refused {0} failing the checks ({0} on host a's keys)", bridge::MAX_REFUSED)),
+        "{line}"
     );
-    assert_eq!(e, expected);
-    // b's bridge is gone: a, not ending with its peers, says so.
-    let e = a_thread.join().unwrap().expect_err("peer left").to_string();
-    assert_eq!(e, "host b left the run while this host's part of it was still running");
+    assert!(line.contains("stopped taking messages from a"), "{line}");
+    a_thread.join().unwrap().expect("a stops at its stop handle");
+}
+
+/// Puts `bytes` on `key` `n` times once the Zenoh session `peer` knows a subscriber of it (a Zenoh client
+/// sends only what someone subscribes to); false if none appears within 10 s.
+fn put_when_matched(peer: &zenoh::Session, key: &str, bytes: &[u8], n: usize) -> bool {
+    use zenoh::Wait;
+    let publisher = peer.declare_publisher(key.to_string()).wait().unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    while !publisher.matching_status().wait().unwrap().matching() {
+        if std::time::Instant::now() > deadline {
+            return false;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    for _ in 0..n {
+        publisher.put(bytes.to_vec()).wait().unwrap();
+    }
+    true
+}
+
+/// An outside Zenoh session in client mode, connecting once to `endpoint`; over TLS with
+/// `files` (CA, certificate, key) when given, with only the CA otherwise.
+fn outsider(endpoint: &str, ca: &Path, files: Option<(&Path, &Path)>) -> zenoh::Result<zenoh::Session> {
+    use zenoh::Wait;
+    let mut config = zenoh::Config::default();
+    let s = |p: &Path| format!("{:?}", p.display().to_string());
+    let mut entries = vec![
+        ("mode", "\"client\"".to_string()),
+        ("connect/endpoints", format!("[{endpoint:?}]")),
+        ("scouting/multicast/enabled", "false".into()),
+        ("transport/link/tls/root_ca_certificate", s(ca)),
+        ("transport/link/tls/verify_name_on_connect", "false".into()),
+    ];
+    if let Some((certificate, key)) = files {
+        entries.extend([
+            ("transport/link/tls/enable_mtls", "true".into()),
+            ("transport/link/tls/connect_certificate", s(certificate)),
+            ("transport/link/tls/connect_private_key", s(key)),
+        ]);
+    }
+    for (k, v) in entries {
+        config.insert_json5(k, &v).unwrap();
+    }
+    zenoh::open(config).wait()
+}
+
+#[test]
+fn over_tls_no_certificate_gets_in_and_a_host_may_put_only_its_own_topics() {
+    use zenoh::Wait;
+    assert!(bridge::security::count_refusals(), "this test binary installs no other tracing subscriber");
+    let run = format!("ba{}", std::process::id());
+    let port = free_port();
+    let dir = certificates();
+    let certs = Some(dir.path());
+    let (a_spec, b_spec) =
+        (spec(&run, "a", "b", port, true, certs), spec(&run, "b", "a", port, false, certs));
+    let (a_stop, a_thread) = spawn_bridge(a_spec, false);
+    let (b_connected, b) = spawn_bridge(b_spec, true);
+    let stop_a = a_stop.recv().expect("a connected");
+    b_connected.recv().expect("b connected");
+    let endpoint = format!("tls/127.0.0.1:{port}");
+    let ca = dir.path().join("ca.pem");
+
+    // Without a certificate, and over plain TCP to the TLS port: refused at the handshake.
+    assert!(outsider(&endpoint, &ca, None).is_err(), "a peer without a certificate connected");
+    assert!(outsider(&format!("tcp/127.0.0.1:{port}"), &ca, None).is_err(), "plain TCP connected");
+    // A certificate of another CA: refused too.
+    let other = tempfile::tempdir().unwrap();
+    Deployment::make("other", &["b"]).unwrap().write(other.path()).unwrap();
+    let (cert, key) = (other.path().join("b.pem"), other.path().join("b.key"));
+    assert!(outsider(&endpoint, &ca, Some((&cert, &key))).is_err(), "another CA's certificate connected");
+
+    // Host b's own certificate, publishing what only host a may: the access control refuses it.
+    let (cert, key) = (dir.path().join("b.pem"), dir.path().join("b.key"));
+    let intruder = outsider(&endpoint, &ca, Some((&cert, &key))).expect("b's certificate connects");
+    let frame_key = format!("reorient/{run}/topic/rgbd_frame");
+    assert!(put_when_matched(&intruder, &frame_key, &[0; 64], 3), "b's subscriber never showed");
+    let signal_key = format!("reorient/{run}/lifecycle/a");
+    assert!(put_when_matched(&intruder, &signal_key, &[3, 0, 0, 0, 0], 3), "b's subscriber never showed");
+    std::thread::sleep(Duration::from_millis(500));
+    intruder.close().wait().unwrap();
+    stop_a.store(true, Ordering::Relaxed);
+    a_thread.join().unwrap().expect("a stops at its stop handle");
+    let traffic_b = b.join().unwrap().expect("b ends with a");
+    // Nothing reached host b, and host a's bridge counted the refusals.
+    assert_eq!(traffic_b.received[Topic::RgbdFrame.index()].0, 0, "{traffic_b}");
+    assert_eq!(traffic_b.signals_received, 0, "{traffic_b}");
+    let refused = bridge::security::refusals();
+    let puts = |key: &str| -> u64 {
+        refused.iter().filter(|((_, kind, k), _)| kind == "Put" && k == key).map(|(_, n)| n).sum()
+    };
+    assert_eq!(puts(&frame_key), 3, "{refused:?}");
+    assert_eq!(puts(&format!("reorient/{run}/lifecycle/a")), 3, "{refused:?}");
+    // The hosts' own traffic passed the access control untouched.
+    let own = [bridge::security::zenoh_id("a"), bridge::security::zenoh_id("b")];
+    assert!(refused.keys().all(|(zid, _, _)| !own.contains(zid)), "{refused:?}");
 }

@@ -45,10 +45,49 @@ pub struct Config {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct HostSpec {
     pub name: String,
-    /// Zenoh endpoints (`tcp/ADDRESS:PORT`) the host's bridge listens on.
+    /// Zenoh endpoints (`tls/ADDRESS:PORT`, or `tcp/` on loopback) the host's bridge listens on.
     pub listen: Vec<String>,
     /// Zenoh endpoints the host's bridge connects to (another host's `listen`).
     pub connect: Vec<String>,
+    /// The host's certificate files, resolved against the launch file's directory; `None`:
+    /// none named (a `tcp/` graph, or certificates given to the launcher with `--certs`).
+    pub certificates: Option<HostCertificates>,
+}
+
+/// A host's PEM files for mutual TLS: the deployment's CA, the host's certificate (its common
+/// name the host's name) and the host's key.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct HostCertificates {
+    pub ca: PathBuf,
+    pub certificate: PathBuf,
+    pub key: PathBuf,
+}
+
+impl HostCertificates {
+    /// Host `host`'s files in a directory made by `reorient certs`: `ca.pem`, `HOST.pem`,
+    /// `HOST.key`.
+    pub fn in_dir(dir: &Path, host: &str) -> HostCertificates {
+        HostCertificates {
+            ca: dir.join("ca.pem"),
+            certificate: dir.join(format!("{host}.pem")),
+            key: dir.join(format!("{host}.key")),
+        }
+    }
+}
+
+/// How a graph's hosts are joined: every endpoint of a launch file is of one kind.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Transport {
+    /// Mutual TLS: hosts authenticate each other with certificates of one CA.
+    Tls,
+    /// Plain TCP, allowed on loopback only: no authentication.
+    LoopbackTcp,
+}
+
+/// Whether `address` (of `ADDRESS:PORT`) names this machine only.
+fn is_loopback(address: &str) -> bool {
+    let bare = address.trim_start_matches('[').trim_end_matches(']');
+    bare == "localhost" || bare.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
 }
 
 /// The command of the bridge process each host of a multi-host graph gets.
@@ -154,6 +193,12 @@ struct RawHost {
     listen: Vec<Spanned<String>>,
     #[serde(default)]
     connect: Vec<Spanned<String>>,
+    #[serde(default)]
+    ca: Option<Spanned<String>>,
+    #[serde(default)]
+    certificate: Option<Spanned<String>>,
+    #[serde(default)]
+    key: Option<Spanned<String>>,
 }
 
 #[derive(Default, Deserialize)]
@@ -276,6 +321,11 @@ impl Config {
         let mut config = Config::parse(&text, &path.display().to_string())?;
         config.base_dir =
             path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
+        for c in config.hosts.iter_mut().filter_map(|h| h.certificates.as_mut()) {
+            for file in [&mut c.ca, &mut c.certificate, &mut c.key] {
+                *file = config.base_dir.join(&*file);
+            }
+        }
         Ok(config)
     }
 
@@ -459,6 +509,8 @@ fn hosts_of(
     field: FieldError,
 ) -> Result<Vec<HostSpec>, ConfigError> {
     let mut hosts = Vec::new();
+    // The graph's transport, and the first endpoint that set it (for the mixed-kind error).
+    let mut transport: Option<(Transport, String)> = None;
     for (name, h) in &raw.host {
         let at = |what: &str| format!("host.{name}{what}");
         if name.is_empty()
@@ -468,27 +520,71 @@ fn hosts_of(
             let message = format!("{name:?}: a host name is 1-{MAX_HOST_NAME} letters, digits or '-'");
             return Err(field(h.span(), at(""), message));
         }
-        let endpoints = |list: &[Spanned<String>], what: &str| {
+        let mut endpoints = |list: &[Spanned<String>], what: &str| {
             let mut out = Vec::new();
             for (j, e) in list.iter().enumerate() {
                 let text = e.get_ref();
-                let port = text.strip_prefix("tcp/").and_then(|a| a.rsplit_once(':')).map(|(_, p)| p);
-                if port.is_none_or(|p| p.parse::<u16>().is_err()) {
+                let here = at(&format!(".{what}[{j}]"));
+                let (kind, address) = match text.split_once('/') {
+                    Some(("tls", rest)) => (Transport::Tls, rest),
+                    Some(("tcp", rest)) => (Transport::LoopbackTcp, rest),
+                    // No address: the format error below.
+                    _ => (Transport::Tls, ""),
+                };
+                let port = address.rsplit_once(':');
+                if address.is_empty() || port.is_none_or(|(a, p)| a.is_empty() || p.parse::<u16>().is_err()) {
                     let message = format!(
-                        "{text:?}: a Zenoh endpoint here is tcp/ADDRESS:PORT (the bridge speaks TCP only)"
+                        "{text:?}: a Zenoh endpoint here is tls/ADDRESS:PORT, or tcp/ADDRESS:PORT on loopback"
                     );
-                    return Err(field(e.span(), at(&format!(".{what}[{j}]")), message));
+                    return Err(field(e.span(), here, message));
+                }
+                if kind == Transport::LoopbackTcp && port.is_some_and(|(a, _)| !is_loopback(a)) {
+                    let message = format!(
+                        "{text:?}: plain tcp/ is for loopback only (127.0.0.1, ::1, localhost): it lets \
+                         anyone who can reach the port in; across machines use tls/ with certificates \
+                         (`reorient certs`)"
+                    );
+                    return Err(field(e.span(), here, message));
+                }
+                match transport {
+                    Some((other, ref first)) if other != kind => {
+                        let message = format!(
+                            "{text:?}: the graph's endpoints are all tls/ or all tcp/, and {first} is the other kind"
+                        );
+                        return Err(field(e.span(), here, message));
+                    }
+                    Some(_) => {}
+                    None => transport = Some((kind, format!("{here} ({text:?})"))),
                 }
                 out.push(text.clone());
             }
             Ok(out)
         };
         let h_ref = h.get_ref();
-        let host = HostSpec {
-            name: name.clone(),
-            listen: endpoints(&h_ref.listen, "listen")?,
-            connect: endpoints(&h_ref.connect, "connect")?,
+        let listen = endpoints(&h_ref.listen, "listen")?;
+        let connect = endpoints(&h_ref.connect, "connect")?;
+        let files = [("ca", &h_ref.ca), ("certificate", &h_ref.certificate), ("key", &h_ref.key)];
+        let named: Vec<&str> = files.iter().filter(|(_, f)| f.is_some()).map(|(n, _)| *n).collect();
+        let certificates = match (&h_ref.ca, &h_ref.certificate, &h_ref.key) {
+            (Some(ca), Some(certificate), Some(key)) => {
+                // Relative to the launch file's directory, which `Config::load` resolves.
+                let path = |p: &Spanned<String>| PathBuf::from(p.get_ref());
+                Some(HostCertificates { ca: path(ca), certificate: path(certificate), key: path(key) })
+            }
+            (None, None, None) => None,
+            _ => {
+                let message = format!(
+                    "names {} of `ca`, `certificate` and `key`: a host's certificate files are given all three or none",
+                    named.join(" and ")
+                );
+                return Err(field(h.span(), at(""), message));
+            }
         };
+        if certificates.is_some() && transport.as_ref().is_some_and(|(t, _)| *t == Transport::LoopbackTcp) {
+            let message = "certificate files are for tls/ endpoints; this graph's are tcp/".to_string();
+            return Err(field(h.span(), at(""), message));
+        }
+        let host = HostSpec { name: name.clone(), listen, connect, certificates };
         if raw.host.len() > 1 && host.listen.is_empty() && host.connect.is_empty() {
             let message =
                 "a host of several needs `listen` or `connect` endpoints to reach the others".into();
@@ -563,6 +659,23 @@ impl Config {
         self.hosts.iter().find(|h| h.name == name)
     }
 
+    /// How the hosts are joined; `None` for a one-host graph.
+    pub fn transport(&self) -> Option<Transport> {
+        let first = self.hosts.iter().flat_map(|h| h.listen.iter().chain(&h.connect)).next()?;
+        Some(if first.starts_with("tls/") { Transport::Tls } else { Transport::LoopbackTcp })
+    }
+
+    /// The graph with each host's certificate files taken from `dir` (as `reorient certs`
+    /// writes them) where the launch file names none.
+    pub fn with_certificates_from(mut self, dir: &Path) -> Config {
+        for h in &mut self.hosts {
+            if h.certificates.is_none() {
+                h.certificates = Some(HostCertificates::in_dir(dir, &h.name));
+            }
+        }
+        self
+    }
+
     /// The hosts' names, for messages.
     pub fn host_names(&self) -> String {
         self.hosts.iter().map(|h| h.name.as_str()).collect::<Vec<_>>().join(", ")
@@ -623,7 +736,21 @@ impl Config {
                 self.processes.iter().enumerate().filter(|(_, p)| p.host.as_ref() == Some(&host.name));
             args.extend(pairs("--relay", local.map(|(i, _)| i.to_string()).collect()));
             let peers = self.hosts.iter().filter(|h| h.name != host.name);
-            args.extend(pairs("--peer", peers.map(|h| h.name.clone()).collect()));
+            let grant = |h: &HostSpec| {
+                let c = self.crossings(&h.name);
+                let names = |ts: &[Topic]| ts.iter().map(|t| topic_name(*t)).collect::<Vec<_>>().join(",");
+                format!("{}:{}:{}", h.name, names(&c.send), names(&c.receive))
+            };
+            args.extend(pairs("--peer", peers.map(grant).collect()));
+            if self.transport() == Some(Transport::Tls)
+                && let Some(c) = &host.certificates
+            {
+                for (flag, file) in
+                    [("--tls-ca", &c.ca), ("--tls-certificate", &c.certificate), ("--tls-key", &c.key)]
+                {
+                    args.extend([flag.to_string(), file.display().to_string()]);
+                }
+            }
             let ends_elsewhere = self.ending_host() != Some(host.name.as_str());
             if ends_elsewhere {
                 args.push("--end-with-peers".into());

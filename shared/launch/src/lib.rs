@@ -48,9 +48,12 @@
 //!
 //! ```toml
 //! [host.arm]                  # one table per host: 1-12 letters, digits, '-'
-//! listen = ["tcp/127.0.0.1:7447"]   # Zenoh endpoints its bridge listens on
+//! listen = ["tls/10.0.0.2:7447"]    # Zenoh endpoints its bridge listens on
+//! ca = "certs/ca.pem"         # optional: the deployment's CA, this host's certificate and key
+//! certificate = "certs/arm.pem"     #   (all three or none; relative to the launch file;
+//! key = "certs/arm.key"             #   else from `reorient launch --certs DIR`)
 //! [host.gpu]
-//! connect = ["tcp/127.0.0.1:7447"]  # ...and connects to (another host's listen)
+//! connect = ["tls/10.0.0.2:7447"]   # ...and connects to (another host's listen)
 //!
 //! [[process]]
 //! name = "perception"
@@ -65,6 +68,10 @@
 //! `after` may name another host's process. A topic's publishers must all be on one host; the
 //! run ends with the ending process's host, and the other hosts end when its bridge leaves. See
 //! [`Config::with_bridges`] and the `bridge` crate.
+//!
+//! Endpoints are all `tls/` (mutual TLS: each host presents a certificate of the deployment's
+//! CA whose common name is its name, made by `reorient certs`, and may publish only its own
+//! topics) or all `tcp/`, which carries no identity and is allowed on loopback addresses only.
 //!
 //! # What a process sees
 //!
@@ -108,8 +115,9 @@ use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, OnceLock};
 
 pub use config::{
-    BRIDGE_COMMAND, Config, ConfigError, Crossings, HostSpec, MAX_HOST_NAME, PLACEHOLDERS, ProcessSpec,
-    RecordSettings, Restart, RunSettings, bridge_name, domain_name, expand, topic_name,
+    BRIDGE_COMMAND, Config, ConfigError, Crossings, HostCertificates, HostSpec, MAX_HOST_NAME, PLACEHOLDERS,
+    ProcessSpec, RecordSettings, Restart, RunSettings, Transport, bridge_name, domain_name, expand,
+    topic_name,
 };
 pub use supervisor::{
     Ending, Event, LaunchError, LogLine, LogSink, ShutdownReport, Supervisor, Vars, stdout_sink,

@@ -159,11 +159,20 @@ fn the_shipped_two_host_file_splits_the_graph_at_perception() {
     let gpu_bridge = &bridged.processes[8];
     assert!(gpu_bridge.ends_run && gpu_bridge.required);
     let args = gpu_bridge.args.join(" ");
+    // Mutual TLS; the certificates come from the launcher (`--certs`, or a throw-away CA).
+    assert_eq!(config.transport(), Some(launch::Transport::Tls));
+    assert!(config.hosts.iter().all(|h| h.certificates.is_none()));
     assert_eq!(
         args,
-        "--run {run} --host gpu --connect tcp/127.0.0.1:7447 --send scene_task --send grasp_set \
+        "--run {run} --host gpu --connect tls/127.0.0.1:7447 --send scene_task --send grasp_set \
          --send pose_batch --receive rgbd_frame --receive task_prompt --relay 3 --relay 4 --relay 5 \
-         --peer arm --end-with-peers"
+         --peer arm:rgbd_frame,task_prompt:scene_task,grasp_set,pose_batch --end-with-peers"
+    );
+    let with_certs = config.with_certificates_from("certs".as_ref()).with_bridges();
+    let args = with_certs.processes[8].args.join(" ");
+    assert!(
+        args.contains("--tls-ca certs/ca.pem --tls-certificate certs/gpu.pem --tls-key certs/gpu.key"),
+        "{args}"
     );
     let arm_bridge = &bridged.processes[7];
     assert!(!arm_bridge.ends_run && arm_bridge.required);
@@ -189,7 +198,8 @@ fn hosts_are_checked_against_the_processes() {
     ));
     assert!(
         e.contains(
-            "field `host.x.listen[0]`: \"udp/127.0.0.1:7447\": a Zenoh endpoint here is tcp/ADDRESS:PORT"
+            "field `host.x.listen[0]`: \"udp/127.0.0.1:7447\": a Zenoh endpoint here is tls/ADDRESS:PORT, \
+             or tcp/ADDRESS:PORT on loopback"
         ),
         "{e}"
     );
@@ -208,4 +218,58 @@ fn hosts_are_checked_against_the_processes() {
         e.contains("field `process[2].name`: `bridge-x`: names `bridge-HOST` are the hosts' bridges'"),
         "{e}"
     );
+}
+
+#[test]
+fn plain_tcp_is_for_loopback_only_and_a_graph_uses_one_kind_of_endpoint() {
+    for loopback in ["127.0.0.1", "127.0.0.2", "localhost", "[::1]"] {
+        let tables = TABLES.replace("127.0.0.1", loopback);
+        let config = Config::parse(&format!("{HEAD}{}", two_hosts(&tables)), "l.toml");
+        assert_eq!(config.expect(loopback).transport(), Some(launch::Transport::LoopbackTcp));
+    }
+    let e = err(&two_hosts(&TABLES.replace("127.0.0.1", "10.0.0.2")));
+    assert!(
+        e.contains("field `host.x.listen[0]`: \"tcp/10.0.0.2:7447\": plain tcp/ is for loopback only"),
+        "{e}"
+    );
+    let tls = TABLES.replace("tcp/", "tls/").replace("127.0.0.1", "10.0.0.2");
+    let config = Config::parse(&format!("{HEAD}{}", two_hosts(&tls)), "l.toml").expect("tls across machines");
+    assert_eq!(config.transport(), Some(launch::Transport::Tls));
+    let mixed = TABLES.replacen("tcp/", "tls/", 1);
+    let e = err(&two_hosts(&mixed));
+    assert!(
+        e.contains("field `host.y.connect[0]`: \"tcp/127.0.0.1:7447\": the graph's endpoints are all tls/ or all tcp/"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_hosts_certificate_files_are_all_three_or_none_and_only_over_tls() {
+    let tls = TABLES.replace("tcp/", "tls/");
+    let files = "ca = \"c/ca.pem\"\ncertificate = \"c/x.pem\"\nkey = \"c/x.key\"\n";
+    let with_files = tls.replace("[host.y]", &format!("{files}[host.y]"));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("l.toml");
+    std::fs::write(&path, format!("{HEAD}{}", two_hosts(&with_files))).unwrap();
+    let config = Config::load(&path).unwrap();
+    let x = config.host("x").unwrap().certificates.clone().expect("x names its files");
+    assert_eq!(
+        x,
+        launch::HostCertificates::in_dir(&dir.path().join("c"), "x"),
+        "relative to the launch file"
+    );
+    assert_eq!(config.host("y").unwrap().certificates, None);
+    let filled = config.with_certificates_from("d".as_ref());
+    assert_eq!(filled.host("x").unwrap().certificates, Some(x), "the launch file's own files win");
+    assert_eq!(
+        filled.host("y").unwrap().certificates,
+        Some(launch::HostCertificates::in_dir("d".as_ref(), "y"))
+    );
+
+    let partial = tls.replace("[host.y]", "certificate = \"c/x.pem\"\n[host.y]");
+    let e = err(&two_hosts(&partial));
+    assert!(e.contains("field `host.x`: names certificate of `ca`, `certificate` and `key`: a host's certificate files are given all three or none"), "{e}");
+    let over_tcp = TABLES.replace("[host.y]", &format!("{files}[host.y]"));
+    let e = err(&two_hosts(&over_tcp));
+    assert!(e.contains("field `host.x`: certificate files are for tls/ endpoints"), "{e}");
 }
