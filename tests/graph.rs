@@ -11,6 +11,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::sync::OnceLock;
 
+use bridge::outside::{self, Credentials};
+
 /// The robot's exchange with the world: any number of messages per episode.
 const EXCHANGE: [msgs::Topic; 3] =
     [msgs::Topic::MotionPlan, msgs::Topic::Execution, msgs::Topic::Observation];
@@ -179,51 +181,9 @@ fn launch_records_every_topic_and_replay_reproduces_it() {
     assert!(!log.contains("grasp started"), "grasp re-ran:\n{log}");
 }
 
-/// A Zenoh session in client mode that tries `endpoint` once: over TLS with the CA and, when
-/// given, a certificate and key; plain otherwise. What an outsider on the network would open.
-fn outside_peer(
-    endpoint: &str,
-    tls: Option<(&Path, Option<(&Path, &Path)>)>,
-) -> zenoh::Result<zenoh::Session> {
-    use zenoh::Wait;
-    let mut config = zenoh::Config::default();
-    let s = |p: &Path| format!("{:?}", p.display().to_string());
-    let mut entries = vec![
-        ("mode", "\"client\"".to_string()),
-        ("connect/endpoints", format!("[{endpoint:?}]")),
-        ("scouting/multicast/enabled", "false".into()),
-    ];
-    if let Some((ca, files)) = tls {
-        entries.push(("transport/link/tls/root_ca_certificate", s(ca)));
-        entries.push(("transport/link/tls/verify_name_on_connect", "false".into()));
-        if let Some((certificate, key)) = files {
-            entries.push(("transport/link/tls/enable_mtls", "true".into()));
-            entries.push(("transport/link/tls/connect_certificate", s(certificate)));
-            entries.push(("transport/link/tls/connect_private_key", s(key)));
-        }
-    }
-    for (k, v) in entries {
-        config.insert_json5(k, &v).unwrap();
-    }
-    zenoh::open(config).wait()
-}
-
-/// Puts `bytes` on `key` `n` times once the Zenoh session `peer` knows a subscriber of it (a Zenoh client
-/// sends only what someone subscribes to); false if none appears within 10 s.
-fn put_when_matched(peer: &zenoh::Session, key: &str, bytes: &[u8], n: usize) -> bool {
-    use zenoh::Wait;
-    let publisher = peer.declare_publisher(key.to_string()).wait().unwrap();
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
-    while !publisher.matching_status().wait().unwrap().matching() {
-        if std::time::Instant::now() > deadline {
-            return false;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
-    for _ in 0..n {
-        publisher.put(bytes.to_vec()).wait().unwrap();
-    }
-    true
+/// Three puts of `bytes` on `key` once `peer` knows a subscriber of it (within 10 s).
+fn put_when_matched(peer: &zenoh::Session, key: &str, bytes: &[u8]) -> bool {
+    outside::put_when_matched(peer, key, bytes, 3, std::time::Duration::from_secs(10)).unwrap()
 }
 
 /// Until `child` exits: `attempt` every 200 ms (it returns true once it has done its part).
@@ -293,14 +253,12 @@ fn a_graph_split_over_two_hosts_gives_the_one_host_messages_and_lets_no_one_else
     let (gpu_cert, gpu_key) = (certs.join("gpu.pem"), certs.join("gpu.key"));
     let mut strangers_in = 0;
     let (tries, forged) = while_running(&mut launched.child, || {
-        strangers_in += outside_peer(endpoint, Some((&ca, None))).is_ok() as usize;
-        strangers_in += outside_peer("tcp/127.0.0.1:7447", None).is_ok() as usize;
-        let Ok(insider) = outside_peer(endpoint, Some((&ca, Some((&gpu_cert, &gpu_key))))) else {
-            return false;
-        };
-        let frames = put_when_matched(&insider, &format!("reorient/{run}/topic/rgbd_frame"), &[0; 64], 3);
-        let signals =
-            put_when_matched(&insider, &format!("reorient/{run}/lifecycle/arm"), &[6, 0, 0, 0, 0], 3);
+        strangers_in += outside::connect(endpoint, Credentials::CaOnly(&ca)).is_ok() as usize;
+        strangers_in += outside::connect("tcp/127.0.0.1:7447", Credentials::None).is_ok() as usize;
+        let gpu = Credentials::Certificate { ca: &ca, certificate: &gpu_cert, key: &gpu_key };
+        let Ok(insider) = outside::connect(endpoint, gpu) else { return false };
+        let frames = put_when_matched(&insider, &format!("reorient/{run}/topic/rgbd_frame"), &[0; 64]);
+        let signals = put_when_matched(&insider, &format!("reorient/{run}/lifecycle/arm"), &[6, 0, 0, 0, 0]);
         std::thread::sleep(std::time::Duration::from_millis(300));
         insider.close().wait().unwrap();
         assert!(frames && signals, "the hosts' subscribers never showed");
@@ -375,8 +333,8 @@ fn over_loopback_tcp_a_malformed_message_from_the_wire_is_dropped_and_counted_an
     );
     let key = format!("reorient/{run}/topic/pose_batch");
     let (_, injected) = while_running(&mut launched.child, || {
-        let Ok(peer) = outside_peer("tcp/127.0.0.1:7449", None) else { return false };
-        assert!(put_when_matched(&peer, &key, &[0; 64], 3), "host arm's subscriber never showed");
+        let Ok(peer) = outside::connect("tcp/127.0.0.1:7449", Credentials::None) else { return false };
+        assert!(put_when_matched(&peer, &key, &[0; 64]), "host arm's subscriber never showed");
         std::thread::sleep(std::time::Duration::from_millis(300));
         peer.close().wait().unwrap();
         true

@@ -37,6 +37,7 @@
 //! and [`Traffic`] (what it forwarded).
 
 pub mod certs;
+pub mod outside;
 pub mod security;
 
 use std::collections::{BTreeMap, BTreeSet};

@@ -13,6 +13,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use bridge::certs::{Deployment, files_in};
+use bridge::outside::{self, Credentials};
 use bridge::{Bridge, BridgeError, BridgeSpec, Grant, Security, Traffic};
 use bus::{Domain, LifecycleListener, Signal, Sizes, Wake};
 use msgs::{Header, RgbdFrame, Topic};
@@ -221,50 +222,6 @@ fn messages_of_another_schema_are_dropped_and_counted_and_a_peer_that_keeps_send
     a_thread.join().unwrap().expect("a stops at its stop handle");
 }
 
-/// Puts `bytes` on `key` `n` times once the Zenoh session `peer` knows a subscriber of it (a Zenoh client
-/// sends only what someone subscribes to); false if none appears within 10 s.
-fn put_when_matched(peer: &zenoh::Session, key: &str, bytes: &[u8], n: usize) -> bool {
-    use zenoh::Wait;
-    let publisher = peer.declare_publisher(key.to_string()).wait().unwrap();
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
-    while !publisher.matching_status().wait().unwrap().matching() {
-        if std::time::Instant::now() > deadline {
-            return false;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
-    for _ in 0..n {
-        publisher.put(bytes.to_vec()).wait().unwrap();
-    }
-    true
-}
-
-/// An outside Zenoh session in client mode, connecting once to `endpoint`; over TLS with
-/// `files` (CA, certificate, key) when given, with only the CA otherwise.
-fn outsider(endpoint: &str, ca: &Path, files: Option<(&Path, &Path)>) -> zenoh::Result<zenoh::Session> {
-    use zenoh::Wait;
-    let mut config = zenoh::Config::default();
-    let s = |p: &Path| format!("{:?}", p.display().to_string());
-    let mut entries = vec![
-        ("mode", "\"client\"".to_string()),
-        ("connect/endpoints", format!("[{endpoint:?}]")),
-        ("scouting/multicast/enabled", "false".into()),
-        ("transport/link/tls/root_ca_certificate", s(ca)),
-        ("transport/link/tls/verify_name_on_connect", "false".into()),
-    ];
-    if let Some((certificate, key)) = files {
-        entries.extend([
-            ("transport/link/tls/enable_mtls", "true".into()),
-            ("transport/link/tls/connect_certificate", s(certificate)),
-            ("transport/link/tls/connect_private_key", s(key)),
-        ]);
-    }
-    for (k, v) in entries {
-        config.insert_json5(k, &v).unwrap();
-    }
-    zenoh::open(config).wait()
-}
-
 #[test]
 fn over_tls_no_certificate_gets_in_and_a_host_may_put_only_its_own_topics() {
     use zenoh::Wait;
@@ -283,21 +240,34 @@ fn over_tls_no_certificate_gets_in_and_a_host_may_put_only_its_own_topics() {
     let ca = dir.path().join("ca.pem");
 
     // Without a certificate, and over plain TCP to the TLS port: refused at the handshake.
-    assert!(outsider(&endpoint, &ca, None).is_err(), "a peer without a certificate connected");
-    assert!(outsider(&format!("tcp/127.0.0.1:{port}"), &ca, None).is_err(), "plain TCP connected");
+    assert!(
+        outside::connect(&endpoint, Credentials::CaOnly(&ca)).is_err(),
+        "a peer without a certificate connected"
+    );
+    let tcp = format!("tcp/127.0.0.1:{port}");
+    assert!(outside::connect(&tcp, Credentials::None).is_err(), "plain TCP connected");
     // A certificate of another CA: refused too.
     let other = tempfile::tempdir().unwrap();
     Deployment::make("other", &["b"]).unwrap().write(other.path()).unwrap();
-    let (cert, key) = (other.path().join("b.pem"), other.path().join("b.key"));
-    assert!(outsider(&endpoint, &ca, Some((&cert, &key))).is_err(), "another CA's certificate connected");
+    let (certificate, key) = (&other.path().join("b.pem"), &other.path().join("b.key"));
+    let foreign = Credentials::Certificate { ca: &ca, certificate, key };
+    assert!(outside::connect(&endpoint, foreign).is_err(), "another CA's certificate connected");
 
     // Host b's own certificate, publishing what only host a may: the access control refuses it.
-    let (cert, key) = (dir.path().join("b.pem"), dir.path().join("b.key"));
-    let intruder = outsider(&endpoint, &ca, Some((&cert, &key))).expect("b's certificate connects");
+    let (certificate, key) = (&dir.path().join("b.pem"), &dir.path().join("b.key"));
+    let own = Credentials::Certificate { ca: &ca, certificate, key };
+    let intruder = outside::connect(&endpoint, own).expect("b's certificate connects");
     let frame_key = format!("reorient/{run}/topic/rgbd_frame");
-    assert!(put_when_matched(&intruder, &frame_key, &[0; 64], 3), "b's subscriber never showed");
+    assert!(
+        outside::put_when_matched(&intruder, &frame_key, &[0; 64], 3, Duration::from_secs(10)).unwrap(),
+        "b's subscriber never showed"
+    );
     let signal_key = format!("reorient/{run}/lifecycle/a");
-    assert!(put_when_matched(&intruder, &signal_key, &[3, 0, 0, 0, 0], 3), "b's subscriber never showed");
+    assert!(
+        outside::put_when_matched(&intruder, &signal_key, &[3, 0, 0, 0, 0], 3, Duration::from_secs(10))
+            .unwrap(),
+        "b's subscriber never showed"
+    );
     std::thread::sleep(Duration::from_millis(500));
     intruder.close().wait().unwrap();
     stop_a.store(true, Ordering::Relaxed);
