@@ -266,7 +266,7 @@ fn a_graph_split_over_two_hosts_gives_the_one_host_messages_and_lets_no_one_else
     });
     let (status, log) = launched.finish();
     assert!(status.success(), "{log}");
-    assert!(tries >= 1 && forged, "the run ended before the outside peers tried ({tries} tries)\n{log}");
+    assert!(forged, "the run ended before the outside peer with a certificate got in ({tries} tries)\n{log}");
     assert_eq!(strangers_in, 0, "a peer without a certificate connected\n{log}");
     let arm_line = log.lines().find(|l| l.contains("bridge arm: sent ")).unwrap_or_else(|| panic!("{log}"));
     assert!(arm_line.contains("; refused 6 by access control ("), "{arm_line}");
@@ -478,6 +478,30 @@ fn bad_input_is_named() {
     let log = text(&out);
     assert!(!out.status.success());
     assert!(log.contains("not a recorded run"), "{log}");
+
+    // Over tls/: one host of a graph without its certificate, and hosts that name files beside
+    // hosts that do not (a throw-away CA would not have signed theirs).
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/demo.mcap");
+    let two =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("launch.two-hosts.toml")).unwrap();
+    let file = dir.path().join("two.toml");
+    std::fs::write(&file, &two).unwrap();
+    let out = reorient()
+        .arg("launch")
+        .arg(&file)
+        .args(["--host", "arm", "--run", "r1", "--scenes"])
+        .arg(&scenes)
+        .output()
+        .unwrap();
+    let log = text(&out);
+    assert!(!out.status.success());
+    assert!(log.contains("host arm: tls/ endpoints need its certificate"), "{log}");
+    let named = "[host.arm]\nca = \"c/ca.pem\"\ncertificate = \"c/arm.pem\"\nkey = \"c/arm.key\"\n";
+    std::fs::write(&file, two.replace("[host.arm]\n", named)).unwrap();
+    let out = reorient().arg("launch").arg(&file).args(["--scenes"]).arg(&scenes).output().unwrap();
+    let log = text(&out);
+    assert!(!out.status.success());
+    assert!(log.contains("hosts gpu name no certificate files while others do"), "{log}");
 }
 
 #[test]

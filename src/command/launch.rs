@@ -371,6 +371,14 @@ fn with_live(mut config: Config, addr: &str) -> anyhow::Result<Config> {
     if config.processes.len() >= bus::MAX_PROCESSES {
         anyhow::bail!("--live: the graph already has {} processes, the most a run holds", bus::MAX_PROCESSES);
     }
+    if let Some((host, _)) = addr.rsplit_once(':')
+        && !launch::is_loopback(host)
+    {
+        eprintln!(
+            "launch: warning: --live {addr}: not a loopback address: anyone who can reach it may watch \
+             this graph's camera, plans and outcomes, unauthenticated"
+        );
+    }
     let after = config.processes.iter().filter(|p| p.name == RECORDER).map(|p| p.name.clone()).collect();
     config.processes.push(launch::ProcessSpec {
         name: LIVE.into(),
@@ -532,7 +540,10 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<()> {
     graph_planner(&args.planner)?;
     let mut config = Config::load(&args.file)?;
     if let Some(dir) = &args.certs {
-        config = config.with_certificates_from(dir);
+        config = config.with_certificates(|host| {
+            let f = bridge::certs::files_in(dir, host);
+            launch::HostCertificates { ca: f.ca, certificate: f.certificate, key: f.key }
+        });
     }
     let stamp = format!("{}", std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH)?.as_secs());
     let record = record_path(args, &config, &stamp)?;
@@ -628,6 +639,15 @@ fn run_every_host(
     println!("launch: run {run} on hosts {} (one launcher each)", config.host_names());
     let needs_certs = config.transport() == Some(launch::Transport::Tls)
         && config.hosts.iter().any(|h| h.certificates.is_none());
+    if needs_certs && args.certs.is_none() && config.hosts.iter().any(|h| h.certificates.is_some()) {
+        // A throw-away CA would not have signed the files the launch file names.
+        let without: Vec<&str> =
+            config.hosts.iter().filter(|h| h.certificates.is_none()).map(|h| h.name.as_str()).collect();
+        anyhow::bail!(
+            "hosts {} name no certificate files while others do: name them too, or pass --certs DIR",
+            without.join(", ")
+        );
+    }
     let throwaway = if needs_certs && args.certs.is_none() {
         let mut builder = tempfile::Builder::new();
         builder.prefix("reorient-certs-");

@@ -87,9 +87,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
         .collect::<anyhow::Result<Vec<_>>>()?;
     let security = match (&args.tls_ca, &args.tls_certificate, &args.tls_key) {
         (Some(ca), Some(certificate), Some(key)) => {
-            for (flag, path) in [("--tls-ca", ca), ("--tls-certificate", certificate), ("--tls-key", key)] {
-                std::fs::metadata(path).with_context(|| format!("{flag} {}", path.display()))?;
-            }
+            // The launcher has checked that the files are there.
             if !bridge::security::count_refusals() {
                 eprintln!("bridge {}: access-control refusals cannot be counted here", args.host);
             }

@@ -125,12 +125,6 @@ impl ServerListener for OnSubscribe {
 }
 
 /// `host:port`, the host as given (IPv6 in brackets), the port a number.
-/// Whether `host` names this machine only.
-fn is_loopback(host: &str) -> bool {
-    let bare = host.trim_start_matches('[').trim_end_matches(']');
-    bare == "localhost" || bare.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
-}
-
 fn host_port(bind: &str) -> anyhow::Result<(&str, u16)> {
     let (host, port) =
         bind.rsplit_once(':').with_context(|| format!("--bind {bind:?}: expected host:port"))?;
@@ -297,13 +291,6 @@ fn run(args: &Args) -> anyhow::Result<()> {
         .start_blocking()
         .with_context(|| format!("starting the Foxglove WebSocket server on {}", args.bind))?;
     eprintln!("live: Foxglove WebSocket on ws://{host}:{}", server.port());
-    if !is_loopback(host) {
-        eprintln!(
-            "live: warning: {host} is not a loopback address: anyone who can reach port {} may watch \
-             this graph's camera, plans and outcomes, unauthenticated",
-            server.port()
-        );
-    }
 
     let converter: JoinHandle<anyhow::Result<()>> = {
         let (channels, latest, counts) = (channels.clone(), latest.clone(), counts.clone());

@@ -196,8 +196,9 @@ pub struct Traffic {
     /// Hosts whose messages were no longer taken, having sent [`MAX_REFUSED`] bad ones.
     pub stopped: Vec<String>,
     /// Messages Zenoh's access control refused on this process's links, by the link's host (or
-    /// Zenoh id), kind and key (when [`security::count_refusals`] is on).
-    pub access_refused: BTreeMap<(String, String, String), u64>,
+    /// Zenoh id), kind and key; `None` without access control (plain TCP) or when
+    /// [`security::count_refusals`] could not install its counter.
+    pub access_refused: Option<BTreeMap<(String, String, String), u64>>,
 }
 
 impl std::fmt::Display for Traffic {
@@ -230,15 +231,16 @@ impl std::fmt::Display for Traffic {
         if !self.stopped.is_empty() {
             write!(f, "; stopped taking messages from {}", self.stopped.join(", "))?;
         }
-        let access: u64 = self.access_refused.values().sum();
-        write!(f, "; refused {access} by access control")?;
-        if access > 0 {
-            let items: Vec<String> = self
-                .access_refused
-                .iter()
-                .map(|((who, kind, key), n)| format!("{n} {kind} on {key} from {who}"))
-                .collect();
-            write!(f, " ({})", items.join(", "))?;
+        if let Some(access_refused) = &self.access_refused {
+            let access: u64 = access_refused.values().sum();
+            write!(f, "; refused {access} by access control")?;
+            if access > 0 {
+                let items: Vec<String> = access_refused
+                    .iter()
+                    .map(|((who, kind, key), n)| format!("{n} {kind} on {key} from {who}"))
+                    .collect();
+                write!(f, " ({})", items.join(", "))?;
+            }
         }
         Ok(())
     }
@@ -521,8 +523,8 @@ impl Bridge {
     /// Publishes an arrived message locally, once its bytes are a whole message of `topic`;
     /// one that is not is refused.
     fn deliver(&mut self, topic: Topic, payload: &ZBytes) -> Result<(), BridgeError> {
-        let owner = self.spec.owner_of(topic).to_string();
-        if self.traffic.stopped.contains(&owner) {
+        let owner = self.spec.owner_of(topic);
+        if self.traffic.stopped.iter().any(|h| h == owner) {
             return Ok(());
         }
         let bytes = payload.to_bytes();
@@ -530,7 +532,8 @@ impl Bridge {
         match inlet.publish(&bytes) {
             Ok(_) => {}
             Err(RawPublishError::Invalid(why)) => {
-                self.refuse(&owner, &format!("{why}"));
+                let owner = owner.to_string();
+                self.refuse(&owner, &why.to_string());
                 return Ok(());
             }
             Err(RawPublishError::Bus(b)) => return Err(BridgeError::Bus(b)),
@@ -563,15 +566,15 @@ impl Bridge {
         let count = self.traffic.refused.entry(owner.to_string()).or_default();
         *count += 1;
         let n = *count;
-        let host = &self.spec.host;
-        eprintln!("bridge {host}: dropped a message from {}: {why}", self.spec.sender(owner));
+        let (host, sender) = (&self.spec.host, self.spec.sender(owner));
+        eprintln!("bridge {host}: dropped a message from {sender}: {why}");
         if n >= MAX_REFUSED {
             // Dropping the subscribers undeclares them: the peer's messages stop coming here.
             self.peer_subscribers.remove(owner);
             self.traffic.stopped.push(owner.to_string());
             eprintln!(
-                "bridge {host}: {n} messages from host {owner} failed the checks: no longer taking its \
-                 messages; the rest of the graph goes on"
+                "bridge {host}: {n} messages from {sender} failed the checks: no longer taking messages \
+                 on host {owner}'s keys; the rest of the graph goes on"
             );
         }
     }
@@ -592,13 +595,17 @@ impl Bridge {
             }
         }
         let mut traffic = self.traffic.clone();
-        let hosts: Vec<&str> = self.spec.peer_names().collect();
-        for ((zid, kind, key), n) in security::refusals() {
-            if key.starts_with(&format!("reorient/{}/", self.spec.run)) {
-                let who = security::host_of_zid(&zid, hosts.iter().copied())
-                    .map_or(format!("peer {zid}"), |h| format!("host {h}"));
-                *traffic.access_refused.entry((who, kind, key)).or_default() += n;
+        if matches!(self.spec.security, Security::Tls(_)) && security::counting() {
+            let run_keys = keys::run(&self.spec.run);
+            let mut refused = BTreeMap::new();
+            for ((zid, kind, key), n) in security::refusals() {
+                if key.starts_with(&run_keys) {
+                    let who = security::host_of_zid(&zid, self.spec.peer_names())
+                        .map_or(format!("peer {zid}"), |h| format!("host {h}"));
+                    *refused.entry((who, kind, key)).or_default() += n;
+                }
             }
+            traffic.access_refused = Some(refused);
         }
         self.zenoh_session.close().wait().map_err(zenoh_err("closing the Zenoh session"))?;
         Ok(traffic)

@@ -73,28 +73,27 @@ impl Grant {
         }
         Ok(Grant { host: host.into(), sends: topics(sends)?, receives: topics(receives)? })
     }
-
-    /// The form [`Grant::parse`] reads.
-    pub fn to_arg(&self) -> String {
-        let names = |ts: &[Topic]| ts.iter().map(|t| t.name()).collect::<Vec<_>>().join(",");
-        format!("{}:{}:{}", self.host, names(&self.sends), names(&self.receives))
-    }
 }
 
 /// Zenoh keys of a run, in one place for the bridge and its access control.
 pub(crate) mod keys {
     use msgs::Topic;
 
+    /// The prefix of every key of run `run`.
+    pub fn run(run: &str) -> String {
+        format!("reorient/{run}/")
+    }
+
     pub fn topic(run: &str, topic: Topic) -> String {
-        format!("reorient/{run}/topic/{}", topic.name())
+        format!("{}topic/{}", self::run(run), topic.name())
     }
 
     pub fn lifecycle(run: &str, host: &str) -> String {
-        format!("reorient/{run}/lifecycle/{host}")
+        format!("{}lifecycle/{host}", self::run(run))
     }
 
     pub fn host(run: &str, host: &str) -> String {
-        format!("reorient/{run}/host/{host}")
+        format!("{}host/{host}", self::run(run))
     }
 }
 
@@ -120,7 +119,7 @@ pub fn access_control(run: &str, host: &str, peers: &[Grant]) -> Value {
                      "liveliness_token", "declare_liveliness_subscriber", "liveliness_query"],
         "flows": ["egress"],
         "permission": "allow",
-        "key_exprs": [format!("reorient/{run}/**")],
+        "key_exprs": [format!("{}**", keys::run(run))],
     })];
     let mut subjects = Vec::new();
     let mut policies = Vec::new();
@@ -179,6 +178,11 @@ pub fn count_refusals() -> bool {
         let subscriber = tracing_subscriber::registry().with(RefusalLayer.with_filter(filter));
         tracing::subscriber::set_global_default(subscriber).is_ok()
     })
+}
+
+/// Whether [`count_refusals`] installed its counter in this process.
+pub fn counting() -> bool {
+    INSTALLED.get().copied().unwrap_or(false)
 }
 
 /// What has been refused so far in this process.
@@ -281,7 +285,8 @@ mod tests {
             sends: vec![Topic::SceneTask, Topic::PoseBatch],
             receives: vec![Topic::RgbdFrame],
         };
-        assert_eq!(Grant::parse(&g.to_arg()), Ok(g));
+        // The form the launcher writes (`launch::Config::with_bridges`).
+        assert_eq!(Grant::parse("gpu:scene_task,pose_batch:rgbd_frame"), Ok(g));
         let empty = Grant::parse("cam::").unwrap();
         assert!(empty.sends.is_empty() && empty.receives.is_empty());
         assert!(Grant::parse("gpu:scene_task").unwrap_err().contains("NAME:SENDS:RECEIVES"));

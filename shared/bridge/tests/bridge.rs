@@ -79,6 +79,24 @@ fn spawn_bridge(
     (rx, thread)
 }
 
+type Running = JoinHandle<Result<Traffic, BridgeError>>;
+
+/// Host a's bridge (listening, sending frames, stopped by `stop_a`) and host b's (connecting,
+/// receiving them, ending with a) of run `run`, both connected.
+struct Pair {
+    stop_a: Arc<AtomicBool>,
+    a: Running,
+    b: Running,
+}
+
+fn connected_pair(run: &str, port: u16, certs: Option<&Path>) -> Pair {
+    let (a_stop, a) = spawn_bridge(spec(run, "a", "b", port, true, certs), false);
+    let (b_connected, b) = spawn_bridge(spec(run, "b", "a", port, false, certs), true);
+    let stop_a = a_stop.recv().expect("a connected");
+    b_connected.recv().expect("b connected");
+    Pair { stop_a, a, b }
+}
+
 fn frame_in_place(f: &mut RgbdFrame, sequence: u64) {
     f.header = Header::new(Topic::RgbdFrame, 1, sequence, 42, 1_000 + sequence);
     for (i, p) in f.rgb.iter_mut().enumerate() {
@@ -92,15 +110,9 @@ fn frames_and_signals_cross_byte_for_byte_over_tls_and_the_far_side_ends_with_it
     let run = format!("bt{}", std::process::id());
     let port = free_port();
     let certs = certificates();
-    let certs = Some(certs.path());
-    let (a_spec, b_spec) =
-        (spec(&run, "a", "b", port, true, certs), spec(&run, "b", "a", port, false, certs));
     // Host a's bridge sends frames; host b's receives them into b's domain and ends once a's
     // bridge is gone.
-    let (a_stop, a_thread) = spawn_bridge(a_spec, false);
-    let (b_connected, b) = spawn_bridge(b_spec, true);
-    let stop_a = a_stop.recv().expect("a connected");
-    b_connected.recv().expect("b connected");
+    let Pair { stop_a, a: a_thread, b } = connected_pair(&run, port, Some(certs.path()));
 
     // A reader in b's domain, a writer in a's.
     let domain_a = Domain::new(&format!("{run}-a")).unwrap();
@@ -174,11 +186,7 @@ fn wait_for_ready(signals: &LifecycleListener) {
 fn messages_of_another_schema_are_dropped_and_counted_and_a_peer_that_keeps_sending_them_is_stopped() {
     let run = format!("bs{}", std::process::id());
     let port = free_port();
-    let (a_spec, b_spec) = (spec(&run, "a", "b", port, true, None), spec(&run, "b", "a", port, false, None));
-    let (a_stop, a_thread) = spawn_bridge(a_spec, false);
-    let (b_connected, b) = spawn_bridge(b_spec, true);
-    let stop_a = a_stop.recv().expect("a connected");
-    b_connected.recv().expect("b connected");
+    let Pair { stop_a, a: a_thread, b } = connected_pair(&run, port, None);
     let domain_a = Domain::new(&format!("{run}-a")).unwrap();
     let domain_b = Domain::new(&format!("{run}-b")).unwrap();
     let (node_a, node_b) = (domain_a.node("writer").unwrap(), domain_b.node("reader").unwrap());
@@ -229,13 +237,7 @@ fn over_tls_no_certificate_gets_in_and_a_host_may_put_only_its_own_topics() {
     let run = format!("ba{}", std::process::id());
     let port = free_port();
     let dir = certificates();
-    let certs = Some(dir.path());
-    let (a_spec, b_spec) =
-        (spec(&run, "a", "b", port, true, certs), spec(&run, "b", "a", port, false, certs));
-    let (a_stop, a_thread) = spawn_bridge(a_spec, false);
-    let (b_connected, b) = spawn_bridge(b_spec, true);
-    let stop_a = a_stop.recv().expect("a connected");
-    b_connected.recv().expect("b connected");
+    let Pair { stop_a, a: a_thread, b } = connected_pair(&run, port, Some(dir.path()));
     let endpoint = format!("tls/127.0.0.1:{port}");
     let ca = dir.path().join("ca.pem");
 

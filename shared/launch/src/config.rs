@@ -63,18 +63,6 @@ pub struct HostCertificates {
     pub key: PathBuf,
 }
 
-impl HostCertificates {
-    /// Host `host`'s files in a directory made by `reorient certs`: `ca.pem`, `HOST.pem`,
-    /// `HOST.key`.
-    pub fn in_dir(dir: &Path, host: &str) -> HostCertificates {
-        HostCertificates {
-            ca: dir.join("ca.pem"),
-            certificate: dir.join(format!("{host}.pem")),
-            key: dir.join(format!("{host}.key")),
-        }
-    }
-}
-
 /// How a graph's hosts are joined: every endpoint of a launch file is of one kind.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Transport {
@@ -84,8 +72,9 @@ pub enum Transport {
     LoopbackTcp,
 }
 
-/// Whether `address` (of `ADDRESS:PORT`) names this machine only.
-fn is_loopback(address: &str) -> bool {
+/// Whether `address` (a host name or IP address, IPv6 in brackets or not) names this machine
+/// only.
+pub fn is_loopback(address: &str) -> bool {
     let bare = address.trim_start_matches('[').trim_end_matches(']');
     bare == "localhost" || bare.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
 }
@@ -525,20 +514,23 @@ fn hosts_of(
             for (j, e) in list.iter().enumerate() {
                 let text = e.get_ref();
                 let here = at(&format!(".{what}[{j}]"));
-                let (kind, address) = match text.split_once('/') {
-                    Some(("tls", rest)) => (Transport::Tls, rest),
-                    Some(("tcp", rest)) => (Transport::LoopbackTcp, rest),
-                    // No address: the format error below.
-                    _ => (Transport::Tls, ""),
+                let parsed = match text.split_once('/') {
+                    Some(("tls", rest)) => Some((Transport::Tls, rest)),
+                    Some(("tcp", rest)) => Some((Transport::LoopbackTcp, rest)),
+                    _ => None,
                 };
-                let port = address.rsplit_once(':');
-                if address.is_empty() || port.is_none_or(|(a, p)| a.is_empty() || p.parse::<u16>().is_err()) {
+                let address = |rest: &str| {
+                    let (address, port) = rest.rsplit_once(':')?;
+                    (!address.is_empty() && port.parse::<u16>().is_ok()).then(|| address.to_string())
+                };
+                let Some((kind, address)) = parsed.and_then(|(kind, rest)| Some((kind, address(rest)?)))
+                else {
                     let message = format!(
                         "{text:?}: a Zenoh endpoint here is tls/ADDRESS:PORT, or tcp/ADDRESS:PORT on loopback"
                     );
                     return Err(field(e.span(), here, message));
-                }
-                if kind == Transport::LoopbackTcp && port.is_some_and(|(a, _)| !is_loopback(a)) {
+                };
+                if kind == Transport::LoopbackTcp && !is_loopback(&address) {
                     let message = format!(
                         "{text:?}: plain tcp/ is for loopback only (127.0.0.1, ::1, localhost): it lets \
                          anyone who can reach the port in; across machines use tls/ with certificates \
@@ -580,10 +572,6 @@ fn hosts_of(
                 return Err(field(h.span(), at(""), message));
             }
         };
-        if certificates.is_some() && transport.as_ref().is_some_and(|(t, _)| *t == Transport::LoopbackTcp) {
-            let message = "certificate files are for tls/ endpoints; this graph's are tcp/".to_string();
-            return Err(field(h.span(), at(""), message));
-        }
         let host = HostSpec { name: name.clone(), listen, connect, certificates };
         if raw.host.len() > 1 && host.listen.is_empty() && host.connect.is_empty() {
             let message =
@@ -591,6 +579,14 @@ fn hosts_of(
             return Err(field(h.span(), at(""), message));
         }
         hosts.push(host);
+    }
+    if transport.is_some_and(|(t, _)| t == Transport::LoopbackTcp) {
+        for ((name, h), host) in raw.host.iter().zip(&hosts) {
+            if host.certificates.is_some() {
+                let message = "certificate files are for tls/ endpoints; this graph's are tcp/".to_string();
+                return Err(field(h.span(), format!("host.{name}"), message));
+            }
+        }
     }
     let known = || hosts.iter().map(|h| h.name.as_str()).collect::<Vec<_>>().join(", ");
     for (i, (p, raw_p)) in processes.iter().zip(&raw.process).enumerate() {
@@ -665,13 +661,11 @@ impl Config {
         Some(if first.starts_with("tls/") { Transport::Tls } else { Transport::LoopbackTcp })
     }
 
-    /// The graph with each host's certificate files taken from `dir` (as `reorient certs`
-    /// writes them) where the launch file names none.
-    pub fn with_certificates_from(mut self, dir: &Path) -> Config {
-        for h in &mut self.hosts {
-            if h.certificates.is_none() {
-                h.certificates = Some(HostCertificates::in_dir(dir, &h.name));
-            }
+    /// The graph with each host's certificate files given by `files_of(host)` where the launch
+    /// file names none (the launcher's `--certs DIR`, laid out as `reorient certs` writes it).
+    pub fn with_certificates(mut self, files_of: impl Fn(&str) -> HostCertificates) -> Config {
+        for h in self.hosts.iter_mut().filter(|h| h.certificates.is_none()) {
+            h.certificates = Some(files_of(&h.name));
         }
         self
     }

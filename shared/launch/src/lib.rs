@@ -117,7 +117,7 @@ use std::sync::{Arc, OnceLock};
 pub use config::{
     BRIDGE_COMMAND, Config, ConfigError, Crossings, HostCertificates, HostSpec, MAX_HOST_NAME, PLACEHOLDERS,
     ProcessSpec, RecordSettings, Restart, RunSettings, Transport, bridge_name, domain_name, expand,
-    topic_name,
+    is_loopback, topic_name,
 };
 pub use supervisor::{
     Ending, Event, LaunchError, LogLine, LogSink, ShutdownReport, Supervisor, Vars, stdout_sink,

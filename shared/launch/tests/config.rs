@@ -168,7 +168,7 @@ fn the_shipped_two_host_file_splits_the_graph_at_perception() {
          --send pose_batch --receive rgbd_frame --receive task_prompt --relay 3 --relay 4 --relay 5 \
          --peer arm:rgbd_frame,task_prompt:scene_task,grasp_set,pose_batch --end-with-peers"
     );
-    let with_certs = config.with_certificates_from("certs".as_ref()).with_bridges();
+    let with_certs = config.with_certificates(|h| in_dir("certs".as_ref(), h)).with_bridges();
     let args = with_certs.processes[8].args.join(" ");
     assert!(
         args.contains("--tls-ca certs/ca.pem --tls-certificate certs/gpu.pem --tls-key certs/gpu.key"),
@@ -222,10 +222,14 @@ fn hosts_are_checked_against_the_processes() {
 
 #[test]
 fn plain_tcp_is_for_loopback_only_and_a_graph_uses_one_kind_of_endpoint() {
-    for loopback in ["127.0.0.1", "127.0.0.2", "localhost", "[::1]"] {
+    for loopback in ["127.0.0.1", "127.0.0.2", "localhost", "[::1]", "::1"] {
+        assert!(launch::is_loopback(loopback), "{loopback}");
         let tables = TABLES.replace("127.0.0.1", loopback);
         let config = Config::parse(&format!("{HEAD}{}", two_hosts(&tables)), "l.toml");
         assert_eq!(config.expect(loopback).transport(), Some(launch::Transport::LoopbackTcp));
+    }
+    for remote in ["10.0.0.2", "0.0.0.0", "arm", "[::]"] {
+        assert!(!launch::is_loopback(remote), "{remote}");
     }
     let e = err(&two_hosts(&TABLES.replace("127.0.0.1", "10.0.0.2")));
     assert!(
@@ -253,18 +257,11 @@ fn a_hosts_certificate_files_are_all_three_or_none_and_only_over_tls() {
     std::fs::write(&path, format!("{HEAD}{}", two_hosts(&with_files))).unwrap();
     let config = Config::load(&path).unwrap();
     let x = config.host("x").unwrap().certificates.clone().expect("x names its files");
-    assert_eq!(
-        x,
-        launch::HostCertificates::in_dir(&dir.path().join("c"), "x"),
-        "relative to the launch file"
-    );
+    assert_eq!(x, in_dir(&dir.path().join("c"), "x"), "relative to the launch file");
     assert_eq!(config.host("y").unwrap().certificates, None);
-    let filled = config.with_certificates_from("d".as_ref());
+    let filled = config.with_certificates(|h| in_dir("d".as_ref(), h));
     assert_eq!(filled.host("x").unwrap().certificates, Some(x), "the launch file's own files win");
-    assert_eq!(
-        filled.host("y").unwrap().certificates,
-        Some(launch::HostCertificates::in_dir("d".as_ref(), "y"))
-    );
+    assert_eq!(filled.host("y").unwrap().certificates, Some(in_dir("d".as_ref(), "y")));
 
     let partial = tls.replace("[host.y]", "certificate = \"c/x.pem\"\n[host.y]");
     let e = err(&two_hosts(&partial));
@@ -272,4 +269,13 @@ fn a_hosts_certificate_files_are_all_three_or_none_and_only_over_tls() {
     let over_tcp = TABLES.replace("[host.y]", &format!("{files}[host.y]"));
     let e = err(&two_hosts(&over_tcp));
     assert!(e.contains("field `host.x`: certificate files are for tls/ endpoints"), "{e}");
+}
+
+/// A host's files laid out as `reorient certs` writes them.
+fn in_dir(dir: &std::path::Path, host: &str) -> launch::HostCertificates {
+    launch::HostCertificates {
+        ca: dir.join("ca.pem"),
+        certificate: dir.join(format!("{host}.pem")),
+        key: dir.join(format!("{host}.key")),
+    }
 }
