@@ -12,11 +12,13 @@
 //!   them host a's bridge (its subscriber, a Zenoh put over TCP on 127.0.0.1) and host b's (the
 //!   Zenoh subscriber, the checks, a copy into a loaned sample of domain b): two hosts as
 //!   `launch.two-hosts.toml` runs them, on one machine.
-//! - `bridge_hop/zenoh_bridge_tls`: the same over mutual TLS with the access control on, as
-//!   the shipped two-host file runs (certificates of a throw-away CA).
+//! - `bridge_hop/zenoh_bridge_quic`: the same over QUIC with mutual TLS and the access control
+//!   on, as the shipped two-host file runs (certificates of a throw-away CA). Zenoh's `tls/`
+//!   link is left out: it can lose a frame (docs/decisions.md), which stops a bench that waits
+//!   for every one; `cargo run -p bridge --example link_soak` measures that.
 //!
 //! After the group, stderr gets p50 and p99 over 1,000 further hops per case and the ratios of
-//! the p50s to iceoryx2's and of TLS to TCP. Nothing random. The domains are `bh_<pid>...`, checked empty at the end.
+//! the p50s to iceoryx2's and of QUIC to TCP. Nothing random. The domains are `bh_<pid>...`, checked empty at the end.
 //!
 //! Run: `cargo bench --bench bridge -- --warm-up-time 1 --measurement-time 5`.
 
@@ -114,10 +116,10 @@ impl Drop for HostBridge {
 }
 
 /// Hosts a and b of run `run`, joined on a free port: a sends frames, b receives them; over
-/// TLS with the certificates in `certs`, else plain TCP.
+/// QUIC with the certificates in `certs`, else plain TCP.
 fn two_host_bridges(run: &str, certs: Option<&std::path::Path>) -> [HostBridge; 2] {
     let port = TcpListener::bind("127.0.0.1:0").expect("a free port").local_addr().expect("port").port();
-    let scheme = if certs.is_some() { "tls" } else { "tcp" };
+    let scheme = if certs.is_some() { "quic" } else { "tcp" };
     let endpoint = vec![format!("{scheme}/127.0.0.1:{port}")];
     let frames = vec![Topic::RgbdFrame];
     let spec = |host: &str, peer: &str| BridgeSpec {
@@ -184,7 +186,7 @@ fn bridge_hop(c: &mut Criterion) {
     let mut summary = Vec::new();
     let certs = tempfile::tempdir().expect("a directory for certificates");
     Deployment::make("bench", &["a", "b"]).expect("certificates").write(certs.path()).expect("written");
-    for case in ["iceoryx2", "zenoh_bridge", "zenoh_bridge_tls"] {
+    for case in ["iceoryx2", "zenoh_bridge", "zenoh_bridge_quic"] {
         let (bridges, reader_domain, writer_domain) = match case {
             "iceoryx2" => (None, &local, &local),
             "zenoh_bridge" => (Some(two_host_bridges(&run, None)), &b, &a),
@@ -211,7 +213,7 @@ fn bridge_hop(c: &mut Criterion) {
     summary.iter().for_each(|line| eprintln!("  {line}"));
     let ratio = |i: usize, j: usize| p50[i].as_secs_f64() / p50[j].as_secs_f64();
     eprintln!("  zenoh_bridge / iceoryx2 at p50: {:.1}x", ratio(1, 0));
-    eprintln!("  zenoh_bridge_tls / zenoh_bridge at p50: {:.2}x", ratio(2, 1));
+    eprintln!("  zenoh_bridge_quic / zenoh_bridge at p50: {:.2}x", ratio(2, 1));
     for d in [&local, &a, &b] {
         let left = d.leftovers();
         assert!(left.is_empty(), "domain {} left files behind: {left:?}", d.name());

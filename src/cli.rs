@@ -85,7 +85,7 @@ pub enum Command {
     /// Compare two runs (recordings, bench or eval outputs): latency per stage, success, outcomes.
     #[command(after_help = COMPARE_HELP)]
     Compare(CompareArgs),
-    /// Make a CA and one certificate per host for a graph across machines (tls/ endpoints).
+    /// Make a CA and one certificate per host for a graph across machines (quic/ endpoints).
     #[command(after_help = CERTS_HELP)]
     Certs(CertsArgs),
 }
@@ -218,7 +218,7 @@ with cargo build --release --workspace --bins); scripts/demo builds and runs thi
 A launch file with [host.NAME] tables (launch.two-hosts.toml) spans hosts joined by Zenoh:
 --host NAME --run RUN runs one host's processes and its bridge (give every host's launcher the
 same RUN); without --host every host runs here, each under a launcher of its own. Hosts joined
-by tls/ endpoints authenticate each other with certificates of one CA: make them with reorient
+by quic/ (or tls/) endpoints authenticate each other with certificates of one CA: make them with reorient
 certs and give each host its files ([host.NAME] ca, certificate, key, or --certs DIR); with
 every host here and none given, the run makes a throw-away CA of its own. Plain tcp/ endpoints
 are allowed on loopback only. --live [ADDR] serves the recording's Foxglove views over
@@ -431,7 +431,7 @@ pub struct LaunchArgs {
     #[arg(long)]
     pub run: Option<String>,
     /// A directory of certificates made by `reorient certs` (ca.pem, HOST.pem, HOST.key) for
-    /// the hosts whose `[host.NAME]` table names none (tls/ endpoints).
+    /// the hosts whose `[host.NAME]` table names none (quic/ or tls/ endpoints).
     #[arg(long, value_name = "DIR")]
     pub certs: Option<PathBuf>,
     /// Serve the graph's Foxglove views live over WebSocket on host:port (port 0: any free

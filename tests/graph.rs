@@ -246,15 +246,20 @@ fn a_graph_split_over_two_hosts_gives_the_one_host_messages_and_lets_no_one_else
             .arg(&run_file),
     );
 
-    // While it runs: a peer without a certificate never gets a Zenoh session (so reads and injects
-    // nothing); one with host gpu's own certificate gets in, but what it publishes on host
-    // arm's topic and lifecycle key is refused by the access control.
-    let (endpoint, ca) = ("tls/127.0.0.1:7447", certs.join("ca.pem"));
+    // While it runs: a peer without a certificate, or with another CA's, never connects (so it
+    // reads and injects nothing); one with host gpu's own certificate gets in, but what it
+    // publishes on host arm's topic and lifecycle key is refused by the access control.
+    let (endpoint, ca) = ("quic/127.0.0.1:7447", certs.join("ca.pem"));
     let (gpu_cert, gpu_key) = (certs.join("gpu.pem"), certs.join("gpu.key"));
+    // A certificate named gpu, of another CA.
+    let other = dir.path().join("other");
+    bridge::certs::Deployment::make("other", &["gpu"]).unwrap().write(&other).unwrap();
+    let (other_cert, other_key) = (other.join("gpu.pem"), other.join("gpu.key"));
     let mut strangers_in = 0;
     let (tries, forged) = while_running(&mut launched.child, || {
         strangers_in += outside::connect(endpoint, Credentials::CaOnly(&ca)).is_ok() as usize;
-        strangers_in += outside::connect("tcp/127.0.0.1:7447", Credentials::None).is_ok() as usize;
+        let foreign = Credentials::Certificate { ca: &ca, certificate: &other_cert, key: &other_key };
+        strangers_in += outside::connect(endpoint, foreign).is_ok() as usize;
         let gpu = Credentials::Certificate { ca: &ca, certificate: &gpu_cert, key: &gpu_key };
         let Ok(insider) = outside::connect(endpoint, gpu) else { return false };
         let frames = put_when_matched(&insider, &format!("reorient/{run}/topic/rgbd_frame"), &[0; 64]);
@@ -321,7 +326,7 @@ fn over_loopback_tcp_a_malformed_message_from_the_wire_is_dropped_and_counted_an
     let file = dir.path().join("two-hosts-tcp.toml");
     let shipped =
         std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("launch.two-hosts.toml")).unwrap();
-    std::fs::write(&file, shipped.replace("tls/127.0.0.1:7447", "tcp/127.0.0.1:7449")).unwrap();
+    std::fs::write(&file, shipped.replace("quic/127.0.0.1:7447", "tcp/127.0.0.1:7449")).unwrap();
     let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/demo.mcap");
     let run = format!("r{}2", std::process::id());
     let mut launched = Launched::start(
@@ -495,7 +500,7 @@ fn bad_input_is_named() {
         .unwrap();
     let log = text(&out);
     assert!(!out.status.success());
-    assert!(log.contains("host arm: tls/ endpoints need its certificate"), "{log}");
+    assert!(log.contains("host arm: authenticated (quic/, tls/) endpoints need its certificate"), "{log}");
     let named = "[host.arm]\nca = \"c/ca.pem\"\ncertificate = \"c/arm.pem\"\nkey = \"c/arm.key\"\n";
     std::fs::write(&file, two.replace("[host.arm]\n", named)).unwrap();
     let out = reorient().arg("launch").arg(&file).args(["--scenes"]).arg(&scenes).output().unwrap();

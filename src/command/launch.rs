@@ -604,7 +604,7 @@ fn check_run_name(run: &str, config: &Config) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Over tls/ endpoints, host `host` needs its certificate files, and they must be there.
+/// Over quic/ or tls/ endpoints, host `host` needs its certificate files, and they must be there.
 fn check_certificates(config: &Config, host: &str) -> anyhow::Result<()> {
     if config.transport() != Some(launch::Transport::Tls) {
         return Ok(());
@@ -612,7 +612,7 @@ fn check_certificates(config: &Config, host: &str) -> anyhow::Result<()> {
     let spec = config.host(host).with_context(|| format!("--host {host}: not a host of the launch file"))?;
     let Some(c) = &spec.certificates else {
         anyhow::bail!(
-            "host {host}: tls/ endpoints need its certificate: name `ca`, `certificate` and `key` in \
+            "host {host}: authenticated (quic/, tls/) endpoints need its certificate: name `ca`, `certificate` and `key` in \
              [host.{host}], or pass --certs DIR (made by `reorient certs --hosts {} --out DIR`)",
             config.hosts.iter().map(|h| h.name.as_str()).collect::<Vec<_>>().join(",")
         );
@@ -625,7 +625,7 @@ fn check_certificates(config: &Config, host: &str) -> anyhow::Result<()> {
 
 /// A launch file with hosts and no `--host`: every host on this machine, each by a launcher of
 /// its own (`reorient launch FILE --host NAME --run RUN`, as on separate machines), all with
-/// the same run name, recording path and scene set; fails when any of them fails. Over tls/
+/// the same run name, recording path and scene set; fails when any of them fails. Over quic/ or tls/
 /// endpoints, hosts without certificate files get a throw-away CA's, made for this run in a
 /// private temporary directory and removed with it.
 fn run_every_host(

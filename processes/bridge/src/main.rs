@@ -24,7 +24,7 @@ struct Args {
     /// This host.
     #[arg(long)]
     host: String,
-    /// Zenoh endpoint to listen on (repeatable), e.g. tls/10.0.0.2:7447.
+    /// Zenoh endpoint to listen on (repeatable), e.g. quic/10.0.0.2:7447.
     #[arg(long)]
     listen: Vec<String>,
     /// Zenoh endpoint of another host to connect to (repeatable).
@@ -88,6 +88,14 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let security = match (&args.tls_ca, &args.tls_certificate, &args.tls_key) {
         (Some(ca), Some(certificate), Some(key)) => {
             // The launcher has checked that the files are there.
+            if args.listen.iter().chain(&args.connect).any(|e| e.starts_with("tls/")) {
+                eprintln!(
+                    "bridge {}: warning: zenoh's tls/ link reads and writes one TLS stream at once and \
+                     can lose a message under load (eclipse-zenoh/zenoh#2557); quic/ takes the same \
+                     certificates without that defect",
+                    args.host
+                );
+            }
             if !bridge::security::count_refusals() {
                 eprintln!("bridge {}: access-control refusals cannot be counted here", args.host);
             }
@@ -96,7 +104,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
         _ => {
             eprintln!(
                 "bridge {}: plain tcp/ on loopback: the hosts are not authenticated and anything on \
-                 this machine can connect; across machines use tls/ endpoints",
+                 this machine can connect; across machines use quic/ endpoints",
                 args.host
             );
             Security::LoopbackTcp

@@ -23,7 +23,7 @@
 //!   stopped: [`Bridge::run`] ends there (ordinarily on the hosts without the run's ending
 //!   process, when the ending host shut down).
 //!
-//! - **Who**: over `tls/` endpoints, only hosts with a certificate of the deployment's CA get
+//! - **Who**: over `quic/` and `tls/` endpoints, only hosts with a certificate of the deployment's CA get
 //!   in, and each may publish only its own topics ([`security`]); plain `tcp/` is for loopback.
 //! - **Bad bytes**: an arriving message that fails the checks (size, schema version, topic) is
 //!   dropped, counted and reported with the host it came from; it never ends the run. A host
@@ -91,8 +91,8 @@ pub struct BridgeSpec {
     pub host: String,
     /// This host's iceoryx2 domain.
     pub domain: String,
-    /// Zenoh endpoints to listen on and to connect to (`tls/ADDRESS:PORT`, or `tcp/` on
-    /// loopback).
+    /// Zenoh endpoints to listen on and to connect to (`quic/ADDRESS:PORT` or `tls/...`, or
+    /// `tcp/` on loopback). QUIC and TLS over TCP take the same certificate settings.
     pub listen: Vec<String>,
     pub connect: Vec<String>,
     /// How the links are secured: this host's certificate, or none on loopback.

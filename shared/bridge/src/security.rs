@@ -1,6 +1,6 @@
 //! Who may join a graph across hosts, and what each host may say there.
 //!
-//! - **Identity**: over `tls/` endpoints every link is mutual TLS: a host presents a certificate
+//! - **Identity**: over `quic/` and `tls/` endpoints every link is mutual TLS: a host presents a certificate
 //!   signed by the deployment's CA ([`crate::certs`]) and accepts only peers that do, so a peer
 //!   without one is refused at the handshake. A host *is* its certificate's common name.
 //! - **Authority**: Zenoh's access control, default deny, lets each host (by that common name)
@@ -130,7 +130,10 @@ pub fn access_control(run: &str, host: &str, peers: &[Grant]) -> Value {
         let mut reads: Vec<String> = peer.receives.iter().map(|&t| keys::topic(run, t)).collect();
         reads.push(keys::lifecycle(run, host));
         reads.extend(peers.iter().filter(|p| &p.host != h).map(|p| keys::lifecycle(run, &p.host)));
-        let presence = keys::host(run, "*");
+        // Watching presence: zenoh also checks a peer's interest in tokens under any key as
+        // this kind (its publishers' and subscribers' interests carry it), and tokens exist
+        // only under the hosts' keys, so the run's whole key space is granted.
+        let presence = format!("{}**", keys::run(run));
         let mut own = vec![format!("{h}-put"), format!("{h}-token"), format!("{h}-presence")];
         rules.push(json!({"id": format!("{h}-put"), "messages": ["put"], "flows": ["ingress"],
                           "permission": "allow", "key_exprs": puts}));
@@ -340,6 +343,8 @@ mod tests {
             rule("cam-put")["key_exprs"],
             json!(["reorient/r/topic/rgbd_frame", "reorient/r/lifecycle/cam"])
         );
+        assert_eq!(rule("gpu-token")["key_exprs"], json!(["reorient/r/host/gpu"]));
+        assert_eq!(rule("gpu-presence")["key_exprs"], json!(["reorient/r/**"]));
         assert_eq!(acl["subjects"][0], json!({"id": "gpu", "cert_common_names": ["gpu"]}));
         let gpu_rules = acl["policies"][0]["rules"].as_array().unwrap();
         assert!(gpu_rules.iter().all(|r| !r.as_str().unwrap().starts_with("cam")), "{gpu_rules:?}");

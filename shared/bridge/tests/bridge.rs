@@ -29,8 +29,19 @@ fn free_port() -> u16 {
 
 /// Host `host`'s bridge: the listening host sends frames, the other receives them; over TLS
 /// with the certificates in `certs`, else plain TCP.
-fn spec(run: &str, host: &str, peer: &str, port: u16, listens: bool, certs: Option<&Path>) -> BridgeSpec {
-    let scheme = if certs.is_some() { "tls" } else { "tcp" };
+/// How the two bridges are linked: plain TCP, or `quic`/`tls` with the certificates in a
+/// directory.
+#[derive(Clone, Copy)]
+enum Link<'a> {
+    Tcp,
+    Authenticated(&'a str, &'a Path),
+}
+
+fn spec(run: &str, host: &str, peer: &str, port: u16, listens: bool, link: Link) -> BridgeSpec {
+    let (scheme, certs) = match link {
+        Link::Tcp => ("tcp", None),
+        Link::Authenticated(scheme, dir) => (scheme, Some(dir)),
+    };
     let endpoint = vec![format!("{scheme}/127.0.0.1:{port}")];
     let (listen, connect) = if listens { (endpoint, vec![]) } else { (vec![], endpoint) };
     let frames = vec![Topic::RgbdFrame];
@@ -89,9 +100,9 @@ struct Pair {
     b: Running,
 }
 
-fn connected_pair(run: &str, port: u16, certs: Option<&Path>) -> Pair {
-    let (a_stop, a) = spawn_bridge(spec(run, "a", "b", port, true, certs), false);
-    let (b_connected, b) = spawn_bridge(spec(run, "b", "a", port, false, certs), true);
+fn connected_pair(run: &str, port: u16, link: Link) -> Pair {
+    let (a_stop, a) = spawn_bridge(spec(run, "a", "b", port, true, link), false);
+    let (b_connected, b) = spawn_bridge(spec(run, "b", "a", port, false, link), true);
     let stop_a = a_stop.recv().expect("a connected");
     b_connected.recv().expect("b connected");
     Pair { stop_a, a, b }
@@ -106,13 +117,23 @@ fn frame_in_place(f: &mut RgbdFrame, sequence: u64) {
 }
 
 #[test]
-fn frames_and_signals_cross_byte_for_byte_over_tls_and_the_far_side_ends_with_its_peer() {
-    let run = format!("bt{}", std::process::id());
+fn frames_and_signals_cross_byte_for_byte_over_quic_and_the_far_side_ends_with_its_peer() {
+    frames_and_signals_cross("quic", "bq");
+}
+
+#[test]
+fn frames_and_signals_cross_byte_for_byte_over_tls() {
+    frames_and_signals_cross("tls", "bt");
+}
+
+fn frames_and_signals_cross(scheme: &str, tag: &str) {
+    let run = format!("{tag}{}", std::process::id());
     let port = free_port();
     let certs = certificates();
     // Host a's bridge sends frames; host b's receives them into b's domain and ends once a's
     // bridge is gone.
-    let Pair { stop_a, a: a_thread, b } = connected_pair(&run, port, Some(certs.path()));
+    let Pair { stop_a, a: a_thread, b } =
+        connected_pair(&run, port, Link::Authenticated(scheme, certs.path()));
 
     // A reader in b's domain, a writer in a's.
     let domain_a = Domain::new(&format!("{run}-a")).unwrap();
@@ -186,7 +207,7 @@ fn wait_for_ready(signals: &LifecycleListener) {
 fn messages_of_another_schema_are_dropped_and_counted_and_a_peer_that_keeps_sending_them_is_stopped() {
     let run = format!("bs{}", std::process::id());
     let port = free_port();
-    let Pair { stop_a, a: a_thread, b } = connected_pair(&run, port, None);
+    let Pair { stop_a, a: a_thread, b } = connected_pair(&run, port, Link::Tcp);
     let domain_a = Domain::new(&format!("{run}-a")).unwrap();
     let domain_b = Domain::new(&format!("{run}-b")).unwrap();
     let (node_a, node_b) = (domain_a.node("writer").unwrap(), domain_b.node("reader").unwrap());
@@ -231,23 +252,31 @@ fn messages_of_another_schema_are_dropped_and_counted_and_a_peer_that_keeps_send
 }
 
 #[test]
+fn over_quic_no_certificate_gets_in_and_a_host_may_put_only_its_own_topics() {
+    no_one_else_gets_in("quic", "bqa");
+}
+
+#[test]
 fn over_tls_no_certificate_gets_in_and_a_host_may_put_only_its_own_topics() {
+    no_one_else_gets_in("tls", "bta");
+}
+
+fn no_one_else_gets_in(scheme: &str, tag: &str) {
     use zenoh::Wait;
     assert!(bridge::security::count_refusals(), "this test binary installs no other tracing subscriber");
-    let run = format!("ba{}", std::process::id());
+    let run = format!("{tag}{}", std::process::id());
     let port = free_port();
     let dir = certificates();
-    let Pair { stop_a, a: a_thread, b } = connected_pair(&run, port, Some(dir.path()));
-    let endpoint = format!("tls/127.0.0.1:{port}");
+    let Pair { stop_a, a: a_thread, b } = connected_pair(&run, port, Link::Authenticated(scheme, dir.path()));
+    let endpoint = format!("{scheme}/127.0.0.1:{port}");
     let ca = dir.path().join("ca.pem");
 
-    // Without a certificate, and over plain TCP to the TLS port: refused at the handshake.
+    // Without a certificate, and trusting no CA: refused at the handshake.
     assert!(
         outside::connect(&endpoint, Credentials::CaOnly(&ca)).is_err(),
         "a peer without a certificate connected"
     );
-    let tcp = format!("tcp/127.0.0.1:{port}");
-    assert!(outside::connect(&tcp, Credentials::None).is_err(), "plain TCP connected");
+    assert!(outside::connect(&endpoint, Credentials::None).is_err(), "a peer without TLS settings connected");
     // A certificate of another CA: refused too.
     let other = tempfile::tempdir().unwrap();
     Deployment::make("other", &["b"]).unwrap().write(other.path()).unwrap();

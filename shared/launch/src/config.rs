@@ -45,7 +45,8 @@ pub struct Config {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct HostSpec {
     pub name: String,
-    /// Zenoh endpoints (`tls/ADDRESS:PORT`, or `tcp/` on loopback) the host's bridge listens on.
+    /// Zenoh endpoints (`quic/ADDRESS:PORT` or `tls/...`, or `tcp/` on loopback) the host's
+    /// bridge listens on.
     pub listen: Vec<String>,
     /// Zenoh endpoints the host's bridge connects to (another host's `listen`).
     pub connect: Vec<String>,
@@ -66,7 +67,8 @@ pub struct HostCertificates {
 /// How a graph's hosts are joined: every endpoint of a launch file is of one kind.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Transport {
-    /// Mutual TLS: hosts authenticate each other with certificates of one CA.
+    /// Mutual TLS, over QUIC (`quic/`) or TCP (`tls/`): hosts authenticate each other with
+    /// certificates of one CA.
     Tls,
     /// Plain TCP, allowed on loopback only: no authentication.
     LoopbackTcp,
@@ -515,7 +517,7 @@ fn hosts_of(
                 let text = e.get_ref();
                 let here = at(&format!(".{what}[{j}]"));
                 let parsed = match text.split_once('/') {
-                    Some(("tls", rest)) => Some((Transport::Tls, rest)),
+                    Some(("quic" | "tls", rest)) => Some((Transport::Tls, rest)),
                     Some(("tcp", rest)) => Some((Transport::LoopbackTcp, rest)),
                     _ => None,
                 };
@@ -526,14 +528,14 @@ fn hosts_of(
                 let Some((kind, address)) = parsed.and_then(|(kind, rest)| Some((kind, address(rest)?)))
                 else {
                     let message = format!(
-                        "{text:?}: a Zenoh endpoint here is tls/ADDRESS:PORT, or tcp/ADDRESS:PORT on loopback"
+                        "{text:?}: a Zenoh endpoint here is quic/ADDRESS:PORT or tls/ADDRESS:PORT, or tcp/ADDRESS:PORT on loopback"
                     );
                     return Err(field(e.span(), here, message));
                 };
                 if kind == Transport::LoopbackTcp && !is_loopback(&address) {
                     let message = format!(
                         "{text:?}: plain tcp/ is for loopback only (127.0.0.1, ::1, localhost): it lets \
-                         anyone who can reach the port in; across machines use tls/ with certificates \
+                         anyone who can reach the port in; across machines use quic/ with certificates \
                          (`reorient certs`)"
                     );
                     return Err(field(e.span(), here, message));
@@ -541,7 +543,7 @@ fn hosts_of(
                 match transport {
                     Some((other, ref first)) if other != kind => {
                         let message = format!(
-                            "{text:?}: the graph's endpoints are all tls/ or all tcp/, and {first} is the other kind"
+                            "{text:?}: the graph's endpoints are all authenticated (quic/, tls/) or all tcp/, and {first} is the other kind"
                         );
                         return Err(field(e.span(), here, message));
                     }
@@ -583,7 +585,8 @@ fn hosts_of(
     if transport.is_some_and(|(t, _)| t == Transport::LoopbackTcp) {
         for ((name, h), host) in raw.host.iter().zip(&hosts) {
             if host.certificates.is_some() {
-                let message = "certificate files are for tls/ endpoints; this graph's are tcp/".to_string();
+                let message =
+                    "certificate files are for quic/ and tls/ endpoints; this graph's are tcp/".to_string();
                 return Err(field(h.span(), format!("host.{name}"), message));
             }
         }
@@ -658,7 +661,7 @@ impl Config {
     /// How the hosts are joined; `None` for a one-host graph.
     pub fn transport(&self) -> Option<Transport> {
         let first = self.hosts.iter().flat_map(|h| h.listen.iter().chain(&h.connect)).next()?;
-        Some(if first.starts_with("tls/") { Transport::Tls } else { Transport::LoopbackTcp })
+        Some(if first.starts_with("tcp/") { Transport::LoopbackTcp } else { Transport::Tls })
     }
 
     /// The graph with each host's certificate files given by `files_of(host)` where the launch

@@ -48,12 +48,12 @@
 //!
 //! ```toml
 //! [host.arm]                  # one table per host: 1-12 letters, digits, '-'
-//! listen = ["tls/10.0.0.2:7447"]    # Zenoh endpoints its bridge listens on
+//! listen = ["quic/10.0.0.2:7447"]   # Zenoh endpoints its bridge listens on
 //! ca = "certs/ca.pem"         # optional: the deployment's CA, this host's certificate and key
 //! certificate = "certs/arm.pem"     #   (all three or none; relative to the launch file;
 //! key = "certs/arm.key"             #   else from `reorient launch --certs DIR`)
 //! [host.gpu]
-//! connect = ["tls/10.0.0.2:7447"]   # ...and connects to (another host's listen)
+//! connect = ["quic/10.0.0.2:7447"]  # ...and connects to (another host's listen)
 //!
 //! [[process]]
 //! name = "perception"
@@ -69,9 +69,11 @@
 //! run ends with the ending process's host, and the other hosts end when its bridge leaves. See
 //! [`Config::with_bridges`] and the `bridge` crate.
 //!
-//! Endpoints are all `tls/` (mutual TLS: each host presents a certificate of the deployment's
-//! CA whose common name is its name, made by `reorient certs`, and may publish only its own
-//! topics) or all `tcp/`, which carries no identity and is allowed on loopback addresses only.
+//! Endpoints are all authenticated, `quic/` or `tls/` (mutual TLS: each host presents a
+//! certificate of the deployment's CA whose common name is its name, made by `reorient certs`,
+//! and may publish only its own topics), or all `tcp/`, which carries no identity and is allowed
+//! on loopback addresses only. `quic/` is the one to use: zenoh 1.10.2's `tls/` link can lose a
+//! message (docs/decisions.md).
 //!
 //! # What a process sees
 //!

@@ -164,7 +164,7 @@ fn the_shipped_two_host_file_splits_the_graph_at_perception() {
     assert!(config.hosts.iter().all(|h| h.certificates.is_none()));
     assert_eq!(
         args,
-        "--run {run} --host gpu --connect tls/127.0.0.1:7447 --send scene_task --send grasp_set \
+        "--run {run} --host gpu --connect quic/127.0.0.1:7447 --send scene_task --send grasp_set \
          --send pose_batch --receive rgbd_frame --receive task_prompt --relay 3 --relay 4 --relay 5 \
          --peer arm:rgbd_frame,task_prompt:scene_task,grasp_set,pose_batch --end-with-peers"
     );
@@ -198,7 +198,7 @@ fn hosts_are_checked_against_the_processes() {
     ));
     assert!(
         e.contains(
-            "field `host.x.listen[0]`: \"udp/127.0.0.1:7447\": a Zenoh endpoint here is tls/ADDRESS:PORT, \
+            "field `host.x.listen[0]`: \"udp/127.0.0.1:7447\": a Zenoh endpoint here is quic/ADDRESS:PORT or tls/ADDRESS:PORT, \
              or tcp/ADDRESS:PORT on loopback"
         ),
         "{e}"
@@ -236,13 +236,18 @@ fn plain_tcp_is_for_loopback_only_and_a_graph_uses_one_kind_of_endpoint() {
         e.contains("field `host.x.listen[0]`: \"tcp/10.0.0.2:7447\": plain tcp/ is for loopback only"),
         "{e}"
     );
-    let tls = TABLES.replace("tcp/", "tls/").replace("127.0.0.1", "10.0.0.2");
-    let config = Config::parse(&format!("{HEAD}{}", two_hosts(&tls)), "l.toml").expect("tls across machines");
-    assert_eq!(config.transport(), Some(launch::Transport::Tls));
+    for scheme in ["quic/", "tls/"] {
+        let remote = TABLES.replace("tcp/", scheme).replace("127.0.0.1", "10.0.0.2");
+        let config = Config::parse(&format!("{HEAD}{}", two_hosts(&remote)), "l.toml").expect(scheme);
+        assert_eq!(config.transport(), Some(launch::Transport::Tls), "{scheme}");
+    }
+    // Both authenticated: one graph may use both.
+    let both = TABLES.replacen("tcp/", "quic/", 1).replacen("tcp/", "tls/", 1);
+    assert!(Config::parse(&format!("{HEAD}{}", two_hosts(&both)), "l.toml").is_ok());
     let mixed = TABLES.replacen("tcp/", "tls/", 1);
     let e = err(&two_hosts(&mixed));
     assert!(
-        e.contains("field `host.y.connect[0]`: \"tcp/127.0.0.1:7447\": the graph's endpoints are all tls/ or all tcp/"),
+        e.contains("field `host.y.connect[0]`: \"tcp/127.0.0.1:7447\": the graph's endpoints are all authenticated (quic/, tls/) or all tcp/"),
         "{e}"
     );
 }
@@ -268,7 +273,7 @@ fn a_hosts_certificate_files_are_all_three_or_none_and_only_over_tls() {
     assert!(e.contains("field `host.x`: names certificate of `ca`, `certificate` and `key`: a host's certificate files are given all three or none"), "{e}");
     let over_tcp = TABLES.replace("[host.y]", &format!("{files}[host.y]"));
     let e = err(&two_hosts(&over_tcp));
-    assert!(e.contains("field `host.x`: certificate files are for tls/ endpoints"), "{e}");
+    assert!(e.contains("field `host.x`: certificate files are for quic/ and tls/ endpoints"), "{e}");
 }
 
 /// A host's files laid out as `reorient certs` writes them.
