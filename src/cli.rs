@@ -527,8 +527,8 @@ pub struct EvalArgs {
     /// Part I takes every N-th (planner, setting, episode seed) of the list the whole run works
     /// through, from the I-th on, so each part gets its share of every planner. DIR gets that
     /// part's episodes.jsonl (resumable) and tables of that part alone.
-    #[arg(long, value_name = "I/N", value_parser = crate::command::eval::parse_shard)]
-    pub shard: Option<crate::command::eval::Shard>,
+    #[arg(long, value_name = "I/N", value_parser = crate::shard::parse_shard)]
+    pub shard: Option<crate::shard::Shard>,
     /// Join the output directories of the runs --shard 1/N .. N/N (comma-separated) into --out:
     /// its episodes.jsonl, settings.json, tables and plots are those of the whole run.
     ///
@@ -691,10 +691,10 @@ pub struct DatagenArgs {
     /// Output directory (created; shards already finished there are skipped).
     #[arg(long)]
     pub out: PathBuf,
-    /// Generate only the shards `k` with `k % N == I`, given as `I/N`, to split one data set
-    /// across machines.
-    #[arg(long, value_parser = parse_shard)]
-    pub shard: Option<(usize, usize)>,
+    /// Generate only part I of N (I from 1 to N) of the data set's shards, every N-th shard
+    /// from the I-th, to split one data set across machines (a Slurm array's task id as is).
+    #[arg(long, value_name = "I/N", value_parser = crate::shard::parse_shard)]
+    pub shard: Option<crate::shard::Shard>,
     /// Seed of the first scene.
     #[arg(long, default_value_t = 0)]
     pub seed_base: u64,
@@ -707,14 +707,4 @@ pub struct DatagenArgs {
     /// Worker threads (default: every core).
     #[arg(long)]
     pub threads: Option<usize>,
-}
-
-fn parse_shard(s: &str) -> Result<(usize, usize), String> {
-    let (i, n) = s.split_once('/').ok_or_else(|| format!("--shard {s:?}: expected I/N, e.g. 0/4"))?;
-    let i: usize = i.trim().parse().map_err(|e| format!("--shard {s:?}: shard index: {e}"))?;
-    let n: usize = n.trim().parse().map_err(|e| format!("--shard {s:?}: shard count: {e}"))?;
-    if n == 0 || i >= n {
-        return Err(format!("--shard {s:?}: need 0 <= I < N"));
-    }
-    Ok((i, n))
 }

@@ -5,6 +5,7 @@
 
 mod cli;
 mod command;
+mod shard;
 
 use clap::Parser;
 

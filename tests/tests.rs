@@ -360,15 +360,50 @@ mod cli {
     }
 
     #[test]
+    fn datagen_in_parts_is_the_one_process_data_set_byte_for_byte() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+        let scenes = (3 * datagen::SHARD_SCENES).to_string();
+        let run = |out: &str, shard: Option<&str>| {
+            let mut args = vec!["datagen", "--scenes", &scenes, "--candidates", "2", "--execute-every", "0"];
+            args.extend(["--seed-base", "40", "--threads", "1", "--out", out]);
+            if let Some(s) = shard {
+                args.extend(["--shard", s]);
+            }
+            let o = reorient(&args);
+            assert!(o.status.success(), "{}", stderr(&o));
+            stderr(&o)
+        };
+        run(&d("whole"), None);
+        // Two parts into one directory: part 2 of 2 holds shard 1 alone, part 1 shards 0 and 2.
+        assert!(run(&d("parts"), Some("2/2")).contains("part 2/2 (1 shards), 0 finished already, 1 to do"));
+        assert!(run(&d("parts"), Some("1/2")).contains("part 1/2 (2 shards), 0 finished already, 2 to do"));
+        let files = |name: &str| -> Vec<String> {
+            let mut f: Vec<String> = std::fs::read_dir(dir.path().join(name))
+                .unwrap()
+                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .collect();
+            f.sort();
+            f
+        };
+        let listed = files("whole");
+        assert_eq!(listed, files("parts"));
+        assert_eq!(listed.iter().filter(|f| f.ends_with(".npz")).count(), 3, "{listed:?}");
+        for f in listed.iter().filter(|f| f.ends_with(".npz") || f.ends_with(".json")) {
+            let read = |name: &str| std::fs::read(dir.path().join(name).join(f)).unwrap();
+            assert!(read("whole") == read("parts"), "{f} differs");
+        }
+    }
+
+    #[test]
     fn datagen_bad_arguments_are_clear_errors() {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().to_str().unwrap();
-        let o = reorient(&["datagen", "--scenes", "4", "--out", out, "--shard", "3/2"]);
-        assert!(
-            !o.status.success() && stderr(&o).contains("--shard \"3/2\": need 0 <= I < N"),
-            "{}",
-            stderr(&o)
-        );
+        for v in ["3/2", "0/2"] {
+            let o = reorient(&["datagen", "--scenes", "4", "--out", out, "--shard", v]);
+            let e = stderr(&o);
+            assert!(!o.status.success() && e.contains(&format!("'{v}'")) && e.contains("1 <= I <= N"), "{e}");
+        }
         let o = reorient(&["datagen", "--scenes", "0", "--out", out]);
         assert!(!o.status.success() && stderr(&o).contains("--scenes 0"), "{}", stderr(&o));
     }

@@ -12,6 +12,7 @@ use simworld::label::LabelParams;
 use world::Catalogue;
 
 use crate::cli::DatagenArgs;
+use crate::shard::Shard;
 
 pub fn run(args: &DatagenArgs) -> anyhow::Result<()> {
     if args.scenes == 0 {
@@ -23,8 +24,8 @@ pub fn run(args: &DatagenArgs) -> anyhow::Result<()> {
         seed_base: args.seed_base,
         label: LabelParams { candidates: args.candidates, execute_every: args.execute_every },
     };
-    let (part, parts) = args.shard.unwrap_or((0, 1));
-    let mine: Vec<usize> = (0..spec.shard_count()).filter(|k| k % parts == part).collect();
+    let part = args.shard.unwrap_or(Shard::WHOLE);
+    let mine: Vec<usize> = (0..spec.shard_count()).filter(|&k| part.owns(k)).collect();
     let mut done = Vec::new();
     let mut todo = Vec::new();
     for &k in &mine {
@@ -41,9 +42,10 @@ pub fn run(args: &DatagenArgs) -> anyhow::Result<()> {
         })
         .sum();
     eprintln!(
-        "datagen: {} scenes in {} shards of {SHARD_SCENES}; this run: shards {part}/{parts}, {} finished already, {} to do ({scenes_todo} scenes)",
+        "datagen: {} scenes in {} shards of {SHARD_SCENES}; this run: part {part} ({} shards), {} finished already, {} to do ({scenes_todo} scenes)",
         spec.scenes,
         spec.shard_count(),
+        mine.len(),
         done.len(),
         todo.len()
     );
@@ -93,8 +95,15 @@ pub fn run(args: &DatagenArgs) -> anyhow::Result<()> {
 }
 
 /// `index.json`: every finished shard in the directory (all machines' shards, not only this
-/// run's), so a reader needs only this file.
+/// run's), so a reader needs only this file. Parts of one data set run side by side (a job
+/// array's tasks) and each ends by writing the index: the directory is read and the index
+/// replaced under one lock, so the last part to finish writes it whole, and a reader never
+/// sees half a file.
 fn write_index(args: &DatagenArgs, spec: &DatasetSpec) -> anyhow::Result<()> {
+    let lock_path = args.out.join("index.lock");
+    let lock =
+        std::fs::File::create(&lock_path).with_context(|| format!("creating {}", lock_path.display()))?;
+    lock.lock().with_context(|| format!("locking {}", lock_path.display()))?;
     let mut shards = Vec::new();
     for k in 0..spec.shard_count() {
         let (_, json) = datagen::shard_paths(&args.out, k);
@@ -120,8 +129,10 @@ fn write_index(args: &DatagenArgs, spec: &DatasetSpec) -> anyhow::Result<()> {
         })).collect::<Vec<_>>(),
     });
     let path = args.out.join("index.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&index)?)
-        .with_context(|| format!("writing {}", path.display()))
+    let tmp = args.out.join("index.json.tmp");
+    std::fs::write(&tmp, serde_json::to_string_pretty(&index)?)
+        .with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, &path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
 }
 
 fn summary(shards: &[ShardMeta], generated: usize, elapsed: f64) -> String {

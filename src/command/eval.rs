@@ -26,6 +26,7 @@ use world::{Catalogue, ObjectClass};
 
 use super::phrasings::{Sentence, for_task};
 use crate::cli::EvalArgs;
+use crate::shard::Shard;
 
 /// One scene-task setting.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -71,48 +72,6 @@ type Job = (String, Setting, u64);
 
 fn job_key((p, s, k): &Job) -> String {
     key(p, *s, *k)
-}
-
-/// Which of `count` disjoint parts of the job list a run does (`--shard I/N`, `index` from 1).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Shard {
-    pub index: usize,
-    pub count: usize,
-}
-
-impl Shard {
-    /// The whole job list: a run without `--shard`, or a merged one.
-    pub const WHOLE: Shard = Shard { index: 1, count: 1 };
-
-    /// Whether job `i` (0-based, in the whole run's order) is this part's: every `count`-th
-    /// job from the `index`-th, so each part gets its share of every planner, setting and seed.
-    pub fn owns(self, i: usize) -> bool {
-        i % self.count == self.index - 1
-    }
-}
-
-impl std::fmt::Display for Shard {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}/{}", self.index, self.count)
-    }
-}
-
-/// `--shard I/N`: whole numbers with 1 <= I <= N.
-pub fn parse_shard(s: &str) -> Result<Shard, String> {
-    let bad = |why: String| format!("{why}; expected I/N with 1 <= I <= N, e.g. 1/4");
-    let (i, n) = s.split_once('/').ok_or_else(|| bad("no '/'".into()))?;
-    let index: usize = i.trim().parse().map_err(|_| bad(format!("I = {i:?} is not a whole number")))?;
-    let count: usize = n.trim().parse().map_err(|_| bad(format!("N = {n:?} is not a whole number")))?;
-    if count == 0 {
-        return Err(bad("N is 0".into()));
-    }
-    if index == 0 {
-        return Err(bad("I is 0 (shards are numbered from 1)".into()));
-    }
-    if index > count {
-        return Err(bad(format!("I = {index} is over N = {count}")));
-    }
-    Ok(Shard { index, count })
 }
 
 /// What determines a run's results, as `settings.json` records it. Two runs whose records agree
@@ -1034,17 +993,6 @@ fn markdown(table: &Value, record: &RunSettings) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn shard_values_are_one_based_and_checked() {
-        assert_eq!(parse_shard("1/1"), Ok(Shard::WHOLE));
-        assert_eq!(parse_shard(" 3 / 4 "), Ok(Shard { index: 3, count: 4 }));
-        for bad in ["0/2", "3/2", "x", "1/0", "a/2", "1/b", "", "-1/2"] {
-            let e = parse_shard(bad).expect_err(bad);
-            assert!(e.contains("1 <= I <= N"), "{bad}: {e}");
-        }
-        assert_eq!(Shard { index: 2, count: 5 }.to_string(), "2/5");
-    }
 
     #[test]
     fn shards_split_the_jobs_into_disjoint_parts_balanced_over_planners() {

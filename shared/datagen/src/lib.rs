@@ -21,7 +21,6 @@
 #![warn(missing_docs)]
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use dataset::{Array, DATASET_VERSION, NpzWriter, ShardMeta, read_npz, shard_file_stem};
 use math::pose_to_array;
@@ -113,7 +112,6 @@ pub fn generate_shard(
     spec: &DatasetSpec,
     on_scene: &(dyn Fn() + Sync),
 ) -> Result<ShardMeta, DatagenError> {
-    let start = Instant::now();
     let [first, end] = spec.seeds(k);
     let mut rows = Vec::new();
     for seed in first..end {
@@ -127,7 +125,6 @@ pub fn generate_shard(
     let mut meta = write_arrays(&npz, &rows)?;
     meta.shard = k;
     meta.seeds = [first, end];
-    meta.seconds = start.elapsed().as_secs_f64();
     meta.write(&json)?;
     Ok(meta)
 }
@@ -244,6 +241,5 @@ fn write_arrays(path: &Path, rows: &[(Scene, SceneLabels)]) -> Result<ShardMeta,
         prompts: rows.iter().map(|(sc, _)| sc.tasks[0].prompt.clone()).collect(),
         held_out_templates: world::instruction::held_out_templates(),
         classes: ObjectClass::ALL.iter().map(|c| c.ycb_id().to_string()).collect(),
-        seconds: 0.0,
     })
 }

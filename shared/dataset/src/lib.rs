@@ -2,9 +2,10 @@
 //!
 //! A shard is `shard-NNNNN.npz` (a zip of `.npy` arrays, deflated; `numpy.load` opens it) plus
 //! `shard-NNNNN.json` (version, seed range, counts, the sentences and class names). A data set
-//! directory holds the shards and `index.json`, the list of finished shards. Files are written
-//! to a temporary name and renamed, so a shard is either complete or absent, which is what makes
-//! a generation run resumable.
+//! directory holds the shards and `index.json`, the list of finished shards (rewritten under the
+//! lock `index.lock` by each of the parts that may write one directory side by side). Files are
+//! written to a temporary name and renamed, so a shard is either complete or absent, which is
+//! what makes a generation run resumable.
 //!
 //! Main types: [`NpzWriter`] and [`read_npz`] for the arrays ([`Array`], [`Dtype`]),
 //! [`ShardMeta`] for the sidecar.

@@ -15,7 +15,8 @@ pub fn shard_file_stem(index: usize) -> String {
     format!("shard-{index:05}")
 }
 
-/// What a shard holds.
+/// What a shard holds. Nothing in it depends on when, where or beside what it was made, so a
+/// data set generated in parts on several machines equals the one-process set byte for byte.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ShardMeta {
     /// Layout version ([`DATASET_VERSION`]).
@@ -46,8 +47,6 @@ pub struct ShardMeta {
     pub held_out_templates: Vec<usize>,
     /// Class names in one-hot order.
     pub classes: Vec<String>,
-    /// CPU seconds the shard took.
-    pub seconds: f64,
 }
 
 impl ShardMeta {
@@ -99,7 +98,6 @@ mod tests {
             prompts: vec!["Place the sugar box on the top shelf facing left".into()],
             held_out_templates: vec![18, 19],
             classes: vec!["003_cracker_box".into()],
-            seconds: 1.5,
         }
     }
 
