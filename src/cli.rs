@@ -481,6 +481,19 @@ pub struct SamplerArgs {
     pub sigma_g: Option<f64>,
 }
 
+impl SamplerArgs {
+    pub fn settings(&self) -> evaluation::SamplerSettings {
+        evaluation::SamplerSettings {
+            steps: self.steps,
+            samples: self.samples,
+            keep: self.keep,
+            w_c: self.w_c,
+            w_feas: self.w_feas,
+            sigma_g: self.sigma_g,
+        }
+    }
+}
+
 /// One planner and its settings (`render --episode`, `episode`).
 #[derive(Debug, Args)]
 pub struct PlannerArgs {
@@ -527,8 +540,8 @@ pub struct EvalArgs {
     /// Part I takes every N-th (planner, setting, episode seed) of the list the whole run works
     /// through, from the I-th on, so each part gets its share of every planner. DIR gets that
     /// part's episodes.jsonl (resumable) and tables of that part alone.
-    #[arg(long, value_name = "I/N", value_parser = crate::shard::parse_shard)]
-    pub shard: Option<crate::shard::Shard>,
+    #[arg(long, value_name = "I/N", value_parser = evaluation::parse_shard)]
+    pub shard: Option<evaluation::Shard>,
     /// Join the output directories of the runs --shard 1/N .. N/N (comma-separated) into --out:
     /// its episodes.jsonl, settings.json, tables and plots are those of the whole run.
     ///
@@ -693,8 +706,8 @@ pub struct DatagenArgs {
     pub out: PathBuf,
     /// Generate only part I of N (I from 1 to N) of the data set's shards, every N-th shard
     /// from the I-th, to split one data set across machines (a Slurm array's task id as is).
-    #[arg(long, value_name = "I/N", value_parser = crate::shard::parse_shard)]
-    pub shard: Option<crate::shard::Shard>,
+    #[arg(long, value_name = "I/N", value_parser = evaluation::parse_shard)]
+    pub shard: Option<evaluation::Shard>,
     /// Seed of the first scene.
     #[arg(long, default_value_t = 0)]
     pub seed_base: u64,

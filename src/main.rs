@@ -5,7 +5,6 @@
 
 mod cli;
 mod command;
-mod shard;
 
 use clap::Parser;
 

@@ -1045,6 +1045,7 @@ mod compare_cli {
                 "planner": "reorientbot", "recorder": true, "episodes": 16, "outcomes": 16,
                 "success": success, "planned": 14, "planning_ms": spread, "end_to_end_ms": spread,
                 "stages_ms": {"perception": spread, "grasps": spread, "sampling": spread, "executor": spread},
+                "budget_ms": 1000.0, "within_budget": 14, "throughput_per_s": 1.5, "restarts": 0,
             });
             let json = json!({"scenes": "recordings/demo.mcap", "repeat": 2, "runs": [run]});
             std::fs::write(d.join("bench.json"), json.to_string()).unwrap();

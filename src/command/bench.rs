@@ -15,26 +15,16 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use launch::Config;
-use plotters::coord::Shift;
-use plotters::prelude::*;
-use serde_json::{Value, json};
+use profile::bench::{BenchReport, BenchRun, LatencyChart, STAGES, Spread, markdown};
 
 use super::launch::{EpisodeReport, RunOptions, RunReport, graph_planner, run_graph, scenes_path};
 use crate::cli::BenchArgs;
-
-/// The stages in pipeline order, as `EpisodeReport::stages` names them.
-const STAGES: [&str; 4] = ["perception", "grasps", "sampling", "executor"];
 
 /// One graph run of the bench.
 struct Row {
     planner: String,
     recorder: bool,
     report: RunReport,
-}
-
-/// p50, p90, p99 and max of `values` (any order), or None for no values.
-fn spread(values: &[f64]) -> Option<[f64; 4]> {
-    profile::Distribution::of(values).map(|d| [d.p50, d.p90, d.p99, d.max])
 }
 
 fn end_to_end_ms(e: &EpisodeReport) -> Option<f64> {
@@ -63,29 +53,25 @@ impl Row {
         (s > 0.0).then(|| outcomes.len() as f64 / s)
     }
 
-    fn json(&self) -> Value {
+    fn summary(&self) -> BenchRun {
         let eps = &self.report.episodes;
-        let spread_json = |v: &[f64]| match spread(v) {
-            Some([p50, p90, p99, max]) => json!({"p50": p50, "p90": p90, "p99": p99, "max": max}),
-            None => Value::Null,
-        };
         let planning = self.planning();
         let budget = self.report.budget_ms as f64;
-        json!({
-            "planner": self.planner,
-            "recorder": self.recorder,
-            "episodes": eps.len(),
-            "outcomes": eps.iter().filter(|e| e.outcome.is_some()).count(),
-            "success": eps.iter().filter(|e| e.success()).count(),
-            "planned": planning.len(),
-            "within_budget": planning.iter().filter(|&&ms| ms <= budget).count(),
-            "budget_ms": budget,
-            "planning_ms": spread_json(&planning),
-            "end_to_end_ms": spread_json(&self.end_to_end()),
-            "stages_ms": STAGES.iter().map(|s| (s.to_string(), spread_json(&self.stage(s)))).collect::<serde_json::Map<_, _>>(),
-            "throughput_per_s": self.throughput(),
-            "restarts": self.report.restarts.len(),
-        })
+        BenchRun {
+            budget_ms: budget,
+            end_to_end_ms: Spread::of(&self.end_to_end()),
+            episodes: eps.len(),
+            outcomes: eps.iter().filter(|e| e.outcome.is_some()).count(),
+            planned: planning.len(),
+            planner: self.planner.clone(),
+            planning_ms: Spread::of(&planning),
+            recorder: self.recorder,
+            restarts: self.report.restarts.len(),
+            stages_ms: STAGES.iter().map(|s| (s.to_string(), Spread::of(&self.stage(s)))).collect(),
+            success: eps.iter().filter(|e| e.success()).count(),
+            throughput_per_s: self.throughput(),
+            within_budget: planning.iter().filter(|&&ms| ms <= budget).count(),
+        }
     }
 }
 
@@ -127,17 +113,21 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     let _ = std::fs::remove_file(&set);
     let rows = result?;
 
-    let table = markdown(&rows);
+    let report = BenchReport {
+        repeat: args.repeat,
+        runs: rows.iter().map(Row::summary).collect(),
+        scenes: scenes.display().to_string(),
+    };
+    let table = markdown(&report.runs);
     println!("\n{table}");
     if args.recorder_overhead {
         println!("{}", overhead_lines(&rows));
     }
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let json = json!({"scenes": scenes.display().to_string(), "repeat": args.repeat, "runs": rows.iter().map(Row::json).collect::<Vec<_>>()});
-        std::fs::write(dir.join("bench.json"), serde_json::to_string_pretty(&json)?)?;
+        let chart = LatencyChart { runs: &report.runs };
+        std::fs::write(dir.join("bench.json"), serde_json::to_string_pretty(&report)?)?;
         std::fs::write(dir.join("bench.md"), format!("{table}\n{}\n", overhead_lines(&rows)))?;
-        let chart = LatencyChart { rows: &rows };
         std::fs::write(dir.join("latency.svg"), plot::svg(&chart)?)?;
         std::fs::write(dir.join("latency.png"), plot::png(&chart)?)?;
         println!("wrote {}/bench.md, bench.json, latency.svg, latency.png", dir.display());
@@ -191,50 +181,6 @@ fn bench(args: &BenchArgs, config: &Config, set: &Path, n: usize) -> anyhow::Res
     Ok(rows)
 }
 
-fn ms(v: Option<f64>) -> String {
-    v.map_or("-".into(), |x| format!("{x:.0}"))
-}
-
-fn markdown(rows: &[Row]) -> String {
-    let budget = rows.first().map_or(1000, |r| r.report.budget_ms);
-    let mut s = format!(
-        "| planner | recorder | episodes | success | planning p50 / p90 / p99 / max ms | within {budget} ms | end to end p50 / p99 ms | {} | throughput /s |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
-        STAGES.map(|s| format!("{s} p50 / p99")).join(" | ")
-    );
-    for r in rows {
-        let eps = &r.report.episodes;
-        let planning = r.planning();
-        let p = spread(&planning);
-        let e = spread(&r.end_to_end());
-        let within = planning.iter().filter(|&&ms| ms <= budget as f64).count();
-        let stages: Vec<String> = STAGES
-            .iter()
-            .map(|st| {
-                let v = spread(&r.stage(st));
-                format!("{} / {}", ms(v.map(|v| v[0])), ms(v.map(|v| v[2])))
-            })
-            .collect();
-        s += &format!(
-            "| {} | {} | {} | {} ({:.0}%) | {} / {} / {} / {} | {within}/{} | {} / {} | {} | {} |\n",
-            r.planner,
-            if r.recorder { "yes" } else { "no" },
-            eps.len(),
-            eps.iter().filter(|e| e.success()).count(),
-            100.0 * eps.iter().filter(|e| e.success()).count() as f64 / eps.len().max(1) as f64,
-            ms(p.map(|v| v[0])),
-            ms(p.map(|v| v[1])),
-            ms(p.map(|v| v[2])),
-            ms(p.map(|v| v[3])),
-            planning.len(),
-            ms(e.map(|v| v[0])),
-            ms(e.map(|v| v[2])),
-            stages.join(" | "),
-            r.throughput().map_or("-".into(), |t| format!("{t:.2}")),
-        );
-    }
-    s
-}
-
 /// Per planner: the recorder's cost, from the same episodes run with and without it.
 fn overhead_lines(rows: &[Row]) -> String {
     let mut out = Vec::new();
@@ -253,7 +199,7 @@ fn overhead_lines(rows: &[Row]) -> String {
             .collect();
         let (sum_a, sum_b) = pairs.iter().fold((0.0, 0.0), |(x, y), (a, b)| (x + a, y + b));
         (all_a, all_b, all_n) = (all_a + sum_a, all_b + sum_b, all_n + pairs.len());
-        let p50 = |r: &Row| spread(&r.end_to_end()).map(|v| v[0]);
+        let p50 = |r: &Row| Spread::of(&r.end_to_end()).map(|v| v.p50);
         let ratio = |a: Option<f64>, b: Option<f64>| match (a, b) {
             (Some(a), Some(b)) if b > 0.0 => format!("{:+.1}%", 100.0 * (a / b - 1.0)),
             _ => "-".into(),
@@ -275,86 +221,4 @@ fn overhead_lines(rows: &[Row]) -> String {
         ));
     }
     out.join("\n")
-}
-
-/// Planning latency per run, one row each: a bar from p50 to p99, a tick at p90, a whisker to
-/// the max, and the budget as a red dashed line.
-struct LatencyChart<'a> {
-    rows: &'a [Row],
-}
-
-impl plot::Chart for LatencyChart<'_> {
-    fn size(&self) -> (u32, u32) {
-        (860, 130 + 40 * self.rows.len() as u32)
-    }
-
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> plot::DrawResult<DB> {
-        let budget = self.rows.first().map_or(1000.0, |r| r.report.budget_ms as f64);
-        let spreads: Vec<Option<[f64; 4]>> = self.rows.iter().map(|r| spread(&r.planning())).collect();
-        // Room right of the budget line for the legend.
-        let t_max = spreads.iter().flatten().map(|v| v[3]).fold(budget, f64::max) * 1.35;
-        let labels: Vec<String> = self
-            .rows
-            .iter()
-            .map(|r| format!("{}{}", r.planner, if r.recorder { "" } else { " (no recorder)" }))
-            .collect();
-        let n = self.rows.len();
-        root.fill(&WHITE)?;
-        // A segmented range's end is a segment of its own.
-        let last = n.max(1) - 1;
-        let mut chart = ChartBuilder::on(root)
-            .caption("Planning latency through the graph", (plot::FONT, 16))
-            .margin(12)
-            .x_label_area_size(44)
-            .y_label_area_size(200)
-            .build_cartesian_2d(0.0..t_max, (0..last).into_segmented())?;
-        chart
-            .configure_mesh()
-            .disable_y_mesh()
-            .x_desc("planning time, ms")
-            .x_label_formatter(&|ms| format!("{ms:.0}"))
-            .y_label_formatter(&|v| match v {
-                SegmentValue::CenterOf(i) => labels.get(*i).cloned().unwrap_or_default(),
-                _ => String::new(),
-            })
-            .label_style((plot::FONT, 12))
-            .axis_desc_style((plot::FONT, 13))
-            .draw()?;
-        let bar_colour = plot::colour(0);
-        for (i, s) in spreads.iter().enumerate() {
-            let Some([p50, p90, p99, max]) = *s else { continue };
-            let (low, high) = (|| SegmentValue::Exact(i), || SegmentValue::Exact(i + 1));
-            let mut bar =
-                Rectangle::new([(p50, low()), (p99.max(p50), high())], bar_colour.mix(0.7).filled());
-            bar.set_margin(8, 8, 0, 0);
-            let bars = chart.draw_series(std::iter::once(bar))?;
-            if i == 0 {
-                bars.label("p50 to p99").legend(move |(x, y)| {
-                    Rectangle::new([(x - 6, y - 4), (x + 6, y + 4)], bar_colour.filled())
-                });
-            }
-            let centre = || SegmentValue::CenterOf(i);
-            let ticks = chart.draw_series([
-                PathElement::new(vec![(p99, centre()), (max, centre())], BLACK.mix(0.6)),
-                PathElement::new(vec![(max, low()), (max, high())], BLACK.mix(0.6)),
-                PathElement::new(vec![(p90, low()), (p90, high())], BLACK.stroke_width(2)),
-            ])?;
-            if i == 0 {
-                ticks
-                    .label("p90 (thick), max (thin)")
-                    .legend(|(x, y)| PathElement::new(vec![(x, y - 5), (x, y + 5)], BLACK));
-            }
-        }
-        chart
-            .draw_series(DashedLineSeries::new(
-                [(budget, SegmentValue::Exact(0)), (budget, SegmentValue::Exact(n))],
-                6,
-                4,
-                RED.stroke_width(2),
-            ))?
-            .label(format!("budget {budget:.0} ms"))
-            .legend(|(x, y)| PathElement::new(vec![(x - 8, y), (x + 8, y)], RED.stroke_width(2)));
-        plot::legend(&mut chart, SeriesLabelPosition::UpperRight, 12)?;
-        Ok(())
-    }
 }

@@ -12,7 +12,7 @@ use simworld::label::LabelParams;
 use world::Catalogue;
 
 use crate::cli::DatagenArgs;
-use crate::shard::Shard;
+use evaluation::Shard;
 
 pub fn run(args: &DatagenArgs) -> anyhow::Result<()> {
     if args.scenes == 0 {

@@ -10,8 +10,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     let task = scene.task(args.task_index)?;
     let drawing = if args.episode {
         let plan = &args.plan;
-        let mut runner =
-            super::Runner::open(&plan.planner, &plan.models, &plan.sampler, plan.regime, &catalogue)?;
+        let mut runner = super::runner(&plan.planner, &plan.models, &plan.sampler, plan.regime, &catalogue)?;
         let o = runner.run(&catalogue, &scene, args.task_index, args.episode_seed, plan.regime)?;
         Some(::scene::EpisodeDrawing {
             reorientation: o.reorientation_pose,

@@ -209,7 +209,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
         let _ = std::fs::remove_file(&out);
     }
     let v = v?;
-    super::launch::print_summary(&v.report);
+    print!("{}", launch::watch::summary(&v.report));
     println!();
     println!("| topic | messages | identical |");
     println!("|---|---|---|");

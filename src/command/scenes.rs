@@ -12,7 +12,7 @@ use simworld::camera::{render_frame, scene_truth, task_prompt};
 use world::Catalogue;
 
 use crate::cli::ScenesArgs;
-use crate::command::eval::balanced_settings;
+use evaluation::balanced_settings;
 
 pub fn run(args: &ScenesArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.count > 0, "--count must be at least 1");

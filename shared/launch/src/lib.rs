@@ -90,6 +90,8 @@
 //! Main types: [`Config`] (a checked launch file, [`ProcessSpec`] per process),
 //! [`Supervisor`] (starts, supervises and stops the graph; [`Event`]s from
 //! [`Supervisor::poll`], a [`ShutdownReport`] of how each process [`Ending`]ed).
+//! [`watch`]: what the launcher sees of a run through its own subscribers, an account of
+//! every episode and the messages published per topic, held against the recording.
 //!
 //! # Driving a run
 //!
@@ -112,6 +114,7 @@
 
 mod config;
 mod supervisor;
+pub mod watch;
 
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, OnceLock};

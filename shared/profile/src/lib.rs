@@ -14,6 +14,8 @@
 //! [`mann_whitney`], [`hodges_lehmann`] and [`wilson`] judge whether two runs differ beyond
 //! noise (`reorient compare`).
 //!
+//! [`mod@bench`] is `reorient bench`'s summary of graph runs (`bench.json`), its table and chart.
+//!
 //! [`chrome_trace`] turns a profile into Chrome trace-event JSON (one track per process;
 //! Perfetto opens it), [`Timeline`] and [`Histograms`] into charts (`plot`: SVG and PNG).
 //!
@@ -60,6 +62,7 @@
 
 #![warn(missing_docs)]
 
+pub mod bench;
 mod budget;
 mod charts;
 mod episode;

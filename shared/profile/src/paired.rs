@@ -135,6 +135,16 @@ mod tests {
     }
 
     #[test]
+    fn mcnemar_of_the_published_worked_example() {
+        // Fagerland, Lydersen and Laake (2013), "The McNemar test for binary matched-pairs data:
+        // mid-p and asymptotic are better than exact conditional", BMC Medical Research
+        // Methodology 13:91, the airway hyper-responsiveness example: 1 and 7 discordant pairs
+        // of 21, the exact conditional p given as 0.070 (2 x 9 / 256 = 0.0703).
+        assert!((mcnemar_exact(1, 7) - 0.070).abs() < 5e-4, "{}", mcnemar_exact(1, 7));
+        assert!((mcnemar_exact(7, 1) - 18.0 / 256.0).abs() < 1e-12);
+    }
+
+    #[test]
     fn bootstrap_intervals_hold_the_rate_and_are_reproducible() {
         let solved: Vec<bool> = (0..120).map(|i| i % 10 != 0).collect();
         let a = bootstrap_rate(&solved, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED).unwrap();

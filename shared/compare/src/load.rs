@@ -6,9 +6,12 @@
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
+use evaluation::Table;
+use profile::bench::BenchReport;
 use profile::{Distribution, Measure, Stage};
-use serde_json::Value;
+use serde::Deserialize;
+
+use crate::error::{CompareError, Result};
 
 /// What a side is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -100,7 +103,7 @@ pub struct Side {
 /// Reads `path`: a recording (`.mcap`), a `bench.json`, `table.json` or `episodes.jsonl` (any
 /// `.json` / `.jsonl` file is taken for one of these), or a directory holding bench.json or
 /// eval's output.
-pub fn side(path: &Path) -> anyhow::Result<Side> {
+pub fn side(path: &Path) -> Result<Side> {
     let file = resolve(path)?;
     let name = file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let mut side = if name.ends_with(".jsonl") {
@@ -110,7 +113,7 @@ pub fn side(path: &Path) -> anyhow::Result<Side> {
         match name.as_str() {
             "bench.json" => bench(&file)?,
             "table.json" => eval_table(&file)?,
-            _ if json_file(&file)?.get("planners").is_some() => eval_table(&file)?,
+            _ if serde_json::from_str::<TableShape>(&read(&file)?).is_ok() => eval_table(&file)?,
             _ => bench(&file)?,
         }
     } else {
@@ -122,10 +125,10 @@ pub fn side(path: &Path) -> anyhow::Result<Side> {
 
 /// The file to read for `path`: itself, or for a directory its bench.json, else its
 /// episodes.jsonl, else its table.json.
-fn resolve(path: &Path) -> anyhow::Result<PathBuf> {
+fn resolve(path: &Path) -> Result<PathBuf> {
     if !path.is_dir() {
         if !path.exists() {
-            anyhow::bail!("{}: no such file or directory", path.display());
+            return Err(CompareError::Refused(format!("{}: no such file or directory", path.display())));
         }
         return Ok(path.to_path_buf());
     }
@@ -137,14 +140,14 @@ fn resolve(path: &Path) -> anyhow::Result<PathBuf> {
     let bench = found.iter().any(|p| p.ends_with("bench.json"));
     let eval = found.iter().any(|p| !p.ends_with("bench.json"));
     match (found.first(), bench && eval) {
-        (None, _) => anyhow::bail!(
+        (None, _) => Err(CompareError::Refused(format!(
             "{}: a directory without bench.json, episodes.jsonl or table.json (a `reorient bench --out` or `reorient eval --out` directory)",
             path.display()
-        ),
-        (Some(_), true) => anyhow::bail!(
+        ))),
+        (Some(_), true) => Err(CompareError::Refused(format!(
             "{}: holds both bench.json and eval's output; name the file to compare",
             path.display()
-        ),
+        ))),
         (Some(f), false) => Ok(f.clone()),
     }
 }
@@ -165,7 +168,7 @@ fn empty(file: &Path, source: Source) -> Side {
 
 /// A recorded run: each stage's span, end to end and planning per episode (`profile`), and each
 /// episode's outcome.
-fn run(file: &Path) -> anyhow::Result<Side> {
+fn run(file: &Path) -> Result<Side> {
     // Every error of reading and profiling names the file.
     let rec = record::read(file)?;
     let p = profile::profile(&rec, profile::budget_ms(&rec, None)?)?;
@@ -211,116 +214,138 @@ fn run(file: &Path) -> anyhow::Result<Side> {
     Ok(side)
 }
 
-fn json_file(file: &Path) -> anyhow::Result<Value> {
-    let text = std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{}: not valid JSON", file.display()))
+fn read(file: &Path) -> Result<String> {
+    std::fs::read_to_string(file).map_err(|source| CompareError::Io { path: file.to_path_buf(), source })
 }
 
-fn summary(v: &Value, n: Option<usize>) -> Option<Values> {
-    if !v.is_object() {
-        return None;
-    }
-    let f = |k: &str| v[k].as_f64();
-    Some(Values::Summary { n, p50: f("p50"), p90: f("p90"), p99: f("p99") })
-}
-
-fn count(v: &Value) -> Option<usize> {
-    v.as_u64().map(|n| n as usize)
+/// Just enough of a file to tell an eval table from a bench output by what it holds.
+#[derive(Deserialize)]
+struct TableShape {
+    #[allow(dead_code)]
+    planners: Vec<serde::de::IgnoredAny>,
 }
 
 /// `bench.json`: per run (planner, with or without the recorder) the latency summaries and
 /// the success count.
-fn bench(file: &Path) -> anyhow::Result<Side> {
-    let json = json_file(file)?;
-    let runs = json["runs"]
-        .as_array()
-        .with_context(|| format!("{}: no \"runs\" array (not a `reorient bench` output?)", file.display()))?;
+fn bench(file: &Path) -> Result<Side> {
+    let report: BenchReport = serde_json::from_str(&read(file)?).map_err(|source| CompareError::Format {
+        path: file.to_path_buf(),
+        what: "not a `reorient bench` output",
+        source,
+    })?;
     let mut side = empty(file, Source::Bench);
-    for (i, r) in runs.iter().enumerate() {
-        let planner = r["planner"]
-            .as_str()
-            .with_context(|| format!("{}: runs[{i}] names no planner", file.display()))?;
-        let group = if r["recorder"] == Value::Bool(false) {
-            format!("{planner} (no recorder)")
-        } else {
-            planner.to_string()
-        };
-        let mut add = |stage: &str, v: &Value, n: Option<usize>| {
-            if let Some(values) = summary(v, n) {
+    for (i, r) in report.runs.iter().enumerate() {
+        let group = if r.recorder { r.planner.clone() } else { format!("{} (no recorder)", r.planner) };
+        let mut add = |stage: &str, v: Option<&profile::bench::Spread>, n: Option<usize>| {
+            if let Some(v) = v {
+                let values = Values::Summary { n, p50: Some(v.p50), p90: Some(v.p90), p99: Some(v.p99) };
                 side.latency.push(Latency { group: group.clone(), stage: stage.into(), values });
             }
         };
-        add("planning", &r["planning_ms"], count(&r["planned"]));
-        add("end to end", &r["end_to_end_ms"], count(&r["outcomes"]));
-        if let Some(stages) = r["stages_ms"].as_object() {
-            for (stage, v) in stages {
-                add(stage, v, None);
-            }
+        add("planning", r.planning_ms.as_ref(), Some(r.planned));
+        add("end to end", r.end_to_end_ms.as_ref(), Some(r.outcomes));
+        for (stage, v) in &r.stages_ms {
+            add(stage, v.as_ref(), None);
         }
-        let (successes, n) = (count(&r["success"]), count(&r["episodes"]));
-        match (successes, n) {
-            (Some(successes), Some(n)) if successes <= n => {
-                side.success.push(Rate { group: group.clone(), successes, n });
-                side.episodes += n;
-            }
-            _ => {
-                anyhow::bail!("{}: runs[{i}] lacks whole \"success\" and \"episodes\" counts", file.display())
-            }
+        if r.success > r.episodes {
+            return Err(CompareError::Refused(format!(
+                "{}: runs[{i}] has {} successes of {} episodes",
+                file.display(),
+                r.success,
+                r.episodes
+            )));
         }
+        side.success.push(Rate { group: group.clone(), successes: r.success, n: r.episodes });
+        side.episodes += r.episodes;
     }
     side.notes
         .push("bench.json holds latency summaries, not per-episode values: no significance test".into());
     Ok(side)
 }
 
-/// Per-episode times of eval rows: (stage shown, row key).
-const EVAL_STAGES: [(&str, &str); 6] = [
-    ("planning", "planning_ms"),
-    ("perception", "perception_ms"),
-    ("grasps", "grasps_ms"),
-    ("sampling", "sampling_ms"),
-    ("motion planning", "motion_planning_ms"),
-    ("episode total", "total_ms"),
+/// What compare reads of an eval row (`evaluation::EpisodeRow`): the fields that match and
+/// judge an episode and its times, each optional so that a row without one is named.
+#[derive(Deserialize)]
+struct EvalLine {
+    planner: Option<String>,
+    seed: Option<u64>,
+    task_index: Option<u64>,
+    episode_seed: Option<u64>,
+    success: Option<bool>,
+    failure: Option<String>,
+    planning_ms: Option<f64>,
+    perception_ms: Option<f64>,
+    grasps_ms: Option<f64>,
+    sampling_ms: Option<f64>,
+    motion_planning_ms: Option<f64>,
+    total_ms: Option<f64>,
+}
+
+/// One of an eval row's times.
+type RowTime = fn(&EvalLine) -> Option<f64>;
+
+/// Per-episode times of eval rows: (stage shown, the row's value).
+const EVAL_STAGES: [(&str, RowTime); 6] = [
+    ("planning", |r| r.planning_ms),
+    ("perception", |r| r.perception_ms),
+    ("grasps", |r| r.grasps_ms),
+    ("sampling", |r| r.sampling_ms),
+    ("motion planning", |r| r.motion_planning_ms),
+    ("episode total", |r| r.total_ms),
 ];
 
 /// `episodes.jsonl`: one row per episode, matched by (planner, scene seed, task index, episode
 /// seed). A line an interrupted run cut off is skipped, with a note; a repeated episode counts
 /// once (its first row).
-fn eval_episodes(file: &Path) -> anyhow::Result<Side> {
-    let text = std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
+fn eval_episodes(file: &Path) -> Result<Side> {
+    let text = read(file)?;
     let mut side = empty(file, Source::Eval);
-    let mut rows: Vec<(String, Value)> = Vec::new();
+    let mut rows: Vec<(String, EvalLine)> = Vec::new();
     let mut seen = HashSet::new();
     let (mut cut, mut repeated) = (Vec::new(), 0);
     for (i, line) in text.lines().enumerate() {
         if line.trim().is_empty() {
             continue;
         }
-        let Ok(row) = serde_json::from_str::<Value>(line) else {
-            cut.push(i + 1);
-            continue;
+        let row = match serde_json::from_str::<EvalLine>(line) {
+            Ok(row) => row,
+            // Not JSON at all: a line an interrupted run cut off.
+            Err(_) if serde_json::from_str::<serde::de::IgnoredAny>(line).is_err() => {
+                cut.push(i + 1);
+                continue;
+            }
+            Err(e) => {
+                return Err(CompareError::Refused(format!(
+                    "{}:{}: not an eval row: {e}",
+                    file.display(),
+                    i + 1
+                )));
+            }
         };
-        let planner = row["planner"].as_str();
-        let (seed, task, k) =
-            (row["seed"].as_u64(), row["task_index"].as_u64(), row["episode_seed"].as_u64());
-        let (Some(planner), Some(seed), Some(task), Some(k)) = (planner, seed, task, k) else {
-            anyhow::bail!(
+        let (Some(planner), Some(seed), Some(task), Some(k)) =
+            (row.planner.clone(), row.seed, row.task_index, row.episode_seed)
+        else {
+            return Err(CompareError::Refused(format!(
                 "{}:{}: an eval row needs planner, seed, task_index and episode_seed",
                 file.display(),
                 i + 1
-            );
+            )));
         };
-        if row["success"].as_bool().is_none() {
-            anyhow::bail!("{}:{}: an eval row needs a boolean success", file.display(), i + 1);
-        }
-        if !seen.insert((planner.to_string(), seed, task, k)) {
+        let Some(success) = row.success else {
+            return Err(CompareError::Refused(format!(
+                "{}:{}: an eval row needs a boolean success",
+                file.display(),
+                i + 1
+            )));
+        };
+        if !seen.insert((planner.clone(), seed, task, k)) {
             repeated += 1;
             continue;
         }
         let id = format!("{planner} scene {seed} task {task} seed {k}");
-        let failure = row["failure"].as_str().unwrap_or_default().to_string();
-        side.outcomes.push(EpisodeOutcome { id, success: row["success"] == Value::Bool(true), failure });
-        rows.push((planner.to_string(), row));
+        let failure = row.failure.clone().unwrap_or_default();
+        side.outcomes.push(EpisodeOutcome { id, success, failure });
+        rows.push((planner, row));
     }
     if !cut.is_empty() {
         let lines: Vec<String> = cut.iter().map(usize::to_string).collect();
@@ -336,15 +361,15 @@ fn eval_episodes(file: &Path) -> anyhow::Result<Side> {
         }
     }
     for p in &planners {
-        let mine: Vec<&Value> = rows.iter().filter(|(q, _)| q == p).map(|(_, r)| r).collect();
-        for (stage, key) in EVAL_STAGES {
-            let values: Vec<f64> = mine.iter().filter_map(|r| r[key].as_f64()).collect();
+        let mine: Vec<&EvalLine> = rows.iter().filter(|(q, _)| q == p).map(|(_, r)| r).collect();
+        for (stage, value) in EVAL_STAGES {
+            let values: Vec<f64> = mine.iter().filter_map(|r| value(r)).collect();
             if !values.is_empty() {
                 let values = Values::Samples(values);
                 side.latency.push(Latency { group: p.clone(), stage: stage.into(), values });
             }
         }
-        let successes = mine.iter().filter(|r| r["success"] == Value::Bool(true)).count();
+        let successes = mine.iter().filter(|r| r.success == Some(true)).count();
         side.success.push(Rate { group: p.clone(), successes, n: mine.len() });
     }
     side.episodes = rows.len();
@@ -352,26 +377,20 @@ fn eval_episodes(file: &Path) -> anyhow::Result<Side> {
 }
 
 /// `table.json` alone: per planner the planning summary (p50, p99) and single-seed success.
-fn eval_table(file: &Path) -> anyhow::Result<Side> {
-    let json = json_file(file)?;
-    let planners = json["planners"].as_array().with_context(|| {
-        format!("{}: no \"planners\" array (not a `reorient eval` table?)", file.display())
+fn eval_table(file: &Path) -> Result<Side> {
+    let table: Table = serde_json::from_str(&read(file)?).map_err(|source| CompareError::Format {
+        path: file.to_path_buf(),
+        what: "not a `reorient eval` table",
+        source,
     })?;
     let mut side = empty(file, Source::Eval);
-    for (i, p) in planners.iter().enumerate() {
-        let group = p["planner"]
-            .as_str()
-            .with_context(|| format!("{}: planners[{i}] has no name", file.display()))?
-            .to_string();
-        let t = &p["planning_ms"];
-        let values =
-            Values::Summary { n: count(&t["n"]), p50: t["p50"].as_f64(), p90: None, p99: t["p99"].as_f64() };
-        side.latency.push(Latency { group: group.clone(), stage: "planning".into(), values });
-        let (Some(n), Some(pct)) = (count(&p["episodes"]), p["single_seed_pct"].as_f64()) else {
-            anyhow::bail!("{}: planners[{i}] lacks episodes and single_seed_pct", file.display());
-        };
-        let successes = ((pct / 100.0 * n as f64).round() as usize).min(n);
-        side.success.push(Rate { group, successes, n });
+    for p in &table.planners {
+        let t = &p.planning_ms;
+        let values = Values::Summary { n: Some(t.n), p50: t.p50, p90: None, p99: t.p99 };
+        side.latency.push(Latency { group: p.planner.clone(), stage: "planning".into(), values });
+        let n = p.episodes;
+        let successes = ((p.single_seed_pct / 100.0 * n as f64).round() as usize).min(n);
+        side.success.push(Rate { group: p.planner.clone(), successes, n });
         side.episodes += n;
     }
     side.notes.push(format!(

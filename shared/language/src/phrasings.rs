@@ -1,5 +1,5 @@
 //! Files of instructions with their expected answers (`benches/phrasings/*.toml`), read by
-//! `reorient language` and by `reorient eval --sentences`.
+//! the language benchmark and by an evaluation asked in hand-written sentences.
 //!
 //! Each `[[sentence]]` has a `text` and either `class` (a target object's YCB id or name, or
 //! `"absent"` for a sentence that names nothing in the catalogue) or `refers` (`heaviest`,
@@ -8,7 +8,6 @@
 use std::path::Path;
 
 use ::scene::{Reference, Scene, Task};
-use anyhow::{Context, bail};
 use planner::grounding::Extreme;
 use serde::Deserialize;
 use world::{Catalogue, Face, Level, ObjectClass};
@@ -48,10 +47,22 @@ pub struct Sentence {
     pub goal: Option<(Level, Face)>,
 }
 
+/// A phrasings file that cannot be read, or a sentence in it that is not well formed: the
+/// message names the file, the sentence, the field and the value.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct PhrasingError(String);
+
+macro_rules! bail {
+    ($($arg:tt)*) => { return Err(PhrasingError(format!($($arg)*))) };
+}
+
 /// The sentences of `path`; the error names the file, the sentence, the field and the value.
-pub fn parse(path: &Path) -> anyhow::Result<Vec<Sentence>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let raw: RawFile = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e))?;
+pub fn parse(path: &Path) -> Result<Vec<Sentence>, PhrasingError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| PhrasingError(format!("reading {}: {e}", path.display())))?;
+    let raw: RawFile =
+        toml::from_str(&text).map_err(|e| PhrasingError(format!("{}: {}", path.display(), e)))?;
     if raw.sentence.is_empty() {
         bail!("{}: no [[sentence]] entries", path.display());
     }
@@ -66,7 +77,8 @@ pub fn parse(path: &Path) -> anyhow::Result<Vec<Sentence>> {
             let wanted = match (s.class.as_deref(), s.refers.as_deref()) {
                 (Some("absent"), None) => Wanted::Unknown,
                 (Some(c), None) => {
-                    let class: ObjectClass = c.parse().with_context(|| format!("{}: class", at()))?;
+                    let class: ObjectClass =
+                        c.parse().map_err(|e| PhrasingError(format!("{}: class: {e}", at())))?;
                     if !class.is_target() {
                         bail!("{}: class {c:?} is not one of the target objects", at());
                     }
@@ -87,8 +99,8 @@ pub fn parse(path: &Path) -> anyhow::Result<Vec<Sentence>> {
                 (Wanted::Unknown, None, None) => None,
                 (Wanted::Unknown, _, _) => bail!("{}: a sentence about nothing has no level or face", at()),
                 (_, Some(l), Some(f)) => Some((
-                    l.parse::<Level>().map_err(|e| anyhow::anyhow!("{}: level: {e}", at()))?,
-                    f.parse::<Face>().map_err(|e| anyhow::anyhow!("{}: face: {e}", at()))?,
+                    l.parse::<Level>().map_err(|e| PhrasingError(format!("{}: level: {e}", at())))?,
+                    f.parse::<Face>().map_err(|e| PhrasingError(format!("{}: face: {e}", at())))?,
                 )),
                 _ => bail!("{}: level and face are both needed", at()),
             };
@@ -203,7 +215,7 @@ mod tests {
             }
         }
         assert!(generated.len() > 10_000, "{} generator sentences", generated.len());
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/phrasings");
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../benches/phrasings");
         let mut files = 0;
         for entry in std::fs::read_dir(&dir).expect("benches/phrasings") {
             let path = entry.expect("entry").path();

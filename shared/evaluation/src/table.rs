@@ -1,0 +1,384 @@
+//! The paper's protocol over a run's rows: per planner its success rates with bootstrap
+//! intervals, planning times and failures; per pair of planners the paired difference with
+//! McNemar's exact test. [`Table`] is `table.json`; its fields are in alphabetical order, the
+//! order of the files written before these types.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::row::EpisodeRow;
+use crate::settings::Setting;
+
+/// A 95% interval, low and high.
+pub type Interval = [f64; 2];
+
+/// `table.json`: a run's (or shard's) tables.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Table {
+    /// Each pair of planners on the same tasks, in `--planners` order.
+    pub paired: Vec<PairTest>,
+    pub planners: Vec<PlannerTable>,
+    /// What the robot knew: `belief` or `oracle`.
+    pub regime: String,
+    /// Scene-task settings of the run.
+    pub settings: usize,
+}
+
+/// One planner's figures.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlannerTable {
+    pub episodes: usize,
+    /// Episodes per failure reason, most frequent first (ties by name).
+    pub failures: Vec<FailureCount>,
+    pub needs_reorientation_pct: f64,
+    /// Of `overall_pct`: bootstrap over tasks.
+    pub overall_ci95: Option<Interval>,
+    pub overall_one_reorientation_pct: f64,
+    /// All tasks, a task solved if any seed solved it (up to three reorientations).
+    pub overall_pct: f64,
+    pub paper_protocol: PaperProtocol,
+    pub picked_up_again_pct: f64,
+    pub place_pct: f64,
+    pub planner: String,
+    /// Of the planned episodes.
+    pub planning_ms: PlanningMs,
+    /// Of all episodes, a failed one's until the planner gave up.
+    pub planning_ms_all_episodes: PlanningAll,
+    pub reorient_pct: f64,
+    pub replanning_ms_mean: Option<f64>,
+    pub single_seed_one_reorientation_pct: f64,
+    pub single_seed_pct: f64,
+    pub stage_ms_mean: StageMeans,
+    pub tasks: usize,
+}
+
+/// The paper's protocol (Table I): the tasks every seed of which needed a reorientation, one
+/// reorientation, a task solved if any seed solved it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PaperProtocol {
+    pub ci95: ProtocolIntervals,
+    pub overall_pct: f64,
+    pub place_pct: f64,
+    pub reorient_pct: f64,
+    pub tasks: usize,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProtocolIntervals {
+    pub overall: Option<Interval>,
+    pub place: Option<Interval>,
+    pub reorient: Option<Interval>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanningMs {
+    pub mean: Option<f64>,
+    pub n: usize,
+    pub p50: Option<f64>,
+    pub p99: Option<f64>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanningAll {
+    pub budget_ms: f64,
+    pub n: usize,
+    pub p50: Option<f64>,
+    pub p99: Option<f64>,
+    /// Planned within the budget, as a share of all episodes.
+    pub within_budget_pct: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FailureCount {
+    pub episodes: usize,
+    pub failure: String,
+}
+
+/// Mean time per stage, ms (none where the planner has no such stage).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StageMeans {
+    pub grasps: Option<f64>,
+    pub motion_planning: Option<f64>,
+    pub perception: Option<f64>,
+    pub sampling: Option<f64>,
+}
+
+/// Two planners on the tasks both ran.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PairTest {
+    pub a: String,
+    /// All tasks, a task solved if any seed solved it (none: no task in common).
+    pub all_tasks: Option<PairedDiff>,
+    pub b: String,
+    /// The tasks both count as needing a reorientation, one reorientation.
+    pub paper_protocol: Option<PairedDiff>,
+}
+
+/// `b`'s success less `a`'s on the same tasks.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PairedDiff {
+    pub a_only: usize,
+    pub b_only: usize,
+    /// Paired bootstrap interval of `diff_pct`.
+    pub ci95: Interval,
+    /// Percentage points.
+    pub diff_pct: f64,
+    /// McNemar's exact two-sided p on the discordant tasks.
+    pub p: f64,
+    pub tasks: usize,
+}
+
+/// One task of one planner, over its seeds: solved by any seed (reorient, place, overall),
+/// the same with one reorientation, and whether every seed needed a reorientation.
+#[derive(Clone, Copy, Debug, Default)]
+struct TaskResult {
+    any: [bool; 3],
+    once: [bool; 3],
+    needs: bool,
+}
+
+/// Per task of `rows` (one planner's): key (scene seed, task index).
+fn task_results(rows: &[&EpisodeRow]) -> BTreeMap<(u64, usize), TaskResult> {
+    let mut by_task: BTreeMap<(u64, usize), TaskResult> = BTreeMap::new();
+    for r in rows {
+        let key = (r.seed, r.task_index);
+        let fresh = !by_task.contains_key(&key);
+        let t = by_task.entry(key).or_default();
+        // The paper's single reorientation: the episode runs identically up to a pick-up from
+        // a settle, and one that needed it did not succeed with one.
+        let single = r.single_reorientation();
+        for (j, ok) in [r.reorient_success, r.place_success, r.success].into_iter().enumerate() {
+            t.any[j] |= ok;
+            t.once[j] |= ok && single;
+        }
+        t.needs = if fresh { r.needs_reorientation } else { t.needs && r.needs_reorientation };
+    }
+    by_task
+}
+
+/// A rate over tasks in percent with its 95% bootstrap interval.
+fn rate_with_ci(solved: &[bool]) -> (f64, Option<Interval>) {
+    let pct = 100.0 * solved.iter().filter(|&&x| x).count() as f64 / solved.len().max(1) as f64;
+    let ci = profile::bootstrap_rate(solved, profile::BOOTSTRAP_RESAMPLES, profile::BOOTSTRAP_SEED);
+    (pct, ci.map(|(low, high)| [low, high]))
+}
+
+fn paper_protocol(tasks: &BTreeMap<(u64, usize), TaskResult>) -> PaperProtocol {
+    let needing: Vec<&TaskResult> = tasks.values().filter(|t| t.needs).collect();
+    let column = |j: usize| rate_with_ci(&needing.iter().map(|t| t.once[j]).collect::<Vec<_>>());
+    let (reorient, place, overall) = (column(0), column(1), column(2));
+    PaperProtocol {
+        ci95: ProtocolIntervals { overall: overall.1, place: place.1, reorient: reorient.1 },
+        overall_pct: overall.0,
+        place_pct: place.0,
+        reorient_pct: reorient.0,
+        tasks: needing.len(),
+    }
+}
+
+fn planning_of_all(rows: &[&EpisodeRow]) -> PlanningAll {
+    let mut all: Vec<f64> = rows.iter().map(|r| r.planning_ms.unwrap_or(r.total_ms)).collect();
+    all.sort_by(f64::total_cmp);
+    let budget = profile::DEFAULT_BUDGET_MS;
+    let within = rows.iter().filter(|r| r.planning_ms.is_some_and(|ms| ms <= budget)).count();
+    PlanningAll {
+        budget_ms: budget,
+        n: all.len(),
+        p50: profile::percentile(&all, 50.0),
+        p99: profile::percentile(&all, 99.0),
+        within_budget_pct: 100.0 * within as f64 / rows.len().max(1) as f64,
+    }
+}
+
+fn paired_tests(planners: &[String], results: &[BTreeMap<(u64, usize), TaskResult>]) -> Vec<PairTest> {
+    let mut out = Vec::new();
+    for i in 0..planners.len() {
+        for j in i + 1..planners.len() {
+            let (a, b) = (&results[i], &results[j]);
+            let test = |keep: &dyn Fn(&TaskResult, &TaskResult) -> bool,
+                        solved: &dyn Fn(&TaskResult) -> bool| {
+                let (xs, ys): (Vec<bool>, Vec<bool>) = a
+                    .iter()
+                    .filter_map(|(k, ta)| b.get(k).map(|tb| (ta, tb)))
+                    .filter(|(ta, tb)| keep(ta, tb))
+                    .map(|(ta, tb)| (solved(ta), solved(tb)))
+                    .unzip();
+                profile::paired(&xs, &ys, profile::BOOTSTRAP_RESAMPLES, profile::BOOTSTRAP_SEED).map(|d| {
+                    PairedDiff {
+                        a_only: d.a_only,
+                        b_only: d.b_only,
+                        ci95: [d.ci95.0, d.ci95.1],
+                        diff_pct: d.diff_pct,
+                        p: d.p,
+                        tasks: d.tasks,
+                    }
+                })
+            };
+            out.push(PairTest {
+                a: planners[i].clone(),
+                all_tasks: test(&|_, _| true, &|t| t.any[2]),
+                b: planners[j].clone(),
+                paper_protocol: test(&|ta, tb| ta.needs && tb.needs, &|t| t.once[2]),
+            });
+        }
+    }
+    out
+}
+
+fn failures_by_cause(rows: &[&EpisodeRow]) -> Vec<FailureCount> {
+    let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+    for f in rows.iter().filter_map(|r| r.failure.as_deref()) {
+        *counts.entry(f).or_default() += 1;
+    }
+    let mut v: Vec<(&str, usize)> = counts.into_iter().collect();
+    v.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(b.0)));
+    v.into_iter().map(|(f, n)| FailureCount { episodes: n, failure: f.to_string() }).collect()
+}
+
+fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
+    let v: Vec<f64> = values.collect();
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// Per planner: the paper's protocol, task-level (any seed) and single-seed success with
+/// intervals, planning-time statistics of planned and of all episodes; then each pair of
+/// planners compared on the same tasks.
+pub fn summarise(regime: &str, planners: &[String], settings: &[Setting], rows: &[EpisodeRow]) -> Table {
+    let mut out = Vec::new();
+    let mut results = Vec::new();
+    for p in planners {
+        let mine: Vec<&EpisodeRow> = rows.iter().filter(|r| &r.planner == p).collect();
+        let by_task = task_results(&mine);
+        let column = |j: usize, once: bool| {
+            rate_with_ci(
+                &by_task.values().map(|t| if once { t.once[j] } else { t.any[j] }).collect::<Vec<_>>(),
+            )
+        };
+        let overall = column(2, false);
+        let share = |ok: &dyn Fn(&EpisodeRow) -> bool| {
+            100.0 * mine.iter().filter(|r| ok(r)).count() as f64 / mine.len().max(1) as f64
+        };
+        let mut plan: Vec<f64> = mine.iter().filter_map(|r| r.planning_ms).collect();
+        plan.sort_by(f64::total_cmp);
+        out.push(PlannerTable {
+            episodes: mine.len(),
+            failures: failures_by_cause(&mine),
+            needs_reorientation_pct: share(&|r| r.needs_reorientation),
+            overall_ci95: overall.1,
+            overall_one_reorientation_pct: column(2, true).0,
+            overall_pct: overall.0,
+            paper_protocol: paper_protocol(&by_task),
+            picked_up_again_pct: share(&|r| !r.single_reorientation()),
+            place_pct: column(1, false).0,
+            planner: p.clone(),
+            planning_ms: PlanningMs {
+                mean: mean(plan.iter().copied()),
+                n: plan.len(),
+                p50: profile::percentile(&plan, 50.0),
+                p99: profile::percentile(&plan, 99.0),
+            },
+            planning_ms_all_episodes: planning_of_all(&mine),
+            reorient_pct: column(0, false).0,
+            replanning_ms_mean: mean(mine.iter().filter_map(|r| r.replanning_ms)),
+            single_seed_one_reorientation_pct: share(&|r| r.success && r.single_reorientation()),
+            single_seed_pct: share(&|r| r.success),
+            stage_ms_mean: StageMeans {
+                grasps: mean(mine.iter().filter_map(|r| r.grasps_ms)),
+                motion_planning: mean(mine.iter().map(|r| r.motion_planning_ms)),
+                perception: mean(mine.iter().filter_map(|r| r.perception_ms)),
+                sampling: mean(mine.iter().filter_map(|r| r.sampling_ms)),
+            },
+            tasks: by_task.len(),
+        });
+        results.push(by_task);
+    }
+    Table {
+        paired: paired_tests(planners, &results),
+        planners: out,
+        regime: regime.to_string(),
+        settings: settings.len(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(planner: &str, seed: u64, task: usize, success: bool, again: Option<f64>) -> EpisodeRow {
+        EpisodeRow {
+            planner: planner.into(),
+            seed,
+            task_index: task,
+            success,
+            reorient_success: success,
+            place_success: success,
+            replanning_ms: again,
+            needs_reorientation: true,
+            planning_ms: Some(100.0),
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn a_success_after_a_pick_up_from_a_settle_counts_only_with_it() {
+        // Task (1, 0): one seed succeeds after a second reorientation, the other fails. Task
+        // (2, 0): a success with one reorientation, and one with two.
+        let rows = [
+            row("p", 1, 0, true, Some(20.0)),
+            row("p", 1, 0, false, None),
+            row("p", 2, 0, true, None),
+            row("p", 2, 0, true, Some(40.0)),
+        ];
+        let settings = [Setting { seed: 1, task: 0 }, Setting { seed: 2, task: 0 }];
+        let t = summarise("belief", &["p".to_string()], &settings, &rows);
+        let p = &t.planners[0];
+        assert_eq!(p.overall_pct, 100.0);
+        assert_eq!(p.single_seed_pct, 75.0);
+        assert_eq!(p.overall_one_reorientation_pct, 50.0);
+        assert_eq!(p.single_seed_one_reorientation_pct, 25.0);
+        assert_eq!(p.picked_up_again_pct, 50.0);
+        assert_eq!(p.replanning_ms_mean, Some(30.0));
+    }
+
+    #[test]
+    fn the_paper_protocol_counts_tasks_that_need_a_reorientation_with_one_and_pairs_planners() {
+        let row = |planner: &str, task, success, again, needs, plan: Option<f64>| EpisodeRow {
+            needs_reorientation: needs,
+            planning_ms: plan,
+            total_ms: 1500.0,
+            ..row(planner, 7, task, success, again)
+        };
+        let mut rows = Vec::new();
+        for seed_row in 0..2 {
+            // Task 3 found a direct pick-and-place in one seed: not the protocol's.
+            let direct = seed_row == 0;
+            rows.extend([
+                row("a", 0, true, None, true, Some(100.0)),
+                row("a", 1, true, Some(50.0), true, Some(100.0)),
+                row("a", 2, false, None, true, None),
+                row("a", 3, true, None, !direct, Some(100.0)),
+                row("b", 0, true, None, true, Some(200.0)),
+                row("b", 1, true, None, true, Some(200.0)),
+                row("b", 2, true, None, true, Some(200.0)),
+                row("b", 3, true, None, !direct, Some(200.0)),
+            ]);
+        }
+        let settings: Vec<Setting> = (0..4).map(|task| Setting { seed: 7, task }).collect();
+        let t = summarise("belief", &["a".to_string(), "b".to_string()], &settings, &rows);
+        let (a, b) = (&t.planners[0], &t.planners[1]);
+        assert_eq!(a.paper_protocol.tasks, 3);
+        // Task 1 only with a pick-up from a settle: not with one reorientation.
+        assert!((a.paper_protocol.overall_pct - 100.0 / 3.0).abs() < 1e-9);
+        assert_eq!(b.paper_protocol.overall_pct, 100.0);
+        assert_eq!(a.overall_pct, 75.0, "all tasks, up to three reorientations");
+        // Failed episodes count in the planning time of all episodes, never within budget.
+        let all = &a.planning_ms_all_episodes;
+        assert_eq!((all.n, all.within_budget_pct, all.p99), (8, 75.0, Some(1500.0)));
+        let pair = &t.paired[0];
+        assert_eq!((pair.a.as_str(), pair.b.as_str()), ("a", "b"));
+        let pp = pair.paper_protocol.as_ref().expect("tasks in common");
+        assert_eq!((pp.tasks, pp.a_only, pp.b_only, pp.p), (3, 0, 2, 0.5));
+        assert_eq!(pair.all_tasks.as_ref().map(|d| d.b_only), Some(1));
+    }
+}
