@@ -683,6 +683,35 @@ fn under_load_and_stage_kills_every_episode_is_accounted_for_and_nothing_is_lost
     assert!(replay_log.contains("every message identical"), "{replay_log}");
 }
 
+/// The world SIGKILLed as episode 2 starts (camera-replay may hold its frame back until the
+/// world is ready, then publish none), the executor as episode 4 starts: each episode is
+/// accounted for once, episode 2 for the world and episode 4 for the executor, and the
+/// recorder and the launcher agree that nothing published is missing.
+#[test]
+fn a_world_killed_mid_episode_then_another_process_each_episode_is_accounted_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_file = dir.path().join("world-killed.mcap");
+    let (log, _) = launch_killing(5, &run_file, |e| match e {
+        1 => Some("world"),
+        3 => Some("executor"),
+        _ => None,
+    });
+    assert_eq!(log.matches("test: killed").count(), 2, "{log}");
+    let lines = episode_lines(&log);
+    for e in 1..=5u64 {
+        let said: Vec<&String> = lines.iter().filter(|(n, _)| *n == e).map(|(_, l)| l).collect();
+        assert_eq!(said.len(), 1, "episode {e} accounted for {} times:\n{log}", said.len());
+    }
+    let line = |e: u64| lines.iter().find(|(n, _)| *n == e).map(|(_, l)| l.clone()).unwrap_or_default();
+    assert!(line(2).contains("interrupted: world died"), "{log}");
+    assert!(line(4).contains("interrupted: executor died"), "{log}");
+    // The recorder found no gap in any topic's sequence numbers (it would exit 1).
+    assert!(log.contains("launch: recorder: stopped by SIGTERM (code 0)"), "{log}");
+    assert!(log.contains("recording: every published message is in it"), "{log}");
+    let rec = record::read(&run_file).unwrap();
+    assert!(!rec.truncated, "{log}");
+}
+
 /// The soak, part two: the recorder SIGKILLed under load, past its one-second flush after an
 /// episode. The file reads without error and holds that episode on every topic; the launcher
 /// says the recorder failed and whether the recording lacks anything published.

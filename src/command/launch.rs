@@ -239,13 +239,13 @@ fn watch_until_done(
         for ev in events {
             match ev {
                 Event::Restarting { name, attempt, after_ms } => {
-                    let open: Vec<u64> =
-                        eps.values().filter(|e| e.outcome.is_none()).map(|e| e.episode).collect();
-                    for e in &open {
-                        eps.entry(*e).and_modify(|r| {
-                            r.interrupted = Some(format!("interrupted: {name} died and was restarted"));
-                        });
-                    }
+                    // The episodes without an account yet: one already interrupted keeps its
+                    // first cause, and is not counted again.
+                    let why = format!("{name} died and was restarted");
+                    let open: Vec<u64> = eps
+                        .values_mut()
+                        .filter_map(|r| r.account_interrupted(&why).then_some(r.episode))
+                        .collect();
                     restarts.push(format!("{name} (attempt {attempt}, during episodes {open:?})"));
                     println!("launch: {name} exited, restarting in {after_ms} ms (attempt {attempt})");
                     // The restart lost their work in flight; camera-replay moves on.
@@ -254,7 +254,15 @@ fn watch_until_done(
                     }
                 }
                 Event::FailedForGood { name, status } => {
-                    println!("launch: {name} failed for good ({status})")
+                    println!("launch: {name} failed for good ({status}): its restarts are used up; the run stops");
+                    let why = format!("{name} failed for good");
+                    let open: Vec<u64> = eps
+                        .values_mut()
+                        .filter_map(|r| r.account_interrupted(&why).then_some(r.episode))
+                        .collect();
+                    for &e in &open {
+                        done(eps, e);
+                    }
                 }
                 Event::Exited { name, status } if !status.success() => {
                     println!("launch: {name} exited ({status})")

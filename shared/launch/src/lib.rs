@@ -39,7 +39,8 @@
 //!   publisher among the processes.
 //! - **restart**: `"never"` (default), `"on-failure"` (3 restarts, 200 ms), or the table form.
 //!   After a non-zero exit or a crash the process is restarted after `backoff_ms`, doubled each
-//!   time, at most `max_restarts` times; then it has failed for good, and the run has failed.
+//!   time, at most `max_restarts` times; then it has failed for good, and the run ends, failed
+//!   (a process that dies at once on every start ends the run in one line naming it).
 //! - **after** must name other processes and form no cycle. Start order: every process after
 //!   its `after`, otherwise in file order.
 //! - Unknown keys are errors. Every error reads ``launch.toml:LINE: field `process[2].restart`: ...``.

@@ -356,8 +356,11 @@ impl Supervisor {
                     events.push(Event::FailedForGood { name, status });
                 }
             }
-            let ended = matches!(self.procs[i].state, State::Exited(_) | State::Failed(_));
-            if ended && (spec.ends_run || spec.required) {
+            // A process failed for good ends the run whatever its role: the graph is short of
+            // it, and going on would only time every later episode out.
+            let failed = matches!(self.procs[i].state, State::Failed(_));
+            let ended = failed || matches!(self.procs[i].state, State::Exited(_));
+            if ended && (spec.ends_run || spec.required || failed) {
                 self.end_run(events);
             }
         }

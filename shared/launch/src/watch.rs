@@ -37,9 +37,33 @@ pub struct EpisodeReport {
     pub outcome: Option<Outcome>,
     /// Why it has no outcome.
     pub interrupted: Option<String>,
+    /// An outcome that came after the episode was counted interrupted (camera-replay had
+    /// moved on): kept for the summary, not counted.
+    pub late_outcome: Option<Outcome>,
 }
 
 impl EpisodeReport {
+    /// Takes `o` as the episode's account unless it has one already (an outcome, or an
+    /// interruption, which camera-replay counted too): whether it was taken.
+    pub fn account_outcome(&mut self, o: Outcome) -> bool {
+        if self.outcome.is_some() || self.interrupted.is_some() {
+            self.late_outcome.get_or_insert(o);
+            return false;
+        }
+        self.outcome = Some(o);
+        true
+    }
+
+    /// Counts the episode interrupted, `why` naming the process to blame, unless it has an
+    /// account already: whether it was.
+    pub fn account_interrupted(&mut self, why: &str) -> bool {
+        if self.outcome.is_some() || self.interrupted.is_some() {
+            return false;
+        }
+        self.interrupted = Some(format!("interrupted: {why}"));
+        true
+    }
+
     pub fn success(&self) -> bool {
         self.outcome.is_some_and(|o| o.success != 0)
     }
@@ -187,9 +211,9 @@ impl Watch {
                     None => stage(&o.header),
                 };
                 e.stages.insert("executor", executor);
-                e.outcome = Some(*o);
-                e.interrupted = None;
-                done.push(o.header.episode);
+                if e.account_outcome(*o) {
+                    done.push(o.header.episode);
+                }
             }
         }
         Ok(done)
@@ -269,6 +293,15 @@ pub fn summary(r: &RunReport) -> String {
     for e in r.episodes.iter().filter(|e| e.outcome.is_none()) {
         line(format!("  episode {}: {}", e.episode, e.interrupted.as_deref().unwrap_or("no outcome")));
     }
+    for e in r.episodes.iter().filter(|e| e.interrupted.is_some()) {
+        if let Some(o) = e.late_outcome {
+            let verdict = if o.success != 0 { "success" } else { "failed" };
+            line(format!(
+                "  episode {}: an outcome ({verdict}) came after it was counted interrupted; not counted",
+                e.episode
+            ));
+        }
+    }
     for s in &r.restarts {
         line(format!("  restarted: {s}"));
     }
@@ -309,5 +342,46 @@ impl RecordingCheck {
     /// Messages published and not in the recording, over all topics.
     pub fn lost(&self) -> u64 {
         self.topics.iter().map(|&(_, published, recorded)| published.saturating_sub(recorded)).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn outcome(success: bool) -> Outcome {
+        let mut o = *msgs::zeroed::<Outcome>();
+        o.success = u8::from(success);
+        o
+    }
+
+    /// The world dies in episode 3, then the executor in episode 7: episode 3 is counted once,
+    /// for the world, and the later restart counts only episode 7.
+    #[test]
+    fn an_episode_is_accounted_once_whatever_dies_later() {
+        let mut eps: BTreeMap<u64, EpisodeReport> =
+            (1..=3).map(|e| (e, EpisodeReport { episode: e, ..Default::default() })).collect();
+        for e in [1, 2] {
+            assert!(eps.get_mut(&e).is_some_and(|r| r.account_outcome(outcome(true))));
+        }
+        let open = |eps: &mut BTreeMap<u64, EpisodeReport>, who: &str| -> Vec<u64> {
+            let why = format!("{who} died and was restarted");
+            eps.values_mut().filter_map(|r| r.account_interrupted(&why).then_some(r.episode)).collect()
+        };
+        assert_eq!(open(&mut eps, "world"), [3]);
+        for e in 4..=7 {
+            eps.insert(e, EpisodeReport { episode: e, ..Default::default() });
+            if e < 7 {
+                assert!(eps.get_mut(&e).is_some_and(|r| r.account_outcome(outcome(false))));
+            }
+        }
+        assert_eq!(open(&mut eps, "executor"), [7]);
+        assert_eq!(eps[&3].interrupted.as_deref(), Some("interrupted: world died and was restarted"));
+        // A late outcome for episode 3 changes nothing but is kept for the summary.
+        assert!(!eps.get_mut(&3).is_some_and(|r| r.account_outcome(outcome(true))));
+        assert!(eps[&3].outcome.is_none() && eps[&3].late_outcome.is_some());
+        // Nor does a second outcome replace the first.
+        assert!(!eps.get_mut(&1).is_some_and(|r| r.account_outcome(outcome(false))));
+        assert!(eps[&1].success());
     }
 }

@@ -106,6 +106,10 @@ fn on_failure_restarts_with_back_off_then_fails_for_good() {
         events.iter().filter(|e| matches!(e, Event::Started { name, .. } if name == "flaky")).count();
     assert_eq!(starts, 3);
     assert!(sup.failed());
+    // A crash loop ends the run, though `idle` would run on.
+    until(&mut sup, &mut events, |e| e.contains(&Event::RunEnded));
+    let failed_at = pos(&events, |e| matches!(e, Event::FailedForGood { name, .. } if name == "flaky"));
+    assert!(failed_at < pos(&events, |e| *e == Event::RunEnded), "{events:#?}");
     let restarted = observer.wait(Duration::ZERO).expect("observe");
     assert!(restarted.iter().any(|e| e.index == 0 && e.signal == bus::Signal::Restarted), "{restarted:?}");
     drop((observer, node));

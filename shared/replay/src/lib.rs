@@ -255,9 +255,12 @@ pub fn replay(process: &Process, entries: &[SceneSetEntry], opts: &Options) -> R
                 }
             }
         }
-        let capture_ns = publish_camera(entry, episode, n as u64, &frames, &prompts)?;
+        // Each topic numbers its own messages: an episode abandoned before its frame (its
+        // world never got ready) publishes a truth and no frame, and that is no gap.
+        let camera_sequence = summary.published;
+        let capture_ns = publish_camera(entry, episode, camera_sequence, &frames, &prompts)?;
         if !opts.feed.topics.is_empty() {
-            fed.publish(&opts.feed, entry.episode(), episode, n as u64, capture_ns)?;
+            fed.publish(&opts.feed, entry.episode(), episode, camera_sequence, capture_ns)?;
         }
         summary.published += 1;
         if !lock_step {
