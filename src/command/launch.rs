@@ -254,7 +254,9 @@ fn watch_until_done(
                     }
                 }
                 Event::FailedForGood { name, status } => {
-                    println!("launch: {name} failed for good ({status}): its restarts are used up; the run stops");
+                    println!(
+                        "launch: {name} failed for good ({status}): its restarts are used up; the run stops"
+                    );
                     let why = format!("{name} failed for good");
                     let open: Vec<u64> = eps
                         .values_mut()
