@@ -12,15 +12,16 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use episode::{RandomPlanner, Regime, SearchPlanner};
 use scene::Scene;
 use simworld::run_episode;
-use world::Catalogue;
+use world::{Catalogue, Realism};
 
 fn episodes(c: &mut Criterion) {
     let cat = Catalogue::builtin();
     let scene = Scene::generate(&cat, 2).expect("scene");
-    let direct = run_episode(&cat, &scene, 1, &mut RandomPlanner::default(), 0, Regime::Oracle, None)
+    let direct =
+        run_episode(&cat, &scene, 1, &mut RandomPlanner::default(), 0, Regime::Oracle, Realism::Ideal, None)
+            .expect("episode");
+    let reorient = run_episode(&cat, &scene, 0, &mut SearchPlanner, 0, Regime::Oracle, Realism::Ideal, None)
         .expect("episode");
-    let reorient =
-        run_episode(&cat, &scene, 0, &mut SearchPlanner, 0, Regime::Oracle, None).expect("episode");
     // Benchmark what the names say, or nothing.
     assert!(!direct.needs_reorientation && direct.success, "scene 2 task 1 is no longer a direct success");
     assert!(
@@ -31,12 +32,24 @@ fn episodes(c: &mut Criterion) {
     group.sample_size(10);
     group.bench_function("direct", |b| {
         b.iter(|| {
-            run_episode(&cat, &scene, 1, &mut RandomPlanner::default(), 0, Regime::Oracle, None)
-                .expect("episode")
+            run_episode(
+                &cat,
+                &scene,
+                1,
+                &mut RandomPlanner::default(),
+                0,
+                Regime::Oracle,
+                Realism::Ideal,
+                None,
+            )
+            .expect("episode")
         })
     });
     group.bench_function("reorient", |b| {
-        b.iter(|| run_episode(&cat, &scene, 0, &mut SearchPlanner, 0, Regime::Oracle, None).expect("episode"))
+        b.iter(|| {
+            run_episode(&cat, &scene, 0, &mut SearchPlanner, 0, Regime::Oracle, Realism::Ideal, None)
+                .expect("episode")
+        })
     });
     group.finish();
 }

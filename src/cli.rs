@@ -377,6 +377,10 @@ pub struct BenchArgs {
     /// process plans from the truth).
     #[arg(long, default_value = "belief")]
     pub regime: episode::Regime,
+    /// The world: realistic (a noisy camera whose pose is off by a little, physics the robot
+    /// does not know, all drawn from the episode seed) or ideal (the robot's exact twin).
+    #[arg(long = "world", value_name = "WORLD", default_value = "realistic")]
+    pub realism: world::Realism,
     /// Write `bench.md`, `bench.json` and `latency.svg` / `.png` here.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -417,6 +421,10 @@ pub struct LaunchArgs {
     /// process plans from the truth: an upper bound).
     #[arg(long, default_value = "belief")]
     pub regime: episode::Regime,
+    /// The world: realistic (a noisy camera whose pose is off by a little, physics the robot
+    /// does not know, all drawn from the episode seed) or ideal (the robot's exact twin).
+    #[arg(long = "world", value_name = "WORLD", default_value = "realistic")]
+    pub realism: world::Realism,
     /// The scene set to replay [default: the launch file's `[run] scenes`].
     #[arg(long)]
     pub scenes: Option<PathBuf>,
@@ -444,6 +452,10 @@ pub struct LaunchArgs {
 /// `reorient scenes`.
 #[derive(Debug, Args)]
 pub struct ScenesArgs {
+    /// The world: realistic (a noisy camera whose pose is off by a little, physics the robot
+    /// does not know, all drawn from the episode seed) or ideal (the robot's exact twin).
+    #[arg(long = "world", value_name = "WORLD", default_value = "realistic")]
+    pub realism: world::Realism,
     /// Scene-task settings, balanced over target objects and faces.
     #[arg(long, default_value_t = 8)]
     pub count: usize,
@@ -505,6 +517,10 @@ pub struct PlannerArgs {
     /// upper bound no robot has).
     #[arg(long, default_value = "belief")]
     pub regime: episode::Regime,
+    /// The world: realistic (a noisy camera whose pose is off by a little, physics the robot
+    /// does not know, all drawn from the episode seed) or ideal (the robot's exact twin).
+    #[arg(long = "world", value_name = "WORLD", default_value = "realistic")]
+    pub realism: world::Realism,
     #[command(flatten)]
     pub models: ModelArgs,
     #[command(flatten)]
@@ -553,7 +569,7 @@ pub struct EvalArgs {
         value_name = "DIR,...",
         value_delimiter = ',',
         conflicts_with_all = [
-            "planners", "tasks", "seeds", "seed_base", "shard", "threads", "models", "model_threads", "regime",
+            "planners", "tasks", "seeds", "seed_base", "shard", "threads", "models", "model_threads", "regime", "realism",
             "steps", "samples", "keep", "w_c", "w_feas", "sigma_g", "sentences",
         ]
     )]
@@ -565,6 +581,10 @@ pub struct EvalArgs {
     /// learned perception) or oracle (the simulator's truth: an upper bound, named in the table).
     #[arg(long, default_value = "belief")]
     pub regime: episode::Regime,
+    /// The world: realistic (a noisy camera whose pose is off by a little, physics the robot
+    /// does not know, all drawn from the episode seed) or ideal (the robot's exact twin).
+    #[arg(long = "world", value_name = "WORLD", default_value = "realistic")]
+    pub realism: world::Realism,
     /// Ask each task in a sentence from FILE (a phrasings file such as
     /// benches/phrasings/heldout.toml) instead of the data generator's template: one that asks
     /// for the same target, level and face, by the same kind of reference where the file has
@@ -592,6 +612,10 @@ pub struct ModelArgs {
 /// `reorient language`.
 #[derive(Debug, Args)]
 pub struct LanguageArgs {
+    /// The world: realistic (a noisy camera whose pose is off by a little, physics the robot
+    /// does not know, all drawn from the episode seed) or ideal (the robot's exact twin).
+    #[arg(long = "world", value_name = "WORLD", default_value = "realistic")]
+    pub realism: world::Realism,
     /// The sentences (default: the committed held-out set, benches/phrasings/heldout.toml).
     #[arg(long)]
     pub prompts: Option<PathBuf>,
@@ -614,6 +638,10 @@ pub struct LanguageArgs {
 /// `reorient perceive`.
 #[derive(Debug, Args)]
 pub struct PerceiveArgs {
+    /// The world: realistic (a noisy camera whose pose is off by a little, physics the robot
+    /// does not know, all drawn from the episode seed) or ideal (the robot's exact twin).
+    #[arg(long = "world", value_name = "WORLD", default_value = "realistic")]
+    pub realism: world::Realism,
     #[command(flatten)]
     pub world: WorldArgs,
     /// Which of the scene's tasks supplies the sentence.
@@ -698,6 +726,10 @@ pub struct EpisodeArgs {
 /// `reorient datagen`.
 #[derive(Debug, Args)]
 pub struct DatagenArgs {
+    /// The world: realistic (a noisy camera whose pose is off by a little, physics the robot
+    /// does not know, all drawn from the episode seed) or ideal (the robot's exact twin).
+    #[arg(long = "world", value_name = "WORLD", default_value = "realistic")]
+    pub realism: world::Realism,
     /// Scenes in the whole data set.
     #[arg(long)]
     pub scenes: usize,

@@ -543,7 +543,7 @@ fn bench_runs_each_planner_through_the_graph() {
     let set = dir.path().join("two.mcap");
     let entries: Vec<_> =
         record::read_scene_set("recordings/demo.mcap").unwrap().into_iter().take(2).collect();
-    record::write_scene_set(&set, &entries, &[]).unwrap();
+    record::write_scene_set(&set, &entries, &[("world".into(), "realistic".into())]).unwrap();
     let out_dir = dir.path().join("bench");
     let out = reorient()
         .arg("bench")
@@ -772,14 +772,16 @@ fn for_each_episode_in_process(rec: &record::Recording) {
     let catalogue = world::Catalogue::builtin();
     let kind = planner::Kind::by_name(&rec.metadata["planner"]).expect("a learned planner");
     let manifest = models::Manifest::load(&models::env_models_dir()).expect("models");
-    let mut local = simworld::local::LocalGraph::open(kind, &manifest, 1, &catalogue).expect("stages");
+    let mut local =
+        simworld::local::LocalGraph::open(kind, &manifest, 1, &catalogue, world::Realism::Realistic)
+            .expect("stages");
     for recorded in rec.of::<msgs::Outcome>().unwrap() {
         let episode = recorded.header.episode;
         let (frame, prompt) = (of::<msgs::RgbdFrame>(rec, episode), of::<msgs::TaskPrompt>(rec, episode));
         let (task, grasps) = (of::<msgs::SceneTask>(rec, episode), of::<msgs::GraspSet>(rec, episode));
         let batch = of::<msgs::PoseBatch>(rec, episode);
         let truth = of::<msgs::SceneTruth>(rec, episode);
-        let mut stage = WorldStage::new(&catalogue);
+        let mut stage = WorldStage::new(&catalogue, world::Realism::Realistic);
         stage.begin(&truth).unwrap();
         let mut link = DirectLink::new(&mut stage, task.header);
         let inputs = pipeline::robot::Inputs {
@@ -848,7 +850,9 @@ fn an_oracle_launch_gives_the_in_process_oracle_outcomes() {
     let catalogue = world::Catalogue::builtin();
     let kind = planner::Kind::by_name(&rec.metadata["planner"]).expect("a learned planner");
     let manifest = models::Manifest::load(&models::env_models_dir()).expect("models");
-    let mut local = simworld::local::LocalGraph::open(kind, &manifest, 1, &catalogue).expect("stages");
+    let mut local =
+        simworld::local::LocalGraph::open(kind, &manifest, 1, &catalogue, world::Realism::Realistic)
+            .expect("stages");
     let truths = rec.of::<msgs::SceneTruth>().unwrap();
     let outcomes = rec.of::<msgs::Outcome>().unwrap();
     assert_eq!(outcomes.len(), 3);

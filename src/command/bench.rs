@@ -92,8 +92,12 @@ fn repeated_set(scenes: &Path, repeat: usize, dir: &Path) -> anyhow::Result<(Pat
         }
     }
     let path = dir.join(format!("reorient-bench-{}.mcap", std::process::id()));
-    let meta =
-        [("bench_of".to_string(), scenes.display().to_string()), ("repeat".into(), repeat.to_string())];
+    let mut meta =
+        vec![("bench_of".to_string(), scenes.display().to_string()), ("repeat".into(), repeat.to_string())];
+    // The frames' world goes with them: camera replay checks it against the graph's.
+    if let Some(world) = record::read(scenes)?.metadata.get("world") {
+        meta.push(("world".into(), world.clone()));
+    }
     record::write_scene_set(&path, &all, &meta)?;
     Ok((path, all.len()))
 }
@@ -163,6 +167,7 @@ fn bench(args: &BenchArgs, config: &Config, set: &Path, n: usize) -> anyhow::Res
             record: record.clone(),
             planner: planner.clone(),
             regime: args.regime,
+            world: args.realism,
             scenes: set.to_path_buf(),
             no_camera: false,
             host: None,

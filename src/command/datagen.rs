@@ -22,7 +22,11 @@ pub fn run(args: &DatagenArgs) -> anyhow::Result<()> {
     let spec = DatasetSpec {
         scenes: args.scenes,
         seed_base: args.seed_base,
-        label: LabelParams { candidates: args.candidates, execute_every: args.execute_every },
+        label: LabelParams {
+            candidates: args.candidates,
+            execute_every: args.execute_every,
+            realism: args.realism,
+        },
     };
     let part = args.shard.unwrap_or(Shard::WHOLE);
     let mine: Vec<usize> = (0..spec.shard_count()).filter(|&k| part.owns(k)).collect();
@@ -119,6 +123,7 @@ fn write_index(args: &DatagenArgs, spec: &DatasetSpec) -> anyhow::Result<()> {
         "shard_count": spec.shard_count(),
         "candidates_per_scene": spec.label.candidates,
         "execute_every": spec.label.execute_every,
+        "world": spec.label.realism.name(),
         "complete": shards.len() == spec.shard_count(),
         "shards": shards.iter().map(|m| serde_json::json!({
             "shard": m.shard,

@@ -5,7 +5,8 @@ use crate::cli::EpisodeArgs;
 pub fn run(args: &EpisodeArgs) -> anyhow::Result<()> {
     let catalogue = super::catalogue(&args.world)?;
     let plan = &args.plan;
-    let mut runner = super::runner(&plan.planner, &plan.models, &plan.sampler, plan.regime, &catalogue)?;
+    let mut runner =
+        super::runner(&plan.planner, &plan.models, &plan.sampler, (plan.regime, plan.realism), &catalogue)?;
     let scene = super::scene(&args.world, &catalogue)?;
     let outcome = runner.run(&catalogue, &scene, args.task_index, args.episode_seed, plan.regime)?;
     if args.json {

@@ -17,6 +17,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
                 seeds: args.seeds,
                 seed_base: args.seed_base,
                 regime: args.regime,
+                world: args.realism,
                 shard: args.shard.unwrap_or(evaluation::Shard::WHOLE),
                 threads: args
                     .threads

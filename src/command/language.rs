@@ -57,7 +57,7 @@ pub fn run(args: &LanguageArgs) -> anyhow::Result<()> {
     let manifest = models::Manifest::load(&dir).with_context(|| format!("models in {}", dir.display()))?;
     let mut sight = planner::Sight::open(&manifest, args.models.model_threads)?;
     let progress = bar(todo.len(), "sentences");
-    let judged = bench::ask(&mut sight, &pool, &todo, &catalogue, &mut |line| {
+    let judged = bench::ask(&mut sight, &pool, &todo, (&catalogue, args.realism), &mut |line| {
         progress.inc(1);
         match &mut log {
             Some((log, _)) => writeln!(log, "{}", serde_json::to_string(line)?),

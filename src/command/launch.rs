@@ -27,6 +27,8 @@ pub struct RunOptions {
     pub planner: String,
     /// What the robot knows, for `{regime}`.
     pub regime: episode::Regime,
+    /// The world, for `{world}`.
+    pub world: world::Realism,
     /// The scene set for `{scenes}` (absolute).
     pub scenes: PathBuf,
     /// Leave camera-replay out: the graph waits for `reorient play` until interrupted.
@@ -70,6 +72,7 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
         regime: opts.regime.name().to_string(),
         scenes: opts.scenes.display().to_string(),
         budget_ms: budget_ms.to_string(),
+        world: opts.world.name().to_string(),
     };
     let config = graph_as_asked(config, opts)?;
     let process_count = config.processes.len();
@@ -82,8 +85,8 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
             .map_or("not recorded".to_string(), |p| format!("recording to {}", p.display()));
         let host = opts.host.as_ref().map_or(String::new(), |h| format!(" host {h},"));
         println!(
-            "launch: run {run} ({process_count} processes,{host} planner {}, {} regime, {recording})",
-            opts.planner, opts.regime
+            "launch: run {run} ({process_count} processes,{host} planner {}, {} regime, {} world, {recording})",
+            opts.planner, opts.regime, opts.world
         );
     }
     if opts.no_camera {
@@ -368,6 +371,7 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<()> {
         record: record.clone(),
         planner: args.planner.clone(),
         regime: args.regime,
+        world: args.realism,
         scenes,
         no_camera: args.no_camera,
         verbose: true,
@@ -480,7 +484,9 @@ fn run_every_host(
             cmd.arg("--certs").arg(dir);
         }
         cmd.args(["--episodes", &args.episodes.to_string(), "--planner", &args.planner]);
-        cmd.args(["--regime", args.regime.name()]).arg("--scenes").arg(scenes);
+        cmd.args(["--regime", args.regime.name(), "--world", args.realism.name()])
+            .arg("--scenes")
+            .arg(scenes);
         match record {
             Some(path) => cmd.arg("--record").arg(path),
             None => cmd.arg("--no-record"),

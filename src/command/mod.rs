@@ -31,7 +31,7 @@ pub fn runner(
     name: &str,
     models: &ModelArgs,
     sampler: &SamplerArgs,
-    regime: ::episode::Regime,
+    regime: (::episode::Regime, world::Realism),
     catalogue: &Catalogue,
 ) -> anyhow::Result<evaluation::Runner> {
     let dir = models_dir(models);

@@ -10,7 +10,13 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     let task = scene.task(args.task_index)?;
     let drawing = if args.episode {
         let plan = &args.plan;
-        let mut runner = super::runner(&plan.planner, &plan.models, &plan.sampler, plan.regime, &catalogue)?;
+        let mut runner = super::runner(
+            &plan.planner,
+            &plan.models,
+            &plan.sampler,
+            (plan.regime, plan.realism),
+            &catalogue,
+        )?;
         let o = runner.run(&catalogue, &scene, args.task_index, args.episode_seed, plan.regime)?;
         Some(::scene::EpisodeDrawing {
             reorientation: o.reorientation_pose,
@@ -21,7 +27,9 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     } else {
         None
     };
-    let panel = ::scene::render_panel(&catalogue, &scene, args.task_index, drawing.as_ref())?;
+    let conditions =
+        ::scene::Conditions::draw(args.plan.realism, &catalogue, &scene, args.task_index, args.episode_seed);
+    let panel = ::scene::render_panel(&catalogue, &scene, (args.task_index, &conditions), drawing.as_ref())?;
     panel.write_png(&args.out).with_context(|| "writing the panel")?;
     super::print(&format!("{}: \"{}\" -> {}\n", args.out.display(), task.prompt, task.target_class))
 }

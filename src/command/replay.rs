@@ -55,6 +55,13 @@ pub fn replay(
             r.parse().map_err(|e: String| anyhow::anyhow!("{}: metadata regime: {e}", run.display()))?
         }
     };
+    // Runs recorded before the world could differ from the robot's twin were of the ideal one.
+    let world: world::Realism = match recorded.metadata.get("world") {
+        None => world::Realism::Ideal,
+        Some(w) => {
+            w.parse().map_err(|e: String| anyhow::anyhow!("{}: metadata world: {e}", run.display()))?
+        }
+    };
     // A recorder killed mid-run may have kept an episode's scene truth but not its frame: the
     // inputs are the episodes whose frame it has.
     let framed: Vec<u64> = recorded
@@ -78,7 +85,10 @@ pub fn replay(
     let dir = out.parent().unwrap_or(Path::new("."));
     let scenes =
         dir.join(format!("{}.inputs.mcap", out.file_stem().map_or("replay".into(), |s| s.to_string_lossy())));
-    let meta = [("replay_of".to_string(), run.display().to_string())];
+    let meta = [
+        ("replay_of".to_string(), run.display().to_string()),
+        ("world".to_string(), world.name().to_string()),
+    ];
     record::write_scene_set(&scenes, &entries, &meta)?;
 
     let config = feeding(Config::load(launch_file)?, run, fed)?;
@@ -87,6 +97,7 @@ pub fn replay(
         record: Some(std::path::absolute(out)?),
         planner,
         regime,
+        world,
         scenes: std::path::absolute(&scenes)?,
         no_camera: false,
         host: None,

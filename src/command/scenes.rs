@@ -3,7 +3,7 @@
 //! straight into the message, its prompt with the shelf map, its scene truth. Capture times are
 //! spaced one second apart, the timing `camera-replay --mode recorded:SPEED` replays.
 
-use ::scene::Scene;
+use ::scene::{Conditions, Scene};
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use msgs::{Header, SceneTruth, TaskPrompt, Topic};
@@ -32,8 +32,9 @@ pub fn run(args: &ScenesArgs) -> anyhow::Result<()> {
             let episode = entries.len() as u64 + 1;
             let capture_ns = episode * 1_000_000_000;
             let header = |topic| Header::new(topic, episode, 0, k, capture_ns);
+            let conditions = Conditions::draw(args.realism, &catalogue, &scene, s.task, k);
             let mut frame = msgs::zeroed::<msgs::RgbdFrame>();
-            render_frame(&catalogue, &scene, &mut frame, &mut segmentation)?;
+            render_frame(&catalogue, &scene, &conditions, &mut frame, &mut segmentation)?;
             frame.header = header(Topic::RgbdFrame);
             let mut prompt = *msgs::zeroed::<TaskPrompt>();
             task_prompt(&scene, s.task, &mut prompt)?;
@@ -50,6 +51,7 @@ pub fn run(args: &ScenesArgs) -> anyhow::Result<()> {
         ("seed_base".to_string(), args.seed_base.to_string()),
         ("settings".to_string(), settings.len().to_string()),
         ("seeds".to_string(), args.seeds.to_string()),
+        ("world".to_string(), args.realism.name().to_string()),
     ];
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;

@@ -153,11 +153,13 @@ def dataset_summary(data_dir: Path) -> dict:
     index = json.loads((Path(data_dir) / "index.json").read_text())
     cands = sum(s["candidates"] for s in index["shards"])
     base = int(index["seed_base"])
+    world = str(index["world"])
     summary = {"scenes": int(index["scenes"]), "candidates": int(cands), "seed_base": base,
                "seeds": [base, base + int(index["scenes"])], "candidates_per_scene": int(index["candidates_per_scene"]),
-               "execute_every": int(index["execute_every"]),
+               "execute_every": int(index["execute_every"]), "world": world,
                "regenerate": f"reorient datagen --scenes {index['scenes']} --seed-base {base} "
-                             f"--candidates {index['candidates_per_scene']} --execute-every {index['execute_every']} --out DIR"}
+                             f"--candidates {index['candidates_per_scene']} --execute-every {index['execute_every']} "
+                             f"--world {world} --out DIR"}
     first = index["shards"][0] if index["shards"] else None
     if first is not None:
         name = first["file"]

@@ -16,6 +16,9 @@ struct Args {
     /// `reorient play`.
     #[arg(long)]
     scenes: PathBuf,
+    /// The world the graph runs in; the scene set's frames must have been taken in it.
+    #[arg(long, default_value = "realistic")]
+    world: world::Realism,
     /// lock-step, rate:HZ or recorded:SPEED.
     #[arg(long, default_value = "lock-step")]
     mode: Mode,
@@ -49,6 +52,7 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> anyhow::Result<()> {
     let entries = record::read_scene_set(&args.scenes)?;
+    check_world(&args.scenes, args.world)?;
     let feed = match &args.feed {
         Some(run) => feed_of(run, &args.feed_topics)?,
         None => Feed::default(),
@@ -76,6 +80,21 @@ fn run(args: &Args) -> anyhow::Result<()> {
     );
     if s.terminated {
         anyhow::bail!("stopped by a signal before the scene set was done");
+    }
+    Ok(())
+}
+
+/// Refuses a scene set whose frames were taken in another world than the graph's.
+fn check_world(scenes: &std::path::Path, world: world::Realism) -> anyhow::Result<()> {
+    let metadata = record::read(scenes)?.metadata;
+    // Scene sets made before the world could differ from the robot's twin were of the ideal one.
+    let theirs = metadata.get("world").map_or("ideal", String::as_str);
+    if theirs != world.name() {
+        anyhow::bail!(
+            "{}: its frames were taken in the {theirs} world, and this graph runs the {world} world; \
+             make the scene set again with `reorient scenes --world {world}`, or launch with --world {theirs}",
+            scenes.display()
+        );
     }
     Ok(())
 }

@@ -37,6 +37,10 @@ struct Args {
     /// belief: answer the robot's requests; oracle: plan from the truth as well.
     #[arg(long, default_value = "belief")]
     regime: Regime,
+    /// realistic: each episode's camera, calibration and physics drawn from its seed; ideal:
+    /// the robot's exact twin.
+    #[arg(long, default_value = "realistic")]
+    world: world::Realism,
 }
 
 #[derive(Default)]
@@ -51,16 +55,16 @@ struct Parts {
 fn main() -> ExitCode {
     let args = Args::parse();
     graph::main_with("world", || match args.regime {
-        Regime::Belief => serve(),
+        Regime::Belief => serve(args.world),
         Regime::Oracle => oracle(&args),
     })
 }
 
 /// The belief regime: the robot's requests answered.
-fn serve() -> Result<(), GraphError> {
+fn serve(realism: world::Realism) -> Result<(), GraphError> {
     let process = Process::from_env()?;
     let catalogue = world::Catalogue::builtin();
-    let mut stage = WorldStage::new(&catalogue);
+    let mut stage = WorldStage::new(&catalogue, realism);
     let truths = process.subscriber::<SceneTruth>(Topic::SceneTruth)?;
     let requests = process.subscriber::<MotionPlan>(Topic::MotionPlan)?;
     let executions = process.publisher::<msgs::Execution>(Topic::Execution)?;
@@ -121,8 +125,12 @@ fn oracle(args: &Args) -> Result<(), GraphError> {
         .ok_or_else(|| GraphError::Other(format!("--planner {:?} is not a learned planner", args.planner)))?;
     let process = Process::from_env()?;
     // The sampler already cut its batch to its planner's budget.
-    let exec =
-        Executor { catalogue: world::Catalogue::builtin(), planner: kind.name(), budget: msgs::MAX_POSES };
+    let exec = Executor {
+        catalogue: world::Catalogue::builtin(),
+        planner: kind.name(),
+        budget: msgs::MAX_POSES,
+        realism: args.world,
+    };
     let truths = process.subscriber::<SceneTruth>(Topic::SceneTruth)?;
     let tasks = process.subscriber::<SceneTask>(Topic::SceneTask)?;
     let grasps = process.subscriber::<GraspSet>(Topic::GraspSet)?;

@@ -14,7 +14,8 @@
 //! `object_pose` f32 [S, 7], `placement` f32 [S, 7], `rgb` u8 [S, 240, 320, 3], `depth` f32
 //! [S, 240, 320] (z-depth, m), `mask` u8 [S, 240, 320], `heightmap` f32 [S, 128, 128] (m above
 //! the table, NaN unobserved), `intrinsics` f32 [S, 4] (fx, fy, cx, cy), `camera_pose` f32
-//! [S, 7]. Per candidate (`C`): `cand_scene` i32 (row in the scene arrays), `cand_pose` f32
+//! [S, 7] (the camera the robot assumes: in the realistic world the frame was taken from
+//! where it really was, a little off). Per candidate (`C`): `cand_scene` i32 (row in the scene arrays), `cand_pose` f32
 //! [C, 7], `cand_pick` f32 [C, 6] and `cand_place` f32 [C, 6] (object-frame point and normal),
 //! `cand_settled` f32 [C, 7], `m1` u8, `m2` u8, `executed` u8, `exec_m1` u8, `exec_m2` u8.
 //! Poses are `x, y, z, qx, qy, qz, qw`.
@@ -89,6 +90,15 @@ pub fn finished_shard(dir: &Path, k: usize, spec: &DatasetSpec) -> Result<Option
     if meta.seeds != spec.seeds(k) {
         return Ok(None);
     }
+    if meta.world != spec.label.realism.name() {
+        return Err(DatagenError::Dataset(dataset::DatasetError::Corrupt {
+            path: json,
+            message: format!(
+                "is a shard of the {} world; this data set is of the {} world (use another directory)",
+                meta.world, spec.label.realism
+            ),
+        }));
+    }
     let arrays = read_npz(&npz)?;
     let scenes = arrays.get("scene_seed").map(|a| a.len());
     let cands = arrays.get("m1").map(|a| a.len());
@@ -122,14 +132,18 @@ pub fn generate_shard(
         on_scene();
     }
     let (npz, json) = shard_paths(dir, k);
-    let mut meta = write_arrays(&npz, &rows)?;
+    let mut meta = write_arrays(&npz, &rows, spec.label.realism)?;
     meta.shard = k;
     meta.seeds = [first, end];
     meta.write(&json)?;
     Ok(meta)
 }
 
-fn write_arrays(path: &Path, rows: &[(Scene, SceneLabels)]) -> Result<ShardMeta, DatagenError> {
+fn write_arrays(
+    path: &Path,
+    rows: &[(Scene, SceneLabels)],
+    realism: world::Realism,
+) -> Result<ShardMeta, DatagenError> {
     let s = rows.len();
     let mut w = NpzWriter::create(path)?;
     let per_scene_i32 =
@@ -241,5 +255,6 @@ fn write_arrays(path: &Path, rows: &[(Scene, SceneLabels)]) -> Result<ShardMeta,
         prompts: rows.iter().map(|(sc, _)| sc.tasks[0].prompt.clone()).collect(),
         held_out_templates: world::instruction::held_out_templates(),
         classes: ObjectClass::ALL.iter().map(|c| c.ycb_id().to_string()).collect(),
+        world: realism.name().to_string(),
     })
 }

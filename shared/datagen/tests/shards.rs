@@ -5,7 +5,11 @@ use simworld::label::LabelParams;
 use world::Catalogue;
 
 fn spec() -> DatasetSpec {
-    DatasetSpec { scenes: 2, seed_base: 40, label: LabelParams { candidates: 3, execute_every: 0 } }
+    DatasetSpec {
+        scenes: 2,
+        seed_base: 40,
+        label: LabelParams { candidates: 3, execute_every: 0, realism: world::Realism::Realistic },
+    }
 }
 
 #[test]

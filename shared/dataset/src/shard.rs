@@ -47,6 +47,8 @@ pub struct ShardMeta {
     pub held_out_templates: Vec<usize>,
     /// Class names in one-hot order.
     pub classes: Vec<String>,
+    /// The world the scenes were observed and labelled in: `realistic` or `ideal`.
+    pub world: String,
 }
 
 impl ShardMeta {
@@ -98,6 +100,7 @@ mod tests {
             prompts: vec!["Place the sugar box on the top shelf facing left".into()],
             held_out_templates: vec![18, 19],
             classes: vec!["003_cracker_box".into()],
+            world: "realistic".into(),
         }
     }
 

@@ -13,7 +13,7 @@ use parry3d::shape::SharedShape;
 use robot::collision::panda_capsules;
 use robot::{Joints, Trajectory, panda};
 use world::layout::{StaticPart, environment, table_and_floor};
-use world::sim::{AttachmentId, BodyId};
+use world::sim::{AttachmentId, BodyId, ScenePhysics};
 use world::{Catalogue, ObjectModel, PlacedObject, Simulation, WorldError};
 
 use crate::belief::Obstacle;
@@ -53,24 +53,25 @@ pub struct Executor {
 }
 
 impl Executor {
-    /// The `pile` and `shelf` objects in physics, the arm at home; `target` is the pile index
-    /// of the object the task moves.
+    /// The `pile` and `shelf` objects in physics with `physics`, the arm at home; `target` is
+    /// the pile index of the object the task moves.
     pub fn new(
         catalogue: &Catalogue,
         pile_objects: &[PlacedObject],
         shelf_objects: &[PlacedObject],
         target: usize,
+        physics: &ScenePhysics,
     ) -> Result<Self, WorldError> {
-        let mut sim = Simulation::new();
+        let mut sim = Simulation::with_physics(physics.contacts);
         sim.add_static(&environment());
         let mut pile = Vec::with_capacity(pile_objects.len());
         let mut models = Vec::with_capacity(pile_objects.len());
-        for o in pile_objects {
-            pile.push((*o, sim.add_object(catalogue.model(o.class), o.pose)?));
+        for (i, o) in pile_objects.iter().enumerate() {
+            pile.push((*o, sim.add_object_with(catalogue.model(o.class), o.pose, physics.pile(i))?));
             models.push(catalogue.model(o.class).clone());
         }
-        for o in shelf_objects {
-            sim.add_object(catalogue.model(o.class), o.pose)?;
+        for (j, o) in shelf_objects.iter().enumerate() {
+            sim.add_object_with(catalogue.model(o.class), o.pose, physics.shelf(j))?;
         }
         let q = panda::HOME;
         let frames = panda::frames(&q);
@@ -222,7 +223,8 @@ impl Executor {
     }
 }
 
-/// Where an object of `model` released at `pose` comes to rest: its drop simulated alone for
+/// Where an object of `model` released at `pose` comes to rest, as the robot foresees it with
+/// the catalogue's physics (the world's own are not the robot's to know): its drop simulated alone for
 /// up to [`RELEASE_SETTLE_STEPS`], among `obstacles` held fixed where they stand and, where
 /// given, the arm at the release configuration `arm` (it stays there while the object
 /// settles, and what tips over onto the cup is pushed by it). A sampled reorientation pose is

@@ -551,9 +551,10 @@ impl<'a> Robot<'a> {
             ));
             (seen.pose, obstacles, frame, seen.mask)
         };
-        let Ok(picks) =
-            pick_grasps(&frame.depth, &frame.camera, &mask, &GraspParams::default(), &mut self.rng)
-        else {
+        // The oracle's frames are the truth's exact renders; the robot's come from its camera.
+        let params =
+            if self.regime == Regime::Oracle { GraspParams::exact() } else { GraspParams::default() };
+        let Ok(picks) = pick_grasps(&frame.depth, &frame.camera, &mask, &params, &mut self.rng) else {
             return Ok(None);
         };
         let picks = picks.iter().map(|g| g.transformed(&object.inverse())).collect();

@@ -13,8 +13,8 @@ pub fn markdown(table: &Table, record: &RunSettings) -> String {
     let f = |v: Option<f64>| v.map(|x| format!("{x:.1}")).unwrap_or_else(|| "-".into());
     let split = world::seed::Split::of(record.seed_base).name();
     let mut s = format!(
-        "Regime: {}. Scene seeds from {} (the {split} split), {} settings x {} seeds, K = {}.\n\n",
-        record.regime, record.seed_base, table.settings, record.seeds, record.steps
+        "Regime: {}, {} world. Scene seeds from {} (the {split} split), {} settings x {} seeds, K = {}.\n\n",
+        record.regime, record.world, record.seed_base, table.settings, record.seeds, record.steps
     );
     if record.shard != Shard::WHOLE {
         s = format!(

@@ -71,11 +71,18 @@ pub struct EpisodeRow {
     pub target_class: String,
     pub task_index: usize,
     pub total_ms: f64,
+    /// The world it ran in: `realistic` or `ideal`.
+    pub world: String,
 }
 
 impl EpisodeRow {
-    /// The row of `job`'s outcome `o`, run on `task` in `regime`.
-    pub fn of(job: &Job, o: &episode::Outcome, task: &scene::Task, regime: episode::Regime) -> Self {
+    /// The row of `job`'s outcome `o`, run on `task` in `regime` and world `realism`.
+    pub fn of(
+        job: &Job,
+        o: &episode::Outcome,
+        task: &scene::Task,
+        (regime, realism): (episode::Regime, world::Realism),
+    ) -> Self {
         let (planner, setting, k) = job;
         let pose = |p: &Option<math::Pose>| p.as_ref().map(PoseRow::of);
         EpisodeRow {
@@ -114,6 +121,7 @@ impl EpisodeRow {
             target_class: task.target_class.ycb_id().to_string(),
             task_index: o.task_index,
             total_ms: o.total_ms,
+            world: realism.name().to_string(),
         }
     }
 

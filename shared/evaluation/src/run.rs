@@ -29,6 +29,8 @@ pub struct EvalRun<'a> {
     pub seeds: u64,
     pub seed_base: u64,
     pub regime: episode::Regime,
+    /// The world the episodes run in.
+    pub world: world::Realism,
     pub shard: Shard,
     /// Worker threads, one planner each.
     pub threads: usize,
@@ -65,7 +67,7 @@ pub fn check_planners(run: &EvalRun) -> Result<()> {
     }
     let catalogue = Catalogue::builtin();
     for p in &run.planners {
-        Runner::open(p, &run.models, &run.sampler, run.regime, &catalogue)?;
+        Runner::open(p, &run.models, &run.sampler, (run.regime, run.world), &catalogue)?;
     }
     Ok(())
 }
@@ -76,7 +78,7 @@ pub fn check_planners(run: &EvalRun) -> Result<()> {
 pub fn run(run: &EvalRun, progress: &(dyn Fn(Progress) + Sync)) -> Result<Written> {
     check_planners(run)?;
     let record = RunSettings::of(
-        run.regime,
+        (run.regime, run.world),
         &run.planners,
         (run.tasks, run.seeds, run.seed_base),
         &run.sampler,
@@ -261,13 +263,19 @@ fn run_jobs(
                     let Some(job) = todo.get(i) else { return Ok(()) };
                     let (name, s, k) = job;
                     if !loaded.contains_key(name) {
-                        let runner = Runner::open(name, &run.models, &run.sampler, run.regime, catalogue)?;
+                        let runner = Runner::open(
+                            name,
+                            &run.models,
+                            &run.sampler,
+                            (run.regime, run.world),
+                            catalogue,
+                        )?;
                         loaded.insert(name.clone(), runner);
                     }
                     let Some(planner) = loaded.get_mut(name) else { return Err(poisoned()) };
                     let scene = shared_scene(&scenes, catalogue, sentences, s.seed)?;
                     let o = planner.run(catalogue, &scene, s.task, *k, run.regime)?;
-                    let row = EpisodeRow::of(job, &o, &scene.tasks[s.task], run.regime);
+                    let row = EpisodeRow::of(job, &o, &scene.tasks[s.task], (run.regime, run.world));
                     let line = serde_json::to_string(&row).map_err(EvalError::failed("writing a row"))?;
                     {
                         let mut f = log.lock().map_err(|_| poisoned())?;
@@ -328,7 +336,7 @@ pub fn write_results(
     settings: &[Setting],
     rows: &[EpisodeRow],
 ) -> Result<Written> {
-    let table = summarise(&record.regime, &record.planners, settings, rows);
+    let table = summarise((&record.regime, &record.world), &record.planners, settings, rows);
     let write = |name: &str, bytes: &[u8]| {
         let path = out.join(name);
         std::fs::write(&path, bytes).map_err(EvalError::io("writing", path))

@@ -17,7 +17,7 @@ pub const PLANNER_NAMES: &str = "random, random-ik, search, reorientdiff, reorie
 /// perception in the belief regime.
 pub enum Runner {
     Graph(Box<simworld::local::LocalGraph>),
-    Library { planner: Box<dyn episode::Planner>, eyes: Option<Box<planner::Eyes>> },
+    Library { planner: Box<dyn episode::Planner>, eyes: Option<Box<planner::Eyes>>, realism: world::Realism },
 }
 
 /// Where a run's models are and how they run.
@@ -34,19 +34,20 @@ impl Runner {
         name: &str,
         models: &ModelSettings,
         sampler: &SamplerSettings,
-        regime: episode::Regime,
+        (regime, realism): (episode::Regime, world::Realism),
         catalogue: &Catalogue,
     ) -> Result<Self> {
         let Some(kind) = planner::Kind::by_name(name) else {
             let planner = episode::planner_by_name(name).map_err(|_| {
                 EvalError::Refused(format!("unknown planner {name:?}; planners: {PLANNER_NAMES}"))
             })?;
-            return Ok(Runner::Library { planner, eyes: eyes(regime, models)?.map(Box::new) });
+            return Ok(Runner::Library { planner, eyes: eyes(regime, models)?.map(Box::new), realism });
         };
         let load = || format!("loading the models of planner {name} from {}", models.dir.display());
         let manifest = models::Manifest::load(models.dir).map_err(EvalError::failed(load()))?;
-        let mut graph = simworld::local::LocalGraph::open(kind, &manifest, models.threads, catalogue)
-            .map_err(EvalError::failed(load()))?;
+        let mut graph =
+            simworld::local::LocalGraph::open(kind, &manifest, models.threads, catalogue, realism)
+                .map_err(EvalError::failed(load()))?;
         let cfg = &mut graph.sampler.ranker.sampler;
         cfg.steps = sampler.steps;
         if let Some(n) = sampler.samples {
@@ -74,7 +75,8 @@ impl Runner {
         Ok(Runner::Graph(Box::new(graph)))
     }
 
-    /// Task `task_index` of `scene` with `episode_seed`, the robot knowing what `regime` says.
+    /// Task `task_index` of `scene` with `episode_seed`, the robot knowing what `regime` says,
+    /// in the world the runner was opened for.
     pub fn run(
         &mut self,
         catalogue: &Catalogue,
@@ -88,7 +90,7 @@ impl Runner {
             Runner::Graph(graph) => graph
                 .run(catalogue, scene, task_index, episode_seed, regime)
                 .map_err(EvalError::failed(context())),
-            Runner::Library { planner, eyes } => {
+            Runner::Library { planner, eyes, realism } => {
                 let observer = eyes.as_deref_mut().map(|e| e as &mut dyn episode::Observer);
                 simworld::run_episode(
                     catalogue,
@@ -97,6 +99,7 @@ impl Runner {
                     planner.as_mut(),
                     episode_seed,
                     regime,
+                    *realism,
                     observer,
                 )
                 .map_err(EvalError::failed(context()))

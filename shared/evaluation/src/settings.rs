@@ -92,6 +92,8 @@ pub struct RunSettings {
     /// The phrasings file the tasks were asked in (its name and SHA-256), or null for the
     /// generator's templates.
     pub sentences: Option<String>,
+    /// The world the episodes ran in: `realistic` or `ideal`.
+    pub world: String,
 }
 
 /// Fields of `settings.json` that may differ between runs whose episodes are the same.
@@ -102,7 +104,7 @@ impl RunSettings {
     /// hash is taken when any planner (or the belief regime's perception) loads them.
     #[allow(clippy::too_many_arguments)]
     pub fn of(
-        regime: episode::Regime,
+        (regime, world): (episode::Regime, world::Realism),
         planners: &[String],
         (tasks, seeds, seed_base): (usize, u64, u64),
         sampler: &SamplerSettings,
@@ -139,6 +141,7 @@ impl RunSettings {
             models_dir: models_dir.display().to_string(),
             shard,
             sentences,
+            world: world.name().to_string(),
         })
     }
 

@@ -23,6 +23,8 @@ pub struct Table {
     pub regime: String,
     /// Scene-task settings of the run.
     pub settings: usize,
+    /// The world the episodes ran in: `realistic` or `ideal`.
+    pub world: String,
 }
 
 /// One planner's figures.
@@ -244,7 +246,12 @@ fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
 /// Per planner: the paper's protocol, task-level (any seed) and single-seed success with
 /// intervals, planning-time statistics of planned and of all episodes; then each pair of
 /// planners compared on the same tasks.
-pub fn summarise(regime: &str, planners: &[String], settings: &[Setting], rows: &[EpisodeRow]) -> Table {
+pub fn summarise(
+    (regime, world): (&str, &str),
+    planners: &[String],
+    settings: &[Setting],
+    rows: &[EpisodeRow],
+) -> Table {
     let mut out = Vec::new();
     let mut results = Vec::new();
     for p in planners {
@@ -298,6 +305,7 @@ pub fn summarise(regime: &str, planners: &[String], settings: &[Setting], rows: 
         planners: out,
         regime: regime.to_string(),
         settings: settings.len(),
+        world: world.to_string(),
     }
 }
 
@@ -331,7 +339,7 @@ mod tests {
             row("p", 2, 0, true, Some(40.0)),
         ];
         let settings = [Setting { seed: 1, task: 0 }, Setting { seed: 2, task: 0 }];
-        let t = summarise("belief", &["p".to_string()], &settings, &rows);
+        let t = summarise(("belief", "ideal"), &["p".to_string()], &settings, &rows);
         let p = &t.planners[0];
         assert_eq!(p.overall_pct, 100.0);
         assert_eq!(p.single_seed_pct, 75.0);
@@ -365,7 +373,7 @@ mod tests {
             ]);
         }
         let settings: Vec<Setting> = (0..4).map(|task| Setting { seed: 7, task }).collect();
-        let t = summarise("belief", &["a".to_string(), "b".to_string()], &settings, &rows);
+        let t = summarise(("belief", "ideal"), &["a".to_string(), "b".to_string()], &settings, &rows);
         let (a, b) = (&t.planners[0], &t.planners[1]);
         assert_eq!(a.paper_protocol.tasks, 3);
         // Task 1 only with a pick-up from a settle: not with one reorientation.

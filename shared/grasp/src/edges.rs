@@ -65,6 +65,40 @@ pub fn edge_mask(
 /// Binary dilation with a `(2 radius + 1) x (2 radius + 1)` square: a pixel is set when any pixel
 /// within `radius` rows and `radius` columns of it is (the image ends at its border).
 ///
+/// Creases: masked pixels whose normals `stride` pixels to either side (along a row or a
+/// column) turn by more than `max_turn_deg` from each other. On smoothed depth a fold between two
+/// faces is a gradual turn that the Laplacian of [`edge_mask`] no longer sees; this sees it.
+pub fn crease_mask(
+    normals: &[Vector],
+    mask: &[bool],
+    (width, height): (usize, usize),
+    stride: usize,
+    max_turn_deg: f32,
+) -> Vec<bool> {
+    let cos_max = max_turn_deg.to_radians().cos();
+    let mut creases = vec![false; normals.len()];
+    if normals.len() != width * height || mask.len() != normals.len() {
+        return creases;
+    }
+    let turned = |a: usize, b: usize| {
+        let (na, nb) = (normals[a], normals[b]);
+        na != Vector::ZERO && nb != Vector::ZERO && na.dot(nb) < cos_max
+    };
+    for v in 0..height {
+        for u in 0..width {
+            let i = v * width + u;
+            if !mask[i] {
+                continue;
+            }
+            let across_row = u >= stride && u + stride < width && turned(i - stride, i + stride);
+            let across_column =
+                v >= stride && v + stride < height && turned(i - stride * width, i + stride * width);
+            creases[i] = across_row || across_column;
+        }
+    }
+    creases
+}
+
 /// # Panics
 ///
 /// When `mask` does not hold `width * height` elements.

@@ -38,7 +38,7 @@ mod edges;
 mod sample;
 
 pub use cloud::{normals, point_cloud};
-pub use edges::{dilate, edge_mask, mask_of_segment};
+pub use edges::{crease_mask, dilate, edge_mask, mask_of_segment};
 pub use sample::{
     GraspParams, PLACE_APPROACH_MIN_Y, PLACE_VIEW_DISTANCE, PLACE_VIEW_FOVY_DEG, PLACE_VIEW_HEIGHT,
     PLACE_VIEW_WIDTH, pick_grasps, place_camera, place_grasps,

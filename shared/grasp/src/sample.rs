@@ -5,12 +5,20 @@ use std::f32::consts::FRAC_1_SQRT_2;
 use math::{Pose, Vector};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
-use vision::{CameraModel, Intrinsics};
+use vision::{CameraModel, Intrinsics, smooth_depth};
 use world::render::segment_of_pile_object;
 use world::{ObjectModel, SceneRenderer};
 
 use crate::cloud::check_len;
-use crate::{Grasp, GraspError, dilate, edge_mask, mask_of_segment, normals, point_cloud};
+use crate::{Grasp, GraspError, crease_mask, dilate, edge_mask, mask_of_segment, normals, point_cloud};
+
+/// Returns further than this from a pixel's own are left out of its mean, m.
+pub const SMOOTHING_STEP_M: f32 = 0.01;
+/// Pixels to either side whose normals [`crease_mask`] compares.
+pub const CREASE_STRIDE: usize = 2;
+/// A turn of the normal larger than this across [`CREASE_STRIDE`] pixels either side is a
+/// crease, degrees.
+pub const CREASE_TURN_DEG: f32 = 20.0;
 
 /// Distance of the pre-place viewpoint in front of (toward -y from) the placement, m.
 pub const PLACE_VIEW_DISTANCE: f32 = 0.5;
@@ -35,15 +43,25 @@ pub struct GraspParams {
     pub edge_threshold: f32,
     /// Radius of the square dilation of the edge mask, pixels; default 2 (a 5 x 5 square).
     pub dilation: usize,
+    /// Radius of the depth smoothing before pick grasps' normals ([`smooth_depth`], with
+    /// creases found by [`crease_mask`]), pixels; default 2 (a 5 x 5 window) for a camera's
+    /// noisy depth, 0 (none) for an exact render ([`GraspParams::exact`]).
+    pub smoothing: usize,
 }
 
 impl Default for GraspParams {
     fn default() -> Self {
-        Self { count: 32, edge_threshold: 0.5, dilation: 2 }
+        Self { count: 32, edge_threshold: 0.5, dilation: 2, smoothing: 2 }
     }
 }
 
 impl GraspParams {
+    /// For exact depth (the truth's render, as the oracle and the labeller see it): no
+    /// smoothing.
+    pub fn exact() -> Self {
+        Self { smoothing: 0, ..Self::default() }
+    }
+
     /// Sets [`GraspParams::count`].
     pub fn count(mut self, count: usize) -> Self {
         self.count = count;
@@ -64,7 +82,7 @@ impl GraspParams {
 }
 
 /// Pick grasps `eta_1` (world frame) on the pixels of `mask` (the target's segmentation,
-/// predicted or true): cloud -> normals -> edge mask -> dilate -> the remaining masked pixels
+/// predicted or true): depth smoothed ([`smooth_depth`]) -> cloud -> normals -> edge mask -> dilate -> the remaining masked pixels
 /// with valid normals are the candidates; `params.count` of them are drawn without replacement
 /// with `rng` (all, in random order, when there are fewer).
 ///
@@ -76,7 +94,15 @@ pub fn pick_grasps(
     params: &GraspParams,
     rng: &mut ChaCha8Rng,
 ) -> Result<Vec<Grasp>, GraspError> {
-    let candidates = candidates(depth, camera, mask, params)?;
+    check_len("depth image", depth.len(), camera)?;
+    let candidates = if params.smoothing > 0 {
+        // A camera's depth is noisy: normals come from its edge-keeping mean.
+        let (width, height) = (camera.intrinsics.width as usize, camera.intrinsics.height as usize);
+        let smooth = smooth_depth(depth, width, height, params.smoothing, SMOOTHING_STEP_M);
+        candidates(&smooth, camera, mask, params)?
+    } else {
+        candidates(depth, camera, mask, params)?
+    };
     Ok(draw(candidates, params.count, rng))
 }
 
@@ -113,7 +139,8 @@ pub fn place_grasps(
         let p = placement.translation;
         return Err(GraspError::NotVisible { class: model.class, x: p.x, y: p.y, z: p.z });
     }
-    let candidates = candidates(&frame.depth, &camera, &mask, params)?;
+    // The model's own render is exact: nothing to smooth.
+    let candidates = candidates(&frame.depth, &camera, &mask, &GraspParams { smoothing: 0, ..*params })?;
     let total = candidates.len();
     let to_object = placement.inverse();
     let kept: Vec<Grasp> = candidates
@@ -143,7 +170,11 @@ fn candidates(
     let (width, height) = (camera.intrinsics.width as usize, camera.intrinsics.height as usize);
     let cloud = point_cloud(depth, camera)?;
     let normals = normals(&cloud, width, height, camera.camera_to_world.translation);
-    let edges = edge_mask(&normals, mask, width, height, params.edge_threshold);
+    let mut edges = edge_mask(&normals, mask, width, height, params.edge_threshold);
+    if params.smoothing > 0 {
+        let creases = crease_mask(&normals, mask, (width, height), CREASE_STRIDE, CREASE_TURN_DEG);
+        edges.iter_mut().zip(creases).for_each(|(e, c)| *e |= c);
+    }
     let removed = dilate(&edges, width, height, params.dilation);
     let grasps: Vec<Grasp> = (0..mask.len())
         .filter(|&i| mask[i] && !removed[i] && normals[i] != Vector::ZERO)

@@ -365,13 +365,14 @@ pub fn markdown(summary: &Summary, pool: &Pool) -> String {
 }
 
 /// Asks every trial of `pool` through `sight`: each trial's verdict and perception time, ms;
-/// `on_trial` gets each judged trial's line as it is judged. Each scene's frame and shelf map
-/// is made once for all the sentences asked of it.
+/// `on_trial` gets each judged trial's line as it is judged. Each scene's frame (the camera's
+/// first of its task 0, episode 0, in the world `realism` draws) and shelf map is made once for
+/// all the sentences asked of it.
 pub fn ask(
     sight: &mut planner::Sight,
     pool: &[Scene],
     todo: &[Trial],
-    catalogue: &Catalogue,
+    (catalogue, realism): (&Catalogue, world::Realism),
     on_trial: &mut dyn FnMut(&TrialLine) -> std::io::Result<()>,
 ) -> Result<Vec<(Verdict, f64)>, BenchError> {
     let mut views = BTreeMap::new();
@@ -379,7 +380,9 @@ pub fn ask(
     for trial in todo {
         let scene = &pool[trial.pool_index];
         let (frame, shelf) = views.entry(trial.pool_index).or_insert_with(|| {
-            (scene.camera_frame(catalogue), Shelf::with_objects(catalogue, &scene.shelf_objects))
+            let conditions = scene::Conditions::draw(realism, catalogue, scene, 0, 0);
+            let frame = conditions.observe(&scene.renderer(catalogue), &world::layout::pile_camera(), 0);
+            (frame, Shelf::with_objects(catalogue, &scene.shelf_objects))
         });
         let t0 = std::time::Instant::now();
         let seen = sight.see(&frame.rgb, &frame.depth, &frame.camera, &trial.text, shelf, catalogue)?;

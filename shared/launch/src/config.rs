@@ -25,7 +25,8 @@ pub enum ConfigError {
 }
 
 /// The placeholders that `args`, `env` values and `record.path` may contain.
-pub const PLACEHOLDERS: [&str; 7] = ["run", "record", "episodes", "planner", "regime", "scenes", "budget_ms"];
+pub const PLACEHOLDERS: [&str; 8] =
+    ["run", "record", "episodes", "planner", "regime", "scenes", "budget_ms", "world"];
 
 /// A validated launch file.
 #[derive(Clone, Debug)]

@@ -58,6 +58,8 @@ pub struct Vars {
     pub scenes: String,
     /// `[run] budget_ms`.
     pub budget_ms: String,
+    /// The world: `realistic` or `ideal`.
+    pub world: String,
 }
 
 impl Vars {
@@ -70,6 +72,7 @@ impl Vars {
             "regime" => &self.regime,
             "scenes" => &self.scenes,
             "budget_ms" => &self.budget_ms,
+            "world" => &self.world,
             _ => return None,
         })
         .cloned()

@@ -6,6 +6,8 @@
 //! it; what the robot knows comes from its frames, the catalogue and the shelf map (`world`).
 //!
 //! - [`Scene::generate`]: the pile ([`pile`]), the shelf's objects and the tasks ([`task`]).
+//! - [`Conditions`]: what the realistic world draws per episode and the robot does not know:
+//!   the camera's noise and calibration, the physics.
 //! - [`render_panel`]: a PNG of the camera frame, depth, segmentation, heightmap and shelf.
 //!
 //! ```no_run
@@ -20,11 +22,13 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod conditions;
 mod panel;
 pub mod pile;
 mod scene;
 pub mod task;
 
+pub use conditions::Conditions;
 pub use panel::{EpisodeDrawing, Image, render_panel};
 pub use scene::Scene;
 pub use task::{Reference, Task};

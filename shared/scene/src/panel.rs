@@ -18,7 +18,7 @@ use std::path::Path;
 
 use vision::{HeightmapGrid, heightmap_from_depth};
 
-use crate::Scene;
+use crate::{Conditions, Scene};
 use world::layout::{environment, pile_camera, shelf_camera};
 use world::render::{
     SEGMENT_BACKGROUND, SEGMENT_PREVIEW, SEGMENT_SHELF_OBJECT, SceneRenderer, segment_of_pile_object,
@@ -136,16 +136,17 @@ const SETTLED_COLOUR: [u8; 3] = [40, 200, 230];
 /// Draws the panel for task `task_index` of `scene`; with `episode`, a third row shows the
 /// executed episode: the target where it was picked (yellow), the reorientation pose (magenta)
 /// and where it settled (cyan) on the table; the final pose on the shelf with the target's
-/// outline in magenta; and a green (success) or red (failure) tile.
+/// outline in magenta; and a green (success) or red (failure) tile. The camera's tiles are its
+/// first frame of the episode in the world `conditions` describe.
 pub fn render_panel(
     catalogue: &Catalogue,
     scene: &Scene,
-    task_index: usize,
+    (task_index, conditions): (usize, &Conditions),
     episode: Option<&EpisodeDrawing>,
 ) -> Result<Image, WorldError> {
     let task = scene.task(task_index)?;
     let camera = pile_camera();
-    let frame = scene.renderer(catalogue).render(&camera);
+    let frame = conditions.observe(&scene.renderer(catalogue), &camera, 0);
     let heightmap = heightmap_from_depth(&frame.depth, &camera, &HeightmapGrid::pile())?;
     let target = segment_of_pile_object(task.target_index);
     let rows = if episode.is_some() { TOP_H + BOTTOM_H + TOP_H } else { TOP_H + BOTTOM_H };

@@ -2,7 +2,7 @@
 //! when the message is a loaned sample), and its task prompt and scene truth.
 
 use msgs::{RgbdFrame, SceneTruth, TaskPrompt};
-use scene::Scene;
+use scene::{Conditions, Scene};
 use world::Catalogue;
 use world::layout::pile_camera;
 use world::render::RgbdFrameMut;
@@ -10,20 +10,22 @@ use world::render::RgbdFrameMut;
 use pipeline::PipelineError;
 use pipeline::convert::{fill_prompt, set_camera};
 
-/// Renders `scene`'s top-down frame into `out`; `segmentation` is scratch space (the
-/// segmentation is ground truth and does not go on the wire).
+/// Renders `scene`'s top-down frame, the episode's first, into `out` as the camera takes it in
+/// the world `conditions` describe (its errors, its true pose), labelled with the camera the
+/// robot assumes; `segmentation` is scratch space (the segmentation is ground truth and does
+/// not go on the wire).
 pub fn render_frame(
     catalogue: &Catalogue,
     scene: &Scene,
+    conditions: &Conditions,
     out: &mut RgbdFrame,
     segmentation: &mut Vec<u16>,
 ) -> Result<(), PipelineError> {
     let camera = pile_camera();
     segmentation.resize(msgs::FRAME_PIXELS, 0);
     set_camera(out, &camera)?;
-    scene
-        .renderer(catalogue)
-        .render_into(&camera, RgbdFrameMut { rgb: &mut out.rgb, depth: &mut out.depth, segmentation })?;
+    let out = RgbdFrameMut { rgb: &mut out.rgb, depth: &mut out.depth, segmentation };
+    conditions.observe_into(&scene.renderer(catalogue), &camera, out, 0)?;
     Ok(())
 }
 

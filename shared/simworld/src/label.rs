@@ -14,19 +14,23 @@
 //!
 //! Every `execute_every`-th candidate is also executed in full (motion planning and physics,
 //! with exactly these grasps), so that the cheap labels can be checked against execution.
-//! Randomness comes from the scene seed's `Label` stream, indexed by the task.
+//! Randomness comes from the scene seed's `Label` stream, indexed by the task. In the realistic
+//! world the frame has the camera's errors and the candidates settle, and are executed, in the
+//! physics the world draws for the task (episode seed 0): the models learn what the world
+//! does, not what the robot's foresight assumes.
 
 use grasp::{Grasp, GraspParams, mask_of_segment, pick_grasps, place_grasps};
 use math::{Pose, Vector};
 use rand::RngExt;
 use rand::seq::SliceRandom;
 use robot::{CollisionWorld, Joints, panda};
-use scene::Scene;
+use scene::{Conditions, Scene};
 use vision::{Heightmap, HeightmapGrid, heightmap_from_depth};
-use world::layout::{environment, over_table};
+use world::layout::{environment, over_table, pile_camera};
 use world::render::segment_of_pile_object;
 use world::seed::{Stream, rng_for};
-use world::{Catalogue, PlacedObject, RgbdFrame, Simulation};
+use world::sim::ScenePhysics;
+use world::{Catalogue, PlacedObject, Realism, RgbdFrame, Simulation};
 
 use episode::belief::{Belief, Regime, others};
 use episode::candidates::candidates;
@@ -40,7 +44,7 @@ use crate::{SimWorld, outcome_for_task};
 /// The labeller plans as the oracle robot: labels are the simulator's ground truth.
 type Episode<'a> = Robot<'a>;
 
-/// How much to label per scene.
+/// How much to label per scene, and in which world.
 #[derive(Clone, Copy, Debug)]
 #[must_use]
 pub struct LabelParams {
@@ -48,11 +52,14 @@ pub struct LabelParams {
     pub candidates: usize,
     /// Execute every n-th candidate in full (0: never).
     pub execute_every: usize,
+    /// The world the frame is taken and the candidates settle in (drawn as episode seed 0 of
+    /// the labelled task).
+    pub realism: Realism,
 }
 
 impl Default for LabelParams {
     fn default() -> Self {
-        Self { candidates: 64, execute_every: 16 }
+        Self { candidates: 64, execute_every: 16, realism: Realism::Realistic }
     }
 }
 
@@ -88,7 +95,8 @@ pub struct CandidateLabel {
 pub struct SceneLabels {
     /// Which task.
     pub task_index: usize,
-    /// The camera frame (RGB, depth, true segmentation).
+    /// The camera frame as the world's camera takes it (RGB and depth with the camera's errors,
+    /// the camera it is assumed to be, the true segmentation of what it saw).
     pub frame: RgbdFrame,
     /// The heightmap over the pile.
     pub heightmap: Heightmap,
@@ -121,16 +129,21 @@ pub fn label_scene(
     };
     let rng = rng_for(scene.seed, Stream::Label, task_index as u64);
     let mut ep = Episode::new(catalogue, belief, rng, Regime::Oracle, None);
-    let frame = scene.camera_frame(catalogue);
+    let conditions = Conditions::draw(params.realism, catalogue, scene, task_index, 0);
+    let renderer = scene.renderer(catalogue);
+    let frame = conditions.observe(&renderer, &pile_camera(), 0);
     let heightmap = heightmap_from_depth(&frame.depth, &frame.camera, &HeightmapGrid::pile())
         .map_err(|e| EpisodeError::World(e.into()))?;
     let mask = mask_of_segment(&frame.segmentation, segment_of_pile_object(target));
     let object = scene.objects[target].pose;
+    // The labels are the simulator's truth: pick grasps on the exact render from where the
+    // camera really is (the frame above is what the robot's camera gives, for its networks).
+    let truth = renderer.render(&conditions.true_camera(&pile_camera()));
+    let truth_mask = mask_of_segment(&truth.segmentation, segment_of_pile_object(target));
     let mut out =
         SceneLabels { task_index, frame, heightmap, mask, object_pose: object, candidates: Vec::new() };
-    let params_g = GraspParams::default();
-    let Ok(picks) = pick_grasps(&out.frame.depth, &out.frame.camera, &out.mask, &params_g, &mut ep.rng)
-    else {
+    let params_g = GraspParams::exact();
+    let Ok(picks) = pick_grasps(&truth.depth, &truth.camera, &truth_mask, &params_g, &mut ep.rng) else {
         return Ok(out);
     };
     let Ok(places) = place_grasps(ep.model, &task.placement, &params_g, &mut ep.rng) else { return Ok(out) };
@@ -146,14 +159,14 @@ pub fn label_scene(
         let pick = picks[ep.rng.random_range(0..picks.len())];
         let place = places[ep.rng.random_range(0..places.len())];
         let m1 = cheap_m1(&mut ep, &pick, &object, &pose, &world, &without);
-        let pile = settle(catalogue, scene, target, &pose)?;
+        let pile = settle(catalogue, scene, &conditions.physics, target, &pose)?;
         let settled = pile[target].pose;
         let m2 = over_table(settled.translation) && cheap_m2(&mut ep, &place, &pile, target, &settled);
         let executed = (params.execute_every > 0 && k % params.execute_every == 0)
             .then(|| {
                 execute_candidate(
                     &mut ep,
-                    (scene, task_index),
+                    (scene, task_index, &conditions),
                     [&pick, &place],
                     &object,
                     &pose,
@@ -166,22 +179,24 @@ pub fn label_scene(
     Ok(out)
 }
 
-/// The pile after the target is released at `pose` (the rest as it was) and 480 steps pass.
+/// The pile after the target is released at `pose` (the rest as it was) and 480 steps pass,
+/// in the world's `physics`.
 fn settle(
     catalogue: &Catalogue,
     scene: &Scene,
+    physics: &ScenePhysics,
     target: usize,
     pose: &Pose,
 ) -> Result<Vec<PlacedObject>, EpisodeError> {
-    let mut sim = Simulation::new();
+    let mut sim = Simulation::with_physics(physics.contacts);
     sim.add_static(&environment());
     let mut ids = Vec::with_capacity(scene.objects.len());
     for (i, o) in scene.objects.iter().enumerate() {
         let at = if i == target { *pose } else { o.pose };
-        ids.push((o.class, sim.add_object(catalogue.model(o.class), at)?));
+        ids.push((o.class, sim.add_object_with(catalogue.model(o.class), at, physics.pile(i))?));
     }
-    for o in &scene.shelf_objects {
-        sim.add_object(catalogue.model(o.class), o.pose)?;
+    for (j, o) in scene.shelf_objects.iter().enumerate() {
+        sim.add_object_with(catalogue.model(o.class), o.pose, physics.shelf(j))?;
     }
     for _ in 0..RELEASE_SETTLE_STEPS {
         sim.step();
@@ -269,7 +284,7 @@ fn reach(
 /// Plans and executes the candidate with exactly these grasps.
 fn execute_candidate(
     ep: &mut Episode<'_>,
-    (scene, task_index): (&Scene, usize),
+    (scene, task_index, conditions): (&Scene, usize, &Conditions),
     [pick, place]: [&Grasp; 2],
     object: &Pose,
     pose: &Pose,
@@ -280,7 +295,8 @@ fn execute_candidate(
     else {
         return Ok(Executed { m1: false, m2: false });
     };
-    let mut port = SimWorld::new(ep.catalogue, scene, scene.task(task_index)?)?;
+    let mut port =
+        SimWorld::new(ep.catalogue, scene, scene.task(task_index)?, conditions.clone(), Regime::Oracle)?;
     let world_error = |e: ExecError| match e {
         ExecError::World(w) => Some(w),
         ExecError::Failed(_) => None,

@@ -7,8 +7,8 @@
 use episode::{Failure, Regime};
 use msgs::{GraspSet, Header, PoseBatch, RgbdFrame, SceneTask, SceneTruth, TaskPrompt, Topic};
 use planner::{Kind, Ranker, Sight};
-use scene::Scene;
-use world::Catalogue;
+use scene::{Conditions, Scene};
+use world::{Catalogue, Realism};
 
 use pipeline::PipelineError;
 use pipeline::clock::{now_ns, stamp};
@@ -51,12 +51,13 @@ pub struct Messages {
 impl LocalGraph {
     /// The stages of planner `kind` on the models of `manifest`, `threads` intra-op threads
     /// per ONNX Runtime session (the processes' default is 1), knowing the objects of
-    /// `catalogue`.
+    /// `catalogue`, in worlds drawn as `realism` says.
     pub fn open(
         kind: Kind,
         manifest: &models::Manifest,
         threads: usize,
         catalogue: &Catalogue,
+        realism: Realism,
     ) -> Result<Self, PipelineError> {
         Ok(LocalGraph {
             perception: Perception { sight: Sight::open(manifest, threads)?, catalogue: catalogue.clone() },
@@ -66,8 +67,14 @@ impl LocalGraph {
                 catalogue: catalogue.clone(),
                 planner: kind.name(),
                 budget: msgs::MAX_POSES,
+                realism,
             },
         })
+    }
+
+    /// The world the episodes are drawn in.
+    pub fn realism(&self) -> Realism {
+        self.executor.realism
     }
 
     /// The planner these stages are.
@@ -85,8 +92,9 @@ impl LocalGraph {
         task_index: usize,
         seed: u64,
     ) -> Result<Messages, PipelineError> {
+        let conditions = Conditions::draw(self.realism(), catalogue, scene, task_index, seed);
         let mut frame = msgs::zeroed::<RgbdFrame>();
-        render_frame(catalogue, scene, &mut frame, &mut Vec::new())?;
+        render_frame(catalogue, scene, &conditions, &mut frame, &mut Vec::new())?;
         let mut prompt = msgs::zeroed::<TaskPrompt>();
         task_prompt(scene, task_index, &mut prompt)?;
         let mut truth = msgs::zeroed::<SceneTruth>();
@@ -148,8 +156,8 @@ impl LocalGraph {
         task_index: usize,
         m: &Messages,
     ) -> Result<episode::Outcome, PipelineError> {
-        let mut stage = WorldStage::new(catalogue);
-        stage.begin_scene(EPISODE, scene, task_index)?;
+        let mut stage = WorldStage::new(catalogue, self.realism());
+        stage.begin_scene(EPISODE, scene, task_index, m.truth.header.seed)?;
         let mut link = DirectLink::new(&mut stage, m.task.header);
         let inputs =
             Inputs { frame: &m.frame, prompt: &m.prompt, task: &m.task, grasps: &m.grasps, batch: &m.batch };

@@ -22,6 +22,8 @@ pub struct Executor {
     pub planner: &'static str,
     /// Most poses tried.
     pub budget: usize,
+    /// The world each episode's is drawn from.
+    pub realism: world::Realism,
 }
 
 impl Executor {
@@ -69,6 +71,7 @@ impl Executor {
             &mut planner,
             truth.header.seed,
             Regime::Oracle,
+            self.realism,
             None,
         )?;
         out.needs_reorientation = u8::from(o.needs_reorientation);

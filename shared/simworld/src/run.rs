@@ -9,16 +9,20 @@ use episode::{
 use grasp::{GraspParams, mask_of_segment, pick_grasps, place_grasps};
 use math::Pose;
 use rand_chacha::ChaCha8Rng;
-use scene::{Scene, Task};
+use scene::{Conditions, Scene, Task};
+use world::layout::pile_camera;
 use world::render::segment_of_pile_object;
 use world::seed::{Stream, rng_for};
-use world::{Catalogue, RgbdFrame};
+use world::{Catalogue, Realism, RgbdFrame};
 
 use crate::SimWorld;
+use crate::sim_world::without_segmentation;
 
-/// Runs task `task_index` of `scene` with `planner`, the robot's knowledge as `regime` says:
-/// in the belief regime its belief comes from the planner's own perception
-/// ([`Planner::observer`]) or else from `observer`; in the oracle regime from the truth.
+/// Runs task `task_index` of `scene` in the world `realism` draws for the episode, with
+/// `planner`, the robot's knowledge as `regime` says: in the belief regime its belief comes
+/// from the planner's own perception ([`Planner::observer`]) or else from `observer`, on the
+/// camera's frame without its segmentation; in the oracle regime from the truth.
+#[allow(clippy::too_many_arguments)]
 pub fn run_episode(
     catalogue: &Catalogue,
     scene: &Scene,
@@ -26,14 +30,21 @@ pub fn run_episode(
     planner: &mut dyn Planner,
     episode_seed: u64,
     regime: Regime,
+    realism: Realism,
     observer: Option<&mut dyn Observer>,
 ) -> Result<Outcome, EpisodeError> {
     let task = scene.task(task_index)?;
     let mut rng =
         rng_for(scene.seed, Stream::Episode, ((task_index as u64) << 32) | (episode_seed & 0xffff_ffff));
+    let conditions = Conditions::draw(realism, catalogue, scene, task_index, episode_seed);
     // The camera's picture, taken before the clock starts: planning time runs from the
-    // observation, as in the process graph, where the camera publishes it.
-    let frame = scene.camera_frame(catalogue);
+    // observation, as in the process graph, where the camera publishes it. The oracle's is the
+    // truth: exact, from where the camera really is.
+    let renderer = scene.renderer(catalogue);
+    let frame = match regime {
+        Regime::Belief => without_segmentation(conditions.observe(&renderer, &pile_camera(), 0)),
+        Regime::Oracle => renderer.render(&conditions.true_camera(&pile_camera())),
+    };
     let start = Instant::now();
     let mut outcome = outcome_for_task(planner.name(), scene, task_index, episode_seed);
     let mut estimator = pose::Estimator::new().seed(world::seed::splitmix64(scene.seed ^ task_index as u64));
@@ -53,7 +64,7 @@ pub fn run_episode(
             })
         }
     };
-    let mut port = SimWorld::new(catalogue, scene, task)?;
+    let mut port = SimWorld::new(catalogue, scene, task, conditions, regime)?;
     let result = match belief {
         Ok(belief) => {
             let reobserver: Option<&mut dyn Reobserver> =
@@ -108,7 +119,7 @@ pub fn oracle_belief(
     let target = task.target_index;
     let model = catalogue.model(task.target_class);
     let mask = mask_of_segment(&frame.segmentation, segment_of_pile_object(target));
-    let picks = pick_grasps(&frame.depth, &frame.camera, &mask, &GraspParams::default(), rng)
+    let picks = pick_grasps(&frame.depth, &frame.camera, &mask, &GraspParams::exact(), rng)
         .map_err(|_| Failure::NoPickGrasp)?;
     let places = place_grasps(model, &task.placement, &GraspParams::default(), rng)
         .map_err(|_| Failure::NoPlaceGrasp)?;

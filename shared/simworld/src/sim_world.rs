@@ -5,30 +5,66 @@
 use episode::execute::{ExecError, Executor, REST_WAIT_STEPS};
 use episode::metrics::{AUC_SUCCESS, FACING_TOLERANCE_DEG, facing_error_deg, model_points, pose_auc};
 use episode::motion::Plan;
-use episode::{Failure, Judgement, Truth, WorldPort};
+use episode::{Failure, Judgement, Regime, Truth, WorldPort};
 use math::Pose;
 use robot::Joints;
-use scene::{Scene, Task};
+use scene::{Conditions, Scene, Task};
 use vision::CameraModel;
 use world::{Catalogue, RgbdFrame, WorldError};
 
-/// The world in this process: `scene` in physics, judged on `task`.
+/// The world in this process: `scene` in physics as `conditions` say it really is, judged on
+/// `task`, for a robot that knows what `regime` grants: in the belief regime its frames carry
+/// no segmentation, and the truth and resets are refused.
 pub struct SimWorld<'a> {
     catalogue: &'a Catalogue,
     scene: Scene,
     task: Task,
+    conditions: Conditions,
+    regime: Regime,
     exec: Executor,
     /// Physics time of executors reset away.
     earlier_sim_ms: f64,
     grasped_other: bool,
+    /// Frames rendered for the robot so far (the camera's first frame is look 0).
+    looks: u64,
 }
 
 impl<'a> SimWorld<'a> {
     /// The scene as generated, the arm at home.
-    pub fn new(catalogue: &'a Catalogue, scene: &Scene, task: &Task) -> Result<Self, WorldError> {
-        let exec = Executor::new(catalogue, &scene.objects, &scene.shelf_objects, task.target_index)?;
+    pub fn new(
+        catalogue: &'a Catalogue,
+        scene: &Scene,
+        task: &Task,
+        conditions: Conditions,
+        regime: Regime,
+    ) -> Result<Self, WorldError> {
+        let exec = executor(catalogue, scene, task, &conditions)?;
         let (scene, task) = (scene.clone(), task.clone());
-        Ok(SimWorld { catalogue, scene, task, exec, earlier_sim_ms: 0.0, grasped_other: false })
+        Ok(SimWorld {
+            catalogue,
+            scene,
+            task,
+            conditions,
+            regime,
+            exec,
+            earlier_sim_ms: 0.0,
+            grasped_other: false,
+            looks: 0,
+        })
+    }
+
+    /// What the world is really like.
+    pub fn conditions(&self) -> &Conditions {
+        &self.conditions
+    }
+
+    /// Refuses what only the oracle regime may ask for.
+    fn oracle_only(&self, what: &'static str) -> Result<(), ExecError> {
+        if self.regime == Regime::Oracle {
+            Ok(())
+        } else {
+            Err(ExecError::World(WorldError::OracleOnly { what }))
+        }
     }
 
     /// The task it judges.
@@ -55,7 +91,13 @@ impl WorldPort for SimWorld<'_> {
     }
 
     fn look(&mut self, camera: &CameraModel) -> Result<RgbdFrame, ExecError> {
-        Ok(self.now()?.renderer(self.catalogue).render(camera))
+        self.looks += 1;
+        let renderer = self.now()?.renderer(self.catalogue);
+        Ok(match self.regime {
+            Regime::Belief => without_segmentation(self.conditions.observe(&renderer, camera, self.looks)),
+            // The oracle sees the truth: an exact frame, labelled with the camera that took it.
+            Regime::Oracle => renderer.render(&self.conditions.true_camera(camera)),
+        })
     }
 
     fn joints(&self) -> Joints {
@@ -63,17 +105,14 @@ impl WorldPort for SimWorld<'_> {
     }
 
     fn reset(&mut self) -> Result<(), ExecError> {
+        self.oracle_only("a reset")?;
         self.earlier_sim_ms += self.exec.sim_ms;
-        self.exec = Executor::new(
-            self.catalogue,
-            &self.scene.objects,
-            &self.scene.shelf_objects,
-            self.task.target_index,
-        )?;
+        self.exec = executor(self.catalogue, &self.scene, &self.task, &self.conditions)?;
         Ok(())
     }
 
     fn truth(&mut self) -> Result<Truth, ExecError> {
+        self.oracle_only("the truth")?;
         Ok(Truth {
             index: self.task.target_index,
             target: self.exec.target_pose()?,
@@ -94,6 +133,22 @@ impl WorldPort for SimWorld<'_> {
     fn sim_ms(&self) -> f64 {
         self.earlier_sim_ms + self.exec.sim_ms
     }
+}
+
+/// The scene in physics as `conditions` have it, the arm at home.
+fn executor(
+    catalogue: &Catalogue,
+    scene: &Scene,
+    task: &Task,
+    conditions: &Conditions,
+) -> Result<Executor, WorldError> {
+    Executor::new(catalogue, &scene.objects, &scene.shelf_objects, task.target_index, &conditions.physics)
+}
+
+/// `frame` as the robot gets it: the segmentation is the world's truth and stays here.
+pub fn without_segmentation(mut frame: RgbdFrame) -> RgbdFrame {
+    frame.segmentation.fill(0);
+    frame
 }
 
 /// The target at `end` judged against `task` (docs/reference.md, section 9): inside the target

@@ -3,13 +3,13 @@
 //! the frames it asks for, and judges and publishes the outcome on the true poses.
 
 use episode::execute::ExecError;
-use episode::{Failure, Judgement, WorldPort};
+use episode::{Failure, Judgement, Regime, WorldPort};
 use math::pose_to_array;
 use msgs::{Execution, Header, MotionPlan, Observation, Outcome, SceneTruth, Topic, request, status};
-use scene::Scene;
+use scene::{Conditions, Scene};
 use vision::{CameraModel, Intrinsics};
-use world::Catalogue;
 use world::layout::{CAMERA_FOVY_DEG, CAMERA_HEIGHT, CAMERA_WIDTH, TABLE_TOP_Z};
+use world::{Catalogue, Realism};
 
 use pipeline::PipelineError;
 use pipeline::convert::{camera_fields, text_lossy};
@@ -47,6 +47,7 @@ struct Held<'a> {
 /// The world stage: at most one episode's scene at a time (the graph runs them in lock-step).
 pub struct WorldStage<'a> {
     catalogue: &'a Catalogue,
+    realism: Realism,
     held: Option<Held<'a>>,
     /// The newest episode whose truth arrived (built or not).
     newest: Option<u64>,
@@ -55,9 +56,9 @@ pub struct WorldStage<'a> {
 }
 
 impl<'a> WorldStage<'a> {
-    /// No scene yet.
-    pub fn new(catalogue: &'a Catalogue) -> Self {
-        WorldStage { catalogue, held: None, newest: None, finished_sim_ms: 0.0 }
+    /// No scene yet; each episode's world as `realism` draws it.
+    pub fn new(catalogue: &'a Catalogue, realism: Realism) -> Self {
+        WorldStage { catalogue, realism, held: None, newest: None, finished_sim_ms: 0.0 }
     }
 
     /// Builds the scene of a truth message for its episode (dropping any earlier one).
@@ -65,20 +66,24 @@ impl<'a> WorldStage<'a> {
         self.held = None;
         self.newest = Some(truth.header.episode);
         let scene = Scene::generate(self.catalogue, truth.scene_seed)?;
-        self.begin_scene(truth.header.episode, &scene, truth.task_index as usize)
+        self.begin_scene(truth.header.episode, &scene, truth.task_index as usize, truth.header.seed)
     }
 
-    /// Builds `scene` with its task `task_index` for `episode` (dropping any earlier one).
+    /// Builds `scene` with its task `task_index` for `episode`, whose seed is `episode_seed`
+    /// (dropping any earlier one).
     pub fn begin_scene(
         &mut self,
         episode: u64,
         scene: &Scene,
         task_index: usize,
+        episode_seed: u64,
     ) -> Result<(), PipelineError> {
         self.held = None;
         self.newest = Some(episode);
         let task = scene.task(task_index)?.clone();
-        let world = SimWorld::new(self.catalogue, scene, &task)?;
+        let conditions = Conditions::draw(self.realism, self.catalogue, scene, task_index, episode_seed);
+        // The world answers a robot acting on its belief (the oracle plans in-process).
+        let world = SimWorld::new(self.catalogue, scene, &task, conditions, Regime::Belief)?;
         self.held = Some(Held { episode, world, judgement: None });
         Ok(())
     }

@@ -27,7 +27,9 @@ fn one_box(cat: &Catalogue) -> Scene {
 /// Runs the robot believing `belief` against the true `scene`: the outcome and the plans sent.
 fn act(cat: &Catalogue, scene: &Scene, belief: Belief) -> (Outcome, Result<(), Failure>, Vec<Plan>) {
     let frame = scene.camera_frame(cat);
-    let mut world = Logged::new(SimWorld::new(cat, scene, &scene.tasks[0]).unwrap());
+    let mut world = Logged::new(
+        SimWorld::new(cat, scene, &scene.tasks[0], scene::Conditions::ideal(), Regime::Belief).unwrap(),
+    );
     let mut out = simworld::outcome_for_task("given", scene, 0, 0);
     let mut robot = Robot::new(cat, belief, ChaCha8Rng::seed_from_u64(5), Regime::Belief, None);
     let mut planner =

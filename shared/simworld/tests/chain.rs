@@ -27,7 +27,12 @@ fn stages() -> Stages {
     Stages {
         perception: Perception { sight: Sight::open(&m, 1).expect("sight"), catalogue: Catalogue::builtin() },
         sampler: Sampler { ranker, catalogue: Catalogue::builtin() },
-        executor: Executor { catalogue: Catalogue::builtin(), planner: kind.name(), budget },
+        executor: Executor {
+            catalogue: Catalogue::builtin(),
+            planner: kind.name(),
+            budget,
+            realism: world::Realism::Ideal,
+        },
     }
 }
 
@@ -44,7 +49,7 @@ fn run(s: &mut Stages, seed: u64, task_index: usize, prompt: Option<&str>) -> Ru
     let mut frame = msgs::zeroed::<RgbdFrame>();
     let mut p = msgs::zeroed::<TaskPrompt>();
     let mut truth = msgs::zeroed::<SceneTruth>();
-    render_frame(&cat, &scene, &mut frame, &mut Vec::new()).expect("frame");
+    render_frame(&cat, &scene, &scene::Conditions::ideal(), &mut frame, &mut Vec::new()).expect("frame");
     task_prompt(&scene, task_index, &mut p).expect("prompt");
     if let Some(text) = prompt {
         p.prompt = msgs::Text::new("prompt", text).expect("fits");

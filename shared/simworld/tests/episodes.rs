@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use scene::Scene;
 use world::layout::TABLE_TOP_Z;
-use world::{Catalogue, ObjectClass};
+use world::{Catalogue, ObjectClass, Realism};
 
 use episode::belief::others;
 use episode::execute::predicted_rest;
@@ -32,7 +32,9 @@ fn label_up(x: f32, y: f32) -> Pose {
 fn a_directly_placeable_object_needs_no_reorientation() {
     let cat = Catalogue::builtin();
     let scene = one_box(&cat, label_up(0.5, -0.3));
-    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner::default(), 0, Regime::Oracle, None).unwrap();
+    let out =
+        run_episode(&cat, &scene, 0, &mut RandomPlanner::default(), 0, Regime::Oracle, Realism::Ideal, None)
+            .unwrap();
     assert!(!out.needs_reorientation, "{:?}", out.failure);
     assert!(out.success, "{:?} auc {:?} facing {:?}", out.failure, out.auc, out.facing_error_deg);
     assert!(out.auc.unwrap() > 0.9 && out.facing_error_deg.unwrap() < 20.0);
@@ -45,7 +47,8 @@ fn standing_upright_needs_a_reorientation_and_search_finds_one() {
     // Upright, the camera sees only the top: no top grasp goes into the shelf front-first.
     let upright = Pose::from_translation(Vector::new(0.5, -0.3, TABLE_TOP_Z + 0.0875 + 0.001));
     let scene = one_box(&cat, upright);
-    let out = run_episode(&cat, &scene, 0, &mut SearchPlanner, 0, Regime::Oracle, None).unwrap();
+    let out =
+        run_episode(&cat, &scene, 0, &mut SearchPlanner, 0, Regime::Oracle, Realism::Ideal, None).unwrap();
     assert!(out.needs_reorientation);
     assert!(out.success, "{:?}", out.failure);
     assert!(out.reorient_success && out.place_success);
@@ -58,7 +61,9 @@ fn an_unreachable_placement_fails_for_lack_of_ik() {
     let mut scene = one_box(&cat, label_up(0.5, -0.3));
     // A placement 1.3 m away, behind the shelf: beyond the arm's reach.
     scene.tasks[0].placement.translation = Vector::new(0.0, 1.3, 0.4);
-    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner::default(), 0, Regime::Oracle, None).unwrap();
+    let out =
+        run_episode(&cat, &scene, 0, &mut RandomPlanner::default(), 0, Regime::Oracle, Realism::Ideal, None)
+            .unwrap();
     assert!(!out.success && !out.reorient_success);
     assert_eq!(out.failure, Some(Failure::NoIk));
 }
@@ -67,8 +72,12 @@ fn an_unreachable_placement_fails_for_lack_of_ik() {
 fn episodes_are_deterministic() {
     let cat = Catalogue::builtin();
     let scene = one_box(&cat, label_up(0.45, -0.35));
-    let a = run_episode(&cat, &scene, 0, &mut RandomPlanner::default(), 3, Regime::Oracle, None).unwrap();
-    let b = run_episode(&cat, &scene, 0, &mut RandomPlanner::default(), 3, Regime::Oracle, None).unwrap();
+    let a =
+        run_episode(&cat, &scene, 0, &mut RandomPlanner::default(), 3, Regime::Oracle, Realism::Ideal, None)
+            .unwrap();
+    let b =
+        run_episode(&cat, &scene, 0, &mut RandomPlanner::default(), 3, Regime::Oracle, Realism::Ideal, None)
+            .unwrap();
     assert_eq!(a.final_pose, b.final_pose);
     assert_eq!(a.failure, b.failure);
     assert_eq!(a.times.ik_calls, b.times.ik_calls);
@@ -79,7 +88,8 @@ fn task_index_out_of_range_is_an_error() {
     let cat = Catalogue::builtin();
     let scene = one_box(&cat, label_up(0.5, -0.3));
     let err =
-        run_episode(&cat, &scene, 3, &mut RandomPlanner::default(), 0, Regime::Oracle, None).unwrap_err();
+        run_episode(&cat, &scene, 3, &mut RandomPlanner::default(), 0, Regime::Oracle, Realism::Ideal, None)
+            .unwrap_err();
     assert!(err.to_string().contains("task index 3 is out of range"), "{err}");
 }
 
@@ -88,7 +98,8 @@ fn a_scene_without_a_visible_target_has_no_task_to_run() {
     let cat = Catalogue::builtin();
     let mut scene = one_box(&cat, label_up(0.5, -0.3));
     scene.tasks.clear();
-    let err = run_episode(&cat, &scene, 0, &mut SearchPlanner, 0, Regime::Oracle, None).unwrap_err();
+    let err = run_episode(&cat, &scene, 0, &mut SearchPlanner, 0, Regime::Oracle, Realism::Ideal, None)
+        .unwrap_err();
     assert!(err.to_string().contains("scene 77 has 0 tasks"), "{err}");
 }
 
@@ -102,7 +113,7 @@ fn a_prefiltering_planner_skips_an_unreachable_candidate_with_ik_alone() {
     let run = |prefilter: bool| {
         let mut planner =
             GivenPlanner { name: "given", poses: vec![far], budget: 1, stages: None, note: None, prefilter };
-        run_episode(&cat, &scene, 0, &mut planner, 0, Regime::Oracle, None).unwrap()
+        run_episode(&cat, &scene, 0, &mut planner, 0, Regime::Oracle, Realism::Ideal, None).unwrap()
     };
     let (checked, planned) = (run(true), run(false));
     for out in [&checked, &planned] {
@@ -174,14 +185,17 @@ fn an_object_no_regrasp_serves_where_it_settled_is_reoriented_again_from_there()
     // put down at a later candidate and then placed.
     let cat = Catalogue::builtin();
     let scene = Scene::generate(&cat, 100).unwrap();
-    let out = run_episode(&cat, &scene, 0, &mut RandomPlanner::default(), 0, Regime::Oracle, None).unwrap();
+    let out =
+        run_episode(&cat, &scene, 0, &mut RandomPlanner::default(), 0, Regime::Oracle, Realism::Ideal, None)
+            .unwrap();
     assert!(out.needs_reorientation);
     assert_eq!(out.reorientations, 2, "{:?}", out.failure);
     assert!(out.success, "{:?}", out.failure);
     assert!(out.replanning_ms.is_some_and(|ms| ms > 0.0));
     // The oracle resets the scene after a failure instead: each reorientation starts from the
     // pile, and none is ever replanned from a settle.
-    let search = run_episode(&cat, &scene, 0, &mut SearchPlanner, 0, Regime::Oracle, None).unwrap();
+    let search =
+        run_episode(&cat, &scene, 0, &mut SearchPlanner, 0, Regime::Oracle, Realism::Ideal, None).unwrap();
     assert!(search.replanning_ms.is_none());
 }
 
@@ -193,7 +207,9 @@ fn an_object_still_rolling_after_the_release_is_regrasped_where_it_comes_to_rest
     // was then grasps it elsewhere, and the pitcher reaches the shelf facing the wrong way.
     let cat = Catalogue::builtin();
     let scene = Scene::generate(&cat, 100029).unwrap();
-    let out = run_episode(&cat, &scene, 2, &mut RandomPlanner::default(), 1, Regime::Oracle, None).unwrap();
+    let out =
+        run_episode(&cat, &scene, 2, &mut RandomPlanner::default(), 1, Regime::Oracle, Realism::Ideal, None)
+            .unwrap();
     assert!(out.needs_reorientation);
     assert_eq!(out.reorientations, 1);
     assert!(out.success, "{:?}", out.failure);
@@ -203,7 +219,14 @@ fn an_object_still_rolling_after_the_release_is_regrasped_where_it_comes_to_rest
 fn waiting_for_rest_ends_with_nothing_moving() {
     let cat = Catalogue::builtin();
     let scene = Scene::generate(&cat, 104).unwrap();
-    let mut exec = episode::execute::Executor::new(&cat, &scene.objects, &scene.shelf_objects, 0).unwrap();
+    let mut exec = episode::execute::Executor::new(
+        &cat,
+        &scene.objects,
+        &scene.shelf_objects,
+        0,
+        &world::sim::ScenePhysics::nominal(),
+    )
+    .unwrap();
     // The tuna fish can of this pile rolls off the table first (about 6 s).
     assert!(exec.wait_for_rest(10 * episode::execute::REST_WAIT_STEPS), "the pile never came to rest");
     let before = exec.pile_poses().unwrap();

@@ -8,7 +8,7 @@ use world::Catalogue;
 fn labels_are_deterministic_and_complete() {
     let cat = Catalogue::builtin();
     let scene = Scene::generate(&cat, 2).unwrap();
-    let params = LabelParams { candidates: 12, execute_every: 6 };
+    let params = LabelParams { candidates: 12, execute_every: 6, realism: world::Realism::Ideal };
     let a = label_scene(&cat, &scene, 0, &params).unwrap();
     let b = label_scene(&cat, &scene, 0, &params).unwrap();
     assert_eq!(a.candidates, b.candidates);

@@ -39,7 +39,7 @@ fn messages(cat: &Catalogue, scene: &Scene, task_index: usize) -> Messages {
     let mut frame = msgs::zeroed::<RgbdFrame>();
     let mut prompt = msgs::zeroed::<TaskPrompt>();
     let mut truth = msgs::zeroed::<SceneTruth>();
-    render_frame(cat, scene, &mut frame, &mut Vec::new()).expect("frame");
+    render_frame(cat, scene, &scene::Conditions::ideal(), &mut frame, &mut Vec::new()).expect("frame");
     task_prompt(scene, task_index, &mut prompt).expect("prompt");
     scene_truth(scene, task_index, &mut truth).expect("truth");
     truth.header = Header::new(Topic::SceneTruth, EPISODE, 0, SEED, 0);
@@ -88,8 +88,8 @@ fn episode_against(
     scene: &Scene,
     task_index: usize,
 ) -> (Vec<Vec<u8>>, Vec<Vec<u8>>, Box<Outcome>) {
-    let mut stage = WorldStage::new(cat);
-    stage.begin_scene(EPISODE, scene, task_index).expect("world");
+    let mut stage = WorldStage::new(cat, world::Realism::Ideal);
+    stage.begin_scene(EPISODE, scene, task_index, SEED).expect("world");
     let mut link = DirectLink::new(&mut stage, m.task.header);
     act(cat, Kind::ReorientDiff { guided: true }, &inputs(m), &mut link).expect("the episode ends");
     let outcome = link.outcome.take().expect("an outcome");
@@ -105,7 +105,7 @@ fn the_robot_acts_through_the_world_stage_and_repeats_exactly() {
     let cat = Catalogue::builtin();
     let scene = Scene::generate(&cat, HELD_OUT).expect("scene");
     let m = messages(&cat, &scene, 0);
-    let mut stage = WorldStage::new(&cat);
+    let mut stage = WorldStage::new(&cat, world::Realism::Ideal);
     stage.begin(&m.truth).expect("world from the truth message");
     let mut link = DirectLink::new(&mut stage, m.task.header);
     act(&cat, Kind::ReorientDiff { guided: true }, &inputs(&m), &mut link).expect("the episode ends");
@@ -179,8 +179,8 @@ fn refused(reply: Reply) -> String {
 fn the_world_refuses_what_it_cannot_serve_by_name_and_fails_the_outcome() {
     let cat = Catalogue::builtin();
     let scene = Scene::generate(&cat, HELD_OUT).expect("scene");
-    let mut stage = WorldStage::new(&cat);
-    stage.begin_scene(EPISODE, &scene, 0).expect("world");
+    let mut stage = WorldStage::new(&cat, world::Realism::Ideal);
+    stage.begin_scene(EPISODE, &scene, 0, SEED).expect("world");
 
     // A plan for an episode the world holds no scene of.
     let why = refused(stage.handle(&request(EPISODE + 1, msgs::request::EXECUTE)));
@@ -227,7 +227,7 @@ fn a_robot_whose_world_has_no_scene_ends_with_a_refused_outcome() {
     let scene = Scene::generate(&cat, HELD_OUT).expect("scene");
     let m = messages(&cat, &scene, 0);
     // The truth never arrived: every request is refused, and the finish gets a failed outcome.
-    let mut stage = WorldStage::new(&cat);
+    let mut stage = WorldStage::new(&cat, world::Realism::Ideal);
     let mut link = DirectLink::new(&mut stage, m.task.header);
     act(&cat, Kind::ReorientDiff { guided: true }, &inputs(&m), &mut link).expect("the episode ends");
     let o = link.outcome.take().expect("an outcome");
@@ -240,8 +240,8 @@ fn an_episode_superseded_by_a_newer_truth_is_refused_and_publishes_no_outcome() 
     let scene = Scene::generate(&cat, HELD_OUT).expect("scene");
     let m = messages(&cat, &scene, 0);
     // The run moved on to a newer episode (camera replay gave this one up after a restart).
-    let mut stage = WorldStage::new(&cat);
-    stage.begin_scene(EPISODE + 1, &scene, 0).expect("world");
+    let mut stage = WorldStage::new(&cat, world::Realism::Ideal);
+    stage.begin_scene(EPISODE + 1, &scene, 0, SEED).expect("world");
     let mut link = DirectLink::new(&mut stage, m.task.header);
     let e = act(&cat, Kind::ReorientDiff { guided: true }, &inputs(&m), &mut link).expect_err("no outcome");
     assert!(e.contains("episode 1 was superseded by episode 2"), "{e}");

@@ -7,6 +7,7 @@
 //! - [`CameraModel`]: intrinsics plus the camera-to-world pose (OpenCV camera frame: x right,
 //!   y down, z along the optical axis).
 //! - [`HeightmapGrid`] and [`heightmap_from_depth`]: the orthographic height grid over the pile.
+//! - [`smooth_depth`]: an edge-keeping mean for a real camera's depth noise.
 //!
 //! ```
 //! use vision::{CameraModel, HeightmapGrid, Intrinsics, heightmap_from_depth};
@@ -23,9 +24,11 @@
 
 mod camera;
 mod heightmap;
+mod smooth;
 
 pub use camera::{CameraModel, Intrinsics};
 pub use heightmap::{Heightmap, HeightmapGrid, heightmap_from_depth};
+pub use smooth::smooth_depth;
 
 /// What can go wrong turning images into geometry.
 #[derive(Debug, thiserror::Error, PartialEq)]

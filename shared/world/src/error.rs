@@ -88,6 +88,14 @@ pub enum WorldError {
         /// Which body.
         what: String,
     },
+    /// What only the oracle regime may ask of the world, asked in the belief regime.
+    #[error(
+        "{what} is the oracle's to ask for: a robot acting on its belief gets neither the truth nor a reset"
+    )]
+    OracleOnly {
+        /// What was asked for.
+        what: &'static str,
+    },
     /// A body handle that does not belong to this simulation (or was removed).
     #[error("body {0:?} is not in the simulation")]
     NoSuchBody(crate::sim::BodyId),

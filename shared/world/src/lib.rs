@@ -10,7 +10,10 @@
 //! - [`instruction`]: the sentence templates tasks are asked in.
 //! - [`layout`]: the table, the pile area, the cameras.
 //! - [`SceneRenderer`]: the RGB-D camera, ray cast with parry into caller-owned buffers.
-//! - [`Simulation`]: rapier with z up: add and remove bodies, suction attachments, settle.
+//! - [`Simulation`]: rapier with z up: add and remove bodies, suction attachments, settle; its
+//!   [`sim::Physics`] and each body's [`sim::BodyPhysics`] nominal unless a world draws its own.
+//! - [`sensor`]: what a real RGB-D camera does to a rendered frame.
+//! - [`Realism`]: the realistic world or the ideal twin.
 //! - [`seed`]: the named random streams every seeded part draws from.
 //!
 //! ```no_run
@@ -29,14 +32,17 @@ pub mod layout;
 pub mod mesh;
 mod placed;
 pub mod raycast;
+mod realism;
 pub mod render;
 pub mod seed;
+pub mod sensor;
 pub mod shelf;
 pub mod sim;
 
 pub use catalogue::{Catalogue, Colour, ObjectClass, ObjectModel};
 pub use error::WorldError;
 pub use placed::{PlacedObject, pose_json};
+pub use realism::Realism;
 pub use render::{RgbdFrame, RgbdFrameMut, SceneRenderer};
 pub use shelf::{Face, Level, Shelf};
 pub use sim::Simulation;

@@ -22,6 +22,9 @@ pub enum Stream {
     Episode = 0x4550_4953,
     /// Labelling a scene's candidates for training data, indexed by task.
     Label = 0x4c41_4245,
+    /// What the realistic world draws for an episode and the robot does not know: the camera's
+    /// noise and calibration, the physics; indexed as [`Stream::Episode`].
+    World = 0x574f_524c,
 }
 
 /// SplitMix64 finaliser: a bijective mix of a 64-bit value.

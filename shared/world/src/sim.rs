@@ -9,6 +9,7 @@
 //! step sequence, and nothing here iterates an unordered container.
 
 use math::{Pose, Vector};
+use parry3d::mass_properties::MassProperties;
 use parry3d::shape::SharedShape;
 use rapier3d::prelude::{
     ColliderBuilder, FixedJointBuilder, ImpulseJointHandle, PhysicsWorld, RigidBodyBuilder, RigidBodyHandle,
@@ -34,6 +35,64 @@ pub const ANGULAR_DAMPING: f32 = 0.3;
 /// until it has really stopped.
 pub const SLEEP_SPEED: f32 = 0.01;
 
+/// The contacts' physics of a whole world. The robot foresees with [`Physics::NOMINAL`]; the
+/// realistic world draws its own, which the robot does not know.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Physics {
+    /// Friction coefficient of every contact.
+    pub friction: f32,
+    /// Restitution of every contact (0: no bounce).
+    pub restitution: f32,
+}
+
+impl Physics {
+    /// The catalogue's physics: [`FRICTION`], no bounce.
+    pub const NOMINAL: Physics = Physics { friction: FRICTION, restitution: 0.0 };
+}
+
+/// One object's physics relative to its catalogue model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyPhysics {
+    /// Its mass over the catalogue's.
+    pub mass_scale: f32,
+    /// Its centre of mass's offset from the uniform-density one, object frame, m.
+    pub com_offset: Vector,
+}
+
+impl BodyPhysics {
+    /// The catalogue's mass, uniform density.
+    pub const NOMINAL: BodyPhysics = BodyPhysics { mass_scale: 1.0, com_offset: Vector::ZERO };
+}
+
+/// A scene's physics: its contacts' and each object's, pile and shelf, in scene order. Objects
+/// beyond the lists have the catalogue's.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScenePhysics {
+    /// Every contact.
+    pub contacts: Physics,
+    /// Pile object `i`'s.
+    pub pile: Vec<BodyPhysics>,
+    /// Shelf object `j`'s.
+    pub shelf: Vec<BodyPhysics>,
+}
+
+impl ScenePhysics {
+    /// The catalogue's physics throughout.
+    pub fn nominal() -> Self {
+        ScenePhysics { contacts: Physics::NOMINAL, pile: Vec::new(), shelf: Vec::new() }
+    }
+
+    /// Pile object `i`'s physics.
+    pub fn pile(&self, i: usize) -> &BodyPhysics {
+        self.pile.get(i).unwrap_or(&BodyPhysics::NOMINAL)
+    }
+
+    /// Shelf object `j`'s physics.
+    pub fn shelf(&self, j: usize) -> &BodyPhysics {
+        self.shelf.get(j).unwrap_or(&BodyPhysics::NOMINAL)
+    }
+}
+
 /// A body in a [`Simulation`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct BodyId(RigidBodyHandle);
@@ -56,6 +115,7 @@ pub struct Simulation {
     world: PhysicsWorld,
     steps: u64,
     sleep_speed: f32,
+    physics: Physics,
 }
 
 impl Default for Simulation {
@@ -65,46 +125,77 @@ impl Default for Simulation {
 }
 
 impl Simulation {
-    /// An empty world: gravity 9.81 m/s^2 along -z, step [`DT`].
+    /// An empty world with the nominal physics: gravity 9.81 m/s^2 along -z, step [`DT`].
     pub fn new() -> Self {
+        Self::with_physics(Physics::NOMINAL)
+    }
+
+    /// An empty world whose contacts have `physics`.
+    pub fn with_physics(physics: Physics) -> Self {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -9.81);
         world.integration_parameters.dt = DT;
-        Self { world, steps: 0, sleep_speed: SLEEP_SPEED }
+        Self { world, steps: 0, sleep_speed: SLEEP_SPEED, physics }
+    }
+
+    /// A collider of `shape` with this world's contact physics.
+    fn collider(&self, shape: SharedShape) -> ColliderBuilder {
+        ColliderBuilder::new(shape).friction(self.physics.friction).restitution(self.physics.restitution)
     }
 
     /// Adds fixed environment parts (floor, table, shelf).
     pub fn add_static(&mut self, parts: &[StaticPart]) {
         for p in parts {
-            self.world.insert_collider(
-                ColliderBuilder::new(p.shape.clone()).position(p.pose).friction(FRICTION),
-                None,
-            );
+            let collider = self.collider(p.shape.clone()).position(p.pose);
+            self.world.insert_collider(collider, None);
         }
     }
 
     /// Adds a dynamic object at `pose`. Continuous collision detection is on: a dropped object
     /// moves ~1.3 cm per step at 3 m/s, more than a bin wall is thick.
     pub fn add_object(&mut self, model: &ObjectModel, pose: Pose) -> Result<BodyId, WorldError> {
+        self.add_object_with(model, pose, &BodyPhysics::NOMINAL)
+    }
+
+    /// Adds a dynamic object at `pose` whose mass and centre of mass are `body`'s. Its inertia
+    /// is the uniform-density one scaled with the mass, about the shifted centre.
+    pub fn add_object_with(
+        &mut self,
+        model: &ObjectModel,
+        pose: Pose,
+        body_physics: &BodyPhysics,
+    ) -> Result<BodyId, WorldError> {
         if !pose.is_finite() {
             return Err(WorldError::NonFinitePose { what: model.class.to_string() });
         }
-        let body = self.world.insert_body(
-            RigidBodyBuilder::dynamic()
-                .pose(pose)
-                .ccd_enabled(true)
-                .linear_damping(LINEAR_DAMPING)
-                .angular_damping(ANGULAR_DAMPING),
-        );
+        let density = model.density();
+        let nominal = *body_physics == BodyPhysics::NOMINAL;
+        let mut builder = RigidBodyBuilder::dynamic()
+            .pose(pose)
+            .ccd_enabled(true)
+            .linear_damping(LINEAR_DAMPING)
+            .angular_damping(ANGULAR_DAMPING);
+        if !nominal {
+            let mut mass = model
+                .parts
+                .iter()
+                .map(|part| part.shape.mass_properties(density).transform_by(&part.pose))
+                .fold(MassProperties::default(), |a, b| a + b);
+            mass.set_mass(mass.mass() * body_physics.mass_scale, true);
+            mass.local_com += body_physics.com_offset;
+            builder = builder.additional_mass_properties(mass);
+        }
+        let body = self.world.insert_body(builder);
         if let Some(b) = self.world.bodies.get_mut(body) {
             b.activation_mut().normalized_linear_threshold = self.sleep_speed;
         }
-        let density = model.density();
         for part in &model.parts {
-            let collider = ColliderBuilder::new(part.shape.clone())
-                .position(part.pose)
-                .density(density)
-                .friction(FRICTION);
+            // Drawn mass lives on the body; the colliders then only touch.
+            let collider = self.collider(part.shape.clone()).position(part.pose).density(if nominal {
+                density
+            } else {
+                0.0
+            });
             self.world.insert_collider(collider, Some(body));
         }
         Ok(BodyId(body))
@@ -115,10 +206,8 @@ impl Simulation {
     pub fn add_kinematic(&mut self, shapes: &[(Pose, SharedShape)], pose: Pose) -> BodyId {
         let body = self.world.insert_body(RigidBodyBuilder::kinematic_position_based().pose(pose));
         for (local, shape) in shapes {
-            self.world.insert_collider(
-                ColliderBuilder::new(shape.clone()).position(*local).friction(FRICTION),
-                Some(body),
-            );
+            let collider = self.collider(shape.clone()).position(*local);
+            self.world.insert_collider(collider, Some(body));
         }
         BodyId(body)
     }
@@ -204,6 +293,11 @@ impl Simulation {
         self.world.bodies.get(id.0).map(|b| *b.position()).ok_or(WorldError::NoSuchBody(id))
     }
 
+    /// Mass of a body, kg.
+    pub fn mass(&self, id: BodyId) -> Result<f32, WorldError> {
+        self.world.bodies.get(id.0).map(|b| b.mass()).ok_or(WorldError::NoSuchBody(id))
+    }
+
     /// Linear speed of a body, m/s.
     pub fn speed(&self, id: BodyId) -> Result<f32, WorldError> {
         self.world.bodies.get(id.0).map(|b| b.linvel().length()).ok_or(WorldError::NoSuchBody(id))
@@ -259,6 +353,35 @@ mod tests {
             (p.translation.to_array(), p.rotation.to_array())
         };
         assert_eq!(run(), run());
+    }
+
+    #[test]
+    fn drawn_mass_and_centre_of_mass_change_how_a_body_falls() {
+        let cat = Catalogue::builtin();
+        let model = cat.model(ObjectClass::MustardBottle);
+        let tilted =
+            Pose::from_parts(Vector::new(0.5, 0.0, TABLE_TOP_Z + 0.15), math::Rotation::from_rotation_x(0.5));
+        let fall = |physics: Physics, body: BodyPhysics| {
+            let mut sim = Simulation::with_physics(physics);
+            sim.add_static(&table_and_floor());
+            let id = sim.add_object_with(model, tilted, &body).unwrap();
+            sim.step_until_asleep(2000);
+            // Rapier folds a body's mass in at its first step.
+            (sim.mass(id).unwrap(), sim.pose(id).unwrap())
+        };
+        let (m0, nominal) = fall(Physics::NOMINAL, BodyPhysics::NOMINAL);
+        let (m1, _) = fall(Physics::NOMINAL, BodyPhysics { mass_scale: 1.5, com_offset: Vector::ZERO });
+        assert!((m0 - model.mass).abs() < 1e-3 * model.mass, "{m0} vs {}", model.mass);
+        assert!((m1 / m0 - 1.5).abs() < 1e-3, "{m1} / {m0}");
+        let shifted = BodyPhysics { mass_scale: 1.0, com_offset: Vector::new(0.0, 0.03, 0.0) };
+        let (_, off) = fall(Physics::NOMINAL, shifted);
+        let (_, slippery) = fall(Physics { friction: 0.3, restitution: 0.2 }, BodyPhysics::NOMINAL);
+        let apart = |a: &Pose, b: &Pose| {
+            (a.translation - b.translation).length() > 1e-4
+                || math::rotation_angle_between(a.rotation, b.rotation) > 1e-3
+        };
+        assert!(apart(&nominal, &off), "a shifted centre of mass changed nothing");
+        assert!(apart(&nominal, &slippery), "other contact physics changed nothing");
     }
 
     #[test]

@@ -1,0 +1,86 @@
+//! How far the perception stage's pose estimate is from the truth, by object, in both worlds:
+//! each validation scene's task 0, the camera's first frame of its episode 0 as the world gives
+//! it (without the segmentation), perceived as the perception process does (`Sight::see`).
+//! Translation and rotation errors (the rotation's up to the object's symmetries,
+//! `pose::metrics`), p50 and p90, over the episodes where the right object got a pose.
+//!
+//! `cargo run --release -p planner --example pose_error [SCENES] [SEED_BASE]` (default 60 from
+//! 100,000, validation seeds).
+
+use std::collections::BTreeMap;
+
+use pose::metrics::{position_error, rotation_error};
+use scene::{Conditions, Scene};
+use world::layout::pile_camera;
+use world::{Catalogue, ObjectClass, Realism, Shelf};
+
+#[derive(Default)]
+struct Errors {
+    asked: usize,
+    translation_mm: Vec<f32>,
+    rotation_deg: Vec<f32>,
+}
+
+fn quantile(values: &[f32], q: f64) -> f32 {
+    let mut v = values.to_vec();
+    v.sort_by(f32::total_cmp);
+    if v.is_empty() {
+        return f32::NAN;
+    }
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+fn main() -> anyhow::Result<()> {
+    let mut args = std::env::args().skip(1);
+    let scenes: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(60);
+    let seed_base: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(100_000);
+    let catalogue = Catalogue::builtin();
+    let manifest = models::Manifest::load(&models::env_models_dir())?;
+    let mut sight = planner::Sight::open(&manifest, 1)?;
+    println!("| world | object | asked | posed | translation p50 / p90, mm | rotation p50 / p90, deg |");
+    println!("|---|---|---|---|---|---|");
+    for realism in [Realism::Ideal, Realism::Realistic] {
+        let mut by_class: BTreeMap<String, Errors> = BTreeMap::new();
+        let mut all = Errors::default();
+        for seed in seed_base..seed_base + scenes {
+            let scene = Scene::generate(&catalogue, seed)?;
+            let task = scene.task(0)?;
+            let conditions = Conditions::draw(realism, &catalogue, &scene, 0, 0);
+            let frame = simworld::without_segmentation(conditions.observe(
+                &scene.renderer(&catalogue),
+                &pile_camera(),
+                0,
+            ));
+            let shelf = Shelf::with_objects(&catalogue, &scene.shelf_objects);
+            let seen =
+                sight.see(&frame.rgb, &frame.depth, &frame.camera, &task.prompt, &shelf, &catalogue)?;
+            let truth = scene.objects[task.target_index].pose;
+            let class: ObjectClass = task.target_class;
+            let entry = by_class.entry(class.ycb_id().to_string()).or_default();
+            entry.asked += 1;
+            all.asked += 1;
+            let Some(estimate) = seen.estimate.filter(|_| seen.perceived.target == Some(class)) else {
+                continue;
+            };
+            let t = 1e3 * position_error(&truth, &estimate.pose);
+            let r = rotation_error(class, truth.rotation, estimate.pose.rotation).to_degrees();
+            for e in [&mut *entry, &mut all] {
+                e.translation_mm.push(t);
+                e.rotation_deg.push(r);
+            }
+        }
+        by_class.insert("all".into(), all);
+        for (name, e) in &by_class {
+            println!(
+                "| {realism} | {name} | {} | {} | {:.1} / {:.1} | {:.1} / {:.1} |",
+                e.asked,
+                e.translation_mm.len(),
+                quantile(&e.translation_mm, 0.5),
+                quantile(&e.translation_mm, 0.9),
+                quantile(&e.rotation_deg, 0.5),
+                quantile(&e.rotation_deg, 0.9),
+            );
+        }
+    }
+    Ok(())
+}
