@@ -37,10 +37,10 @@ fn the_current_generator_reproduces_the_models_first_shard() {
     let dir = tempfile::tempdir().unwrap();
     // The first shard's scenes alone: a shard's content does not depend on how many follow it.
     let scenes = datagen::SHARD_SCENES.to_string();
-    // Data sets made before the world could differ from the robot's twin were of the ideal one.
-    let world = m.dataset.get("world").map_or(Some("ideal"), toml::Value::as_str).expect("[dataset] world");
+    let named = m.dataset.get("world").map(|w| w.as_str().expect("[dataset] world is a string"));
+    let world = world::Realism::of_metadata(named).expect("[dataset] world");
     let out = Command::new(env!("CARGO_BIN_EXE_reorient"))
-        .args(["datagen", "--scenes", &scenes, "--seed-base", &int("seed_base"), "--world", world])
+        .args(["datagen", "--scenes", &scenes, "--seed-base", &int("seed_base"), "--world", world.name()])
         .args(["--candidates", &int("candidates_per_scene"), "--execute-every", &int("execute_every")])
         .arg("--out")
         .arg(dir.path())

@@ -77,7 +77,8 @@ impl Row {
 
 /// The scene set repeated `repeat` times, episodes renumbered, in a temporary file.
 fn repeated_set(scenes: &Path, repeat: usize, dir: &Path) -> anyhow::Result<(PathBuf, usize)> {
-    let entries = record::read_scene_set(scenes)?;
+    let set = record::open_scene_set(scenes)?;
+    let entries = record::entries_of(&set)?;
     let mut all = Vec::with_capacity(entries.len() * repeat);
     for _ in 0..repeat {
         for e in &entries {
@@ -95,7 +96,7 @@ fn repeated_set(scenes: &Path, repeat: usize, dir: &Path) -> anyhow::Result<(Pat
     let mut meta =
         vec![("bench_of".to_string(), scenes.display().to_string()), ("repeat".into(), repeat.to_string())];
     // The frames' world goes with them: camera replay checks it against the graph's.
-    if let Some(world) = record::read(scenes)?.metadata.get("world") {
+    if let Some(world) = set.metadata.get("world") {
         meta.push(("world".into(), world.clone()));
     }
     record::write_scene_set(&path, &all, &meta)?;

@@ -18,11 +18,7 @@ pub fn run(args: &PerceiveArgs) -> anyhow::Result<()> {
     let mut sight = planner::Sight::open(&manifest, args.models.model_threads)?;
     // The camera's first frame of the task's episode 0, without the world's segmentation.
     let conditions = ::scene::Conditions::draw(args.realism, &catalogue, &scene, args.task_index, 0);
-    let frame = simworld::without_segmentation(conditions.observe(
-        &scene.renderer(&catalogue),
-        &world::layout::pile_camera(),
-        0,
-    ));
+    let frame = conditions.camera_frame(&catalogue, &scene).without_segmentation();
     let shelf = Shelf::with_objects(&catalogue, &scene.shelf_objects);
     let t0 = std::time::Instant::now();
     let seen = if args.network_only {

@@ -55,13 +55,8 @@ pub fn replay(
             r.parse().map_err(|e: String| anyhow::anyhow!("{}: metadata regime: {e}", run.display()))?
         }
     };
-    // Runs recorded before the world could differ from the robot's twin were of the ideal one.
-    let world: world::Realism = match recorded.metadata.get("world") {
-        None => world::Realism::Ideal,
-        Some(w) => {
-            w.parse().map_err(|e: String| anyhow::anyhow!("{}: metadata world: {e}", run.display()))?
-        }
-    };
+    let world = world::Realism::of_metadata(recorded.metadata.get("world").map(String::as_str))
+        .map_err(|e| anyhow::anyhow!("{}: metadata world: {e}", run.display()))?;
     // A recorder killed mid-run may have kept an episode's scene truth but not its frame: the
     // inputs are the episodes whose frame it has.
     let framed: Vec<u64> = recorded

@@ -51,8 +51,9 @@ fn main() -> ExitCode {
 }
 
 fn run(args: &Args) -> anyhow::Result<()> {
-    let entries = record::read_scene_set(&args.scenes)?;
-    check_world(&args.scenes, args.world)?;
+    let set = record::open_scene_set(&args.scenes)?;
+    check_world(&args.scenes, &set.metadata, args.world)?;
+    let entries = record::entries_of(&set)?;
     let feed = match &args.feed {
         Some(run) => feed_of(run, &args.feed_topics)?,
         None => Feed::default(),
@@ -85,11 +86,14 @@ fn run(args: &Args) -> anyhow::Result<()> {
 }
 
 /// Refuses a scene set whose frames were taken in another world than the graph's.
-fn check_world(scenes: &std::path::Path, world: world::Realism) -> anyhow::Result<()> {
-    let metadata = record::read(scenes)?.metadata;
-    // Scene sets made before the world could differ from the robot's twin were of the ideal one.
-    let theirs = metadata.get("world").map_or("ideal", String::as_str);
-    if theirs != world.name() {
+fn check_world(
+    scenes: &std::path::Path,
+    metadata: &std::collections::BTreeMap<String, String>,
+    world: world::Realism,
+) -> anyhow::Result<()> {
+    let theirs = world::Realism::of_metadata(metadata.get("world").map(String::as_str))
+        .map_err(|e| anyhow::anyhow!("{}: metadata world: {e}", scenes.display()))?;
+    if theirs != world {
         anyhow::bail!(
             "{}: its frames were taken in the {theirs} world, and this graph runs the {world} world; \
              make the scene set again with `reorient scenes --world {world}`, or launch with --world {theirs}",

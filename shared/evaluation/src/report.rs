@@ -14,7 +14,7 @@ pub fn markdown(table: &Table, record: &RunSettings) -> String {
     let split = world::seed::Split::of(record.seed_base).name();
     let mut s = format!(
         "Regime: {}, {} world. Scene seeds from {} (the {split} split), {} settings x {} seeds, K = {}.\n\n",
-        record.regime, record.world, record.seed_base, table.settings, record.seeds, record.steps
+        record.regime, record.world, record.seed_base, table.settings, record.seeds, record.sampler.steps
     );
     if record.shard != Shard::WHOLE {
         s = format!(

@@ -51,7 +51,7 @@ pub fn balanced_settings(catalogue: &Catalogue, seed_base: u64, n: usize) -> Res
 }
 
 /// The diffusion sampler's settings a run may override (none: the model card's choice).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SamplerSettings {
     /// DDIM steps K.
     pub steps: usize,
@@ -73,12 +73,9 @@ pub struct RunSettings {
     pub tasks: usize,
     pub seeds: u64,
     pub seed_base: u64,
-    pub steps: usize,
-    pub samples: Option<usize>,
-    pub keep: Option<usize>,
-    pub w_c: Option<f64>,
-    pub w_feas: Option<f64>,
-    pub sigma_g: Option<f64>,
+    /// Its fields at the top level of `settings.json`.
+    #[serde(flatten)]
+    pub sampler: SamplerSettings,
     /// Hash of the models' `manifest.toml` (every ONNX file's SHA-256) and the model cards it
     /// names (the sampler's defaults); null when no planner of the run loads models.
     pub models_manifest_hash: Option<String>,
@@ -130,12 +127,7 @@ impl RunSettings {
             tasks,
             seeds,
             seed_base,
-            steps: sampler.steps,
-            samples: sampler.samples,
-            keep: sampler.keep,
-            w_c: sampler.w_c,
-            w_feas: sampler.w_feas,
-            sigma_g: sampler.sigma_g,
+            sampler: sampler.clone(),
             models_manifest_hash: if learned { Some(manifest_hash(models_dir)?) } else { None },
             model_threads: learned.then_some(model_threads),
             models_dir: models_dir.display().to_string(),

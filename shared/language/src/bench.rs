@@ -381,8 +381,7 @@ pub fn ask(
         let scene = &pool[trial.pool_index];
         let (frame, shelf) = views.entry(trial.pool_index).or_insert_with(|| {
             let conditions = scene::Conditions::draw(realism, catalogue, scene, 0, 0);
-            let frame = conditions.observe(&scene.renderer(catalogue), &world::layout::pile_camera(), 0);
-            (frame, Shelf::with_objects(catalogue, &scene.shelf_objects))
+            (conditions.camera_frame(catalogue, scene), Shelf::with_objects(catalogue, &scene.shelf_objects))
         });
         let t0 = std::time::Instant::now();
         let seen = sight.see(&frame.rgb, &frame.depth, &frame.camera, &trial.text, shelf, catalogue)?;

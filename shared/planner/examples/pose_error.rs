@@ -11,7 +11,6 @@ use std::collections::BTreeMap;
 
 use pose::metrics::{position_error, rotation_error};
 use scene::{Conditions, Scene};
-use world::layout::pile_camera;
 use world::{Catalogue, ObjectClass, Realism, Shelf};
 
 #[derive(Default)]
@@ -46,11 +45,7 @@ fn main() -> anyhow::Result<()> {
             let scene = Scene::generate(&catalogue, seed)?;
             let task = scene.task(0)?;
             let conditions = Conditions::draw(realism, &catalogue, &scene, 0, 0);
-            let frame = simworld::without_segmentation(conditions.observe(
-                &scene.renderer(&catalogue),
-                &pile_camera(),
-                0,
-            ));
+            let frame = conditions.camera_frame(&catalogue, &scene).without_segmentation();
             let shelf = Shelf::with_objects(&catalogue, &scene.shelf_objects);
             let seen =
                 sight.see(&frame.rgb, &frame.depth, &frame.camera, &task.prompt, &shelf, &catalogue)?;

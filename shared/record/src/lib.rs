@@ -69,7 +69,7 @@ pub use layout::{Kind, MESSAGE_ENCODING, METADATA_NAME, schema_name, schema_text
 pub use message::Message;
 pub use reader::{Recording, read};
 pub use recorder::{Recorder, RecorderOptions};
-pub use scene_set::{SceneSetEntry, entries_of, read_scene_set, write_scene_set};
+pub use scene_set::{SceneSetEntry, entries_of, open_scene_set, read_scene_set, write_scene_set};
 
 /// The Foxglove views of the lossless messages, for any sink: the recorder writes them into
 /// the MCAP file, the live process serves them over WebSocket. [`View`](views::View) names a

@@ -72,6 +72,12 @@ pub fn write_scene_set(
 
 /// The episodes of a scene set, in the order of their frames in the file.
 pub fn read_scene_set(path: impl AsRef<Path>) -> Result<Vec<SceneSetEntry>> {
+    entries_of(&open_scene_set(path)?)
+}
+
+/// A scene set read whole, checked to be one and complete: its metadata, and its episodes
+/// through [`entries_of`].
+pub fn open_scene_set(path: impl AsRef<Path>) -> Result<Recording> {
     let path = path.as_ref();
     let not_scene_set = |found: String| Error::NotSceneSet { path: path.to_path_buf(), found };
     let recording = match read(path) {
@@ -89,7 +95,7 @@ pub fn read_scene_set(path: impl AsRef<Path>) -> Result<Vec<SceneSetEntry>> {
     if recording.truncated {
         return Err(Error::TruncatedSceneSet { path: path.to_path_buf() });
     }
-    entries_of(&recording)
+    Ok(recording)
 }
 
 /// The camera inputs of a scene set or of a recorded run (what `reorient play` and `reorient

@@ -21,6 +21,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use vision::CameraModel;
+use world::layout::pile_camera;
 use world::render::RgbdFrameMut;
 use world::seed::{Stream, rng_for, splitmix64};
 use world::sensor::SensorModel;
@@ -137,6 +138,12 @@ impl Conditions {
         frame
     }
 
+    /// The episode's first frame, the pile camera's (look 0), as [`Conditions::observe`] takes
+    /// it of `scene` as generated.
+    pub fn camera_frame(&self, catalogue: &Catalogue, scene: &Scene) -> RgbdFrame {
+        self.observe(&scene.renderer(catalogue), &pile_camera(), 0)
+    }
+
     /// [`Conditions::observe`] into caller-owned buffers.
     pub fn observe_into(
         &self,
@@ -168,7 +175,6 @@ fn clipped_normal(rng: &mut ChaCha8Rng, sigma: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use world::layout::pile_camera;
 
     #[test]
     fn two_episodes_of_one_scene_draw_different_worlds_and_one_draws_the_same_twice() {

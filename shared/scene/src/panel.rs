@@ -146,7 +146,7 @@ pub fn render_panel(
 ) -> Result<Image, WorldError> {
     let task = scene.task(task_index)?;
     let camera = pile_camera();
-    let frame = conditions.observe(&scene.renderer(catalogue), &camera, 0);
+    let frame = conditions.camera_frame(catalogue, scene);
     let heightmap = heightmap_from_depth(&frame.depth, &camera, &HeightmapGrid::pile())?;
     let target = segment_of_pile_object(task.target_index);
     let rows = if episode.is_some() { TOP_H + BOTTOM_H + TOP_H } else { TOP_H + BOTTOM_H };

@@ -26,4 +26,4 @@ mod sim_world;
 pub mod simulator;
 
 pub use run::{oracle_belief, outcome_for_task, run_episode};
-pub use sim_world::{SimWorld, judge, without_segmentation};
+pub use sim_world::{SimWorld, judge};

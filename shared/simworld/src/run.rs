@@ -16,7 +16,6 @@ use world::seed::{Stream, rng_for};
 use world::{Catalogue, Realism, RgbdFrame};
 
 use crate::SimWorld;
-use crate::sim_world::without_segmentation;
 
 /// Runs task `task_index` of `scene` in the world `realism` draws for the episode, with
 /// `planner`, the robot's knowledge as `regime` says: in the belief regime its belief comes
@@ -40,10 +39,9 @@ pub fn run_episode(
     // The camera's picture, taken before the clock starts: planning time runs from the
     // observation, as in the process graph, where the camera publishes it. The oracle's is the
     // truth: exact, from where the camera really is.
-    let renderer = scene.renderer(catalogue);
     let frame = match regime {
-        Regime::Belief => without_segmentation(conditions.observe(&renderer, &pile_camera(), 0)),
-        Regime::Oracle => renderer.render(&conditions.true_camera(&pile_camera())),
+        Regime::Belief => conditions.camera_frame(catalogue, scene).without_segmentation(),
+        Regime::Oracle => scene.renderer(catalogue).render(&conditions.true_camera(&pile_camera())),
     };
     let start = Instant::now();
     let mut outcome = outcome_for_task(planner.name(), scene, task_index, episode_seed);

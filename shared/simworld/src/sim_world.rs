@@ -53,11 +53,6 @@ impl<'a> SimWorld<'a> {
         })
     }
 
-    /// What the world is really like.
-    pub fn conditions(&self) -> &Conditions {
-        &self.conditions
-    }
-
     /// Refuses what only the oracle regime may ask for.
     fn oracle_only(&self, what: &'static str) -> Result<(), ExecError> {
         if self.regime == Regime::Oracle {
@@ -94,7 +89,7 @@ impl WorldPort for SimWorld<'_> {
         self.looks += 1;
         let renderer = self.now()?.renderer(self.catalogue);
         Ok(match self.regime {
-            Regime::Belief => without_segmentation(self.conditions.observe(&renderer, camera, self.looks)),
+            Regime::Belief => self.conditions.observe(&renderer, camera, self.looks).without_segmentation(),
             // The oracle sees the truth: an exact frame, labelled with the camera that took it.
             Regime::Oracle => renderer.render(&self.conditions.true_camera(camera)),
         })
@@ -143,12 +138,6 @@ fn executor(
     conditions: &Conditions,
 ) -> Result<Executor, WorldError> {
     Executor::new(catalogue, &scene.objects, &scene.shelf_objects, task.target_index, &conditions.physics)
-}
-
-/// `frame` as the robot gets it: the segmentation is the world's truth and stays here.
-pub fn without_segmentation(mut frame: RgbdFrame) -> RgbdFrame {
-    frame.segmentation.fill(0);
-    frame
 }
 
 /// The target at `end` judged against `task` (docs/reference.md, section 9): inside the target

@@ -30,6 +30,14 @@ impl Realism {
     }
 }
 
+impl Realism {
+    /// The world a file's metadata names (`world`); files made before the world could differ
+    /// from the robot's twin name none and were of the ideal one.
+    pub fn of_metadata(world: Option<&str>) -> Result<Realism, String> {
+        world.map_or(Ok(Realism::Ideal), str::parse)
+    }
+}
+
 impl fmt::Display for Realism {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
@@ -59,5 +67,8 @@ mod tests {
         }
         assert_eq!(Realism::default(), Realism::Realistic);
         assert!("real".parse::<Realism>().unwrap_err().contains("\"real\""));
+        assert_eq!(Realism::of_metadata(None), Ok(Realism::Ideal));
+        assert_eq!(Realism::of_metadata(Some("realistic")), Ok(Realism::Realistic));
+        assert!(Realism::of_metadata(Some("twin")).is_err());
     }
 }

@@ -64,6 +64,12 @@ pub struct RgbdFrame {
 }
 
 impl RgbdFrame {
+    /// The frame as a robot gets it: the segmentation is the world's truth and stays behind.
+    pub fn without_segmentation(mut self) -> Self {
+        self.segmentation.fill(0);
+        self
+    }
+
     /// Zeroed buffers for `camera`.
     pub fn new(camera: CameraModel) -> Self {
         let n = camera.intrinsics.pixel_count();
