@@ -8,8 +8,8 @@
 //! - `planner/prepare`: perception + pose estimate + grasps + the two heightmap encodings.
 //! - `planner/sample_guided`: 40 poses, K = 20, classifier-free + feasibility guidance, ranked.
 //! - `planner/sample_unguided`: the same without feasibility guidance.
-//! - `planner/reorientbot_grid`: ReorientBot's rejection sampling: the 80 x 512 grid scored
-//!   with M1 and M2 and ranked, the baseline the samplers are compared with.
+//! - `planner/m1m2_grid`: ReorientBot's 80 x 512 candidate grid scored with M1 and M2 and
+//!   ranked, the baseline the samplers are compared with.
 //!
 //! Run: `cargo bench --bench planner` (needs the ONNX Runtime library: `scripts/setup-ort`);
 //! `REORIENT_BENCH_THREADS=2` gives every ONNX Runtime session two intra-op threads;
@@ -39,7 +39,7 @@ fn stages(c: &mut Criterion) {
     let mut diff = LearnedPlanner::open(Kind::ReorientDiff { guided: true }, &dir, threads).expect("models");
     let mut plain =
         LearnedPlanner::open(Kind::ReorientDiff { guided: false }, &dir, threads).expect("models");
-    let mut bot = LearnedPlanner::open(Kind::ReorientBot, &dir, threads).expect("models");
+    let mut bot = LearnedPlanner::open(Kind::M1M2Grid, &dir, threads).expect("models");
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let prep = diff
         .prepare(&cat, &frame, &task.prompt, &scene.shelf_objects, None, &mut rng, &mut StageTimes::default())
@@ -88,7 +88,7 @@ fn stages(c: &mut Criterion) {
         b.iter(|| plain.rank(&prep, &cat, &mut ChaCha8Rng::seed_from_u64(1)).expect("samples"))
     });
     group.sample_size(10);
-    group.bench_function("reorientbot_grid", |b| {
+    group.bench_function("m1m2_grid", |b| {
         b.iter(|| bot.rank(&prep, &cat, &mut ChaCha8Rng::seed_from_u64(1)).expect("scores"))
     });
     group.finish();

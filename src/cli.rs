@@ -22,7 +22,7 @@ pub struct Cli {
 const CLI_HELP: &str = "\
 Planners: random, random-ik (random, each candidate checked with IK first as the learned
 planners' are), search (an oracle that may reset the world), reorientdiff,
-reorientdiff-noguide, reorientbot (the last three need the models in models/).
+reorientdiff-noguide, m1m2-grid (the last three need the models in models/).
 
 Quick start:
   reorient scene --seed 3                            what scene 3 holds, and its four tasks
@@ -197,7 +197,7 @@ mean / p50 / p99 and its split per stage, the share of episodes picked up again 
 their replanning time, and success with one reorientation, the paper's method), and the plot
 success_vs_time.svg / .png. The full run (120 x 3 x 5 planners) takes 6-14 minutes on 2 cores.
 
-Example: reorient eval --planners reorientdiff,reorientbot --tasks 120 --seeds 3 --out eval/";
+Example: reorient eval --planners reorientdiff,m1m2-grid --tasks 120 --seeds 3 --out eval/";
 
 const SCENES_HELP: &str = "\
 Each (setting, episode seed) is one episode of the set: its camera frame, its prompt with the
@@ -224,7 +224,7 @@ every host here and none given, the run makes a throw-away CA of its own. Plain 
 are allowed on loopback only. --live [ADDR] serves the recording's Foxglove views over
 WebSocket (default 127.0.0.1:8765; connect Foxglove to ws://ADDR).
 
-Example: reorient launch --planner reorientbot --record runs/bot.mcap
+Example: reorient launch --planner m1m2-grid --record runs/grid.mcap
 Example: reorient launch launch.two-hosts.toml --episodes 2";
 
 const REPLAY_HELP: &str = "\
@@ -362,7 +362,7 @@ pub struct BenchArgs {
     #[arg(default_value = "recordings/demo.mcap")]
     pub scenes: PathBuf,
     /// Planners of the sampler process, each run in turn.
-    #[arg(long, value_delimiter = ',', default_value = "reorientdiff,reorientdiff-noguide,reorientbot")]
+    #[arg(long, value_delimiter = ',', default_value = "reorientdiff,reorientdiff-noguide,m1m2-grid")]
     pub planners: Vec<String>,
     /// Passes over the scene set per planner.
     #[arg(long, default_value_t = 1)]
@@ -414,7 +414,7 @@ pub struct LaunchArgs {
     /// Do not record (the recorder process is left out).
     #[arg(long, conflicts_with = "record")]
     pub no_record: bool,
-    /// The planner of the sampler process: reorientdiff, reorientdiff-noguide, reorientbot.
+    /// The planner of the sampler process: reorientdiff, reorientdiff-noguide, m1m2-grid.
     #[arg(long, default_value = "reorientdiff")]
     pub planner: String,
     /// What the robot knows: belief (the executor plans from perception) or oracle (the world
@@ -510,7 +510,7 @@ impl SamplerArgs {
 #[derive(Debug, Args)]
 pub struct PlannerArgs {
     /// Reorientation planner: random, random-ik, search, reorientdiff, reorientdiff-noguide,
-    /// reorientbot.
+    /// m1m2-grid.
     #[arg(long, default_value = "search")]
     pub planner: String,
     /// What the robot knows: belief (what it perceives) or oracle (the simulator's truth, an
@@ -531,7 +531,7 @@ pub struct PlannerArgs {
 #[derive(Debug, Args)]
 pub struct EvalArgs {
     /// Comma-separated planners.
-    #[arg(long, default_value = "random,random-ik,reorientbot,reorientdiff-noguide,reorientdiff")]
+    #[arg(long, default_value = "random,random-ik,m1m2-grid,reorientdiff-noguide,reorientdiff")]
     pub planners: String,
     /// Scene-task settings, balanced over target objects and faces.
     #[arg(long, default_value_t = 120)]

@@ -548,7 +548,7 @@ fn bench_runs_each_planner_through_the_graph() {
     let out = reorient()
         .arg("bench")
         .arg(&set)
-        .args(["--planners", "reorientbot", "--recorder-overhead", "--out"])
+        .args(["--planners", "m1m2-grid", "--recorder-overhead", "--out"])
         .arg(&out_dir)
         .output()
         .unwrap();
@@ -559,7 +559,7 @@ fn bench_runs_each_planner_through_the_graph() {
     let runs = json["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 2, "{json}");
     for (run, recorder) in runs.iter().zip([true, false]) {
-        assert_eq!(run["planner"], "reorientbot");
+        assert_eq!(run["planner"], "m1m2-grid");
         assert_eq!(run["recorder"], recorder);
         assert_eq!(run["episodes"], 2);
         assert_eq!(run["outcomes"], 2, "{run}");
@@ -567,9 +567,9 @@ fn bench_runs_each_planner_through_the_graph() {
     }
     // Deterministic planner, same episodes: the same successes with and without the recorder.
     assert_eq!(runs[0]["success"], runs[1]["success"]);
-    assert!(log.contains("recorder overhead, reorientbot: end-to-end total over 2 paired episodes"), "{log}");
+    assert!(log.contains("recorder overhead, m1m2-grid: end-to-end total over 2 paired episodes"), "{log}");
     let svg = std::fs::read_to_string(out_dir.join("latency.svg")).unwrap();
-    assert!(svg.starts_with("<svg") && svg.contains("reorientbot (no recorder)"));
+    assert!(svg.starts_with("<svg") && svg.contains("m1m2-grid (no recorder)"));
 }
 
 /// Keeps every core busy until dropped: one spinning shell per core.

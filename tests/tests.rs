@@ -1000,15 +1000,15 @@ mod compare_cli {
                 let i = (seed % 10 + 3 * k) as f64;
                 let ok = k != 1;
                 rows_a.push(row("reorientdiff", seed, task, k, 100.0 + i, ok));
-                rows_a.push(row("reorientbot", seed, task, k, 300.0 + i, ok));
-                // B: reorientdiff plans 50% slower; one reorientbot episode fails.
+                rows_a.push(row("m1m2-grid", seed, task, k, 300.0 + i, ok));
+                // B: reorientdiff plans 50% slower; one m1m2-grid episode fails.
                 rows_b.push(row("reorientdiff", seed, task, k, 1.5 * (100.0 + i), ok));
-                rows_b.push(row("reorientbot", seed, task, k, 300.0 + i, ok && !(seed == 100_004 && k == 3)));
+                rows_b.push(row("m1m2-grid", seed, task, k, 300.0 + i, ok && !(seed == 100_004 && k == 3)));
             }
         }
         write_eval(&a, &rows_a, "");
         // An interrupted run's cut-off last line is skipped, with a note.
-        write_eval(&b, &rows_b, "{\"key\": \"reorientbot/1");
+        write_eval(&b, &rows_b, "{\"key\": \"m1m2-grid/1");
         let (o, log) = compare(&a, &b, &["--max-slowdown", "20", "--max-success-drop", "5"]);
         assert!(!o.status.success(), "{log}");
         assert!(
@@ -1018,10 +1018,10 @@ mod compare_cli {
         // The episode's total is significantly slower too, but by 11%: under the threshold.
         assert!(log.contains("| 1.11x (+11%) | +54.2 ms | +1.00 | <0.0001 | slower |"), "{log}");
         assert!(!log.contains("CROSSED slowdown: reorientdiff episode total"), "{log}");
-        assert!(!log.contains("CROSSED slowdown: reorientbot"), "{log}");
-        assert!(log.contains("CROSSED success drop: reorientbot: 9/12 75% (47-91%) -> 8/12 67% (39-86%) (-8.3 pp, over 5 pp)"), "{log}");
+        assert!(!log.contains("CROSSED slowdown: m1m2-grid"), "{log}");
+        assert!(log.contains("CROSSED success drop: m1m2-grid: 9/12 75% (47-91%) -> 8/12 67% (39-86%) (-8.3 pp, over 5 pp)"), "{log}");
         assert!(
-            log.contains("| reorientbot scene 100004 task 0 seed 3 | success | failed (no_path) |"),
+            log.contains("| m1m2-grid scene 100004 task 0 seed 3 | success | failed (no_path) |"),
             "{log}"
         );
         assert!(log.contains("1 of 24 matched episodes changed"), "{log}");
@@ -1043,7 +1043,7 @@ mod compare_cli {
             std::fs::create_dir_all(&d).unwrap();
             let spread = json!({"p50": p50, "p90": p50 * 1.5, "p99": p50 * 2.0, "max": p50 * 2.0});
             let run = json!({
-                "planner": "reorientbot", "recorder": true, "episodes": 16, "outcomes": 16,
+                "planner": "m1m2-grid", "recorder": true, "episodes": 16, "outcomes": 16,
                 "success": success, "planned": 14, "planning_ms": spread, "end_to_end_ms": spread,
                 "stages_ms": {"perception": spread, "grasps": spread, "sampling": spread, "executor": spread},
                 "budget_ms": 1000.0, "within_budget": 14, "throughput_per_s": 1.5, "restarts": 0,
@@ -1056,10 +1056,10 @@ mod compare_cli {
         let (o, log) = compare(&a, &b, &["--max-slowdown", "20", "--max-success-drop", "10"]);
         assert!(!o.status.success(), "{log}");
         // Twice as slow, but without per-episode values nothing is tested or crossed.
-        assert!(log.contains("| reorientbot | planning | 14 -> 14 | 300 ms -> 600 ms | 450 ms -> 900 ms | 600 ms -> 1200 ms | 2.00x (+100%) | - | - | - | not tested |"), "{log}");
+        assert!(log.contains("| m1m2-grid | planning | 14 -> 14 | 300 ms -> 600 ms | 450 ms -> 900 ms | 600 ms -> 1200 ms | 2.00x (+100%) | - | - | - | not tested |"), "{log}");
         assert!(log.contains("no significance test"), "{log}");
         assert!(!log.contains("CROSSED slowdown"), "{log}");
-        assert!(log.contains("CROSSED success drop: reorientbot: 14/16 88% (64-97%) -> 10/16 62% (39-82%) (-25.0 pp, over 10 pp)"), "{log}");
+        assert!(log.contains("CROSSED success drop: m1m2-grid: 14/16 88% (64-97%) -> 10/16 62% (39-82%) (-25.0 pp, over 10 pp)"), "{log}");
         assert!(log.contains("Episodes not matched (no per-episode outcomes)"), "{log}");
     }
 

@@ -315,7 +315,7 @@ fn record_path(args: &LaunchArgs, config: &Config, run_hint: &str) -> anyhow::Re
 
 /// `name` is a planner the graph's sampler process runs (the learned ones).
 pub fn graph_planner(name: &str) -> anyhow::Result<()> {
-    const GRAPH: &str = "reorientdiff, reorientdiff-noguide, reorientbot";
+    const GRAPH: &str = "reorientdiff, reorientdiff-noguide, m1m2-grid";
     if planner::Kind::by_name(name).is_some() {
         Ok(())
     } else if ::episode::PLANNERS.contains(&name) {

@@ -1,5 +1,6 @@
 //! sampler: `scene_task` + `grasp_set` -> `pose_batch`: ReorientDiff's guided diffusion
-//! sampler (or the ablation, or ReorientBot's grid ranking), `pipeline::stages::Sampler`.
+//! sampler (or the ablation, or the M1 x M2 ranking of ReorientBot's grid),
+//! `pipeline::stages::Sampler`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -13,7 +14,7 @@ use planner::{Kind, Ranker};
 #[derive(Parser)]
 #[command(about = "The sampler process (started by `reorient launch`)")]
 struct Args {
-    /// reorientdiff, reorientdiff-noguide or reorientbot.
+    /// reorientdiff, reorientdiff-noguide or m1m2-grid.
     #[arg(long, default_value = "reorientdiff")]
     planner: String,
     /// Model directory with manifest.toml [default: $REORIENT_MODELS_DIR, else the repository's models/]
@@ -35,7 +36,7 @@ fn main() -> ExitCode {
 fn run(args: &Args) -> Result<(), GraphError> {
     let kind = Kind::by_name(&args.planner).ok_or_else(|| {
         GraphError::Other(format!(
-            "--planner {:?}: the sampler runs reorientdiff, reorientdiff-noguide or reorientbot",
+            "--planner {:?}: the sampler runs reorientdiff, reorientdiff-noguide or m1m2-grid",
             args.planner
         ))
     })?;

@@ -24,9 +24,9 @@ pub fn markdown(table: &Table, record: &RunSettings) -> String {
     }
     let ci = |v: Option<Interval>| v.map_or_else(|| "-".into(), |[low, high]| format!("{low:.1}-{high:.1}"));
     s += &format!(
-        "The paper's protocol: the tasks every seed of which needed a reorientation, one \
-         reorientation, a task solved if any of its {} seeds solved it; 95% intervals by bootstrap \
-         over tasks.\n\n",
+        "The paper's protocol: the tasks every seed of every planner needed a reorientation for \
+         (one set for all planners), one reorientation, a task solved if any of its {} seeds \
+         solved it; 95% intervals by bootstrap over tasks.\n\n",
         record.seeds
     );
     s += "| planner | tasks | reorient % | place % | overall % | overall 95% interval |\n|---|---|---|---|---|---|\n";

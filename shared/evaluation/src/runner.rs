@@ -8,7 +8,7 @@ use crate::error::{EvalError, Result};
 use crate::settings::SamplerSettings;
 
 /// Every planner name the tool accepts.
-pub const PLANNER_NAMES: &str = "random, random-ik, search, reorientdiff, reorientdiff-noguide, reorientbot";
+pub const PLANNER_NAMES: &str = "random, random-ik, search, reorientdiff, reorientdiff-noguide, m1m2-grid";
 
 /// How episodes of one planner run in this process. A learned planner runs the graph's own
 /// stages (`simworld::local`: perception, grasp, sampler, then the robot against the world),

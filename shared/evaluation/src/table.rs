@@ -3,7 +3,7 @@
 //! McNemar's exact test. [`Table`] is `table.json`; its fields are in alphabetical order, the
 //! order of the files written before these types.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 use serde::{Deserialize, Serialize};
 
@@ -55,8 +55,9 @@ pub struct PlannerTable {
     pub tasks: usize,
 }
 
-/// The paper's protocol (Table I): the tasks every seed of which needed a reorientation, one
-/// reorientation, a task solved if any seed solved it.
+/// The paper's protocol (Table I): the tasks every seed of which needed a reorientation (for
+/// every planner of the run: one set of tasks for all), one reorientation, a task solved if any
+/// seed solved it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PaperProtocol {
     pub ci95: ProtocolIntervals,
@@ -140,9 +141,12 @@ struct TaskResult {
     needs: bool,
 }
 
-/// Per task of `rows` (one planner's): key (scene seed, task index).
-fn task_results(rows: &[&EpisodeRow]) -> BTreeMap<(u64, usize), TaskResult> {
-    let mut by_task: BTreeMap<(u64, usize), TaskResult> = BTreeMap::new();
+/// A task: (scene seed, task index).
+type TaskKey = (u64, usize);
+
+/// Per task of `rows` (one planner's).
+fn task_results(rows: &[&EpisodeRow]) -> BTreeMap<TaskKey, TaskResult> {
+    let mut by_task: BTreeMap<TaskKey, TaskResult> = BTreeMap::new();
     for r in rows {
         let key = (r.seed, r.task_index);
         let fresh = !by_task.contains_key(&key);
@@ -166,8 +170,21 @@ fn rate_with_ci(solved: &[bool]) -> (f64, Option<Interval>) {
     (pct, ci.map(|(low, high)| [low, high]))
 }
 
-fn paper_protocol(tasks: &BTreeMap<(u64, usize), TaskResult>) -> PaperProtocol {
-    let needing: Vec<&TaskResult> = tasks.values().filter(|t| t.needs).collect();
+/// The paper's protocol's tasks, one set for every planner of the run: those every planner ran
+/// and every seed of every planner found no direct pick-and-place for. Each planner's own direct
+/// attempts deciding its own set would compare planners on different tasks.
+fn protocol_tasks(results: &[BTreeMap<TaskKey, TaskResult>]) -> BTreeSet<TaskKey> {
+    let Some((first, rest)) = results.split_first() else { return BTreeSet::new() };
+    first
+        .iter()
+        .filter(|(k, t)| t.needs && rest.iter().all(|r| r.get(k).is_some_and(|t| t.needs)))
+        .map(|(k, _)| *k)
+        .collect()
+}
+
+fn paper_protocol(tasks: &BTreeMap<TaskKey, TaskResult>, protocol: &BTreeSet<TaskKey>) -> PaperProtocol {
+    let needing: Vec<&TaskResult> =
+        tasks.iter().filter(|(k, _)| protocol.contains(k)).map(|(_, t)| t).collect();
     let column = |j: usize| rate_with_ci(&needing.iter().map(|t| t.once[j]).collect::<Vec<_>>());
     let (reorient, place, overall) = (column(0), column(1), column(2));
     PaperProtocol {
@@ -193,17 +210,20 @@ fn planning_of_all(rows: &[&EpisodeRow]) -> PlanningAll {
     }
 }
 
-fn paired_tests(planners: &[String], results: &[BTreeMap<(u64, usize), TaskResult>]) -> Vec<PairTest> {
+fn paired_tests(
+    planners: &[String],
+    results: &[BTreeMap<TaskKey, TaskResult>],
+    protocol: &BTreeSet<TaskKey>,
+) -> Vec<PairTest> {
     let mut out = Vec::new();
     for i in 0..planners.len() {
         for j in i + 1..planners.len() {
             let (a, b) = (&results[i], &results[j]);
-            let test = |keep: &dyn Fn(&TaskResult, &TaskResult) -> bool,
-                        solved: &dyn Fn(&TaskResult) -> bool| {
+            let test = |keep: &dyn Fn(&TaskKey) -> bool, solved: &dyn Fn(&TaskResult) -> bool| {
                 let (xs, ys): (Vec<bool>, Vec<bool>) = a
                     .iter()
+                    .filter(|(k, _)| keep(k))
                     .filter_map(|(k, ta)| b.get(k).map(|tb| (ta, tb)))
-                    .filter(|(ta, tb)| keep(ta, tb))
                     .map(|(ta, tb)| (solved(ta), solved(tb)))
                     .unzip();
                 profile::paired(&xs, &ys, profile::BOOTSTRAP_RESAMPLES, profile::BOOTSTRAP_SEED).map(|d| {
@@ -219,9 +239,9 @@ fn paired_tests(planners: &[String], results: &[BTreeMap<(u64, usize), TaskResul
             };
             out.push(PairTest {
                 a: planners[i].clone(),
-                all_tasks: test(&|_, _| true, &|t| t.any[2]),
+                all_tasks: test(&|_| true, &|t| t.any[2]),
                 b: planners[j].clone(),
-                paper_protocol: test(&|ta, tb| ta.needs && tb.needs, &|t| t.once[2]),
+                paper_protocol: test(&|k| protocol.contains(k), &|t| t.once[2]),
             });
         }
     }
@@ -252,11 +272,13 @@ pub fn summarise(
     settings: &[Setting],
     rows: &[EpisodeRow],
 ) -> Table {
+    let mine_of = |p: &String| -> Vec<&EpisodeRow> { rows.iter().filter(|r| &r.planner == p).collect() };
+    let results: Vec<BTreeMap<TaskKey, TaskResult>> =
+        planners.iter().map(|p| task_results(&mine_of(p))).collect();
+    let protocol = protocol_tasks(&results);
     let mut out = Vec::new();
-    let mut results = Vec::new();
-    for p in planners {
-        let mine: Vec<&EpisodeRow> = rows.iter().filter(|r| &r.planner == p).collect();
-        let by_task = task_results(&mine);
+    for (p, by_task) in planners.iter().zip(&results) {
+        let mine = mine_of(p);
         let column = |j: usize, once: bool| {
             rate_with_ci(
                 &by_task.values().map(|t| if once { t.once[j] } else { t.any[j] }).collect::<Vec<_>>(),
@@ -275,7 +297,7 @@ pub fn summarise(
             overall_ci95: overall.1,
             overall_one_reorientation_pct: column(2, true).0,
             overall_pct: overall.0,
-            paper_protocol: paper_protocol(&by_task),
+            paper_protocol: paper_protocol(by_task, &protocol),
             picked_up_again_pct: share(&|r| !r.single_reorientation()),
             place_pct: column(1, false).0,
             planner: p.clone(),
@@ -298,10 +320,9 @@ pub fn summarise(
             },
             tasks: by_task.len(),
         });
-        results.push(by_task);
     }
     Table {
-        paired: paired_tests(planners, &results),
+        paired: paired_tests(planners, &results, &protocol),
         planners: out,
         regime: regime.to_string(),
         settings: settings.len(),
@@ -370,23 +391,26 @@ mod tests {
                 row("b", 1, true, None, true, Some(200.0)),
                 row("b", 2, true, None, true, Some(200.0)),
                 row("b", 3, true, None, !direct, Some(200.0)),
+                // Task 4: only b found a direct pick-and-place, so it is no one's protocol task.
+                row("a", 4, false, None, true, None),
+                row("b", 4, true, None, !direct, Some(200.0)),
             ]);
         }
-        let settings: Vec<Setting> = (0..4).map(|task| Setting { seed: 7, task }).collect();
+        let settings: Vec<Setting> = (0..5).map(|task| Setting { seed: 7, task }).collect();
         let t = summarise(("belief", "ideal"), &["a".to_string(), "b".to_string()], &settings, &rows);
         let (a, b) = (&t.planners[0], &t.planners[1]);
-        assert_eq!(a.paper_protocol.tasks, 3);
+        assert_eq!((a.paper_protocol.tasks, b.paper_protocol.tasks), (3, 3), "one set for both");
         // Task 1 only with a pick-up from a settle: not with one reorientation.
         assert!((a.paper_protocol.overall_pct - 100.0 / 3.0).abs() < 1e-9);
         assert_eq!(b.paper_protocol.overall_pct, 100.0);
-        assert_eq!(a.overall_pct, 75.0, "all tasks, up to three reorientations");
+        assert_eq!(a.overall_pct, 60.0, "all tasks, up to three reorientations");
         // Failed episodes count in the planning time of all episodes, never within budget.
         let all = &a.planning_ms_all_episodes;
-        assert_eq!((all.n, all.within_budget_pct, all.p99), (8, 75.0, Some(1500.0)));
+        assert_eq!((all.n, all.within_budget_pct, all.p99), (10, 60.0, Some(1500.0)));
         let pair = &t.paired[0];
         assert_eq!((pair.a.as_str(), pair.b.as_str()), ("a", "b"));
         let pp = pair.paper_protocol.as_ref().expect("tasks in common");
         assert_eq!((pp.tasks, pp.a_only, pp.b_only, pp.p), (3, 0, 2, 0.5));
-        assert_eq!(pair.all_tasks.as_ref().map(|d| d.b_only), Some(1));
+        assert_eq!(pair.all_tasks.as_ref().map(|d| d.b_only), Some(2));
     }
 }

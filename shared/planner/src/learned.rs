@@ -1,4 +1,4 @@
-//! `reorientdiff`, `reorientdiff-noguide` and `reorientbot` as `episode::Planner`s.
+//! `reorientdiff`, `reorientdiff-noguide` and `m1m2-grid` as `episode::Planner`s.
 
 use std::path::Path;
 use std::time::Instant;
@@ -24,8 +24,9 @@ use crate::{MIN_MASK_PIXELS, Perceived, Perceiver, PlannerError, mask_above};
 pub enum Kind {
     /// Guided diffusion sampling (`guided`) or the sampler without feasibility guidance.
     ReorientDiff { guided: bool },
-    /// Rejection sampling over the candidate grid, ranked by M1 * M2.
-    ReorientBot,
+    /// The candidate grid ranked by ReorientDiff's M1 * M2, one pick and one place grasp per
+    /// pose: not ReorientBot's two-stage selection (docs/decisions.md), hence not its name.
+    M1M2Grid,
 }
 
 impl Kind {
@@ -33,7 +34,7 @@ impl Kind {
         match self {
             Kind::ReorientDiff { guided: true } => "reorientdiff",
             Kind::ReorientDiff { guided: false } => "reorientdiff-noguide",
-            Kind::ReorientBot => "reorientbot",
+            Kind::M1M2Grid => "m1m2-grid",
         }
     }
 
@@ -46,14 +47,14 @@ impl Kind {
 
     /// The planner called `name`, if it is a learned one.
     pub fn by_name(name: &str) -> Option<Kind> {
-        [Kind::ReorientDiff { guided: true }, Kind::ReorientDiff { guided: false }, Kind::ReorientBot]
+        [Kind::ReorientDiff { guided: true }, Kind::ReorientDiff { guided: false }, Kind::M1M2Grid]
             .into_iter()
             .find(|k| k.name() == name)
     }
 }
 
-/// Motion planning tries at most this many of ReorientBot's best-ranked grid candidates.
-pub const REORIENTBOT_BUDGET: usize = 20;
+/// Motion planning tries at most this many of the grid ranking's best candidates.
+pub const M1M2_GRID_BUDGET: usize = 20;
 
 /// What the last proposal saw and produced (for reports and pictures).
 #[derive(Debug, Clone)]
@@ -62,7 +63,7 @@ pub struct Proposal {
     pub estimate: pose::PoseEstimate,
     pub picks: Vec<Grasp>,
     pub places: Vec<Grasp>,
-    /// Every sample (ReorientDiff) with its scores; None for ReorientBot.
+    /// Every sample (ReorientDiff) with its scores; None for the grid ranking.
     pub samples: Option<Samples>,
     /// The proposed poses, in order.
     pub poses: Vec<Pose>,
@@ -95,7 +96,7 @@ pub struct Ranked {
     pub poses: Vec<Pose>,
     pub m1: Vec<f32>,
     pub m2: Vec<f32>,
-    /// Every sample (ReorientDiff); None for ReorientBot.
+    /// Every sample (ReorientDiff); None for the grid ranking.
     pub samples: Option<Samples>,
 }
 
@@ -150,12 +151,12 @@ impl Ranker {
     pub fn budget(&self) -> usize {
         match self.kind {
             Kind::ReorientDiff { .. } => self.sampler.keep,
-            Kind::ReorientBot => REORIENTBOT_BUDGET,
+            Kind::M1M2Grid => M1M2_GRID_BUDGET,
         }
     }
 
     /// The reorientation poses to try, best first: sampled (ReorientDiff, noise from `seed`) or
-    /// the scored grid (ReorientBot).
+    /// the scored grid (`m1m2-grid`).
     pub fn rank(
         &mut self,
         input: &RankInput<'_>,
@@ -189,14 +190,14 @@ impl Ranker {
                 ranked.samples = Some(samples);
                 Ok(ranked)
             }
-            Kind::ReorientBot => {
+            Kind::M1M2Grid => {
                 let grid = table_grid(model);
                 let q: Vec<[f32; 7]> = grid.iter().map(pose_to_array).collect();
                 let eta1: Vec<[f32; 6]> = (0..q.len()).map(|i| picks[i % picks.len()].to_array()).collect();
                 let eta2: Vec<[f32; 6]> = (0..q.len()).map(|i| places[i % places.len()].to_array()).collect();
                 let s1 = self.m1.score(input.in1, &eta1, &q).map_err(err)?;
                 let s2 = self.m2.score(input.in2, &eta2, &q).map_err(err)?;
-                let best = models::sampler::rank(&s1, &s2, REORIENTBOT_BUDGET);
+                let best = models::sampler::rank(&s1, &s2, M1M2_GRID_BUDGET);
                 Ok(Ranked {
                     poses: best.iter().map(|&i| grid[i]).collect(),
                     m1: best.iter().map(|&i| s1[i]).collect(),

@@ -4,8 +4,8 @@
 //!   by M1 * M2 kept: the model card's `sampler_defaults`) -> the episode plans the motions of
 //!   the ranked poses in order.
 //! - `reorientdiff-noguide`: the same sampler without feasibility guidance (the paper's ablation).
-//! - `reorientbot`: ReorientBot's rejection sampling: the full candidate grid scored with M1 and
-//!   M2, best first.
+//! - `m1m2-grid`: ReorientBot's candidate grid scored with ReorientDiff's M1 and M2, best
+//!   first (a ranking, not ReorientBot's two-stage selection with its own models).
 //!
 //! What the planners see is what a robot sees: the camera frame, the prompt and the shelf map.
 //! The prompt is read first ([`grounding`]: which object or relative reference, level and face,
@@ -37,7 +37,7 @@ mod learned;
 
 pub use learned::{
     Claim, Eyes, Kind, LearnedPlanner, MASK_THRESHOLDS, MIN_PRESENT_IOU, Prepared, Proposal,
-    REORIENTBOT_BUDGET, RankInput, Ranked, Ranker, SAME_OBJECT_OVERLAP, Seen, Sight, absence, belief_of,
+    M1M2_GRID_BUDGET, RankInput, Ranked, Ranker, SAME_OBJECT_OVERLAP, Seen, Sight, absence, belief_of,
     by_property, estimate_target, first_owner, first_owner_on_demand, grasps_for, mask_overlap,
     may_share_object,
 };
