@@ -1019,7 +1019,12 @@ mod compare_cli {
         assert!(log.contains("| 1.11x (+11%) | +54.2 ms | +1.00 | <0.0001 | slower |"), "{log}");
         assert!(!log.contains("CROSSED slowdown: reorientdiff episode total"), "{log}");
         assert!(!log.contains("CROSSED slowdown: m1m2-grid"), "{log}");
-        assert!(log.contains("CROSSED success drop: m1m2-grid: 9/12 75% (47-91%) -> 8/12 67% (39-86%) (-8.3 pp, over 5 pp)"), "{log}");
+        assert!(
+            log.contains(
+                "CROSSED success drop: m1m2-grid: 9/12 75% (47-91%) -> 8/12 67% (39-86%) (-8.3 pp, over 5 pp)"
+            ),
+            "{log}"
+        );
         assert!(
             log.contains("| m1m2-grid scene 100004 task 0 seed 3 | success | failed (no_path) |"),
             "{log}"

@@ -17,7 +17,7 @@ pub fn run(args: &PerceiveArgs) -> anyhow::Result<()> {
     let manifest = models::Manifest::load(&dir).with_context(|| format!("models in {}", dir.display()))?;
     let mut sight = planner::Sight::open(&manifest, args.models.model_threads)?;
     // The camera's first frame of the task's episode 0, without the world's segmentation.
-    let conditions = ::scene::Conditions::draw(args.realism, &catalogue, &scene, args.task_index, 0);
+    let conditions = ::scene::Conditions::draw(args.realism, &catalogue, &scene, args.task_index, 0)?;
     let frame = conditions.camera_frame(&catalogue, &scene).without_segmentation();
     let shelf = Shelf::with_objects(&catalogue, &scene.shelf_objects);
     let t0 = std::time::Instant::now();

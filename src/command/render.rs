@@ -28,7 +28,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         None
     };
     let conditions =
-        ::scene::Conditions::draw(args.plan.realism, &catalogue, &scene, args.task_index, args.episode_seed);
+        ::scene::Conditions::draw(args.plan.realism, &catalogue, &scene, args.task_index, args.episode_seed)?;
     let panel = ::scene::render_panel(&catalogue, &scene, (args.task_index, &conditions), drawing.as_ref())?;
     panel.write_png(&args.out).with_context(|| "writing the panel")?;
     super::print(&format!("{}: \"{}\" -> {}\n", args.out.display(), task.prompt, task.target_class))

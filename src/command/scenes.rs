@@ -32,7 +32,7 @@ pub fn run(args: &ScenesArgs) -> anyhow::Result<()> {
             let episode = entries.len() as u64 + 1;
             let capture_ns = episode * 1_000_000_000;
             let header = |topic| Header::new(topic, episode, 0, k, capture_ns);
-            let conditions = Conditions::draw(args.realism, &catalogue, &scene, s.task, k);
+            let conditions = Conditions::draw(args.realism, &catalogue, &scene, s.task, k)?;
             let mut frame = msgs::zeroed::<msgs::RgbdFrame>();
             render_frame(&catalogue, &scene, &conditions, &mut frame, &mut segmentation)?;
             frame.header = header(Topic::RgbdFrame);

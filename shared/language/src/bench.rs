@@ -379,10 +379,14 @@ pub fn ask(
     let mut out = Vec::with_capacity(todo.len());
     for trial in todo {
         let scene = &pool[trial.pool_index];
-        let (frame, shelf) = views.entry(trial.pool_index).or_insert_with(|| {
-            let conditions = scene::Conditions::draw(realism, catalogue, scene, 0, 0);
-            (conditions.camera_frame(catalogue, scene), Shelf::with_objects(catalogue, &scene.shelf_objects))
-        });
+        let (frame, shelf) = match views.entry(trial.pool_index) {
+            std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+            std::collections::btree_map::Entry::Vacant(e) => {
+                let conditions = scene::Conditions::draw(realism, catalogue, scene, 0, 0)?;
+                let shelf = Shelf::with_objects(catalogue, &scene.shelf_objects);
+                e.insert((conditions.camera_frame(catalogue, scene), shelf))
+            }
+        };
         let t0 = std::time::Instant::now();
         let seen = sight.see(&frame.rgb, &frame.depth, &frame.camera, &trial.text, shelf, catalogue)?;
         let ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -399,4 +403,6 @@ pub enum BenchError {
     Perception(#[from] planner::PlannerError),
     #[error("writing a trial: {0}")]
     Log(std::io::Error),
+    #[error("the scene's world: {0}")]
+    World(#[from] world::WorldError),
 }

@@ -36,8 +36,7 @@ pub enum PlannerError {
 mod learned;
 
 pub use learned::{
-    Claim, Eyes, Kind, LearnedPlanner, MASK_THRESHOLDS, MIN_PRESENT_IOU, Prepared, Proposal,
-    M1M2_GRID_BUDGET, RankInput, Ranked, Ranker, SAME_OBJECT_OVERLAP, Seen, Sight, absence, belief_of,
-    by_property, estimate_target, first_owner, first_owner_on_demand, grasps_for, mask_overlap,
-    may_share_object,
+    Claim, Eyes, Kind, LearnedPlanner, M1M2_GRID_BUDGET, MASK_THRESHOLDS, MIN_PRESENT_IOU, Prepared,
+    Proposal, RankInput, Ranked, Ranker, SAME_OBJECT_OVERLAP, Seen, Sight, absence, belief_of, by_property,
+    estimate_target, first_owner, first_owner_on_demand, grasps_for, mask_overlap, may_share_object,
 };

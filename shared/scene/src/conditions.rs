@@ -9,6 +9,11 @@
 //! frame, then each look the robot asks for) draws its noise from its own generator, so the
 //! same episode renders the same bytes in every process that renders it.
 //!
+//! The pile was generated and settled with the catalogue's physics; under an episode's own it
+//! can slide or topple (a centre of mass moved, less friction), so the episode starts from it
+//! settled again in those physics ([`Conditions::at_rest`]): the pile as a real cell would show
+//! it to its camera, and what the world simulates from.
+//!
 //! Ranges (docs/reference.md, section 13): friction scaled by U[0.7, 1.3] and masses by
 //! U[0.5, 1.5] (Andrychowicz et al. 2020, Table 1); restitution U[0, 0.2]; centres of mass
 //! shifted by up to 15% of the object's half-size along each axis (a part-filled container);
@@ -29,6 +34,7 @@ use world::sim::{BodyPhysics, Physics, ScenePhysics};
 use world::{Catalogue, PlacedObject, Realism, RgbdFrame, SceneRenderer, WorldError};
 
 use crate::Scene;
+use crate::pile::settle_in;
 
 /// Standard deviation of the camera's position error, per axis, m.
 pub const CALIBRATION_SIGMA_M: f32 = 0.002;
@@ -58,6 +64,8 @@ pub struct Conditions {
     pub physics: ScenePhysics,
     /// The seed of the frames' noise.
     frames_seed: u64,
+    /// The pile at rest in these physics (None: as generated).
+    pile: Option<Vec<PlacedObject>>,
 }
 
 impl Conditions {
@@ -69,20 +77,22 @@ impl Conditions {
             calibration: Pose::IDENTITY,
             physics: ScenePhysics::nominal(),
             frames_seed: 0,
+            pile: None,
         }
     }
 
     /// What `realism` draws for task `task_index` of `scene` in the episode with seed
-    /// `episode_seed`.
+    /// `episode_seed`, and the pile settled in it. Fails only for a scene whose poses are not
+    /// finite.
     pub fn draw(
         realism: Realism,
         catalogue: &Catalogue,
         scene: &Scene,
         task_index: usize,
         episode_seed: u64,
-    ) -> Self {
+    ) -> Result<Self, WorldError> {
         if realism == Realism::Ideal {
-            return Conditions::ideal();
+            return Ok(Conditions::ideal());
         }
         let index = ((task_index as u64) << 32) | (episode_seed & 0xffff_ffff);
         let mut rng = rng_for(scene.seed, Stream::World, index);
@@ -113,13 +123,31 @@ impl Conditions {
         };
         let pile = scene.objects.iter().map(&mut body).collect();
         let shelf = scene.shelf_objects.iter().map(&mut body).collect();
-        Conditions {
+        let physics = ScenePhysics { contacts, pile, shelf };
+        let mut at_rest = scene.objects.clone();
+        settle_in(catalogue, &mut at_rest, &physics)?;
+        Ok(Conditions {
             realism,
             sensor: Some(sensor),
             calibration,
-            physics: ScenePhysics { contacts, pile, shelf },
+            physics,
             frames_seed,
+            pile: Some(at_rest),
+        })
+    }
+
+    /// `scene` as the episode finds it: its pile at rest in the episode's physics (the ideal
+    /// world's is the scene as generated).
+    pub fn at_rest(&self, scene: &Scene) -> Scene {
+        match &self.pile {
+            Some(pile) => Scene { objects: pile.clone(), ..scene.clone() },
+            None => scene.clone(),
         }
+    }
+
+    /// What the camera sees of `scene` in this episode ([`Conditions::at_rest`]).
+    pub fn renderer(&self, catalogue: &Catalogue, scene: &Scene) -> SceneRenderer {
+        self.at_rest(scene).renderer(catalogue)
     }
 
     /// Where a camera the robot places at `assumed` really is.
@@ -139,9 +167,9 @@ impl Conditions {
     }
 
     /// The episode's first frame, the pile camera's (look 0), as [`Conditions::observe`] takes
-    /// it of `scene` as generated.
+    /// it of `scene` at rest.
     pub fn camera_frame(&self, catalogue: &Catalogue, scene: &Scene) -> RgbdFrame {
-        self.observe(&scene.renderer(catalogue), &pile_camera(), 0)
+        self.observe(&self.renderer(catalogue, scene), &pile_camera(), 0)
     }
 
     /// [`Conditions::observe`] into caller-owned buffers.
@@ -180,9 +208,9 @@ mod tests {
     fn two_episodes_of_one_scene_draw_different_worlds_and_one_draws_the_same_twice() {
         let catalogue = Catalogue::builtin();
         let scene = Scene::generate(&catalogue, 100_003).unwrap();
-        let a = Conditions::draw(Realism::Realistic, &catalogue, &scene, 0, 1);
-        let b = Conditions::draw(Realism::Realistic, &catalogue, &scene, 0, 2);
-        assert_eq!(a, Conditions::draw(Realism::Realistic, &catalogue, &scene, 0, 1));
+        let a = Conditions::draw(Realism::Realistic, &catalogue, &scene, 0, 1).unwrap();
+        let b = Conditions::draw(Realism::Realistic, &catalogue, &scene, 0, 2).unwrap();
+        assert_eq!(a, Conditions::draw(Realism::Realistic, &catalogue, &scene, 0, 1).unwrap());
         assert_ne!(a.physics, b.physics);
         assert_ne!(a.calibration, b.calibration);
         assert_eq!(a.physics.pile.len(), scene.objects.len());
@@ -193,14 +221,14 @@ mod tests {
             let t = c.calibration.translation.length();
             assert!(t > 0.0 && t < 3.0 * 3f32.sqrt() * CALIBRATION_SIGMA_M + 1e-6, "{t}");
         }
-        assert_eq!(Conditions::draw(Realism::Ideal, &catalogue, &scene, 0, 1), Conditions::ideal());
+        assert_eq!(Conditions::draw(Realism::Ideal, &catalogue, &scene, 0, 1).unwrap(), Conditions::ideal());
     }
 
     #[test]
     fn a_frame_is_the_same_bytes_twice_and_labelled_with_the_assumed_camera() {
         let catalogue = Catalogue::builtin();
         let scene = Scene::generate(&catalogue, 100_003).unwrap();
-        let c = Conditions::draw(Realism::Realistic, &catalogue, &scene, 0, 1);
+        let c = Conditions::draw(Realism::Realistic, &catalogue, &scene, 0, 1).unwrap();
         let renderer = scene.renderer(&catalogue);
         let camera = pile_camera();
         let (first, again, second) = (
@@ -214,5 +242,33 @@ mod tests {
         let exact = Conditions::ideal().observe(&renderer, &camera, 0);
         assert_eq!(exact.depth, scene.camera_frame(&catalogue).depth);
         assert_ne!(exact.depth, first.depth);
+    }
+
+    #[test]
+    fn an_episode_starts_from_its_pile_at_rest_in_its_own_physics_and_the_camera_sees_that() {
+        let catalogue = Catalogue::builtin();
+        // Scene 100003's pile, settled with the catalogue's physics, slides by centimetres
+        // under task 0's episode 0 physics.
+        let scene = Scene::generate(&catalogue, 100_003).unwrap();
+        let target = scene.tasks[0].target_index;
+        let c = Conditions::draw(Realism::Realistic, &catalogue, &scene, 0, 0).unwrap();
+        let at_rest = c.at_rest(&scene);
+        let moved = |a: &[PlacedObject], b: &[PlacedObject], i: usize| {
+            (a[i].pose.translation - b[i].pose.translation).length()
+        };
+        assert!(moved(&scene.objects, &at_rest.objects, target) > 0.02, "the pile slides in these physics");
+        // Settled again in the same physics, it stays where it is.
+        let mut again = at_rest.objects.clone();
+        crate::pile::reseat_with(&catalogue, &mut again, &c.physics).unwrap();
+        for i in 0..again.len() {
+            assert!(moved(&again, &at_rest.objects, i) < 0.005, "object {i}");
+        }
+        // The camera's frame is of the pile at rest, not as generated.
+        let seen = c.camera_frame(&catalogue, &scene);
+        let of = |objects: &Scene| c.observe(&objects.renderer(&catalogue), &pile_camera(), 0);
+        assert_eq!(seen.segmentation, of(&at_rest).segmentation);
+        assert_ne!(seen.segmentation, of(&scene).segmentation);
+        // The ideal world's is the scene as generated.
+        assert_eq!(Conditions::ideal().at_rest(&scene).objects, scene.objects);
     }
 }

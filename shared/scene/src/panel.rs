@@ -144,6 +144,8 @@ pub fn render_panel(
     (task_index, conditions): (usize, &Conditions),
     episode: Option<&EpisodeDrawing>,
 ) -> Result<Image, WorldError> {
+    // The scene as the episode finds it, throughout the panel.
+    let scene = &conditions.at_rest(scene);
     let task = scene.task(task_index)?;
     let camera = pile_camera();
     let frame = conditions.camera_frame(catalogue, scene);

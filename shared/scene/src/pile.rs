@@ -23,7 +23,7 @@ use world::catalogue::{Catalogue, ObjectClass};
 use world::layout::{
     BIN_HEIGHT, BIN_INNER, BIN_WALL, DROP_Z, PILE_CENTER, PILE_HALF, TABLE_TOP_Z, environment, in_pile_area,
 };
-use world::sim::{BodyId, Simulation};
+use world::sim::{BodyId, ScenePhysics, Simulation};
 use world::{PlacedObject, WorldError};
 
 /// Objects per pile.
@@ -197,11 +197,39 @@ pub fn generate_pile(catalogue: &Catalogue, rng: &mut ChaCha8Rng) -> Result<Pile
 /// later simulation of the scene starts this way, so a pile is done only when a rebuild leaves
 /// it where it is.
 fn reseat(catalogue: &Catalogue, objects: &mut [PlacedObject]) -> Result<(f32, bool, u64), WorldError> {
-    let mut sim = Simulation::new();
+    reseat_with(catalogue, objects, &ScenePhysics::nominal())
+}
+
+/// Where a pile generated with the catalogue's physics comes to rest in `physics` (pile object
+/// `i` with `physics.pile(i)`): rebuilt and settled ([`reseat_with`]) until a rebuild leaves it
+/// where it is, at most [`RESEAT_ROUNDS`] times. Every object stays, where it went (the task
+/// indices are the pile's); returns whether it came to rest.
+pub(crate) fn settle_in(
+    catalogue: &Catalogue,
+    objects: &mut [PlacedObject],
+    physics: &ScenePhysics,
+) -> Result<bool, WorldError> {
+    for _ in 0..RESEAT_ROUNDS {
+        let (moved, asleep, _) = reseat_with(catalogue, objects, physics)?;
+        if asleep && moved < RESEAT_TOLERANCE {
+            return Ok(true);
+        }
+    }
+    Ok(false)
+}
+
+/// [`reseat`] in `physics` (pile object `i` with `physics.pile(i)`).
+pub(crate) fn reseat_with(
+    catalogue: &Catalogue,
+    objects: &mut [PlacedObject],
+    physics: &ScenePhysics,
+) -> Result<(f32, bool, u64), WorldError> {
+    let mut sim = Simulation::with_physics(physics.contacts);
     sim.add_static(&environment());
     let ids = objects
         .iter()
-        .map(|o| sim.add_object(catalogue.model(o.class), o.pose))
+        .enumerate()
+        .map(|(i, o)| sim.add_object_with(catalogue.model(o.class), o.pose, physics.pile(i)))
         .collect::<Result<Vec<_>, _>>()?;
     let asleep = sim.step_until_asleep(FINAL_SETTLE_STEPS).asleep;
     let mut moved = 0.0f32;

@@ -25,7 +25,7 @@ pub fn render_frame(
     segmentation.resize(msgs::FRAME_PIXELS, 0);
     set_camera(out, &camera)?;
     let out = RgbdFrameMut { rgb: &mut out.rgb, depth: &mut out.depth, segmentation };
-    conditions.observe_into(&scene.renderer(catalogue), &camera, out, 0)?;
+    conditions.observe_into(&conditions.renderer(catalogue, scene), &camera, out, 0)?;
     Ok(())
 }
 

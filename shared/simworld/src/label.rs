@@ -117,6 +117,9 @@ pub fn label_scene(
 ) -> Result<SceneLabels, EpisodeError> {
     let task = scene.task(task_index)?;
     let target = task.target_index;
+    let conditions = Conditions::draw(params.realism, catalogue, scene, task_index, 0)?;
+    // Labelled as the episode finds the scene: its pile at rest in the drawn physics.
+    let scene = &conditions.at_rest(scene);
     let belief = Belief {
         prompt: task.prompt.clone(),
         class: task.target_class,
@@ -129,7 +132,6 @@ pub fn label_scene(
     };
     let rng = rng_for(scene.seed, Stream::Label, task_index as u64);
     let mut ep = Episode::new(catalogue, belief, rng, Regime::Oracle, None);
-    let conditions = Conditions::draw(params.realism, catalogue, scene, task_index, 0);
     let renderer = scene.renderer(catalogue);
     let frame = conditions.observe(&renderer, &pile_camera(), 0);
     let heightmap = heightmap_from_depth(&frame.depth, &frame.camera, &HeightmapGrid::pile())

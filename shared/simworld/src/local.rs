@@ -92,7 +92,7 @@ impl LocalGraph {
         task_index: usize,
         seed: u64,
     ) -> Result<Messages, PipelineError> {
-        let conditions = Conditions::draw(self.realism(), catalogue, scene, task_index, seed);
+        let conditions = Conditions::draw(self.realism(), catalogue, scene, task_index, seed)?;
         let mut frame = msgs::zeroed::<RgbdFrame>();
         render_frame(catalogue, scene, &conditions, &mut frame, &mut Vec::new())?;
         let mut prompt = msgs::zeroed::<TaskPrompt>();

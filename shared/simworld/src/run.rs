@@ -35,19 +35,20 @@ pub fn run_episode(
     let task = scene.task(task_index)?;
     let mut rng =
         rng_for(scene.seed, Stream::Episode, ((task_index as u64) << 32) | (episode_seed & 0xffff_ffff));
-    let conditions = Conditions::draw(realism, catalogue, scene, task_index, episode_seed);
+    let conditions = Conditions::draw(realism, catalogue, scene, task_index, episode_seed)?;
+    let at_rest = conditions.at_rest(scene);
     // The camera's picture, taken before the clock starts: planning time runs from the
     // observation, as in the process graph, where the camera publishes it. The oracle's is the
     // truth: exact, from where the camera really is.
     let frame = match regime {
         Regime::Belief => conditions.camera_frame(catalogue, scene).without_segmentation(),
-        Regime::Oracle => scene.renderer(catalogue).render(&conditions.true_camera(&pile_camera())),
+        Regime::Oracle => at_rest.renderer(catalogue).render(&conditions.true_camera(&pile_camera())),
     };
     let start = Instant::now();
     let mut outcome = outcome_for_task(planner.name(), scene, task_index, episode_seed);
     let mut estimator = pose::Estimator::new().seed(world::seed::splitmix64(scene.seed ^ task_index as u64));
     let belief = match regime {
-        Regime::Oracle => oracle_belief(catalogue, scene, task, &frame, &mut rng),
+        Regime::Oracle => oracle_belief(catalogue, &at_rest, task, &frame, &mut rng),
         Regime::Belief => {
             let seen = match planner.observer() {
                 Some(own) => own.observe(catalogue, &frame, &task.prompt, &scene.shelf_objects, &mut rng),

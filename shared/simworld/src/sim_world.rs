@@ -30,7 +30,7 @@ pub struct SimWorld<'a> {
 }
 
 impl<'a> SimWorld<'a> {
-    /// The scene as generated, the arm at home.
+    /// The scene as the episode finds it ([`Conditions::at_rest`]), the arm at home.
     pub fn new(
         catalogue: &'a Catalogue,
         scene: &Scene,
@@ -38,8 +38,9 @@ impl<'a> SimWorld<'a> {
         conditions: Conditions,
         regime: Regime,
     ) -> Result<Self, WorldError> {
-        let exec = executor(catalogue, scene, task, &conditions)?;
-        let (scene, task) = (scene.clone(), task.clone());
+        let scene = conditions.at_rest(scene);
+        let exec = executor(catalogue, &scene, task, &conditions)?;
+        let task = task.clone();
         Ok(SimWorld {
             catalogue,
             scene,

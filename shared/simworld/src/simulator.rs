@@ -81,7 +81,7 @@ impl<'a> WorldStage<'a> {
         self.held = None;
         self.newest = Some(episode);
         let task = scene.task(task_index)?.clone();
-        let conditions = Conditions::draw(self.realism, self.catalogue, scene, task_index, episode_seed);
+        let conditions = Conditions::draw(self.realism, self.catalogue, scene, task_index, episode_seed)?;
         // The world answers a robot acting on its belief (the oracle plans in-process).
         let world = SimWorld::new(self.catalogue, scene, &task, conditions, Regime::Belief)?;
         self.held = Some(Held { episode, world, judgement: None });

@@ -41,7 +41,7 @@ fn a_robot_on_its_belief_gets_frames_without_segmentation_and_neither_truth_nor_
     let scene = Scene::generate(&cat, SEED).unwrap();
     let task = &scene.tasks[0];
     for realism in Realism::ALL {
-        let conditions = Conditions::draw(realism, &cat, &scene, 0, 1);
+        let conditions = Conditions::draw(realism, &cat, &scene, 0, 1).unwrap();
         let mut world = SimWorld::new(&cat, &scene, task, conditions.clone(), Regime::Belief).unwrap();
         let frame = world.look(&pile_camera()).unwrap();
         assert!(frame.segmentation.iter().all(|&s| s == 0), "{realism}: a look carried the segmentation");
@@ -68,7 +68,7 @@ fn an_episode_in_one_process_hands_perception_the_graphs_frame() {
     let [seen] = witness.frames.as_slice() else { panic!("perception saw {} frames", witness.frames.len()) };
     assert!(seen.segmentation.iter().all(|&s| s == 0), "perception was handed the segmentation");
     // The camera's frame as camera replay publishes it: the same bytes.
-    let conditions = Conditions::draw(Realism::Realistic, &cat, &scene, 0, 1);
+    let conditions = Conditions::draw(Realism::Realistic, &cat, &scene, 0, 1).unwrap();
     let mut message = msgs::zeroed::<msgs::RgbdFrame>();
     simworld::camera::render_frame(&cat, &scene, &conditions, &mut message, &mut Vec::new()).unwrap();
     assert_eq!(seen.depth, message.depth.to_vec());
