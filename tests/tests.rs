@@ -198,7 +198,7 @@ mod cli {
     #[test]
     fn perceive_reads_paraphrases_and_refuses_absent_objects_with_the_reason() {
         let perceive = |seed: &str, prompt: &str| -> serde_json::Value {
-            // The sentences' reading, on the twin's frames the committed models were trained on.
+            // The sentences' reading, on the twin's exact frames.
             let o = reorient(&["perceive", "--seed", seed, "--prompt", prompt, "--json", "--world", "ideal"]);
             assert!(o.status.success(), "{}", stderr(&o));
             serde_json::from_slice(&o.stdout).unwrap()
