@@ -1,12 +1,12 @@
-//! How far the perception stage's pose estimate is from the truth, by object, in both worlds:
-//! each validation scene's task 0, the camera's first frame of its episode 0 as the world gives
+//! How far the perception stage's pose estimate is from the truth, by object, in both worlds
+//! (a judge's measurement, so on the world's side): each validation scene's task 0, the camera's first frame of its episode 0 as the world gives
 //! it (without the segmentation), perceived as the perception process does (`Sight::see`).
 //! Translation and rotation errors (the rotation's up to the object's symmetries,
 //! `pose::metrics`), p50 and p90, over the episodes where the right object got a pose. Then the
 //! realistic world with one of its parts made exact (the camera's pose, its depth, its RGB), so
 //! each part's share of the error can be read off.
 //!
-//! `cargo run --release -p planner --example pose_error [SCENES] [SEED_BASE]` (default 60 from
+//! `cargo run --release -p simworld --example pose_error [SCENES] [SEED_BASE]` (default 60 from
 //! 100,000, validation seeds).
 
 use std::collections::BTreeMap;
@@ -45,7 +45,7 @@ fn quantile(values: &[f32], q: f64) -> f32 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let scenes: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(60);
     let seed_base: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(100_000);
