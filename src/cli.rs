@@ -222,7 +222,8 @@ by quic/ (or tls/) endpoints authenticate each other with certificates of one CA
 certs and give each host its files ([host.NAME] ca, certificate, key, or --certs DIR); with
 every host here and none given, the run makes a throw-away CA of its own. Plain tcp/ endpoints
 are allowed on loopback only. --live [ADDR] serves the recording's Foxglove views over
-WebSocket (default 127.0.0.1:8765; connect Foxglove to ws://ADDR).
+WebSocket (default 127.0.0.1:8765; connect Foxglove to ws://ADDR, subprotocol foxglove.sdk.v1),
+on a graph across hosts from the recorder's host (or --live-host NAME), every topic included.
 
 Example: reorient launch --planner m1m2-grid --record runs/grid.mcap
 Example: reorient launch launch.two-hosts.toml --episodes 2";
@@ -447,6 +448,12 @@ pub struct LaunchArgs {
     /// address but loopback lets other machines watch, unauthenticated: it is warned about.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
     pub live: Option<String>,
+    /// In a launch file with hosts, the host that serves --live [default: the recorder's host,
+    /// else the one whose process ends the run]. It shows every topic, those of the other hosts
+    /// included. On separate machines, give every host's launcher the same --live and
+    /// --live-host.
+    #[arg(long, value_name = "NAME")]
+    pub live_host: Option<String>,
 }
 
 /// `reorient scenes`.

@@ -174,6 +174,7 @@ fn bench(args: &BenchArgs, config: &Config, set: &Path, n: usize) -> anyhow::Res
             host: None,
             run: None,
             live: None,
+            live_host: None,
             verbose: false,
             progress: Some(bar.clone()),
         };

@@ -43,6 +43,9 @@ pub struct RunOptions {
     pub run: Option<String>,
     /// Serve the graph's Foxglove views live on this host:port (the `live` process).
     pub live: Option<String>,
+    /// In a launch file with hosts, the host the live view runs on [default: the recorder's,
+    /// else the ending process's]; every host's launcher must be given the same.
+    pub live_host: Option<String>,
 }
 
 /// The process that publishes frames and whose end ends the run.
@@ -134,6 +137,12 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
 /// recorded, without camera-replay for `--no-camera`, lossless channels only for
 /// `[record] foxglove = false`.
 fn graph_as_asked(mut config: Config, opts: &RunOptions) -> anyhow::Result<Config> {
+    // First, while the recorder whose host it defaults to is still in the graph.
+    if let Some(addr) = &opts.live {
+        config = with_live(config, addr, opts.live_host.as_deref())?;
+    } else if let Some(host) = &opts.live_host {
+        anyhow::bail!("--live-host {host}: without --live there is no live view to place");
+    }
     if opts.record.is_none() && config.processes.iter().any(|p| p.name == RECORDER) {
         config = without_process(config, RECORDER)?;
     }
@@ -145,9 +154,6 @@ fn graph_as_asked(mut config: Config, opts: &RunOptions) -> anyhow::Result<Confi
             p.args.push("--no-foxglove".into());
         }
     }
-    if let Some(addr) = &opts.live {
-        config = with_live(config, addr)?;
-    }
     Ok(config)
 }
 
@@ -156,15 +162,34 @@ pub const LIVE: &str = "live";
 
 /// `config` with the live view appended: it reads every topic, starts after the recorder (if
 /// any) and before camera-replay (so it listens before the first frame), is never restarted
-/// and is not required (it only watches).
-fn with_live(mut config: Config, addr: &str) -> anyhow::Result<Config> {
+/// and is not required (it only watches). In a launch file with hosts it runs on `host` (by
+/// default the recorder's, else the ending process's), and the bridges bring it the topics
+/// published elsewhere, as they would any subscriber's; every host's launcher appends it alike,
+/// so that all of them number the processes the same.
+fn with_live(mut config: Config, addr: &str, host: Option<&str>) -> anyhow::Result<Config> {
     if config.processes.iter().any(|p| p.name == LIVE) {
         anyhow::bail!("--live: the launch file already has a process named {LIVE:?}");
     }
-    // Every host's launcher must number the processes alike; one host's extra process would not.
-    if !config.hosts.is_empty() {
-        anyhow::bail!("--live: not available in a launch file with hosts");
-    }
+    let host = match (config.hosts.is_empty(), host) {
+        (true, None) => None,
+        (true, Some(h)) => anyhow::bail!("--live-host {h}: the launch file has no hosts"),
+        (false, given) => {
+            let default = || {
+                let recorder =
+                    config.processes.iter().find(|p| p.name == RECORDER).and_then(|p| p.host.as_deref());
+                recorder.or(config.ending_host()).map(str::to_string)
+            };
+            let chosen = given.map(str::to_string).or_else(default);
+            let chosen = chosen.context("--live: name the host to serve it on with --live-host")?;
+            if config.host(&chosen).is_none() {
+                anyhow::bail!(
+                    "--live-host {chosen}: not a host of the launch file ({})",
+                    config.host_names()
+                );
+            }
+            Some(chosen)
+        }
+    };
     if config.processes.len() >= bus::MAX_PROCESSES {
         anyhow::bail!("--live: the graph already has {} processes, the most a run holds", bus::MAX_PROCESSES);
     }
@@ -189,7 +214,7 @@ fn with_live(mut config: Config, addr: &str) -> anyhow::Result<Config> {
         ends_run: false,
         env: BTreeMap::new(),
         shutdown_timeout_ms: None,
-        host: None,
+        host,
     });
     for p in config.processes.iter_mut().filter(|p| p.name == CAMERA) {
         p.after.push(LIVE.into());
@@ -379,6 +404,7 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<()> {
         host: args.host.clone(),
         run: args.run.clone(),
         live: args.live.clone(),
+        live_host: args.live_host.clone(),
     };
     let report = run_graph(config, &opts)?;
     if !report.watches_episodes {
@@ -493,6 +519,12 @@ fn run_every_host(
         };
         if args.no_camera {
             cmd.arg("--no-camera");
+        }
+        if let Some(addr) = &args.live {
+            cmd.args(["--live", addr]);
+        }
+        if let Some(live_host) = &args.live_host {
+            cmd.args(["--live-host", live_host]);
         }
         let child = cmd.spawn().with_context(|| format!("starting the launcher of host {}", host.name))?;
         children.push((host.name.clone(), child));

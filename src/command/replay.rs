@@ -98,6 +98,7 @@ pub fn replay(
         host: None,
         run: None,
         live: None,
+        live_host: None,
         verbose,
         progress: None,
     };

@@ -1,15 +1,19 @@
 //! live: the graph's Foxglove views, served over Foxglove's WebSocket protocol while the graph
 //! runs, so that Foxglove (Open connection, Foxglove WebSocket) shows the run as it happens.
 //!
-//! The channels are the recorder's Foxglove views, the very same topics, schema names, JSON
-//! Schemas and JSON messages (`record::views`): the camera's images and depth, perception's
+//! The channels are the recorder's Foxglove views, the very same topics, schemas and messages
+//! (`record::views`: the Foxglove SDK's schemas in protobuf, our outcome and motion plan in JSON
+//! with their JSON Schemas): the camera's images and depth, perception's
 //! mask and heightmap, the grasps, the sampled poses, the transforms, the motion plans, the
 //! outcomes and the `/scene` each scene truth regenerates. Each message is logged at the time
 //! this process received it on the graph's shared monotonic clock, as the recorder's MCAP
 //! `log_time` is; the messages' own timestamps are their frame's capture time.
 //!
 //! `--bind host:port` (port 0: any free port); once listening, one line on stderr says where,
-//! `live: Foxglove WebSocket on ws://host:port`, and the process reports ready.
+//! `live: Foxglove WebSocket on ws://host:port`, and the process reports ready. The server speaks
+//! the foxglove crate's subprotocol, `foxglove.sdk.v1` (Foxglove's WebSocket protocol, as the
+//! Foxglove app asks for it). On a graph across hosts it runs on one host, and subscribes there
+//! to every topic: the bridges bring it those published on the others.
 //!
 //! A client that subscribes to a view gets the latest message of it at once (the `/scene` of
 //! the episode under way, the last frame), then every new one: views come once per episode or
@@ -48,7 +52,7 @@ use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, Web
 use graph::{Process, Wake};
 use msgs::Topic;
 use pipeline::clock::now_ns;
-use record::views::{self, View, Views};
+use record::views::{View, Views};
 
 #[derive(Parser)]
 #[command(about = "The live view: the graph's Foxglove views over WebSocket (`reorient launch --live`)")]
@@ -57,7 +61,7 @@ struct Args {
     #[arg(long, default_value = "127.0.0.1:8765")]
     bind: String,
     /// Messages the server queues per client before it drops the oldest: bounds the memory a
-    /// slow client can hold (a camera frame's views are about 0.7 MB of JSON).
+    /// slow client can hold (a camera frame's views are about 0.5 MB).
     #[arg(long, default_value_t = 64)]
     backlog: usize,
 }
@@ -140,10 +144,11 @@ fn channels(context: &Arc<Context>) -> anyhow::Result<Channels> {
     View::ALL
         .iter()
         .map(|view| {
-            let schema = Schema::new(view.schema_name(), views::SCHEMA_ENCODING, view.schema().into_bytes());
+            let schema = view.schema();
+            let schema = Schema::new(schema.name, schema.encoding, schema.data);
             ChannelBuilder::new(view.topic())
                 .context(context)
-                .message_encoding(views::MESSAGE_ENCODING)
+                .message_encoding(view.message_encoding())
                 .schema(schema)
                 .build_raw()
                 .with_context(|| format!("creating channel {}", view.topic()))
@@ -225,11 +230,11 @@ fn convert(
         let shown = views
             .convert_wanted(topic, &job.data, wanted)
             .with_context(|| format!("{}: a message this build cannot read", topic.service_name()))?;
-        for (view, json) in shown {
+        for (view, data) in shown {
             let channel = &channels[view.index()];
             // A client may have unsubscribed meanwhile; the channel would drop it, uncounted.
             if channel.has_sinks() {
-                channel.log_with_meta(&json, PartialMetadata { log_time: Some(job.log_time_ns) });
+                channel.log_with_meta(&data, PartialMetadata { log_time: Some(job.log_time_ns) });
                 counts.sent.fetch_add(1, Ordering::Relaxed);
             }
         }

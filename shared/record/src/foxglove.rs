@@ -1,20 +1,28 @@
-//! Foxglove views of the lossless messages: JSON messages of Foxglove's well-known schemas, so
-//! a recording opens in Foxglove with images, the heightmap, grasps, poses and the scene drawn
-//! (the scene in [`crate::scene_view`]). Public as [`crate::views`]: the recorder's MCAP writer
-//! and the live WebSocket view both take their channels and bytes from here, so the two show
-//! the same thing.
+//! Foxglove views of the lossless messages, so a recording opens in Foxglove with images, the
+//! heightmap, grasps, poses and the scene drawn (the scene in [`crate::scene_view`]). Public as
+//! [`crate::views`]: the recorder's MCAP writer and the live WebSocket view both take their
+//! channels, schemas and bytes from here, so the two show the same thing.
 //!
-//! Foxglove's JSON encoding: bytes fields are base64 strings, times are `{sec, nsec}`, numeric
-//! field types use its `NumericType` numbers (7 = FLOAT32). The JSON Schemas below are written
-//! here, minimal (only the fields we fill) but true to Foxglove's definitions. Every view's
-//! timestamp is the header's `capture_ns`: all of them describe the scene the camera saw then.
+//! Every view whose Foxglove schema exists is that schema's message from the Foxglove SDK
+//! (`foxglove::schemas`), protobuf-encoded, with the SDK's descriptor set as its schema: images
+//! travel as their raw bytes, not as text. Our own messages (`reorient.Outcome`,
+//! `reorient.MotionPlan`) are JSON with a JSON Schema written here, which every message meets: a
+//! figure an episode did not reach is `null`, as the schema allows. Every view's timestamp is
+//! the header's `capture_ns`: all of them describe the scene the camera saw then.
 
-use base64::Engine;
-use base64::engine::general_purpose::STANDARD as BASE64;
+use std::borrow::Cow;
+
+use foxglove::Encode;
+use foxglove::bytes::Bytes;
+use foxglove::schemas::packed_element_field::NumericType;
+use foxglove::schemas::{
+    FrameTransform, Grid, PackedElementField, PointCloud, Pose, PosesInFrame, Quaternion, RawImage,
+    SceneUpdate, Timestamp, Vector2, Vector3,
+};
 use msgs::{FRAME_HEIGHT, FRAME_WIDTH, Header, MsgError, Topic};
 use serde_json::{Value, json};
 
-use crate::scene_view::{self, SceneView};
+use crate::scene_view::SceneView;
 
 /// The pile heightmap's geometry, a copy of `vision::HeightmapGrid::pile()` (a test checks it):
 /// 128 x 128 cells of 4 mm centred on (0.5, 0.0), heights above the table top at z = 0.025.
@@ -23,16 +31,23 @@ const PILE_CELLS: usize = 128;
 const PILE_RESOLUTION: f64 = 0.004;
 const PILE_BASE_Z: f64 = 0.025;
 
-/// Foxglove's `NumericType` for f32 fields.
-const FLOAT32: u32 = 7;
+/// The message encoding of the SDK's schemas.
+pub const PROTOBUF: &str = "protobuf";
+/// The message encoding of our own schemas ([`SCHEMA_JSON`] their schemas').
+pub const JSON: &str = "json";
+/// The schema encoding of our own schemas: a JSON Schema.
+pub const SCHEMA_JSON: &str = "jsonschema";
 
-/// The message encoding of every view channel (the lossless channels' is
-/// [`crate::MESSAGE_ENCODING`]).
-pub const MESSAGE_ENCODING: &str = "json";
-/// The encoding of every view channel's schema: [`View::schema`] is a JSON Schema.
-pub const SCHEMA_ENCODING: &str = "jsonschema";
+/// A view's schema as MCAP and Foxglove's WebSocket protocol declare it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ViewSchema {
+    pub name: &'static str,
+    /// `protobuf` (data: a serialized `FileDescriptorSet`) or `jsonschema` (data: JSON text).
+    pub encoding: &'static str,
+    pub data: Cow<'static, [u8]>,
+}
 
-/// One Foxglove channel: its topic, schema name and schema (the same in a recording and live).
+/// One Foxglove channel: its topic, schema and encoding (the same in a recording and live).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum View {
     Rgb,
@@ -105,7 +120,7 @@ impl View {
         }
     }
 
-    /// The schema's name: a Foxglove well-known schema (`foxglove.RawImage`) or our own
+    /// The schema's name: a Foxglove schema (`foxglove.RawImage`) or our own
     /// (`reorient.Outcome`).
     pub fn schema_name(self) -> &'static str {
         match self {
@@ -122,59 +137,76 @@ impl View {
         }
     }
 
-    /// The schema's data ([`SCHEMA_ENCODING`]): the JSON Schema of the view's messages as text.
-    pub fn schema(self) -> String {
-        self.json_schema().to_string()
+    /// The channel's message encoding: [`PROTOBUF`] for the SDK's schemas, [`JSON`] for ours.
+    pub fn message_encoding(self) -> &'static str {
+        match self {
+            View::Outcome | View::MotionPlan => JSON,
+            _ => PROTOBUF,
+        }
     }
 
-    /// The JSON Schema of the view's messages.
+    /// The view's schema: the SDK's descriptor set of its type, or our JSON Schema.
+    pub fn schema(self) -> ViewSchema {
+        let sdk = match self {
+            View::Rgb | View::Depth | View::Mask | View::ObservedRgb => RawImage::get_schema(),
+            View::Heightmap => Grid::get_schema(),
+            View::Pick | View::Place => PointCloud::get_schema(),
+            View::Poses => PosesInFrame::get_schema(),
+            View::Transforms => FrameTransform::get_schema(),
+            View::Scene => SceneUpdate::get_schema(),
+            View::Outcome | View::MotionPlan => {
+                let data = self.json_schema().to_string().into_bytes();
+                return ViewSchema {
+                    name: self.schema_name(),
+                    encoding: SCHEMA_JSON,
+                    data: Cow::Owned(data),
+                };
+            }
+        };
+        // Every schema of the SDK's `schemas` module has its descriptor set (a test checks).
+        let data = sdk.map(|s| s.data).unwrap_or_default();
+        ViewSchema { name: self.schema_name(), encoding: PROTOBUF, data }
+    }
+
+    /// The JSON Schema of our own views' messages (`Value::Null` for the SDK's).
     pub(crate) fn json_schema(self) -> Value {
-        let time = json!({"type": "object", "properties": {
+        let time = json!({"type": "object", "required": ["sec", "nsec"], "properties": {
             "sec": {"type": "integer", "minimum": 0},
             "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}}});
         let number = json!({"type": "number"});
-        let vector3 = json!({"type": "object", "properties": {"x": number, "y": number, "z": number}});
-        let quaternion = json!({"type": "object",
-            "properties": {"x": number, "y": number, "z": number, "w": number}});
-        let pose = json!({"type": "object", "properties": {"position": vector3, "orientation": quaternion}});
-        let bytes = json!({"type": "string", "contentEncoding": "base64"});
-        let fields = json!({"type": "array", "items": {"type": "object", "properties": {
-            "name": {"type": "string"},
-            "offset": {"type": "integer", "minimum": 0},
-            "type": {"type": "integer", "description": "foxglove.NumericType (7 = FLOAT32)"}}}});
+        let figure = |what: &str| json!({"type": ["number", "null"], "description": format!("{what}; null when the episode did not reach it")});
         let string = json!({"type": "string"});
         let integer = json!({"type": "integer", "minimum": 0});
-        let properties = match self {
-            View::Rgb | View::Depth | View::Mask | View::ObservedRgb => json!({
-                "timestamp": time, "frame_id": string, "width": integer, "height": integer,
-                "encoding": string, "step": integer, "data": bytes}),
-            View::Heightmap => json!({
-                "timestamp": time, "frame_id": string, "pose": pose, "column_count": integer,
-                "cell_size": {"type": "object", "properties": {"x": number, "y": number}},
-                "row_stride": integer, "cell_stride": integer, "fields": fields, "data": bytes}),
-            View::Pick | View::Place => json!({
-                "timestamp": time, "frame_id": string, "pose": pose, "point_stride": integer,
-                "fields": fields, "data": bytes}),
-            View::Poses => json!({
-                "timestamp": time, "frame_id": string, "poses": {"type": "array", "items": pose}}),
-            View::Transforms => json!({
-                "timestamp": time, "parent_frame_id": string, "child_frame_id": string,
-                "translation": vector3, "rotation": quaternion}),
-            View::Outcome => json!({
-                "timestamp": time, "episode": integer,
-                "needs_reorientation": {"type": "boolean"}, "reorient_success": {"type": "boolean"},
-                "place_success": {"type": "boolean"}, "success": {"type": "boolean"},
-                "candidates_tried": integer, "reorientations": integer, "planning_ms": number,
-                "auc": number, "facing_error_deg": number, "failure": string}),
-            View::Scene => scene_view::schema_properties(&time, &pose, &vector3),
-            View::MotionPlan => json!({
-                "timestamp": time, "episode": integer, "step": integer, "request": string,
-                "segments": {"type": "array", "items": {"type": "object", "properties": {
-                    "kind": string,
-                    "joints": {"type": "array", "items": {"type": "array", "items": number}}}}},
-                "eye": {"type": "array", "items": number}, "failure": string}),
+        let boolean = json!({"type": "boolean"});
+        let (properties, required) = match self {
+            View::Outcome => (
+                json!({
+                    "timestamp": time, "episode": integer, "needs_reorientation": boolean,
+                    "reorient_success": boolean, "place_success": boolean, "success": boolean,
+                    "candidates_tried": integer, "reorientations": integer,
+                    "planning_ms": figure("planning time, ms"),
+                    "auc": figure("area under the success curve of the ranked candidates"),
+                    "facing_error_deg": figure("the placed object's facing error, degrees"),
+                    "failure": {"type": "string", "description": "the failure's name, empty on success"}}),
+                json!(["timestamp", "episode", "success", "failure"]),
+            ),
+            View::MotionPlan => (
+                json!({
+                    "timestamp": time, "episode": integer, "step": integer,
+                    "request": {"enum": ["execute", "settle", "look", "judge", "finish", "unknown"]},
+                    "segments": {"type": "array", "items": {"type": "object",
+                        "required": ["kind", "joints"], "properties": {
+                        "kind": {"enum": ["path", "suction_on", "suction_off", "unknown"]},
+                        "joints": {"type": "array", "items": {"type": "array", "items": number,
+                            "minItems": 7, "maxItems": 7}}}}},
+                    "eye": {"type": "array", "items": number, "minItems": 3, "maxItems": 3},
+                    "failure": string}),
+                json!(["timestamp", "episode", "step", "request", "segments", "failure"]),
+            ),
+            _ => return Value::Null,
         };
-        json!({"title": self.schema_name(), "type": "object", "properties": properties})
+        json!({"$schema": "https://json-schema.org/draft/2020-12/schema", "title": self.schema_name(),
+               "type": "object", "properties": properties, "required": required})
     }
 }
 
@@ -192,7 +224,7 @@ impl Views {
     }
 
     /// Every view of one lossless message of `topic` (exactly `msgs::bytes_of` of it), as
-    /// (view, JSON message) in [`View::of`] order; none for topics without a view.
+    /// (view, encoded message) in [`View::of`] order; none for topics without a view.
     ///
     /// # Errors
     ///
@@ -218,63 +250,50 @@ impl Views {
         match topic {
             Topic::RgbdFrame => {
                 let f = msgs::from_bytes::<msgs::RgbdFrame>(data)?;
-                let t = time(&f.header);
-                out.add(View::Rgb, || image(&t, "rgb8", 3, &f.rgb));
+                let t = timestamp(&f.header);
+                out.add(View::Rgb, || image(t, "rgb8", 3, Bytes::copy_from_slice(&f.rgb)));
                 out.add(View::Depth, || {
                     let depth: Vec<u8> = f.depth.iter().flat_map(|d| d.to_le_bytes()).collect();
-                    image(&t, "32FC1", 4, &depth)
+                    image(t, "32FC1", 4, depth.into())
                 });
-                out.add(View::Transforms, || transform(&t, "camera", &f.camera_pose));
+                out.add(View::Transforms, || transform(t, "camera", &f.camera_pose));
             }
             Topic::SceneTask => {
                 let s = msgs::from_bytes::<msgs::SceneTask>(data)?;
-                let t = time(&s.header);
-                out.add(View::Heightmap, || heightmap(&t, &s.heightmap));
+                let t = timestamp(&s.header);
+                out.add(View::Heightmap, || encode(&heightmap(t, &s.heightmap)));
                 out.add(View::Mask, || {
                     let mask: Vec<u8> = s.mask.iter().map(|&m| if m == 0 { 0 } else { 255 }).collect();
-                    image(&t, "mono8", 1, &mask)
+                    image(t, "mono8", 1, mask.into())
                 });
                 if s.target_class >= 0 {
                     // The frame the grasp sets are expressed in: the target's estimated pile pose.
-                    out.add(View::Transforms, || transform(&t, "object", &s.object_pose));
+                    out.add(View::Transforms, || transform(t, "object", &s.object_pose));
                 }
             }
             Topic::GraspSet => {
                 let g = msgs::from_bytes::<msgs::GraspSet>(data)?;
-                let t = time(&g.header);
-                out.add(View::Pick, || grasp_cloud(&t, g.picks()));
-                out.add(View::Place, || grasp_cloud(&t, g.places()));
+                let t = timestamp(&g.header);
+                out.add(View::Pick, || encode(&grasp_cloud(t, g.picks())));
+                out.add(View::Place, || encode(&grasp_cloud(t, g.places())));
             }
             Topic::PoseBatch => {
                 let b = msgs::from_bytes::<msgs::PoseBatch>(data)?;
                 out.add(View::Poses, || {
-                    let poses: Vec<Value> = b.poses().iter().map(pose).collect();
-                    json!({"timestamp": time(&b.header), "frame_id": "world", "poses": poses})
-                        .to_string()
-                        .into_bytes()
+                    encode(&PosesInFrame {
+                        timestamp: Some(timestamp(&b.header)),
+                        frame_id: "world".into(),
+                        poses: b.poses().iter().map(pose).collect(),
+                    })
                 });
             }
             Topic::Outcome => {
                 let o = msgs::from_bytes::<msgs::Outcome>(data)?;
-                out.add(View::Outcome, || {
-                    json!({
-                        "timestamp": time(&o.header), "episode": o.header.episode,
-                        "needs_reorientation": o.needs_reorientation != 0,
-                        "reorient_success": o.reorient_success != 0,
-                        "place_success": o.place_success != 0,
-                        "success": o.success != 0, "candidates_tried": o.candidates_tried,
-                        "reorientations": o.reorientations, "planning_ms": o.planning_ms,
-                        "auc": o.auc, "facing_error_deg": o.facing_error_deg,
-                        // Lossy: a view must not fail the recording over one bad byte in a reason.
-                        "failure": o.failure.lossy(),
-                    })
-                    .to_string()
-                    .into_bytes()
-                });
+                out.add(View::Outcome, || outcome(&o));
             }
             Topic::SceneTruth => {
                 let truth = msgs::from_bytes::<msgs::SceneTruth>(data)?;
-                out.add(View::Scene, || self.scenes.update(&truth));
+                out.add(View::Scene, || encode(&self.scenes.update(&truth)));
             }
             Topic::MotionPlan => {
                 let m = msgs::from_bytes::<msgs::MotionPlan>(data)?;
@@ -282,7 +301,9 @@ impl Views {
             }
             Topic::Observation => {
                 let f = msgs::from_bytes::<msgs::Observation>(data)?;
-                out.add(View::ObservedRgb, || image(&time(&f.header), "rgb8", 3, &f.rgb));
+                out.add(View::ObservedRgb, || {
+                    image(timestamp(&f.header), "rgb8", 3, Bytes::copy_from_slice(&f.rgb))
+                });
             }
             // The prompt is in the scene's label; the world's answers are in the motion plan's
             // steps and the outcome.
@@ -304,6 +325,34 @@ impl Out<'_> {
             self.views.push((view, make()));
         }
     }
+}
+
+/// A message of the SDK's schemas in its protobuf encoding (into a `Vec`, which cannot run out
+/// of room: prost's only encode error).
+pub(crate) fn encode(m: &impl prost::Message) -> Vec<u8> {
+    m.encode_to_vec()
+}
+
+/// `x` as JSON, `null` when it is not a number (NaN marks a figure never measured).
+fn figure(x: f64) -> Value {
+    if x.is_finite() { json!(x) } else { Value::Null }
+}
+
+/// An outcome as JSON of `reorient.Outcome`.
+fn outcome(o: &msgs::Outcome) -> Vec<u8> {
+    json!({
+        "timestamp": time_json(&o.header), "episode": o.header.episode,
+        "needs_reorientation": o.needs_reorientation != 0,
+        "reorient_success": o.reorient_success != 0,
+        "place_success": o.place_success != 0,
+        "success": o.success != 0, "candidates_tried": o.candidates_tried,
+        "reorientations": o.reorientations, "planning_ms": figure(o.planning_ms),
+        "auc": figure(f64::from(o.auc)), "facing_error_deg": figure(f64::from(o.facing_error_deg)),
+        // Lossy: a view must not fail the recording over one bad byte in a reason.
+        "failure": o.failure.lossy(),
+    })
+    .to_string()
+    .into_bytes()
 }
 
 /// A motion plan as JSON: each segment with its kind and, for a path, its joint waypoints
@@ -334,7 +383,7 @@ fn motion_plan(m: &msgs::MotionPlan) -> Vec<u8> {
         })
         .collect();
     json!({
-        "timestamp": time(&m.header), "episode": m.header.episode, "step": m.step,
+        "timestamp": time_json(&m.header), "episode": m.header.episode, "step": m.step,
         "request": request, "segments": segments, "eye": m.eye,
         "failure": m.failure.lossy(),
     })
@@ -342,77 +391,103 @@ fn motion_plan(m: &msgs::MotionPlan) -> Vec<u8> {
     .into_bytes()
 }
 
-pub(crate) fn time(h: &Header) -> Value {
+/// The header's capture time as a Foxglove timestamp (the graph's monotonic clock, whose
+/// seconds fit the u32 for 136 years of uptime).
+pub(crate) fn timestamp(h: &Header) -> Timestamp {
+    let sec = u32::try_from(h.capture_ns / 1_000_000_000).unwrap_or(u32::MAX);
+    Timestamp::new(sec, (h.capture_ns % 1_000_000_000) as u32)
+}
+
+/// The header's capture time as JSON `{sec, nsec}`, for our own schemas.
+fn time_json(h: &Header) -> Value {
     json!({"sec": h.capture_ns / 1_000_000_000, "nsec": h.capture_ns % 1_000_000_000})
 }
 
 /// A camera-sized RawImage of `channel_bytes` per pixel.
-fn image(t: &Value, encoding: &str, channel_bytes: usize, data: &[u8]) -> Vec<u8> {
-    json!({
-        "timestamp": t, "frame_id": "camera", "width": FRAME_WIDTH, "height": FRAME_HEIGHT,
-        "encoding": encoding, "step": FRAME_WIDTH * channel_bytes, "data": BASE64.encode(data),
+fn image(t: Timestamp, encoding: &str, channel_bytes: u32, data: Bytes) -> Vec<u8> {
+    encode(&RawImage {
+        timestamp: Some(t),
+        frame_id: "camera".into(),
+        width: FRAME_WIDTH as u32,
+        height: FRAME_HEIGHT as u32,
+        encoding: encoding.into(),
+        step: FRAME_WIDTH as u32 * channel_bytes,
+        data,
     })
-    .to_string()
-    .into_bytes()
 }
 
 /// `x y z qx qy qz qw` as a Foxglove Pose.
-pub(crate) fn pose(p: &[f32; 7]) -> Value {
-    json!({"position": {"x": p[0], "y": p[1], "z": p[2]},
-           "orientation": {"x": p[3], "y": p[4], "z": p[5], "w": p[6]}})
+pub(crate) fn pose(p: &[f32; 7]) -> Pose {
+    let [x, y, z, qx, qy, qz, qw] = p.map(f64::from);
+    Pose { position: Some(Vector3 { x, y, z }), orientation: Some(Quaternion { x: qx, y: qy, z: qz, w: qw }) }
 }
 
-fn transform(t: &Value, child: &str, p: &[f32; 7]) -> Vec<u8> {
-    json!({"timestamp": t, "parent_frame_id": "world", "child_frame_id": child,
-           "translation": {"x": p[0], "y": p[1], "z": p[2]},
-           "rotation": {"x": p[3], "y": p[4], "z": p[5], "w": p[6]}})
-    .to_string()
-    .into_bytes()
+fn transform(t: Timestamp, child: &str, p: &[f32; 7]) -> Vec<u8> {
+    let Pose { position, orientation } = pose(p);
+    encode(&FrameTransform {
+        timestamp: Some(t),
+        parent_frame_id: "world".into(),
+        child_frame_id: child.into(),
+        translation: position,
+        rotation: orientation,
+    })
+}
+
+/// f32 fields of a packed element, named in order.
+fn float32_fields(names: &[&str]) -> Vec<PackedElementField> {
+    names
+        .iter()
+        .zip(0u32..)
+        .map(|(name, i)| PackedElementField {
+            name: (*name).into(),
+            offset: 4 * i,
+            r#type: NumericType::Float32 as i32,
+        })
+        .collect()
 }
 
 /// The heightmap as a Grid. Rows run along world -x and columns along world -y from the far
 /// left corner (see `vision::heightmap`), while a Grid's columns run along its pose's +x and
 /// rows along +y: the pose is that corner, rotated half a turn about (1, -1, 0)/sqrt 2, which
 /// maps grid x to world -y and grid y to world -x.
-fn heightmap(t: &Value, heights: &[f32]) -> Vec<u8> {
+fn heightmap(t: Timestamp, heights: &[f32]) -> Grid {
     let half = 0.5 * PILE_CELLS as f64 * PILE_RESOLUTION;
     let (x_max, y_max) = (PILE_CENTER[0] + half, PILE_CENTER[1] + half);
     let s = std::f64::consts::FRAC_1_SQRT_2;
     let data: Vec<u8> = heights.iter().flat_map(|h| h.to_le_bytes()).collect();
-    json!({
-        "timestamp": t, "frame_id": "world",
-        "pose": {"position": {"x": x_max, "y": y_max, "z": PILE_BASE_Z},
-                 "orientation": {"x": s, "y": -s, "z": 0.0, "w": 0.0}},
-        "column_count": PILE_CELLS, "cell_size": {"x": PILE_RESOLUTION, "y": PILE_RESOLUTION},
-        "row_stride": PILE_CELLS * 4, "cell_stride": 4,
-        "fields": [{"name": "height", "offset": 0, "type": FLOAT32}],
-        "data": BASE64.encode(data),
-    })
-    .to_string()
-    .into_bytes()
+    Grid {
+        timestamp: Some(t),
+        frame_id: "world".into(),
+        pose: Some(Pose {
+            position: Some(Vector3 { x: x_max, y: y_max, z: PILE_BASE_Z }),
+            orientation: Some(Quaternion { x: s, y: -s, z: 0.0, w: 0.0 }),
+        }),
+        column_count: PILE_CELLS as u32,
+        cell_size: Some(Vector2 { x: PILE_RESOLUTION, y: PILE_RESOLUTION }),
+        row_stride: PILE_CELLS as u32 * 4,
+        cell_stride: 4,
+        fields: float32_fields(&["height"]),
+        data: data.into(),
+    }
 }
 
 /// Grasp points (xyz, outward normal xyz) as a PointCloud in the object frame.
-fn grasp_cloud(t: &Value, grasps: &[[f32; 6]]) -> Vec<u8> {
+fn grasp_cloud(t: Timestamp, grasps: &[[f32; 6]]) -> PointCloud {
     let data: Vec<u8> = grasps.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
-    let names = ["x", "y", "z", "normal_x", "normal_y", "normal_z"];
-    let fields: Vec<Value> = names
-        .iter()
-        .enumerate()
-        .map(|(i, name)| json!({"name": name, "offset": 4 * i, "type": FLOAT32}))
-        .collect();
-    json!({
-        "timestamp": t, "frame_id": "object",
-        "pose": pose(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]),
-        "point_stride": 24, "fields": fields, "data": BASE64.encode(data),
-    })
-    .to_string()
-    .into_bytes()
+    PointCloud {
+        timestamp: Some(t),
+        frame_id: "object".into(),
+        pose: Some(pose(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])),
+        point_stride: 24,
+        fields: float32_fields(&["x", "y", "z", "normal_x", "normal_y", "normal_z"]),
+        data: data.into(),
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use prost::Message as _;
 
     #[test]
     fn pile_geometry_is_visions() {
@@ -437,20 +512,22 @@ mod tests {
     #[test]
     fn grid_cells_land_on_the_heightmap_cells() {
         // Invariant: the Grid's cell (row, col) centre is vision's cell_center(row, col).
-        let msg = heightmap(&json!({"sec": 0, "nsec": 0}), &[0.0; msgs::HEIGHTMAP_CELLS]);
-        let grid: Value = serde_json::from_slice(&msg).expect("json");
-        let (p, o) = (&grid["pose"]["position"], &grid["pose"]["orientation"]);
-        let f = |v: &Value| v.as_f64().expect("number");
-        let q = [f(&o["x"]), f(&o["y"]), f(&o["z"]), f(&o["w"])];
+        let msg = encode(&heightmap(Timestamp::new(0, 0), &[0.0; msgs::HEIGHTMAP_CELLS]));
+        let grid = Grid::decode(msg.as_slice()).expect("a Grid");
+        let pose = grid.pose.expect("a pose");
+        let (p, o) = (pose.position.expect("a position"), pose.orientation.expect("an orientation"));
+        let q = [o.x, o.y, o.z, o.w];
         let g = vision::HeightmapGrid::pile();
         for (row, col) in [(0, 0), (0, 127), (127, 0), (40, 90)] {
             let local = [(col as f64 + 0.5) * PILE_RESOLUTION, (row as f64 + 0.5) * PILE_RESOLUTION, 0.0];
             let w = rotate(q, local);
             let [cx, cy] = g.cell_center(row, col);
-            assert!((f(&p["x"]) + w[0] - cx as f64).abs() < 1e-5, "row {row} col {col}");
-            assert!((f(&p["y"]) + w[1] - cy as f64).abs() < 1e-5, "row {row} col {col}");
-            assert!((f(&p["z"]) + w[2] - g.base_z as f64).abs() < 1e-6);
+            assert!((p.x + w[0] - cx as f64).abs() < 1e-5, "row {row} col {col}");
+            assert!((p.y + w[1] - cy as f64).abs() < 1e-5, "row {row} col {col}");
+            assert!((p.z + w[2] - g.base_z as f64).abs() < 1e-6);
         }
+        assert_eq!(grid.data.len(), msgs::HEIGHTMAP_CELLS * 4);
+        assert_eq!(grid.fields[0].r#type, NumericType::Float32 as i32);
     }
 
     /// A zeroed message of `topic`, with its header's topic set.
@@ -462,6 +539,32 @@ mod tests {
         data
     }
 
+    /// The timestamp of a view's message, decoded in its own encoding (a SceneUpdate's is its
+    /// deletion's).
+    fn stamp_of(view: View, data: &[u8]) -> (u64, u64) {
+        let t = |t: Option<Timestamp>| {
+            let t: prost_types::Timestamp = t.expect("a timestamp").into();
+            (t.seconds as u64, t.nanos as u64)
+        };
+        match view {
+            View::Rgb | View::Depth | View::Mask | View::ObservedRgb => {
+                t(RawImage::decode(data).expect("a RawImage").timestamp)
+            }
+            View::Heightmap => t(Grid::decode(data).expect("a Grid").timestamp),
+            View::Pick | View::Place => t(PointCloud::decode(data).expect("a PointCloud").timestamp),
+            View::Poses => t(PosesInFrame::decode(data).expect("PosesInFrame").timestamp),
+            View::Transforms => t(FrameTransform::decode(data).expect("a FrameTransform").timestamp),
+            View::Scene => t(SceneUpdate::decode(data).expect("a SceneUpdate").deletions[0].timestamp),
+            View::Outcome | View::MotionPlan => {
+                let json: Value = serde_json::from_slice(data).expect("json");
+                (
+                    json["timestamp"]["sec"].as_u64().expect("sec"),
+                    json["timestamp"]["nsec"].as_u64().expect("nsec"),
+                )
+            }
+        }
+    }
+
     #[test]
     fn conversions_give_the_views_of_their_topic_and_only_the_wanted_ones() {
         let mut views = Views::new();
@@ -470,12 +573,9 @@ mod tests {
             let data = zeroed_bytes(topic);
             let all = views.convert(topic, &data).expect("a whole message");
             let of = View::of(topic);
-            for (view, json) in &all {
+            for (view, bytes) in &all {
                 assert!(of.contains(view), "{topic:?} gave {view:?}, not in View::of");
-                let json: Value = serde_json::from_slice(json).expect("json");
-                // A SceneUpdate stamps its deletions and entities instead.
-                let stamped = if *view == View::Scene { &json["deletions"][0] } else { &json };
-                assert_eq!(stamped["timestamp"], json!({"sec": 2, "nsec": 1}), "{view:?}");
+                assert_eq!(stamp_of(*view, bytes), (2, 1), "{view:?}");
                 seen.insert(view.index());
             }
             // Only the wanted views are built, each the same bytes as unfiltered.
@@ -494,10 +594,66 @@ mod tests {
     }
 
     #[test]
-    fn every_view_has_a_schema_titled_by_its_name() {
+    fn an_image_is_its_pixels_not_their_text() {
+        let mut frame = msgs::zeroed::<msgs::RgbdFrame>();
+        frame.header = Header::new(Topic::RgbdFrame, 0, 0, 7, 1);
+        frame.rgb[5] = 200;
+        let views = Views::new().convert(Topic::RgbdFrame, msgs::bytes_of(&*frame)).expect("a frame");
+        let (_, rgb) = views.iter().find(|(v, _)| *v == View::Rgb).expect("the rgb view");
+        let image = RawImage::decode(rgb.as_slice()).expect("a RawImage");
+        assert_eq!((image.width, image.height, image.step), (320, 240, 960));
+        assert_eq!(image.encoding, "rgb8");
+        assert_eq!(&image.data[..], &frame.rgb[..]);
+        // The pixels and a header of a few dozen bytes, where base64 JSON took 4/3 of them.
+        assert!(rgb.len() < frame.rgb.len() + 64, "{} bytes", rgb.len());
+    }
+
+    #[test]
+    fn a_failed_outcome_meets_its_schema_with_null_figures() {
+        let mut o = msgs::zeroed::<msgs::Outcome>();
+        o.header = Header::new(Topic::Outcome, 4, 0, 7, 1);
+        (o.auc, o.facing_error_deg, o.planning_ms) = (f32::NAN, f32::NAN, 12.5);
+        let views = Views::new().convert(Topic::Outcome, msgs::bytes_of(&*o)).expect("an outcome");
+        let json: Value = serde_json::from_slice(&views[0].1).expect("json");
+        assert_eq!((&json["auc"], &json["facing_error_deg"]), (&Value::Null, &Value::Null));
+        assert_eq!(json["planning_ms"], 12.5);
+        let schema = View::Outcome.json_schema();
+        for field in ["auc", "facing_error_deg", "planning_ms"] {
+            assert_eq!(schema["properties"][field]["type"], json!(["number", "null"]), "{field}");
+        }
+        for field in schema["required"].as_array().expect("required") {
+            assert!(json.get(field.as_str().expect("a name")).is_some(), "{field} missing");
+        }
+    }
+
+    #[test]
+    fn every_view_has_its_schema_named_and_encoded() {
         for (i, v) in View::ALL.into_iter().enumerate() {
             assert_eq!(v.index(), i);
-            assert_eq!(v.json_schema()["title"], v.schema_name());
+            let schema = v.schema();
+            assert_eq!(schema.name, v.schema_name());
+            assert!(!schema.data.is_empty(), "{v:?} has no schema data");
+            match v.message_encoding() {
+                PROTOBUF => {
+                    assert_eq!(schema.encoding, PROTOBUF);
+                    // The descriptor set names the message type the channel carries.
+                    let set =
+                        prost_types::FileDescriptorSet::decode(&*schema.data).expect("a descriptor set");
+                    let (package, name) = v.schema_name().split_once('.').expect("package.Name");
+                    assert!(
+                        set.file.iter().any(
+                            |f| f.package() == package && f.message_type.iter().any(|m| m.name() == name)
+                        ),
+                        "{v:?}: {name} not in its descriptor set"
+                    );
+                }
+                JSON => {
+                    assert_eq!(schema.encoding, SCHEMA_JSON);
+                    let json: Value = serde_json::from_slice(&schema.data).expect("a JSON Schema");
+                    assert_eq!(json["title"], v.schema_name());
+                }
+                other => panic!("{v:?}: encoding {other}"),
+            }
             assert!(v.topic().starts_with('/'));
         }
     }

@@ -14,13 +14,14 @@
 //!   (encoding `reorient-repr-c`, data: a sentence naming the struct, schema version and size).
 //!   The payload is exactly `msgs::bytes_of(&msg)`; `log_time` is when the recorder received
 //!   it, `publish_time` its stage's end, `sequence` counts per channel from 0.
-//! - **Foxglove views** (optional), JSON of Foxglove's well-known schemas with `jsonschema`
-//!   schemas: `/camera/rgb`, `/camera/depth`, `/perception/mask` (RawImage), `/perception/heightmap`
+//! - **Foxglove views** (optional), the Foxglove SDK's schemas in their protobuf encoding (the
+//!   schema: the SDK's descriptor set): `/camera/rgb`, `/camera/depth`, `/perception/mask` (RawImage), `/perception/heightmap`
 //!   (Grid), `/grasps/pick`, `/grasps/place` (PointCloud, frame `object`), `/sampler/poses`
 //!   (PosesInFrame, frame `world`), `/tf` (FrameTransform world -> camera and world -> object),
 //!   `/scene` (SceneUpdate, frame `world`: per scene truth, the regenerated scene's table, shelf,
 //!   pile and shelf objects with the target highlighted and labelled, and the robot at home) and
-//!   `/outcome` (`reorient.Outcome`, our own schema). Reading ignores them. The channels and
+//!   `/outcome` and `/robot/motion_plan` (`reorient.Outcome`, `reorient.MotionPlan`: our own
+//!   schemas, JSON with a JSON Schema that every message meets). Reading ignores them. The channels and
 //!   the conversion are public in [`views`] ([`views::View`], [`views::Views`]): the live
 //!   process serves the very same channels and bytes over Foxglove's WebSocket protocol.
 //! - zstd chunks, closed after every outcome and at least once a second while messages wait
@@ -73,23 +74,34 @@ pub use scene_set::{SceneSetEntry, entries_of, open_scene_set, read_scene_set, w
 
 /// The Foxglove views of the lossless messages, for any sink: the recorder writes them into
 /// the MCAP file, the live process serves them over WebSocket. [`View`](views::View) names a
-/// channel (topic, schema name, JSON Schema); [`Views`](views::Views) converts one lossless
-/// message (its `msgs::bytes_of`) to the JSON messages of its views.
+/// channel (topic, schema, message encoding); [`Views`](views::Views) converts one lossless
+/// message (its `msgs::bytes_of`) to the encoded messages of its views.
 ///
 /// ```
-/// use msgs::{Header, Outcome, Topic};
+/// use foxglove::schemas::RawImage;
+/// use msgs::{Header, Outcome, RgbdFrame, Topic};
+/// use prost::Message as _;
 /// use record::views::{View, Views};
+///
+/// let mut frame = msgs::zeroed::<RgbdFrame>();
+/// frame.header = Header::new(Topic::RgbdFrame, 0, 0, 7, 1_500_000_000);
+/// let views = Views::new().convert(Topic::RgbdFrame, msgs::bytes_of(&*frame)).unwrap();
+/// let (view, bytes) = &views[0];
+/// assert_eq!((view.topic(), view.schema_name(), view.message_encoding()), ("/camera/rgb", "foxglove.RawImage", "protobuf"));
+/// let image = RawImage::decode(bytes.as_slice()).unwrap();
+/// assert_eq!((image.width, image.height, image.encoding.as_str()), (320, 240, "rgb8"));
 ///
 /// let mut outcome = msgs::zeroed::<Outcome>();
 /// outcome.header = Header::new(Topic::Outcome, 0, 0, 7, 1_500_000_000);
+/// outcome.auc = f32::NAN;
 /// let views = Views::new().convert(Topic::Outcome, msgs::bytes_of(&*outcome)).unwrap();
-/// assert_eq!(views.len(), 1);
 /// let (view, json) = &views[0];
-/// assert_eq!((view.topic(), view.schema_name()), ("/outcome", "reorient.Outcome"));
+/// assert_eq!((view.schema_name(), view.message_encoding()), ("reorient.Outcome", "json"));
 /// let json: serde_json::Value = serde_json::from_slice(json).unwrap();
 /// assert_eq!(json["timestamp"]["sec"], 1);
+/// assert!(json["auc"].is_null(), "a figure never measured is null, as the schema allows");
 /// assert!(View::of(Topic::TaskPrompt).is_empty());
 /// ```
 pub mod views {
-    pub use crate::foxglove::{MESSAGE_ENCODING, SCHEMA_ENCODING, View, Views};
+    pub use crate::foxglove::{JSON, PROTOBUF, SCHEMA_JSON, View, ViewSchema, Views};
 }

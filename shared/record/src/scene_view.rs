@@ -21,23 +21,26 @@
 //! a `note` entity saying what is missing.
 //!
 //! Regenerating drops the pile in rapier again, as the executor does: about 70 ms per scene on
-//! the recorder's view thread (once for consecutive tasks of one scene), and some 25 kB of
-//! JSON per update.
+//! the recorder's view thread (once for consecutive tasks of one scene).
 
 use std::f32::consts::FRAC_PI_2;
 
+use foxglove::schemas::scene_entity_deletion::Type as DeletionType;
+use foxglove::schemas::{
+    Color, CubePrimitive, CylinderPrimitive, Duration, KeyValuePair, Point3, SceneEntity,
+    SceneEntityDeletion, SceneUpdate, SpherePrimitive, TextPrimitive, Timestamp, TriangleListPrimitive,
+};
 use math::{Pose, Rotation, Vector, pose_to_array};
 use msgs::SceneTruth;
 use parry3d::shape::Shape;
 use robot::collision::panda_capsules;
 use robot::panda::{self, HOME, TIP};
 use scene::Scene;
-use serde_json::{Value, json};
 use world::layout::{StaticPart, table_and_floor};
 use world::shelf::shelf_parts;
 use world::{Catalogue, ObjectModel};
 
-use crate::foxglove::{pose, time};
+use crate::foxglove::{pose, timestamp};
 
 /// The target's colour (RGBA, 0-1).
 pub(crate) const TARGET: [f32; 4] = [0.1, 0.85, 0.3, 1.0];
@@ -49,8 +52,6 @@ pub(crate) const TOOL: [f32; 4] = [0.25, 0.25, 0.28, 1.0];
 const LABEL: [f32; 4] = [1.0, 1.0, 1.0, 1.0];
 /// A note's colour (something could not be drawn).
 const NOTE: [f32; 4] = [1.0, 0.35, 0.2, 1.0];
-/// Foxglove's `SceneEntityDeletionType` ALL.
-const DELETE_ALL: u32 = 1;
 /// Label height above the target's bounding box, m.
 const LABEL_GAP: f32 = 0.05;
 
@@ -64,10 +65,10 @@ pub(crate) struct SceneView {
 }
 
 impl SceneView {
-    /// The `SceneUpdate` JSON of `truth`'s scene, stamped with its header's capture time.
-    pub(crate) fn update(&mut self, truth: &SceneTruth) -> Vec<u8> {
+    /// The `SceneUpdate` of `truth`'s scene, stamped with its header's capture time.
+    pub(crate) fn update(&mut self, truth: &SceneTruth) -> SceneUpdate {
         let catalogue = self.catalogue.get_or_insert_with(Catalogue::builtin);
-        let t = time(&truth.header);
+        let t = timestamp(&truth.header);
         let table: Vec<StaticPart> = table_and_floor().into_iter().filter(|p| p.name == "table").collect();
         let mut entities = vec![fixture("table", &table), fixture("shelf", &shelf_parts())];
         let seed = truth.scene_seed;
@@ -109,40 +110,53 @@ impl SceneView {
             Err(why) => entities.push(note(&format!("seed {}: {why}", truth.scene_seed))),
         }
         entities.push(robot_at_home());
-        let entities: Vec<Value> = entities.iter().map(|e| e.json(&t)).collect();
-        json!({"deletions": [{"timestamp": t, "type": DELETE_ALL, "id": ""}], "entities": entities})
-            .to_string()
-            .into_bytes()
+        SceneUpdate {
+            deletions: vec![SceneEntityDeletion {
+                timestamp: Some(t),
+                r#type: DeletionType::All as i32,
+                id: String::new(),
+            }],
+            entities: entities.into_iter().map(|e| e.stamped(t)).collect(),
+        }
     }
 }
 
-/// One `SceneEntity` under construction (the primitive lists it fills; arrows, lines and
+/// One `SceneEntity` under construction: the primitive lists it fills (arrows, lines and
 /// models stay empty).
-#[derive(Default)]
-struct Entity {
-    id: String,
-    metadata: Vec<Value>,
-    cubes: Vec<Value>,
-    spheres: Vec<Value>,
-    cylinders: Vec<Value>,
-    triangles: Vec<Value>,
-    texts: Vec<Value>,
+struct Entity(SceneEntity);
+
+impl std::ops::Deref for Entity {
+    type Target = SceneEntity;
+    fn deref(&self) -> &SceneEntity {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Entity {
+    fn deref_mut(&mut self) -> &mut SceneEntity {
+        &mut self.0
+    }
 }
 
 impl Entity {
     fn new(id: impl Into<String>) -> Entity {
-        Entity { id: id.into(), ..Entity::default() }
+        Entity(SceneEntity {
+            frame_id: "world".into(),
+            id: id.into(),
+            lifetime: Some(Duration::new(0, 0)),
+            ..SceneEntity::default()
+        })
     }
 
     fn meta(&mut self, key: &str, value: &str) {
-        self.metadata.push(json!({"key": key, "value": value}));
+        self.metadata.push(KeyValuePair { key: key.into(), value: value.into() });
     }
 
     /// A part of shape `shape` at world pose `at`. A shape other than a cuboid, cylinder or
     /// convex polyhedron (none in the built-in catalogue) is drawn as its bounding box.
     fn add_shape(&mut self, at: Pose, shape: &dyn Shape, colour: [f32; 4]) {
         if let Some(c) = shape.as_cuboid() {
-            self.cubes.push(solid(at, 2.0 * c.half_extents, colour));
+            self.cubes.push(cube(at, 2.0 * c.half_extents, colour));
         } else if let Some(c) = shape.as_cylinder() {
             // parry's cylinders run along their y axis, Foxglove's along z: turn z onto y.
             let at = at * Pose::from_rotation(Rotation::from_rotation_x(-FRAC_PI_2));
@@ -150,14 +164,20 @@ impl Entity {
             self.cylinders.push(cylinder(at, size, colour));
         } else if let Some(c) = shape.as_convex_polyhedron() {
             let (points, faces) = c.to_trimesh();
-            let points: Vec<Value> = points.iter().map(|p| json!({"x": p.x, "y": p.y, "z": p.z})).collect();
-            let indices: Vec<u32> = faces.into_iter().flatten().collect();
-            self.triangles.push(json!({
-                "pose": pose_json(&at), "points": points, "color": color(colour), "colors": [],
-                "indices": indices}));
+            let points = points
+                .iter()
+                .map(|p| Point3 { x: f64::from(p.x), y: f64::from(p.y), z: f64::from(p.z) })
+                .collect();
+            self.triangles.push(TriangleListPrimitive {
+                pose: Some(pose_of(&at)),
+                points,
+                color: Some(color(colour)),
+                colors: Vec::new(),
+                indices: faces.into_iter().flatten().collect(),
+            });
         } else {
             let aabb = shape.compute_local_aabb();
-            self.cubes.push(solid(at * Pose::from_translation(aabb.center()), aabb.extents(), colour));
+            self.cubes.push(cube(at * Pose::from_translation(aabb.center()), aabb.extents(), colour));
         }
     }
 
@@ -169,18 +189,16 @@ impl Entity {
         let size = Vector::new(d, d, axis.length());
         self.cylinders.push(cylinder(Pose::from_parts(0.5 * (a + b), turn), size, colour));
         for end in [a, b] {
-            self.spheres.push(solid(Pose::from_translation(end), Vector::splat(d), colour));
+            self.spheres.push(SpherePrimitive {
+                pose: Some(pose_of(&Pose::from_translation(end))),
+                size: Some(vector(Vector::splat(d))),
+                color: Some(color(colour)),
+            });
         }
     }
 
-    fn json(&self, t: &Value) -> Value {
-        json!({
-            "timestamp": t, "frame_id": "world", "id": self.id,
-            "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false, "metadata": self.metadata,
-            "arrows": [], "cubes": self.cubes, "spheres": self.spheres,
-            "cylinders": self.cylinders, "lines": [], "triangles": self.triangles,
-            "texts": self.texts, "models": [],
-        })
+    fn stamped(self, t: Timestamp) -> SceneEntity {
+        SceneEntity { timestamp: Some(t), ..self.0 }
     }
 }
 
@@ -229,93 +247,61 @@ fn rgb(c: world::Colour) -> [f32; 4] {
     [r, g, b, 1.0]
 }
 
-fn color(c: [f32; 4]) -> Value {
-    json!({"r": c[0], "g": c[1], "b": c[2], "a": c[3]})
+fn color(c: [f32; 4]) -> Color {
+    let [r, g, b, a] = c.map(f64::from);
+    Color { r, g, b, a }
 }
 
-fn pose_json(p: &Pose) -> Value {
+fn pose_of(p: &Pose) -> foxglove::schemas::Pose {
     pose(&pose_to_array(p))
 }
 
-fn vector(v: Vector) -> Value {
-    json!({"x": v.x, "y": v.y, "z": v.z})
+fn vector(v: Vector) -> foxglove::schemas::Vector3 {
+    foxglove::schemas::Vector3 { x: f64::from(v.x), y: f64::from(v.y), z: f64::from(v.z) }
 }
 
-/// A cube or sphere: pose, size, color.
-fn solid(at: Pose, size: Vector, colour: [f32; 4]) -> Value {
-    json!({"pose": pose_json(&at), "size": vector(size), "color": color(colour)})
+fn cube(at: Pose, size: Vector, colour: [f32; 4]) -> CubePrimitive {
+    CubePrimitive { pose: Some(pose_of(&at)), size: Some(vector(size)), color: Some(color(colour)) }
 }
 
-fn cylinder(at: Pose, size: Vector, colour: [f32; 4]) -> Value {
-    json!({"pose": pose_json(&at), "size": vector(size), "bottom_scale": 1.0, "top_scale": 1.0,
-           "color": color(colour)})
+fn cylinder(at: Pose, size: Vector, colour: [f32; 4]) -> CylinderPrimitive {
+    CylinderPrimitive {
+        pose: Some(pose_of(&at)),
+        size: Some(vector(size)),
+        bottom_scale: 1.0,
+        top_scale: 1.0,
+        color: Some(color(colour)),
+    }
 }
 
 /// A label that always faces the camera, 14 px high.
-fn text(at: Vector, words: &str, colour: [f32; 4]) -> Value {
-    json!({"pose": pose_json(&Pose::from_translation(at)), "billboard": true, "font_size": 14.0,
-           "scale_invariant": true, "color": color(colour), "text": words})
-}
-
-/// The `properties` of the SceneUpdate JSON Schema, built from the shared `time`, `pose` and
-/// `vector3` schemas. Every field of Foxglove's SceneEntity and of its primitives is listed,
-/// also those of the lists this view leaves empty, so that the schema describes the types whole.
-pub(crate) fn schema_properties(time: &Value, pose: &Value, vector3: &Value) -> Value {
-    let number = json!({"type": "number"});
-    let string = json!({"type": "string"});
-    let boolean = json!({"type": "boolean"});
-    let index = json!({"type": "integer", "minimum": 0});
-    let array = |items: &Value| json!({"type": "array", "items": items});
-    let object = |properties: Value| json!({"type": "object", "properties": properties});
-    let color = object(json!({"r": number, "g": number, "b": number, "a": number}));
-    let solid = object(json!({"pose": pose, "size": vector3, "color": color}));
-    let cylinder = object(json!({
-        "pose": pose, "size": vector3, "bottom_scale": number, "top_scale": number, "color": color}));
-    let triangles = object(json!({
-        "pose": pose, "points": array(vector3), "color": color, "colors": array(&color),
-        "indices": array(&index)}));
-    let text = object(json!({
-        "pose": pose, "billboard": boolean, "font_size": number, "scale_invariant": boolean,
-        "color": color, "text": string}));
-    let arrow = object(json!({
-        "pose": pose, "shaft_length": number, "shaft_diameter": number, "head_length": number,
-        "head_diameter": number, "color": color}));
-    let line = object(json!({
-        "type": {"type": "integer", "description": "0 LINE_STRIP, 1 LINE_LOOP, 2 LINE_LIST"},
-        "pose": pose, "thickness": number, "scale_invariant": boolean, "points": array(vector3),
-        "color": color, "colors": array(&color), "indices": array(&index)}));
-    let model = object(json!({
-        "pose": pose, "scale": vector3, "color": color, "override_color": boolean, "url": string,
-        "media_type": string, "data": {"type": "string", "contentEncoding": "base64"}}));
-    let key_value = object(json!({"key": string, "value": string}));
-    let duration = object(json!({"sec": {"type": "integer"}, "nsec": index}));
-    let entity = object(json!({
-        "timestamp": time, "frame_id": string, "id": string, "lifetime": duration,
-        "frame_locked": boolean, "metadata": array(&key_value), "arrows": array(&arrow),
-        "cubes": array(&solid), "spheres": array(&solid), "cylinders": array(&cylinder),
-        "lines": array(&line), "triangles": array(&triangles), "texts": array(&text),
-        "models": array(&model)}));
-    let deletion = object(json!({
-        "timestamp": time,
-        "type": {"type": "integer", "description": "foxglove.SceneEntityDeletionType (0 MATCHING_ID, 1 ALL)"},
-        "id": string}));
-    json!({"deletions": array(&deletion), "entities": array(&entity)})
+fn text(at: Vector, words: &str, colour: [f32; 4]) -> TextPrimitive {
+    TextPrimitive {
+        pose: Some(pose_of(&Pose::from_translation(at))),
+        billboard: true,
+        font_size: 14.0,
+        scale_invariant: true,
+        color: Some(color(colour)),
+        text: words.into(),
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn f(v: &Value) -> f32 {
-        v.as_f64().expect("number") as f32
+    fn pose_back(p: &Option<foxglove::schemas::Pose>) -> Pose {
+        let p = p.as_ref().expect("a pose");
+        let (v, o) = (p.position.as_ref().expect("position"), p.orientation.as_ref().expect("orientation"));
+        Pose::from_parts(
+            Vector::new(v.x as f32, v.y as f32, v.z as f32),
+            Rotation::from_xyzw(o.x as f32, o.y as f32, o.z as f32, o.w as f32),
+        )
     }
 
-    fn pose_of(v: &Value) -> Pose {
-        let (p, o) = (&v["position"], &v["orientation"]);
-        Pose::from_parts(
-            Vector::new(f(&p["x"]), f(&p["y"]), f(&p["z"])),
-            Rotation::from_xyzw(f(&o["x"]), f(&o["y"]), f(&o["z"]), f(&o["w"])),
-        )
+    fn size_of(s: &Option<foxglove::schemas::Vector3>) -> [f32; 3] {
+        let s = s.as_ref().expect("a size");
+        [s.x as f32, s.y as f32, s.z as f32]
     }
 
     #[test]
@@ -326,10 +312,10 @@ mod tests {
         let mut e = Entity::new("c");
         e.add_shape(at, &shape, TARGET);
         let c = &e.cylinders[0];
-        let drawn = pose_of(&c["pose"]);
+        let drawn = pose_back(&c.pose);
         assert!((drawn.rotation * Vector::Z - at.rotation * Vector::Y).length() < 1e-6);
         assert!((drawn.translation - at.translation).length() < 1e-7);
-        assert_eq!([f(&c["size"]["x"]), f(&c["size"]["y"]), f(&c["size"]["z"])], [0.04, 0.04, 0.1]);
+        assert_eq!(size_of(&c.size), [0.04, 0.04, 0.1]);
     }
 
     #[test]
@@ -339,13 +325,13 @@ mod tests {
         let mut e = Entity::new("c");
         e.add_capsule(a, b, 0.06, ARM);
         let c = &e.cylinders[0];
-        let drawn = pose_of(&c["pose"]);
-        let half = 0.5 * f(&c["size"]["z"]);
+        let drawn = pose_back(&c.pose);
+        let half = 0.5 * size_of(&c.size)[2];
         assert!((drawn.transform_point(Vector::new(0.0, 0.0, -half)) - a).length() < 1e-6);
         assert!((drawn.transform_point(Vector::new(0.0, 0.0, half)) - b).length() < 1e-6);
-        let centres: Vec<Vector> = e.spheres.iter().map(|s| pose_of(&s["pose"]).translation).collect();
+        let centres: Vec<Vector> = e.spheres.iter().map(|s| pose_back(&s.pose).translation).collect();
         assert_eq!(centres, vec![a, b]);
-        assert_eq!(f(&e.spheres[0]["size"]["x"]), 0.12);
+        assert_eq!(size_of(&e.spheres[0].size)[0], 0.12);
     }
 
     #[test]
@@ -355,9 +341,9 @@ mod tests {
         let mut e = Entity::new("h");
         e.add_shape(Pose::IDENTITY, &hull, TARGET);
         let t = &e.triangles[0];
-        assert_eq!(t["points"].as_array().expect("points").len(), 4);
+        assert_eq!(t.points.len(), 4);
         // A tetrahedron: four faces of three corners.
-        assert_eq!(t["indices"].as_array().expect("indices").len(), 12);
+        assert_eq!(t.indices.len(), 12);
     }
 
     #[test]
@@ -366,8 +352,8 @@ mod tests {
         let robot = robot_at_home();
         let tip = panda::tip_pose(&HOME).translation;
         let sphere = robot.spheres.last().expect("sphere");
-        let last = pose_of(&sphere["pose"]).translation;
-        let gap = (last - tip).length() - 0.5 * f(&sphere["size"]["x"]);
+        let last = pose_back(&sphere.pose).translation;
+        let gap = (last - tip).length() - 0.5 * size_of(&sphere.size)[0];
         assert!((gap - 0.005).abs() < 1e-4, "the tool ends {gap} m short of the tip");
         assert_eq!(robot.cylinders.len(), panda_capsules().len());
     }

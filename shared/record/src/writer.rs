@@ -20,7 +20,7 @@ use mcap::records::{MessageHeader, Metadata};
 use mcap::write::NoSeek;
 use msgs::Topic;
 
-use crate::foxglove::{self, View, Views};
+use crate::foxglove::{View, Views};
 use crate::layout::{MESSAGE_ENCODING, METADATA_NAME, index, schema_name, schema_text};
 use crate::{Counts, Error, Kind, Message, Result};
 
@@ -83,14 +83,12 @@ impl Out {
         let views = if foxglove {
             let mut views = [Channel::default(); View::ALL.len()];
             for (slot, view) in views.iter_mut().zip(View::ALL) {
-                // Views sharing a schema (three RawImages) get one schema record: the writer
+                // Views sharing a schema (four RawImages) get one schema record: the writer
                 // deduplicates identical schemas.
-                let text = view.schema();
-                let schema = mcap
-                    .add_schema(view.schema_name(), foxglove::SCHEMA_ENCODING, text.as_bytes())
-                    .map_err(mcap_err)?;
+                let schema = view.schema();
+                let schema = mcap.add_schema(schema.name, schema.encoding, &schema.data).map_err(mcap_err)?;
                 let id = mcap
-                    .add_channel(schema, view.topic(), foxglove::MESSAGE_ENCODING, &no_metadata)
+                    .add_channel(schema, view.topic(), view.message_encoding(), &no_metadata)
                     .map_err(mcap_err)?;
                 *slot = Channel { id, sequence: 0 };
             }
@@ -230,7 +228,7 @@ impl Out {
     /// Writes one message's views, converted on the view thread.
     fn write_views(&mut self, shown: Shown) -> Result<()> {
         let Some(views) = self.views.as_mut() else { return Ok(()) };
-        for (view, json) in shown.views {
+        for (view, data) in shown.views {
             let channel = &mut views[view.index()];
             let header = MessageHeader {
                 channel_id: channel.id,
@@ -238,7 +236,7 @@ impl Out {
                 log_time: shown.log_time_ns,
                 publish_time: shown.publish_time_ns,
             };
-            self.mcap.write_to_known_channel(&header, &json).map_err(|e| Error::mcap(&self.path, e))?;
+            self.mcap.write_to_known_channel(&header, &data).map_err(|e| Error::mcap(&self.path, e))?;
             channel.sequence = channel.sequence.wrapping_add(1);
             self.counts.foxglove_messages += 1;
         }

@@ -1,17 +1,30 @@
-//! The Foxglove views: right channels, schemas and JSON contents.
+//! The Foxglove views: right channels, schemas, encodings and contents.
 
 use std::collections::HashMap;
 
-use base64::Engine;
-use base64::engine::general_purpose::STANDARD as BASE64;
+use foxglove::schemas::{FrameTransform, Grid, PointCloud, PosesInFrame, RawImage};
 use msgs::{FRAME_PIXELS, HEIGHTMAP_CELLS};
+use prost::Message as _;
 use record::{Recorder, RecorderOptions};
 use serde_json::Value;
 
 use crate::common;
 
-/// The first JSON message of each view topic, with its schema name, from a one-episode run.
-fn views() -> HashMap<String, (String, Value)> {
+/// One view message as recorded: its schema, message encoding and bytes.
+struct Recorded {
+    schema: RecordedSchema,
+    encoding: String,
+    data: Vec<u8>,
+}
+
+struct RecordedSchema {
+    name: String,
+    encoding: String,
+    data: Vec<u8>,
+}
+
+/// The first message of each view topic (`/tf` by child frame), from a one-episode run.
+fn views() -> HashMap<String, Recorded> {
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("run.mcap");
     let mut recorder = Recorder::create(&path, RecorderOptions::default()).expect("create");
@@ -27,48 +40,71 @@ fn views() -> HashMap<String, (String, Value)> {
     let mut out = HashMap::new();
     for m in mcap::MessageStream::new(&bytes).expect("stream") {
         let m = m.expect("message");
-        if m.channel.message_encoding != "json" {
+        if m.channel.topic.starts_with("reorient/") {
             continue;
         }
         let schema = m.channel.schema.as_ref().expect("schema");
-        assert_eq!(schema.encoding, "jsonschema", "{}", m.channel.topic);
-        let json_schema: Value = serde_json::from_slice(&schema.data).expect("schema is JSON");
-        assert_eq!(json_schema["title"], schema.name.as_str());
-        let value: Value = serde_json::from_slice(&m.data).expect("message is JSON");
         let key = match m.channel.topic.as_str() {
-            "/tf" => format!("/tf {}", value["child_frame_id"].as_str().expect("child")),
+            "/tf" => {
+                let tf = FrameTransform::decode(&*m.data).expect("a FrameTransform");
+                format!("/tf {}", tf.child_frame_id)
+            }
             t => t.to_string(),
         };
-        out.entry(key).or_insert((schema.name.clone(), value));
+        let schema = RecordedSchema {
+            name: schema.name.clone(),
+            encoding: schema.encoding.clone(),
+            data: schema.data.to_vec(),
+        };
+        let recorded =
+            Recorded { schema, encoding: m.channel.message_encoding.clone(), data: m.data.to_vec() };
+        out.entry(key).or_insert(recorded);
     }
     out
 }
 
-fn bytes_of(v: &Value) -> Vec<u8> {
-    BASE64.decode(v.as_str().expect("base64 string")).expect("valid base64")
-}
-
 #[test]
-fn every_view_channel_carries_its_well_known_schema() {
+fn every_view_channel_carries_its_schema_from_the_sdk_or_ours() {
     let views = views();
     let expected = [
-        ("/camera/rgb", "foxglove.RawImage"),
-        ("/camera/depth", "foxglove.RawImage"),
-        ("/perception/heightmap", "foxglove.Grid"),
-        ("/perception/mask", "foxglove.RawImage"),
-        ("/grasps/pick", "foxglove.PointCloud"),
-        ("/grasps/place", "foxglove.PointCloud"),
-        ("/sampler/poses", "foxglove.PosesInFrame"),
-        ("/outcome", "reorient.Outcome"),
-        ("/robot/motion_plan", "reorient.MotionPlan"),
-        ("/robot/observation/rgb", "foxglove.RawImage"),
-        ("/tf camera", "foxglove.FrameTransform"),
-        ("/tf object", "foxglove.FrameTransform"),
-        ("/scene", "foxglove.SceneUpdate"),
+        ("/camera/rgb", "foxglove.RawImage", "protobuf"),
+        ("/camera/depth", "foxglove.RawImage", "protobuf"),
+        ("/perception/heightmap", "foxglove.Grid", "protobuf"),
+        ("/perception/mask", "foxglove.RawImage", "protobuf"),
+        ("/grasps/pick", "foxglove.PointCloud", "protobuf"),
+        ("/grasps/place", "foxglove.PointCloud", "protobuf"),
+        ("/sampler/poses", "foxglove.PosesInFrame", "protobuf"),
+        ("/outcome", "reorient.Outcome", "json"),
+        ("/robot/motion_plan", "reorient.MotionPlan", "json"),
+        ("/robot/observation/rgb", "foxglove.RawImage", "protobuf"),
+        ("/tf camera", "foxglove.FrameTransform", "protobuf"),
+        ("/tf object", "foxglove.FrameTransform", "protobuf"),
+        ("/scene", "foxglove.SceneUpdate", "protobuf"),
     ];
-    for (topic, schema) in expected {
-        let (got, _) = views.get(topic).unwrap_or_else(|| panic!("no {topic}"));
-        assert_eq!(got, schema, "{topic}");
+    for (topic, schema, encoding) in expected {
+        let got = views.get(topic).unwrap_or_else(|| panic!("no {topic}"));
+        assert_eq!(got.schema.name, schema, "{topic}");
+        assert_eq!(got.encoding, encoding, "{topic}");
+        match encoding {
+            // The SDK's descriptor set, byte for byte.
+            "protobuf" => {
+                assert_eq!(got.schema.encoding, "protobuf", "{topic}");
+                let sdk = match schema {
+                    "foxglove.RawImage" => <RawImage as foxglove::Encode>::get_schema(),
+                    "foxglove.Grid" => <Grid as foxglove::Encode>::get_schema(),
+                    "foxglove.PointCloud" => <PointCloud as foxglove::Encode>::get_schema(),
+                    "foxglove.PosesInFrame" => <PosesInFrame as foxglove::Encode>::get_schema(),
+                    "foxglove.FrameTransform" => <FrameTransform as foxglove::Encode>::get_schema(),
+                    _ => <foxglove::schemas::SceneUpdate as foxglove::Encode>::get_schema(),
+                };
+                assert_eq!(&*got.schema.data, &*sdk.expect("an SDK schema").data, "{topic}");
+            }
+            _ => {
+                assert_eq!(got.schema.encoding, "jsonschema", "{topic}");
+                let json_schema: Value = serde_json::from_slice(&got.schema.data).expect("schema is JSON");
+                assert_eq!(json_schema["title"], schema);
+            }
+        }
     }
     assert_eq!(views.len(), expected.len());
 }
@@ -77,23 +113,23 @@ fn every_view_channel_carries_its_well_known_schema() {
 fn images_hold_the_frame_and_mask() {
     let views = views();
     let frame = common::frame(4, 3_000_000_123);
-    let (_, rgb) = &views["/camera/rgb"];
-    assert_eq!((rgb["width"].as_u64(), rgb["height"].as_u64()), (Some(320), Some(240)));
-    assert_eq!(rgb["encoding"], "rgb8");
-    assert_eq!(rgb["step"], 960);
-    assert_eq!(rgb["timestamp"]["sec"], 3);
-    assert_eq!(rgb["timestamp"]["nsec"], 123);
-    assert!(bytes_of(&rgb["data"]) == frame.rgb.to_vec());
+    let image = |topic: &str| RawImage::decode(views[topic].data.as_slice()).expect("a RawImage");
+    let rgb = image("/camera/rgb");
+    assert_eq!((rgb.width, rgb.height, rgb.step), (320, 240, 960));
+    assert_eq!(rgb.encoding, "rgb8");
+    let t: prost_types::Timestamp = rgb.timestamp.expect("a timestamp").into();
+    assert_eq!((t.seconds, t.nanos), (3, 123));
+    assert!(rgb.data[..] == frame.rgb[..]);
 
-    let (_, depth) = &views["/camera/depth"];
-    assert_eq!(depth["encoding"], "32FC1");
-    let d = bytes_of(&depth["data"]);
-    assert_eq!(d.len(), 4 * FRAME_PIXELS);
+    let depth = image("/camera/depth");
+    assert_eq!(depth.encoding, "32FC1");
+    assert_eq!(depth.data.len(), 4 * FRAME_PIXELS);
+    let d = &depth.data;
     assert_eq!(f32::from_le_bytes([d[4], d[5], d[6], d[7]]), frame.depth[1]);
 
-    let (_, mask) = &views["/perception/mask"];
-    assert_eq!(mask["encoding"], "mono8");
-    let m = bytes_of(&mask["data"]);
+    let mask = image("/perception/mask");
+    assert_eq!(mask.encoding, "mono8");
+    let m = &mask.data;
     assert_eq!(m.len(), FRAME_PIXELS);
     assert!(m.iter().all(|&v| v == 0 || v == 255));
     assert_eq!((m[0], m[1], m[5]), (255, 0, 255));
@@ -102,36 +138,36 @@ fn images_hold_the_frame_and_mask() {
 #[test]
 fn heightmap_grasps_poses_and_outcome_carry_their_fields() {
     let views = views();
-    let (_, grid) = &views["/perception/heightmap"];
-    assert_eq!(grid["column_count"], 128);
-    assert_eq!(grid["frame_id"], "world");
-    assert_eq!(grid["fields"][0]["type"], 7);
-    let h = bytes_of(&grid["data"]);
+    let grid = Grid::decode(views["/perception/heightmap"].data.as_slice()).expect("a Grid");
+    assert_eq!(grid.column_count, 128);
+    assert_eq!(grid.frame_id, "world");
+    assert_eq!(grid.fields[0].r#type, 7, "FLOAT32");
+    let h = &grid.data;
     assert_eq!(h.len(), 4 * HEIGHTMAP_CELLS);
     assert_eq!(f32::from_le_bytes([h[4], h[5], h[6], h[7]]), 1e-3);
 
-    let (_, pick) = &views["/grasps/pick"];
-    assert_eq!(pick["frame_id"], "object");
-    assert_eq!(pick["point_stride"], 24);
-    assert_eq!(bytes_of(&pick["data"]).len(), 5 * 24);
-    let (_, place) = &views["/grasps/place"];
-    assert_eq!(bytes_of(&place["data"]).len(), 3 * 24);
+    let cloud = |topic: &str| PointCloud::decode(views[topic].data.as_slice()).expect("a PointCloud");
+    let pick = cloud("/grasps/pick");
+    assert_eq!(pick.frame_id, "object");
+    assert_eq!(pick.point_stride, 24);
+    assert_eq!(pick.data.len(), 5 * 24);
+    assert_eq!(cloud("/grasps/place").data.len(), 3 * 24);
 
-    let (_, poses) = &views["/sampler/poses"];
-    assert_eq!(poses["frame_id"], "world");
-    let list = poses["poses"].as_array().expect("array");
-    assert_eq!(list.len(), 10);
-    assert!((list[1]["position"]["x"].as_f64().expect("x") - 0.41).abs() < 1e-6);
-    assert!((list[1]["orientation"]["w"].as_f64().expect("w") - 0.8).abs() < 1e-6);
+    let poses = PosesInFrame::decode(views["/sampler/poses"].data.as_slice()).expect("PosesInFrame");
+    assert_eq!(poses.frame_id, "world");
+    assert_eq!(poses.poses.len(), 10);
+    let p = &poses.poses[1];
+    assert!((p.position.as_ref().expect("position").x - 0.41).abs() < 1e-6);
+    assert!((p.orientation.as_ref().expect("orientation").w - 0.8).abs() < 1e-6);
 
-    let (_, outcome) = &views["/outcome"];
+    let outcome: Value = serde_json::from_slice(&views["/outcome"].data).expect("json");
     assert_eq!(outcome["success"], true);
     assert_eq!(outcome["needs_reorientation"], false);
     assert_eq!(outcome["planning_ms"], 812.5);
     assert_eq!(outcome["reorientations"], 2);
     assert_eq!(outcome["episode"], 4);
 
-    let (_, camera) = &views["/tf camera"];
-    assert_eq!(camera["parent_frame_id"], "world");
-    assert!((camera["translation"]["z"].as_f64().expect("z") - 1.2).abs() < 1e-6);
+    let camera = FrameTransform::decode(views["/tf camera"].data.as_slice()).expect("a FrameTransform");
+    assert_eq!(camera.parent_frame_id, "world");
+    assert!((camera.translation.expect("a translation").z - 1.2).abs() < 1e-6);
 }

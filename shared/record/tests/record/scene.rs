@@ -2,42 +2,14 @@
 
 use std::collections::BTreeSet;
 
+use foxglove::schemas::{Color, SceneEntity, SceneUpdate};
 use math::{Pose, Rotation, Vector};
 use msgs::{Header, SceneTruth, Topic};
+use prost::Message as _;
 use record::{Message, Recorder, RecorderOptions};
 use scene::Scene;
-use serde_json::Value;
 use world::Catalogue;
 
-/// Foxglove's published field names (docs.foxglove.dev, message schemas), per type.
-const UPDATE: &[&str] = &["deletions", "entities"];
-const DELETION: &[&str] = &["timestamp", "type", "id"];
-const ENTITY: &[&str] = &[
-    "timestamp",
-    "frame_id",
-    "id",
-    "lifetime",
-    "frame_locked",
-    "metadata",
-    "arrows",
-    "cubes",
-    "spheres",
-    "cylinders",
-    "lines",
-    "triangles",
-    "texts",
-    "models",
-];
-const PRIMITIVES: [(&str, &[&str]); 8] = [
-    ("arrows", &["pose", "shaft_length", "shaft_diameter", "head_length", "head_diameter", "color"]),
-    ("cubes", &["pose", "size", "color"]),
-    ("spheres", &["pose", "size", "color"]),
-    ("cylinders", &["pose", "size", "bottom_scale", "top_scale", "color"]),
-    ("lines", &["type", "pose", "thickness", "scale_invariant", "points", "color", "colors", "indices"]),
-    ("triangles", &["pose", "points", "color", "colors", "indices"]),
-    ("texts", &["pose", "billboard", "font_size", "scale_invariant", "color", "text"]),
-    ("models", &["pose", "scale", "color", "override_color", "url", "media_type", "data"]),
-];
 /// The target's colour in the view.
 const TARGET: [f64; 4] = [0.1, 0.85, 0.3, 1.0];
 
@@ -52,9 +24,9 @@ fn truth(seed: u64, task_index: u32) -> Box<SceneTruth> {
     s
 }
 
-/// Records `truth` alone and reads the raw MCAP back: the /scene schema (name, JSON Schema) and
-/// its one message.
-fn scene_of(truth: &SceneTruth) -> (String, Value, Value) {
+/// Records `truth` alone and reads the raw MCAP back: the /scene schema's name and its one
+/// message, decoded.
+fn scene_of(truth: &SceneTruth) -> (String, SceneUpdate) {
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("run.mcap");
     let mut recorder = Recorder::create(&path, RecorderOptions::default()).expect("create");
@@ -69,90 +41,61 @@ fn scene_of(truth: &SceneTruth) -> (String, Value, Value) {
         if m.channel.topic != "/scene" {
             continue;
         }
-        assert_eq!(m.channel.message_encoding, "json");
+        assert_eq!(m.channel.message_encoding, "protobuf");
         let schema = m.channel.schema.as_ref().expect("schema");
-        assert_eq!(schema.encoding, "jsonschema");
-        let json_schema: Value = serde_json::from_slice(&schema.data).expect("schema is JSON");
-        assert_eq!(json_schema["title"], schema.name.as_str());
+        assert_eq!(schema.encoding, "protobuf");
+        let sdk = <SceneUpdate as foxglove::Encode>::get_schema().expect("the SDK's schema");
+        assert_eq!(&*schema.data, &*sdk.data, "the SDK's descriptor set");
         assert_eq!(m.log_time, 6_000_000_000);
-        let update: Value = serde_json::from_slice(&m.data).expect("message is JSON");
-        found.push((schema.name.clone(), json_schema, update));
+        let update = SceneUpdate::decode(&*m.data).expect("a SceneUpdate");
+        found.push((schema.name.clone(), update));
     }
     assert_eq!(found.len(), 1, "one /scene message per truth");
     found.pop().expect("one")
 }
 
-fn keys(v: &Value) -> BTreeSet<&str> {
-    v.as_object().unwrap_or_else(|| panic!("not an object: {v}")).keys().map(String::as_str).collect()
-}
-
-fn names(list: &[&'static str]) -> BTreeSet<&'static str> {
-    list.iter().copied().collect()
-}
-
-/// `value` has exactly `fields`, and so does the schema's `properties` for it.
-fn has_fields(schema: &Value, value: &Value, fields: &[&'static str], what: &str) {
-    assert_eq!(keys(&schema["properties"]), names(fields), "schema of {what}");
-    assert_eq!(keys(value), names(fields), "{what}");
-}
-
-fn f(v: &Value) -> f32 {
-    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}")) as f32
-}
-
-fn pose_of(v: &Value) -> Pose {
-    let (p, o) = (&v["position"], &v["orientation"]);
+fn pose_of(p: &Option<foxglove::schemas::Pose>) -> Pose {
+    let p = p.as_ref().expect("a pose");
+    let (v, o) = (p.position.as_ref().expect("position"), p.orientation.as_ref().expect("orientation"));
     Pose::from_parts(
-        Vector::new(f(&p["x"]), f(&p["y"]), f(&p["z"])),
-        Rotation::from_xyzw(f(&o["x"]), f(&o["y"]), f(&o["z"]), f(&o["w"])),
+        Vector::new(v.x as f32, v.y as f32, v.z as f32),
+        Rotation::from_xyzw(o.x as f32, o.y as f32, o.z as f32, o.w as f32),
     )
 }
 
-fn entity<'a>(update: &'a Value, id: &str) -> &'a Value {
-    let list = update["entities"].as_array().expect("entities");
-    list.iter().find(|e| e["id"] == id).unwrap_or_else(|| panic!("no entity {id}"))
+fn size_of(s: &Option<foxglove::schemas::Vector3>) -> [f32; 3] {
+    let s = s.as_ref().expect("a size");
+    [s.x as f32, s.y as f32, s.z as f32]
 }
 
-fn list<'a>(v: &'a Value, field: &str) -> &'a Vec<Value> {
-    v[field].as_array().unwrap_or_else(|| panic!("{field} is not an array"))
+fn entity<'a>(update: &'a SceneUpdate, id: &str) -> &'a SceneEntity {
+    update.entities.iter().find(|e| e.id == id).unwrap_or_else(|| panic!("no entity {id}"))
 }
 
 #[test]
-fn scene_channel_is_a_scene_update_whose_fields_are_foxgloves() {
-    let (name, schema, update) = scene_of(&truth(SEED, 1));
+fn scene_channel_is_a_scene_update_stamped_in_the_world_frame() {
+    let (name, update) = scene_of(&truth(SEED, 1));
     assert_eq!(name, "foxglove.SceneUpdate");
-    has_fields(&schema, &update, UPDATE, "SceneUpdate");
-
-    let deletion_schema = &schema["properties"]["deletions"]["items"];
-    let deletions = list(&update, "deletions");
-    assert_eq!(deletions.len(), 1);
-    has_fields(deletion_schema, &deletions[0], DELETION, "SceneEntityDeletion");
-    assert_eq!(deletions[0]["type"], 1, "deletes every earlier entity");
-
-    let entity_schema = &schema["properties"]["entities"]["items"];
-    let pose_fields = ["position", "orientation"];
-    for e in list(&update, "entities") {
-        let id = e["id"].as_str().expect("id");
-        has_fields(entity_schema, e, ENTITY, id);
-        assert_eq!(e["frame_id"], "world", "{id}");
-        assert_eq!((&e["lifetime"]["sec"], &e["lifetime"]["nsec"]), (&0.into(), &0.into()), "{id}");
-        assert_eq!(e["timestamp"]["sec"], 5);
-        assert_eq!(e["timestamp"]["nsec"], 7);
-        for kv in list(e, "metadata") {
-            has_fields(&entity_schema["properties"]["metadata"]["items"], kv, &["key", "value"], id);
-        }
-        for (field, fields) in PRIMITIVES {
-            let item_schema = &entity_schema["properties"][field]["items"];
-            for p in list(e, field) {
-                let what = format!("{id} {field}");
-                has_fields(item_schema, p, fields, &what);
-                assert_eq!(keys(&p["pose"]), names(&pose_fields), "{what}");
-                assert_eq!(keys(&p["pose"]["orientation"]), names(&["x", "y", "z", "w"]), "{what}");
-                assert_eq!(keys(&p["color"]), names(&["r", "g", "b", "a"]), "{what}");
-                if let Some(size) = p.get("size") {
-                    assert_eq!(keys(size), names(&["x", "y", "z"]), "{what}");
-                }
-            }
+    assert_eq!(update.deletions.len(), 1);
+    assert_eq!(update.deletions[0].r#type, 1, "deletes every earlier entity");
+    for e in &update.entities {
+        assert_eq!(e.frame_id, "world", "{}", e.id);
+        let life: prost_types::Duration = e.lifetime.expect("a lifetime").into();
+        assert_eq!((life.seconds, life.nanos), (0, 0), "{}", e.id);
+        let t: prost_types::Timestamp = e.timestamp.expect("a timestamp").into();
+        assert_eq!((t.seconds, t.nanos), (5, 7), "{}", e.id);
+        // Every primitive is placed and coloured.
+        let placed =
+            e.cubes.iter().map(|p| (&p.pose, &p.color)).chain(e.spheres.iter().map(|p| (&p.pose, &p.color)));
+        let placed = placed.chain(e.cylinders.iter().map(|p| (&p.pose, &p.color)));
+        let placed = placed.chain(e.triangles.iter().map(|p| (&p.pose, &p.color)));
+        for (pose, color) in placed.chain(e.texts.iter().map(|p| (&p.pose, &p.color))) {
+            assert!(
+                pose.as_ref().is_some_and(|p| p.position.is_some() && p.orientation.is_some()),
+                "{}",
+                e.id
+            );
+            assert!(color.is_some(), "{}", e.id);
         }
     }
 }
@@ -161,8 +104,8 @@ fn scene_channel_is_a_scene_update_whose_fields_are_foxgloves() {
 fn one_entity_per_object_plus_table_shelf_and_robot() {
     let catalogue = Catalogue::builtin();
     let scene = Scene::generate(&catalogue, SEED).expect("scene");
-    let (_, _, update) = scene_of(&truth(SEED, 1));
-    let ids: Vec<&str> = list(&update, "entities").iter().map(|e| e["id"].as_str().expect("id")).collect();
+    let (_, update) = scene_of(&truth(SEED, 1));
+    let ids: Vec<&str> = update.entities.iter().map(|e| e.id.as_str()).collect();
     let mut expected = vec!["table".to_string(), "shelf".to_string()];
     expected.extend((0..scene.objects.len()).map(|i| format!("pile/{i}")));
     expected.extend((0..scene.shelf_objects.len()).map(|i| format!("shelf_object/{i}")));
@@ -170,11 +113,11 @@ fn one_entity_per_object_plus_table_shelf_and_robot() {
     assert_eq!(ids, expected);
 
     // The shelf's seven boards (four plates, two sides, the back) are cubes.
-    assert_eq!(list(entity(&update, "shelf"), "cubes").len(), 7);
+    assert_eq!(entity(&update, "shelf").cubes.len(), 7);
     // The robot: a cylinder and two spheres per collision capsule.
     let robot = entity(&update, "robot");
     let capsules = robot::collision::panda_capsules().len();
-    assert_eq!((list(robot, "cylinders").len(), list(robot, "spheres").len()), (capsules, 2 * capsules));
+    assert_eq!((robot.cylinders.len(), robot.spheres.len()), (capsules, 2 * capsules));
 }
 
 #[test]
@@ -183,30 +126,29 @@ fn object_parts_lie_where_the_world_puts_them() {
     // `object.pose * part.pose` (cylinders with Foxglove's z along parry's y).
     let catalogue = Catalogue::builtin();
     let scene = Scene::generate(&catalogue, SEED).expect("scene");
-    let (_, _, update) = scene_of(&truth(SEED, 1));
+    let (_, update) = scene_of(&truth(SEED, 1));
     let placed = scene.objects.iter().enumerate().map(|(i, o)| (format!("pile/{i}"), o));
     let shelved = scene.shelf_objects.iter().enumerate().map(|(i, o)| (format!("shelf_object/{i}"), o));
     let mut kinds = BTreeSet::new();
     for (id, o) in placed.chain(shelved) {
         let e = entity(&update, &id);
         let model = catalogue.model(o.class);
-        assert!(list(e, "metadata").iter().any(|kv| kv["key"] == "class" && kv["value"] == o.class.ycb_id()));
-        let (mut cubes, mut cylinders, mut hulls) =
-            (list(e, "cubes").iter(), list(e, "cylinders").iter(), list(e, "triangles").iter());
+        assert!(e.metadata.iter().any(|kv| kv.key == "class" && kv.value == o.class.ycb_id()));
+        let (mut cubes, mut cylinders, mut hulls) = (e.cubes.iter(), e.cylinders.iter(), e.triangles.iter());
         for part in &model.parts {
             let want = o.pose * part.pose;
             if let Some(c) = part.shape.as_cuboid() {
                 let cube = cubes.next().unwrap_or_else(|| panic!("{id}: a cube per cuboid"));
-                assert_eq!(pose_of(&cube["pose"]), want, "{id}");
-                assert_eq!(f(&cube["size"]["z"]), 2.0 * c.half_extents.z, "{id}");
+                assert_eq!(pose_of(&cube.pose), want, "{id}");
+                assert_eq!(size_of(&cube.size)[2], 2.0 * c.half_extents.z, "{id}");
                 kinds.insert("cube");
             } else if let Some(c) = part.shape.as_cylinder() {
                 let cyl = cylinders.next().unwrap_or_else(|| panic!("{id}: a cylinder per cylinder"));
-                let drawn = pose_of(&cyl["pose"]);
+                let drawn = pose_of(&cyl.pose);
                 assert_eq!(drawn.translation, want.translation, "{id}");
                 assert!((drawn.rotation * Vector::Z - want.rotation * Vector::Y).length() < 1e-5, "{id}");
-                assert_eq!(f(&cyl["size"]["z"]), 2.0 * c.half_height, "{id}");
-                assert_eq!(f(&cyl["size"]["x"]), 2.0 * c.radius, "{id}");
+                assert_eq!(size_of(&cyl.size)[2], 2.0 * c.half_height, "{id}");
+                assert_eq!(size_of(&cyl.size)[0], 2.0 * c.radius, "{id}");
                 kinds.insert("cylinder");
             } else {
                 let hull = part
@@ -214,8 +156,8 @@ fn object_parts_lie_where_the_world_puts_them() {
                     .as_convex_polyhedron()
                     .expect("built-in parts are cuboids, cylinders or hulls");
                 let tris = hulls.next().unwrap_or_else(|| panic!("{id}: a triangle list per hull"));
-                assert_eq!(pose_of(&tris["pose"]), want, "{id}");
-                assert_eq!(list(tris, "points").len(), hull.points().len(), "{id}");
+                assert_eq!(pose_of(&tris.pose), want, "{id}");
+                assert_eq!(tris.points.len(), hull.points().len(), "{id}");
                 kinds.insert("hull");
             }
         }
@@ -230,24 +172,32 @@ fn the_target_is_highlighted_and_labelled_with_its_task() {
     let catalogue = Catalogue::builtin();
     let scene = Scene::generate(&catalogue, SEED).expect("scene");
     let task = scene.task(1).expect("seed 7 has a task 1");
-    let (_, _, update) = scene_of(&truth(SEED, 1));
-    let colour = |p: &Value| ["r", "g", "b", "a"].map(|k| p["color"][k].as_f64().expect("channel") as f32);
+    let (_, update) = scene_of(&truth(SEED, 1));
+    let colour = |c: &Option<Color>| {
+        let c = c.as_ref().expect("a colour");
+        [c.r, c.g, c.b, c.a].map(|v| v as f32)
+    };
     let target = TARGET.map(|v| v as f32);
     for i in 0..scene.objects.len() {
         let e = entity(&update, &format!("pile/{i}"));
-        let solids = ["cubes", "cylinders", "triangles"].into_iter().flat_map(|k| list(e, k));
-        let texts = list(e, "texts");
+        let solids: Vec<[f32; 4]> = e
+            .cubes
+            .iter()
+            .map(|p| colour(&p.color))
+            .chain(e.cylinders.iter().map(|p| colour(&p.color)))
+            .chain(e.triangles.iter().map(|p| colour(&p.color)))
+            .collect();
         if i == task.target_index {
-            assert!(solids.into_iter().all(|p| colour(p) == target), "pile/{i}");
-            assert_eq!(texts.len(), 1);
-            let label = texts[0]["text"].as_str().expect("text");
+            assert!(solids.iter().all(|c| *c == target), "pile/{i}");
+            assert_eq!(e.texts.len(), 1);
+            let label = &e.texts[0].text;
             assert!(label.contains(&task.prompt), "{label}");
             // Above the object.
-            let z = pose_of(&texts[0]["pose"]).translation.z;
+            let z = pose_of(&e.texts[0].pose).translation.z;
             assert!(z > scene.objects[i].pose.translation.z, "label at z = {z}");
         } else {
-            assert!(solids.into_iter().all(|p| colour(p) != target), "pile/{i}");
-            assert!(texts.is_empty(), "pile/{i}");
+            assert!(solids.iter().all(|c| *c != target), "pile/{i}");
+            assert!(e.texts.is_empty(), "pile/{i}");
         }
     }
 }
@@ -256,12 +206,11 @@ fn the_target_is_highlighted_and_labelled_with_its_task() {
 fn a_task_the_scene_lacks_still_draws_the_scene_with_a_note() {
     let catalogue = Catalogue::builtin();
     let scene = Scene::generate(&catalogue, SEED).expect("scene");
-    let (_, _, update) = scene_of(&truth(SEED, 99));
-    let entities = list(&update, "entities");
+    let (_, update) = scene_of(&truth(SEED, 99));
     // Every object, no target, and a note naming the missing task.
-    assert_eq!(entities.len(), scene.objects.len() + scene.shelf_objects.len() + 4);
-    assert!(entities.iter().all(|e| list(e, "metadata").iter().all(|kv| kv["value"] != "target")));
-    let note = list(entity(&update, "note"), "texts")[0]["text"].as_str().expect("text").to_string();
+    assert_eq!(update.entities.len(), scene.objects.len() + scene.shelf_objects.len() + 4);
+    assert!(update.entities.iter().all(|e| e.metadata.iter().all(|kv| kv.value != "target")));
+    let note = &entity(&update, "note").texts[0].text;
     assert!(note.contains("99"), "{note}");
 }
 
@@ -278,15 +227,15 @@ fn consecutive_tasks_of_one_scene_each_get_their_own_target() {
     }
     recorder.finish().expect("finish");
     let bytes = std::fs::read(&path).expect("file");
-    let updates: Vec<Value> = mcap::MessageStream::new(&bytes)
+    let updates: Vec<SceneUpdate> = mcap::MessageStream::new(&bytes)
         .expect("stream")
         .map(|m| m.expect("message"))
         .filter(|m| m.channel.topic == "/scene")
-        .map(|m| serde_json::from_slice(&m.data).expect("JSON"))
+        .map(|m| SceneUpdate::decode(&*m.data).expect("a SceneUpdate"))
         .collect();
     assert_eq!(updates.len(), 3);
     for (t, update) in truths.iter().zip(&updates) {
-        let (_, _, alone) = scene_of(t);
+        let (_, alone) = scene_of(t);
         assert_eq!(update, &alone, "seed {} task {}", t.scene_seed, t.task_index);
     }
     assert_ne!(updates[0], updates[1], "another task, another target");
