@@ -16,9 +16,6 @@ use crate::{Grasp, GraspError, crease_mask, dilate, edge_mask, mask_of_segment, 
 pub const SMOOTHING_STEP_M: f32 = 0.01;
 /// Pixels to either side whose normals [`crease_mask`] compares.
 pub const CREASE_STRIDE: usize = 2;
-/// A turn of the normal larger than this across [`CREASE_STRIDE`] pixels either side is a
-/// crease, degrees.
-pub const CREASE_TURN_DEG: f32 = 20.0;
 
 /// Distance of the pre-place viewpoint in front of (toward -y from) the placement, m.
 pub const PLACE_VIEW_DISTANCE: f32 = 0.5;
@@ -39,8 +36,19 @@ pub struct GraspParams {
     /// Grasps drawn (without replacement; all candidates when there are fewer); default 32, as
     /// ReorientBot at inference (it uses 100 for data generation).
     pub count: usize,
-    /// Laplacian magnitude of the normal image above which a pixel is an edge; default 0.5.
+    /// Laplacian magnitude of the normal image above which a pixel is an edge, on exact depth
+    /// (an exact render: [`GraspParams::exact`], and every place grasp's); default 0.5.
     pub edge_threshold: f32,
+    /// The same on smoothed depth (a camera's, [`GraspParams::smoothing`] > 0); default 0.8.
+    /// The camera's noise left in the smoothed normals reaches 0.5 on flat faces: with 0.5 (and
+    /// creases at 20 deg), the target of 5 of 60 validation scenes of the realistic world had no
+    /// candidate at all, with 0.8 and 30 deg 3 (simworld's `grasp_candidates` example).
+    pub smoothed_edge_threshold: f32,
+    /// On smoothed depth, a turn of the normal larger than this across [`CREASE_STRIDE`]
+    /// pixels either side is a crease ([`crease_mask`]), degrees; default 30. A box's fold is
+    /// 90; the camera's noise on a face tilted from it reaches 20. Beyond 30 the smoothing's
+    /// blur of a fold between parts passes for a face (normals 20 deg off the surface's).
+    pub crease_turn_deg: f32,
     /// Radius of the square dilation of the edge mask, pixels; default 2 (a 5 x 5 square).
     pub dilation: usize,
     /// Radius of the depth smoothing before pick grasps' normals ([`smooth_depth`], with
@@ -51,7 +59,14 @@ pub struct GraspParams {
 
 impl Default for GraspParams {
     fn default() -> Self {
-        Self { count: 32, edge_threshold: 0.5, dilation: 2, smoothing: 2 }
+        Self {
+            count: 32,
+            edge_threshold: 0.5,
+            smoothed_edge_threshold: 0.8,
+            crease_turn_deg: 30.0,
+            dilation: 2,
+            smoothing: 2,
+        }
     }
 }
 
@@ -170,9 +185,11 @@ fn candidates(
     let (width, height) = (camera.intrinsics.width as usize, camera.intrinsics.height as usize);
     let cloud = point_cloud(depth, camera)?;
     let normals = normals(&cloud, width, height, camera.camera_to_world.translation);
-    let mut edges = edge_mask(&normals, mask, width, height, params.edge_threshold);
-    if params.smoothing > 0 {
-        let creases = crease_mask(&normals, mask, (width, height), CREASE_STRIDE, CREASE_TURN_DEG);
+    let smoothed = params.smoothing > 0;
+    let threshold = if smoothed { params.smoothed_edge_threshold } else { params.edge_threshold };
+    let mut edges = edge_mask(&normals, mask, width, height, threshold);
+    if smoothed {
+        let creases = crease_mask(&normals, mask, (width, height), CREASE_STRIDE, params.crease_turn_deg);
         edges.iter_mut().zip(creases).for_each(|(e, c)| *e |= c);
     }
     let removed = dilate(&edges, width, height, params.dilation);
@@ -185,7 +202,7 @@ fn candidates(
             mask_pixels,
             edge_pixels: edges.iter().filter(|&&e| e).count(),
             dilation: params.dilation,
-            threshold: params.edge_threshold,
+            threshold,
         });
     }
     Ok(grasps)

@@ -254,3 +254,38 @@ fn errors_say_what_is_wrong() {
     let err = pick_grasps(&vec![0.0; n], &camera, &mask, &params.dilation(0), &mut rng(0)).unwrap_err();
     assert!(matches!(err, GraspError::NoCandidates { edge_pixels: 16, .. }), "{err}");
 }
+
+/// Pick candidates on `frame`'s depth through the camera's noise (the realistic world's sensor
+/// model, seeded) with `params`, with the largest angle of their normals from `face`.
+fn noisy_candidates(frame: &RgbdFrame, mask: &[bool], params: &GraspParams, face: Vector) -> (usize, f32) {
+    let (mut rgb, mut depth) = (frame.rgb.clone(), frame.depth.clone());
+    world::sensor::SensorModel::STRUCTURED_LIGHT
+        .apply(&frame.camera.intrinsics, &mut rgb, &mut depth, &mut rng(11))
+        .unwrap();
+    let grasps =
+        pick_grasps(&depth, &frame.camera, mask, &params.count(usize::MAX), &mut rng(1)).unwrap_or_default();
+    let worst = grasps.iter().map(|g| angle_deg(g.normal, face)).fold(0.0, f32::max);
+    (grasps.len(), worst)
+}
+
+#[test]
+fn a_face_seen_through_the_cameras_noise_keeps_its_candidates() {
+    // The cracker box lying on its back, tilted 0.7 rad: its top faces the camera at 40 deg,
+    // where the camera's noise grows. With the thresholds of exact depth on the smoothed noisy
+    // depth (0.5, and a crease at 20 deg), that noise marks most of the face as edges; with the
+    // camera's defaults most of it stays a face, and the candidates' normals stay the face's.
+    let catalogue = Catalogue::builtin();
+    let model = catalogue.model(ObjectClass::CrackerBox);
+    let pose =
+        on_table(model, Rotation::from_rotation_y(0.7) * Rotation::from_rotation_x(FRAC_PI_2), 0.5, 0.0);
+    let (frame, mask) = render(model, pose);
+    let pixels = mask.iter().filter(|&&m| m).count();
+    let top = pose.rotation * Vector::Y;
+    let strict =
+        GraspParams { smoothed_edge_threshold: 0.5, crease_turn_deg: 20.0, ..GraspParams::default() };
+    let (strict_n, _) = noisy_candidates(&frame, &mask, &strict, top);
+    let (n, worst) = noisy_candidates(&frame, &mask, &GraspParams::default(), top);
+    assert!(n > pixels / 4, "{n} candidates of {pixels} mask pixels");
+    assert!(n > 2 * strict_n, "{n} candidates against {strict_n} with exact depth's thresholds");
+    assert!(worst < 20.0, "a candidate's normal is {worst} deg off the face's");
+}
