@@ -85,6 +85,9 @@ pub enum Command {
     /// Compare two runs (recordings, bench or eval outputs): latency per stage, success, outcomes.
     #[command(after_help = COMPARE_HELP)]
     Compare(CompareArgs),
+    /// The chaos soak: the graph under seeded SIGKILLs and pauses of its processes; what held.
+    #[command(after_help = SOAK_HELP)]
+    Soak(SoakArgs),
     /// Make a CA and one certificate per host for a graph across machines (quic/ endpoints).
     #[command(after_help = CERTS_HELP)]
     Certs(CertsArgs),
@@ -227,6 +230,22 @@ on a graph across hosts from the recorder's host (or --live-host NAME), every to
 
 Example: reorient launch --planner m1m2-grid --record runs/grid.mcap
 Example: reorient launch launch.two-hosts.toml --episodes 2";
+
+const SOAK_HELP: &str = "\
+Runs the launch file's graph once per schedule seed with every core kept busy, and while each
+run goes on injects a seeded schedule of faults into its processes, one every 1.5 to 4 s:
+SIGKILL of a process the launcher restarts (perception, grasp, sampler, executor, world), or
+SIGSTOP and, 0.2 to 2 s later, SIGCONT of any process (the recorder, camera-replay and, on a
+graph across hosts, the bridges too). After each run it checks what a run guarantees: every
+episode accounted for exactly once (an outcome, or interrupted with the process to blame), the
+recording holding every message the launcher counted published, no shared memory left, and
+replay --verify identical on the finished episodes. Prints a table per run and the totals
+(kills by process, pauses, restarts, messages lost, episodes told twice); exits 1 naming every
+guarantee broken. A process whose restarts run out stops its run: that is the restart policy,
+and the episodes never started are not owed an account.
+
+Example: reorient soak --seeds 3 --episodes 6 --out runs/soak
+Example: reorient soak launch.two-hosts.toml --seeds 1";
 
 const REPLAY_HELP: &str = "\
 Re-runs the run's camera inputs through a fresh graph with the run's planner and compares every
@@ -759,4 +778,30 @@ pub struct DatagenArgs {
     /// Worker threads (default: every core).
     #[arg(long)]
     pub threads: Option<usize>,
+}
+
+/// `reorient soak`.
+#[derive(Debug, Args)]
+pub struct SoakArgs {
+    /// The launch file.
+    #[arg(default_value = "launch.toml")]
+    pub file: PathBuf,
+    /// Episodes per run.
+    #[arg(long, default_value_t = 6)]
+    pub episodes: usize,
+    /// Runs, one per schedule seed.
+    #[arg(long, default_value_t = 3)]
+    pub seeds: u64,
+    /// The first schedule seed (then +1 per run).
+    #[arg(long, default_value_t = 1)]
+    pub seed_base: u64,
+    /// Keep the runs' recordings here (soak-SEED.mcap) [default: a temporary directory].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Leave the cores idle (by default every core runs a busy loop throughout).
+    #[arg(long)]
+    pub no_load: bool,
+    /// Print the launcher's lines as they come.
+    #[arg(long)]
+    pub verbose: bool,
 }

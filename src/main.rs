@@ -26,6 +26,7 @@ fn main() -> std::process::ExitCode {
         cli::Command::Profile(args) => command::profile::run(&args),
         cli::Command::Compare(args) => command::compare::run(&args),
         cli::Command::Certs(args) => command::certs::run(&args),
+        cli::Command::Soak(args) => command::soak::run(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

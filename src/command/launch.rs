@@ -97,9 +97,20 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
     }
     let mut watch = Watch::new(&observer)?;
     let mut eps: BTreeMap<u64, EpisodeReport> = BTreeMap::new();
-    let restarts = watch_until_done(&mut sup, &mut watch, &mut eps, opts, budget_ms)?;
+    let (restarts, blames) = watch_until_done(&mut sup, &mut watch, &mut eps, opts, budget_ms)?;
     let report = sup.shutdown()?;
-    watch.drain(&mut eps)?;
+    let mut accounted = watch.drain(&mut eps)?;
+    accounted.extend(account_passed(&mut eps, &blames, true));
+    accounted.sort_unstable();
+    accounted.dedup();
+    for e in accounted {
+        if opts.verbose && watches_episodes {
+            println!("{}", episode_line(&eps[&e], budget_ms));
+        }
+        if let Some(bar) = &opts.progress {
+            bar.inc(1);
+        }
+    }
     for (name, ending) in &report.processes {
         let here = !matches!(ending, launch::Ending::OtherHost);
         if here
@@ -110,9 +121,6 @@ pub fn run_graph(config: Config, opts: &RunOptions) -> anyhow::Result<RunReport>
     }
     if !watches_episodes {
         eps.clear();
-    }
-    for e in eps.values_mut().filter(|e| e.outcome.is_none() && e.interrupted.is_none()) {
-        e.interrupted = Some("no outcome before the run ended".into());
     }
     let published = watch.published();
     drop(watch);
@@ -235,17 +243,63 @@ fn log_sink(verbose: bool) -> launch::LogSink {
     })
 }
 
-/// Polls the supervisor and the watch until the run ends (or Ctrl-C): prints each finished
-/// episode, marks the episodes a restart interrupted; returns the restarts.
+/// A restart or a failure for good, not yet blamed for an episode: the newest episode the run
+/// had begun when it happened, and what to say.
+struct Blame {
+    newest: u64,
+    why: String,
+}
+
+/// The blame for episode `e`, left without an outcome: the latest restart or failure that came
+/// while it or the episode before it ran. A process restarted as one episode ends is announced
+/// to camera-replay only once the next has begun, and camera-replay gives up that one.
+fn blame_for(e: u64, blames: &[Blame]) -> Option<&str> {
+    blames.iter().rev().find(|b| b.newest + 1 >= e && b.newest <= e).map(|b| b.why.as_str())
+}
+
+/// Accounts the episodes the run has moved past (a later episode has begun) without an
+/// outcome, and those whose outcome is the world's refusal while a restart is blamed for them
+/// (a restarted world held no scene for them): interrupted, with the process to blame. With
+/// `all`, every episode still without an account (the run is over). Returns those accounted.
+fn account_passed(eps: &mut BTreeMap<u64, EpisodeReport>, blames: &[Blame], all: bool) -> Vec<u64> {
+    let newest = eps.keys().max().copied().unwrap_or(0);
+    let mut accounted = Vec::new();
+    for r in eps.values_mut() {
+        let refused = r.outcome.is_some_and(|o| o.failure.lossy() == ::episode::Failure::WorldRefused.name());
+        if refused && let Some(why) = blame_for(r.episode, blames) {
+            // Printed already as its outcome when it came: say it again as what it was.
+            r.late_outcome = r.outcome.take();
+            r.interrupted = Some(format!("interrupted: {why}"));
+            accounted.push(r.episode);
+            continue;
+        }
+        if r.outcome.is_some() || r.interrupted.is_some() || !(all || r.episode < newest) {
+            continue;
+        }
+        let why = match blame_for(r.episode, blames) {
+            Some(why) => why,
+            None if all => "no outcome before the run ended",
+            None => "no outcome before camera-replay moved on (its episode timeout)",
+        };
+        r.account_interrupted(why);
+        accounted.push(r.episode);
+    }
+    accounted
+}
+
+/// Polls the supervisor and the watch until the run ends (or Ctrl-C): prints each episode's
+/// account once it has one (its outcome, or interrupted with the process to blame once the run
+/// has moved past it); returns the restarts.
 fn watch_until_done(
     sup: &mut Supervisor,
     watch: &mut Watch,
     eps: &mut BTreeMap<u64, EpisodeReport>,
     opts: &RunOptions,
     budget_ms: u64,
-) -> anyhow::Result<Vec<String>> {
+) -> anyhow::Result<(Vec<String>, Vec<Blame>)> {
     let stop = launch::interrupted();
     let mut restarts = Vec::new();
+    let mut blames: Vec<Blame> = Vec::new();
     let done = |eps: &BTreeMap<u64, EpisodeReport>, e: u64| {
         if opts.verbose {
             println!("{}", episode_line(&eps[&e], budget_ms));
@@ -257,42 +311,29 @@ fn watch_until_done(
     loop {
         if stop.load(Ordering::Relaxed) {
             println!("launch: interrupted, shutting down");
-            return Ok(restarts);
+            return Ok((restarts, blames));
         }
         let events = sup.poll(Duration::from_millis(100))?;
-        for e in watch.drain(eps)? {
-            done(eps, e);
-        }
+        let mut accounted = watch.drain(eps)?;
         let mut ended = false;
         for ev in events {
+            let newest = eps.keys().max().copied().unwrap_or(0);
             match ev {
                 Event::Restarting { name, attempt, after_ms } => {
-                    // The episodes without an account yet: one already interrupted keeps its
-                    // first cause, and is not counted again.
-                    let why = format!("{name} died and was restarted");
                     let open: Vec<u64> = eps
-                        .values_mut()
-                        .filter_map(|r| r.account_interrupted(&why).then_some(r.episode))
+                        .values()
+                        .filter(|r| r.outcome.is_none() && r.interrupted.is_none())
+                        .map(|r| r.episode)
                         .collect();
                     restarts.push(format!("{name} (attempt {attempt}, during episodes {open:?})"));
+                    blames.push(Blame { newest, why: format!("{name} died and was restarted") });
                     println!("launch: {name} exited, restarting in {after_ms} ms (attempt {attempt})");
-                    // The restart lost their work in flight; camera-replay moves on.
-                    for &e in &open {
-                        done(eps, e);
-                    }
                 }
                 Event::FailedForGood { name, status } => {
                     println!(
                         "launch: {name} failed for good ({status}): its restarts are used up; the run stops"
                     );
-                    let why = format!("{name} failed for good");
-                    let open: Vec<u64> = eps
-                        .values_mut()
-                        .filter_map(|r| r.account_interrupted(&why).then_some(r.episode))
-                        .collect();
-                    for &e in &open {
-                        done(eps, e);
-                    }
+                    blames.push(Blame { newest, why: format!("{name} failed for good") });
                 }
                 Event::Exited { name, status } if !status.success() => {
                     println!("launch: {name} exited ({status})")
@@ -308,8 +349,16 @@ fn watch_until_done(
                 _ => {}
             }
         }
+        // After this poll's restarts are known: a refused outcome they explain is printed once,
+        // as the interruption it was.
+        accounted.extend(account_passed(eps, &blames, false));
+        accounted.sort_unstable();
+        accounted.dedup();
+        for e in accounted {
+            done(eps, e);
+        }
         if ended {
-            return Ok(restarts);
+            return Ok((restarts, blames));
         }
     }
 }
@@ -570,4 +619,59 @@ fn print_recording(path: &Path, published: &Published) -> anyhow::Result<()> {
         check.topics.iter().map(|t| t.1).sum::<u64>()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn episode(e: u64) -> EpisodeReport {
+        EpisodeReport { episode: e, ..EpisodeReport::default() }
+    }
+
+    fn outcome(e: u64, failure: &str) -> msgs::Outcome {
+        let mut o = *msgs::zeroed::<msgs::Outcome>();
+        o.header.episode = e;
+        o.failure = msgs::Text::new("failure", failure).expect("fits");
+        o
+    }
+
+    #[test]
+    fn a_restart_is_blamed_for_the_episode_camera_replay_gave_up_not_the_one_that_finished() {
+        // Perception died as episode 4 ended: 4's outcome still came; camera-replay heard of
+        // the restart in episode 5 and gave that one up, beginning 6.
+        let blames = [Blame { newest: 4, why: "perception died and was restarted".into() }];
+        let mut eps: BTreeMap<u64, EpisodeReport> = (1..=6).map(|e| (e, episode(e))).collect();
+        for e in 1..=4 {
+            assert!(eps.get_mut(&e).expect("episode").account_outcome(outcome(e, "")));
+        }
+        assert_eq!(account_passed(&mut eps, &blames, false), vec![5]);
+        assert_eq!(eps[&5].interrupted.as_deref(), Some("interrupted: perception died and was restarted"));
+        assert!(eps[&4].interrupted.is_none() && eps[&4].outcome.is_some());
+        // Episode 6 is under way: no account yet; at the end of the run, one, which the
+        // restart before it is not to blame for.
+        assert!(eps[&6].interrupted.is_none());
+        assert_eq!(account_passed(&mut eps, &blames, true), vec![6]);
+        assert_eq!(eps[&6].interrupted.as_deref(), Some("interrupted: no outcome before the run ended"));
+        // Each once.
+        assert!(account_passed(&mut eps, &blames, true).is_empty());
+    }
+
+    #[test]
+    fn a_restarted_worlds_refusal_is_the_interruption_it_was_and_a_timeout_says_so() {
+        let blames = [Blame { newest: 2, why: "world died and was restarted".into() }];
+        let mut eps: BTreeMap<u64, EpisodeReport> = (1..=4).map(|e| (e, episode(e))).collect();
+        assert!(eps.get_mut(&1).expect("episode").account_outcome(outcome(1, "")));
+        assert!(eps.get_mut(&2).expect("episode").account_outcome(outcome(2, "world_refused")));
+        assert_eq!(account_passed(&mut eps, &blames, false), vec![2, 3]);
+        assert_eq!(eps[&2].interrupted.as_deref(), Some("interrupted: world died and was restarted"));
+        assert!(eps[&2].outcome.is_none() && eps[&2].late_outcome.is_some());
+        // No restart near episode 3 or 4: 3 was given up on by camera-replay's timeout.
+        let none: [Blame; 0] = [];
+        let mut later: BTreeMap<u64, EpisodeReport> = (3..=4).map(|e| (e, episode(e))).collect();
+        assert_eq!(account_passed(&mut later, &none, false), vec![3]);
+        assert!(later[&3].interrupted.as_deref().is_some_and(|w| w.contains("episode timeout")));
+        assert_eq!(account_passed(&mut later, &none, true), vec![4]);
+        assert_eq!(later[&4].interrupted.as_deref(), Some("interrupted: no outcome before the run ended"));
+    }
 }

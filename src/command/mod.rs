@@ -15,6 +15,7 @@ pub mod render;
 pub mod replay;
 pub mod scene;
 pub mod scenes;
+pub mod soak;
 
 use anyhow::Context;
 use world::Catalogue;

@@ -27,6 +27,10 @@ pub struct Verdict {
     /// Episodes without an outcome in the recording (a restart or the recorder's death cut them
     /// short): not compared.
     pub unfinished: Vec<u64>,
+    /// Episodes whose recorded outcome is the world's refusal (`world_refused`: a world
+    /// restarted mid-episode held no scene for it): not compared, the replay's world holding
+    /// one.
+    pub refused: Vec<u64>,
 }
 
 /// Re-runs `run` through the graph of `launch_file`, recording to `out`, and compares. The
@@ -67,15 +71,9 @@ pub fn replay(
     // Fed stage outputs: only the episodes that have every one of them can be replayed so.
     let feed = ::replay::Feed::of(&recorded, fed)?;
     let replayable = |e: u64| framed.contains(&e) && feed.covers(e);
+    // An episode without its frame (the first one included) is left out: camera-replay numbers
+    // the replay's episodes 1, 2, ... and `with_episode_ids` gives them the recorded ids back.
     let entries = record::entries_of(&recorded.only_episodes(replayable))?;
-    let first = entries[0].episode();
-    if first != 1 {
-        // camera-replay numbers episodes from 1.
-        anyhow::bail!(
-            "{}: the run starts at episode {first}, not 1; replay needs the whole run",
-            run.display()
-        );
-    }
 
     let dir = out.parent().unwrap_or(Path::new("."));
     let scenes =
@@ -113,8 +111,8 @@ pub fn replay(
     let ids: Vec<u64> = entries.iter().map(|e| e.episode()).collect();
     let replayed = with_episode_ids(&replayed, &ids);
     let rerun = rerun_topics(fed);
-    let (differences, compared, unfinished) = compare_finished(&recorded, &replayed, &rerun);
-    Ok(Verdict { report, differences, compared, unfinished })
+    let (differences, compared, unfinished, refused) = compare_finished(&recorded, &replayed, &rerun)?;
+    Ok(Verdict { report, differences, compared, unfinished, refused })
 }
 
 /// The topics a replay fed from the recording `--from` implies: those before `from` and
@@ -181,26 +179,37 @@ fn with_episode_ids(rec: &record::Recording, ids: &[u64]) -> record::Recording {
 
 /// Compares the episodes the recorded run finished (those with an outcome). An episode a
 /// restart interrupted, or the recorder's death cut short, is re-run but not compared: its
-/// recording stops where the process died. Returns the differences, the messages compared per
-/// topic and the episodes left out.
+/// recording stops where the process died. So is one whose outcome is the world's refusal: a
+/// world restarted in its middle had no scene for it and failed it (after the launcher had
+/// counted it interrupted), where the replay's world holds its scene throughout. Returns the
+/// differences, the messages compared per topic, the episodes cut short and those refused.
+type Compared = (Vec<record::TopicDiff>, Vec<(Topic, usize)>, Vec<u64>, Vec<u64>);
+
 fn compare_finished(
     recorded: &record::Recording,
     replayed: &record::Recording,
     topics: &[Topic],
-) -> (Vec<record::TopicDiff>, Vec<(Topic, usize)>, Vec<u64>) {
-    let finished = recorded.finished_episodes();
+) -> anyhow::Result<Compared> {
+    let refused: Vec<u64> = recorded
+        .of::<msgs::Outcome>()?
+        .iter()
+        .filter(|o| o.failure.lossy() == episode::Failure::WorldRefused.name())
+        .map(|o| o.header.episode)
+        .collect();
+    let finished: Vec<u64> =
+        recorded.finished_episodes().into_iter().filter(|e| !refused.contains(e)).collect();
     let mut unfinished: Vec<u64> = recorded
         .messages
         .iter()
         .filter_map(|m| msgs::header_of(&m.data).ok())
         .map(|h| h.episode)
-        .filter(|e| !finished.contains(e))
+        .filter(|e| !finished.contains(e) && !refused.contains(e))
         .collect();
     unfinished.sort_unstable();
     unfinished.dedup();
     let c = record::compare_episodes(recorded, replayed, topics, &finished);
     let compared = topics.iter().map(|&t| (t, c.a.by_topic(t).count())).collect();
-    (c.differences, compared, unfinished)
+    Ok((c.differences, compared, unfinished, refused))
 }
 
 pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
@@ -236,6 +245,13 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
         println!(
             "episodes {:?} have no outcome in the recording (cut short): not compared; sequence numbers not compared",
             v.unfinished
+        );
+    }
+    if !v.refused.is_empty() {
+        println!(
+            "episodes {:?} ended with the world's refusal (world_refused: a world restarted mid-episode held no \
+             scene for them): not compared",
+            v.refused
         );
     }
     if v.differences.is_empty() {

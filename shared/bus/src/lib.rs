@@ -34,6 +34,7 @@ use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
+use iceoryx2_bb_posix::signal::SignalHandler;
 use msgs::{Topic, Zeroable};
 
 /// A node of a domain (what [`Domain::node`] returns).
@@ -598,7 +599,10 @@ impl Waiter {
                 message: format!("waiting: {e:?}"),
             })?;
         Ok(match result {
-            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt => Wake::Terminate,
+            WaitSetRunResult::TerminationRequest => Wake::Terminate,
+            // Any signal ends the wait early (EINTR), not only SIGINT and SIGTERM: a process
+            // stopped by SIGSTOP and continued by SIGCONT wakes this way too, and must go on.
+            WaitSetRunResult::Interrupt if SignalHandler::termination_requested() => Wake::Terminate,
             _ if notified => Wake::Data,
             _ => Wake::Timeout,
         })

@@ -113,6 +113,7 @@
 //! # }
 //! ```
 
+pub mod chaos;
 mod config;
 mod supervisor;
 pub mod watch;
