@@ -2,7 +2,8 @@
 //! schedule seed), every core kept busy, and while each runs injects a seeded schedule of
 //! faults (`launch::chaos::Schedule`) into its processes: SIGKILLs of those the launcher
 //! restarts, SIGSTOP / SIGCONT pauses of every one, the recorder, the world, camera-replay and
-//! (across hosts) the bridges included. After each run it holds the launcher's account against
+//! (across hosts) the bridges included; the first fault of every run pauses the recorder (a
+//! bridge, across hosts). After each run it holds the launcher's account against
 //! what a run guarantees (`launch::chaos::Account::problems`), counts the recording's messages
 //! against the launcher's count of what was published, and replays the run with `--verify`;
 //! then a table per run and the totals. Exits 1 if any guarantee broke.
@@ -15,7 +16,7 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use launch::chaos::{Account, Fault, Line, Schedule};
+use launch::chaos::{Account, Action, Fault, Line, Schedule};
 
 use crate::cli::SoakArgs;
 
@@ -34,12 +35,16 @@ const PAUSED: [&str; 9] = [
     "bridge-gpu",
 ];
 
+/// When the first fault of a run (a pause of the recorder, or of a bridge across hosts) comes,
+/// ms after the launch: the graph is up and its first episode under way.
+const FIRST_PAUSE_MS: u64 = 6_000;
+
 /// One run of the soak, as it went.
 struct Run {
     seed: u64,
     account: Account,
     kills: BTreeMap<String, u32>,
-    pauses: u32,
+    pauses: BTreeMap<String, u32>,
     recorded: Option<usize>,
     replay: String,
     problems: Vec<String>,
@@ -90,7 +95,7 @@ fn lines_of(child: &mut Child) -> anyhow::Result<Receiver<String>> {
 }
 
 /// One run of the graph under the schedule of `seed`.
-fn soak_one(args: &SoakArgs, exe: &Path, seed: u64, file: &Path) -> anyhow::Result<Run> {
+fn soak_one(args: &SoakArgs, exe: &Path, seed: u64, file: &Path, bridges: &[String]) -> anyhow::Result<Run> {
     let run_name = format!("soak{seed}-{}", std::process::id() % 100_000);
     let mut child = Command::new(exe)
         .arg("launch")
@@ -105,9 +110,12 @@ fn soak_one(args: &SoakArgs, exe: &Path, seed: u64, file: &Path) -> anyhow::Resu
     let mut schedule = Schedule::new(seed, &KILLED, &PAUSED);
     let mut account = Account::default();
     let mut pids: BTreeMap<String, i32> = BTreeMap::new();
-    let (mut kills, mut pauses) = (BTreeMap::new(), 0);
+    let (mut kills, mut pauses) = (BTreeMap::new(), BTreeMap::new());
     let mut paused: Vec<(i32, Instant)> = Vec::new();
-    let mut next = schedule.next_action();
+    // The first fault of every run pauses the recorder (across hosts, a bridge), so that every
+    // run holds it to its guarantees too; the rest are drawn.
+    let first = bridges.first().cloned().unwrap_or_else(|| "recorder".into());
+    let mut next = Action { after_ms: FIRST_PAUSE_MS, target: first, fault: Fault::Pause { ms: 1_000 } };
     let mut due = Instant::now() + Duration::from_millis(next.after_ms);
     let mut stopped_early = false;
     let mut log = Vec::new();
@@ -152,7 +160,7 @@ fn soak_one(args: &SoakArgs, exe: &Path, seed: u64, file: &Path) -> anyhow::Resu
                     }
                     Fault::Pause { ms } => {
                         if signal(pid, libc::SIGSTOP) {
-                            pauses += 1;
+                            *pauses.entry(next.target.clone()).or_insert(0) += 1;
                             paused.push((pid, now + Duration::from_millis(ms)));
                             log.push(format!("soak: SIGSTOP {} (pid {pid}) for {ms} ms", next.target));
                         }
@@ -232,12 +240,14 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<()> {
             kept.path().to_path_buf()
         }
     };
+    let config = launch::Config::load(&args.file)?;
+    let bridges: Vec<String> = config.hosts.iter().map(|h| launch::bridge_name(&h.name)).collect();
     let _load = if args.no_load { None } else { Some(Load::start()?) };
     let bar = indicatif::ProgressBar::new(args.seeds);
     let mut runs = Vec::new();
     for seed in args.seed_base..args.seed_base + args.seeds {
         let file = dir.join(format!("soak-{seed}.mcap"));
-        runs.push(soak_one(args, &exe, seed, &file)?);
+        runs.push(soak_one(args, &exe, seed, &file, &bridges)?);
         bar.inc(1);
     }
     bar.finish_and_clear();
@@ -247,6 +257,7 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<()> {
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut total = BTreeMap::<&str, u64>::new();
     let mut kills_by = BTreeMap::<String, u32>::new();
+    let mut pauses_by = BTreeMap::<String, u32>::new();
     for r in &runs {
         let kills: u32 = r.kills.values().sum();
         let restarts: u32 = r.account.restarts().values().sum();
@@ -255,15 +266,18 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<()> {
             (Some(p), Some(n)) => p.saturating_sub(n as u64).to_string(),
             _ => "?".into(),
         };
-        let kill_list: Vec<String> = r.kills.iter().map(|(k, n)| format!("{k} {n}")).collect();
+        let list = |m: &BTreeMap<String, u32>| {
+            m.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", ")
+        };
+        let pauses: u32 = r.pauses.values().sum();
         println!(
-            "| {} | {} | {} | {} | {kills} ({}) | {} | {restarts} | {} | {} | {lost} | {twice} | {}{} |",
+            "| {} | {} | {} | {} | {kills} ({}) | {pauses} ({}) | {restarts} | {} | {} | {lost} | {twice} | {}{} |",
             r.seed,
             r.account.episodes.len(),
             r.account.finished(),
             r.account.interrupted(),
-            kill_list.join(", "),
-            r.pauses,
+            list(&r.kills),
+            list(&r.pauses),
             r.account.published.map_or("?".into(), |p| p.to_string()),
             r.recorded.map_or("?".into(), |n| n.to_string()),
             r.replay,
@@ -272,26 +286,35 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<()> {
         for (k, n) in &r.kills {
             *kills_by.entry(k.clone()).or_default() += n;
         }
+        for (k, n) in &r.pauses {
+            *pauses_by.entry(k.clone()).or_default() += n;
+        }
+        *total.entry("interrupted").or_default() += r.account.interrupted() as u64;
         *total.entry("episodes").or_default() += r.account.episodes.len() as u64;
         *total.entry("kills").or_default() += u64::from(kills);
-        *total.entry("pauses").or_default() += u64::from(r.pauses);
+        *total.entry("pauses").or_default() += u64::from(pauses);
         *total.entry("restarts").or_default() += u64::from(restarts);
         *total.entry("twice").or_default() += twice as u64;
         if let (Some(p), Some(n)) = (r.account.published, r.recorded) {
             *total.entry("lost").or_default() += p.saturating_sub(n as u64);
         }
     }
-    let by: Vec<String> = kills_by.iter().map(|(k, n)| format!("{k} {n}")).collect();
+    let by =
+        |m: &BTreeMap<String, u32>| m.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", ");
+    let n = |k: &str| total.get(k).copied().unwrap_or(0);
     println!(
-        "soak: {} runs, {} episodes, {} kills ({}), {} pauses, {} restarts; {} messages lost, {} episodes told twice",
+        "soak: {} runs, {} episodes ({} interrupted), {} kills ({}), {} pauses ({}), {} restarts; {} messages lost, \
+         {} episodes told twice",
         runs.len(),
-        total.get("episodes").unwrap_or(&0),
-        total.get("kills").unwrap_or(&0),
-        by.join(", "),
-        total.get("pauses").unwrap_or(&0),
-        total.get("restarts").unwrap_or(&0),
-        total.get("lost").unwrap_or(&0),
-        total.get("twice").unwrap_or(&0),
+        n("episodes"),
+        n("interrupted"),
+        n("kills"),
+        by(&kills_by),
+        n("pauses"),
+        by(&pauses_by),
+        n("restarts"),
+        n("lost"),
+        n("twice"),
     );
     let problems: Vec<String> =
         runs.iter().flat_map(|r| r.problems.iter().map(move |p| format!("seed {}: {p}", r.seed))).collect();

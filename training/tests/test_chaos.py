@@ -23,21 +23,37 @@ from conftest import REPO_ROOT, find_reorient_bin
 SEEDS = 3
 EPISODES = 6
 
+TOTALS = re.compile(
+    r"soak: (\d+) runs, \d+ episodes \(\d+ interrupted\), (\d+) kills \((.*?)\), (\d+) pauses \((.*?)\), "
+    r"\d+ restarts; (\d+) messages lost, (\d+) episodes told twice"
+)
 
-def test_the_chaos_soak_keeps_every_guarantee_and_its_files_read(tmp_path: Path) -> None:
+
+def totals(text: str) -> tuple[int, int, int, int, int, str]:
+    """runs, kills, pauses, messages lost, episodes told twice, and the pauses by process."""
+    m = TOTALS.search(text)
+    assert m, text
+    runs, kills, _by, pauses, pauses_by, lost, twice = m.groups()
+    return int(runs), int(kills), int(pauses), int(lost), int(twice), pauses_by
+
+
+def soak(args: list[str], tmp_path: Path) -> str:
     exe = find_reorient_bin()
     if exe is None:
         pytest.fail("reorient binary not found: set REORIENT_BIN or run `cargo build` in the repo root")
-    cmd = [str(exe), "soak", "--seeds", str(SEEDS), "--episodes", str(EPISODES), "--out", str(tmp_path)]
+    cmd = [str(exe), "soak", *args, "--out", str(tmp_path)]
     r = subprocess.run(cmd, cwd=REPO_ROOT, capture_output=True, text=True, timeout=1500)
     text = r.stdout + r.stderr
     assert r.returncode == 0, f"{' '.join(cmd)} failed:\n{text}"
     assert "soak: every guarantee held" in text, text
-    totals = re.search(r"soak: (\d+) runs, (\d+) episodes, (\d+) kills .*, (\d+) pauses, (\d+) restarts; "
-                       r"(\d+) messages lost, (\d+) episodes told twice", text)
-    assert totals, text
-    runs, _episodes, kills, pauses, _restarts, lost, twice = map(int, totals.groups())
+    return text
+
+
+def test_the_chaos_soak_keeps_every_guarantee_and_its_files_read(tmp_path: Path) -> None:
+    text = soak(["--seeds", str(SEEDS), "--episodes", str(EPISODES)], tmp_path)
+    runs, kills, pauses, lost, twice, pauses_by = totals(text)
     assert (runs, lost, twice) == (SEEDS, 0, 0), text
+    assert "recorder" in pauses_by, f"the recorder was never paused:\n{text}"
     assert kills + pauses >= SEEDS, f"the schedule hardly touched the graph:\n{text}"
 
     # The table's rows: | seed | episodes | finished | interrupted | kills | pauses | restarts |
@@ -53,3 +69,12 @@ def test_the_chaos_soak_keeps_every_guarantee_and_its_files_read(tmp_path: Path)
                 if channel.topic.startswith("reorient/"):
                     lossless += 1
         assert lossless == recorded, f"seed {seed}: {lossless} lossless messages, the soak says {recorded}"
+
+
+def test_across_two_hosts_a_paused_bridge_costs_no_guarantee(tmp_path: Path) -> None:
+    text = soak(["launch.two-hosts.toml", "--seeds", "1", "--episodes", "3"], tmp_path)
+    runs, _kills, pauses, lost, twice, pauses_by = totals(text)
+    assert (runs, lost, twice) == (1, 0, 0), text
+    assert pauses >= 1 and "bridge-" in pauses_by, f"no bridge was paused:\n{text}"
+    with open(tmp_path / "soak-1.mcap", "rb") as f:
+        assert sum(1 for _ in make_reader(f).iter_messages()) > 0
