@@ -97,7 +97,8 @@ pub enum Line {
     Episode { episode: u64, account: String },
     /// `recording: every published message is in it (N in all)`.
     RecordingWhole { published: u64 },
-    /// A `recording:` line that says something is missing.
+    /// A line saying the recording misses something: the recorder's own gap check, or the
+    /// launcher's `the recording lacks N published messages`.
     RecordingLacks(String),
     /// `shared memory: nothing of run R left behind`, or what was left.
     SharedMemory { clean: bool },
@@ -121,8 +122,7 @@ impl Line {
             let published = rest.split_whitespace().next()?.parse().ok()?;
             return Some(Line::RecordingWhole { published });
         }
-        if line.contains("published but never reached the recorder")
-            || (line.starts_with("recording: ") && line.contains("lacks"))
+        if line.contains("published but never reached the recorder") || line.contains("the recording lacks ")
         {
             return Some(Line::RecordingLacks(line.to_string()));
         }
@@ -328,6 +328,15 @@ mod tests {
         ]);
         let problems = lacking.problems(1);
         assert_eq!(problems.len(), 2, "{problems:?}");
+        // The launcher's own count of what the file lacks, as it ends the run.
+        let short = account(&[
+            "episode 1  scene 3 task 0 seed 0  success, direct",
+            "error: the recording lacks 3 published messages: outcome 1, motion_plan 2",
+            "shared memory: nothing of run r left behind",
+        ]);
+        let problems = short.problems(1);
+        assert_eq!(problems.len(), 1, "{problems:?}");
+        assert!(problems[0].contains("lacks 3"), "{problems:?}");
     }
 
     #[test]
