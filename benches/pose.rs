@@ -1,5 +1,5 @@
 //! Pose estimation benchmarks: one target's 6-DoF pose from a 320 x 240 RGB-D frame and its
-//! mask (the perception stage's budget is about 30 ms a frame on one core).
+//! mask.
 //!
 //! - `pose/estimate/{pitcher,cracker_box}`: the default [`pose::Estimator`] on the task-0 target
 //!   of scenes 1 (a pitcher lying on its side, 4,640 masked pixels) and 4 (a cracker box,
@@ -9,7 +9,7 @@
 //!   quick fits, one refinement, one rendering per symmetric variant, polish);
 //! - `pose/template/…`: building the model template alone (what a caller saves by keeping it).
 //!
-//! Run: `cargo bench --bench pose` (single-threaded).
+//! Run: `cargo bench --bench pose` (on every core: the estimator shares its hypotheses among them).
 
 use std::hint::black_box;
 

@@ -193,7 +193,7 @@ def _rename_output(graph, name: str) -> None:
 
 
 QUANTIZATIONS = {
-    "weight-int8": "int8 weights (per-channel symmetric, DequantizeLinear), fp32 activations",
+    "weight-int8": "int8 weights (per-channel symmetric, DequantizeLinear; the embedding tables gathered first, then dequantized row by row), fp32 activations",
     "dynamic-int8": "onnxruntime quantize_dynamic (QInt8 weights, activations quantised per call)",
     "none": "none (fp32)",
 }
@@ -240,11 +240,55 @@ def quantize_weights_int8(fp32_path: Path | str, out_path: Path | str, log=print
     nodes = dq_nodes + list(g.node)
     del g.node[:]
     g.node.extend(nodes)
+    gather_before_dequantize(m)
     onnx.checker.check_model(m)
     onnx.save(m, str(out_path))
     log(f"quantised weights to int8 ({len(replaced)} tensors) {out_path} "
         f"({out_path.stat().st_size / 1e6:.1f} MB) in {time.perf_counter() - t0:.1f}s")
     return out_path
+
+
+def gather_before_dequantize(m) -> int:
+    """Rewrites, in place, every int8 table dequantized per row and then gathered
+    (`DequantizeLinear(q, scale, axis=0) -> Gather`) as the gather of its rows, dequantized:
+    `Cast(Gather(q, ids)) * Unsqueeze(Gather(scale, ids), -1)`. The same products, so the same
+    embedding bit for bit, but a call dequantizes the rows it reads, not the whole 30,522-word
+    table (most of a short sentence's encoding time). Returns how many gathers it rewrote."""
+    import onnx
+    from onnx import helper, numpy_helper
+
+    g = m.graph
+    dq = {n.output[0]: n for n in g.node if n.op_type == "DequantizeLinear"}
+
+    def per_row(n) -> bool:
+        axis = next((a.i for a in n.attribute if a.name == "axis"), 1)
+        return axis == 0 and len(n.input) == 2  # no zero point: symmetric
+
+    axes = "gather_before_dequantize_last_axis"
+    nodes, rewritten = [], 0
+    for n in g.node:
+        d = dq.get(n.input[0]) if n.op_type == "Gather" and len(n.input) == 2 else None
+        gather_axis = next((a.i for a in n.attribute if a.name == "axis"), 0)
+        if d is None or not per_row(d) or gather_axis != 0:
+            nodes.append(n)
+            continue
+        (q, scale), ids, out = d.input, n.input[1], n.output[0]
+        nodes += [
+            helper.make_node("Gather", [q, ids], [out + "_int8"], axis=0, name=n.name + "_int8"),
+            helper.make_node("Cast", [out + "_int8"], [out + "_float"], to=onnx.TensorProto.FLOAT,
+                             name=n.name + "_float"),
+            helper.make_node("Gather", [scale, ids], [out + "_row_scale"], axis=0, name=n.name + "_row_scale"),
+            helper.make_node("Unsqueeze", [out + "_row_scale", axes], [out + "_scale"], name=n.name + "_scale"),
+            helper.make_node("Mul", [out + "_float", out + "_scale"], [out], name=n.name + "_dequantize"),
+        ]
+        rewritten += 1
+    if rewritten:
+        g.initializer.append(numpy_helper.from_array(np.array([-1], dtype=np.int64), axes))
+        used = {x for n in nodes for x in n.input} | {o.name for o in g.output}
+        nodes = [n for n in nodes if not (n.op_type == "DequantizeLinear" and n.output[0] not in used)]
+        del g.node[:]
+        g.node.extend(nodes)
+    return rewritten
 
 
 def quantize_int8(fp32_path: Path | str, out_path: Path | str, log=print) -> Path:

@@ -117,6 +117,42 @@ def test_committed_int8_close_to_fp32(fp32_encoder):
         assert abs(recorded[s] - c) < 1e-3, (s, recorded[s], c)
 
 
+def test_committed_model_gathers_table_rows_before_dequantizing():
+    import onnx
+
+    g = onnx.load(str(MODELS / te.ONNX_NAME)).graph
+    dequantized = {n.output[0] for n in g.node if n.op_type == "DequantizeLinear"}
+    tables = [n.input[0] for n in g.node if n.op_type == "Gather" and n.input[0] in dequantized]
+    assert tables == [], f"tables dequantized whole on every call: {tables}"
+    assert sum(n.op_type == "DequantizeLinear" for n in g.node) > 0  # the MatMul weights stay int8
+
+
+def test_gather_before_dequantize_gives_the_same_rows_bit_for_bit():
+    import onnx
+    import onnxruntime as ort
+    from onnx import TensorProto, helper, numpy_helper
+
+    rng = np.random.default_rng(0)
+    q = rng.integers(-127, 128, size=(50, 8), dtype=np.int8)
+    scale = rng.uniform(1e-3, 1e-1, size=50).astype(np.float32)
+    graph = helper.make_graph(
+        [helper.make_node("DequantizeLinear", ["q", "scale"], ["table"], axis=0),
+         helper.make_node("Gather", ["table", "ids"], ["rows"], axis=0)],
+        "table", [helper.make_tensor_value_info("ids", TensorProto.INT64, ["B", "T"])],
+        [helper.make_tensor_value_info("rows", TensorProto.FLOAT, ["B", "T", 8])],
+        [numpy_helper.from_array(q, "q"), numpy_helper.from_array(scale, "scale")])
+    whole = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 21)], ir_version=10)
+    rows = onnx.ModelProto()
+    rows.CopyFrom(whole)
+    assert te.gather_before_dequantize(rows) == 1
+    onnx.checker.check_model(rows)
+    assert "DequantizeLinear" not in {n.op_type for n in rows.graph.node}
+    ids = rng.integers(0, 50, size=(3, 7), dtype=np.int64)
+    run = lambda m: ort.InferenceSession(m.SerializeToString(), providers=["CPUExecutionProvider"]).run(
+        None, {"ids": ids})[0]
+    np.testing.assert_array_equal(run(whole), run(rows))
+
+
 def test_committed_models_size():
     total = sum(p.stat().st_size for p in MODELS.iterdir() if p.is_file())
     assert (MODELS / te.ONNX_NAME).stat().st_size < 30e6

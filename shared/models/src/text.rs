@@ -1,5 +1,6 @@
 //! The frozen sentence encoder: `tokenizer.json` + all-MiniLM-L6-v2 with mean pooling.
 
+use std::collections::HashMap;
 use std::path::PathBuf;
 
 use sha2::{Digest, Sha256};
@@ -11,6 +12,8 @@ use crate::{Manifest, ModelError};
 pub const EMBED_DIM: usize = 384;
 /// Longest token sequence (the encoder's training length); longer sentences are truncated.
 const MAX_LENGTH: usize = 128;
+/// Most embeddings the encoder keeps (1.5 kB each).
+const MEMO_SENTENCES: usize = 16_384;
 
 const SIGNATURE: Signature = Signature {
     inputs: &[("input_ids", &[-1, -1]), ("attention_mask", &[-1, -1])],
@@ -22,6 +25,8 @@ pub struct TextEncoder {
     tokenizer: tokenizers::Tokenizer,
     graph: Graph,
     pub tokenizer_path: PathBuf,
+    /// Every sentence embedded so far (up to [`MEMO_SENTENCES`]), and its embedding.
+    memo: HashMap<String, Vec<f32>>,
 }
 
 impl TextEncoder {
@@ -51,7 +56,7 @@ impl TextEncoder {
                 ..Default::default()
             }))
             .map_err(|e| tok_err(e.to_string()))?;
-        Ok(TextEncoder { tokenizer, graph, tokenizer_path: path })
+        Ok(TextEncoder { tokenizer, graph, tokenizer_path: path, memo: HashMap::new() })
     }
 
     /// Token ids of `sentence` (with the special tokens).
@@ -63,35 +68,37 @@ impl TextEncoder {
         Ok(enc.get_ids().iter().map(|&i| i64::from(i)).collect())
     }
 
-    /// The unit-norm embedding of one sentence.
+    /// The unit-norm embedding of one sentence, encoded alone (no padding): a function of the
+    /// sentence only, so the encoder keeps it, and a sentence seen before costs a lookup. The
+    /// perception stage reads every instruction as its spans, and a robot's instructions
+    /// repeat theirs ("the middle shelf", "face left"). Batching would not be exact: ONNX
+    /// Runtime's kernels sum a batch's rows in another order than one row's, so a sentence's
+    /// embedding would depend on its company, and a memo on the order sentences came in.
     pub fn embed(&mut self, sentence: &str) -> Result<Vec<f32>, ModelError> {
-        Ok(self.embed_batch(&[sentence])?.pop().unwrap_or_default())
-    }
-
-    /// The embeddings of `sentences` in one call, each as [`TextEncoder::embed`] gives it: the
-    /// shorter ones padded, and the padding masked out of the pooling.
-    pub fn embed_batch<S: AsRef<str>>(&mut self, sentences: &[S]) -> Result<Vec<Vec<f32>>, ModelError> {
-        if sentences.is_empty() {
-            return Ok(Vec::new());
+        if let Some(e) = self.memo.get(sentence) {
+            return Ok(e.clone());
         }
-        let tokens: Vec<Vec<i64>> =
-            sentences.iter().map(|s| self.tokenize(s.as_ref())).collect::<Result<_, _>>()?;
-        let width = tokens.iter().map(Vec::len).max().unwrap_or(0);
-        let (mut ids, mut mask) = (Vec::new(), Vec::new());
-        for t in &tokens {
-            ids.extend(t.iter().copied().chain(std::iter::repeat_n(0, width - t.len())));
-            mask.extend(std::iter::repeat_n(1i64, t.len()).chain(std::iter::repeat_n(0, width - t.len())));
-        }
-        let shape = vec![tokens.len() as i64, width as i64];
+        let ids = self.tokenize(sentence)?;
+        let shape = vec![1, ids.len() as i64];
+        let mask = vec![1i64; ids.len()];
         let out = self.graph.run(&[Input::I64(shape.clone(), &ids), Input::I64(shape, &mask)])?;
-        let flat = out.into_iter().next().map(|(_, d)| d).unwrap_or_default();
-        if flat.len() != tokens.len() * EMBED_DIM {
+        let embedding = out.into_iter().next().map(|(_, d)| d).unwrap_or_default();
+        if embedding.len() != EMBED_DIM {
             return Err(ModelError::Input(format!(
-                "text encoder gave {} values for {} sentences of {EMBED_DIM}",
-                flat.len(),
-                tokens.len()
+                "text encoder gave {} values for a sentence embedding of {EMBED_DIM}",
+                embedding.len()
             )));
         }
-        Ok(flat.chunks(EMBED_DIM).map(<[f32]>::to_vec).collect())
+        // Bounded: a process that reads sentences for days keeps the latest ones.
+        if self.memo.len() >= MEMO_SENTENCES {
+            self.memo.clear();
+        }
+        self.memo.insert(sentence.to_string(), embedding.clone());
+        Ok(embedding)
+    }
+
+    /// [`TextEncoder::embed`] of each sentence.
+    pub fn embed_each<S: AsRef<str>>(&mut self, sentences: &[S]) -> Result<Vec<Vec<f32>>, ModelError> {
+        sentences.iter().map(|s| self.embed(s.as_ref())).collect()
     }
 }

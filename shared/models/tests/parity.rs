@@ -79,15 +79,35 @@ fn text_embeddings_match_python() {
             assert!(c < cos - 0.01, "embedding of {s:?}: cosine {c} to sentence {j}'s, {cos} to its own");
         }
     }
-    // One padded batch gives each sentence's own embedding.
     let texts: Vec<&str> = sentences.iter().map(|s| s.as_str().expect("string")).collect();
-    let batch = enc.embed_batch(&texts).expect("embeds a batch");
-    assert_eq!(batch.len(), texts.len());
-    for (i, got) in batch.iter().enumerate() {
-        let cos = cosine(got, &want_all[i]);
-        assert!(cos > TEXT_MIN_COSINE, "batched embedding of {:?}: cosine {cos}", texts[i]);
+    let each = enc.embed_each(&texts).expect("embeds each");
+    assert_eq!(each.len(), texts.len());
+    assert!(enc.embed_each::<&str>(&[]).expect("none").is_empty());
+}
+
+/// The encoder memoizes embeddings, which is exact only because a sentence is always encoded
+/// alone: what the memo gives equals, bit for bit, what a fresh encoder gives, whatever came
+/// before it.
+#[test]
+fn the_memo_gives_what_a_fresh_encoder_does_whatever_came_before() {
+    let m = manifest();
+    let spans = [
+        "middle shelf",
+        "top shelf",
+        "face left",
+        "sugar box",
+        "the mustard bottle",
+        "upright",
+        "reorient the sugar box to face right and place it on the middle shelf",
+        "top shelf",
+    ];
+    let mut used = TextEncoder::open(&m, 1).expect("text encoder opens");
+    let first = used.embed_each(&spans).expect("embeds");
+    for (s, got) in spans.iter().zip(&first).rev() {
+        let mut fresh = TextEncoder::open(&m, 1).expect("text encoder opens");
+        assert_eq!(got, &fresh.embed(s).expect("embeds"), "{s:?} after others and alone");
+        assert_eq!(got, &used.embed(s).expect("embeds"), "{s:?} from the memo");
     }
-    assert!(enc.embed_batch::<&str>(&[]).expect("empty batch").is_empty());
 }
 
 #[test]

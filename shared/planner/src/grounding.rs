@@ -303,14 +303,14 @@ impl Grounder {
             }
         }
         let texts: Vec<&str> = descriptions.iter().map(|(d, _)| d.as_str()).collect();
-        let embeddings = text.embed_batch(&texts)?;
+        let embeddings = text.embed_each(&texts)?;
         Ok(Grounder { meanings, descriptions, embeddings })
     }
 
     /// Each meaning's evidence in `sentence`, the most similar first.
     pub fn matches(&self, text: &mut TextEncoder, sentence: &str) -> Result<Vec<Match>, ModelError> {
         let spans = spans(&words(sentence));
-        let embedded = text.embed_batch(&spans)?;
+        let embedded = text.embed_each(&spans)?;
         let distinct = &self.meanings;
         // best[i][j]: meaning i's most similar description to span j, and which.
         let mut best = vec![vec![(f32::NEG_INFINITY, 0usize); spans.len()]; distinct.len()];

@@ -12,6 +12,7 @@ use models::sampler::{Noise, Request, SamplerConfig, SamplerModels, Samples, sam
 use models::{Feasibility, FeasibilityInput, Manifest, SceneTask, ScoreModel, TextEncoder};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use vision::CameraModel;
 use world::layout::REORIENT_AREA;
 use world::{Catalogue, ObjectClass, ObjectModel, PlacedObject, RgbdFrame, Shelf};
@@ -409,7 +410,8 @@ pub struct Seen {
 impl Sight {
     pub fn open(manifest: &Manifest, threads: usize) -> Result<Self, PlannerError> {
         let perceiver =
-            Perceiver::new(TextEncoder::open(manifest, threads)?, SceneTask::open(manifest, threads)?)?;
+            Perceiver::new(TextEncoder::open(manifest, threads)?, SceneTask::open(manifest, threads)?)?
+                .with_twin(SceneTask::open(manifest, threads)?);
         Ok(Sight { perceiver, estimator: pose::Estimator::new() })
     }
 
@@ -422,11 +424,13 @@ impl Sight {
         shelf: &Shelf,
         catalogue: &Catalogue,
     ) -> Result<Seen, PlannerError> {
+        self.perceiver.laps.clear();
         let reading = self.perceiver.read(prompt)?;
         if let Some(Referent::Extreme(extreme)) = reading.referent {
             return self.see_relative(rgb, depth, camera, prompt, &reading, extreme, shelf, catalogue);
         }
-        let perceived = self.perceiver.perceive(rgb, depth, camera, prompt, shelf, catalogue)?;
+        let perceived =
+            self.perceiver.perceive_read(rgb, depth, camera, prompt, &reading, shelf, catalogue)?;
         let mut seen = self.estimate(perceived, rgb, depth, camera, catalogue)?;
         // The network found the class by name; its pose must explain the mask, and the object
         // look like the model, for it to be there.
@@ -434,7 +438,13 @@ impl Sight {
             let why = match absence(&e) {
                 Some(why) => Some(why),
                 None if clear_fit(&e) => None,
-                None => self.better_model(class, &e, &seen.perceived.mask, rgb, depth, camera, catalogue),
+                None => {
+                    let mask = &seen.perceived.mask;
+                    let (estimator, laps) = (&self.estimator, &mut self.perceiver.laps);
+                    laps.time("presence check: the other models", || {
+                        better_model(estimator, class, &e, mask, rgb, depth, camera, catalogue)
+                    })
+                }
             };
             if let Some(why) = why {
                 seen.reason = Some(format!("no target: {} is not in view ({why})", class.ycb_id()));
@@ -442,38 +452,6 @@ impl Sight {
             }
         }
         Ok(seen)
-    }
-
-    /// Another catalogue object whose model, fitted to `mask`, explains it better than
-    /// `class`'s estimate `fit` does (by [`RIVAL_MARGIN`], with no more see-through), as why
-    /// `class` is not there: the named object's look-alike is there instead.
-    #[allow(clippy::too_many_arguments)]
-    fn better_model(
-        &self,
-        class: ObjectClass,
-        fit: &pose::PoseEstimate,
-        mask: &[bool],
-        rgb: &[u8],
-        depth: &[f32],
-        camera: &CameraModel,
-        catalogue: &Catalogue,
-    ) -> Option<String> {
-        let (other, e) = ObjectClass::ALL
-            .into_iter()
-            .filter(|&c| c != class)
-            .filter_map(|c| {
-                Some((c, self.estimator.estimate(catalogue.model(c), rgb, depth, mask, camera).ok()?))
-            })
-            .filter(|(_, e)| e.see_through <= fit.see_through)
-            .max_by(|a, b| explained(&a.1).total_cmp(&explained(&b.1)))?;
-        (explained(&e) >= explained(fit) + RIVAL_MARGIN).then(|| {
-            format!(
-                "{}'s model explains the mask drawn for it better: IoU x colour agreement {:.2} against {:.2}",
-                other.ycb_id(),
-                explained(&e),
-                explained(fit)
-            )
-        })
     }
 
     /// A relative reference ("the heaviest object", "whichever is biggest"): the network is
@@ -552,6 +530,11 @@ impl Sight {
         }
     }
 
+    /// Where the last [`Sight::see`] spent its time, part by part.
+    pub fn laps(&self) -> &[(&'static str, f64)] {
+        self.perceiver.laps.parts()
+    }
+
     /// The target's pose estimate for an accepted `perceived`.
     fn estimate(
         &mut self,
@@ -566,19 +549,59 @@ impl Sight {
             return Ok(Seen { perceived, estimate: None, reason, refuted: None });
         };
         let mut perceived = perceived;
-        let (estimate, reason) = match estimate_target(
-            &self.estimator,
-            catalogue.model(class),
-            rgb,
-            depth,
-            camera,
-            &mut perceived,
-        ) {
+        let (estimator, laps) = (&self.estimator, &mut self.perceiver.laps);
+        let estimated = laps.time("pose estimate", || {
+            estimate_target(estimator, catalogue.model(class), rgb, depth, camera, &mut perceived)
+        });
+        let (estimate, reason) = match estimated {
             Ok(e) => (Some(e), None),
             Err(reason) => (None, Some(reason)),
         };
         Ok(Seen { perceived, estimate, reason, refuted: None })
     }
+}
+
+/// Another catalogue object whose model, fitted to `mask`, explains it better than
+/// `class`'s estimate `fit` does (by [`RIVAL_MARGIN`], with no more see-through), as why
+/// `class` is not there: the named object's look-alike is there instead.
+#[allow(clippy::too_many_arguments)]
+pub fn better_model(
+    estimator: &pose::Estimator,
+    class: ObjectClass,
+    fit: &pose::PoseEstimate,
+    mask: &[bool],
+    rgb: &[u8],
+    depth: &[f32],
+    camera: &CameraModel,
+    catalogue: &Catalogue,
+) -> Option<String> {
+    // Only a model that could explain the mask better is fitted ([`pose::explained_bound`]);
+    // the rivals left are fitted on both cores, and compared in order.
+    let rivals: Vec<ObjectClass> = ObjectClass::ALL
+        .into_iter()
+        .filter(|&c| c != class)
+        .filter(|&c| {
+            pose::explained_bound(catalogue.model(c), camera, rgb, depth, mask)
+                >= explained(fit) + RIVAL_MARGIN
+        })
+        .collect();
+    let fitted: Vec<(ObjectClass, Option<pose::PoseEstimate>)> = rivals
+        .into_par_iter()
+        .map(|c| (c, estimator.estimate(catalogue.model(c), rgb, depth, mask, camera).ok()))
+        .collect();
+    let (other, e) = fitted
+        .into_iter()
+        .filter_map(|(c, e)| Some((c, e?)))
+        .filter(|(_, e)| e.see_through <= fit.see_through)
+        .max_by(|a, b| explained(&a.1).total_cmp(&explained(&b.1)))?;
+    (explained(&e) >= explained(fit) + RIVAL_MARGIN).then(|| {
+        format!(
+            "{}'s model explains the mask drawn for it better: IoU x colour agreement {:.2} against {:.2}",
+            other.ycb_id(),
+            explained(&e),
+            explained(fit)
+        )
+    })
 }
 
 /// The target's pile pose from `perceived`'s mask logits, thresholded at each of

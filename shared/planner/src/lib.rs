@@ -20,7 +20,10 @@
 //! process); [`Ranker`], the feasibility models and the sampler (the sampler process).
 
 pub mod grounding;
+mod laps;
 mod perception;
+
+pub use laps::Laps;
 
 pub use perception::{MIN_CONFIDENCE, MIN_MASK_PIXELS, Perceived, Perceiver, mask_above};
 
@@ -37,6 +40,7 @@ mod learned;
 
 pub use learned::{
     Claim, Eyes, Kind, LearnedPlanner, M1M2_GRID_BUDGET, MASK_THRESHOLDS, MIN_PRESENT_IOU, Prepared,
-    Proposal, RankInput, Ranked, Ranker, SAME_OBJECT_OVERLAP, Seen, Sight, absence, belief_of, by_property,
-    estimate_target, first_owner, first_owner_on_demand, grasps_for, mask_overlap, may_share_object,
+    Proposal, RankInput, Ranked, Ranker, SAME_OBJECT_OVERLAP, Seen, Sight, absence, belief_of, better_model,
+    by_property, estimate_target, first_owner, first_owner_on_demand, grasps_for, mask_overlap,
+    may_share_object,
 };

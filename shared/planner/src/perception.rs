@@ -15,13 +15,13 @@
 //! Otherwise the result is "no target" with the reason. Whether a named object is really in
 //! the pile is the pose estimate's to say ([`crate::Sight`]).
 
-use models::{ModelError, SceneTask, TextEncoder};
+use models::{ModelError, SceneTask, SceneTaskOutput, TextEncoder};
 
 use crate::grounding::{Extreme, Grounder, MIN_OBJECT_SIMILARITY, Reading, Referent};
 use vision::{CameraModel, HeightmapGrid, heightmap_from_depth};
 use world::{Catalogue, Face, Level, ObjectClass, Shelf};
 
-use crate::PlannerError;
+use crate::{Laps, PlannerError};
 
 /// Lowest softmax probability of the chosen class.
 pub const MIN_CONFIDENCE: f32 = 0.5;
@@ -68,6 +68,19 @@ pub struct Perceiver {
     pub text: TextEncoder,
     pub grounder: Grounder,
     pub scene_task: SceneTask,
+    /// A second copy of the network, for the second core: a relative reference asks it once
+    /// per object ([`Perceiver::with_twin`]).
+    twin: Option<SceneTask>,
+    /// Where the calls since the caller last cleared it spent their time.
+    pub laps: Laps,
+}
+
+/// What the network is asked, and why the answer cannot count, if it cannot.
+struct Question {
+    asked: String,
+    named: Option<ObjectClass>,
+    unanswerable: Option<String>,
+    embedding: Vec<f32>,
 }
 
 fn softmax_argmax(logits: &[f32]) -> (usize, f32) {
@@ -96,12 +109,19 @@ fn pile_heightmap(depth: &[f32], camera: &CameraModel) -> Result<Vec<f32>, Plann
 impl Perceiver {
     pub fn new(mut text: TextEncoder, scene_task: SceneTask) -> Result<Self, PlannerError> {
         let grounder = Grounder::new(&mut text)?;
-        Ok(Perceiver { text, grounder, scene_task })
+        Ok(Perceiver { text, grounder, scene_task, twin: None, laps: Laps::default() })
+    }
+
+    /// `twin`, a second copy of the scene-task network, asks a relative reference's objects
+    /// on the second core.
+    pub fn with_twin(mut self, twin: SceneTask) -> Self {
+        self.twin = Some(twin);
+        self
     }
 
     /// What `prompt` asks for.
     pub fn read(&mut self, prompt: &str) -> Result<Reading, PlannerError> {
-        Ok(self.grounder.read(&mut self.text, prompt)?)
+        Ok(self.laps.time("read the sentence", || self.grounder.read(&mut self.text, prompt))?)
     }
 
     /// The prompt read, restated and asked of the network.
@@ -115,8 +135,23 @@ impl Perceiver {
         catalogue: &Catalogue,
     ) -> Result<Perceived, PlannerError> {
         let reading = self.read(prompt)?;
-        let heightmap = pile_heightmap(depth, camera)?;
-        self.perceive_on(heightmap, rgb, depth, prompt, &reading, None, shelf, catalogue)
+        self.perceive_read(rgb, depth, camera, prompt, &reading, shelf, catalogue)
+    }
+
+    /// [`Perceiver::perceive`] of a prompt already read as `reading`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn perceive_read(
+        &mut self,
+        rgb: &[u8],
+        depth: &[f32],
+        camera: &CameraModel,
+        prompt: &str,
+        reading: &Reading,
+        shelf: &Shelf,
+        catalogue: &Catalogue,
+    ) -> Result<Perceived, PlannerError> {
+        let heightmap = self.laps.time("heightmap", || pile_heightmap(depth, camera))?;
+        self.perceive_on(heightmap, rgb, depth, prompt, reading, None, shelf, catalogue)
     }
 
     /// [`Perceiver::perceive`] of `reading` restated for each of `classes` in turn (a relative
@@ -133,12 +168,34 @@ impl Perceiver {
         shelf: &Shelf,
         catalogue: &Catalogue,
     ) -> Result<Vec<Perceived>, PlannerError> {
-        let heightmap = pile_heightmap(depth, camera)?;
-        classes
-            .iter()
-            .map(|&c| {
-                self.perceive_on(heightmap.clone(), rgb, depth, prompt, reading, Some(c), shelf, catalogue)
-            })
+        let heightmap = self.laps.time("heightmap", || pile_heightmap(depth, camera))?;
+        let questions: Vec<Question> =
+            classes.iter().map(|&c| self.question(prompt, reading, Some(c))).collect::<Result<_, _>>()?;
+        // One network per core, each on its half of the questions (the same weights and kernels,
+        // so the answers are those of one network asked in turn).
+        let (scene_task, twin) = (&mut self.scene_task, &mut self.twin);
+        let outs: Vec<SceneTaskOutput> = self.laps.time("scene-task network", || match twin {
+            Some(twin) if questions.len() > 1 => {
+                let (first, second) = questions.split_at(questions.len().div_ceil(2));
+                let ask =
+                    |net: &mut SceneTask, qs: &[Question]| -> Result<Vec<SceneTaskOutput>, ModelError> {
+                        qs.iter().map(|q| net.run(rgb, depth, &q.embedding)).collect()
+                    };
+                let (a, b) = std::thread::scope(|s| {
+                    let b = s.spawn(|| ask(twin, second));
+                    (ask(scene_task, first), b.join())
+                });
+                let b = b.map_err(|_| {
+                    ModelError::Input("the second scene-task network's thread panicked".into())
+                })?;
+                Ok::<_, ModelError>(a?.into_iter().chain(b?).collect())
+            }
+            _ => questions.iter().map(|q| scene_task.run(rgb, depth, &q.embedding)).collect(),
+        })?;
+        questions
+            .into_iter()
+            .zip(outs)
+            .map(|(q, out)| self.judged(q, out, heightmap.clone(), reading, shelf, catalogue))
             .collect()
     }
 
@@ -178,6 +235,18 @@ impl Perceiver {
         shelf: &Shelf,
         catalogue: &Catalogue,
     ) -> Result<Perceived, PlannerError> {
+        let q = self.question(prompt, reading, as_class)?;
+        let out = self.laps.time("scene-task network", || self.scene_task.run(rgb, depth, &q.embedding))?;
+        self.judged(q, out, heightmap, reading, shelf, catalogue)
+    }
+
+    /// What the network is asked for `reading` of `prompt` (as `as_class`, if given).
+    fn question(
+        &mut self,
+        prompt: &str,
+        reading: &Reading,
+        as_class: Option<ObjectClass>,
+    ) -> Result<Question, PlannerError> {
         let unanswerable = Self::unanswerable(prompt, reading, as_class);
         let asked = match (unanswerable.is_some(), as_class) {
             (false, Some(c)) => reading.restated_for(c),
@@ -188,8 +257,21 @@ impl Perceiver {
             Some(Referent::Named(c)) => Some(c),
             _ => None,
         });
-        let embedding = self.text.embed(&asked)?;
-        let out = self.scene_task.run(rgb, depth, &embedding)?;
+        let embedding = self.laps.time("text encoder: the sentence asked", || self.text.embed(&asked))?;
+        Ok(Question { asked, named, unanswerable, embedding })
+    }
+
+    /// The network's answer `out` to `q`, accepted or refused with the reason.
+    fn judged(
+        &self,
+        q: Question,
+        out: SceneTaskOutput,
+        heightmap: Vec<f32>,
+        reading: &Reading,
+        shelf: &Shelf,
+        catalogue: &Catalogue,
+    ) -> Result<Perceived, PlannerError> {
+        let Question { asked, named, unanswerable, .. } = q;
         let (ci, confidence) = softmax_argmax(&out.class_logits);
         let predicted = *ObjectClass::ALL.get(ci).ok_or_else(|| {
             PlannerError::Model(ModelError::Input(format!(

@@ -9,7 +9,7 @@ use world::catalogue::FRONT;
 /// Below this channel sum a colour is too dark for its chromaticity to mean much.
 const DARK: u32 = 24;
 /// Chromaticity (L1) within which a pixel shows a model colour.
-const MATCH: f32 = 0.15;
+pub(crate) const MATCH: f32 = 0.15;
 /// Brightness ratio beyond which an observed and a rendered colour differ.
 const BRIGHTNESS: f32 = 0.75;
 /// A surface normal within ~25 deg of the front direction shows the label colour (as the
@@ -36,7 +36,7 @@ pub(crate) fn chroma(c: &[u8]) -> Option<[f32; 3]> {
     })
 }
 
-fn distance(a: [f32; 3], b: [f32; 3]) -> f32 {
+pub(crate) fn distance(a: [f32; 3], b: [f32; 3]) -> f32 {
     (a[0] - b[0]).abs() + (a[1] - b[1]).abs() + (a[2] - b[2]).abs()
 }
 

@@ -6,6 +6,7 @@ use math::{Pose, Rotation, Vector, rotation_angle_between};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
+use rayon::prelude::*;
 use vision::CameraModel;
 use world::ObjectModel;
 use world::layout::TABLE_TOP_Z;
@@ -320,8 +321,10 @@ impl Estimator {
             rotations.extend(orientations(&[axis], 2 * self.yaw_steps));
         }
         let rotations = unique_modulo(rotations, template.symmetries());
+        // Each hypothesis is independent of the others: both cores share them, and the
+        // results keep their order, so the estimate is the one a single thread makes.
         let mut placed: Vec<(f32, Pose)> = rotations
-            .into_iter()
+            .into_par_iter()
             .filter_map(|r| {
                 // First guess from the camera-facing samples, then the centroid of what a
                 // z-buffer at that guess sees (parts hidden behind others left out).
@@ -335,9 +338,8 @@ impl Estimator {
         // Only the more plausible placements get the quick fit.
         placed.sort_by(|a, b| a.0.total_cmp(&b.0));
         let keep = self.hypotheses * COARSE_KEEP_PER_HYPOTHESIS;
-        let mut coarse_fits: Vec<(f32, Pose)> = placed
-            .iter()
-            .take(keep)
+        let mut coarse_fits: Vec<(f32, Pose)> = placed[..keep.min(placed.len())]
+            .par_iter()
             .map(|(_, pose)| {
                 let pose = fits.coarse.refine(*pose, COARSE);
                 (fits.coarse.cost(&pose, COARSE_TAU), pose)
@@ -372,7 +374,7 @@ impl Estimator {
             .collect();
         let schedule = Schedule { iterations: self.iterations, ..FINE };
         let mut refined: Vec<(f32, Pose)> = seeds
-            .iter()
+            .par_iter()
             .map(|&pose| {
                 let pose = fits.fine.refine(pose, schedule);
                 (fits.fine.cost(&pose, FINE_TAU), pose)
@@ -485,14 +487,26 @@ fn rendered_best(
     obs: &Observation<'_>,
     scratch: &mut Scratch,
 ) -> Option<(RenderScore, Pose)> {
+    let candidates: Vec<Pose> = finalists
+        .iter()
+        .flat_map(|pose| {
+            template
+                .symmetries()
+                .iter()
+                .map(|&s| Pose::from_parts(pose.translation, (pose.rotation * s).normalize()))
+        })
+        .collect();
+    // Rendered on both cores, each with scratch buffers of its own; the first of the cheapest
+    // wins, as in order.
+    let pixels = scratch.pixels();
+    let scores: Vec<RenderScore> = candidates
+        .par_iter()
+        .map_init(|| Scratch::new(pixels), |scratch, c| render_score(template.model(), c, obs, scratch))
+        .collect();
     let mut best: Option<(RenderScore, Pose)> = None;
-    for pose in finalists {
-        for &s in template.symmetries() {
-            let candidate = Pose::from_parts(pose.translation, (pose.rotation * s).normalize());
-            let score = render_score(template.model(), &candidate, obs, scratch);
-            if best.is_none_or(|(b, _)| score.cost < b.cost) {
-                best = Some((score, candidate));
-            }
+    for (score, candidate) in scores.into_iter().zip(candidates) {
+        if best.is_none_or(|(b, _)| score.cost < b.cost) {
+            best = Some((score, candidate));
         }
     }
     best

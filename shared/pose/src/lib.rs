@@ -46,8 +46,9 @@
 //!   underneath is held only by its label stripe (rotation errors up to ~15 deg).
 //! - The object is assumed rigid and exactly the catalogue model; a real camera's noise and
 //!   colours would need the tolerances retuned (depth 1 cm, chromaticity 0.15).
-//! - One core; the model template (about 0.3 ms) is rebuilt every call unless the caller keeps
-//!   it ([`Estimator::estimate_with`]).
+//! - The hypotheses, refinements and renderings run on every core (rayon), in an order that
+//!   makes the result the single-threaded one; the model template (about 0.3 ms) is rebuilt
+//!   every call unless the caller keeps it ([`Estimator::estimate_with`]).
 //!
 //! ```
 //! use pose::Estimator;
@@ -76,6 +77,7 @@
 //! ```
 #![warn(missing_docs)]
 
+mod bound;
 mod colour;
 mod error;
 mod estimator;
@@ -87,6 +89,7 @@ mod observation;
 mod render_score;
 mod template;
 
+pub use bound::{explained_bound, largest_silhouette};
 pub use error::PoseError;
 pub use estimator::Estimator;
 pub use template::ModelTemplate;

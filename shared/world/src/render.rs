@@ -34,8 +34,11 @@ pub fn segment_of_pile_object(index: usize) -> u16 {
 
 /// Direction toward the light (world frame), above and slightly in front of the pile.
 const LIGHT: Vector = Vector::new(0.3, -0.35, 1.0);
-const AMBIENT: f32 = 0.35;
-const DIFFUSE: f32 = 0.65;
+/// The shade of a surface facing away from the light: a colour is drawn at
+/// `AMBIENT + DIFFUSE * cos` of itself, `cos` the angle to the light's, clamped at 0.
+pub const AMBIENT: f32 = 0.35;
+/// What facing the light adds to [`AMBIENT`].
+pub const DIFFUSE: f32 = 0.65;
 /// A hit counts as the label face when its normal is within ~25 deg of the front direction.
 const LABEL_COS: f32 = 0.9;
 
