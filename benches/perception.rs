@@ -4,8 +4,8 @@
 //! camera frame (noise, calibration error, the pile at rest in the episode's physics).
 //!
 //! Prints p50 / p99 / max of the stage and of each of its parts, so a regression names its part.
-//! Run: `cargo bench --bench perception [-- SCENES]` (default 60; one intra-op thread per ONNX
-//! Runtime session, `REORIENT_MODELS_DIR` as everywhere). The parts one by one, under
+//! Run: `cargo bench --bench perception [-- SCENES]` (default 60; one ONNX Runtime intra-op
+//! thread per model, `REORIENT_MODELS_DIR` as everywhere). The parts one by one, under
 //! criterion: `cargo bench --bench perception_parts`.
 
 use std::time::Instant;
@@ -75,7 +75,7 @@ fn main() -> anyhow::Result<()> {
     Ok(())
 }
 
-/// ONNX Runtime's intra-op threads per session: `REORIENT_MODEL_THREADS`, default 1.
+/// ONNX Runtime's intra-op threads per model: `REORIENT_MODEL_THREADS`, default 1.
 fn threads() -> usize {
     std::env::var("REORIENT_MODEL_THREADS").ok().and_then(|t| t.parse().ok()).unwrap_or(1)
 }

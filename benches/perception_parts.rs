@@ -8,7 +8,7 @@
 //!   (`better_model`), on the first validation scene whose estimate is not a clear fit.
 //!
 //! The frames are the realistic world's first camera frames of validation scenes (from seed
-//! 100,000). Run: `cargo bench --bench perception_parts` (one intra-op thread per session).
+//! 100,000). Run: `cargo bench --bench perception_parts` (one intra-op thread per model).
 
 use std::hint::black_box;
 
