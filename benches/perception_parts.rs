@@ -1,6 +1,8 @@
 //! The perception stage part by part, under criterion, so that a regression names its part:
-//! - `perception/read`: the sentence read (its spans embedded, matched to the lexicon);
-//! - `perception/text_encoder`: the restated sentence's embedding, as the network is asked it;
+//! - `perception/read`: the sentence read (its spans embedded, matched to the lexicon), the
+//!   encoder's memo emptied first; `perception/read_warm`: the same with every span remembered;
+//! - `perception/text_encoder`: the restated sentence's embedding, as the network is asked it
+//!   (memo emptied first);
 //! - `perception/scene_task`: the scene-task network on the frame and that embedding;
 //! - `perception/heightmap`: the pile's heightmap from the depth image;
 //! - `perception/pose_estimate`: the target's pose on the network's mask (`estimate_target`);
@@ -52,13 +54,24 @@ fn parts(c: &mut Criterion) {
     let f = &first.frame;
     let mut group = c.benchmark_group("perception");
     group.sample_size(20);
+    // Cold: the encoder's memo emptied before each call, every span encoded; warm: every span
+    // seen before, as a running process mostly finds them.
     group.bench_function("read", |b| {
+        b.iter(|| {
+            diff.sight.perceiver.text.forget();
+            black_box(diff.sight.perceiver.read(&first.prompt).expect("read"))
+        })
+    });
+    group.bench_function("read_warm", |b| {
         b.iter(|| black_box(diff.sight.perceiver.read(&first.prompt).expect("read")))
     });
     let reading = diff.sight.perceiver.read(&first.prompt).expect("read");
     let asked = reading.restated().unwrap_or_else(|| first.prompt.clone());
     group.bench_function("text_encoder", |b| {
-        b.iter(|| black_box(diff.sight.perceiver.text.embed(&asked).expect("embed")))
+        b.iter(|| {
+            diff.sight.perceiver.text.forget();
+            black_box(diff.sight.perceiver.text.embed(&asked).expect("embed"))
+        })
     });
     let embedding = diff.sight.perceiver.text.embed(&asked).expect("embed");
     group.bench_function("scene_task", |b| {

@@ -31,7 +31,7 @@ pub use feasibility::{Feasibility, FeasibilityInput, GRAD_BATCH};
 pub use graph::{Graph, Input, Signature};
 pub use manifest::{Manifest, ModelEntry, TensorSpec, sha256_hex};
 pub use scene_task::{IMAGE_HEIGHT, IMAGE_WIDTH, PHI_DIM, PHI_TOKENS, SceneTask, SceneTaskOutput};
-pub use text::{EMBED_DIM, TextEncoder};
+pub use text::{EMBED_DIM, TextEncoder, Warming};
 
 /// The repository's committed models directory (`models/` at the workspace root).
 pub fn default_models_dir() -> std::path::PathBuf {

@@ -20,6 +20,12 @@ const SIGNATURE: Signature = Signature {
     outputs: &[("embedding", &[-1, EMBED_DIM as i64])],
 };
 
+/// Sentences being embedded on another thread ([`TextEncoder::warm_up`]).
+pub struct Warming(std::thread::JoinHandle<Result<Embedded, ModelError>>);
+
+/// Sentences and their embeddings.
+type Embedded = Vec<(String, Vec<f32>)>;
+
 /// Tokenizer and encoder. `embed` gives what `training/reorient_train/text_encoder.py` gives.
 pub struct TextEncoder {
     tokenizer: tokenizers::Tokenizer,
@@ -95,6 +101,43 @@ impl TextEncoder {
         }
         self.memo.insert(sentence.to_string(), embedding.clone());
         Ok(embedding)
+    }
+
+    /// Starts embedding `sentences` on another thread, with a second encoder of the same
+    /// manifest and thread count, so exactly as this one would ([`TextEncoder::embed`]'s test
+    /// checks encoders against each other bit for bit); [`TextEncoder::take_warm`] takes them
+    /// into the memo once done. A warm-up only: a failure there leaves the sentences to be
+    /// embedded when asked, where the same failure is reported.
+    pub fn warm_up(&self, manifest: &Manifest, threads: usize, sentences: Vec<String>) -> Warming {
+        let dir = manifest.dir.clone();
+        Warming(std::thread::spawn(move || {
+            let mut other = TextEncoder::open(&Manifest::load(&dir)?, threads)?;
+            sentences
+                .into_iter()
+                .map(|s| {
+                    let e = other.embed(&s)?;
+                    Ok((s, e))
+                })
+                .collect()
+        }))
+    }
+
+    /// Takes `warming`'s embeddings into the memo if it has finished; otherwise gives it back.
+    pub fn take_warm(&mut self, warming: Warming) -> Option<Warming> {
+        if !warming.0.is_finished() {
+            return Some(warming);
+        }
+        if let Ok(Ok(embedded)) = warming.0.join() {
+            for (sentence, embedding) in embedded {
+                self.memo.entry(sentence).or_insert(embedding);
+            }
+        }
+        None
+    }
+
+    /// Empties the memo: the next call of each sentence encodes it (a benchmark's cold call).
+    pub fn forget(&mut self) {
+        self.memo.clear();
     }
 
     /// [`TextEncoder::embed`] of each sentence.

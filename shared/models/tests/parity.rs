@@ -249,3 +249,24 @@ fn missing_file_hash_mismatch_and_signature_mismatch_are_clear_errors() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A warm-up's embeddings, made by another encoder on another thread, are the ones this
+/// encoder makes itself.
+#[test]
+fn a_warm_up_gives_what_the_encoder_itself_does() {
+    let m = manifest();
+    let sentences = vec![
+        "reorient the sugar box to face left and place it on the top shelf".to_string(),
+        "upright".into(),
+    ];
+    let mut warmed = TextEncoder::open(&m, 1).expect("text encoder opens");
+    let mut warming = Some(warmed.warm_up(&m, 1, sentences.clone()));
+    while let Some(w) = warming.take() {
+        warming = warmed.take_warm(w);
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let mut fresh = TextEncoder::open(&m, 1).expect("text encoder opens");
+    for s in &sentences {
+        assert_eq!(warmed.embed(s).expect("embeds"), fresh.embed(s).expect("embeds"), "{s:?}");
+    }
+}

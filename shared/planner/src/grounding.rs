@@ -128,6 +128,32 @@ impl Reading {
     }
 }
 
+/// Every sentence a reading is restated as for the network ([`Reading::restated`],
+/// [`Reading::restated_for`]): each object the robot reorients and each relative reference
+/// the network knows, at each level and facing.
+pub fn restatements() -> Vec<String> {
+    let referents = ObjectClass::TARGETS
+        .into_iter()
+        .map(Referent::Named)
+        .chain([Referent::Extreme(Extreme::Heaviest), Referent::Extreme(Extreme::Lightest)]);
+    let mut out = Vec::new();
+    for referent in referents {
+        for level in Level::ALL {
+            for face in Face::ALL {
+                let reading = Reading {
+                    referent: Some(referent),
+                    level,
+                    face,
+                    object_similarity: 1.0,
+                    object_words: String::new(),
+                };
+                out.extend(reading.restated());
+            }
+        }
+    }
+    out
+}
+
 /// One meaning the lexicon describes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Meaning {

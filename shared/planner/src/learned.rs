@@ -411,7 +411,8 @@ impl Sight {
     pub fn open(manifest: &Manifest, threads: usize) -> Result<Self, PlannerError> {
         let perceiver =
             Perceiver::new(TextEncoder::open(manifest, threads)?, SceneTask::open(manifest, threads)?)?
-                .with_twin(SceneTask::open(manifest, threads)?);
+                .with_twin(SceneTask::open(manifest, threads)?)
+                .with_warm_up(manifest, threads);
         Ok(Sight { perceiver, estimator: pose::Estimator::new() })
     }
 

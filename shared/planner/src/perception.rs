@@ -15,9 +15,9 @@
 //! Otherwise the result is "no target" with the reason. Whether a named object is really in
 //! the pile is the pose estimate's to say ([`crate::Sight`]).
 
-use models::{ModelError, SceneTask, SceneTaskOutput, TextEncoder};
+use models::{Manifest, ModelError, SceneTask, SceneTaskOutput, TextEncoder, Warming};
 
-use crate::grounding::{Extreme, Grounder, MIN_OBJECT_SIMILARITY, Reading, Referent};
+use crate::grounding::{Extreme, Grounder, MIN_OBJECT_SIMILARITY, Reading, Referent, restatements};
 use vision::{CameraModel, HeightmapGrid, heightmap_from_depth};
 use world::{Catalogue, Face, Level, ObjectClass, Shelf};
 
@@ -71,6 +71,8 @@ pub struct Perceiver {
     /// A second copy of the network, for the second core: a relative reference asks it once
     /// per object ([`Perceiver::with_twin`]).
     twin: Option<SceneTask>,
+    /// The sentences a reading is restated as, being embedded on another thread.
+    warming: Option<Warming>,
     /// Where the calls since the caller last cleared it spent their time.
     pub laps: Laps,
 }
@@ -109,13 +111,21 @@ fn pile_heightmap(depth: &[f32], camera: &CameraModel) -> Result<Vec<f32>, Plann
 impl Perceiver {
     pub fn new(mut text: TextEncoder, scene_task: SceneTask) -> Result<Self, PlannerError> {
         let grounder = Grounder::new(&mut text)?;
-        Ok(Perceiver { text, grounder, scene_task, twin: None, laps: Laps::default() })
+        Ok(Perceiver { text, grounder, scene_task, twin: None, warming: None, laps: Laps::default() })
     }
 
     /// `twin`, a second copy of the scene-task network, asks a relative reference's objects
     /// on the second core.
     pub fn with_twin(mut self, twin: SceneTask) -> Self {
         self.twin = Some(twin);
+        self
+    }
+
+    /// Embeds, on another thread, every sentence a reading can be restated as
+    /// ([`crate::grounding::restatements`]), so that asking the network costs no encoder call
+    /// once the process has been up for a second.
+    pub fn with_warm_up(mut self, manifest: &Manifest, threads: usize) -> Self {
+        self.warming = Some(self.text.warm_up(manifest, threads, restatements()));
         self
     }
 
@@ -257,6 +267,9 @@ impl Perceiver {
             Some(Referent::Named(c)) => Some(c),
             _ => None,
         });
+        if let Some(warming) = self.warming.take() {
+            self.warming = self.text.take_warm(warming);
+        }
         let embedding = self.laps.time("text encoder: the sentence asked", || self.text.embed(&asked))?;
         Ok(Question { asked, named, unanswerable, embedding })
     }

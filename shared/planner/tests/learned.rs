@@ -456,3 +456,41 @@ fn instructions_read_as_what_they_ask() {
     assert_eq!(r.referent, None, "{r:?}");
     assert!(r.object_similarity < planner::grounding::MIN_OBJECT_SIMILARITY, "{r:?}");
 }
+
+/// A relative reference's objects asked of two networks, one per core, get the answers one
+/// network gives asked in turn.
+#[test]
+fn two_networks_answer_a_relative_reference_as_one_does() {
+    let catalogue = Catalogue::builtin();
+    let scene = Scene::generate(&catalogue, HELD_OUT + 3).expect("scene");
+    let frame = scene.camera_frame(&catalogue);
+    let shelf = Shelf::with_objects(&catalogue, &scene.shelf_objects);
+    let prompt = "Place the heaviest object on the top shelf facing left";
+    let m = models::Manifest::load(&models_dir()).expect("manifest");
+    let mut one = perceiver();
+    let mut two = perceiver().with_twin(models::SceneTask::open(&m, 1).expect("scene-task"));
+    let classes = planner::by_property(planner::grounding::Extreme::Heaviest, &catalogue);
+    let ask = |p: &mut Perceiver| {
+        let reading = p.read(prompt).expect("reads");
+        p.perceive_as_each(
+            &frame.rgb,
+            &frame.depth,
+            &frame.camera,
+            prompt,
+            &reading,
+            &classes,
+            &shelf,
+            &catalogue,
+        )
+        .expect("perceives")
+    };
+    let (a, b) = (ask(&mut one), ask(&mut two));
+    assert_eq!(a.len(), classes.len());
+    for ((a, b), class) in a.iter().zip(&b).zip(&classes) {
+        assert_eq!(
+            (a.target, &a.asked, &a.mask_logits, &a.phi),
+            (b.target, &b.asked, &b.mask_logits, &b.phi),
+            "{class:?}"
+        );
+    }
+}
