@@ -10,7 +10,8 @@ exactly like sentence-transformers' all-MiniLM-L6-v2. It is exported with the dy
 The fp32 file is ~91 MB, too big to commit. The committed `models/text_encoder.onnx` (~23 MB) is a
 weight-only int8 quantisation of it: every MatMul weight and the word-embedding table are stored as
 int8 with a per-output-channel (per-row for the table) fp32 scale and a standard ONNX
-`DequantizeLinear` in front; activations stay fp32. Cosine to fp32 is ~0.999.
+`DequantizeLinear` in front (a table's rows are gathered first and then scaled,
+`gather_before_dequantize`, so a call dequantizes only the rows it reads); activations stay fp32. Cosine to fp32 is ~0.999.
 `onnxruntime.quantization.quantize_dynamic` (also available: `quantization="dynamic"`) gives the same
 size but only cosine ~0.95-0.96, and, because it computes activation scales over the whole input
 tensor, an embedding then depends on the other sentences of the batch and on the padding (up to
