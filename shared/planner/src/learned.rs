@@ -578,13 +578,11 @@ pub fn better_model(
 ) -> Option<String> {
     // Only a model that could explain the mask better is fitted ([`pose::explained_bound`]);
     // the rivals left are fitted on both cores, and compared in order.
+    let better = explained(fit) + RIVAL_MARGIN;
     let rivals: Vec<ObjectClass> = ObjectClass::ALL
         .into_iter()
         .filter(|&c| c != class)
-        .filter(|&c| {
-            pose::explained_bound(catalogue.model(c), camera, rgb, depth, mask)
-                >= explained(fit) + RIVAL_MARGIN
-        })
+        .filter(|&c| pose::explained_bound(catalogue.model(c), camera, rgb, depth, mask) >= better)
         .collect();
     let fitted: Vec<(ObjectClass, Option<pose::PoseEstimate>)> = rivals
         .into_par_iter()
@@ -595,7 +593,7 @@ pub fn better_model(
         .filter_map(|(c, e)| Some((c, e?)))
         .filter(|(_, e)| e.see_through <= fit.see_through)
         .max_by(|a, b| explained(&a.1).total_cmp(&explained(&b.1)))?;
-    (explained(&e) >= explained(fit) + RIVAL_MARGIN).then(|| {
+    (explained(&e) >= better).then(|| {
         format!(
             "{}'s model explains the mask drawn for it better: IoU x colour agreement {:.2} against {:.2}",
             other.ycb_id(),

@@ -51,7 +51,7 @@ pub fn explained_bound(
 /// sqrt((ab)^2 + (bc)^2 + (ca)^2), the box's area seen along the best direction) at the depth
 /// of the model's nearest point, which lies at most its diagonal in front of the surface it is
 /// fitted to.
-pub fn largest_silhouette(model: &ObjectModel, camera: &CameraModel, nearest: f32) -> f32 {
+fn largest_silhouette(model: &ObjectModel, camera: &CameraModel, nearest: f32) -> f32 {
     let e = 2.0 * model.local_aabb.half_extents();
     let area = ((e.x * e.y).powi(2) + (e.y * e.z).powi(2) + (e.z * e.x).powi(2)).sqrt();
     let depth = (nearest - e.length()).max(MIN_SILHOUETTE_DEPTH);
@@ -117,30 +117,26 @@ mod tests {
     }
 
     #[test]
-    fn the_model_seen_is_never_bounded_below_its_own_fit() {
+    fn no_fit_of_any_model_exceeds_its_bound() {
         let cat = Catalogue::builtin();
         let camera = pile_camera();
         for class in ObjectClass::ALL {
             let (rgb, depth, mask) = seen(class);
             let own = explained_bound(cat.model(class), &camera, &rgb, &depth, &mask);
             assert!(own >= 0.999, "{class:?} bounds its own rendering at {own}");
-            let fit = crate::Estimator::new()
-                .estimate(cat.model(class), &rgb, &depth, &mask, &camera)
-                .map(|e| e.mask_iou * e.colour_agreement);
-            // Every other model's real fit stays within its bound.
-            for other in ObjectClass::ALL.into_iter().filter(|&o| o != class) {
-                let bound = explained_bound(cat.model(other), &camera, &rgb, &depth, &mask);
-                if let Ok(e) =
-                    crate::Estimator::new().estimate(cat.model(other), &rgb, &depth, &mask, &camera)
-                {
+            // Every model fitted to the mask, the one rendered included, stays within its bound.
+            for model in ObjectClass::ALL {
+                let bound = explained_bound(cat.model(model), &camera, &rgb, &depth, &mask);
+                let fit = crate::Estimator::new().estimate(cat.model(model), &rgb, &depth, &mask, &camera);
+                assert!(fit.is_ok() || model != class, "{class:?} fits itself: {fit:?}");
+                if let Ok(e) = fit {
                     let explained = e.mask_iou * e.colour_agreement;
                     assert!(
                         explained <= bound + 1e-6,
-                        "{other:?} on {class:?}: fit {explained} above bound {bound}"
+                        "{model:?} on {class:?}: fit {explained} above bound {bound}"
                     );
                 }
             }
-            assert!(fit.is_ok(), "{class:?} fits itself");
         }
     }
 

@@ -232,9 +232,10 @@ impl Estimator {
 
         let coarse_fits = self.hypotheses_fitted(template, &obs, camera, &fits);
         let (seeds, finalists) = self.finalists(template, &coarse_fits, &fits);
-        let mut scratch = Scratch::new(camera.intrinsics.pixel_count());
-        let best = rendered_best(template, &finalists, &obs, &mut scratch)
+        let pixels = camera.intrinsics.pixel_count();
+        let best = rendered_best(template, &finalists, &obs, pixels)
             .ok_or(PoseError::NoHypothesisConverged { hypotheses: seeds })?;
+        let mut scratch = Scratch::new(pixels);
         let best = self.polished(template, &fits.polish, &obs, &mut scratch, best);
         let (score, pose) = self.slid(template, camera, &obs, &mut scratch, best);
         let pose = prior.map_or(pose, |prior| nearest_variant(template, &fits.polish, pose, prior));
@@ -485,7 +486,7 @@ fn rendered_best(
     template: &ModelTemplate,
     finalists: &[Pose],
     obs: &Observation<'_>,
-    scratch: &mut Scratch,
+    pixels: usize,
 ) -> Option<(RenderScore, Pose)> {
     let candidates: Vec<Pose> = finalists
         .iter()
@@ -496,9 +497,8 @@ fn rendered_best(
                 .map(|&s| Pose::from_parts(pose.translation, (pose.rotation * s).normalize()))
         })
         .collect();
-    // Rendered on both cores, each with scratch buffers of its own; the first of the cheapest
-    // wins, as in order.
-    let pixels = scratch.pixels();
+    // Rendered on both cores, each with scratch buffers of its own (of `pixels`); the first of
+    // the cheapest wins, as in order.
     let scores: Vec<RenderScore> = candidates
         .par_iter()
         .map_init(|| Scratch::new(pixels), |scratch, c| render_score(template.model(), c, obs, scratch))

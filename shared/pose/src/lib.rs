@@ -89,7 +89,7 @@ mod observation;
 mod render_score;
 mod template;
 
-pub use bound::{explained_bound, largest_silhouette};
+pub use bound::explained_bound;
 pub use error::PoseError;
 pub use estimator::Estimator;
 pub use template::ModelTemplate;

@@ -36,11 +36,6 @@ impl Scratch {
     pub(crate) fn new(pixels: usize) -> Self {
         Self { rgb: vec![0; 3 * pixels], depth: vec![0.0; pixels], segmentation: vec![0; pixels] }
     }
-
-    /// The pixel count the buffers hold.
-    pub(crate) fn pixels(&self) -> usize {
-        self.depth.len()
-    }
 }
 
 /// How a candidate's rendering compares with the observation.
