@@ -20,8 +20,22 @@ const SIGNATURE: Signature = Signature {
     outputs: &[("embedding", &[-1, EMBED_DIM as i64])],
 };
 
-/// Sentences being embedded on another thread ([`TextEncoder::warm_up`]).
-pub struct Warming(std::thread::JoinHandle<Result<Embedded, ModelError>>);
+/// Sentences being embedded on another thread ([`TextEncoder::warm_up`]). Dropped, it stops
+/// the thread after its current sentence and waits for it: a process must not exit while that
+/// thread is inside ONNX Runtime.
+pub struct Warming {
+    handle: Option<std::thread::JoinHandle<Result<Embedded, ModelError>>>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl Drop for Warming {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
 
 /// Sentences and their embeddings.
 type Embedded = Vec<(String, Vec<f32>)>;
@@ -110,24 +124,28 @@ impl TextEncoder {
     /// embedded when asked, where the same failure is reported.
     pub fn warm_up(&self, manifest: &Manifest, threads: usize, sentences: Vec<String>) -> Warming {
         let dir = manifest.dir.clone();
-        Warming(std::thread::spawn(move || {
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let stopped = stop.clone();
+        let handle = std::thread::spawn(move || {
             let mut other = TextEncoder::open(&Manifest::load(&dir)?, threads)?;
             sentences
                 .into_iter()
+                .take_while(|_| !stopped.load(std::sync::atomic::Ordering::Relaxed))
                 .map(|s| {
                     let e = other.embed(&s)?;
                     Ok((s, e))
                 })
                 .collect()
-        }))
+        });
+        Warming { handle: Some(handle), stop }
     }
 
     /// Takes `warming`'s embeddings into the memo if it has finished; otherwise gives it back.
-    pub fn take_warm(&mut self, warming: Warming) -> Option<Warming> {
-        if !warming.0.is_finished() {
+    pub fn take_warm(&mut self, mut warming: Warming) -> Option<Warming> {
+        if warming.handle.as_ref().is_some_and(|h| !h.is_finished()) {
             return Some(warming);
         }
-        if let Ok(Ok(embedded)) = warming.0.join() {
+        if let Some(Ok(Ok(embedded))) = warming.handle.take().map(|h| h.join()) {
             for (sentence, embedding) in embedded {
                 self.memo.entry(sentence).or_insert(embedding);
             }
