@@ -148,13 +148,15 @@ fn summary(shards: &[ShardMeta], generated: usize, elapsed: f64) -> String {
     };
     let rate = if elapsed > 0.0 { generated as f64 / elapsed } else { 0.0 };
     let mut t = String::new();
-    t += "| shards | scenes | candidates | M1 positive | M2 positive | executed | M1 agrees with execution | M2 agrees (where reached) | this run |\n";
-    t += "|---|---|---|---|---|---|---|---|---|\n";
+    t += "| shards | scenes | candidates | M1 positive | M2 positive | ReorientBot pickable | ReorientBot reorientable | executed | M1 agrees with execution | M2 agrees (where reached) | this run |\n";
+    t += "|---|---|---|---|---|---|---|---|---|---|---|\n";
     t += &format!(
-        "| {} | {scenes} | {cands} | {} | {} | {} | {} | {} | {generated} candidates in {elapsed:.1} s ({rate:.1}/s) |\n",
+        "| {} | {scenes} | {cands} | {} | {} | {} | {} | {} | {} | {} | {generated} candidates in {elapsed:.1} s ({rate:.1}/s) |\n",
         shards.len(),
         pct(sum(|m| m.m1_positive), cands),
         pct(sum(|m| m.m2_positive), cands),
+        pct(sum(|m| m.rb_pickable), cands),
+        pct(sum(|m| m.rb_reorientable), cands),
         sum(|m| m.executed),
         pct(sum(|m| m.m1_agree), sum(|m| m.executed)),
         pct(sum(|m| m.m2_agree), sum(|m| m.m2_compared)),

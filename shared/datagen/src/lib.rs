@@ -17,7 +17,10 @@
 //! [S, 7] (the camera the robot assumes: in the realistic world the frame was taken from
 //! where it really was, a little off). Per candidate (`C`): `cand_scene` i32 (row in the scene arrays), `cand_pose` f32
 //! [C, 7], `cand_pick` f32 [C, 6] and `cand_place` f32 [C, 6] (object-frame point and normal),
-//! `cand_settled` f32 [C, 7], `m1` u8, `m2` u8, `executed` u8, `exec_m1` u8, `exec_m2` u8.
+//! `cand_settled` f32 [C, 7], `m1` u8, `m2` u8, `executed` u8, `exec_m1` u8, `exec_m2` u8, and
+//! ReorientBot's labels of the same candidates ([`simworld::label::ReorientBotLabel`]):
+//! `rb_pickable` u8, `rb_graspable` u8, `rb_placable` u8, `rb_reorientable` u8, `rb_length` f32
+//! (joint-space length of the carry, rad; NaN where not reorientable).
 //! Poses are `x, y, z, qx, qy, qz, qw`.
 #![warn(missing_docs)]
 
@@ -236,6 +239,14 @@ fn write_arrays(
     w.add("executed", &flag(&|x| x.executed.is_some()))?;
     w.add("exec_m1", &flag(&|x| x.executed.is_some_and(|e| e.m1)))?;
     w.add("exec_m2", &flag(&|x| x.executed.is_some_and(|e| e.m2)))?;
+    w.add("rb_pickable", &flag(&|x| x.reorientbot.pickable))?;
+    w.add("rb_graspable", &flag(&|x| x.reorientbot.graspable))?;
+    w.add("rb_placable", &flag(&|x| x.reorientbot.placable))?;
+    w.add("rb_reorientable", &flag(&|x| x.reorientbot.reorientable))?;
+    w.add(
+        "rb_length",
+        &Array::f32(vec![c], cands.iter().map(|(_, x)| x.reorientbot.length.unwrap_or(f32::NAN)).collect()),
+    )?;
     w.finish()?;
 
     let executed: Vec<_> = cands.iter().filter_map(|(_, x)| x.executed.map(|e| (x, e))).collect();
@@ -252,6 +263,8 @@ fn write_arrays(
         m1_agree: executed.iter().filter(|(x, e)| x.m1 == e.m1).count(),
         m2_agree: compared.iter().filter(|(x, e)| x.m2 == e.m2).count(),
         m2_compared: compared.len(),
+        rb_pickable: cands.iter().filter(|(_, x)| x.reorientbot.pickable).count(),
+        rb_reorientable: cands.iter().filter(|(_, x)| x.reorientbot.reorientable).count(),
         prompts: rows.iter().map(|(sc, _)| sc.tasks[0].prompt.clone()).collect(),
         held_out_templates: world::instruction::held_out_templates(),
         classes: ObjectClass::ALL.iter().map(|c| c.ycb_id().to_string()).collect(),

@@ -8,7 +8,7 @@ use crate::DatasetError;
 
 /// Version of the arrays' layout and meaning (what a template index names); a reader refuses
 /// other versions.
-pub const DATASET_VERSION: u32 = 2;
+pub const DATASET_VERSION: u32 = 3;
 
 /// `shard-00007` for shard 7.
 pub fn shard_file_stem(index: usize) -> String {
@@ -41,6 +41,10 @@ pub struct ShardMeta {
     pub m2_agree: usize,
     /// Executed candidates that reached the regrasp.
     pub m2_compared: usize,
+    /// Candidates ReorientBot's labels call pickable (its stage 1).
+    pub rb_pickable: usize,
+    /// Candidates ReorientBot's labels call reorientable (a whole plan).
+    pub rb_reorientable: usize,
     /// The sentence of each scene's task.
     pub prompts: Vec<String>,
     /// Template indices of the family training leaves out (`world::instruction::HELD_OUT`).
@@ -97,6 +101,8 @@ mod tests {
             m1_agree: 60,
             m2_agree: 5,
             m2_compared: 6,
+            rb_pickable: 30,
+            rb_reorientable: 7,
             prompts: vec!["Place the sugar box on the top shelf facing left".into()],
             held_out_templates: vec![18, 19],
             classes: vec!["003_cracker_box".into()],

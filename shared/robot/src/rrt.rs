@@ -654,6 +654,11 @@ fn distance(a: &Joints, b: &Joints) -> f32 {
     distance_squared(a, b).sqrt()
 }
 
+/// A path's length in joint space, rad: the sum of its edges' Euclidean lengths.
+pub fn path_length(path: &[Joints]) -> f32 {
+    path.windows(2).map(|pair| distance(&pair[0], &pair[1])).sum()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -701,10 +706,6 @@ mod tests {
         resolution: &EdgeResolution,
     ) -> bool {
         path.windows(2).all(|pair| edge_is_valid(&pair[0], &pair[1], &mut is_valid, resolution))
-    }
-
-    fn path_length(path: &[Joints]) -> f32 {
-        path.windows(2).map(|pair| distance(&pair[0], &pair[1])).sum()
     }
 
     /// The wall spans six of the seven dimensions and its gap lies next to q1's lower limit, so at

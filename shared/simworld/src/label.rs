@@ -12,6 +12,15 @@
 //!   placement with IK at regrasp, its pre-grasp, the lift, the pre-place and the placement,
 //!   all collision-free.
 //!
+//! Beside these, ReorientBot's own labels of the same candidate and grasps
+//! ([`ReorientBotLabel`]), from a robot of their own (the `Label` stream's index with bit 32
+//! set), so that ours stay as they were:
+//! - pickable (its stage 1): the object dropped at the candidate and settled, the place grasp
+//!   reaches it there: a hold at the settled object and its pre-grasp, collision-free;
+//! - graspable, placable, reorientable (its stage 2): a hold on the pick grasp in the pile, a
+//!   hold on it at the candidate, and a whole planned path (pick, carry, put down); with the
+//!   joint-space length of the carry to the release, where there is one.
+//!
 //! Every `execute_every`-th candidate is also executed in full (motion planning and physics,
 //! with exactly these grasps), so that the cheap labels can be checked against execution.
 //! Randomness comes from the scene seed's `Label` stream, indexed by the task. In the realistic
@@ -35,7 +44,7 @@ use world::{Catalogue, PlacedObject, Realism, RgbdFrame, Simulation};
 use episode::belief::{Belief, Regime, others};
 use episode::candidates::candidates;
 use episode::execute::{ExecError, RELEASE_SETTLE_STEPS};
-use episode::motion::{ABOVE_RELEASE, INSERT_CLEARANCE, LIFT, PRE_GRASP, PRE_PLACE};
+use episode::motion::{ABOVE_RELEASE, INSERT_CLEARANCE, LIFT, PRE_GRASP, PRE_PLACE, Plan, Segment};
 use episode::scene_world::{PILE_BASE, attached, collision_world};
 use episode::{EpisodeError, Robot, WorldPort};
 
@@ -89,6 +98,24 @@ pub struct CandidateLabel {
     pub m2: bool,
     /// Full-execution labels, for the executed subset.
     pub executed: Option<Executed>,
+    /// ReorientBot's labels of the same candidate and grasps.
+    pub reorientbot: ReorientBotLabel,
+}
+
+/// A candidate as ReorientBot's data sets label it (its `pickable_create_dataset.py` and
+/// `reorientable_create_dataset.py`), with our robot's IK and motion planner.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ReorientBotLabel {
+    /// Stage 1: the place grasp reaches the object where it settled (hold and pre-grasp).
+    pub pickable: bool,
+    /// The pick grasp has a collision-free hold on the object in the pile.
+    pub graspable: bool,
+    /// The pick grasp has a collision-free hold on the object at the candidate.
+    pub placable: bool,
+    /// The pick, the carry and the put-down were all planned.
+    pub reorientable: bool,
+    /// Joint-space length (rad) of the planned carry to the release, where reorientable.
+    pub length: Option<f32>,
 }
 
 /// A scene's observation and its labelled candidates.
@@ -131,6 +158,8 @@ pub fn label_scene(
         shelf: scene.shelf_objects.clone(),
     };
     let rng = rng_for(scene.seed, Stream::Label, task_index as u64);
+    let rb_rng = rng_for(scene.seed, Stream::Label, (1 << 32) | task_index as u64);
+    let mut rb = Episode::new(catalogue, belief.clone(), rb_rng, Regime::Oracle, None);
     let mut ep = Episode::new(catalogue, belief, rng, Regime::Oracle, None);
     let renderer = scene.renderer(catalogue);
     let frame = conditions.observe(&renderer, &pile_camera(), 0);
@@ -164,6 +193,11 @@ pub fn label_scene(
         let pile = settle(catalogue, scene, &conditions.physics, target, &pose)?;
         let settled = pile[target].pose;
         let m2 = over_table(settled.translation) && cheap_m2(&mut ep, &place, &pile, target, &settled);
+        let reorientbot = ReorientBotLabel {
+            pickable: over_table(settled.translation)
+                && rb_pickable(&mut rb, &place, &pile, target, &settled),
+            ..rb_reorientable(&mut rb, &pick, &object, &pose, [&world, &without])
+        };
         let executed = (params.execute_every > 0 && k % params.execute_every == 0)
             .then(|| {
                 execute_candidate(
@@ -176,7 +210,7 @@ pub fn label_scene(
                 )
             })
             .transpose()?;
-        out.candidates.push(CandidateLabel { pose, pick, place, settled, m1, m2, executed });
+        out.candidates.push(CandidateLabel { pose, pick, place, settled, m1, m2, executed, reorientbot });
     }
     Ok(out)
 }
@@ -267,6 +301,59 @@ fn cheap_m2(
     steps
         .iter()
         .all(|(tip, w, holding, contact)| reach(ep, tip, w, holding.then_some(&held), *contact, &mut seed))
+}
+
+/// ReorientBot's pickable label: a hold of the place grasp on the object settled at `settled`
+/// (the target itself no obstacle, contact expected) whose pre-grasp has collision-free IK
+/// with the target counted as an obstacle.
+fn rb_pickable(
+    rb: &mut Episode<'_>,
+    place: &Grasp,
+    pile: &[PlacedObject],
+    target: usize,
+    settled: &Pose,
+) -> bool {
+    let world = collision_world(rb.catalogue, pile, &rb.belief.shelf);
+    let mut without = world.clone();
+    without.remove(PILE_BASE + target as u32);
+    let Some(tip) = rb.clear_hold(&place.transformed(settled), settled, &without) else { return false };
+    let approach = tip.rotation * Vector::Z;
+    let pre = Pose::from_parts(tip.translation - approach * PRE_GRASP, tip.rotation);
+    let mut seed = panda::HOME;
+    reach(rb, &pre, &world, None, false, &mut seed)
+}
+
+/// ReorientBot's graspable, placable and reorientable labels of carrying the object from
+/// `object` to `pose` with the pick grasp `pick`, and the carry's length. The whole plan is
+/// tried only where both holds exist (without them there is none).
+fn rb_reorientable(
+    rb: &mut Episode<'_>,
+    pick: &Grasp,
+    object: &Pose,
+    pose: &Pose,
+    [world, without]: [&CollisionWorld; 2],
+) -> ReorientBotLabel {
+    let graspable = rb.clear_hold(&pick.transformed(object), object, without).is_some();
+    let placable = rb.clear_hold(&pick.transformed(pose), pose, without).is_some();
+    let length = (graspable && placable)
+        .then(|| {
+            rb.plan_reorientation(&panda::HOME, std::slice::from_ref(pick), object, pose, world, without)
+                .ok()
+                .map(|(_, put_down)| path_length(&put_down))
+        })
+        .flatten();
+    ReorientBotLabel { pickable: false, graspable, placable, reorientable: length.is_some(), length }
+}
+
+/// Joint-space length of a plan's paths, rad.
+fn path_length(plan: &Plan) -> f32 {
+    plan.segments
+        .iter()
+        .filter_map(|s| match s {
+            Segment::Path(p) => Some(robot::rrt::path_length(p)),
+            _ => None,
+        })
+        .sum()
 }
 
 /// Whether the tip frame `tip` has IK and the configuration is collision-free.
