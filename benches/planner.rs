@@ -9,7 +9,9 @@
 //! - `planner/sample_guided`: 40 poses, K = 20, classifier-free + feasibility guidance, ranked.
 //! - `planner/sample_unguided`: the same without feasibility guidance.
 //! - `planner/m1m2_grid`: ReorientBot's 80 x 512 candidate grid scored with M1 and M2 and
-//!   ranked, the baseline the samplers are compared with.
+//!   ranked.
+//! - `planner/reorientbot`: ReorientBot's two stages with its own networks: the footprint-clear
+//!   grid x 32 place grasps (stage 1), then 32 pick grasps x at most 1000 poses (stage 2).
 //!
 //! Run: `cargo bench --bench planner` (needs the ONNX Runtime library: `scripts/setup-ort`);
 //! `REORIENT_BENCH_THREADS=2` gives every ONNX Runtime session two intra-op threads;
@@ -39,11 +41,17 @@ fn stages(c: &mut Criterion) {
     let mut diff = LearnedPlanner::open(Kind::ReorientDiff { guided: true }, &dir, threads).expect("models");
     let mut plain =
         LearnedPlanner::open(Kind::ReorientDiff { guided: false }, &dir, threads).expect("models");
-    let mut bot = LearnedPlanner::open(Kind::M1M2Grid, &dir, threads).expect("models");
+    let mut grid = LearnedPlanner::open(Kind::M1M2Grid, &dir, threads).expect("models");
+    let mut bot = LearnedPlanner::open(Kind::ReorientBot, &dir, threads).expect("models");
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let prep = diff
         .prepare(&cat, &frame, &task.prompt, &scene.shelf_objects, None, &mut rng, &mut StageTimes::default())
         .expect("perception accepts the task");
+    let bot_prep = bot
+        .prepare(&cat, &frame, &task.prompt, &scene.shelf_objects, None, &mut rng, &mut StageTimes::default())
+        .expect("perception accepts the task");
+    let others: Vec<_> =
+        episode::belief::others(&cat, &scene.objects, task.target_index).iter().map(|o| o.aabb).collect();
     let frame = scene.camera_frame(&cat);
     let shelf = Shelf::with_objects(&cat, &scene.shelf_objects);
 
@@ -82,14 +90,17 @@ fn stages(c: &mut Criterion) {
         })
     });
     group.bench_function("sample_guided", |b| {
-        b.iter(|| diff.rank(&prep, &cat, &mut ChaCha8Rng::seed_from_u64(1)).expect("samples"))
+        b.iter(|| diff.rank(&prep, &cat, &[], &mut ChaCha8Rng::seed_from_u64(1)).expect("samples"))
     });
     group.bench_function("sample_unguided", |b| {
-        b.iter(|| plain.rank(&prep, &cat, &mut ChaCha8Rng::seed_from_u64(1)).expect("samples"))
+        b.iter(|| plain.rank(&prep, &cat, &[], &mut ChaCha8Rng::seed_from_u64(1)).expect("samples"))
     });
     group.sample_size(10);
     group.bench_function("m1m2_grid", |b| {
-        b.iter(|| bot.rank(&prep, &cat, &mut ChaCha8Rng::seed_from_u64(1)).expect("scores"))
+        b.iter(|| grid.rank(&prep, &cat, &[], &mut ChaCha8Rng::seed_from_u64(1)).expect("scores"))
+    });
+    group.bench_function("reorientbot", |b| {
+        b.iter(|| bot.rank(&bot_prep, &cat, &others, &mut ChaCha8Rng::seed_from_u64(1)).expect("two stages"))
     });
     group.finish();
 }

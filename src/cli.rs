@@ -22,7 +22,8 @@ pub struct Cli {
 const CLI_HELP: &str = "\
 Planners: random, random-ik (random, each candidate checked with IK first as the learned
 planners' are), search (an oracle that may reset the world), reorientdiff,
-reorientdiff-noguide, m1m2-grid (the last three need the models in models/).
+reorientdiff-noguide, reorientbot (ReorientBot's two stages with its own networks; in-process
+only), m1m2-grid (the last four need the models in models/).
 
 Quick start:
   reorient scene --seed 3                            what scene 3 holds, and its four tasks
@@ -402,6 +403,10 @@ pub struct BenchArgs {
     /// does not know, all drawn from the episode seed) or ideal (the robot's exact twin).
     #[arg(long = "world", value_name = "WORLD", default_value = "realistic")]
     pub realism: world::Realism,
+    /// The planning budget, ms [default: the launch file's `[run] budget_ms`]: the share within
+    /// it is reported, and an episode planned later counts as no success.
+    #[arg(long)]
+    pub budget_ms: Option<u64>,
     /// Write `bench.md`, `bench.json` and `latency.svg` / `.png` here.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -537,7 +542,7 @@ impl SamplerArgs {
 #[derive(Debug, Args)]
 pub struct PlannerArgs {
     /// Reorientation planner: random, random-ik, search, reorientdiff, reorientdiff-noguide,
-    /// m1m2-grid.
+    /// reorientbot, m1m2-grid.
     #[arg(long, default_value = "search")]
     pub planner: String,
     /// What the robot knows: belief (what it perceives) or oracle (the simulator's truth, an
@@ -558,7 +563,7 @@ pub struct PlannerArgs {
 #[derive(Debug, Args)]
 pub struct EvalArgs {
     /// Comma-separated planners.
-    #[arg(long, default_value = "random,random-ik,m1m2-grid,reorientdiff-noguide,reorientdiff")]
+    #[arg(long, default_value = "random,random-ik,m1m2-grid,reorientbot,reorientdiff-noguide,reorientdiff")]
     pub planners: String,
     /// Scene-task settings, balanced over target objects and faces.
     #[arg(long, default_value_t = 120)]
@@ -618,6 +623,14 @@ pub struct EvalArgs {
     /// one (else by name), chosen by the scene seed and task index.
     #[arg(long, value_name = "FILE")]
     pub sentences: Option<PathBuf>,
+    /// The planning budget, ms: an episode whose plan came later fails (`over_budget`), as it
+    /// would for a robot that stops planning at the budget.
+    ///
+    /// The budget judges the episodes and does not change them, so a finished run is judged
+    /// again under another budget by rerunning its command with this option: nothing runs
+    /// again, and the tables are rewritten (copy the directory first to keep both).
+    #[arg(long, default_value_t = 1000.0)]
+    pub budget_ms: f64,
     #[command(flatten)]
     pub models: ModelArgs,
     #[command(flatten)]

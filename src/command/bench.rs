@@ -68,7 +68,11 @@ impl Row {
             recorder: self.recorder,
             restarts: self.report.restarts.len(),
             stages_ms: STAGES.iter().map(|s| (s.to_string(), Spread::of(&self.stage(s)))).collect(),
-            success: eps.iter().filter(|e| e.success()).count(),
+            // As the eval judges: a plan found after the budget is no success.
+            success: eps
+                .iter()
+                .filter(|e| e.success() && e.planning_ms().is_some_and(|ms| ms <= budget))
+                .count(),
             throughput_per_s: self.throughput(),
             within_budget: planning.iter().filter(|&&ms| ms <= budget).count(),
         }
@@ -110,7 +114,13 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     for p in &args.planners {
         graph_planner(p)?;
     }
-    let config = Config::load(&args.launch)?;
+    let mut config = Config::load(&args.launch)?;
+    if let Some(budget) = args.budget_ms {
+        if budget == 0 {
+            anyhow::bail!("--budget-ms 0: the planning budget must be a positive number of ms");
+        }
+        config.run.budget_ms = budget;
+    }
     let scenes = scenes_path(Some(&args.scenes), &config)?;
     let tmp = std::env::temp_dir();
     let (set, n) = repeated_set(&scenes, args.repeat, &tmp)?;

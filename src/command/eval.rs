@@ -6,8 +6,11 @@ use indicatif::{ProgressBar, ProgressStyle};
 use crate::cli::EvalArgs;
 
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
+    if !(args.budget_ms.is_finite() && args.budget_ms > 0.0) {
+        anyhow::bail!("--budget-ms {}: the planning budget must be a positive number of ms", args.budget_ms);
+    }
     let written = match &args.merge {
-        Some(dirs) => evaluation::merge(dirs, &args.out)?,
+        Some(dirs) => evaluation::merge(dirs, &args.out, args.budget_ms)?,
         None => {
             let planners = args.planners.split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty());
             let dir = super::models_dir(&args.models);
@@ -27,6 +30,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
                 models: evaluation::ModelSettings { dir: &dir, threads: args.models.model_threads },
                 sampler: args.sampler.settings(),
                 sentences: args.sentences.as_deref(),
+                budget_ms: args.budget_ms,
             };
             let bar = ProgressBar::hidden();
             bar.set_style(

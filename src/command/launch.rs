@@ -390,9 +390,10 @@ fn record_path(args: &LaunchArgs, config: &Config, run_hint: &str) -> anyhow::Re
 /// `name` is a planner the graph's sampler process runs (the learned ones).
 pub fn graph_planner(name: &str) -> anyhow::Result<()> {
     const GRAPH: &str = "reorientdiff, reorientdiff-noguide, m1m2-grid";
-    if planner::Kind::by_name(name).is_some() {
+    let in_process = planner::Kind::by_name(name) == Some(planner::Kind::ReorientBot);
+    if planner::Kind::by_name(name).is_some() && !in_process {
         Ok(())
-    } else if ::episode::PLANNERS.contains(&name) {
+    } else if in_process || ::episode::PLANNERS.contains(&name) {
         anyhow::bail!(
             "planner {name:?} runs in-process only (reorient episode, reorient eval); the graph's sampler runs {GRAPH}"
         )

@@ -1,7 +1,8 @@
-"""Command line: `reorient-train all | scene-task | feasibility | diffusion | sampler | manifest | text-encoder`.
+"""Command line: `reorient-train all | scene-task | feasibility | reorientbot | diffusion | sampler | manifest |
+text-encoder`.
 
 `all` runs, in order: the text encoder export (only when `--out` has none), the scene-task
-network, M1 and M2, the diffusion model (conditioned on the exported scene-task network's Phi),
+network, M1 and M2, ReorientBot's two networks, the diffusion model (conditioned on the exported scene-task network's Phi),
 the sampler evaluation with its parity fixture, and the manifest.
 """
 
@@ -48,6 +49,9 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--threads", type=int, default=2, help="PyTorch threads (default 2)")
 
     common(sub.add_parser("feasibility", help="train the feasibility models M1 (pick) and M2 (place)"))
+    rb = sub.add_parser("reorientbot", help="train ReorientBot's pickable (stage 1) and reorientable (stage 2) networks")
+    common(rb)
+    rb.set_defaults(models="rb_pickable,rb_reorientable", epochs=20)
 
     def scene_task_args(sp, prefix=""):
         sp.add_argument(f"--{prefix}epochs", type=int, default=30,
@@ -344,14 +348,61 @@ def run_feasibility(args) -> list[dict]:
     return rows
 
 
+def run_reorientbot(args) -> list[dict]:
+    import torch
+
+    from .data import open_dataset
+    from .feasibility import TrainConfig, split_by_scene
+    from .reorientbot import MODELS, Tensors, check_onnx, export_onnx, train, write_model_json
+
+    threads = getattr(args, "threads", 2)
+    torch.set_num_threads(threads)
+    ds = open_dataset(args.data)
+    args.out.mkdir(parents=True, exist_ok=True)
+    cfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
+                      val_fraction=args.val_fraction, scene_group=args.scene_group, threads=threads)
+    models = [m.strip() for m in args.models.split(",") if m.strip()]
+    unknown = [m for m in models if m not in MODELS]
+    if unknown:
+        raise SystemExit(f"unknown model {unknown[0]!r}; choose from {', '.join(MODELS)}")
+    rows = []
+    for name in models:
+        net, metrics, epoch, history, seconds, n_train, n_val = train(ds, name, cfg,
+                                                                       log=lambda s: print(s, flush=True))
+        export_onnx(net, args.out, name)
+        # Checked on a validation scene's request with the grasps and poses of 16 candidates.
+        _, val_idx = split_by_scene(ds, cfg.val_fraction)
+        idx = val_idx if len(val_idx) else np.arange(ds.num_candidates)
+        t = Tensors(ds, name)
+        check = check_onnx(net, args.out, name, t, int(t.scene[int(idx[0])]), np.resize(idx, 16))
+        torch.save(net.state_dict(), args.out / f"{name}.pt")
+        write_model_json(args.out / f"{name}.json", name, ds.classes, metrics, epoch, seconds, n_train, n_val,
+                         cfg, check)
+        _stamp(args.out / f"{name}.json", args.data)
+        (args.out / f"{name}.history.json").write_text(json.dumps(history, indent=1) + "\n")
+        print(f"[{name}] exported; ONNX vs torch {check}", flush=True)
+        rows.append({"model": name, "best_epoch": epoch, "seconds": seconds, "n_train": n_train, "n_val": n_val,
+                     **{k: v for k, v in metrics.items() if not isinstance(v, dict)}, "gradient": "-"})
+    return rows
+
+
+def run_reorientbot_all(args) -> list[dict]:
+    """`all`'s step: its `--models` names M1 and M2, so ReorientBot's two are named here."""
+    import copy
+
+    rb_args = copy.copy(args)
+    rb_args.models = "rb_pickable,rb_reorientable"
+    return run_reorientbot(rb_args)
+
+
 def _summary(rows: list[dict]) -> None:
     print()
     print("summary (validation metrics of the kept best-F1 checkpoint)")
-    hdr = f"{'model':<6} {'train':>7} {'val':>6} {'pos':>5} {'epoch':>5} {'acc':>6} {'prec':>6} {'rec':>6} {'F1':>6} {'time s':>8}  gradient"
+    hdr = f"{'model':<16} {'train':>7} {'val':>6} {'pos':>5} {'epoch':>5} {'acc':>6} {'prec':>6} {'rec':>6} {'F1':>6} {'time s':>8}  gradient"
     print(hdr)
     print("-" * len(hdr))
     for r in rows:
-        print(f"{r['model']:<6} {r['n_train']:>7} {r['n_val']:>6} {r['positives']:>5} {r['best_epoch']:>5} "
+        print(f"{r['model']:<16} {r['n_train']:>7} {r['n_val']:>6} {r['positives']:>5} {r['best_epoch']:>5} "
               f"{r['accuracy']:>6.3f} {r['precision']:>6.3f} {r['recall']:>6.3f} {r['f1']:>6.3f} "
               f"{r['seconds']:>8.1f}  {r['gradient']}")
 
@@ -375,6 +426,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "feasibility":
             _summary(run_feasibility(args))
             return 0
+        if args.command == "reorientbot":
+            _summary(run_reorientbot(args))
+            return 0
         # all: the commit is read before anything is written, so it is the code that trained.
         from .manifest import git_commit
 
@@ -390,6 +444,7 @@ def main(argv: list[str] | None = None) -> int:
             ("scene-task", lambda: run_scene_task(args, args.scene_task_epochs, args.scene_task_batch_size,
                                                   args.scene_task_lr)),
             ("feasibility M1, M2", lambda: _summary(run_feasibility(args))),
+            ("ReorientBot's networks", lambda: _summary(run_reorientbot_all(args))),
             ("diffusion", lambda: run_diffusion(args)),
             ("sampler evaluation", lambda: run_sampler(args)),
             ("manifest", lambda: run_manifest(args, commit)),

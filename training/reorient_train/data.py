@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 
 # name -> (dtype, trailing shape); `None` in a shape means "whatever the first shard has".
 SCENE_ARRAYS: dict[str, tuple[np.dtype, tuple]] = {
@@ -50,6 +50,12 @@ CANDIDATE_ARRAYS: dict[str, tuple[np.dtype, tuple]] = {
     "executed": (np.dtype(np.uint8), ()),
     "exec_m1": (np.dtype(np.uint8), ()),
     "exec_m2": (np.dtype(np.uint8), ()),
+    # ReorientBot's own labels of the same candidates (`reorient_train.reorientbot`).
+    "rb_pickable": (np.dtype(np.uint8), ()),
+    "rb_graspable": (np.dtype(np.uint8), ()),
+    "rb_placable": (np.dtype(np.uint8), ()),
+    "rb_reorientable": (np.dtype(np.uint8), ()),
+    "rb_length": (np.dtype(np.float32), ()),
 }
 
 

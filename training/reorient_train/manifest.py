@@ -25,6 +25,9 @@ MODEL_FILES = {
     "m1.json": {"m1_encoder.onnx": "m1_encoder", "m1.onnx": "m1", "m1_score.onnx": "m1_score"},
     "m2.json": {"m2_encoder.onnx": "m2_encoder", "m2.onnx": "m2", "m2_score.onnx": "m2_score"},
     "diffusion.json": {"diffusion.onnx": "diffusion"},
+    "rb_pickable.json": {"rb_pickable_encoder.onnx": "rb_pickable_encoder", "rb_pickable.onnx": "rb_pickable"},
+    "rb_reorientable.json": {"rb_reorientable_encoder.onnx": "rb_reorientable_encoder",
+                             "rb_reorientable.onnx": "rb_reorientable"},
 }
 
 

@@ -10,6 +10,7 @@
 //! The learned planners (ReorientDiff, ReorientBot's feasibility ranking) implement the same
 //! trait.
 
+use grasp::Grasp;
 use math::Pose;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -52,6 +53,11 @@ pub trait Planner {
     fn propose(&mut self, ctx: &PlanContext<'_>, rng: &mut ChaCha8Rng) -> Vec<Pose>;
     /// How many candidates to consider at most.
     fn budget(&self) -> usize;
+    /// The pick grasp (object frame) to try each proposed pose with, in the order of the
+    /// proposal, where the planner pairs them (ReorientBot's stage 2); None: every pick grasp.
+    fn paired_picks(&self) -> Option<Vec<Grasp>> {
+        None
+    }
     /// Whether candidates are checked with IK (carry and regrasp) before motion planning.
     fn prefilter(&self) -> bool {
         false

@@ -386,6 +386,7 @@ impl<'a> Robot<'a> {
             oracle_target,
         };
         let candidates = planner.propose(&ctx, &mut self.rng);
+        let paired = planner.paired_picks();
         out.stages = planner.stages();
         out.planner_note = planner.note();
         let mut last = if candidates.is_empty() { Failure::NoCandidate } else { Failure::NoPath };
@@ -393,18 +394,27 @@ impl<'a> Robot<'a> {
         // Since when a reorientation's object is to be picked up again.
         let mut again: Option<Instant> = None;
         let mut executed = false;
-        for pose in candidates.into_iter().take(planner.budget()) {
+        let mut first_start = true;
+        for (i, pose) in candidates.into_iter().enumerate().take(planner.budget()) {
             out.candidates_tried += 1;
             self.foreseen_rest = None;
-            if planner.prefilter()
-                && !self.feasible(&start.picks, &places, &start.object, &pose, &start.without)
-            {
+            // A paired grasp was chosen for the object where it was first seen; once picked up
+            // again from a settle, every grasp seen there.
+            let own: Vec<Grasp>;
+            let picks = match paired.as_ref().and_then(|p| p.get(i)).filter(|_| first_start) {
+                Some(g) => {
+                    own = vec![*g];
+                    &own
+                }
+                None => &start.picks,
+            };
+            if planner.prefilter() && !self.feasible(picks, &places, &start.object, &pose, &start.without) {
                 last = Failure::NoIk;
                 continue;
             }
             let (pick, put_down) = match self.plan_reorientation(
                 &start.q,
-                &start.picks,
+                picks,
                 &start.object,
                 &pose,
                 &start.world,
@@ -455,6 +465,7 @@ impl<'a> Robot<'a> {
                     match self.start_from(port)? {
                         Some(next) => {
                             start = next;
+                            first_start = false;
                             again = Some(since);
                             last = f;
                         }

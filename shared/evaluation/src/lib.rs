@@ -20,7 +20,7 @@
 //!     planner: planner.into(), seed: 7, success, needs_reorientation: true, ..Default::default()
 //! };
 //! let rows = [row("a", false), row("b", true)];
-//! let table = summarise(("oracle", "ideal"), &["a".into(), "b".into()], &[Setting { seed: 7, task: 0 }], &rows);
+//! let table = summarise(("oracle", "ideal", 1000.0), &["a".into(), "b".into()], &[Setting { seed: 7, task: 0 }], &rows);
 //! assert_eq!((table.planners[0].overall_pct, table.planners[1].overall_pct), (0.0, 100.0));
 //! assert_eq!(table.paired[0].all_tasks.as_ref().map(|d| d.b_only), Some(1));
 //! ```
@@ -47,6 +47,6 @@ pub use settings::{
 };
 pub use shard::{Shard, parse_shard};
 pub use table::{
-    FailureCount, Interval, PairTest, PairedDiff, PaperProtocol, PlannerTable, PlanningAll, PlanningMs,
-    ProtocolIntervals, StageMeans, Table, summarise,
+    FailureCount, Interval, OVER_BUDGET, PairTest, PairedDiff, PaperProtocol, PlannerTable, PlanningAll,
+    PlanningMs, ProtocolIntervals, StageMeans, Table, summarise, within_budget,
 };

@@ -67,9 +67,14 @@ pub fn markdown(table: &Table, record: &RunSettings) -> String {
             p_of(all),
         );
     }
-    s += "\nAll tasks, up to 3 reorientations (a pick-up from a settle no regrasp served), a task solved \
-          if any seed solved it; planning time of the planned episodes, then of all (a failed \
-          episode's until the planner gave up), within budget as a share of all episodes:\n\n";
+    s += &format!(
+        "\nAll tasks, up to 3 reorientations (a pick-up from a settle no regrasp served), a task solved \
+         if any seed solved it; planning time of the planned episodes, then of all (a failed \
+         episode's until the planner gave up), within the {:.0} ms budget as a share of all episodes \
+         (an episode that planned for longer failed, `{}`):\n\n",
+        table.budget_ms,
+        crate::table::OVER_BUDGET
+    );
     s += "| planner | reorient % | place % | overall % | overall 95% interval | single-seed % | planning ms mean | p50 | p99 | all p50 | all p99 | within budget % | perception | grasps | sampling | motion planning |\n";
     s += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     let mut again = String::from(
@@ -122,6 +127,7 @@ pub fn markdown(table: &Table, record: &RunSettings) -> String {
 pub struct SuccessChart {
     points: Vec<PlannerPoint>,
     t_max: f64,
+    budget_ms: f64,
 }
 
 struct PlannerPoint {
@@ -147,8 +153,8 @@ impl SuccessChart {
                 })
             })
             .collect();
-        let t_max = points.iter().map(|p| p.p99).fold(profile::DEFAULT_BUDGET_MS, f64::max) * 1.05;
-        SuccessChart { points, t_max }
+        let t_max = points.iter().map(|p| p.p99).fold(table.budget_ms, f64::max) * 1.05;
+        SuccessChart { points, t_max, budget_ms: table.budget_ms }
     }
 }
 
@@ -174,7 +180,7 @@ impl plot::Chart for SuccessChart {
             .label_style((plot::FONT, 12))
             .axis_desc_style((plot::FONT, 13))
             .draw()?;
-        let budget = profile::DEFAULT_BUDGET_MS;
+        let budget = self.budget_ms;
         chart
             .draw_series(DashedLineSeries::new([(budget, 0.0), (budget, 100.0)], 6, 4, RED.stroke_width(2)))?
             .label(format!("budget {budget:.0} ms"))

@@ -40,6 +40,8 @@ pub struct EvalRun<'a> {
     pub sampler: SamplerSettings,
     /// A phrasings file to ask the tasks in, instead of the generator's sentences.
     pub sentences: Option<&'a Path>,
+    /// The planning budget the tables judge the episodes by, ms ([`crate::within_budget`]).
+    pub budget_ms: f64,
 }
 
 /// What a run or a merge wrote into its directory.
@@ -120,13 +122,13 @@ pub fn run(run: &EvalRun, progress: &(dyn Fn(Progress) + Sync)) -> Result<Writte
         .map_err(EvalError::failed("--sentences"))?;
     progress(Progress::Start { todo: todo.len() });
     rows.extend(run_jobs(run, &catalogue, sentences.as_deref(), &todo, &log_path, progress)?);
-    write_results(run.out, &record, &settings, &in_job_order(&jobs, rows, |r| r.key.as_str()))
+    write_results(run.out, &record, &settings, &in_job_order(&jobs, rows, |r| r.key.as_str()), run.budget_ms)
 }
 
 /// The shards' `settings.json` checked (the same settings, each part of one split exactly
 /// once) and their episodes checked complete, then `out` gets the merged `episodes.jsonl`,
 /// `settings.json` and the tables and chart of the whole run. Nothing is run.
-pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Written> {
+pub fn merge(dirs: &[PathBuf], out: &Path, budget_ms: f64) -> Result<Written> {
     let refuse = |why: String| Err(EvalError::Refused(format!("--merge: {why}")));
     let dirs: Vec<&PathBuf> = dirs.iter().filter(|d| !d.as_os_str().is_empty()).collect();
     if dirs.is_empty() {
@@ -229,7 +231,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Written> {
     std::fs::write(&log_path, lines.iter().map(|l| format!("{l}\n")).collect::<String>())
         .map_err(EvalError::io("writing", &log_path))?;
     eprintln!("eval: merged {count} shards, {} episodes, into {}", rows.len(), out.display());
-    write_results(out, &record, &settings, &rows)
+    write_results(out, &record, &settings, &rows, budget_ms)
 }
 
 /// Runs `todo` on the run's threads, each taking the next job and loading each planner once;
@@ -329,14 +331,15 @@ fn shared_scene(
 }
 
 /// `table.json`, `table.md` and the chart `success_vs_time.svg` / `.png` in `out`, from the
-/// rows of a run, a shard or merged shards.
+/// rows of a run, a shard or merged shards, judged by the planning budget `budget_ms`.
 pub fn write_results(
     out: &Path,
     record: &RunSettings,
     settings: &[Setting],
     rows: &[EpisodeRow],
+    budget_ms: f64,
 ) -> Result<Written> {
-    let table = summarise((&record.regime, &record.world), &record.planners, settings, rows);
+    let table = summarise((&record.regime, &record.world, budget_ms), &record.planners, settings, rows);
     let write = |name: &str, bytes: &[u8]| {
         let path = out.join(name);
         std::fs::write(&path, bytes).map_err(EvalError::io("writing", path))

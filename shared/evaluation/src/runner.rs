@@ -8,13 +8,15 @@ use crate::error::{EvalError, Result};
 use crate::settings::SamplerSettings;
 
 /// Every planner name the tool accepts.
-pub const PLANNER_NAMES: &str = "random, random-ik, search, reorientdiff, reorientdiff-noguide, m1m2-grid";
+pub const PLANNER_NAMES: &str =
+    "random, random-ik, search, reorientdiff, reorientdiff-noguide, reorientbot, m1m2-grid";
 
 /// How episodes of one planner run in this process. A learned planner runs the graph's own
 /// stages (`simworld::local`: perception, grasp, sampler, then the robot against the world),
 /// so an in-process episode is the graph's episode of the same scene, task and episode seed;
 /// `random`, `random-ik` and `search` run in the episode library, seeing through the learned
-/// perception in the belief regime.
+/// perception in the belief regime; `reorientbot` runs there too, with its own perception (the
+/// same networks) and networks, since it pairs each pose with a pick grasp.
 pub enum Runner {
     Graph(Box<simworld::local::LocalGraph>),
     Library { planner: Box<dyn episode::Planner>, eyes: Option<Box<planner::Eyes>>, realism: world::Realism },
@@ -44,6 +46,11 @@ impl Runner {
             return Ok(Runner::Library { planner, eyes: eyes(regime, models)?.map(Box::new), realism });
         };
         let load = || format!("loading the models of planner {name} from {}", models.dir.display());
+        if kind == planner::Kind::ReorientBot {
+            let bot = planner::LearnedPlanner::open(kind, models.dir, models.threads)
+                .map_err(EvalError::failed(load()))?;
+            return Ok(Runner::Library { planner: Box::new(bot), eyes: None, realism });
+        }
         let manifest = models::Manifest::load(models.dir).map_err(EvalError::failed(load()))?;
         let mut graph =
             simworld::local::LocalGraph::open(kind, &manifest, models.threads, catalogue, realism)

@@ -10,12 +10,39 @@ use serde::{Deserialize, Serialize};
 use crate::row::EpisodeRow;
 use crate::settings::Setting;
 
+/// The failure of an episode that found its plan only after the budget: a robot that stops
+/// planning at the budget has none by then.
+pub const OVER_BUDGET: &str = "over_budget";
+
+fn default_budget_ms() -> f64 {
+    profile::DEFAULT_BUDGET_MS
+}
+
+/// `row` as a robot with `budget_ms` to plan would have ended: failed, [`OVER_BUDGET`], when its
+/// plan came later. Planning the same episode under a budget stops at the budget with no plan,
+/// so judging the finished episode gives the same successes and keeps the episodes themselves
+/// independent of the machine's speed.
+pub fn within_budget(row: &EpisodeRow, budget_ms: f64) -> EpisodeRow {
+    let mut r = row.clone();
+    if r.planning_ms.is_some_and(|ms| ms > budget_ms) {
+        r.reorient_success = false;
+        r.place_success = false;
+        r.success = false;
+        r.failure = Some(OVER_BUDGET.to_string());
+    }
+    r
+}
+
 /// A 95% interval, low and high.
 pub type Interval = [f64; 2];
 
 /// `table.json`: a run's (or shard's) tables.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Table {
+    /// The planning budget the episodes were judged by, ms: one that planned for longer
+    /// failed, as [`OVER_BUDGET`] (tables written before it was an option: the default).
+    #[serde(default = "default_budget_ms")]
+    pub budget_ms: f64,
     /// Each pair of planners on the same tasks, in `--planners` order.
     pub paired: Vec<PairTest>,
     pub planners: Vec<PlannerTable>,
@@ -196,10 +223,9 @@ fn paper_protocol(tasks: &BTreeMap<TaskKey, TaskResult>, protocol: &BTreeSet<Tas
     }
 }
 
-fn planning_of_all(rows: &[&EpisodeRow]) -> PlanningAll {
+fn planning_of_all(rows: &[&EpisodeRow], budget: f64) -> PlanningAll {
     let mut all: Vec<f64> = rows.iter().map(|r| r.planning_ms.unwrap_or(r.total_ms)).collect();
     all.sort_by(f64::total_cmp);
-    let budget = profile::DEFAULT_BUDGET_MS;
     let within = rows.iter().filter(|r| r.planning_ms.is_some_and(|ms| ms <= budget)).count();
     PlanningAll {
         budget_ms: budget,
@@ -265,13 +291,15 @@ fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
 
 /// Per planner: the paper's protocol, task-level (any seed) and single-seed success with
 /// intervals, planning-time statistics of planned and of all episodes; then each pair of
-/// planners compared on the same tasks.
+/// planners compared on the same tasks. Every episode is judged by the planning budget
+/// ([`within_budget`]).
 pub fn summarise(
-    (regime, world): (&str, &str),
+    (regime, world, budget_ms): (&str, &str, f64),
     planners: &[String],
     settings: &[Setting],
     rows: &[EpisodeRow],
 ) -> Table {
+    let rows: Vec<EpisodeRow> = rows.iter().map(|r| within_budget(r, budget_ms)).collect();
     let mine_of = |p: &String| -> Vec<&EpisodeRow> { rows.iter().filter(|r| &r.planner == p).collect() };
     let results: Vec<BTreeMap<TaskKey, TaskResult>> =
         planners.iter().map(|p| task_results(&mine_of(p))).collect();
@@ -307,7 +335,7 @@ pub fn summarise(
                 p50: profile::percentile(&plan, 50.0),
                 p99: profile::percentile(&plan, 99.0),
             },
-            planning_ms_all_episodes: planning_of_all(&mine),
+            planning_ms_all_episodes: planning_of_all(&mine, budget_ms),
             reorient_pct: column(0, false).0,
             replanning_ms_mean: mean(mine.iter().filter_map(|r| r.replanning_ms)),
             single_seed_one_reorientation_pct: share(&|r| r.success && r.single_reorientation()),
@@ -322,6 +350,7 @@ pub fn summarise(
         });
     }
     Table {
+        budget_ms,
         paired: paired_tests(planners, &results, &protocol),
         planners: out,
         regime: regime.to_string(),
@@ -360,7 +389,7 @@ mod tests {
             row("p", 2, 0, true, Some(40.0)),
         ];
         let settings = [Setting { seed: 1, task: 0 }, Setting { seed: 2, task: 0 }];
-        let t = summarise(("belief", "ideal"), &["p".to_string()], &settings, &rows);
+        let t = summarise(("belief", "ideal", 1000.0), &["p".to_string()], &settings, &rows);
         let p = &t.planners[0];
         assert_eq!(p.overall_pct, 100.0);
         assert_eq!(p.single_seed_pct, 75.0);
@@ -397,7 +426,7 @@ mod tests {
             ]);
         }
         let settings: Vec<Setting> = (0..5).map(|task| Setting { seed: 7, task }).collect();
-        let t = summarise(("belief", "ideal"), &["a".to_string(), "b".to_string()], &settings, &rows);
+        let t = summarise(("belief", "ideal", 1000.0), &["a".to_string(), "b".to_string()], &settings, &rows);
         let (a, b) = (&t.planners[0], &t.planners[1]);
         assert_eq!((a.paper_protocol.tasks, b.paper_protocol.tasks), (3, 3), "one set for both");
         // Task 1 only with a pick-up from a settle: not with one reorientation.

@@ -27,7 +27,7 @@ fn the_committed_episodes_give_the_committed_table() {
     let catalogue = world::Catalogue::builtin();
     let settings: Vec<Setting> =
         evaluation::balanced_settings(&catalogue, record.seed_base, record.tasks).expect("settings");
-    let table = summarise((&record.regime, &record.world), &record.planners, &settings, &rows);
+    let table = summarise((&record.regime, &record.world, 1000.0), &record.planners, &settings, &rows);
     let json = serde_json::to_string_pretty(&table).expect("table serialises") + "\n";
     assert_eq!(json, fixture("table.json"));
     assert_eq!(markdown(&table, &record), fixture("table.md"));

@@ -30,17 +30,7 @@ pub struct Feasibility {
 impl Feasibility {
     /// Opens `name`_encoder, `name` and `name`_score (`name` is "m1" or "m2").
     pub fn open(manifest: &Manifest, name: &str, threads: usize) -> Result<Self, ModelError> {
-        let entry = manifest.entry(name)?;
-        let num_classes = entry
-            .inputs
-            .iter()
-            .find(|i| i.name == "class_onehot")
-            .and_then(|i| i.shape.get(1).copied())
-            .filter(|&n| n > 0)
-            .ok_or_else(|| ModelError::Signature {
-                path: manifest.dir.join(&entry.file),
-                message: "class_onehot has no fixed class count in the manifest".into(),
-            })? as usize;
+        let num_classes = class_count(manifest, name)?;
         const B: i64 = GRAD_BATCH as i64;
         const F: i64 = FEATURE_DIM as i64;
         let encoder = Graph::open(
@@ -88,36 +78,11 @@ impl Feasibility {
 
     /// The encoder's feature of a 128 x 128 heightmap (metres; NaN = unobserved, fed as 0).
     pub fn encode(&mut self, heightmap: &[f32]) -> Result<Vec<f32>, ModelError> {
-        if heightmap.len() != HEIGHTMAP_SIZE * HEIGHTMAP_SIZE {
-            return Err(ModelError::Input(format!(
-                "{}: heightmap of {} cells, expected {}",
-                self.name,
-                heightmap.len(),
-                HEIGHTMAP_SIZE * HEIGHTMAP_SIZE
-            )));
-        }
-        let hm: Vec<f32> = heightmap.iter().map(|&h| if h.is_finite() { h } else { 0.0 }).collect();
-        let out = self.encoder.run(&[Input::F32(vec![1, 1, 128, 128], &hm)])?;
-        Ok(out.into_iter().next().map(|(_, d)| d).unwrap_or_default())
+        encode_heightmap(&mut self.encoder, &self.name, heightmap)
     }
 
-    /// The per-request inputs repeated for `n` rows: feature, class one-hot, object pose.
     fn rows(&self, input: &FeasibilityInput, n: usize) -> Result<[Vec<f32>; 3], ModelError> {
-        if input.feature.len() != FEATURE_DIM || input.class_index >= self.num_classes {
-            return Err(ModelError::Input(format!(
-                "{}: feature of {} values (expected {FEATURE_DIM}), class {} of {}",
-                self.name,
-                input.feature.len(),
-                input.class_index,
-                self.num_classes
-            )));
-        }
-        let feature = input.feature.repeat(n);
-        let mut onehot = vec![0.0; n * self.num_classes];
-        for r in 0..n {
-            onehot[r * self.num_classes + input.class_index] = 1.0;
-        }
-        Ok([feature, onehot, input.object_pose.repeat(n)])
+        request_rows(&self.name, input, self.num_classes, n)
     }
 
     /// Scores and d score / d q for `grasps.len()` candidates (any count: run in padded chunks
@@ -182,6 +147,62 @@ impl Feasibility {
         ])?;
         Ok(out.into_iter().next().map(|(_, d)| d).unwrap_or_default())
     }
+}
+
+/// The class count of `name`'s `class_onehot` input, as the manifest lists it.
+pub(crate) fn class_count(manifest: &Manifest, name: &str) -> Result<usize, ModelError> {
+    let entry = manifest.entry(name)?;
+    entry
+        .inputs
+        .iter()
+        .find(|i| i.name == "class_onehot")
+        .and_then(|i| i.shape.get(1).copied())
+        .filter(|&n| n > 0)
+        .map(|n| n as usize)
+        .ok_or_else(|| ModelError::Signature {
+            path: manifest.dir.join(&entry.file),
+            message: "class_onehot has no fixed class count in the manifest".into(),
+        })
+}
+
+/// `encoder`'s feature of a 128 x 128 heightmap (metres; NaN = unobserved, fed as 0).
+pub(crate) fn encode_heightmap(
+    encoder: &mut Graph,
+    name: &str,
+    heightmap: &[f32],
+) -> Result<Vec<f32>, ModelError> {
+    if heightmap.len() != HEIGHTMAP_SIZE * HEIGHTMAP_SIZE {
+        return Err(ModelError::Input(format!(
+            "{name}: heightmap of {} cells, expected {}",
+            heightmap.len(),
+            HEIGHTMAP_SIZE * HEIGHTMAP_SIZE
+        )));
+    }
+    let hm: Vec<f32> = heightmap.iter().map(|&h| if h.is_finite() { h } else { 0.0 }).collect();
+    let out = encoder.run(&[Input::F32(vec![1, 1, 128, 128], &hm)])?;
+    Ok(out.into_iter().next().map(|(_, d)| d).unwrap_or_default())
+}
+
+/// The per-request inputs repeated for `n` rows: feature, class one-hot, object pose.
+fn request_rows(
+    name: &str,
+    input: &FeasibilityInput,
+    num_classes: usize,
+    n: usize,
+) -> Result<[Vec<f32>; 3], ModelError> {
+    if input.feature.len() != FEATURE_DIM || input.class_index >= num_classes {
+        return Err(ModelError::Input(format!(
+            "{name}: feature of {} values (expected {FEATURE_DIM}), class {} of {num_classes}",
+            input.feature.len(),
+            input.class_index,
+        )));
+    }
+    let feature = input.feature.repeat(n);
+    let mut onehot = vec![0.0; n * num_classes];
+    for r in 0..n {
+        onehot[r * num_classes + input.class_index] = 1.0;
+    }
+    Ok([feature, onehot, input.object_pose.repeat(n)])
 }
 
 fn check_rows(name: &str, grasps: usize, poses: usize) -> Result<(), ModelError> {

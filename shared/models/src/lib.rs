@@ -10,6 +10,7 @@
 //! - [`TextEncoder`]: tokenizer (`tokenizers`, the exported `tokenizer.json`) + all-MiniLM-L6-v2.
 //! - [`SceneTask`]: RGB-D + sentence embedding -> Phi, target mask, class, level, face.
 //! - [`Feasibility`]: M1 / M2 as heightmap encoder, score-and-gradient graph, score-only graph.
+//! - [`reorientbot`]: ReorientBot's own pickable and reorientable networks.
 //! - [`ScoreModel`]: the diffusion score network eps(x, t, Phi, cond).
 //! - [`sampler`]: DDIM with classifier-free guidance and feasibility guidance, the paper's
 //!   equations (the same as `training/reorient_train/diffusion.py`, checked against its
@@ -20,6 +21,7 @@ mod error;
 mod feasibility;
 mod graph;
 mod manifest;
+pub mod reorientbot;
 pub mod runtime;
 pub mod sampler;
 mod scene_task;

@@ -141,7 +141,17 @@ impl Sampler {
         let (picks, places) = (grasps_of(grasps.picks()), grasps_of(grasps.places()));
         let (in1, in2) =
             self.ranker.features(&task.heightmap, class, &object).map_err(PipelineError::Stage)?;
-        let input = RankInput { class, phi: &task.phi, picks: &picks, places: &places, in1: &in1, in2: &in2 };
+        // The grid ranking and the sampler have no footprint filter; ReorientBot, which has,
+        // runs in one process (its poses are paired with grasps a pose batch cannot carry).
+        let input = RankInput {
+            class,
+            phi: &task.phi,
+            picks: &picks,
+            places: &places,
+            in1: &in1,
+            in2: &in2,
+            clear_of: &[],
+        };
         let ranked = self
             .ranker
             .rank(&input, &self.catalogue, stage_seed(seed, Stream::Sampler))

@@ -1,16 +1,19 @@
-//! `reorientdiff`, `reorientdiff-noguide` and `m1m2-grid` as `episode::Planner`s.
+//! `reorientdiff`, `reorientdiff-noguide`, `reorientbot` and `m1m2-grid` as `episode::Planner`s.
 
 use std::path::Path;
 use std::time::Instant;
 
 use episode::belief::obstacles_around;
-use episode::candidates::{resting_pose, table_grid};
+use episode::candidates::{candidates_clear_of, resting_pose, table_grid};
 use episode::{Belief, Observer, PlanContext, Planner, StageTimes};
 use grasp::{Grasp, GraspParams, pick_grasps, place_grasps};
 use math::{Pose, pose_to_array, quat_from_xyzw};
+use models::reorientbot::{Pickable, Reorientable};
 use models::sampler::{Noise, Request, SamplerConfig, SamplerModels, Samples, sample};
 use models::{Feasibility, FeasibilityInput, Manifest, SceneTask, ScoreModel, TextEncoder};
+use parry3d::bounding_volume::Aabb;
 use rand::Rng;
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use vision::CameraModel;
@@ -28,6 +31,8 @@ pub enum Kind {
     /// The candidate grid ranked by ReorientDiff's M1 * M2, one pick and one place grasp per
     /// pose: not ReorientBot's two-stage selection (docs/decisions.md), hence not its name.
     M1M2Grid,
+    /// ReorientBot's two-stage selection with its own networks ([`crate::reorientbot`]).
+    ReorientBot,
 }
 
 impl Kind {
@@ -36,6 +41,7 @@ impl Kind {
             Kind::ReorientDiff { guided: true } => "reorientdiff",
             Kind::ReorientDiff { guided: false } => "reorientdiff-noguide",
             Kind::M1M2Grid => "m1m2-grid",
+            Kind::ReorientBot => "reorientbot",
         }
     }
 
@@ -48,14 +54,21 @@ impl Kind {
 
     /// The planner called `name`, if it is a learned one.
     pub fn by_name(name: &str) -> Option<Kind> {
-        [Kind::ReorientDiff { guided: true }, Kind::ReorientDiff { guided: false }, Kind::M1M2Grid]
-            .into_iter()
-            .find(|k| k.name() == name)
+        [
+            Kind::ReorientDiff { guided: true },
+            Kind::ReorientDiff { guided: false },
+            Kind::M1M2Grid,
+            Kind::ReorientBot,
+        ]
+        .into_iter()
+        .find(|k| k.name() == name)
     }
 }
 
 /// Motion planning tries at most this many of the grid ranking's best candidates.
 pub const M1M2_GRID_BUDGET: usize = 20;
+/// ReorientBot's motion planning tries every pair its stage 2 keeps: three per pick grasp.
+pub const REORIENTBOT_BUDGET: usize = crate::reorientbot::TOP_PER_GRASP * 32;
 
 /// What the last proposal saw and produced (for reports and pictures).
 #[derive(Debug, Clone)]
@@ -89,6 +102,8 @@ pub struct Ranker {
     m2: Feasibility,
     diffusion: ScoreModel,
     pub sampler: SamplerConfig,
+    /// ReorientBot's own networks (its kind only).
+    reorientbot: Option<(Pickable, Reorientable)>,
 }
 
 /// Poses to try, best first, with their M1 and M2 scores.
@@ -99,6 +114,9 @@ pub struct Ranked {
     pub m2: Vec<f32>,
     /// Every sample (ReorientDiff); None for the grid ranking.
     pub samples: Option<Samples>,
+    /// The pick grasp (index into the request's picks) to try with each pose, where the
+    /// planner pairs them (ReorientBot); None: every pick grasp.
+    pub picks: Option<Vec<usize>>,
 }
 
 /// What the ranker needs of one task.
@@ -111,6 +129,9 @@ pub struct RankInput<'a> {
     pub places: &'a [Grasp],
     pub in1: &'a FeasibilityInput,
     pub in2: &'a FeasibilityInput,
+    /// The boxes of what else lies on the table as the robot believes it (ReorientBot drops a
+    /// grid position whose footprint meets one).
+    pub clear_of: &'a [Aabb],
 }
 
 impl Ranker {
@@ -122,16 +143,24 @@ impl Ranker {
             guidance: matches!(kind, Kind::ReorientDiff { guided: true }),
             ..diffusion.defaults.clone()
         };
+        let reorientbot = match kind {
+            Kind::ReorientBot => {
+                Some((Pickable::open(manifest, threads)?, Reorientable::open(manifest, threads)?))
+            }
+            _ => None,
+        };
         Ok(Ranker {
             kind,
             m1: Feasibility::open(manifest, "m1", threads)?,
             m2: Feasibility::open(manifest, "m2", threads)?,
             diffusion,
             sampler,
+            reorientbot,
         })
     }
 
-    /// M1's and M2's encodings of the heightmap, with the target's class and pile pose.
+    /// The first and second network's encodings of the heightmap, with the target's class and
+    /// pile pose: M1's and M2's, or ReorientBot's pickable and reorientable networks'.
     pub fn features(
         &mut self,
         heightmap: &[f32],
@@ -141,10 +170,14 @@ impl Ranker {
         let err = |e: models::ModelError| e.to_string();
         let object_pose = pose_to_array(object_pose);
         let class_index = class.index();
-        let in1 =
-            FeasibilityInput { feature: self.m1.encode(heightmap).map_err(err)?, class_index, object_pose };
-        let in2 =
-            FeasibilityInput { feature: self.m2.encode(heightmap).map_err(err)?, class_index, object_pose };
+        let [f1, f2] = match &mut self.reorientbot {
+            Some((pickable, reorientable)) => {
+                [pickable.encode(heightmap).map_err(err)?, reorientable.encode(heightmap).map_err(err)?]
+            }
+            None => [self.m1.encode(heightmap).map_err(err)?, self.m2.encode(heightmap).map_err(err)?],
+        };
+        let in1 = FeasibilityInput { feature: f1, class_index, object_pose };
+        let in2 = FeasibilityInput { feature: f2, class_index, object_pose };
         Ok((in1, in2))
     }
 
@@ -153,11 +186,13 @@ impl Ranker {
         match self.kind {
             Kind::ReorientDiff { .. } => self.sampler.keep,
             Kind::M1M2Grid => M1M2_GRID_BUDGET,
+            Kind::ReorientBot => REORIENTBOT_BUDGET,
         }
     }
 
-    /// The reorientation poses to try, best first: sampled (ReorientDiff, noise from `seed`) or
-    /// the scored grid (`m1m2-grid`).
+    /// The reorientation poses to try, best first: sampled (ReorientDiff, noise from `seed`),
+    /// the scored grid (`m1m2-grid`) or ReorientBot's two stages (its stage 1 drawing from
+    /// `seed`).
     pub fn rank(
         &mut self,
         input: &RankInput<'_>,
@@ -180,7 +215,8 @@ impl Ranker {
                 let mut sm =
                     SamplerModels { diffusion: &mut self.diffusion, m1: &mut self.m1, m2: &mut self.m2 };
                 let samples = sample(&mut sm, &req, &self.sampler, &noise).map_err(err)?;
-                let mut ranked = Ranked { poses: Vec::new(), m1: Vec::new(), m2: Vec::new(), samples: None };
+                let mut ranked =
+                    Ranked { poses: Vec::new(), m1: Vec::new(), m2: Vec::new(), samples: None, picks: None };
                 for &i in &samples.order {
                     if let Some(p) = on_table(model, &samples.poses[i]) {
                         ranked.poses.push(p);
@@ -204,10 +240,55 @@ impl Ranker {
                     m1: best.iter().map(|&i| s1[i]).collect(),
                     m2: best.iter().map(|&i| s2[i]).collect(),
                     samples: None,
+                    picks: None,
                 })
+            }
+            Kind::ReorientBot => {
+                let (pickable, reorientable) =
+                    self.reorientbot.as_mut().ok_or("ReorientBot's networks are not open")?;
+                reorientbot_rank(pickable, reorientable, model, input, seed)
             }
         }
     }
+}
+
+/// ReorientBot's selection ([`crate::reorientbot`]): the footprint-clear grid, its stage 1 on
+/// the place grasps, its stage 2 on the pick grasps. `m1` holds each pose's stage-1 mean, `m2`
+/// its stage-2 product.
+fn reorientbot_rank(
+    pickable: &mut Pickable,
+    reorientable: &mut Reorientable,
+    model: &ObjectModel,
+    input: &RankInput<'_>,
+    seed: u64,
+) -> Result<Ranked, String> {
+    use crate::reorientbot::{stage1, stage2};
+    let err = |e: models::ModelError| e.to_string();
+    let grid = candidates_clear_of(model, input.clear_of);
+    if grid.is_empty() {
+        return Err("no grid position is clear of what lies on the table".into());
+    }
+    let q: Vec<[f32; 7]> = grid.iter().map(pose_to_array).collect();
+    // Stage 1: each candidate's score averaged over the place grasps.
+    let eta2: Vec<[f32; 6]> = input.places.iter().map(Grasp::to_array).collect();
+    let mean = pickable.mean_score(input.in1, &eta2, &q).map_err(err)?;
+    let kept = stage1(&mean, &mut ChaCha8Rng::seed_from_u64(seed));
+    if kept.is_empty() {
+        return Err("ReorientBot's stage 1 kept no candidate".into());
+    }
+    // Stage 2: every pick grasp with every kept candidate, grasp-major.
+    let q_kept: Vec<[f32; 7]> = kept.iter().map(|&i| q[i]).collect();
+    let eta1: Vec<[f32; 6]> = input.picks.iter().map(Grasp::to_array).collect();
+    let heads = reorientable.score(input.in2, &eta1, &q_kept).map_err(err)?;
+    let products: Vec<f32> = heads.iter().map(|h| h.product()).collect();
+    let pairs = stage2(&products, eta1.len(), kept.len());
+    Ok(Ranked {
+        poses: pairs.iter().map(|p| grid[kept[p.candidate]]).collect(),
+        m1: pairs.iter().map(|p| mean[kept[p.candidate]]).collect(),
+        m2: pairs.iter().map(|p| p.score).collect(),
+        samples: None,
+        picks: Some(pairs.iter().map(|p| p.grasp).collect()),
+    })
 }
 
 /// Mask logit thresholds the pose estimate tries in turn: the network's decision boundary, then
@@ -690,6 +771,8 @@ pub struct LearnedPlanner {
     pub last: Option<Proposal>,
     /// What [`Observer::observe`] prepared, with its times, for the `propose` that follows.
     observed: Option<(Prepared, StageTimes)>,
+    /// The pick grasp of each pose of the last proposal, where the planner pairs them.
+    paired: Option<Vec<Grasp>>,
 }
 
 /// A sampled pose made physical: its rotation, resting on the table at its xy moved into the
@@ -712,6 +795,7 @@ impl LearnedPlanner {
             note: None,
             last: None,
             observed: None,
+            paired: None,
         })
     }
 
@@ -743,11 +827,18 @@ impl LearnedPlanner {
                 &mut stages,
             ),
         };
-        let result = prepared.and_then(|prep| {
+        let result = prepared.and_then(|mut prep| {
             let t = Instant::now();
-            let ranked = self.rank(&prep, ctx.catalogue, rng);
+            // ReorientBot plans on the robot's belief: its grasps (the truth's in the oracle
+            // regime, as every library planner's) and what else it believes lies on the table.
+            let clear_of: Vec<Aabb> = ctx.belief.obstacles.iter().map(|o| o.aabb).collect();
+            if self.kind() == Kind::ReorientBot {
+                (prep.picks, prep.places) = (ctx.belief.picks.clone(), ctx.belief.places.clone());
+            }
+            let ranked = self.rank(&prep, ctx.catalogue, &clear_of, rng);
             stages.sampling_ms = t.elapsed().as_secs_f64() * 1e3;
             let ranked = ranked?;
+            self.paired = ranked.picks.as_ref().map(|ix| ix.iter().map(|&i| prep.picks[i]).collect());
             self.last = Some(Proposal {
                 perceived: prep.perceived,
                 estimate: prep.estimate,
@@ -811,11 +902,13 @@ impl LearnedPlanner {
         Ok(Prepared { perceived: p, estimate, picks, places, in1, in2 })
     }
 
-    /// The reorientation poses to try for a prepared task, best first.
+    /// The reorientation poses to try for a prepared task, best first; `clear_of` holds the
+    /// boxes of what else lies on the table (ReorientBot's footprint filter).
     pub fn rank(
         &mut self,
         prep: &Prepared,
         catalogue: &Catalogue,
+        clear_of: &[Aabb],
         rng: &mut ChaCha8Rng,
     ) -> Result<Ranked, String> {
         let class = prep.perceived.target.ok_or("no target")?;
@@ -826,6 +919,7 @@ impl LearnedPlanner {
             places: &prep.places,
             in1: &prep.in1,
             in2: &prep.in2,
+            clear_of,
         };
         self.ranker.rank(&input, catalogue, rng.next_u64())
     }
@@ -839,6 +933,7 @@ impl Planner for LearnedPlanner {
     fn propose(&mut self, ctx: &PlanContext<'_>, rng: &mut ChaCha8Rng) -> Vec<Pose> {
         self.note = None;
         self.stages = None;
+        self.paired = None;
         match self.try_propose(ctx, rng) {
             Ok(p) => p,
             Err(reason) => {
@@ -850,6 +945,10 @@ impl Planner for LearnedPlanner {
 
     fn budget(&self) -> usize {
         self.ranker.budget()
+    }
+
+    fn paired_picks(&self) -> Option<Vec<Grasp>> {
+        self.paired.clone()
     }
 
     fn prefilter(&self) -> bool {

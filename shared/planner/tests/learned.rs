@@ -214,6 +214,61 @@ fn samples_are_valid_poses_in_the_reorientation_area() {
     assert!(inside * 10 >= n * 9, "{inside} of {n} samples in the reorientation area (5 cm margin)");
 }
 
+/// ReorientBot on held-out scenes with a wood block laid across the middle of the reorientation
+/// area as an obstacle it believes in: no pose it proposes has its footprint on the block, at
+/// most three poses per pick grasp, every pose paired with a grasp the belief holds.
+#[test]
+fn reorientbot_keeps_three_poses_per_grasp_clear_of_a_known_obstacle() {
+    use episode::belief::Obstacle;
+    use world::{ObjectClass, PlacedObject};
+    let catalogue = Catalogue::builtin();
+    let mut bot = LearnedPlanner::open(Kind::ReorientBot, &models_dir(), 1).expect("opens");
+    let block = PlacedObject {
+        class: ObjectClass::WoodBlock,
+        pose: math::Pose::from_translation(math::Vector::new(0.5, -0.4, world::layout::TABLE_TOP_Z + 0.05)),
+    };
+    let block_box = catalogue.model(block.class).world_aabb(block.pose);
+    let mut proposed = 0;
+    for seed in HELD_OUT..HELD_OUT + 4 {
+        let scene = Scene::generate(&catalogue, seed).expect("scene");
+        let frame = scene.camera_frame(&catalogue);
+        let task = &scene.tasks[0];
+        let Ok(mut belief) =
+            simworld::oracle_belief(&catalogue, &scene, task, &frame, &mut ChaCha8Rng::seed_from_u64(0))
+        else {
+            continue;
+        };
+        belief.obstacles.push(Obstacle::object(catalogue.model(block.class), block.pose));
+        let ctx = PlanContext {
+            catalogue: &catalogue,
+            belief: &belief,
+            prompt: &task.prompt,
+            frame: &frame,
+            oracle_target: Some(task.target_class),
+        };
+        let poses = bot.propose(&ctx, &mut ChaCha8Rng::seed_from_u64(1));
+        let Some(paired) = bot.paired_picks() else { continue };
+        assert_eq!(paired.len(), poses.len());
+        assert!(poses.len() <= 3 * belief.picks.len() && poses.len() <= bot.budget());
+        let model = catalogue.model(task.target_class);
+        for (p, g) in poses.iter().zip(&paired) {
+            let fp = model.world_aabb(*p);
+            let clear = fp.maxs.x < block_box.mins.x
+                || fp.mins.x > block_box.maxs.x
+                || fp.maxs.y < block_box.mins.y
+                || fp.mins.y > block_box.maxs.y;
+            assert!(clear, "scene {seed}: a pose's footprint {fp:?} meets the block {block_box:?}");
+            assert!(belief.picks.contains(g));
+        }
+        for g in &belief.picks {
+            assert!(paired.iter().filter(|p| *p == g).count() <= 3);
+        }
+        assert_eq!(bot.last.as_ref().expect("a proposal").poses, poses);
+        proposed += usize::from(!poses.is_empty());
+    }
+    assert!(proposed >= 2, "ReorientBot proposed poses in {proposed} of 4 scenes");
+}
+
 /// A perception result for `scene`'s task 0 whose mask logits are `logit(pixel)`; everything
 /// the pose estimate does not read is left empty.
 fn perceived_with_logits(scene: &Scene, logits: Vec<f32>) -> Perceived {

@@ -59,6 +59,11 @@ impl LocalGraph {
         catalogue: &Catalogue,
         realism: Realism,
     ) -> Result<Self, PipelineError> {
+        if kind == Kind::ReorientBot {
+            return Err(PipelineError::Stage(
+                "reorientbot pairs each pose with a pick grasp, which a pose batch cannot carry: it runs in one process (reorient eval, reorient episode), not in the graph".into(),
+            ));
+        }
         Ok(LocalGraph {
             perception: Perception { sight: Sight::open(manifest, threads)?, catalogue: catalogue.clone() },
             sampler: Sampler { ranker: Ranker::open(kind, manifest, threads)?, catalogue: catalogue.clone() },

@@ -1,5 +1,7 @@
 //! Candidate labels: shapes, determinism, and agreement with execution.
 
+mod common;
+
 use scene::Scene;
 use simworld::label::{LabelParams, label_scene};
 use world::Catalogue;
@@ -31,4 +33,46 @@ fn labels_are_deterministic_and_complete() {
             assert!(!e.m2 || e.m1);
         }
     }
+}
+
+/// ReorientBot's labels of a sugar box lying alone, label up, at (0.5, 0.0): what geometry
+/// decides is decided that way, and the labels keep their order (a whole plan needs both holds).
+#[test]
+fn reorientbot_labels_of_a_lone_box() {
+    use math::{Pose, Rotation, Vector};
+    use world::layout::{TABLE_TOP_Z, over_table};
+    let cat = Catalogue::builtin();
+    let pose = Pose::from_parts(
+        Vector::new(0.5, 0.0, TABLE_TOP_Z + 0.02),
+        Rotation::from_rotation_x(-std::f32::consts::FRAC_PI_2),
+    );
+    let scene = common::one_box(&cat, 41, pose);
+    let params = LabelParams { candidates: 24, execute_every: 0, realism: world::Realism::Ideal };
+    let labels = label_scene(&cat, &scene, 0, &params).unwrap();
+    assert_eq!(labels.candidates.len(), 24);
+    let (mut reorientable, mut facing_down) = (0, 0);
+    for c in &labels.candidates {
+        let rb = c.reorientbot;
+        // The pick grasps lie on the face the camera sees, the box's top: reachable from above.
+        assert!(rb.graspable, "{c:?}");
+        // A pick grasp that faces the table once the box lies at the candidate has no hold there;
+        // a place grasp facing the table where the box settled, no pick.
+        let down = |g: &grasp::Grasp, at: &Pose| (at.rotation * g.normal).z < -0.5;
+        if down(&c.pick, &c.pose) {
+            facing_down += 1;
+            assert!(!rb.placable && !rb.reorientable, "{c:?}");
+        }
+        if down(&c.place, &c.settled) || !over_table(c.settled.translation) {
+            assert!(!rb.pickable, "{c:?}");
+        }
+        // A whole plan has both holds and a length; nothing else has a length.
+        assert_eq!(rb.length.is_some(), rb.reorientable);
+        if rb.reorientable {
+            reorientable += 1;
+            assert!(rb.graspable && rb.placable);
+            assert!(rb.length.is_some_and(|l| l > 0.0 && l.is_finite()));
+        }
+    }
+    // The candidates' rotations differ: some grasps face the table, some poses are carried to.
+    assert!(facing_down > 0 && reorientable > 0, "{facing_down} facing down, {reorientable} reorientable");
 }
