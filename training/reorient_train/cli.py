@@ -150,15 +150,18 @@ def _command() -> str:
 
 
 def _stamp(json_path: Path, data_dir: Path) -> None:
-    """Add the command line and the data set it trained on to a model's JSON (the manifest
-    collects both): models retrained one at a time may come from different data sets."""
-    from .manifest import dataset_summary
+    """Add the command line, the data set it trained on and the commit that trained it to a
+    model's JSON (the manifest collects them): models retrained one at a time may come from
+    different data sets and commits."""
+    from .manifest import dataset_summary, git_commit
 
     doc = json.loads(json_path.read_text())
     cmd = _command()
     if cmd:
         doc["command"] = cmd
     doc["dataset"] = dataset_summary(data_dir)
+    # The manifest's own commit is that of its last writing; a model trained alone names its own.
+    doc["training_commit"] = git_commit(REPO, json_path.parent)
     json_path.write_text(json.dumps(doc, indent=2) + "\n")
 
 

@@ -137,6 +137,8 @@ def build_manifest(models_dir: Path, dataset: dict | None, repo: Path, commit: s
                 lines.append(f"command = {_value(meta['command'])}")
             if "dataset" in meta:
                 lines.append(f"dataset = {_value(meta['dataset'])}")
+            if "training_commit" in meta:
+                lines.append(f"training_commit = {_value(meta['training_commit'])}")
             lines.append(f"inputs = {_value(_io(spec['inputs']))}")
             lines.append(f"outputs = {_value(_io(spec['outputs']))}")
             lines.append("")
