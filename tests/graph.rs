@@ -512,15 +512,19 @@ fn bad_input_is_named() {
 #[test]
 fn bench_refuses_bad_input_before_starting_anything() {
     let dir = tempfile::tempdir().unwrap();
-    // An unknown planner, and one the graph's sampler does not run.
-    for (planner, says) in
-        [("nope", "unknown planner \"nope\""), ("search", "\"search\" runs in-process only")]
-    {
+    // An unknown planner, and two the graph's sampler does not run.
+    for (planner, says) in [
+        ("nope", "unknown planner \"nope\""),
+        ("search", "\"search\" runs in-process only"),
+        ("reorientbot", "\"reorientbot\" runs in-process only"),
+    ] {
         let out = reorient().args(["bench", "recordings/demo.mcap", "--planners", planner]).output().unwrap();
         let log = text(&out);
         assert!(!out.status.success());
         assert!(log.contains(says), "{log}");
     }
+    let out = reorient().args(["bench", "recordings/demo.mcap", "--budget-ms", "0"]).output().unwrap();
+    assert!(!out.status.success() && text(&out).contains("--budget-ms 0"), "{}", text(&out));
     // An empty scene set (write_scene_set refuses to write one; a recorder does not).
     let empty = dir.path().join("empty.mcap");
     let options =

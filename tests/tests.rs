@@ -304,6 +304,27 @@ mod cli {
     }
 
     #[test]
+    fn a_budget_that_is_no_positive_number_is_a_clear_error() {
+        for budget in ["--budget-ms=0", "--budget-ms=-5", "--budget-ms=NaN"] {
+            let dir = tempfile::tempdir().unwrap();
+            let o = reorient(&[
+                "eval",
+                "--planners",
+                "random",
+                "--tasks",
+                "1",
+                "--seeds",
+                "1",
+                budget,
+                "--out",
+                dir.path().to_str().unwrap(),
+            ]);
+            let e = stderr(&o);
+            assert!(!o.status.success() && e.contains("--budget-ms") && e.contains("positive"), "{e}");
+        }
+    }
+
+    #[test]
     fn render_with_the_episode_adds_a_row() {
         let dir = tempfile::tempdir().unwrap();
         let plain = dir.path().join("plain.png");

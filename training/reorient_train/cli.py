@@ -115,6 +115,9 @@ def _parser() -> argparse.ArgumentParser:
     mf = sub.add_parser("manifest", help="write OUT/manifest.toml from the model files and their JSON")
     mf.add_argument("--data", required=True, type=Path, help="the data set the models were trained on")
     mf.add_argument("--out", required=True, type=Path, help="models directory")
+    mf.add_argument("--training-commit", default=None,
+                    help="the commit that trained the models `all` trained, for the manifest's top line "
+                         "(default: the repository's now); a model trained alone names its own")
     te = sub.add_parser("text-encoder",
                         help="export the frozen all-MiniLM-L6-v2 sentence encoder to ONNX (int8) + tokenizer.json")
     te.add_argument("--out", required=True, type=Path, help="output directory (the repo's models/)")
@@ -425,7 +428,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "sampler":
             return run_sampler(args)
         if args.command == "manifest":
-            return run_manifest(args)
+            return run_manifest(args, args.training_commit)
         if args.command == "feasibility":
             _summary(run_feasibility(args))
             return 0

@@ -379,6 +379,25 @@ mod tests {
     }
 
     #[test]
+    fn a_plan_found_after_the_budget_is_no_success() {
+        let timed = |seed, ms: f64| EpisodeRow { planning_ms: Some(ms), ..row("p", seed, 0, true, None) };
+        // Planned in 900, 1000 (at the budget: within) and 2400 ms.
+        let rows = [timed(1, 900.0), timed(2, 1000.0), timed(3, 2400.0)];
+        let late = within_budget(&rows[2], 1000.0);
+        assert!(!late.success && !late.reorient_success && !late.place_success);
+        assert_eq!(late.failure.as_deref(), Some(OVER_BUDGET));
+        assert_eq!(within_budget(&rows[1], 1000.0), rows[1]);
+        let settings: Vec<Setting> = (1..=3).map(|seed| Setting { seed, task: 0 }).collect();
+        let at = |budget| summarise(("oracle", "ideal", budget), &["p".to_string()], &settings, &rows);
+        let (one, paper) = (at(1000.0), at(2500.0));
+        assert!((one.planners[0].overall_pct - 200.0 / 3.0).abs() < 1e-9);
+        assert_eq!(one.planners[0].failures, vec![FailureCount { episodes: 1, failure: OVER_BUDGET.into() }]);
+        assert_eq!((one.budget_ms, one.planners[0].planning_ms_all_episodes.budget_ms), (1000.0, 1000.0));
+        assert_eq!(paper.planners[0].overall_pct, 100.0);
+        assert!(paper.planners[0].failures.is_empty());
+    }
+
+    #[test]
     fn a_success_after_a_pick_up_from_a_settle_counts_only_with_it() {
         // Task (1, 0): one seed succeeds after a second reorientation, the other fails. Task
         // (2, 0): a success with one reorientation, and one with two.
