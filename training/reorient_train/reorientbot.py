@@ -35,8 +35,8 @@ from torch import nn
 import torch.nn.functional as F
 
 from .data import Dataset, heightmap_input
-from .feasibility import (FEATURE_DIM, INPUT_NAMES, NUM_CLASSES, TrainConfig, binary_metrics, epoch_order,
-                          split_by_scene)
+from .feasibility import (FEATURE_DIM, INPUT_NAMES, NUM_CLASSES, Encoder, TrainConfig, binary_metrics,
+                          epoch_order, split_by_scene)
 from .onnx_io import export_checked
 
 CHANNELS = (4, 8, 16, 24, 32, 64)
@@ -220,15 +220,6 @@ def train(ds: Dataset, model: str, cfg: TrainConfig, log=print):
 # ONNX export
 
 
-class _Encoder(nn.Module):
-    def __init__(self, net: ReorientBotNet):
-        super().__init__()
-        self.net = net
-
-    def forward(self, heightmap):
-        return self.net.encode(heightmap)
-
-
 class _Pairs(nn.Module):
     """The network on every pair of G grasps and N candidate poses of one request: the first
     layer's product split by its inputs (request, grasp, pose), so each is multiplied once, not
@@ -291,7 +282,7 @@ def export_onnx(net: ReorientBotNet, out: Path, model: str) -> None:
         p.requires_grad_(False)
     paths = export_paths(out, model)
     hm, cls, pose, grasp, q = example_inputs(5, 7, net.num_classes)
-    export_checked(_Encoder(net).eval(), (hm,), paths["encoder"], ENCODER_INPUTS, ENCODER_OUTPUTS)
+    export_checked(Encoder(net).eval(), (hm,), paths["encoder"], ENCODER_INPUTS, ENCODER_OUTPUTS)
     with torch.no_grad():
         feat = net.encode(hm)
     export_checked(_Pairs(net).eval(), (feat, cls, pose, grasp, q), paths["pairs"], INPUT_NAMES,
