@@ -1,5 +1,6 @@
-//! The committed models come from one clean training run (`reorient-train all`) on the data set
-//! the current `reorient datagen` produces.
+//! The committed models come from clean training runs (one `reorient-train all`, ReorientBot's
+//! networks by `reorient-train reorientbot`) of this history, on the data set the current
+//! `reorient datagen` produces.
 
 use std::path::Path;
 use std::process::Command;
@@ -18,12 +19,14 @@ fn dataset_field<'a>(m: &'a Manifest, key: &str) -> &'a toml::Value {
 fn the_models_name_a_clean_commit_of_this_history() {
     let m = manifest();
     assert_eq!(m.provenance_problem(), None);
-    let ancestor = Command::new("git")
-        .args(["merge-base", "--is-ancestor", &m.training_commit, "HEAD"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .status()
-        .expect("git");
-    assert!(ancestor.success(), "training_commit {} is not in this checkout's history", m.training_commit);
+    for commit in m.training_commits() {
+        let ancestor = Command::new("git")
+            .args(["merge-base", "--is-ancestor", commit, "HEAD"])
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .status()
+            .expect("git");
+        assert!(ancestor.success(), "training_commit {commit} is not in this checkout's history");
+    }
 }
 
 #[test]

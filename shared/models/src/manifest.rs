@@ -28,6 +28,9 @@ pub struct ModelEntry {
     pub metadata: String,
     #[serde(default)]
     pub command: Option<String>,
+    /// The commit that trained it, where it was trained alone (not by `reorient-train all`).
+    #[serde(default)]
+    pub training_commit: Option<String>,
     pub inputs: Vec<TensorSpec>,
     pub outputs: Vec<TensorSpec>,
 }
@@ -144,32 +147,55 @@ impl Manifest {
 }
 
 impl Manifest {
-    /// Why the models do not come from one clean, documented training run, if they do not:
-    /// the training commit must be a full commit id of a clean tree (no `-dirty`), and every
-    /// model's command must be one `reorient-train all`.
+    /// Why the models do not come from clean, documented training runs, if they do not: the
+    /// training commit must be a full commit id of a clean tree (no `-dirty`), and every model
+    /// must come from the one `reorient-train all` run or name the clean commit that trained it
+    /// alone (ReorientBot's networks, `reorient-train reorientbot`).
     pub fn provenance_problem(&self) -> Option<String> {
-        let c = &self.training_commit;
-        if c.ends_with("-dirty") {
-            return Some(format!(
-                "{}: training_commit {c:?} had uncommitted changes: retrain from a clean commit",
-                self.path.display()
-            ));
+        let unclean = |c: &str| {
+            if c.ends_with("-dirty") {
+                Some(format!("training_commit {c:?} had uncommitted changes: retrain from a clean commit"))
+            } else if c.len() != 40 || !c.bytes().all(|b| b.is_ascii_hexdigit()) {
+                Some(format!("training_commit {c:?} is not a full commit id"))
+            } else {
+                None
+            }
+        };
+        let at = |why: String| format!("{}: {why}", self.path.display());
+        if let Some(why) = unclean(&self.training_commit) {
+            return Some(at(why));
         }
-        if c.len() != 40 || !c.bytes().all(|b| b.is_ascii_hexdigit()) {
-            return Some(format!("{}: training_commit {c:?} is not a full commit id", self.path.display()));
+        for m in self.models.iter().filter(|m| m.name != "text_encoder") {
+            if m.command.as_deref().is_some_and(|c| c.starts_with("reorient-train all")) {
+                continue;
+            }
+            match &m.training_commit {
+                Some(c) => {
+                    if let Some(why) = unclean(c) {
+                        return Some(at(format!("model {:?}: {why}", m.name)));
+                    }
+                }
+                None => {
+                    return Some(at(format!(
+                        "model {:?} was trained by {:?}, not by the one `reorient-train all` run, and names no commit of its own",
+                        m.name,
+                        m.command.as_deref().unwrap_or("no recorded command")
+                    )));
+                }
+            }
         }
-        let other = self.models.iter().find(|m| {
-            m.name != "text_encoder"
-                && !m.command.as_deref().is_some_and(|c| c.starts_with("reorient-train all"))
-        });
-        other.map(|m| {
-            format!(
-                "{}: model {:?} was trained by {:?}, not by the one `reorient-train all` run",
-                self.path.display(),
-                m.name,
-                m.command.as_deref().unwrap_or("no recorded command")
-            )
-        })
+        None
+    }
+
+    /// Every commit the models name: the manifest's and those of models trained alone.
+    pub fn training_commits(&self) -> Vec<&str> {
+        let mut all = vec![self.training_commit.as_str()];
+        for c in self.models.iter().filter_map(|m| m.training_commit.as_deref()) {
+            if !all.contains(&c) {
+                all.push(c);
+            }
+        }
+        all
     }
 }
 
@@ -217,6 +243,19 @@ outputs = [{ name = "score", shape = [-1], dtype = "float32" }]
         let piecemeal =
             with(clean, "reorient-train feasibility --models m1").provenance_problem().expect("one model");
         assert!(piecemeal.contains("\"m1\"") && piecemeal.contains("feasibility"), "{piecemeal}");
+        // Trained alone, naming its own clean commit: accepted, and its commit listed.
+        let own = "fedcba9876543210fedcba9876543210fedcba98";
+        let alone = |commit: &str| {
+            let text = GOOD.replace("\"abc\"", &format!("{clean:?}")).replace(
+                "metadata = \"m1.json\"",
+                &format!("metadata = \"m1.json\"\ncommand = \"reorient-train reorientbot\"\ntraining_commit = {commit:?}"),
+            );
+            Manifest::parse(Path::new("."), Path::new("manifest.toml"), &text).expect("parses")
+        };
+        assert_eq!(alone(own).provenance_problem(), None);
+        assert_eq!(alone(own).training_commits(), vec![clean, own]);
+        let dirty_own = alone(&format!("{own}-dirty")).provenance_problem().expect("its own commit dirty");
+        assert!(dirty_own.contains("\"m1\"") && dirty_own.contains("-dirty"), "{dirty_own}");
     }
 
     #[test]
