@@ -177,7 +177,8 @@ def all_out(small_dir, tmp_path_factory):
 
 
 def test_all_writes_every_model_and_the_manifest(all_out):
-    names = ["text_encoder", "scene_task", "m1_encoder", "m1", "m1_score", "m2_encoder", "m2", "m2_score", "diffusion"]
+    names = ["text_encoder", "scene_task", "m1_encoder", "m1", "m1_score", "m2_encoder", "m2", "m2_score", "diffusion",
+             "rb_pickable_encoder", "rb_pickable", "rb_reorientable_encoder", "rb_reorientable"]
     manifest = tomllib.loads((all_out / "manifest.toml").read_text())
     assert [m["name"] for m in manifest["model"]] == names
     for m in manifest["model"]:
