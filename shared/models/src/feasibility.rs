@@ -33,12 +33,7 @@ impl Feasibility {
         let num_classes = class_count(manifest, name)?;
         const B: i64 = GRAD_BATCH as i64;
         const F: i64 = FEATURE_DIM as i64;
-        let encoder = Graph::open(
-            manifest,
-            &format!("{name}_encoder"),
-            &Signature { inputs: &[("heightmap", &[1, 1, 128, 128])], outputs: &[("feature", &[1, F])] },
-            threads,
-        )?;
+        let encoder = open_encoder(manifest, name, threads)?;
         let grad = Graph::open(
             manifest,
             name,
@@ -163,6 +158,17 @@ pub(crate) fn class_count(manifest: &Manifest, name: &str) -> Result<usize, Mode
             path: manifest.dir.join(&entry.file),
             message: "class_onehot has no fixed class count in the manifest".into(),
         })
+}
+
+/// `name`_encoder: a 128 x 128 heightmap to its [`FEATURE_DIM`] feature.
+pub(crate) fn open_encoder(manifest: &Manifest, name: &str, threads: usize) -> Result<Graph, ModelError> {
+    const F: i64 = FEATURE_DIM as i64;
+    Graph::open(
+        manifest,
+        &format!("{name}_encoder"),
+        &Signature { inputs: &[("heightmap", &[1, 1, 128, 128])], outputs: &[("feature", &[1, F])] },
+        threads,
+    )
 }
 
 /// `encoder`'s feature of a 128 x 128 heightmap (metres; NaN = unobserved, fed as 0).

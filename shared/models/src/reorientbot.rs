@@ -9,7 +9,7 @@
 //! The request's inputs are M1's and M2's ([`FeasibilityInput`]); grasps are object-frame point
 //! and outward normal, poses `x y z qx qy qz qw`.
 
-use crate::feasibility::{FEATURE_DIM, class_count, encode_heightmap};
+use crate::feasibility::{FEATURE_DIM, class_count, encode_heightmap, open_encoder};
 use crate::graph::{Graph, Input, Signature};
 use crate::{FeasibilityInput, Manifest, ModelError};
 
@@ -36,12 +36,7 @@ struct Net {
 
 impl Net {
     fn open(manifest: &Manifest, name: &str, outputs: Signature, threads: usize) -> Result<Self, ModelError> {
-        let encoder = Graph::open(
-            manifest,
-            &format!("{name}_encoder"),
-            &Signature { inputs: &[("heightmap", &[1, 1, 128, 128])], outputs: &[("feature", &[1, F])] },
-            threads,
-        )?;
+        let encoder = open_encoder(manifest, name, threads)?;
         let pairs = Graph::open(manifest, name, &outputs, threads)?;
         Ok(Net { name: name.to_string(), encoder, pairs, num_classes: class_count(manifest, name)? })
     }
