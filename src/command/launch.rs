@@ -390,7 +390,7 @@ fn record_path(args: &LaunchArgs, config: &Config, run_hint: &str) -> anyhow::Re
 /// `name` is a planner the graph's sampler process runs (the learned ones).
 pub fn graph_planner(name: &str) -> anyhow::Result<()> {
     const GRAPH: &str = "reorientdiff, reorientdiff-noguide, m1m2-grid";
-    let in_process = planner::Kind::by_name(name) == Some(planner::Kind::ReorientBot);
+    let in_process = planner::Kind::by_name(name).is_some_and(|k| !k.runs_in_graph());
     if planner::Kind::by_name(name).is_some() && !in_process {
         Ok(())
     } else if in_process || ::episode::PLANNERS.contains(&name) {

@@ -34,7 +34,7 @@ fn main() -> ExitCode {
 }
 
 fn run(args: &Args) -> Result<(), GraphError> {
-    let kind = Kind::by_name(&args.planner).filter(|&k| k != Kind::ReorientBot).ok_or_else(|| {
+    let kind = Kind::by_name(&args.planner).filter(|k| k.runs_in_graph()).ok_or_else(|| {
         GraphError::Other(format!(
             "--planner {:?}: the sampler runs reorientdiff, reorientdiff-noguide or m1m2-grid",
             args.planner

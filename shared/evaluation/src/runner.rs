@@ -46,7 +46,7 @@ impl Runner {
             return Ok(Runner::Library { planner, eyes: eyes(regime, models)?.map(Box::new), realism });
         };
         let load = || format!("loading the models of planner {name} from {}", models.dir.display());
-        if kind == planner::Kind::ReorientBot {
+        if !kind.runs_in_graph() {
             let bot = planner::LearnedPlanner::open(kind, models.dir, models.threads)
                 .map_err(EvalError::failed(load()))?;
             return Ok(Runner::Library { planner: Box::new(bot), eyes: None, realism });

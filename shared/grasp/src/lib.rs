@@ -40,8 +40,8 @@ mod sample;
 pub use cloud::{normals, point_cloud};
 pub use edges::{crease_mask, dilate, edge_mask, mask_of_segment};
 pub use sample::{
-    GraspParams, PLACE_APPROACH_MIN_Y, PLACE_VIEW_DISTANCE, PLACE_VIEW_FOVY_DEG, PLACE_VIEW_HEIGHT,
-    PLACE_VIEW_WIDTH, pick_grasps, place_camera, place_grasps,
+    DEFAULT_GRASPS, GraspParams, PLACE_APPROACH_MIN_Y, PLACE_VIEW_DISTANCE, PLACE_VIEW_FOVY_DEG,
+    PLACE_VIEW_HEIGHT, PLACE_VIEW_WIDTH, pick_grasps, place_camera, place_grasps,
 };
 
 use math::{Pose, Vector};

@@ -33,8 +33,8 @@ pub const PLACE_APPROACH_MIN_Y: f32 = FRAC_1_SQRT_2;
 #[derive(Clone, Copy, Debug)]
 #[must_use]
 pub struct GraspParams {
-    /// Grasps drawn (without replacement; all candidates when there are fewer); default 32, as
-    /// ReorientBot at inference (it uses 100 for data generation).
+    /// Grasps drawn (without replacement; all candidates when there are fewer); default
+    /// [`DEFAULT_GRASPS`].
     pub count: usize,
     /// Laplacian magnitude of the normal image above which a pixel is an edge, on exact depth
     /// (an exact render: [`GraspParams::exact`], and every place grasp's); default 0.5.
@@ -57,10 +57,13 @@ pub struct GraspParams {
     pub smoothing: usize,
 }
 
+/// Grasps drawn by default: 32, as ReorientBot at inference (it uses 100 for data generation).
+pub const DEFAULT_GRASPS: usize = 32;
+
 impl Default for GraspParams {
     fn default() -> Self {
         Self {
-            count: 32,
+            count: DEFAULT_GRASPS,
             edge_threshold: 0.5,
             smoothed_edge_threshold: 0.8,
             crease_turn_deg: 30.0,

@@ -52,6 +52,12 @@ impl Kind {
         true
     }
 
+    /// Whether the graph's sampler process runs it: not ReorientBot, whose poses come paired
+    /// with pick grasps that the graph's pose batch cannot carry.
+    pub fn runs_in_graph(self) -> bool {
+        self != Kind::ReorientBot
+    }
+
     /// The planner called `name`, if it is a learned one.
     pub fn by_name(name: &str) -> Option<Kind> {
         [
@@ -68,7 +74,7 @@ impl Kind {
 /// Motion planning tries at most this many of the grid ranking's best candidates.
 pub const M1M2_GRID_BUDGET: usize = 20;
 /// ReorientBot's motion planning tries every pair its stage 2 keeps: three per pick grasp.
-pub const REORIENTBOT_BUDGET: usize = crate::reorientbot::TOP_PER_GRASP * 32;
+pub const REORIENTBOT_BUDGET: usize = crate::reorientbot::TOP_PER_GRASP * grasp::DEFAULT_GRASPS;
 
 /// What the last proposal saw and produced (for reports and pictures).
 #[derive(Debug, Clone)]

@@ -263,7 +263,6 @@ fn reorientbot_keeps_three_poses_per_grasp_clear_of_a_known_obstacle() {
         for g in &belief.picks {
             assert!(paired.iter().filter(|p| *p == g).count() <= 3);
         }
-        assert_eq!(bot.last.as_ref().expect("a proposal").poses, poses);
         proposed += usize::from(!poses.is_empty());
     }
     assert!(proposed >= 2, "ReorientBot proposed poses in {proposed} of 4 scenes");

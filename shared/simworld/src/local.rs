@@ -59,7 +59,7 @@ impl LocalGraph {
         catalogue: &Catalogue,
         realism: Realism,
     ) -> Result<Self, PipelineError> {
-        if kind == Kind::ReorientBot {
+        if !kind.runs_in_graph() {
             return Err(PipelineError::Stage(
                 "reorientbot pairs each pose with a pick grasp, which a pose batch cannot carry: it runs in one process (reorient eval, reorient episode), not in the graph".into(),
             ));
