@@ -395,36 +395,10 @@ fn tamper_outcome(rec: &record::Recording, path: &Path) {
 
 #[test]
 fn a_killed_process_is_restarted_and_its_episode_reported() {
-    let mut child = reorient()
-        .args(["launch", "--episodes", "3", "--no-record"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .unwrap();
-    let stdout = BufReader::new(child.stdout.take().unwrap());
-    let mut log = String::new();
-    let mut executor_pid = None;
-    let mut killed = false;
-    for line in stdout.lines() {
-        let line = line.unwrap();
-        if let Some(pid) =
-            line.strip_prefix("launch: executor started (pid ").and_then(|r| r.strip_suffix(')'))
-        {
-            executor_pid.get_or_insert(pid.parse::<i32>().unwrap());
-        }
-        // Episode 1 is done and episode 2 has just been published: kill the executor in it.
-        if line.starts_with("episode   1") && !killed {
-            let pid = executor_pid.expect("the executor's pid was printed");
-            // SAFETY: kill(2) on a pid of our own child process tree.
-            assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
-            killed = true;
-        }
-        log.push_str(&line);
-        log.push('\n');
-    }
-    let status = child.wait().unwrap();
-    assert!(killed, "episode 1 never ended:\n{log}");
-    assert!(status.success(), "{log}");
+    let dir = tempfile::tempdir().unwrap();
+    let run_file = dir.path().join("executor-killed.mcap");
+    let (log, _) = launch_killing(3, &run_file, |e| (e == 1).then_some(Kill::ExecutorInNext));
+    assert!(log.contains("test: killed executor"), "{log}");
     assert!(log.contains("launch: executor exited, restarting"), "{log}");
 
     let lines = episode_lines(&log);
@@ -596,18 +570,47 @@ impl Drop for Load {
     }
 }
 
-fn sigkill(pid: i32) {
+fn signal(pid: i32, sig: libc::c_int) {
     // SAFETY: kill(2) on a pid of our own child process tree.
-    assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0, "kill {pid}");
+    assert_eq!(unsafe { libc::kill(pid, sig) }, 0, "kill -{sig} {pid}");
 }
 
-/// `reorient launch --episodes N --record FILE`, SIGKILLing the process `kill(episode)` names
-/// once that episode's line is printed; returns the log (kills noted) and the episodes that
-/// finished with an outcome.
+/// What [`launch_killing`] does once an episode's line is printed.
+enum Kill {
+    /// SIGKILL the process now.
+    Now(&'static str),
+    /// SIGKILL the executor once it has part of the next episode and cannot have acted on
+    /// it: the sampler is held (SIGSTOP) so that the pose batch cannot come, the kill waits
+    /// until the recording holds the next episode's camera frame, then the sampler goes on. The
+    /// restarted executor never sees that frame (the bus keeps no history), so the episode is
+    /// the dead executor's whatever the machine's speed.
+    ExecutorInNext,
+}
+
+/// Waits until the recording being written to `file` holds episode `e`'s camera frame (the
+/// recorder flushes within a second).
+fn wait_for_frame(file: &Path, e: u64) {
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
+    loop {
+        let recorded = record::read(file).is_ok_and(|rec| {
+            rec.by_topic(msgs::Topic::RgbdFrame)
+                .any(|m| msgs::header_of(&m.data).is_ok_and(|h| h.episode == e))
+        });
+        if recorded {
+            return;
+        }
+        assert!(std::time::Instant::now() < deadline, "episode {e}'s frame never reached {}", file.display());
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+}
+
+/// `reorient launch --episodes N --record FILE`, killing as `kill(episode)` says once that
+/// episode's line is printed; returns the log (kills noted) and the episodes that finished
+/// with an outcome.
 fn launch_killing(
     episodes: u32,
     file: &Path,
-    mut kill: impl FnMut(u64) -> Option<&'static str>,
+    mut kill: impl FnMut(u64) -> Option<Kill>,
 ) -> (String, Vec<u64>) {
     let mut child = reorient()
         .args(["launch", "--episodes", &episodes.to_string(), "--record"])
@@ -632,9 +635,19 @@ fn launch_killing(
             if !l.contains("FAILED") && !finished.contains(&episode) {
                 finished.push(episode);
             }
-            if let Some(name) = kill(episode) {
-                sigkill(pids[name]);
-                log.push_str(&format!("test: killed {name} after episode {episode}\n"));
+            match kill(episode) {
+                Some(Kill::Now(name)) => {
+                    signal(pids[name], libc::SIGKILL);
+                    log.push_str(&format!("test: killed {name} after episode {episode}\n"));
+                }
+                Some(Kill::ExecutorInNext) => {
+                    signal(pids["sampler"], libc::SIGSTOP);
+                    wait_for_frame(file, episode + 1);
+                    signal(pids["executor"], libc::SIGKILL);
+                    signal(pids["sampler"], libc::SIGCONT);
+                    log.push_str(&format!("test: killed executor holding episode {}\n", episode + 1));
+                }
+                None => {}
             }
         }
     }
@@ -656,7 +669,7 @@ fn under_load_and_stage_kills_every_episode_is_accounted_for_and_nothing_is_lost
     let load = Load::start();
     // After episodes 1 and 3 the next one is in flight: a stage dies in it.
     let (log, finished) = launch_killing(6, &run_file, |e| {
-        (e == 1 || e == 3).then(|| stages[rng.random_range(0..stages.len())])
+        (e == 1 || e == 3).then(|| Kill::Now(stages[rng.random_range(0..stages.len())]))
     });
     drop(load);
     assert_eq!(log.matches("test: killed").count(), 2, "{log}");
@@ -696,8 +709,8 @@ fn a_world_killed_mid_episode_then_another_process_each_episode_is_accounted_onc
     let dir = tempfile::tempdir().unwrap();
     let run_file = dir.path().join("world-killed.mcap");
     let (log, _) = launch_killing(5, &run_file, |e| match e {
-        1 => Some("world"),
-        3 => Some("executor"),
+        1 => Some(Kill::Now("world")),
+        3 => Some(Kill::ExecutorInNext),
         _ => None,
     });
     assert_eq!(log.matches("test: killed").count(), 2, "{log}");
@@ -727,7 +740,7 @@ fn under_load_a_killed_recorder_keeps_every_episode_finished_before_it() {
     let (log, finished) = launch_killing(3, &run_file, |e| {
         (e == 1).then(|| {
             std::thread::sleep(std::time::Duration::from_millis(1500));
-            "recorder"
+            Kill::Now("recorder")
         })
     });
     drop(load);
