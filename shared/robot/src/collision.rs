@@ -269,7 +269,9 @@ impl RobotChecker {
             .obstacles
             .iter()
             .find(|o| {
-                aabb.intersects(&o.aabb) && intersects(&inflated, &Pose::IDENTITY, o.shape.as_ref(), &o.pose)
+                aabb.intersects(&o.aabb)
+                    && capsule_aabb_distance(&inflated, &o.aabb) <= 0.0
+                    && intersects(&inflated, &Pose::IDENTITY, o.shape.as_ref(), &o.pose)
             })
             .map(|o| o.id)
     }
@@ -291,13 +293,16 @@ impl RobotChecker {
     ) -> Result<(), Contact> {
         for (rel, shape) in &held.parts {
             let pose = *tip * *rel;
+            let bounds = shape.compute_aabb(&pose);
             // The held object must not swing into the arm (the cup itself holds it).
             for (link, cap) in caps.iter().filter(|(link, _)| *link != TIP) {
-                if intersects(shape.as_ref(), &pose, cap, &Pose::IDENTITY) {
+                if capsule_aabb_distance(cap, &bounds) <= 0.0
+                    && intersects(shape.as_ref(), &pose, cap, &Pose::IDENTITY)
+                {
                     return Err(Contact::HeldOnArm { link: *link });
                 }
             }
-            let aabb = shape.compute_aabb(&pose).loosened(self.margin);
+            let aabb = bounds.loosened(self.margin);
             for o in &world.obstacles {
                 if !aabb.intersects(&o.aabb) {
                     continue;
@@ -342,9 +347,23 @@ impl RobotChecker {
         for &(i, j) in &self.self_pairs {
             clear = clear.min(capsule_distance(&caps[i].1, &caps[j].1).max(0.0));
         }
-        let to_obstacles = |shape: &dyn parry3d::shape::Shape, pose: &Pose, clear: &mut f32| {
-            let reach = shape.compute_aabb(pose).loosened(self.margin + *clear);
-            for o in world.obstacles.iter().filter(|o| reach.intersects(&o.aabb)) {
+        // Obstacles nearest first by a lower bound on their distance (to their boxes), so
+        // that `clear` shrinks early and the farther ones need no exact query.
+        let mut near: Vec<(f32, &Obstacle)> = Vec::new();
+        let mut to_obstacles = |shape: &dyn parry3d::shape::Shape, pose: &Pose, clear: &mut f32| {
+            let bounds = shape.compute_aabb(pose);
+            let reach = bounds.loosened(self.margin + *clear);
+            let lower = |o: &Obstacle| match shape.as_capsule() {
+                Some(cap) if *pose == Pose::IDENTITY => capsule_aabb_distance(cap, &o.aabb),
+                _ => aabb_distance(&bounds, &o.aabb),
+            };
+            near.clear();
+            near.extend(world.obstacles.iter().filter(|o| reach.intersects(&o.aabb)).map(|o| (lower(o), o)));
+            near.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+            for &(lower, o) in &near {
+                if lower - self.margin >= *clear {
+                    break;
+                }
                 // Distance and intersection queries may disagree by rounding at the margin: a
                 // pair the check passed but measured inside it vouches for nothing.
                 *clear = clear.min(distance(shape, pose, o.shape.as_ref(), &o.pose) - self.margin).max(0.0);
@@ -360,7 +379,7 @@ impl RobotChecker {
                 let pose = f[TIP] * *rel;
                 let aabb = shape.compute_aabb(&pose);
                 for (_, cap) in caps.iter().filter(|(link, _)| *link != TIP) {
-                    if aabb.loosened(clear).intersects(&cap.aabb(&me)) {
+                    if capsule_aabb_distance(cap, &aabb) < clear {
                         clear = clear.min(distance(shape.as_ref(), &pose, cap, &me));
                     }
                 }
@@ -446,8 +465,89 @@ fn segment_distance(p0: Vector, p1: Vector, q0: Vector, q1: Vector) -> f32 {
     ((p0 + d1 * s) - (q0 + d2 * t)).length()
 }
 
+/// Distance from the segment `a b` to the box of half extents `half` centred at the origin,
+/// axes aligned: with `p(t) = a + t (b - a)`, the squared distance `f(t) = sum_i max(0, |p_i(t)|
+/// - half_i)^2` is convex and, between the `t` where `p(t)` crosses a face's plane, one
+/// quadratic `sum_(i outside) (p_i(t) - face_i)^2`; the least of each piece's minimum is the
+/// distance. Replaces GJK for the arm's capsules against boxes, most of the checker's queries.
+fn segment_box_distance(a: Vector, b: Vector, half: Vector) -> f32 {
+    let d = b - a;
+    let mut cuts = [0.0f32; 8];
+    let mut n = 2;
+    cuts[1] = 1.0;
+    for i in 0..3 {
+        if d[i] != 0.0 {
+            for face in [-half[i], half[i]] {
+                let t = (face - a[i]) / d[i];
+                if t > 0.0 && t < 1.0 {
+                    cuts[n] = t;
+                    n += 1;
+                }
+            }
+        }
+    }
+    let cuts = &mut cuts[..n];
+    cuts.sort_unstable_by(f32::total_cmp);
+    let outside = |p: Vector| (p.abs() - half).max(Vector::ZERO).length_squared();
+    let mut best = f32::INFINITY;
+    for piece in cuts.windows(2) {
+        let (t0, t1) = (piece[0], piece[1]);
+        let mid = a + d * (0.5 * (t0 + t1));
+        // f(t) = sum (a_i - face_i + t d_i)^2 on this piece: f'(t) = 0 at -sum d_i (a_i -
+        // face_i) / sum d_i^2.
+        let (mut dd, mut dr) = (0.0, 0.0);
+        for i in 0..3 {
+            let face = if mid[i] > half[i] {
+                half[i]
+            } else if mid[i] < -half[i] {
+                -half[i]
+            } else {
+                continue;
+            };
+            dd += d[i] * d[i];
+            dr += d[i] * (a[i] - face);
+        }
+        let t = if dd > 0.0 { (-dr / dd).clamp(t0, t1) } else { t0 };
+        best = best.min(outside(a + d * t));
+    }
+    best.sqrt()
+}
+
+/// The signed distance from `cap` to the box `aabb`: a lower bound on its distance to anything
+/// inside the box.
+fn capsule_aabb_distance(cap: &Capsule, aabb: &Aabb) -> f32 {
+    let c = aabb.center();
+    segment_box_distance(cap.segment.a - c, cap.segment.b - c, aabb.half_extents()) - cap.radius
+}
+
+/// The distance between two boxes: a lower bound on the distance between anything inside them.
+fn aabb_distance(a: &Aabb, b: &Aabb) -> f32 {
+    (a.mins - b.maxs).max(b.mins - a.maxs).max(Vector::ZERO).length()
+}
+
+/// The signed distance between a capsule and a cuboid in either order (negative: they
+/// overlap), in closed form; `None` for other pairs.
+fn capsule_cuboid_distance(
+    a: &dyn parry3d::shape::Shape,
+    pa: &Pose,
+    b: &dyn parry3d::shape::Shape,
+    pb: &Pose,
+) -> Option<f32> {
+    let (cap, pc, cuboid, pq) = match (a.as_capsule(), b.as_cuboid(), a.as_cuboid(), b.as_capsule()) {
+        (Some(cap), Some(cuboid), _, _) => (cap, pa, cuboid, pb),
+        (_, _, Some(cuboid), Some(cap)) => (cap, pb, cuboid, pa),
+        _ => return None,
+    };
+    let local = |p: Vector| pq.inverse_transform_point(pc.transform_point(p));
+    let d = segment_box_distance(local(cap.segment.a), local(cap.segment.b), cuboid.half_extents);
+    Some(d - cap.radius)
+}
+
 /// Distance between two shapes; 0 when parry cannot tell (vouching for nothing).
 fn distance(a: &dyn parry3d::shape::Shape, pa: &Pose, b: &dyn parry3d::shape::Shape, pb: &Pose) -> f32 {
+    if let Some(d) = capsule_cuboid_distance(a, pa, b, pb) {
+        return d.max(0.0);
+    }
     query::distance(pa, a, pb, b).map(|d| d.distance).unwrap_or(0.0).max(0.0)
 }
 
@@ -461,6 +561,9 @@ fn closer_than(
 ) -> bool {
     if margin <= 0.0 {
         return intersects(a, pa, b, pb);
+    }
+    if let Some(d) = capsule_cuboid_distance(a, pa, b, pb) {
+        return d < margin;
     }
     query::distance(pa, a, pb, b).map(|d| d.distance < margin).unwrap_or(true)
 }
@@ -482,6 +585,9 @@ fn penetrates(
 
 /// Intersection test that treats a shape pair parry cannot decide as a collision.
 fn intersects(a: &dyn parry3d::shape::Shape, pa: &Pose, b: &dyn parry3d::shape::Shape, pb: &Pose) -> bool {
+    if let Some(d) = capsule_cuboid_distance(a, pa, b, pb) {
+        return d <= 0.0;
+    }
     query::intersection_test(pa, a, pb, b).map(|r| r.intersecting).unwrap_or(true)
 }
 
@@ -523,6 +629,52 @@ mod tests {
             let step = ((p1 - p0).length() + (q1 - q0).length()) / 100.0;
             assert!(ours <= brute + 1e-5 && ours >= brute - step, "{k}: {ours} against {brute}");
         }
+    }
+
+    #[test]
+    fn capsule_cuboid_distances_are_those_of_their_closest_points() {
+        use parry3d::query::PointQuery;
+        use parry3d::shape::Cuboid;
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
+        let mut r = |lo: f32, hi: f32| rng.random_range(lo..hi);
+        let (mut apart, mut overlapping) = (0, 0);
+        for k in 0..3000 {
+            let p0 = Vector::new(r(-0.3, 0.3), r(-0.3, 0.3), r(-0.3, 0.3));
+            // Some segments are points, some parallel to a face.
+            let p1 = match k % 5 {
+                0 => p0,
+                1 => p0 + Vector::new(r(-0.3, 0.3), 0.0, 0.0),
+                _ => Vector::new(r(-0.3, 0.3), r(-0.3, 0.3), r(-0.3, 0.3)),
+            };
+            let cap = Capsule::new(p0, p1, r(0.0, 0.08));
+            let cuboid = Cuboid::new(Vector::new(r(0.005, 0.2), r(0.005, 0.2), r(0.005, 0.2)));
+            // Half the boxes axis-aligned in the capsule's frame, as the observed columns are.
+            let axis = Vector::new(r(-1.0, 1.0), r(-1.0, 1.0), r(-1.0, 1.0)).normalize_or(Vector::Z);
+            let angle = if k % 2 == 0 { 0.0 } else { r(-3.0, 3.0) };
+            let at = Pose::from_parts(
+                Vector::new(r(-0.1, 0.1), r(-0.1, 0.1), r(-0.1, 0.1)),
+                math::Rotation::from_axis_angle(axis, angle),
+            );
+            let ours = capsule_cuboid_distance(&cap, &Pose::IDENTITY, &cuboid, &at).unwrap();
+            assert_eq!(ours, capsule_cuboid_distance(&cuboid, &at, &cap, &Pose::IDENTITY).unwrap());
+            // The least of 1001 points' exact distances to the box: no closest point beats
+            // it, and it is within half a step of the closest.
+            let brute = (0..=1000)
+                .map(|i| cuboid.distance_to_point(&at, p0 + (p1 - p0) * (i as f32 / 1000.0), true))
+                .fold(f32::INFINITY, f32::min)
+                - cap.radius;
+            let step = (p1 - p0).length() / 1000.0;
+            if brute > 0.0 {
+                apart += 1;
+                assert!(ours <= brute + 1e-5 && ours >= brute - step, "{k}: {ours} against {brute}");
+                assert!(!intersects(&cap, &Pose::IDENTITY, &cuboid, &at), "{k}");
+            } else {
+                overlapping += 1;
+                assert!(ours <= 1e-5, "{k}: {ours} for overlapping shapes");
+            }
+        }
+        assert!(apart > 500 && overlapping > 500, "{apart} apart, {overlapping} overlapping");
     }
 
     #[test]
