@@ -466,10 +466,10 @@ fn segment_distance(p0: Vector, p1: Vector, q0: Vector, q1: Vector) -> f32 {
 }
 
 /// Distance from the segment `a b` to the box of half extents `half` centred at the origin,
-/// axes aligned: with `p(t) = a + t (b - a)`, the squared distance `f(t) = sum_i max(0, |p_i(t)|
-/// - half_i)^2` is convex and, between the `t` where `p(t)` crosses a face's plane, one
-/// quadratic `sum_(i outside) (p_i(t) - face_i)^2`; the least of each piece's minimum is the
-/// distance. Replaces GJK for the arm's capsules against boxes, most of the checker's queries.
+/// axes aligned: with `p(t) = a + t (b - a)`, the squared distance
+/// `f(t) = sum_i max(0, |p_i(t)| - half_i)^2` is convex and, between the `t` where `p(t)`
+/// crosses a face's plane, one quadratic `sum_(i outside) (p_i(t) - face_i)^2`; the least of
+/// each piece's minimum is the distance. Replaces GJK for the arm's capsules against boxes, most of the checker's queries.
 fn segment_box_distance(a: Vector, b: Vector, half: Vector) -> f32 {
     let d = b - a;
     let mut cuts = [0.0f32; 8];
