@@ -66,6 +66,8 @@ pub struct Plan {
     pub segments: Vec<Segment>,
     /// Configuration after the last segment.
     pub end: Joints,
+    /// The segments that are free motions not yet shortcut ([`Motion::defer_shortcuts`]).
+    pub rough: Vec<usize>,
 }
 
 impl Plan {
@@ -121,6 +123,8 @@ pub struct Motion {
     contact_checker: RobotChecker,
     resolution: EdgeResolution,
     rrt: RrtParams,
+    /// Whether free motions are left unshortcut until [`Motion::shortcut`].
+    deferred: bool,
     /// Time spent so far.
     pub times: PlanningTimes,
 }
@@ -141,8 +145,41 @@ impl Motion {
             contact_checker: RobotChecker::new().with_held_tolerance(HELD_CONTACT_TOLERANCE),
             resolution: panda::edge_resolution(0.005),
             rrt: RrtParams::default().max_iterations(3000),
+            deferred: false,
             times: PlanningTimes::default(),
         }
+    }
+
+    /// With `on`, free motions come as RRT-Connect found them, marked in [`Plan::rough`], and
+    /// [`Motion::shortcut`] smooths a plan once it is chosen: a search that plans many steps
+    /// and drops most spends nothing on smoothing those (shortcutting was four fifths of
+    /// RRT-Connect's time). The paths kept are shortcut as before, with other random draws.
+    pub fn defer_shortcuts(&mut self, on: bool) {
+        self.deferred = on;
+    }
+
+    /// Shortcuts `plan`'s rough free motions in `world` holding `held` (what they were planned
+    /// in); nothing when it has none.
+    pub fn shortcut(
+        &mut self,
+        plan: &mut Plan,
+        world: &CollisionWorld,
+        held: Option<&Attached>,
+        rng: &mut ChaCha8Rng,
+    ) {
+        let t = Instant::now();
+        for i in std::mem::take(&mut plan.rough) {
+            if let Some(Segment::Path(path)) = plan.segments.get_mut(i) {
+                let valid = self.free_checker.in_world(world, held);
+                robot::rrt::shortcut_path(path, valid, &self.resolution, self.rrt.shortcut_attempts, rng);
+            }
+        }
+        self.times.rrt_ms += t.elapsed().as_secs_f64() * 1e3;
+    }
+
+    /// [`Plan::rough`] of a plan whose segment 0 is its free motion.
+    fn rough_first(&self) -> Vec<usize> {
+        if self.deferred { vec![0] } else { Vec::new() }
     }
 
     /// IK for the tip at `point` approaching along `approach` (rotation about it free).
@@ -247,7 +284,8 @@ impl Motion {
     ) -> Result<Vec<Joints>, Failure> {
         let t = Instant::now();
         let valid = self.free_checker.in_world(world, held);
-        let r = robot::rrt_connect(from, to, valid, &panda::LIMITS, &self.resolution, &self.rrt, rng);
+        let params = if self.deferred { self.rrt.shortcut_attempts(0) } else { self.rrt };
+        let r = robot::rrt_connect(from, to, valid, &panda::LIMITS, &self.resolution, &params, rng);
         self.times.rrt_ms += t.elapsed().as_secs_f64() * 1e3;
         self.times.rrt_calls += 1;
         match r {
@@ -368,7 +406,7 @@ impl Motion {
                 Segment::Attach,
                 Segment::Path(lift),
             ];
-            Ok(Plan { segments, end })
+            Ok(Plan { segments, end, rough: m.rough_first() })
         })?;
         Ok((plan, held))
     }
@@ -436,6 +474,7 @@ impl Motion {
                     Segment::Path(back),
                 ],
                 end,
+                rough: m.rough_first(),
             })
         })
     }
@@ -456,9 +495,14 @@ mod tests {
                 Segment::Path(vec![q(0.2), q(0.3)]),
             ],
             end: q(0.3),
+            rough: Vec::new(),
         };
         assert_eq!(plan.release_config(), Some(q(0.2)));
-        let pick = Plan { segments: vec![Segment::Path(vec![q(0.0), q(0.1)]), Segment::Attach], end: q(0.1) };
+        let pick = Plan {
+            segments: vec![Segment::Path(vec![q(0.0), q(0.1)]), Segment::Attach],
+            end: q(0.1),
+            rough: Vec::new(),
+        };
         assert_eq!(pick.release_config(), None);
     }
 }

@@ -361,6 +361,8 @@ impl<'a> Robot<'a> {
         port: &mut dyn WorldPort,
         out: &mut Outcome,
     ) -> Result<Result<(), Failure>, EpisodeError> {
+        // The search plans many steps it drops: only the chosen ones are smoothed.
+        self.motion.defer_shortcuts(true);
         let object = self.belief.object;
         let picks = self.belief.picks.clone();
         let places = self.belief.places.clone();
@@ -607,10 +609,12 @@ impl<'a> Robot<'a> {
             let Some(tip_place) = self.clear_hold(&at_place, &placement, without) else { continue };
             let tip_pick = *object * placement.inv_mul(&tip_place);
             let r = (|| {
-                let (pick, held) =
+                let (mut pick, held) =
                     self.motion.plan_pick(q, &tip_pick, self.model, object, world, without, &mut self.rng)?;
-                let place =
+                let mut place =
                     self.motion.plan_shelf_place(&pick.end, &tip_place, &held, without, &mut self.rng)?;
+                self.motion.shortcut(&mut pick, world, None, &mut self.rng);
+                self.motion.shortcut(&mut place, without, Some(&held), &mut self.rng);
                 Ok((pick, place))
             })();
             match r {
@@ -638,10 +642,12 @@ impl<'a> Robot<'a> {
             let Some(tip_release) = self.clear_hold(&at_release, pose, without) else { continue };
             let tip_pick = *object * pose.inv_mul(&tip_release);
             let r = (|| {
-                let (pick, held) =
+                let (mut pick, held) =
                     self.motion.plan_pick(q, &tip_pick, self.model, object, world, without, &mut self.rng)?;
-                let down =
+                let mut down =
                     self.motion.plan_put_down(&pick.end, &tip_release, &held, without, &mut self.rng)?;
+                self.motion.shortcut(&mut pick, world, None, &mut self.rng);
+                self.motion.shortcut(&mut down, without, Some(&held), &mut self.rng);
                 Ok((pick, down))
             })();
             match r {

@@ -154,7 +154,7 @@ pub fn plan_of(msg: &MotionPlan) -> Result<Plan, PipelineError> {
             }
         });
     }
-    Ok(Plan { segments, end: end.unwrap_or(panda::HOME) })
+    Ok(Plan { segments, end: end.unwrap_or(panda::HOME), rough: Vec::new() })
 }
 
 /// What the world answered.

@@ -12,7 +12,10 @@
 //! adjacent pairs.
 
 use math::{Pose, Vector};
+use std::sync::OnceLock;
+
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
+use parry3d::partitioning::{Bvh, BvhBuildStrategy};
 use parry3d::query;
 use parry3d::shape::{Capsule, SharedShape};
 
@@ -99,6 +102,9 @@ pub struct Obstacle {
 #[derive(Clone, Default)]
 pub struct CollisionWorld {
     obstacles: Vec<Obstacle>,
+    /// The obstacles' boxes in a tree (leaf `i`: obstacle `i`), built by the first query after
+    /// a change: a check asks it once per capsule instead of testing every box.
+    tree: OnceLock<Bvh>,
 }
 
 impl CollisionWorld {
@@ -111,21 +117,36 @@ impl CollisionWorld {
     pub fn add(&mut self, id: u32, pose: Pose, shape: SharedShape) {
         let aabb = shape.compute_aabb(&pose);
         self.obstacles.push(Obstacle { id, pose, shape, aabb });
+        self.tree = OnceLock::new();
     }
 
     /// Removes every obstacle with this id (e.g. the object about to be grasped).
     pub fn remove(&mut self, id: u32) {
         self.obstacles.retain(|o| o.id != id);
+        self.tree = OnceLock::new();
     }
 
     /// Keeps the obstacles whose id passes `keep`.
     pub fn retain(&mut self, mut keep: impl FnMut(u32) -> bool) {
         self.obstacles.retain(|o| keep(o.id));
+        self.tree = OnceLock::new();
     }
 
     /// The obstacles.
     pub fn obstacles(&self) -> &[Obstacle] {
         &self.obstacles
+    }
+
+    /// The obstacles whose boxes intersect `aabb`, in the order they were added.
+    fn touching(&self, aabb: &Aabb) -> impl Iterator<Item = &Obstacle> {
+        let tree = self.tree.get_or_init(|| {
+            let boxes: Vec<Aabb> = self.obstacles.iter().map(|o| o.aabb).collect();
+            Bvh::from_leaves(BvhBuildStrategy::Binned, &boxes)
+        });
+        let mut hits: Vec<u32> =
+            if self.obstacles.is_empty() { Vec::new() } else { tree.intersect_aabb(aabb).collect() };
+        hits.sort_unstable();
+        hits.into_iter().map(|i| &self.obstacles[i as usize])
     }
 }
 
@@ -266,11 +287,9 @@ impl RobotChecker {
         let inflated = Capsule::new(cap.segment.a, cap.segment.b, cap.radius + self.margin);
         let aabb = inflated.aabb(&Pose::IDENTITY);
         world
-            .obstacles
-            .iter()
+            .touching(&aabb)
             .find(|o| {
-                aabb.intersects(&o.aabb)
-                    && capsule_aabb_distance(&inflated, &o.aabb) <= 0.0
+                capsule_aabb_distance(&inflated, &o.aabb) <= 0.0
                     && intersects(&inflated, &Pose::IDENTITY, o.shape.as_ref(), &o.pose)
             })
             .map(|o| o.id)
@@ -303,10 +322,7 @@ impl RobotChecker {
                 }
             }
             let aabb = bounds.loosened(self.margin);
-            for o in &world.obstacles {
-                if !aabb.intersects(&o.aabb) {
-                    continue;
-                }
+            for o in world.touching(&aabb) {
                 let hit = if self.held_tolerance > 0.0 {
                     penetrates(shape.as_ref(), &pose, o.shape.as_ref(), &o.pose, self.held_tolerance)
                 } else {
@@ -358,7 +374,7 @@ impl RobotChecker {
                 _ => aabb_distance(&bounds, &o.aabb),
             };
             near.clear();
-            near.extend(world.obstacles.iter().filter(|o| reach.intersects(&o.aabb)).map(|o| (lower(o), o)));
+            near.extend(world.touching(&reach).map(|o| (lower(o), o)));
             near.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
             for &(lower, o) in &near {
                 if lower - self.margin >= *clear {

@@ -490,6 +490,19 @@ fn sample_uniform(limits: &JointLimits, rng: &mut ChaCha8Rng) -> Joints {
     std::array::from_fn(|i| limits.min[i] + (limits.max[i] - limits.min[i]) * rng.random::<f32>())
 }
 
+/// [`rrt_connect`]'s shortcutting on its own, for a path planned with
+/// `shortcut_attempts` 0: a caller that plans many paths and keeps few smooths only those it
+/// keeps.
+pub fn shortcut_path(
+    path: &mut Vec<Joints>,
+    mut is_valid: impl Validity,
+    resolution: &EdgeResolution,
+    attempts: usize,
+    rng: &mut ChaCha8Rng,
+) {
+    shortcut(path, &mut is_valid, resolution, attempts, rng);
+}
+
 /// Tries `attempts` random shortcuts on `path`: two points drawn uniformly by arc length are joined
 /// by a straight edge when that is shorter than the path between them and valid.
 ///

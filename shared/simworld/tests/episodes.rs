@@ -230,8 +230,11 @@ fn waiting_for_rest_ends_with_nothing_moving() {
     // The tuna fish can of this pile rolls off the table first (about 6 s).
     assert!(exec.wait_for_rest(10 * episode::execute::REST_WAIT_STEPS), "the pile never came to rest");
     let before = exec.pile_poses().unwrap();
-    let release =
-        episode::motion::Plan { segments: vec![episode::motion::Segment::Release], end: robot::panda::HOME };
+    let release = episode::motion::Plan {
+        segments: vec![episode::motion::Segment::Release],
+        end: robot::panda::HOME,
+        rough: Vec::new(),
+    };
     exec.run(&release).unwrap();
     for (a, b) in before.iter().zip(exec.pile_poses().unwrap()) {
         assert!((a.pose.translation - b.pose.translation).length() < 1e-4, "{a:?} moved to {b:?}");
