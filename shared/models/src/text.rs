@@ -141,16 +141,21 @@ impl TextEncoder {
     }
 
     /// Takes `warming`'s embeddings into the memo if it has finished; otherwise gives it back.
-    pub fn take_warm(&mut self, mut warming: Warming) -> Option<Warming> {
+    pub fn take_warm(&mut self, warming: Warming) -> Option<Warming> {
         if warming.handle.as_ref().is_some_and(|h| !h.is_finished()) {
             return Some(warming);
         }
+        self.finish_warm(warming);
+        None
+    }
+
+    /// Waits for `warming` to finish and takes its embeddings into the memo.
+    pub fn finish_warm(&mut self, mut warming: Warming) {
         if let Some(Ok(Ok(embedded))) = warming.handle.take().map(|h| h.join()) {
             for (sentence, embedding) in embedded {
                 self.memo.entry(sentence).or_insert(embedding);
             }
         }
-        None
     }
 
     /// Empties the memo: the next call of each sentence encodes it (a benchmark's cold call).

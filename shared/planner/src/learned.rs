@@ -496,10 +496,11 @@ pub struct Seen {
 
 impl Sight {
     pub fn open(manifest: &Manifest, threads: usize) -> Result<Self, PlannerError> {
-        let perceiver =
+        let mut perceiver =
             Perceiver::new(TextEncoder::open(manifest, threads)?, SceneTask::open(manifest, threads)?)?
-                .with_twin(SceneTask::open(manifest, threads)?)
-                .with_warm_up(manifest, threads);
+                .with_warm_up(manifest, threads)
+                .with_twin(SceneTask::open(manifest, threads)?);
+        perceiver.finish_warm_up();
         Ok(Sight { perceiver, estimator: pose::Estimator::new() })
     }
 

@@ -123,10 +123,19 @@ impl Perceiver {
 
     /// Embeds, on another thread, every sentence a reading can be restated as
     /// ([`crate::grounding::restatements`]), so that asking the network costs no encoder call
-    /// once the process has been up for a second.
+    /// once [`Perceiver::finish_warm_up`] has waited for them (the rest of the opening goes on
+    /// meanwhile).
     pub fn with_warm_up(mut self, manifest: &Manifest, threads: usize) -> Self {
         self.warming = Some(self.text.warm_up(manifest, threads, restatements()));
         self
+    }
+
+    /// Waits for [`Perceiver::with_warm_up`]'s sentences: a perceiver that is ready is warm,
+    /// and the first frames are timed as the later ones.
+    pub fn finish_warm_up(&mut self) {
+        if let Some(warming) = self.warming.take() {
+            self.text.finish_warm(warming);
+        }
     }
 
     /// What `prompt` asks for.
