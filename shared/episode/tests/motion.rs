@@ -58,3 +58,41 @@ fn a_neighbour_resting_on_the_target_does_not_stop_the_lift_but_the_arm_is_still
     let blocked = motion.plan_pick(&panda::HOME, &tip, model, &target, &world, &without, &mut rng);
     assert!(matches!(blocked, Err(Failure::Collision)), "{:?}", blocked.map(|_| ()));
 }
+
+#[test]
+fn a_deferred_free_motion_is_marked_rough_until_shortcut() {
+    let cat = Catalogue::builtin();
+    let class = ObjectClass::SugarBox;
+    let model = cat.model(class);
+    let flat = Rotation::from_rotation_x(-std::f32::consts::FRAC_PI_2);
+    let target = Pose::from_parts(Vector::new(0.5, 0.0, TABLE_TOP_Z + 0.019), flat);
+    let world = collision_world(&cat, &[PlacedObject { class, pose: target }], &[]);
+    let mut without = world.clone();
+    without.remove(PILE_BASE);
+    let tip = Pose::from_parts(
+        Vector::new(0.5, -0.05, TABLE_TOP_Z + 0.038),
+        Rotation::from_rotation_x(std::f32::consts::PI),
+    );
+    let path_of = |plan: &episode::motion::Plan| match &plan.segments[0] {
+        episode::motion::Segment::Path(p) => p.clone(),
+        other => panic!("segment 0 is {other:?}"),
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (eager, _) =
+        Motion::new().plan_pick(&panda::HOME, &tip, model, &target, &world, &without, &mut rng).unwrap();
+    assert!(eager.rough.is_empty());
+
+    let mut motion = Motion::new();
+    motion.defer_shortcuts(true);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (mut plan, _) =
+        motion.plan_pick(&panda::HOME, &tip, model, &target, &world, &without, &mut rng).unwrap();
+    assert_eq!(plan.rough, vec![0]);
+    let rough = path_of(&plan);
+    motion.shortcut(&mut plan, &world, None, &mut rng);
+    assert!(plan.rough.is_empty());
+    let smooth = path_of(&plan);
+    assert_eq!((smooth.first(), smooth.last()), (rough.first(), rough.last()));
+    assert!(robot::rrt::path_length(&smooth) <= robot::rrt::path_length(&rough) + 1e-6);
+    assert_eq!(plan.end, eager.end, "the same step, only its free motion smoothed later");
+}

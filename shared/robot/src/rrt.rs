@@ -766,6 +766,29 @@ mod tests {
     }
 
     #[test]
+    fn a_path_shortcut_later_is_the_path_shortcut_at_once() {
+        let params = slab_params();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let at_once =
+            rrt_connect(&START, &GOAL, planner_valid, &PANDA, &RESOLUTION, &params, &mut rng).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let rough = rrt_connect(
+            &START,
+            &GOAL,
+            planner_valid,
+            &PANDA,
+            &RESOLUTION,
+            &params.shortcut_attempts(0),
+            &mut rng,
+        )
+        .unwrap();
+        assert!(rough.waypoints.len() > at_once.waypoints.len(), "the tree's path has corners to cut");
+        let mut later = rough.waypoints.clone();
+        shortcut_path(&mut later, planner_valid, &RESOLUTION, params.shortcut_attempts, &mut rng);
+        assert_eq!(later, at_once.waypoints);
+    }
+
+    #[test]
     fn direct_edge_is_taken_when_free() {
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let path = rrt_connect(
