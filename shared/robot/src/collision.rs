@@ -485,7 +485,9 @@ fn segment_distance(p0: Vector, p1: Vector, q0: Vector, q1: Vector) -> f32 {
 /// axes aligned: with `p(t) = a + t (b - a)`, the squared distance
 /// `f(t) = sum_i max(0, |p_i(t)| - half_i)^2` is convex and, between the `t` where `p(t)`
 /// crosses a face's plane, one quadratic `sum_(i outside) (p_i(t) - face_i)^2`; the least of
-/// each piece's minimum is the distance. Replaces GJK for the arm's capsules against boxes, most of the checker's queries.
+/// each piece's minimum is the distance. Against an obstacle's bounding box it is a lower bound
+/// on the distance to the obstacle, which spares the exact query of every obstacle it puts out
+/// of reach.
 fn segment_box_distance(a: Vector, b: Vector, half: Vector) -> f32 {
     let d = b - a;
     let mut cuts = [0.0f32; 8];
@@ -541,29 +543,8 @@ fn aabb_distance(a: &Aabb, b: &Aabb) -> f32 {
     (a.mins - b.maxs).max(b.mins - a.maxs).max(Vector::ZERO).length()
 }
 
-/// The signed distance between a capsule and a cuboid in either order (negative: they
-/// overlap), in closed form; `None` for other pairs.
-fn capsule_cuboid_distance(
-    a: &dyn parry3d::shape::Shape,
-    pa: &Pose,
-    b: &dyn parry3d::shape::Shape,
-    pb: &Pose,
-) -> Option<f32> {
-    let (cap, pc, cuboid, pq) = match (a.as_capsule(), b.as_cuboid(), a.as_cuboid(), b.as_capsule()) {
-        (Some(cap), Some(cuboid), _, _) => (cap, pa, cuboid, pb),
-        (_, _, Some(cuboid), Some(cap)) => (cap, pb, cuboid, pa),
-        _ => return None,
-    };
-    let local = |p: Vector| pq.inverse_transform_point(pc.transform_point(p));
-    let d = segment_box_distance(local(cap.segment.a), local(cap.segment.b), cuboid.half_extents);
-    Some(d - cap.radius)
-}
-
 /// Distance between two shapes; 0 when parry cannot tell (vouching for nothing).
 fn distance(a: &dyn parry3d::shape::Shape, pa: &Pose, b: &dyn parry3d::shape::Shape, pb: &Pose) -> f32 {
-    if let Some(d) = capsule_cuboid_distance(a, pa, b, pb) {
-        return d.max(0.0);
-    }
     query::distance(pa, a, pb, b).map(|d| d.distance).unwrap_or(0.0).max(0.0)
 }
 
@@ -577,9 +558,6 @@ fn closer_than(
 ) -> bool {
     if margin <= 0.0 {
         return intersects(a, pa, b, pb);
-    }
-    if let Some(d) = capsule_cuboid_distance(a, pa, b, pb) {
-        return d < margin;
     }
     query::distance(pa, a, pb, b).map(|d| d.distance < margin).unwrap_or(true)
 }
@@ -601,9 +579,6 @@ fn penetrates(
 
 /// Intersection test that treats a shape pair parry cannot decide as a collision.
 fn intersects(a: &dyn parry3d::shape::Shape, pa: &Pose, b: &dyn parry3d::shape::Shape, pb: &Pose) -> bool {
-    if let Some(d) = capsule_cuboid_distance(a, pa, b, pb) {
-        return d <= 0.0;
-    }
     query::intersection_test(pa, a, pb, b).map(|r| r.intersecting).unwrap_or(true)
 }
 
@@ -648,7 +623,7 @@ mod tests {
     }
 
     #[test]
-    fn capsule_cuboid_distances_are_those_of_their_closest_points() {
+    fn capsule_box_distances_are_those_of_their_closest_points_and_bound_parrys() {
         use parry3d::query::PointQuery;
         use parry3d::shape::Cuboid;
         use rand::{RngExt, SeedableRng};
@@ -664,18 +639,13 @@ mod tests {
                 _ => Vector::new(r(-0.3, 0.3), r(-0.3, 0.3), r(-0.3, 0.3)),
             };
             let cap = Capsule::new(p0, p1, r(0.0, 0.08));
-            let cuboid = Cuboid::new(Vector::new(r(0.005, 0.2), r(0.005, 0.2), r(0.005, 0.2)));
-            // Half the boxes axis-aligned in the capsule's frame, as the observed columns are.
-            let axis = Vector::new(r(-1.0, 1.0), r(-1.0, 1.0), r(-1.0, 1.0)).normalize_or(Vector::Z);
-            let angle = if k % 2 == 0 { 0.0 } else { r(-3.0, 3.0) };
-            let at = Pose::from_parts(
-                Vector::new(r(-0.1, 0.1), r(-0.1, 0.1), r(-0.1, 0.1)),
-                math::Rotation::from_axis_angle(axis, angle),
-            );
-            let ours = capsule_cuboid_distance(&cap, &Pose::IDENTITY, &cuboid, &at).unwrap();
-            assert_eq!(ours, capsule_cuboid_distance(&cuboid, &at, &cap, &Pose::IDENTITY).unwrap());
+            let half = Vector::new(r(0.005, 0.2), r(0.005, 0.2), r(0.005, 0.2));
+            let centre = Vector::new(r(-0.1, 0.1), r(-0.1, 0.1), r(-0.1, 0.1));
+            let aabb = Aabb::new(centre - half, centre + half);
+            let ours = capsule_aabb_distance(&cap, &aabb);
             // The least of 1001 points' exact distances to the box: no closest point beats
             // it, and it is within half a step of the closest.
+            let (cuboid, at) = (Cuboid::new(half), Pose::from_translation(centre));
             let brute = (0..=1000)
                 .map(|i| cuboid.distance_to_point(&at, p0 + (p1 - p0) * (i as f32 / 1000.0), true))
                 .fold(f32::INFINITY, f32::min)
@@ -683,8 +653,11 @@ mod tests {
             let step = (p1 - p0).length() / 1000.0;
             if brute > 0.0 {
                 apart += 1;
-                assert!(ours <= brute + 1e-5 && ours >= brute - step, "{k}: {ours} against {brute}");
-                assert!(!intersects(&cap, &Pose::IDENTITY, &cuboid, &at), "{k}");
+                assert!(ours <= brute + 1e-5 && ours >= brute - step - 1e-6, "{k}: {ours} against {brute}");
+                // A bound parry's answer never undercuts, so pruning by it changes no answer
+                // (GJK errs the other way here, by up to a millimetre).
+                let parrys = distance(&cap, &Pose::IDENTITY, &cuboid, &at);
+                assert!(ours <= parrys + 1e-6, "{k}: {ours} against parry's {parrys}");
             } else {
                 overlapping += 1;
                 assert!(ours <= 1e-5, "{k}: {ours} for overlapping shapes");
