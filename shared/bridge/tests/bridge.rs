@@ -215,6 +215,9 @@ fn messages_of_another_schema_are_dropped_and_counted_and_a_peer_that_keeps_send
     let writer =
         bus::Publisher::<RgbdFrame>::new(&node_a, Topic::RgbdFrame, sizes(Topic::RgbdFrame)).unwrap();
     let lifecycle_a = bus::Lifecycle::new(&domain_a, &node_a, 3).unwrap();
+    // The bridge's subscriber holds 4 frames (`graph::sizes`) and a full one drops the oldest:
+    // paced, every frame is taken before the next could push one out, even on a loaded machine.
+    let pace = || std::thread::sleep(Duration::from_millis(50));
     let bad = |sequence: u64| {
         writer
             .publish_in_place(|f| {
@@ -222,10 +225,12 @@ fn messages_of_another_schema_are_dropped_and_counted_and_a_peer_that_keeps_send
                 f.header.schema = msgs::SCHEMA_VERSION + 1;
             })
             .unwrap();
+        pace();
     };
 
     // One good frame, then bad ones short of the limit: the good one and the run go on.
     writer.publish_in_place(|f| frame_in_place(f, 0)).unwrap();
+    pace();
     for sequence in 1..bridge::MAX_REFUSED {
         bad(sequence);
     }

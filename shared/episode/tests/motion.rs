@@ -11,14 +11,25 @@ use episode::Failure;
 use episode::motion::{LIFT, Motion};
 use episode::scene_world::{PILE_BASE, attached, collision_world};
 
+/// A sugar box lying flat along y on the table: its rotation, its pose, and the cup's tip frame
+/// on its free (-y) end, from above.
+fn lying_box() -> (Rotation, Pose, Pose) {
+    let flat = Rotation::from_rotation_x(-std::f32::consts::FRAC_PI_2);
+    let target = Pose::from_parts(Vector::new(0.5, 0.0, TABLE_TOP_Z + 0.019), flat);
+    let tip = Pose::from_parts(
+        Vector::new(0.5, -0.05, TABLE_TOP_Z + 0.038),
+        Rotation::from_rotation_x(std::f32::consts::PI),
+    );
+    (flat, target, tip)
+}
+
 #[test]
 fn a_neighbour_resting_on_the_target_does_not_stop_the_lift_but_the_arm_is_still_checked() {
     let cat = Catalogue::builtin();
     let class = ObjectClass::SugarBox;
     let model = cat.model(class);
     // The target lies flat along y (0.038 m thick); a second box lies across its +y end, on it.
-    let flat = Rotation::from_rotation_x(-std::f32::consts::FRAC_PI_2);
-    let target = Pose::from_parts(Vector::new(0.5, 0.0, TABLE_TOP_Z + 0.019), flat);
+    let (flat, target, tip) = lying_box();
     let across = Pose::from_parts(
         Vector::new(0.5, 0.08, TABLE_TOP_Z + 0.038 + 0.019),
         Rotation::from_rotation_z(std::f32::consts::FRAC_PI_2) * flat,
@@ -27,11 +38,6 @@ fn a_neighbour_resting_on_the_target_does_not_stop_the_lift_but_the_arm_is_still
     let world = collision_world(&cat, &pile, &[]);
     let mut without = world.clone();
     without.remove(PILE_BASE);
-    // The cup on the target's free end, from above.
-    let tip = Pose::from_parts(
-        Vector::new(0.5, -0.05, TABLE_TOP_Z + 0.038),
-        Rotation::from_rotation_x(std::f32::consts::PI),
-    );
     let mut motion = Motion::new();
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let (plan, _) = motion
@@ -64,15 +70,10 @@ fn a_deferred_free_motion_is_marked_rough_until_shortcut() {
     let cat = Catalogue::builtin();
     let class = ObjectClass::SugarBox;
     let model = cat.model(class);
-    let flat = Rotation::from_rotation_x(-std::f32::consts::FRAC_PI_2);
-    let target = Pose::from_parts(Vector::new(0.5, 0.0, TABLE_TOP_Z + 0.019), flat);
+    let (_, target, tip) = lying_box();
     let world = collision_world(&cat, &[PlacedObject { class, pose: target }], &[]);
     let mut without = world.clone();
     without.remove(PILE_BASE);
-    let tip = Pose::from_parts(
-        Vector::new(0.5, -0.05, TABLE_TOP_Z + 0.038),
-        Rotation::from_rotation_x(std::f32::consts::PI),
-    );
     let path_of = |plan: &episode::motion::Plan| match &plan.segments[0] {
         episode::motion::Segment::Path(p) => p.clone(),
         other => panic!("segment 0 is {other:?}"),
