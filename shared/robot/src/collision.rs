@@ -11,9 +11,9 @@
 //! chain: nearer links touch by construction at their joints, as in a MoveIt SRDF's disabled
 //! adjacent pairs.
 
-use math::{Pose, Vector};
 use std::sync::OnceLock;
 
+use math::{Pose, Vector};
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::partitioning::{Bvh, BvhBuildStrategy};
 use parry3d::query;
@@ -139,13 +139,15 @@ impl CollisionWorld {
 
     /// The obstacles whose boxes intersect `aabb`, in the order they were added.
     fn touching(&self, aabb: &Aabb) -> impl Iterator<Item = &Obstacle> {
-        let tree = self.tree.get_or_init(|| {
-            let boxes: Vec<Aabb> = self.obstacles.iter().map(|o| o.aabb).collect();
-            Bvh::from_leaves(BvhBuildStrategy::Binned, &boxes)
-        });
-        let mut hits: Vec<u32> =
-            if self.obstacles.is_empty() { Vec::new() } else { tree.intersect_aabb(aabb).collect() };
-        hits.sort_unstable();
+        let mut hits: Vec<u32> = Vec::new();
+        if !self.obstacles.is_empty() {
+            let tree = self.tree.get_or_init(|| {
+                let boxes: Vec<Aabb> = self.obstacles.iter().map(|o| o.aabb).collect();
+                Bvh::from_leaves(BvhBuildStrategy::Binned, &boxes)
+            });
+            hits.extend(tree.intersect_aabb(aabb));
+            hits.sort_unstable();
+        }
         hits.into_iter().map(|i| &self.obstacles[i as usize])
     }
 }
