@@ -21,7 +21,7 @@ use world::layout::REORIENT_AREA;
 use world::{Catalogue, ObjectClass, ObjectModel, PlacedObject, RgbdFrame, Shelf};
 
 use crate::grounding::{Extreme, Property, Reading, Referent};
-use crate::{MIN_MASK_PIXELS, Perceived, Perceiver, PlannerError, mask_above};
+use crate::{MIN_MASK_PIXELS, Perceived, Perceiver, PlannerError, Unplaced, mask_above};
 
 /// Which learned planner.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -569,18 +569,22 @@ impl Sight {
         catalogue: &Catalogue,
     ) -> Result<Seen, PlannerError> {
         let classes = by_property(extreme, catalogue);
-        let perceived = self
-            .perceiver
-            .perceive_as_each(rgb, depth, camera, prompt, reading, &classes, shelf, catalogue)?;
+        let unplaced = self.perceiver.perceive_as_each(rgb, depth, camera, prompt, reading, &classes)?;
         let loosest: Vec<Vec<bool>> =
-            perceived.iter().map(|p| mask_above(&p.mask_logits, LOOSEST_MASK_THRESHOLD).0).collect();
-        // Estimated where the network found the class by name.
+            unplaced.iter().map(|p| mask_above(p.mask_logits(), LOOSEST_MASK_THRESHOLD).0).collect();
+        // Placed, then estimated where the network found the class by name, as each class is
+        // asked about.
+        let mut unplaced: Vec<Option<Unplaced>> = unplaced.into_iter().map(Some).collect();
+        let mut perceived: Vec<Option<Perceived>> = vec![None; classes.len()];
         let mut seen: Vec<Option<Seen>> = vec![None; classes.len()];
         let owner = first_owner_on_demand(&loosest, MIN_PRESENT_IOU, |i| {
-            if perceived[i].target != Some(classes[i]) {
+            let Some(u) = unplaced[i].take() else { return Ok(None) };
+            let p = self.perceiver.laps.time("placement", || u.placed(shelf, catalogue));
+            if p.target != Some(classes[i]) {
+                perceived[i] = Some(p);
                 return Ok(None);
             }
-            let s = self.estimate(perceived[i].clone(), rgb, depth, camera, catalogue)?;
+            let s = self.estimate(p, rgb, depth, camera, catalogue)?;
             let claim = s.estimate.as_ref().is_some_and(|e| absence(e).is_none()).then(|| Claim::of(&s));
             seen[i] = Some(s);
             Ok::<_, PlannerError>(claim)
@@ -588,14 +592,19 @@ impl Sight {
         if let Some(s) = owner.and_then(|i| seen[i].take()) {
             return Ok(s);
         }
-        // No owner: every class was asked, and every one found was estimated.
+        // No owner: every class was asked (placed, and estimated where found); one that was not
+        // would be placed here.
+        let perceived = perceived
+            .into_iter()
+            .zip(unplaced)
+            .map(|(p, u)| p.or_else(|| u.map(|u| u.placed(shelf, catalogue))));
         let mut rejected = Vec::new();
         let (mut last_estimated, mut last) = (None, None);
         for ((class, perceived), seen) in classes.into_iter().zip(perceived).zip(seen) {
             match seen {
                 None => {
                     rejected.push(format!("{}: not found", class.ycb_id()));
-                    last = Some(perceived);
+                    last = perceived.or(last);
                 }
                 Some(seen) => match &seen.estimate {
                     Some(e) => {

@@ -28,7 +28,7 @@ mod perception;
 
 pub use laps::Laps;
 
-pub use perception::{MIN_CONFIDENCE, MIN_MASK_PIXELS, Perceived, Perceiver, mask_above};
+pub use perception::{MIN_CONFIDENCE, MIN_MASK_PIXELS, Perceived, Perceiver, Unplaced, mask_above};
 
 /// Why perception or a planner could not run (not "no target": that is a result).
 #[derive(Debug, thiserror::Error)]

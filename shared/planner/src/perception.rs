@@ -174,7 +174,8 @@ impl Perceiver {
     }
 
     /// [`Perceiver::perceive`] of `reading` restated for each of `classes` in turn (a relative
-    /// reference tried as each object), on one frame (its heightmap made once).
+    /// reference tried as each object), on one frame (its heightmap made once); each answer's
+    /// placement is looked up when it is [`Unplaced::placed`].
     #[allow(clippy::too_many_arguments)]
     pub fn perceive_as_each(
         &mut self,
@@ -184,9 +185,7 @@ impl Perceiver {
         prompt: &str,
         reading: &Reading,
         classes: &[ObjectClass],
-        shelf: &Shelf,
-        catalogue: &Catalogue,
-    ) -> Result<Vec<Perceived>, PlannerError> {
+    ) -> Result<Vec<Unplaced>, PlannerError> {
         let heightmap = self.laps.time("heightmap", || pile_heightmap(depth, camera))?;
         let questions: Vec<Question> =
             classes.iter().map(|&c| self.question(prompt, reading, Some(c))).collect::<Result<_, _>>()?;
@@ -214,7 +213,7 @@ impl Perceiver {
         questions
             .into_iter()
             .zip(outs)
-            .map(|(q, out)| self.judged(q, out, heightmap.clone(), reading, shelf, catalogue))
+            .map(|(q, out)| self.judged(q, out, heightmap.clone(), reading))
             .collect()
     }
 
@@ -256,7 +255,8 @@ impl Perceiver {
     ) -> Result<Perceived, PlannerError> {
         let q = self.question(prompt, reading, as_class)?;
         let out = self.laps.time("scene-task network", || self.scene_task.run(rgb, depth, &q.embedding))?;
-        self.judged(q, out, heightmap, reading, shelf, catalogue)
+        let unplaced = self.judged(q, out, heightmap, reading)?;
+        Ok(self.laps.time("placement", || unplaced.placed(shelf, catalogue)))
     }
 
     /// What the network is asked for `reading` of `prompt` (as `as_class`, if given).
@@ -283,16 +283,15 @@ impl Perceiver {
         Ok(Question { asked, named, unanswerable, embedding })
     }
 
-    /// The network's answer `out` to `q`, accepted or refused with the reason.
+    /// The network's answer `out` to `q`, accepted or refused with the reason, before its
+    /// placement is looked up.
     fn judged(
         &self,
         q: Question,
         out: SceneTaskOutput,
         heightmap: Vec<f32>,
         reading: &Reading,
-        shelf: &Shelf,
-        catalogue: &Catalogue,
-    ) -> Result<Perceived, PlannerError> {
+    ) -> Result<Unplaced, PlannerError> {
         let Question { asked, named, unanswerable, .. } = q;
         let (ci, confidence) = softmax_argmax(&out.class_logits);
         let predicted = *ObjectClass::ALL.get(ci).ok_or_else(|| {
@@ -324,24 +323,8 @@ impl Perceiver {
         } else {
             None
         };
-        // The placement is looked up only for an accepted target; without a free spot there is
-        // nothing to plan for either.
-        let placement = match reason {
-            None => shelf.find_placement(catalogue, predicted, level, face).ok(),
-            Some(_) => None,
-        };
-        let reason = reason.or_else(|| {
-            placement.is_none().then(|| {
-                format!(
-                    "no free spot for {} on the {} shelf facing {}",
-                    predicted.ycb_id(),
-                    level.name(),
-                    face.name()
-                )
-            })
-        });
         let target = reason.is_none().then_some(predicted);
-        Ok(Perceived {
+        Ok(Unplaced(Perceived {
             target,
             confidence,
             predicted,
@@ -353,11 +336,42 @@ impl Perceiver {
             mask_threshold: 0.0,
             phi: out.phi,
             heightmap,
-            placement,
+            placement: None,
             reason,
             reading: reading.clone(),
             asked,
-        })
+        }))
+    }
+}
+
+/// A perception whose placement is not looked up yet ([`Perceiver::perceive_as_each`]): the
+/// search for a free, reachable spot on the shelf costs as much as a network call, and a
+/// relative reference needs it only for the objects its choice asks about.
+#[derive(Debug, Clone)]
+pub struct Unplaced(Perceived);
+
+impl Unplaced {
+    /// The network's per-pixel mask logits.
+    pub fn mask_logits(&self) -> &[f32] {
+        &self.0.mask_logits
+    }
+
+    /// The perception with its placement: for an accepted target the first free spot of the
+    /// shelf map for its class, level and face; without one the target is refused.
+    pub fn placed(self, shelf: &Shelf, catalogue: &Catalogue) -> Perceived {
+        let mut p = self.0;
+        let Some(class) = p.target else { return p };
+        p.placement = shelf.find_placement(catalogue, class, p.level, p.face).ok();
+        if p.placement.is_none() {
+            p.reason = Some(format!(
+                "no free spot for {} on the {} shelf facing {}",
+                class.ycb_id(),
+                p.level.name(),
+                p.face.name()
+            ));
+            p.target = None;
+        }
+        p
     }
 }
 

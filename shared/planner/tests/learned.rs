@@ -526,17 +526,11 @@ fn two_networks_answer_a_relative_reference_as_one_does() {
     let classes = planner::by_property(planner::grounding::Extreme::Heaviest, &catalogue);
     let ask = |p: &mut Perceiver| {
         let reading = p.read(prompt).expect("reads");
-        p.perceive_as_each(
-            &frame.rgb,
-            &frame.depth,
-            &frame.camera,
-            prompt,
-            &reading,
-            &classes,
-            &shelf,
-            &catalogue,
-        )
-        .expect("perceives")
+        p.perceive_as_each(&frame.rgb, &frame.depth, &frame.camera, prompt, &reading, &classes)
+            .expect("perceives")
+            .into_iter()
+            .map(|p| p.placed(&shelf, &catalogue))
+            .collect::<Vec<_>>()
     };
     let (a, b) = (ask(&mut one), ask(&mut two));
     assert_eq!(a.len(), classes.len());
@@ -547,4 +541,39 @@ fn two_networks_answer_a_relative_reference_as_one_does() {
             "{class:?}"
         );
     }
+}
+
+/// A relative reference's answers are placed only when asked about: placed on an empty shelf
+/// each class the network found gets its spot, and on a shelf whose level has no room left the
+/// same answers are refused with the reason.
+#[test]
+fn a_relative_reference_is_placed_when_asked_and_refused_where_the_shelf_is_full() {
+    let catalogue = Catalogue::builtin();
+    let scene = Scene::generate(&catalogue, HELD_OUT + 3).expect("scene");
+    let frame = scene.camera_frame(&catalogue);
+    let prompt = "Place the heaviest object on the top shelf facing left";
+    let mut p = perceiver();
+    let classes = planner::by_property(planner::grounding::Extreme::Heaviest, &catalogue);
+    let reading = p.read(prompt).expect("reads");
+    let unplaced = p
+        .perceive_as_each(&frame.rgb, &frame.depth, &frame.camera, prompt, &reading, &classes)
+        .expect("perceives");
+    let mut full = Shelf::empty();
+    for class in world::ObjectClass::ALL {
+        while full.place(&catalogue, class, Level::Top, Face::Left).is_ok() {}
+    }
+    let mut accepted = 0;
+    for (u, class) in unplaced.into_iter().zip(&classes) {
+        let (empty, refused) = (u.clone().placed(&Shelf::empty(), &catalogue), u.placed(&full, &catalogue));
+        if empty.target.is_none() {
+            assert_eq!(refused.target, None, "{class:?}");
+            continue;
+        }
+        accepted += 1;
+        assert!(empty.placement.is_some(), "{class:?}: accepted without a spot");
+        assert_eq!((refused.target, refused.placement), (None, None), "{class:?}");
+        let why = refused.reason.unwrap_or_default();
+        assert!(why.contains("no free spot") && why.contains("top"), "{class:?}: {why}");
+    }
+    assert!(accepted > 0, "the network found none of the classes by name");
 }
