@@ -285,11 +285,18 @@ pub fn obstacles_around(
 /// when looking again after a release, m.
 pub const REOBSERVE_RADIUS: f32 = 0.15;
 
+/// A connected region of fewer pixels than this is the sensor's speckle, not an object: a
+/// table pixel whose depth noise lifts it over [`TABLE_CLEARANCE`], a flying pixel at an edge.
+/// The smallest target seen end-on covers ~300 pixels of the pile camera, and the camera over
+/// the release is nearer.
+pub const MIN_RELEASED_REGION_PIXELS: usize = 30;
+
 /// The pixels of `frame` that are the released object: above the table, within
 /// [`REOBSERVE_RADIUS`] (in the table's plane) of `expected`, not on the known environment
 /// (the bin's wall stands next to the reorientation area) and not inside `obstacles` seen
-/// before; of those, the connected region nearest `expected`. The reorientation area is kept
-/// clear of the pile, so what lies there is the object.
+/// before; of those, the connected region nearest `expected` among the regions of at least
+/// [`MIN_RELEASED_REGION_PIXELS`] (the nearest region of any size when none is that large).
+/// The reorientation area is kept clear of the pile, so what lies there is the object.
 pub fn released_object_mask(
     catalogue: &Catalogue,
     frame: &RgbdFrame,
@@ -300,11 +307,12 @@ pub fn released_object_mask(
     let known = known_parts(catalogue, shelf);
     let camera = &frame.camera;
     let width = camera.intrinsics.width as usize;
-    let mut nearest: Option<(usize, f32)> = None;
-    let candidates: Vec<bool> = (frame.depth.iter().enumerate())
+    // Squared distance in the table's plane from `expected`, for the pixels that may be the
+    // object.
+    let candidates: Vec<Option<f32>> = (frame.depth.iter().enumerate())
         .map(|(pixel, &d)| {
             if !(d > 0.0 && d.is_finite()) {
-                return false;
+                return None;
             }
             let p = camera.unproject((pixel % width) as u32, (pixel / width) as u32, d);
             let dx = p.x - expected.x;
@@ -320,31 +328,50 @@ pub fn released_object_mask(
                         && p.y < a.maxs.y + 0.005
                         && p.z < a.maxs.z + 0.005
                 });
-            if keep && nearest.is_none_or(|(_, d2)| dx * dx + dy * dy < d2) {
-                nearest = Some((pixel, dx * dx + dy * dy));
-            }
-            keep
+            keep.then_some(dx * dx + dy * dy)
         })
         .collect();
-    // The object is the connected region nearest where it is expected: another object
-    // nearby is another region.
-    let mut mask = vec![false; candidates.len()];
-    let Some((seed, _)) = nearest else { return mask };
+    // The connected regions (8-neighbours), each with its pixels and its distance from
+    // `expected`; another object nearby is another region.
     let height = candidates.len() / width.max(1);
-    let mut todo = vec![seed];
-    mask[seed] = true;
-    while let Some(i) = todo.pop() {
-        let (u, v) = ((i % width) as i64, (i / width) as i64);
-        for (du, dv) in [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, 1), (-1, 1), (1, -1)] {
-            let (x, y) = (u + du, v + dv);
-            if x < 0 || y < 0 || x >= width as i64 || y >= height as i64 {
-                continue;
+    let mut region_of = vec![usize::MAX; candidates.len()];
+    let mut regions: Vec<(Vec<usize>, f32)> = Vec::new();
+    for start in 0..candidates.len() {
+        if candidates[start].is_none() || region_of[start] != usize::MAX {
+            continue;
+        }
+        let id = regions.len();
+        let (mut pixels, mut nearest) = (Vec::new(), f32::INFINITY);
+        let mut todo = vec![start];
+        region_of[start] = id;
+        while let Some(i) = todo.pop() {
+            pixels.push(i);
+            nearest = nearest.min(candidates[i].unwrap_or(f32::INFINITY));
+            let (u, v) = ((i % width) as i64, (i / width) as i64);
+            for (du, dv) in [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, 1), (-1, 1), (1, -1)] {
+                let (x, y) = (u + du, v + dv);
+                if x < 0 || y < 0 || x >= width as i64 || y >= height as i64 {
+                    continue;
+                }
+                let j = y as usize * width + x as usize;
+                if candidates[j].is_some() && region_of[j] == usize::MAX {
+                    region_of[j] = id;
+                    todo.push(j);
+                }
             }
-            let j = y as usize * width + x as usize;
-            if candidates[j] && !mask[j] {
-                mask[j] = true;
-                todo.push(j);
-            }
+        }
+        regions.push((pixels, nearest));
+    }
+    let nearest_of = |large: bool| {
+        regions
+            .iter()
+            .filter(|(pixels, _)| !large || pixels.len() >= MIN_RELEASED_REGION_PIXELS)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+    };
+    let mut mask = vec![false; candidates.len()];
+    if let Some((pixels, _)) = nearest_of(true).or_else(|| nearest_of(false)) {
+        for &i in pixels {
+            mask[i] = true;
         }
     }
     mask
@@ -406,6 +433,37 @@ mod tests {
         assert_eq!("belief".parse::<Regime>(), Ok(Regime::Belief));
         assert!("truth".parse::<Regime>().unwrap_err().contains("\"truth\""));
         assert_eq!(Regime::default(), Regime::Belief);
+    }
+
+    #[test]
+    fn a_speckle_nearer_than_the_released_object_is_not_taken_for_it() {
+        let catalogue = Catalogue::builtin();
+        let scene = Scene::generate(&catalogue, 3).unwrap();
+        let frame = scene.camera_frame(&catalogue);
+        let camera = &frame.camera;
+        let width = camera.intrinsics.width as usize;
+        let target = scene.objects[scene.tasks[0].target_index].pose.translation;
+        // Expected beside the object, over bare table, where one pixel's noise lifts it 2 cm.
+        let on_table = |pixel: usize| {
+            let d = frame.depth[pixel];
+            camera.unproject((pixel % width) as u32, (pixel / width) as u32, d).z < TABLE_TOP_Z + 0.003
+        };
+        let (expected, pixel, depth) = [(0.07, 0.0), (-0.07, 0.0), (0.0, 0.07), (0.0, -0.07)]
+            .into_iter()
+            .find_map(|(dx, dy)| {
+                let expected = target + Vector::new(dx, dy, 0.0);
+                let (u, v, z) = camera.project_world(Vector::new(expected.x, expected.y, TABLE_TOP_Z + 0.02))?;
+                let pixel = v as usize * width + u as usize;
+                on_table(pixel).then_some((expected, pixel, z))
+            })
+            .expect("bare table beside the target");
+        let clean = released_object_mask(&catalogue, &frame, &scene.shelf_objects, expected, &[]);
+        assert!(clean.iter().filter(|&&m| m).count() >= MIN_RELEASED_REGION_PIXELS);
+        assert!(!clean[pixel]);
+        let mut speckled = frame.clone();
+        speckled.depth[pixel] = depth;
+        let mask = released_object_mask(&catalogue, &speckled, &scene.shelf_objects, expected, &[]);
+        assert_eq!(mask, clean, "the speckle under the expected position was taken for the object");
     }
 
     #[test]
