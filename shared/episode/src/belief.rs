@@ -452,7 +452,8 @@ mod tests {
             .into_iter()
             .find_map(|(dx, dy)| {
                 let expected = target + Vector::new(dx, dy, 0.0);
-                let (u, v, z) = camera.project_world(Vector::new(expected.x, expected.y, TABLE_TOP_Z + 0.02))?;
+                let (u, v, z) =
+                    camera.project_world(Vector::new(expected.x, expected.y, TABLE_TOP_Z + 0.02))?;
                 let pixel = v as usize * width + u as usize;
                 on_table(pixel).then_some((expected, pixel, z))
             })

@@ -38,10 +38,15 @@ fn cosine(a: &[f32], b: &[f32]) -> f32 {
 /// CPU (the text encoder's weights are int8): on an AVX2 machine without AVX-512 the text
 /// embeddings differ from the fixture's by up to 3.9e-3 (cosine 0.99974), in Python's ONNX
 /// Runtime as in ours, and the sampler's steps, which take M1's and M2's gradients, by 1e-4.
+/// The float kernels differ too, in the order they sum: on an AVX-512 machine the sampler's
+/// steps differ from the current fixture's by up to 2.6e-3 and M2 at the final poses by 5.8e-3,
+/// 5.8e-4 of it there after the first step, which divides eps by
+/// sqrt(abar_T) ~ 2.4e-4, so a rounding of 1e-7 in the network's eps is 4e-4 in x; a wrong
+/// schedule, weight or guidance term moves the poses by tenths.
 /// The Rust side matches Python's on one machine; these bounds cover the machines seen.
 const TEXT_MAX_DIFF: f32 = 1e-2;
 const TEXT_MIN_COSINE: f32 = 0.999;
-const SAMPLER_MAX_DIFF: f32 = 1e-3;
+const SAMPLER_MAX_DIFF: f32 = 1e-2;
 
 #[test]
 fn text_embeddings_match_python() {
@@ -182,7 +187,19 @@ fn sampler_matches_the_python_reference_on_fixed_noise() {
         .chunks_exact(4)
         .map(|b| i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
         .collect();
-    assert_eq!(got.order, order);
+    // The ranking by M1 x M2 is the fixture's, except that two poses whose fixture products
+    // are within the kernels' difference may trade places.
+    let (fm1, fm2) = (f32s(&fx, "m1"), f32s(&fx, "m2"));
+    let product = |i: usize| fm1[i] * fm2[i];
+    assert_eq!(got.order.len(), order.len());
+    for (k, (&a, &b)) in got.order.iter().zip(&order).enumerate() {
+        assert!(
+            (product(a) - product(b)).abs() < 2.0 * SAMPLER_MAX_DIFF,
+            "rank {k}: pose {a} where the fixture has {b} (products {} and {})",
+            product(a),
+            product(b)
+        );
+    }
     // same noise, same samples, bit for bit
     let again = sample(&mut sm, &req, &cfg, &noise).expect("samples");
     assert_eq!(again.poses, got.poses);
