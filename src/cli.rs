@@ -237,8 +237,8 @@ Runs the launch file's graph once per schedule seed with every core kept busy, a
 run goes on injects a seeded schedule of faults into its processes, one every 1.5 to 4 s:
 SIGKILL of a process the launcher restarts (perception, grasp, sampler, executor, world), or
 SIGSTOP and, 0.2 to 2 s later, SIGCONT of any process (the recorder, camera-replay and, on a
-graph across hosts, the bridges too; each run's first fault pauses the recorder, or across
-hosts a bridge). After each run it checks what a run guarantees: every
+graph across hosts, the bridges too; each run's first fault, once its first episode is
+accounted for, pauses the recorder, or across hosts a bridge). After each run it checks what a run guarantees: every
 episode accounted for exactly once (an outcome, or interrupted with the process to blame), the
 recording holding every message the launcher counted published, no shared memory left, and
 replay --verify identical on the finished episodes. Prints a table per run and the totals

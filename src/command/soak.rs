@@ -35,9 +35,9 @@ const PAUSED: [&str; 9] = [
     "bridge-gpu",
 ];
 
-/// When the first fault of a run (a pause of the recorder, or of a bridge across hosts) comes,
-/// ms after the launch: the graph is up and its first episode under way.
-const FIRST_PAUSE_MS: u64 = 6_000;
+/// How long the first fault of a run (a pause of the recorder, or of a bridge across hosts)
+/// waits for the first episode's account, ms after the launch, before it comes anyway.
+const FIRST_PAUSE_LATEST_MS: u64 = 60_000;
 
 /// One run of the soak, as it went.
 struct Run {
@@ -113,10 +113,14 @@ fn soak_one(args: &SoakArgs, exe: &Path, seed: u64, file: &Path, bridges: &[Stri
     let (mut kills, mut pauses) = (BTreeMap::new(), BTreeMap::new());
     let mut paused: Vec<(i32, Instant)> = Vec::new();
     // The first fault of every run pauses the recorder (across hosts, a bridge), so that every
-    // run holds it to its guarantees too; the rest are drawn.
+    // run holds it to its guarantees too; the rest are drawn. It comes once the first episode
+    // is accounted for: the graph is up and the rest of the run to come, however fast the
+    // machine (a fixed delay fell after the last episode of a release build's short run).
     let first = bridges.first().cloned().unwrap_or_else(|| "recorder".into());
-    let mut next = Action { after_ms: FIRST_PAUSE_MS, target: first, fault: Fault::Pause { ms: 1_000 } };
+    let mut next =
+        Action { after_ms: FIRST_PAUSE_LATEST_MS, target: first, fault: Fault::Pause { ms: 1_000 } };
     let mut due = Instant::now() + Duration::from_millis(next.after_ms);
+    let mut first_pending = true;
     let mut stopped_early = false;
     let mut log = Vec::new();
     loop {
@@ -131,8 +135,12 @@ fn soak_one(args: &SoakArgs, exe: &Path, seed: u64, file: &Path, bridges: &[Stri
                 if line.contains("failed for good") {
                     stopped_early = true;
                 }
-                if let Some(Line::Started { name, pid }) = account.read(&line) {
-                    pids.insert(name, pid);
+                match account.read(&line) {
+                    Some(Line::Started { name, pid }) => {
+                        pids.insert(name, pid);
+                    }
+                    Some(Line::Episode { .. }) if first_pending => due = Instant::now(),
+                    _ => {}
                 }
                 log.push(line);
             }
@@ -167,6 +175,7 @@ fn soak_one(args: &SoakArgs, exe: &Path, seed: u64, file: &Path, bridges: &[Stri
                     }
                 }
             }
+            first_pending = false;
             next = schedule.next_action();
             due = now + Duration::from_millis(next.after_ms);
         }
