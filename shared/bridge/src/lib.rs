@@ -652,7 +652,7 @@ fn send_loop(
     if outlets.is_empty() {
         // Nothing to send: only SIGTERM to watch for (a wait set needs something attached).
         while !stop.load(Ordering::Relaxed) {
-            if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
+            if bus::termination_requested() {
                 break;
             }
             std::thread::sleep(Duration::from_millis(50));

@@ -25,8 +25,8 @@ use std::collections::BTreeMap;
 use std::fmt::Debug;
 use std::path::{Path as StdPath, PathBuf};
 use std::rc::Rc;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, OnceLock};
 use std::time::Duration;
 
 use iceoryx2::node::NodeCleanupFailure;
@@ -558,6 +558,8 @@ impl Drop for Attachment<'_, '_> {
 
 impl Waiter {
     pub fn new(domain: &Domain) -> Result<Self, BusError> {
+        // Before the first wait, so that the request is kept from the start.
+        termination_flag();
         let waitset = WaitSetBuilder::new()
             .create::<ipc::Service>()
             .map_err(|e| domain.err(format!("creating a wait set: {e:?}")))?;
@@ -577,6 +579,9 @@ impl Waiter {
 
     /// Blocks until an attached port is notified, `timeout` passes, or SIGINT/SIGTERM.
     pub fn wait(&self, timeout: Duration) -> Result<Wake, BusError> {
+        if termination_requested() {
+            return Ok(Wake::Terminate);
+        }
         let listeners = self.listeners.borrow();
         let mut notified = false;
         let result = self
@@ -602,11 +607,38 @@ impl Waiter {
             WaitSetRunResult::TerminationRequest => Wake::Terminate,
             // Any signal ends the wait early (EINTR), not only SIGINT and SIGTERM: a process
             // stopped by SIGSTOP and continued by SIGCONT wakes this way too, and must go on.
-            WaitSetRunResult::Interrupt if SignalHandler::termination_requested() => Wake::Terminate,
+            _ if termination_requested() => Wake::Terminate,
             _ if notified => Wake::Data,
             _ => Wake::Timeout,
         })
     }
+}
+
+/// The flag SIGINT and SIGTERM set, and that stays set: the first call installs its handlers.
+///
+/// iceoryx2's own handlers keep only the last signal a process got, so a SIGCONT that follows a
+/// SIGTERM takes the request back: a process stopped (SIGSTOP) while the launcher asked it to
+/// end, then continued, ran on until its SIGKILL, and a recorder's file was left without its
+/// end. iceoryx2 installs its handlers the first time it is asked about a termination request,
+/// replacing whatever was there; so it is asked here first, and signal-hook's handlers,
+/// registered after, chain to them: both see the signal.
+pub fn termination_flag() -> Arc<AtomicBool> {
+    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+    Arc::clone(FLAG.get_or_init(|| {
+        let already = SignalHandler::termination_requested();
+        let flag = Arc::new(AtomicBool::new(already));
+        for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            // Fails only for the signals signal-hook forbids (SIGKILL, SIGSTOP, ...).
+            signal_hook::flag::register(signal, Arc::clone(&flag))
+                .expect("SIGINT and SIGTERM can be handled");
+        }
+        flag
+    }))
+}
+
+/// Whether SIGINT or SIGTERM has arrived ([`termination_flag`]).
+pub fn termination_requested() -> bool {
+    termination_flag().load(Ordering::SeqCst)
 }
 
 /// Names of the environment variables the launcher sets for each child.

@@ -118,8 +118,8 @@ mod config;
 mod supervisor;
 pub mod watch;
 
+use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
-use std::sync::{Arc, OnceLock};
 
 pub use config::{
     BRIDGE_COMMAND, Config, ConfigError, Crossings, HostCertificates, HostSpec, MAX_HOST_NAME, PLACEHOLDERS,
@@ -130,20 +130,8 @@ pub use supervisor::{
     Ending, Event, LaunchError, LogLine, LogSink, ShutdownReport, Supervisor, Vars, stdout_sink,
 };
 
-/// Set once SIGINT or SIGTERM arrives; the caller's loop checks it. The first call installs the
-/// handlers. iceoryx2 installs its own SIGINT/SIGTERM handlers the first time a `WaitSet`
-/// checks for a termination request, replacing whatever was there; so they are installed here
-/// first and signal-hook's handler, registered after, chains to them: both see the signal.
+/// Set once SIGINT or SIGTERM arrives, and set for good ([`bus::termination_flag`]); the
+/// caller's loop checks it.
 pub fn interrupted() -> Arc<AtomicBool> {
-    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
-    Arc::clone(FLAG.get_or_init(|| {
-        let _ = iceoryx2_bb_posix::signal::SignalHandler::termination_requested();
-        let flag = Arc::new(AtomicBool::new(false));
-        for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-            // Fails only for the signals signal-hook forbids (SIGKILL, SIGSTOP, ...).
-            signal_hook::flag::register(signal, Arc::clone(&flag))
-                .expect("SIGINT and SIGTERM can be handled");
-        }
-        flag
-    }))
+    bus::termination_flag()
 }
