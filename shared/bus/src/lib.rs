@@ -530,7 +530,7 @@ pub enum Wake {
     /// An attached subscriber or listener was notified: drain them.
     Data,
     Timeout,
-    /// SIGINT or SIGTERM arrived. Reported once per signal: act on it.
+    /// SIGINT or SIGTERM arrived; every wait from then on reports it ([`termination_flag`]).
     Terminate,
 }
 
