@@ -238,10 +238,10 @@ run goes on injects a seeded schedule of faults into its processes, one every 1.
 SIGKILL of a process the launcher restarts (perception, grasp, sampler, executor, world), or
 SIGSTOP and, 0.2 to 2 s later, SIGCONT of any process (the recorder, camera-replay and, on a
 graph across hosts, the bridges too; each run's first fault, once its first episode is
-accounted for, pauses the recorder, or across hosts a bridge). After each run it checks what a run guarantees: every
-episode accounted for exactly once (an outcome, or interrupted with the process to blame), the
-recording holding every message the launcher counted published, no shared memory left, and
-replay --verify identical on the finished episodes. Prints a table per run and the totals
+accounted for, pauses the recorder, or across hosts a bridge). After each run it checks what
+a run guarantees: every episode accounted for exactly once (an outcome, or interrupted with the
+process to blame), the recording holding every message the launcher counted published, no
+shared memory left, and replay --verify identical on the finished episodes. Prints a table per run and the totals
 (kills by process, pauses, restarts, messages lost, episodes told twice); exits 1 naming every
 guarantee broken. A process whose restarts run out stops its run: that is the restart policy,
 and the episodes never started are not owed an account.

@@ -438,8 +438,10 @@ mod tests {
     #[test]
     fn a_speckle_nearer_than_the_released_object_is_not_taken_for_it() {
         let catalogue = Catalogue::builtin();
+        // The test is the world: it knows where the object is and renders the frame; the
+        // function under test gets the frame as the robot does, without its segmentation.
         let scene = Scene::generate(&catalogue, 3).unwrap();
-        let frame = scene.camera_frame(&catalogue);
+        let frame = scene.camera_frame(&catalogue).without_segmentation();
         let camera = &frame.camera;
         let width = camera.intrinsics.width as usize;
         let target = scene.objects[scene.tasks[0].target_index].pose.translation;

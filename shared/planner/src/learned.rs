@@ -575,6 +575,7 @@ impl Sight {
         // Placed, then estimated where the network found the class by name, as each class is
         // asked about.
         let mut unplaced: Vec<Option<Unplaced>> = unplaced.into_iter().map(Some).collect();
+        // `None` for the classes estimated: their perception is in `seen`.
         let mut perceived: Vec<Option<Perceived>> = vec![None; classes.len()];
         let mut seen: Vec<Option<Seen>> = vec![None; classes.len()];
         let owner = first_owner_on_demand(&loosest, MIN_PRESENT_IOU, |i| {
@@ -592,12 +593,8 @@ impl Sight {
         if let Some(s) = owner.and_then(|i| seen[i].take()) {
             return Ok(s);
         }
-        // No owner: every class was asked (placed, and estimated where found); one that was not
-        // would be placed here.
-        let perceived = perceived
-            .into_iter()
-            .zip(unplaced)
-            .map(|(p, u)| p.or_else(|| u.map(|u| u.placed(shelf, catalogue))));
+        // No owner: every class was asked ([`first_owner_on_demand`]), so placed, and estimated
+        // where found.
         let mut rejected = Vec::new();
         let (mut last_estimated, mut last) = (None, None);
         for ((class, perceived), seen) in classes.into_iter().zip(perceived).zip(seen) {
