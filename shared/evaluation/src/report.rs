@@ -70,12 +70,13 @@ pub fn markdown(table: &Table, record: &RunSettings) -> String {
     s += &format!(
         "\nAll tasks, up to 3 reorientations (a pick-up from a settle no regrasp served), a task solved \
          if any seed solved it; planning time of the planned episodes, then of all (a failed \
-         episode's until the planner gave up), within the {:.0} ms budget as a share of all episodes \
-         (an episode that planned for longer failed, `{}`):\n\n",
+         episode's until the planner gave up), and the share of all episodes decided within the \
+         {:.0} ms budget: a plan in time, or a planner that gave up in time (an episode that \
+         planned for longer failed, `{}`):\n\n",
         table.budget_ms,
         crate::table::OVER_BUDGET
     );
-    s += "| planner | reorient % | place % | overall % | overall 95% interval | single-seed % | planning ms mean | p50 | p99 | all p50 | all p99 | within budget % | perception | grasps | sampling | motion planning |\n";
+    s += "| planner | reorient % | place % | overall % | overall 95% interval | single-seed % | planning ms mean | p50 | p99 | all p50 | all p99 | decided within budget % | perception | grasps | sampling | motion planning |\n";
     s += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     let mut again = String::from(
         "\nPicked up again from a settle no regrasp served (`episode::MAX_REORIENTATIONS`); without \

@@ -115,7 +115,9 @@ pub struct PlanningAll {
     pub n: usize,
     pub p50: Option<f64>,
     pub p99: Option<f64>,
-    /// Planned within the budget, as a share of all episodes.
+    /// Decided within the budget, as a share of all episodes: the first plan came in time, or,
+    /// where there was none, the planner gave up in time (a robot that stops at the budget
+    /// then fails the same way).
     pub within_budget_pct: f64,
 }
 
@@ -226,7 +228,7 @@ fn paper_protocol(tasks: &BTreeMap<TaskKey, TaskResult>, protocol: &BTreeSet<Tas
 fn planning_of_all(rows: &[&EpisodeRow], budget: f64) -> PlanningAll {
     let mut all: Vec<f64> = rows.iter().map(|r| r.planning_ms.unwrap_or(r.total_ms)).collect();
     all.sort_by(f64::total_cmp);
-    let within = rows.iter().filter(|r| r.planning_ms.is_some_and(|ms| ms <= budget)).count();
+    let within = all.iter().filter(|&&ms| ms <= budget).count();
     PlanningAll {
         budget_ms: budget,
         n: all.len(),
@@ -440,7 +442,8 @@ mod tests {
                 row("b", 2, true, None, true, Some(200.0)),
                 row("b", 3, true, None, !direct, Some(200.0)),
                 // Task 4: only b found a direct pick-and-place, so it is no one's protocol task.
-                row("a", 4, false, None, true, None),
+                // a gave up on it within the budget.
+                EpisodeRow { total_ms: 300.0, ..row("a", 4, false, None, true, None) },
                 row("b", 4, true, None, !direct, Some(200.0)),
             ]);
         }
@@ -452,9 +455,10 @@ mod tests {
         assert!((a.paper_protocol.overall_pct - 100.0 / 3.0).abs() < 1e-9);
         assert_eq!(b.paper_protocol.overall_pct, 100.0);
         assert_eq!(a.overall_pct, 60.0, "all tasks, up to three reorientations");
-        // Failed episodes count in the planning time of all episodes, never within budget.
+        // Episodes without a plan count in the planning time of all episodes with the time the
+        // planner took to give up: within the budget for task 4, over it for task 2.
         let all = &a.planning_ms_all_episodes;
-        assert_eq!((all.n, all.within_budget_pct, all.p99), (10, 60.0, Some(1500.0)));
+        assert_eq!((all.n, all.within_budget_pct, all.p99), (10, 80.0, Some(1500.0)));
         let pair = &t.paired[0];
         assert_eq!((pair.a.as_str(), pair.b.as_str()), ("a", "b"));
         let pp = pair.paper_protocol.as_ref().expect("tasks in common");
