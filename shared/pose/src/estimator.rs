@@ -41,8 +41,10 @@ const POLISH: Schedule = Schedule { iterations: 6, radius: (0.006, 0.004), sigma
 /// Symmetric variants of the winner whose coloured fit is within this of the best one's are
 /// ones the colours cannot tell apart (the label is out of sight): a prior chooses among them.
 /// The variants share their geometry, so only label pixels matched or not move the cost; a
-/// visible label moves it by its share of the points, tenths.
-const PRIOR_SLACK: f32 = 0.02;
+/// visible label moves it by its share of the points, tenths. The variants are not polished
+/// again, and on a noisy frame with its camera a little off they differ by up to ~0.025 with
+/// the label out of sight (a second look at a box on its side), so 0.02 let that noise choose.
+const PRIOR_SLACK: f32 = 0.05;
 /// Slides of the winner by the silhouettes' centroid difference, at most, and the smallest one
 /// worth a rendering, pixels.
 const SLIDES: usize = 2;

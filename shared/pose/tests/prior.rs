@@ -1,15 +1,16 @@
 //! A prior orientation chooses among the symmetric poses a frame cannot tell apart, and only
 //! among those: a box with its label on top is estimated as the half turn (about the label's
 //! normal) nearest the prior; one whose label is seen on a side keeps the label facing where
-//! it is seen, whatever the prior says; a right prior never turns a right estimate.
+//! it is seen, whatever the prior says; a right prior never turns a right estimate. In both
+//! worlds: the realistic camera's noise and calibration error must not pass for a label.
 
 use math::{Rotation, Vector, rotation_angle_between};
+use pose::metrics::rotation_error;
 use pose::{Estimator, ModelTemplate};
-use scene::Scene;
+use scene::{Conditions, Scene};
 use world::catalogue::FRONT;
-use world::layout::pile_camera;
 use world::render::segment_of_pile_object;
-use world::{Catalogue, ObjectClass};
+use world::{Catalogue, ObjectClass, Realism, RgbdFrame};
 
 /// A box in a generated pile: its scene, its index, its label pixels seen, and where its
 /// label faces (world z of the label's normal).
@@ -18,6 +19,14 @@ struct Case {
     index: usize,
     label_px: usize,
     label_up: f32,
+}
+
+/// Scene `seed` as episode 0 of its task 0 finds it in `realism` (the pile at rest in its
+/// physics) and the camera's first frame of it, with the segmentation (the test is the world).
+fn look(cat: &Catalogue, seed: u64, realism: Realism) -> (Scene, RgbdFrame) {
+    let scene = Scene::generate(cat, seed).expect("scene");
+    let conditions = Conditions::draw(realism, cat, &scene, 0, 0).expect("conditions");
+    (conditions.at_rest(&scene), conditions.camera_frame(cat, &scene))
 }
 
 /// Whether pixel colour `c` has the chromaticity of `colour` (within 0.05).
@@ -29,11 +38,10 @@ fn shows(c: &[u8], colour: [u8; 3]) -> bool {
 }
 
 /// Boxes well in view in scenes `seeds`.
-fn boxes(cat: &Catalogue, seeds: std::ops::Range<u64>) -> Vec<Case> {
+fn boxes(cat: &Catalogue, seeds: std::ops::Range<u64>, realism: Realism) -> Vec<Case> {
     let mut out = Vec::new();
     for seed in seeds {
-        let scene = Scene::generate(cat, seed).expect("scene");
-        let frame = scene.camera_frame(cat);
+        let (scene, frame) = look(cat, seed, realism);
         for (index, o) in scene.objects.iter().enumerate() {
             let is_box = matches!(o.class, ObjectClass::SugarBox | ObjectClass::CrackerBox);
             if !is_box || scene.visible[index] < 0.95 {
@@ -55,17 +63,24 @@ fn boxes(cat: &Catalogue, seeds: std::ops::Range<u64>) -> Vec<Case> {
 
 #[test]
 fn the_prior_chooses_among_the_half_turns_the_colours_cannot_tell_apart() {
+    the_prior_chooses_in(Realism::Ideal);
+}
+
+#[test]
+fn the_prior_chooses_among_the_half_turns_a_noisy_frame_cannot_tell_apart() {
+    the_prior_chooses_in(Realism::Realistic);
+}
+
+fn the_prior_chooses_in(realism: Realism) {
     let cat = Catalogue::builtin();
     let estimator = Estimator::new();
-    let camera = pile_camera();
     // A prior 20 deg off, as a foreseen rest may be.
     let tilt = Rotation::from_axis_angle(Vector::new(1.0, 1.0, 0.0).normalize(), 20f32.to_radians());
     let error_deg = |r: Rotation, target: Rotation| rotation_angle_between(r, target).to_degrees();
     let (mut cases, mut right_prior_kept, mut up_followed, mut up, mut side_kept, mut side) =
         (0, 0, 0, 0, 0, 0);
-    for case in boxes(&cat, 0..40) {
-        let scene = Scene::generate(&cat, case.seed).expect("scene");
-        let frame = scene.camera_frame(&cat);
+    for case in boxes(&cat, 0..40, realism) {
+        let (scene, frame) = look(&cat, case.seed, realism);
         let object = scene.objects[case.index];
         let model = cat.model(object.class);
         let segment = segment_of_pile_object(case.index);
@@ -85,12 +100,13 @@ fn the_prior_chooses_among_the_half_turns_the_colours_cannot_tell_apart() {
             .expect("a box has half turns");
         let estimate = |prior: Rotation| {
             estimator
-                .estimate_near(model, &frame.rgb, &frame.depth, &mask, &camera, prior)
+                .estimate_near(model, &frame.rgb, &frame.depth, &mask, &frame.camera, prior)
                 .expect("estimate")
                 .pose
                 .rotation
         };
-        let near_truth = error_deg(estimate(truth * tilt), truth);
+        // Up to the half turn that keeps the label where it is: no camera tells those apart.
+        let near_truth = rotation_error(object.class, truth, estimate(truth * tilt)).to_degrees();
         let flipped = estimate(truth * flip * tilt);
         let near_flip = error_deg(flipped, truth);
         // Where the label faces: a half turn about its own normal shows the same.
@@ -111,6 +127,9 @@ fn the_prior_chooses_among_the_half_turns_the_colours_cannot_tell_apart() {
             side_kept += usize::from(facing_deg < 15.0);
         }
     }
+    eprintln!(
+        "{realism:?}: {cases} boxes, {right_prior_kept} right priors kept, {up_followed} of {up} label-on-top boxes follow the prior, {side_kept} of {side} label-on-a-side boxes keep the label's turn"
+    );
     assert!(up >= 3 && side >= 3, "{up} boxes with the label on top, {side} with it on a side in view");
     assert!(right_prior_kept * 10 >= cases * 9, "{right_prior_kept} of {cases} right priors kept");
     assert!(up_followed * 10 >= up * 9, "{up_followed} of {up} label-on-top boxes follow the prior");
