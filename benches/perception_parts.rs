@@ -110,7 +110,16 @@ fn parts(c: &mut Criterion) {
         estimate_target(&estimator, cat.model(class), &g.rgb, &g.depth, &g.camera, &mut p).expect("estimate");
     group.bench_function("presence_check", |b| {
         b.iter(|| {
-            black_box(better_model(&estimator, class, &fit, &p.mask, &g.rgb, &g.depth, &g.camera, &cat))
+            black_box(better_model(
+                &estimator,
+                class,
+                &fit,
+                (&p.mask, &p.mask_logits),
+                &g.rgb,
+                &g.depth,
+                &g.camera,
+                &cat,
+            ))
         })
     });
     group.finish();

@@ -528,10 +528,10 @@ impl Sight {
                 Some(why) => Some(why),
                 None if clear_fit(&e) => None,
                 None => {
-                    let mask = &seen.perceived.mask;
+                    let masks = (&seen.perceived.mask[..], &seen.perceived.mask_logits[..]);
                     let (estimator, laps) = (&self.estimator, &mut self.perceiver.laps);
                     laps.time("presence check: the other models", || {
-                        better_model(estimator, class, &e, mask, rgb, depth, camera, catalogue)
+                        better_model(estimator, class, &e, masks, rgb, depth, camera, catalogue)
                     })
                 }
             };
@@ -658,13 +658,17 @@ impl Sight {
 
 /// Another catalogue object whose model, fitted to `mask`, explains it better than
 /// `class`'s estimate `fit` does (by [`RIVAL_MARGIN`], with no more see-through), as why
-/// `class` is not there: the named object's look-alike is there instead.
+/// `class` is not there: the named object's look-alike is there instead. `masks` are the mask
+/// fitted and the network's logits it was drawn from: the rival must also explain the loosest
+/// mask ([`LOOSEST_MASK_THRESHOLD`]) at least as well as `fit` does. A mask drawn on a part of
+/// the object (its core, on a noisy frame) is fitted better by a smaller model of its colours;
+/// the loosest mask reaches the rest of the object, which only the object's own model fits.
 #[allow(clippy::too_many_arguments)]
 pub fn better_model(
     estimator: &pose::Estimator,
     class: ObjectClass,
     fit: &pose::PoseEstimate,
-    mask: &[bool],
+    (mask, logits): (&[bool], &[f32]),
     rgb: &[u8],
     depth: &[f32],
     camera: &CameraModel,
@@ -687,7 +691,16 @@ pub fn better_model(
         .filter_map(|(c, e)| Some((c, e?)))
         .filter(|(_, e)| e.see_through <= fit.see_through)
         .max_by(|a, b| explained(&a.1).total_cmp(&explained(&b.1)))?;
-    (explained(&e) >= better).then(|| {
+    if explained(&e) < better {
+        return None;
+    }
+    let (loosest, _) = mask_above(logits, LOOSEST_MASK_THRESHOLD);
+    let on_loosest = |c: ObjectClass, pose: &math::Pose| {
+        estimator
+            .explanation(catalogue.model(c), pose, rgb, depth, &loosest, camera)
+            .map_or(0.0, |x| x.mask_iou * x.colour_agreement)
+    };
+    (on_loosest(other, &e.pose) >= on_loosest(class, &fit.pose)).then(|| {
         format!(
             "{}'s model explains the mask drawn for it better: IoU x colour agreement {:.2} against {:.2}",
             other.ycb_id(),

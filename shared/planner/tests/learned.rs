@@ -577,3 +577,71 @@ fn a_relative_reference_is_placed_when_asked_and_refused_where_the_shelf_is_full
     }
     assert!(accepted > 0, "the network found none of the classes by name");
 }
+
+/// Logits for pile object `index` of `scene`: `core` on the part of its pixels in the upper
+/// half of its image rows, `rest` on the others, -5 elsewhere.
+fn core_logits(frame: &world::render::RgbdFrame, index: usize, core: f32, rest: f32) -> Vec<f32> {
+    let width = frame.camera.intrinsics.width as usize;
+    let truth = mask_of_segment(&frame.segmentation, segment_of_pile_object(index));
+    let rows: Vec<usize> = truth.iter().enumerate().filter(|&(_, &m)| m).map(|(i, _)| i / width).collect();
+    let middle = (rows.iter().min().unwrap_or(&0) + rows.iter().max().unwrap_or(&0)) / 2;
+    (0..truth.len())
+        .map(|i| {
+            if !truth[i] {
+                -5.0
+            } else if i / width <= middle {
+                core
+            } else {
+                rest
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn a_mask_on_a_part_of_a_box_does_not_pass_for_a_smaller_box() {
+    let catalogue = Catalogue::builtin();
+    let estimator = pose::Estimator::new();
+    // A box in view whose half, drawn alone, a smaller model of its colours explains better.
+    let case = (HELD_OUT..HELD_OUT + 40).find_map(|seed| {
+        let scene = Scene::generate(&catalogue, seed).expect("scene");
+        let frame = scene.camera_frame(&catalogue);
+        let index = (0..scene.objects.len()).find(|&i| {
+            matches!(scene.objects[i].class, world::ObjectClass::SugarBox | world::ObjectClass::CrackerBox)
+                && scene.visible[i] > 0.95
+        })?;
+        let class = scene.objects[index].class;
+        let half = core_logits(&frame, index, 3.0, -5.0);
+        let (mask, _) = mask_above(&half, 0.0);
+        let fit = estimator
+            .estimate(catalogue.model(class), &frame.rgb, &frame.depth, &mask, &frame.camera)
+            .ok()?;
+        let rival = planner::better_model(
+            &estimator,
+            class,
+            &fit,
+            (&mask, &half),
+            &frame.rgb,
+            &frame.depth,
+            &frame.camera,
+            &catalogue,
+        )?;
+        Some((scene, frame, index, class, mask, fit, rival))
+    });
+    let (scene, frame, index, class, mask, fit, rival) =
+        case.expect("no box of 40 held-out scenes whose half passes for a smaller box");
+    // The network's weaker logits reach the rest of the box: only the box's model fits that.
+    let loose = core_logits(&frame, index, 3.0, -1.0);
+    assert_eq!(mask_above(&loose, 0.0).0, mask, "the mask fitted is the same");
+    let kept = planner::better_model(
+        &estimator,
+        class,
+        &fit,
+        (&mask, &loose),
+        &frame.rgb,
+        &frame.depth,
+        &frame.camera,
+        &catalogue,
+    );
+    assert_eq!(kept, None, "scene {} object {index}: {rival}", scene.seed);
+}

@@ -16,7 +16,7 @@ use crate::hypotheses::{dominant_normal, orientations, principal_axis};
 use crate::icp::{Fit, Schedule};
 use crate::observation::Observation;
 use crate::render_score::{RenderScore, Scratch, render_score};
-use crate::{ModelTemplate, PoseError, PoseEstimate};
+use crate::{Explanation, ModelTemplate, PoseError, PoseEstimate};
 
 /// Placements kept for the quick fit, per hypothesis refined fully.
 const COARSE_KEEP_PER_HYPOTHESIS: usize = 6;
@@ -194,6 +194,28 @@ impl Estimator {
         prior: Rotation,
     ) -> Result<PoseEstimate, PoseError> {
         self.estimate_from(&self.template(model), rgb, depth, mask, camera, Some(prior))
+    }
+
+    /// How well `model` at `pose` explains `mask` in the frame, measured as an estimate is
+    /// ([`PoseEstimate`]'s mask IoU, colour agreement and see-through), with no fit: a pose
+    /// fitted to one mask judged against another.
+    pub fn explanation(
+        &self,
+        model: &ObjectModel,
+        pose: &Pose,
+        rgb: &[u8],
+        depth: &[f32],
+        mask: &[bool],
+        camera: &CameraModel,
+    ) -> Result<Explanation, PoseError> {
+        let obs = Observation::new(camera, rgb, depth, mask, self.min_points)?;
+        let mut scratch = Scratch::new(camera.intrinsics.pixel_count());
+        let score = render_score(model, pose, &obs, &mut scratch);
+        Ok(Explanation {
+            mask_iou: score.iou,
+            colour_agreement: score.colour_agreement,
+            see_through: score.see_through,
+        })
     }
 
     /// [`Estimator::estimate`] with a template built once (see [`Estimator::template`]).

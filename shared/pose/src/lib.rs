@@ -116,3 +116,15 @@ pub struct PoseEstimate {
     /// pixels sticks out over what lies behind it.
     pub see_through: f32,
 }
+
+/// How well a model at a given pose explains a mask ([`Estimator::explanation`]): the
+/// measures of a [`PoseEstimate`] that need no fit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Explanation {
+    /// As [`PoseEstimate::mask_iou`].
+    pub mask_iou: f32,
+    /// As [`PoseEstimate::colour_agreement`].
+    pub colour_agreement: f32,
+    /// As [`PoseEstimate::see_through`].
+    pub see_through: f32,
+}
