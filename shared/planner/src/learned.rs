@@ -766,8 +766,9 @@ pub fn estimate_target(
     })
 }
 
-/// Pick grasps on the masked depth (moved into the object frame of the estimated pile pose)
-/// and place grasps on the object model at the placement (the grasp process).
+/// Pick grasps on the masked depth where the model at the estimated pile pose lies
+/// ([`within_silhouette`]), moved into its object frame, and place grasps on the object model
+/// at the placement (the grasp process).
 pub fn grasps_for(
     depth: &[f32],
     camera: &CameraModel,
@@ -778,7 +779,8 @@ pub fn grasps_for(
     rng: &mut ChaCha8Rng,
 ) -> Result<(Vec<Grasp>, Vec<Grasp>), String> {
     let to_object = object_pose.inverse();
-    let picks: Vec<Grasp> = pick_grasps(depth, camera, mask, &GraspParams::default(), rng)
+    let on_model = within_silhouette(mask, model, object_pose, camera);
+    let picks: Vec<Grasp> = pick_grasps(depth, camera, &on_model, &GraspParams::default(), rng)
         .map_err(|e| format!("pick grasps: {e}"))?
         .iter()
         .map(|g| g.transformed(&to_object))
@@ -786,6 +788,30 @@ pub fn grasps_for(
     let places = place_grasps(model, placement, &GraspParams::default(), rng)
         .map_err(|e| format!("place grasps: {e}"))?;
     Ok((picks, places))
+}
+
+/// Pixels of a mask within this many pixels of the fitted model's silhouette are its own.
+const SILHOUETTE_SLACK_PX: usize = 2;
+
+/// The pixels of `mask` the model at `pose` covers in `camera`'s image, within
+/// [`SILHOUETTE_SLACK_PX`]. A fitted pose explains at least [`MIN_PRESENT_IOU`] of its mask, so
+/// a mask may spill onto a neighbour beside the target; a pick grasp sampled there takes hold
+/// of the neighbour.
+fn within_silhouette(mask: &[bool], model: &ObjectModel, pose: &Pose, camera: &CameraModel) -> Vec<bool> {
+    let mut renderer = world::SceneRenderer::new();
+    renderer.add_object(model, *pose, 1, None);
+    let rendered = renderer.render(camera);
+    let (width, height) = (camera.intrinsics.width as usize, camera.intrinsics.height as usize);
+    let covered = |u: usize, v: usize| rendered.segmentation[v * width + u] == 1;
+    let r = SILHOUETTE_SLACK_PX;
+    (0..mask.len())
+        .map(|i| {
+            let (u, v) = (i % width, i / width);
+            mask[i]
+                && (v.saturating_sub(r)..(v + r + 1).min(height))
+                    .any(|y| (u.saturating_sub(r)..(u + r + 1).min(width)).any(|x| covered(x, y)))
+        })
+        .collect()
 }
 
 /// A learned planner with its models: [`Sight`], [`grasps_for`], [`Ranker`] in one process.

@@ -645,3 +645,34 @@ fn a_mask_on_a_part_of_a_box_does_not_pass_for_a_smaller_box() {
     );
     assert_eq!(kept, None, "scene {} object {index}: {rival}", scene.seed);
 }
+
+#[test]
+fn pick_grasps_lie_on_the_fitted_object_where_its_mask_spills_onto_a_neighbour() {
+    let catalogue = Catalogue::builtin();
+    // The test is the world: the target's true pose stands for a right fit, and the mask
+    // drawn for it spills onto the neighbours beside it.
+    let on = |model: &world::ObjectModel, pose: &math::Pose, p: math::Vector| {
+        episode::belief::explained_by(model, pose, p, 0.01)
+    };
+    let mut spilled_scenes = 0;
+    for seed in HELD_OUT..HELD_OUT + 10 {
+        let scene = Scene::generate(&catalogue, seed).expect("scene");
+        let frame = scene.camera_frame(&catalogue);
+        let task = &scene.tasks[0];
+        let model = catalogue.model(task.target_class);
+        let pose = scene.objects[task.target_index].pose;
+        let (mask, _) = mask_above(&spilled_logits(&scene, &frame, 5.0, 1.0), 0.0);
+        let truth = mask_of_segment(&frame.segmentation, segment_of_pile_object(task.target_index));
+        if mask.iter().zip(&truth).filter(|&(&m, &t)| m && !t).count() < 200 {
+            continue;
+        }
+        spilled_scenes += 1;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let (picks, _) =
+            planner::grasps_for(&frame.depth, &frame.camera, &mask, model, &pose, &task.placement, &mut rng)
+                .expect("grasps");
+        let off: Vec<_> = picks.iter().filter(|g| !on(model, &math::Pose::IDENTITY, g.point)).collect();
+        assert!(off.is_empty(), "scene {seed}: {} of {} pick grasps off the target", off.len(), picks.len());
+    }
+    assert!(spilled_scenes >= 3, "{spilled_scenes} of 10 held-out scenes with a spill of 200 pixels");
+}
