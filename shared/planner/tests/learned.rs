@@ -602,6 +602,12 @@ fn core_logits(frame: &world::render::RgbdFrame, index: usize, core: f32, rest: 
 fn a_mask_on_a_part_of_a_box_does_not_pass_for_a_smaller_box() {
     let catalogue = Catalogue::builtin();
     let estimator = pose::Estimator::new();
+    // The rival the presence check names for `class`'s fit to the mask above 0 of `logits`.
+    let rival = |frame: &world::render::RgbdFrame, class, fit: &pose::PoseEstimate, logits: &[f32]| {
+        let (mask, _) = mask_above(logits, 0.0);
+        let (rgb, depth, camera) = (&frame.rgb, &frame.depth, &frame.camera);
+        planner::better_model(&estimator, class, fit, (&mask, logits), rgb, depth, camera, &catalogue)
+    };
     // A box in view whose half, drawn alone, a smaller model of its colours explains better.
     let case = (HELD_OUT..HELD_OUT + 40).find_map(|seed| {
         let scene = Scene::generate(&catalogue, seed).expect("scene");
@@ -616,34 +622,15 @@ fn a_mask_on_a_part_of_a_box_does_not_pass_for_a_smaller_box() {
         let fit = estimator
             .estimate(catalogue.model(class), &frame.rgb, &frame.depth, &mask, &frame.camera)
             .ok()?;
-        let rival = planner::better_model(
-            &estimator,
-            class,
-            &fit,
-            (&mask, &half),
-            &frame.rgb,
-            &frame.depth,
-            &frame.camera,
-            &catalogue,
-        )?;
-        Some((scene, frame, index, class, mask, fit, rival))
+        let named = rival(&frame, class, &fit, &half)?;
+        Some((scene, frame, index, class, mask, fit, named))
     });
-    let (scene, frame, index, class, mask, fit, rival) =
+    let (scene, frame, index, class, mask, fit, named) =
         case.expect("no box of 40 held-out scenes whose half passes for a smaller box");
     // The network's weaker logits reach the rest of the box: only the box's model fits that.
     let loose = core_logits(&frame, index, 3.0, -1.0);
     assert_eq!(mask_above(&loose, 0.0).0, mask, "the mask fitted is the same");
-    let kept = planner::better_model(
-        &estimator,
-        class,
-        &fit,
-        (&mask, &loose),
-        &frame.rgb,
-        &frame.depth,
-        &frame.camera,
-        &catalogue,
-    );
-    assert_eq!(kept, None, "scene {} object {index}: {rival}", scene.seed);
+    assert_eq!(rival(&frame, class, &fit, &loose), None, "scene {} object {index}: {named}", scene.seed);
 }
 
 #[test]
