@@ -346,8 +346,9 @@ pub const RIVAL_MARGIN: f32 = 0.02;
 pub const MAX_SEE_THROUGH: f32 = 0.35;
 
 /// How much of its mask an estimate explains, in shape and colour: IoU times colour agreement.
-pub fn explained(estimate: &pose::PoseEstimate) -> f32 {
-    estimate.mask_iou * estimate.colour_agreement
+pub fn explained(how: impl Into<pose::Explanation>) -> f32 {
+    let how = how.into();
+    how.mask_iou * how.colour_agreement
 }
 
 /// Whether `estimate` is so good a fit that no other model is worth trying on its mask.
@@ -695,12 +696,11 @@ pub fn better_model(
         return None;
     }
     let (loosest, _) = mask_above(logits, LOOSEST_MASK_THRESHOLD);
-    let on_loosest = |c: ObjectClass, pose: &math::Pose| {
-        estimator
-            .explanation(catalogue.model(c), pose, rgb, depth, &loosest, camera)
-            .map_or(0.0, |x| x.mask_iou * x.colour_agreement)
-    };
-    (on_loosest(other, &e.pose) >= on_loosest(class, &fit.pose)).then(|| {
+    let posed = [(catalogue.model(other), e.pose), (catalogue.model(class), fit.pose)];
+    // A loosest mask the estimator cannot read leaves the rival's claim as it was.
+    let on_loosest = estimator.explanations(&posed, rgb, depth, &loosest, camera).ok();
+    let kept = on_loosest.is_some_and(|x| explained(x[0]) < explained(x[1]));
+    (!kept).then(|| {
         format!(
             "{}'s model explains the mask drawn for it better: IoU x colour agreement {:.2} against {:.2}",
             other.ycb_id(),

@@ -579,7 +579,8 @@ fn a_relative_reference_is_placed_when_asked_and_refused_where_the_shelf_is_full
 }
 
 /// Logits for pile object `index` of `scene`: `core` on the part of its pixels in the upper
-/// half of its image rows, `rest` on the others, -5 elsewhere.
+/// half of its image rows, `rest` on the others, -5 elsewhere. The test is the world here: it
+/// draws the network's logits from the render's segmentation.
 fn core_logits(frame: &world::render::RgbdFrame, index: usize, core: f32, rest: f32) -> Vec<f32> {
     let width = frame.camera.intrinsics.width as usize;
     let truth = mask_of_segment(&frame.segmentation, segment_of_pile_object(index));

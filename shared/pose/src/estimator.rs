@@ -196,26 +196,26 @@ impl Estimator {
         self.estimate_from(&self.template(model), rgb, depth, mask, camera, Some(prior))
     }
 
-    /// How well `model` at `pose` explains `mask` in the frame, measured as an estimate is
-    /// ([`PoseEstimate`]'s mask IoU, colour agreement and see-through), with no fit: a pose
-    /// fitted to one mask judged against another.
-    pub fn explanation(
+    /// How well each model at its pose explains `mask` in the frame, measured as an estimate
+    /// is ([`PoseEstimate`]'s mask IoU and colour agreement), with no fit: poses fitted to one
+    /// mask judged against another. The mask is read once for all of them.
+    pub fn explanations(
         &self,
-        model: &ObjectModel,
-        pose: &Pose,
+        posed: &[(&ObjectModel, Pose)],
         rgb: &[u8],
         depth: &[f32],
         mask: &[bool],
         camera: &CameraModel,
-    ) -> Result<Explanation, PoseError> {
+    ) -> Result<Vec<Explanation>, PoseError> {
         let obs = Observation::new(camera, rgb, depth, mask, self.min_points)?;
         let mut scratch = Scratch::new(camera.intrinsics.pixel_count());
-        let score = render_score(model, pose, &obs, &mut scratch);
-        Ok(Explanation {
-            mask_iou: score.iou,
-            colour_agreement: score.colour_agreement,
-            see_through: score.see_through,
-        })
+        Ok(posed
+            .iter()
+            .map(|(model, pose)| {
+                let score = render_score(model, pose, &obs, &mut scratch);
+                Explanation { mask_iou: score.iou, colour_agreement: score.colour_agreement }
+            })
+            .collect())
     }
 
     /// [`Estimator::estimate`] with a template built once (see [`Estimator::template`]).

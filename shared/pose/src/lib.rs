@@ -117,7 +117,7 @@ pub struct PoseEstimate {
     pub see_through: f32,
 }
 
-/// How well a model at a given pose explains a mask ([`Estimator::explanation`]): the
+/// How well a model at a given pose explains a mask ([`Estimator::explanations`]): the
 /// measures of a [`PoseEstimate`] that need no fit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Explanation {
@@ -125,6 +125,10 @@ pub struct Explanation {
     pub mask_iou: f32,
     /// As [`PoseEstimate::colour_agreement`].
     pub colour_agreement: f32,
-    /// As [`PoseEstimate::see_through`].
-    pub see_through: f32,
+}
+
+impl From<&PoseEstimate> for Explanation {
+    fn from(e: &PoseEstimate) -> Self {
+        Explanation { mask_iou: e.mask_iou, colour_agreement: e.colour_agreement }
+    }
 }
