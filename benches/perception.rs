@@ -4,7 +4,8 @@
 //! camera frame (noise, calibration error, the pile at rest in the episode's physics).
 //!
 //! Prints p50 / p99 / max of the stage and of each of its parts, so a regression names its part.
-//! Run: `cargo bench --bench perception [-- SCENES]` (default 60; one ONNX Runtime intra-op
+//! Run: `cargo bench --bench perception [-- SCENES] [--per-scene]` (default 60; `--per-scene`
+//! prints each scene's time and parts before the table, to find the slow ones; one ONNX Runtime intra-op
 //! thread per model, `REORIENT_MODELS_DIR` as everywhere). The parts one by one, under
 //! criterion: `cargo bench --bench perception_parts`.
 
@@ -24,6 +25,7 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
 fn main() -> anyhow::Result<()> {
     // `cargo bench` passes `--bench`; the first number is the scene count.
     let scenes = std::env::args().skip(1).find_map(|a| a.parse::<u64>().ok()).unwrap_or(60);
+    let per_scene = std::env::args().any(|a| a == "--per-scene");
     let cat = Catalogue::builtin();
     let mut diff =
         LearnedPlanner::open(Kind::ReorientDiff { guided: true }, &models::env_models_dir(), threads())?;
@@ -41,10 +43,14 @@ fn main() -> anyhow::Result<()> {
         frames.push((frame, task.prompt.clone(), Shelf::with_objects(&cat, &scene.shelf_objects)));
     }
     bar.finish_and_clear();
-    for (frame, prompt, shelf) in &frames {
+    for (i, (frame, prompt, shelf)) in frames.iter().enumerate() {
         let t = Instant::now();
         std::hint::black_box(diff.sight.see(&frame.rgb, &frame.depth, &frame.camera, prompt, shelf, &cat)?);
         stage.push(t.elapsed().as_secs_f64() * 1e3);
+        if per_scene {
+            let laps: Vec<String> = diff.sight.laps().iter().map(|(p, ms)| format!("{p} {ms:.1}")).collect();
+            println!("scene {i:>2}: {:>6.1} ms | {} | {prompt}", stage[stage.len() - 1], laps.join(", "));
+        }
         for (part, ms) in diff.sight.laps() {
             match parts.iter_mut().find(|(p, _)| p == part) {
                 Some((_, all)) => all.push(*ms),
