@@ -291,12 +291,13 @@ pub const REOBSERVE_RADIUS: f32 = 0.15;
 /// the release is nearer.
 pub const MIN_RELEASED_REGION_PIXELS: usize = 30;
 
-/// The pixels of `frame` that are the released object: above the table, within
-/// [`REOBSERVE_RADIUS`] (in the table's plane) of `expected`, not on the known environment
-/// (the bin's wall stands next to the reorientation area) and not inside `obstacles` seen
-/// before; of those, the connected region nearest `expected` among the regions of at least
-/// [`MIN_RELEASED_REGION_PIXELS`] (the nearest region of any size when none is that large).
-/// The reorientation area is kept clear of the pile, so what lies there is the object.
+/// The pixels of `frame` that are the released object: above the table, not on the known
+/// environment (the bin's wall stands next to the reorientation area) and not inside
+/// `obstacles` seen before; of those, the connected region nearest `expected` among the
+/// regions of at least [`MIN_RELEASED_REGION_PIXELS`] (the nearest region of any size when none
+/// is that large) that reach within [`REOBSERVE_RADIUS`] of it (in the table's plane), all of
+/// the region: an object that tumbled may lie across that circle. The reorientation area is
+/// kept clear of the pile, so what lies there is the object.
 pub fn released_object_mask(
     catalogue: &Catalogue,
     frame: &RgbdFrame,
@@ -318,7 +319,6 @@ pub fn released_object_mask(
             let dx = p.x - expected.x;
             let dy = p.y - expected.y;
             let keep = p.z > TABLE_TOP_Z + TABLE_CLEARANCE
-                && dx * dx + dy * dy < REOBSERVE_RADIUS * REOBSERVE_RADIUS
                 && !near_known(&known, p)
                 && !obstacles.iter().any(|o| {
                     let a = o.aabb;
@@ -362,9 +362,12 @@ pub fn released_object_mask(
         }
         regions.push((pixels, nearest));
     }
+    // A region is the object's when it reaches within the radius; the object may lie across
+    // it, and the rest of it is the object too (a fit to the part within would shrink it).
     let nearest_of = |large: bool| {
         regions
             .iter()
+            .filter(|(_, nearest)| *nearest < REOBSERVE_RADIUS * REOBSERVE_RADIUS)
             .filter(|(pixels, _)| !large || pixels.len() >= MIN_RELEASED_REGION_PIXELS)
             .min_by(|a, b| a.1.total_cmp(&b.1))
     };
@@ -375,6 +378,20 @@ pub fn released_object_mask(
         }
     }
     mask
+}
+
+/// The pixels of `mask` within [`REOBSERVE_RADIUS`] (in the table's plane) of `expected`.
+fn within_reach(frame: &RgbdFrame, mask: &[bool], expected: Vector) -> Vec<bool> {
+    let camera = &frame.camera;
+    let width = camera.intrinsics.width as usize;
+    (mask.iter().zip(&frame.depth).enumerate())
+        .map(|(pixel, (&m, &d))| {
+            m && {
+                let p = camera.unproject((pixel % width) as u32, (pixel / width) as u32, d);
+                (p.x - expected.x).powi(2) + (p.y - expected.y).powi(2) < REOBSERVE_RADIUS * REOBSERVE_RADIUS
+            }
+        })
+        .collect()
 }
 
 /// What a second look at the released object gave: its estimated pose and mask.
@@ -416,7 +433,19 @@ pub fn reobserve(
     if !mask.iter().any(|&m| m) {
         return Err("nothing seen where the object was released".into());
     }
-    let pose = reobserver.estimate(model, frame, &mask, prior)?;
+    let pose = match reobserver.estimate(model, frame, &mask, prior) {
+        Ok(pose) => pose,
+        Err(reason) => {
+            // The region may run on into something the object came to rest against: its part
+            // within reach of where it was expected is then the object alone.
+            let core = within_reach(frame, &mask, expected);
+            if core == mask || !core.iter().any(|&m| m) {
+                return Err(reason);
+            }
+            let pose = reobserver.estimate(model, frame, &core, prior)?;
+            return Ok(Reobserved { pose, mask: core });
+        }
+    };
     Ok(Reobserved { pose, mask })
 }
 
@@ -467,6 +496,85 @@ mod tests {
         speckled.depth[pixel] = depth;
         let mask = released_object_mask(&catalogue, &speckled, &scene.shelf_objects, expected, &[]);
         assert_eq!(mask, clean, "the speckle under the expected position was taken for the object");
+    }
+
+    /// Scene 3's first frame as the robot gets it, the true pixels of its first task's target,
+    /// the columns of everything else, and a point where the robot might expect the target:
+    /// its nearest pixels within [`REOBSERVE_RADIUS`] of it, its farthest beyond.
+    fn target_across_the_reach() -> (Catalogue, Scene, RgbdFrame, Vec<bool>, Vec<Obstacle>, Vector) {
+        let catalogue = Catalogue::builtin();
+        let scene = Scene::generate(&catalogue, 3).unwrap();
+        let truth = scene.camera_frame(&catalogue);
+        let target = scene.tasks[0].target_index;
+        let pixels = mask_of_segment(&truth.segmentation, segment_of_pile_object(target));
+        let model = catalogue.model(scene.objects[target].class);
+        let pose = scene.objects[target].pose;
+        let columns = obstacles_around(&catalogue, &truth, &scene.shelf_objects, model, &pose, &pixels);
+        let expected = pose.translation + Vector::new(0.0, REOBSERVE_RADIUS - 0.02, 0.0);
+        (catalogue, scene, truth.without_segmentation(), pixels, columns, expected)
+    }
+
+    /// The pixels of `mask` farther than [`REOBSERVE_RADIUS`] from `expected`, in the table's
+    /// plane.
+    fn beyond_reach(frame: &RgbdFrame, mask: &[bool], expected: Vector) -> usize {
+        let core = within_reach(frame, mask, expected);
+        mask.iter().zip(&core).filter(|&(&m, &c)| m && !c).count()
+    }
+
+    #[test]
+    fn an_object_lying_across_the_reach_of_the_second_look_is_seen_whole() {
+        // Invariant: the region that reaches within the radius is the object's in full; cut at
+        // the radius, a fit to the part within shrinks the object into it.
+        let (catalogue, scene, frame, target, columns, expected) = target_across_the_reach();
+        let mask = released_object_mask(&catalogue, &frame, &scene.shelf_objects, expected, &columns);
+        let (of_target, others) = mask.iter().zip(&target).fold((0, 0), |(t, o), (&m, &is_target)| match m {
+            true if is_target => (t + 1, o),
+            true => (t, o + 1),
+            false => (t, o),
+        });
+        let seen = target.iter().filter(|&&t| t).count();
+        assert!(of_target * 10 >= seen * 9, "the mask holds {of_target} of the target's {seen} pixels");
+        assert!(others * 10 <= of_target, "{others} pixels of the mask are not the target's");
+        let beyond = beyond_reach(&frame, &mask, expected);
+        assert!(beyond * 10 >= of_target, "only {beyond} of the mask's pixels lie beyond the reach");
+    }
+
+    /// Fails its first estimate and fits the second, keeping the masks it was given.
+    struct FailsFirst(Vec<Vec<bool>>);
+
+    impl Reobserver for FailsFirst {
+        fn estimate(
+            &mut self,
+            _: &ObjectModel,
+            _: &RgbdFrame,
+            mask: &[bool],
+            prior: Rotation,
+        ) -> Result<Pose, String> {
+            self.0.push(mask.to_vec());
+            if self.0.len() == 1 { Err("no fit".into()) } else { Ok(Pose::from_parts(Vector::ZERO, prior)) }
+        }
+    }
+
+    #[test]
+    fn a_region_no_pose_explains_is_fitted_again_within_the_reach() {
+        let (catalogue, scene, frame, _, columns, expected) = target_across_the_reach();
+        let belief = Belief {
+            prompt: String::new(),
+            class: scene.objects[scene.tasks[0].target_index].class,
+            object: Pose::IDENTITY,
+            picks: Vec::new(),
+            places: Vec::new(),
+            placement: Pose::IDENTITY,
+            obstacles: columns,
+            shelf: scene.shelf_objects.clone(),
+        };
+        let mut fits = FailsFirst(Vec::new());
+        let seen = reobserve(&mut fits, &catalogue, &belief, &frame, expected, Rotation::IDENTITY).unwrap();
+        let [region, core] = &fits.0[..] else { panic!("{} fits", fits.0.len()) };
+        assert!(beyond_reach(&frame, region, expected) > 0);
+        assert_eq!(beyond_reach(&frame, core, expected), 0);
+        assert!(core.iter().any(|&m| m));
+        assert_eq!(&seen.mask, core, "the mask kept is the one fitted");
     }
 
     #[test]
