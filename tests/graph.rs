@@ -13,6 +13,8 @@ use std::sync::OnceLock;
 
 use bridge::outside::{self, Credentials};
 
+mod common;
+
 /// The robot's exchange with the world: any number of messages per episode.
 const EXCHANGE: [msgs::Topic; 3] =
     [msgs::Topic::MotionPlan, msgs::Topic::Execution, msgs::Topic::Observation];
@@ -238,18 +240,24 @@ fn a_graph_split_over_two_hosts_gives_the_one_host_messages_and_lets_no_one_else
     let out = reorient().args(["certs", "--hosts", "arm,gpu", "--out"]).arg(&certs).output().unwrap();
     assert!(out.status.success(), "{}", text(&out));
     let run = format!("r{}1", std::process::id());
+    let (file, endpoint) = common::two_hosts_on_a_free_port(dir.path());
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/demo.mcap");
     let mut launched = Launched::start(
         reorient()
-            .args(["launch", "launch.two-hosts.toml", "--episodes", "2", "--run", &run, "--certs"])
+            .arg("launch")
+            .arg(&file)
+            .args(["--episodes", "2", "--run", &run, "--certs"])
             .arg(&certs)
             .arg("--record")
-            .arg(&run_file),
+            .arg(&run_file)
+            .arg("--scenes")
+            .arg(&scenes),
     );
 
     // While it runs: a peer without a certificate, or with another CA's, never connects (so it
     // reads and injects nothing); one with host gpu's own certificate gets in, but what it
     // publishes on host arm's topic and lifecycle key is refused by the access control.
-    let (endpoint, ca) = ("quic/127.0.0.1:7447", certs.join("ca.pem"));
+    let (endpoint, ca) = (endpoint.as_str(), certs.join("ca.pem"));
     let (gpu_cert, gpu_key) = (certs.join("gpu.pem"), certs.join("gpu.key"));
     // A certificate named gpu, of another CA.
     let other = dir.path().join("other");

@@ -25,6 +25,8 @@ use tungstenite::http::HeaderValue;
 use tungstenite::stream::MaybeTlsStream;
 use tungstenite::{Message, WebSocket};
 
+mod common;
+
 /// The processes of `launch.toml` and the live view, and the bridge of a graph across hosts,
 /// checked to be built.
 const PROCESSES: [&str; 9] =
@@ -255,7 +257,11 @@ fn live_view_serves_the_recorders_channels_and_every_one_decodes() {
 #[test]
 fn live_view_of_a_graph_across_hosts_serves_every_hosts_topics() {
     // The recorder's host, arm, serves it; perception, grasps and the sampler run on gpu.
-    let (child, lines, log, mut socket) = launch_and_connect(&["launch.two-hosts.toml"]);
+    let dir = tempfile::tempdir().unwrap();
+    let (file, _) = common::two_hosts_on_a_free_port(dir.path());
+    let scenes = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("recordings/demo.mcap");
+    let (file, scenes) = (file.to_str().unwrap(), scenes.to_str().unwrap());
+    let (child, lines, log, mut socket) = launch_and_connect(&[file, "--scenes", scenes]);
     let ids = advertised_views(&mut socket);
     let decoded = decode_one_of_each(&mut socket, &ids);
     for crossing in ["/perception/heightmap", "/perception/mask", "/grasps/pick", "/sampler/poses"] {
