@@ -1,6 +1,7 @@
 //! The perception stage part by part, under criterion, so that a regression names its part:
-//! - `perception/read`: the sentence read (its spans embedded, matched to the lexicon), the
-//!   encoder's memo emptied first; `perception/read_warm`: the same with every span remembered;
+//! - `perception/read`: the sentence read (its spans embedded, half on each core's encoder,
+//!   matched to the lexicon), the encoder's memo emptied first; `perception/read_one_encoder`:
+//!   the same on one encoder; `perception/read_warm`: the same with every span remembered;
 //! - `perception/text_encoder`: the restated sentence's embedding, as the network is asked it
 //!   (memo emptied first);
 //! - `perception/scene_task`: the scene-task network on the frame and that embedding;
@@ -62,6 +63,15 @@ fn parts(c: &mut Criterion) {
             black_box(diff.sight.perceiver.read(&first.prompt).expect("read"))
         })
     });
+    // The same, the spans on one encoder: the twin kept from the warm-up set aside.
+    let twin = diff.sight.perceiver.text.take_twin().expect("the warm-up's encoder is kept as the twin");
+    group.bench_function("read_one_encoder", |b| {
+        b.iter(|| {
+            diff.sight.perceiver.text.forget();
+            black_box(diff.sight.perceiver.read(&first.prompt).expect("read"))
+        })
+    });
+    diff.sight.perceiver.text.set_twin(twin);
     group.bench_function("read_warm", |b| {
         b.iter(|| black_box(diff.sight.perceiver.read(&first.prompt).expect("read")))
     });

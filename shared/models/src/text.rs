@@ -24,7 +24,7 @@ const SIGNATURE: Signature = Signature {
 /// the thread after its current sentence and waits for it: a process must not exit while that
 /// thread is inside ONNX Runtime.
 pub struct Warming {
-    handle: Option<std::thread::JoinHandle<Result<Embedded, ModelError>>>,
+    handle: Option<std::thread::JoinHandle<Result<(Embedded, TextEncoder), ModelError>>>,
     stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
 }
 
@@ -47,6 +47,9 @@ pub struct TextEncoder {
     pub tokenizer_path: PathBuf,
     /// Every sentence embedded so far (up to [`MEMO_SENTENCES`]), and its embedding.
     memo: HashMap<String, Vec<f32>>,
+    /// The warm-up's encoder, kept: [`TextEncoder::embed_each`] encodes half of the sentences
+    /// it has not seen on it, on the other core.
+    twin: Option<Box<TextEncoder>>,
 }
 
 impl TextEncoder {
@@ -76,7 +79,7 @@ impl TextEncoder {
                 ..Default::default()
             }))
             .map_err(|e| tok_err(e.to_string()))?;
-        Ok(TextEncoder { tokenizer, graph, tokenizer_path: path, memo: HashMap::new() })
+        Ok(TextEncoder { tokenizer, graph, tokenizer_path: path, memo: HashMap::new(), twin: None })
     }
 
     /// Token ids of `sentence` (with the special tokens).
@@ -98,6 +101,13 @@ impl TextEncoder {
         if let Some(e) = self.memo.get(sentence) {
             return Ok(e.clone());
         }
+        let embedding = self.encode(sentence)?;
+        self.remember(sentence, embedding.clone());
+        Ok(embedding)
+    }
+
+    /// `sentence` encoded alone, without the memo.
+    fn encode(&mut self, sentence: &str) -> Result<Vec<f32>, ModelError> {
         let ids = self.tokenize(sentence)?;
         let shape = vec![1, ids.len() as i64];
         let mask = vec![1i64; ids.len()];
@@ -109,18 +119,22 @@ impl TextEncoder {
                 embedding.len()
             )));
         }
+        Ok(embedding)
+    }
+
+    fn remember(&mut self, sentence: &str, embedding: Vec<f32>) {
         // Bounded: a process that reads sentences for days keeps the latest ones.
         if self.memo.len() >= MEMO_SENTENCES {
             self.memo.clear();
         }
-        self.memo.insert(sentence.to_string(), embedding.clone());
-        Ok(embedding)
+        self.memo.insert(sentence.to_string(), embedding);
     }
 
     /// Starts embedding `sentences` on another thread, with a second encoder of the same
     /// manifest and thread count, so exactly as this one would ([`TextEncoder::embed`]'s test
     /// checks encoders against each other bit for bit); [`TextEncoder::take_warm`] takes them
-    /// into the memo once done. A warm-up only: a failure there leaves the sentences to be
+    /// into the memo once done, and keeps that encoder as this one's twin
+    /// ([`TextEncoder::embed_each`]). A warm-up only: a failure there leaves the sentences to be
     /// embedded when asked, where the same failure is reported.
     pub fn warm_up(&self, manifest: &Manifest, threads: usize, sentences: Vec<String>) -> Warming {
         let dir = manifest.dir.clone();
@@ -135,7 +149,8 @@ impl TextEncoder {
                     let e = other.embed(&s)?;
                     Ok((s, e))
                 })
-                .collect()
+                .collect::<Result<Embedded, ModelError>>()
+                .map(|embedded| (embedded, other))
         });
         Warming { handle: Some(handle), stop }
     }
@@ -149,13 +164,33 @@ impl TextEncoder {
         None
     }
 
-    /// Waits for `warming` to finish and takes its embeddings into the memo.
+    /// Waits for `warming` to finish and takes its embeddings into the memo and its encoder as
+    /// the twin.
     pub fn finish_warm(&mut self, mut warming: Warming) {
-        if let Some(Ok(Ok(embedded))) = warming.handle.take().map(|h| h.join()) {
+        if let Some(Ok(Ok((embedded, mut other)))) = warming.handle.take().map(|h| h.join()) {
             for (sentence, embedding) in embedded {
                 self.memo.entry(sentence).or_insert(embedding);
             }
+            // Its own memo would only hold what this one now does.
+            other.memo.clear();
+            self.twin = Some(Box::new(other));
         }
+    }
+
+    /// Whether this encoder has a twin to share [`TextEncoder::embed_each`] with.
+    pub fn has_twin(&self) -> bool {
+        self.twin.is_some()
+    }
+
+    /// Takes the twin away (a process whose other core is busy gains nothing from it; a
+    /// benchmark compares the two); [`TextEncoder::set_twin`] gives one back.
+    pub fn take_twin(&mut self) -> Option<Box<TextEncoder>> {
+        self.twin.take()
+    }
+
+    /// Makes `twin` (an encoder of the same manifest) this one's twin.
+    pub fn set_twin(&mut self, twin: Box<TextEncoder>) {
+        self.twin = Some(twin);
     }
 
     /// Empties the memo: the next call of each sentence encodes it (a benchmark's cold call).
@@ -163,8 +198,46 @@ impl TextEncoder {
         self.memo.clear();
     }
 
-    /// [`TextEncoder::embed`] of each sentence.
+    /// [`TextEncoder::embed`] of each sentence. With a twin (kept from a warm-up), the
+    /// sentences not seen before are encoded half here and half on the twin, on two threads:
+    /// each still alone, so each embedding is the one [`TextEncoder::embed`] gives.
     pub fn embed_each<S: AsRef<str>>(&mut self, sentences: &[S]) -> Result<Vec<Vec<f32>>, ModelError> {
-        sentences.iter().map(|s| self.embed(s.as_ref())).collect()
+        let mut unseen: Vec<&str> = Vec::new();
+        for s in sentences.iter().map(AsRef::as_ref) {
+            if !self.memo.contains_key(s) && !unseen.contains(&s) {
+                unseen.push(s);
+            }
+        }
+        let Some(mut twin) = self.twin.take().filter(|_| unseen.len() > 1) else {
+            return sentences.iter().map(|s| self.embed(s.as_ref())).collect();
+        };
+        let (here, there) = unseen.split_at(unseen.len().div_ceil(2));
+        let encode_all = |encoder: &mut TextEncoder, of: &[&str]| -> Result<Vec<Vec<f32>>, ModelError> {
+            of.iter().map(|s| encoder.encode(s)).collect()
+        };
+        let (mine, theirs) = std::thread::scope(|scope| {
+            let theirs = scope.spawn(|| encode_all(&mut twin, there));
+            (encode_all(self, here), theirs.join())
+        });
+        self.twin = Some(twin);
+        let theirs =
+            theirs.map_err(|_| ModelError::Input("the twin text encoder's thread panicked".into()))?;
+        let new: Vec<(&str, Vec<f32>)> =
+            unseen.iter().copied().zip(mine?.into_iter().chain(theirs?)).collect();
+        let out = sentences
+            .iter()
+            .map(|s| {
+                let s = s.as_ref();
+                let made = new.iter().find(|(n, _)| *n == s).map(|(_, e)| e);
+                // Each sentence was in the memo or among those just encoded.
+                made.or_else(|| self.memo.get(s))
+                    .cloned()
+                    .ok_or_else(|| ModelError::Input(format!("no embedding was made for {s:?}")))
+            })
+            .collect();
+        for (sentence, embedding) in new {
+            self.remember(sentence, embedding);
+        }
+        out
     }
 }

@@ -287,3 +287,24 @@ fn a_warm_up_gives_what_the_encoder_itself_does() {
         assert_eq!(warmed.embed(s).expect("embeds"), fresh.embed(s).expect("embeds"), "{s:?}");
     }
 }
+
+/// With the warm-up's encoder kept as its twin, `embed_each` encodes the sentences it has not
+/// seen on two threads; each embedding is still the one the sentence gets alone, in the order
+/// asked.
+#[test]
+fn an_encoder_sharing_new_sentences_with_its_twin_gives_each_its_own_embedding() {
+    let m = manifest();
+    let mut shared = TextEncoder::open(&m, 1).expect("text encoder opens");
+    let warming = shared.warm_up(&m, 1, vec!["upright".to_string()]);
+    shared.finish_warm(warming);
+    assert!(shared.has_twin());
+    let spans =
+        ["middle shelf", "top shelf", "face left", "upright", "sugar box", "the mustard bottle", "top shelf"];
+    let got = shared.embed_each(&spans).expect("embeds");
+    let mut fresh = TextEncoder::open(&m, 1).expect("text encoder opens");
+    for (s, e) in spans.iter().zip(&got) {
+        assert_eq!(e, &fresh.embed(s).expect("embeds"), "{s:?}");
+    }
+    // Seen now: the memo answers, the same.
+    assert_eq!(shared.embed_each(&spans).expect("embeds"), got);
+}
