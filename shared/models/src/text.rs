@@ -208,8 +208,13 @@ impl TextEncoder {
                 unseen.push(s);
             }
         }
-        let Some(mut twin) = self.twin.take().filter(|_| unseen.len() > 1) else {
-            return sentences.iter().map(|s| self.embed(s.as_ref())).collect();
+        let mut twin = match self.twin.take() {
+            Some(twin) if unseen.len() > 1 => twin,
+            // Nothing to share: the twin stays for the next sentence.
+            kept => {
+                self.twin = kept;
+                return sentences.iter().map(|s| self.embed(s.as_ref())).collect();
+            }
         };
         let (here, there) = unseen.split_at(unseen.len().div_ceil(2));
         let encode_all = |encoder: &mut TextEncoder, of: &[&str]| -> Result<Vec<Vec<f32>>, ModelError> {

@@ -305,6 +305,13 @@ fn an_encoder_sharing_new_sentences_with_its_twin_gives_each_its_own_embedding()
     for (s, e) in spans.iter().zip(&got) {
         assert_eq!(e, &fresh.embed(s).expect("embeds"), "{s:?}");
     }
-    // Seen now: the memo answers, the same.
+    // Seen now: the memo answers, the same, and the twin stays for the next new sentences.
     assert_eq!(shared.embed_each(&spans).expect("embeds"), got);
+    assert!(shared.has_twin(), "the twin was dropped by a call with nothing new to share");
+    let more = ["bottom shelf", "face front", "top shelf"];
+    let got = shared.embed_each(&more).expect("embeds");
+    assert!(shared.has_twin());
+    for (s, e) in more.iter().zip(&got) {
+        assert_eq!(e, &fresh.embed(s).expect("embeds"), "{s:?}");
+    }
 }
