@@ -17,11 +17,13 @@ pub fn run(args: &EpisodeArgs) -> anyhow::Result<()> {
         .stages
         .map(|s| {
             format!(
-                " (perception {:.0}, grasps {:.0}, sampling {:.0}, motion planning {:.0})",
+                " (perception {:.0}, grasps {:.0}, sampling {:.0}, motion planning {:.0}, foresight {:.0} in {} drops)",
                 s.perception_ms,
                 s.grasps_ms,
                 s.sampling_ms,
-                outcome.times.ik_ms + outcome.times.rrt_ms
+                outcome.times.ik_ms + outcome.times.rrt_ms,
+                outcome.times.foresight_ms,
+                outcome.times.foresight_drops
             )
         })
         .unwrap_or_default();

@@ -278,6 +278,7 @@ struct EvalLine {
     grasps_ms: Option<f64>,
     sampling_ms: Option<f64>,
     motion_planning_ms: Option<f64>,
+    foresight_ms: Option<f64>,
     total_ms: Option<f64>,
 }
 
@@ -285,12 +286,13 @@ struct EvalLine {
 type RowTime = fn(&EvalLine) -> Option<f64>;
 
 /// Per-episode times of eval rows: (stage shown, the row's value).
-const EVAL_STAGES: [(&str, RowTime); 6] = [
+const EVAL_STAGES: [(&str, RowTime); 7] = [
     ("planning", |r| r.planning_ms),
     ("perception", |r| r.perception_ms),
     ("grasps", |r| r.grasps_ms),
     ("sampling", |r| r.sampling_ms),
     ("motion planning", |r| r.motion_planning_ms),
+    ("foresight", |r| r.foresight_ms),
     ("episode total", |r| r.total_ms),
 ];
 

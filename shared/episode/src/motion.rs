@@ -113,6 +113,11 @@ pub struct PlanningTimes {
     pub ik_calls: usize,
     /// RRT-Connect calls.
     pub rrt_calls: usize,
+    /// In the foresight: the drops simulated to see where a released object comes to rest
+    /// ([`crate::execute::predicted_rest`]).
+    pub foresight_ms: f64,
+    /// Drops simulated.
+    pub foresight_drops: usize,
 }
 
 /// Plans the episode's motions; keeps the time it spends.

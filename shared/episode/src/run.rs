@@ -135,6 +135,8 @@ impl Outcome {
             "rrt_ms": self.times.rrt_ms,
             "ik_calls": self.times.ik_calls,
             "rrt_calls": self.times.rrt_calls,
+            "foresight_ms": self.times.foresight_ms,
+            "foresight_drops": self.times.foresight_drops,
             "sim_ms": self.sim_ms,
             "total_ms": self.total_ms,
             "candidates_tried": self.candidates_tried,
@@ -335,7 +337,7 @@ impl<'a> Robot<'a> {
         self.planning_ms
     }
 
-    /// Time in IK and RRT so far.
+    /// Time in IK, RRT and the foresight so far.
     pub fn planning_times(&self) -> PlanningTimes {
         self.motion.times
     }
@@ -500,10 +502,7 @@ impl<'a> Robot<'a> {
         }
         let expected = self.released.unwrap_or(self.belief.object);
         // How the robot expects the object to lie: its drop foreseen in the believed scene.
-        let prior = self
-            .foreseen_rest
-            .take()
-            .unwrap_or_else(|| predicted_rest(self.model, &self.belief.obstacles, &expected, None));
+        let prior = self.foreseen_rest.take().unwrap_or_else(|| self.foresee(&expected, None));
         let frame = match split_value(port.look(&camera_over(expected.translation)))? {
             Ok(frame) => frame,
             Err(f) => return Ok(Err(f)),
@@ -725,9 +724,19 @@ impl<'a> Robot<'a> {
         arm: Option<&Joints>,
         world: &CollisionWorld,
     ) -> bool {
-        let rest = predicted_rest(self.model, &self.belief.obstacles, pose, arm);
+        let rest = self.foresee(pose, arm);
         self.foreseen_rest = Some(rest);
         reachable(&mut self.motion, &mut self.rng, places, &rest, &self.belief.placement, true, world)
+    }
+
+    /// Where the object released at `pose` comes to rest in the believed scene
+    /// ([`predicted_rest`]), its time kept.
+    fn foresee(&mut self, pose: &Pose, arm: Option<&Joints>) -> Pose {
+        let start = Instant::now();
+        let rest = predicted_rest(self.model, &self.belief.obstacles, pose, arm);
+        self.motion.times.foresight_ms += start.elapsed().as_secs_f64() * 1e3;
+        self.motion.times.foresight_drops += 1;
+        rest
     }
 
     /// [`Robot::settles_within_reach`] for `pose` and for `pose` tilted by [`RELEASE_TILT`]

@@ -76,8 +76,8 @@ pub fn markdown(table: &Table, record: &RunSettings) -> String {
         table.budget_ms,
         crate::table::OVER_BUDGET
     );
-    s += "| planner | reorient % | place % | overall % | overall 95% interval | single-seed % | planning ms mean | p50 | p99 | all p50 | all p99 | decided within budget % | perception | grasps | sampling | motion planning |\n";
-    s += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    s += "| planner | reorient % | place % | overall % | overall 95% interval | single-seed % | planning ms mean | p50 | p99 | all p50 | all p99 | decided within budget % | perception | grasps | sampling | motion planning | foresight |\n";
+    s += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     let mut again = String::from(
         "\nPicked up again from a settle no regrasp served (`episode::MAX_REORIENTATIONS`); without \
          that, one reorientation per episode as in the paper:\n\n\
@@ -87,7 +87,7 @@ pub fn markdown(table: &Table, record: &RunSettings) -> String {
     for p in &table.planners {
         let (t, st, all) = (&p.planning_ms, &p.stage_ms_mean, &p.planning_ms_all_episodes);
         s += &format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             p.planner,
             f(Some(p.reorient_pct)),
             f(Some(p.place_pct)),
@@ -104,6 +104,7 @@ pub fn markdown(table: &Table, record: &RunSettings) -> String {
             f(st.grasps),
             f(st.sampling),
             f(st.motion_planning),
+            f(st.foresight),
         );
         again += &format!(
             "| {} | {} | {} | {} | {} |\n",

@@ -36,6 +36,12 @@ pub struct EpisodeRow {
     /// Why it failed (`episode::Failure`'s name).
     pub failure: Option<String>,
     pub final_pose: Option<PoseRow>,
+    /// Drops the foresight simulated, and their time (none in a row written before they were
+    /// kept).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub foresight_drops: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub foresight_ms: Option<f64>,
     pub grasps_ms: Option<f64>,
     pub ik_calls: usize,
     pub ik_ms: f64,
@@ -93,6 +99,8 @@ impl EpisodeRow {
             facing_error_deg: o.facing_error_deg.map(f64::from),
             failure: o.failure.map(|f| f.name().to_string()),
             final_pose: pose(&o.final_pose),
+            foresight_drops: Some(o.times.foresight_drops),
+            foresight_ms: Some(o.times.foresight_ms),
             grasps_ms: o.stages.map(|s| s.grasps_ms),
             ik_calls: o.times.ik_calls,
             ik_ms: o.times.ik_ms,

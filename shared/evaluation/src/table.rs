@@ -130,6 +130,10 @@ pub struct FailureCount {
 /// Mean time per stage, ms (none where the planner has no such stage).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StageMeans {
+    /// The drops simulated to foresee where a released object rests (none: rows written
+    /// before they were kept).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub foresight: Option<f64>,
     pub grasps: Option<f64>,
     pub motion_planning: Option<f64>,
     pub perception: Option<f64>,
@@ -343,6 +347,7 @@ pub fn summarise(
             single_seed_one_reorientation_pct: share(&|r| r.success && r.single_reorientation()),
             single_seed_pct: share(&|r| r.success),
             stage_ms_mean: StageMeans {
+                foresight: mean(mine.iter().filter_map(|r| r.foresight_ms)),
                 grasps: mean(mine.iter().filter_map(|r| r.grasps_ms)),
                 motion_planning: mean(mine.iter().map(|r| r.motion_planning_ms)),
                 perception: mean(mine.iter().filter_map(|r| r.perception_ms)),

@@ -178,6 +178,36 @@ fn an_arm_standing_where_a_released_box_topples_changes_where_it_rests() {
 }
 
 #[test]
+fn the_foresights_drops_are_counted_and_timed() {
+    let cat = Catalogue::builtin();
+    let upright = Pose::from_translation(Vector::new(0.5, -0.3, TABLE_TOP_Z + 0.0875 + 0.001));
+    let scene = one_box(&cat, upright);
+    // Laid on its back where it stands: reachable, so the prefilter drops it to see where it
+    // rests.
+    let candidate = label_up(0.5, -0.3);
+    let run = |prefilter: bool| {
+        let mut planner = GivenPlanner {
+            name: "given",
+            poses: vec![candidate],
+            budget: 1,
+            stages: None,
+            note: None,
+            prefilter,
+        };
+        run_episode(&cat, &scene, 0, &mut planner, 0, Regime::Oracle, Realism::Ideal, None).unwrap()
+    };
+    let (checked, planned) = (run(true), run(false));
+    assert!(checked.needs_reorientation && checked.candidates_tried == 1);
+    assert!(checked.times.foresight_drops >= 1, "{:?}", checked.times);
+    assert!(checked.times.foresight_ms > 0.0, "{:?}", checked.times);
+    // Without the prefilter the oracle foresees nothing: it looks at the truth after a release.
+    assert_eq!(planned.times.foresight_drops, 0, "{:?}", planned.times);
+    assert_eq!(planned.times.foresight_ms, 0.0);
+    let row = checked.to_json();
+    assert_eq!(row["foresight_drops"], checked.times.foresight_drops);
+}
+
+#[test]
 fn an_object_no_regrasp_serves_where_it_settled_is_reoriented_again_from_there() {
     // Scene 100's first task, random planner, episode seed 0 (found with `reorient eval
     // --planners random`, field "reorientations"): the first candidate executed leaves the box
