@@ -144,8 +144,8 @@ reorient_success, place_success, success, failure (null, or one of no_pick_grasp
 no_place_grasp, no_ik, no_path, collision, grasp_lost, left_table, wrong_facing, not_placed,
 no_candidate), planning_ms (camera frame -> first executable plan), ik_ms, rrt_ms,
 foresight_ms and foresight_drops (the drops simulated to foresee where a released object
-rests), sim_ms, total_ms, candidates_tried, reorientations, replanning_ms (null when the object was never
-picked up again), adds_auc, facing_error_deg, reorientation_pose, settled_pose, final_pose,
+rests), sim_ms, total_ms, candidates_tried, reorientations, replanning_ms (null when the
+object was never picked up again), adds_auc, facing_error_deg, reorientation_pose, settled_pose, final_pose,
 placement; the learned planners add perception_ms, grasps_ms,
 sampling_ms, motion_planning_ms and planner_note (e.g. why perception found no target).
 

@@ -17,16 +17,19 @@ pub fn run(args: &EpisodeArgs) -> anyhow::Result<()> {
         .stages
         .map(|s| {
             format!(
-                " (perception {:.0}, grasps {:.0}, sampling {:.0}, motion planning {:.0}, foresight {:.0} in {} drops)",
+                " (perception {:.0}, grasps {:.0}, sampling {:.0}, motion planning {:.0})",
                 s.perception_ms,
                 s.grasps_ms,
                 s.sampling_ms,
-                outcome.times.ik_ms + outcome.times.rrt_ms,
-                outcome.times.foresight_ms,
-                outcome.times.foresight_drops
+                outcome.times.ik_ms + outcome.times.rrt_ms
             )
         })
         .unwrap_or_default();
+    // Every planner that checks its candidates foresees their drops, learned or not.
+    let foresight = match outcome.times.foresight_drops {
+        0 => String::new(),
+        n => format!(", foresight {:.0} ms in {n} drops", outcome.times.foresight_ms),
+    };
     let note = outcome.planner_note.as_ref().map(|n| format!("\n  planner: {n}")).unwrap_or_default();
     // The oracle resets between its reorientations; only a pick-up from a settle is news.
     let again = outcome
@@ -39,7 +42,7 @@ pub fn run(args: &EpisodeArgs) -> anyhow::Result<()> {
         })
         .unwrap_or_default();
     super::print(&format!(
-        "scene {} task {} \"{}\": {} ({}{}), planning {} ms{stages}, total {:.0} ms{again}{note}\n",
+        "scene {} task {} \"{}\": {} ({}{}), planning {} ms{stages}{foresight}, total {:.0} ms{again}{note}\n",
         outcome.seed,
         outcome.task_index,
         task.prompt,

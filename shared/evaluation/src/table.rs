@@ -405,6 +405,24 @@ mod tests {
     }
 
     #[test]
+    fn the_foresights_mean_is_over_the_rows_that_kept_it() {
+        let settings: Vec<Setting> = (1..=3).map(|seed| Setting { seed, task: 0 }).collect();
+        let kept = |seed, ms| EpisodeRow {
+            foresight_ms: Some(ms),
+            foresight_drops: Some(4),
+            ..row("p", seed, 0, true, None)
+        };
+        // The third row was written before the foresight was kept: it counts in no mean.
+        let rows = [kept(1, 10.0), kept(2, 30.0), row("p", 3, 0, true, None)];
+        let table = summarise(("belief", "realistic", 1000.0), &["p".to_string()], &settings, &rows);
+        assert_eq!(table.planners[0].stage_ms_mean.foresight, Some(20.0));
+        let old = summarise(("belief", "realistic", 1000.0), &["p".to_string()], &settings, &rows[2..]);
+        assert_eq!(old.planners[0].stage_ms_mean.foresight, None);
+        // And a table without it writes no field for it, as such a table was written.
+        assert!(!serde_json::to_string(&old).expect("serialises").contains("foresight"));
+    }
+
+    #[test]
     fn a_success_after_a_pick_up_from_a_settle_counts_only_with_it() {
         // Task (1, 0): one seed succeeds after a second reorientation, the other fails. Task
         // (2, 0): a success with one reorientation, and one with two.
