@@ -8,6 +8,8 @@
 //!
 //! - [`pick_grasps`]: grasps `eta_1` on the pile object under a segmentation mask (world frame),
 //!   from any depth image and its camera.
+//! - [`pick_grasps_on_model`]: grasps `eta_1` on an object model at its estimated pile pose,
+//!   where the camera's depth confirms it (world frame).
 //! - [`place_grasps`]: grasps `eta_2` on the object model rendered alone at its shelf placement
 //!   from the pre-place viewpoint ([`place_camera`]), kept when approachable through the open
 //!   front of the shelf and stored in the object frame.
@@ -41,7 +43,8 @@ pub use cloud::{normals, point_cloud};
 pub use edges::{crease_mask, dilate, edge_mask, mask_of_segment};
 pub use sample::{
     DEFAULT_GRASPS, GraspParams, PLACE_APPROACH_MIN_Y, PLACE_VIEW_DISTANCE, PLACE_VIEW_FOVY_DEG,
-    PLACE_VIEW_HEIGHT, PLACE_VIEW_WIDTH, pick_grasps, place_camera, place_grasps,
+    PLACE_VIEW_HEIGHT, PLACE_VIEW_WIDTH, SEEN_DEPTH_TOLERANCE_M, pick_grasps, pick_grasps_on_model,
+    place_camera, place_grasps,
 };
 
 use math::{Pose, Vector};
@@ -138,6 +141,18 @@ pub enum GraspError {
         dilation: usize,
         /// The Laplacian threshold.
         threshold: f32,
+    },
+    /// The model at its estimated pose is nowhere where the camera's depth puts a surface.
+    #[error(
+        "the {class} model at its estimated pose covers {covered} pixels, none with a return within \
+         {tol} m of its own depth",
+        tol = SEEN_DEPTH_TOLERANCE_M
+    )]
+    ModelNotSeen {
+        /// The object.
+        class: ObjectClass,
+        /// Pixels the model covers in the camera's image.
+        covered: usize,
     },
     /// The object covers no pixel of the pre-place view.
     #[error("the {class} at ({x:.3}, {y:.3}, {z:.3}) covers no pixel of the pre-place view")]

@@ -136,6 +136,45 @@ pub fn place_camera(placement: &Pose) -> CameraModel {
     )
 }
 
+/// A rendered depth within this of the camera's is the model seen, not hidden or misplaced: a
+/// few times a depth camera's axial noise at the pile's 0.6 m, well under an object's thickness.
+pub const SEEN_DEPTH_TOLERANCE_M: f32 = 0.015;
+
+/// Pick grasps `eta_1` (world frame) on the object model at `pose` (its estimated pile pose)
+/// where the camera saw it: the model rendered alone in `camera`'s image, its pixels where the
+/// observed `depth` has a return within [`SEEN_DEPTH_TOLERANCE_M`] of the render's, then the
+/// pipeline of [`pick_grasps`] on the render (exact: nothing smoothed, whatever `params` says).
+///
+/// A grasp sampled on a camera's depth lies off the model by the sensor's noise and the pose
+/// estimate's error, with normals smoothed across its edges; one sampled here has the model's
+/// own contact and normal, on the faces the camera confirmed: not those a neighbour covers, nor
+/// those a misfit put where nothing is.
+pub fn pick_grasps_on_model(
+    depth: &[f32],
+    camera: &CameraModel,
+    model: &ObjectModel,
+    pose: &Pose,
+    params: &GraspParams,
+    rng: &mut ChaCha8Rng,
+) -> Result<Vec<Grasp>, GraspError> {
+    check_len("depth image", depth.len(), camera)?;
+    let segment = segment_of_pile_object(0);
+    let mut renderer = SceneRenderer::new();
+    renderer.add_object(model, *pose, segment, None);
+    let rendered = renderer.render(camera);
+    let seen: Vec<bool> = (rendered.segmentation.iter().zip(&rendered.depth).zip(depth))
+        .map(|((&s, &model_depth), &observed)| {
+            s == segment && observed > 0.0 && (observed - model_depth).abs() < SEEN_DEPTH_TOLERANCE_M
+        })
+        .collect();
+    if !seen.contains(&true) {
+        let covered = rendered.segmentation.iter().filter(|&&s| s == segment).count();
+        return Err(GraspError::ModelNotSeen { class: model.class, covered });
+    }
+    let candidates = candidates(&rendered.depth, camera, &seen, &GraspParams { smoothing: 0, ..*params })?;
+    Ok(draw(candidates, params.count, rng))
+}
+
 /// Place grasps `eta_2` in the OBJECT frame: the object model rendered alone at `placement` (its
 /// world pose on the shelf) from the pre-place viewpoint ([`place_camera`]), the same pipeline
 /// as [`pick_grasps`], then only the grasps whose world approach has a +y component of at least

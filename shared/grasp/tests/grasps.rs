@@ -62,6 +62,16 @@ fn true_normal(model: &ObjectModel, pose: Pose, eye: Vector, p: Vector) -> Vecto
     best.expect("the ray through a grasp point hits the object").1
 }
 
+/// Whether `model` at `pose` lies on the line of sight from `eye` to `p`, before `p`.
+fn hides(model: &ObjectModel, pose: Pose, eye: Vector, p: Vector) -> bool {
+    let dir = (p - eye).normalize();
+    let reach = (p - eye).length() - 1e-3;
+    model.parts_at(pose).any(|(part_pose, shape)| {
+        let ray = Ray::new(part_pose.inverse_transform_point(eye), part_pose.inverse_transform_vector(dir));
+        RayCaster::new(shape).cast(&ray, reach).is_some()
+    })
+}
+
 fn angle_deg(a: Vector, b: Vector) -> f32 {
     a.normalize().dot(b.normalize()).clamp(-1.0, 1.0).acos().to_degrees()
 }
@@ -288,4 +298,56 @@ fn a_face_seen_through_the_cameras_noise_keeps_its_candidates() {
     assert!(n > pixels / 4, "{n} candidates of {pixels} mask pixels");
     assert!(n > 2 * strict_n, "{n} candidates against {strict_n} with exact depth's thresholds");
     assert!(worst < 20.0, "a candidate's normal is {worst} deg off the face's");
+}
+
+#[test]
+fn grasps_on_the_model_lie_on_it_where_the_camera_saw_it() {
+    let catalogue = Catalogue::builtin();
+    let model = catalogue.model(ObjectClass::CrackerBox);
+    let truth =
+        on_table(model, Rotation::from_rotation_z(0.4) * Rotation::from_rotation_x(FRAC_PI_2), 0.52, 0.03);
+    // A can held over one end of the box hides that part of its top from the camera.
+    let can = catalogue.model(ObjectClass::TomatoSoupCan);
+    let top_z = model.world_aabb(truth).maxs.z;
+    let can_pose = Pose::from_translation(Vector::new(0.52 + 0.06, 0.03, top_z + 0.08));
+    let mut renderer = SceneRenderer::new();
+    renderer.add_static(&table_and_floor());
+    renderer.add_object(model, truth, segment_of_pile_object(0), None);
+    renderer.add_object(can, can_pose, segment_of_pile_object(1), None);
+    let frame = renderer.render(&pile_camera());
+    // The estimate is off by a few millimetres, as a fitted pose is.
+    let estimate = Pose::from_parts(truth.translation + Vector::new(0.004, -0.003, 0.002), truth.rotation);
+
+    let grasps =
+        grasp::pick_grasps_on_model(&frame.depth, &frame.camera, model, &estimate, &all(), &mut rng(5))
+            .unwrap();
+    assert!(grasps.len() > 50, "{} grasps", grasps.len());
+    let eye = frame.camera.camera_to_world.translation;
+    for g in &grasps {
+        // On the model where the robot believes it is, with the model's own normal.
+        let d = surface_distance(model, estimate, g.point);
+        assert!(d < 0.001, "{g:?} {d} m off the estimated model");
+        assert!(angle_deg(g.normal, Vector::Z) < 1.0, "{g:?} is not on the box's top");
+        // Nowhere the can hides from the camera.
+        assert!(!hides(can, can_pose, eye, g.point), "{g:?} lies where the camera saw the can");
+    }
+    // Without the can the same model's grasps reach under it: the depth test took those out.
+    let (bare, _) = render(model, truth);
+    let unhidden =
+        grasp::pick_grasps_on_model(&bare.depth, &bare.camera, model, &estimate, &all(), &mut rng(5))
+            .unwrap();
+    assert!(unhidden.len() > grasps.len());
+    assert!(unhidden.iter().any(|g| hides(can, can_pose, eye, g.point)));
+
+    // A model where the camera sees only the table is not grasped.
+    let (empty, _) =
+        render(catalogue.model(ObjectClass::SugarBox), on_table(model, Rotation::IDENTITY, 0.2, -0.2));
+    let lifted = Pose::from_parts(truth.translation + Vector::new(0.0, 0.0, 0.05), truth.rotation);
+    let err = grasp::pick_grasps_on_model(&empty.depth, &empty.camera, model, &lifted, &all(), &mut rng(5))
+        .unwrap_err();
+    assert!(
+        matches!(err, GraspError::ModelNotSeen { class: ObjectClass::CrackerBox, covered } if covered > 0),
+        "{err}"
+    );
+    assert!(err.to_string().contains("cracker"), "{err}");
 }

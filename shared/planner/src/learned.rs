@@ -6,7 +6,7 @@ use std::time::Instant;
 use episode::belief::obstacles_around;
 use episode::candidates::{candidates_clear_of, resting_pose, table_grid};
 use episode::{Belief, Observer, PlanContext, Planner, StageTimes};
-use grasp::{Grasp, GraspParams, pick_grasps, place_grasps};
+use grasp::{Grasp, GraspParams, pick_grasps, pick_grasps_on_model, place_grasps};
 use math::{Pose, pose_to_array, quat_from_xyzw};
 use models::reorientbot::{Pickable, Reorientable};
 use models::sampler::{Noise, Request, SamplerConfig, SamplerModels, Samples, sample};
@@ -766,9 +766,15 @@ pub fn estimate_target(
     })
 }
 
-/// Pick grasps on the masked depth where the model at the estimated pile pose lies
-/// ([`within_silhouette`]), moved into its object frame, and place grasps on the object model
-/// at the placement (the grasp process).
+/// Pick grasps on the object model at the estimated pile pose where the camera saw it
+/// ([`pick_grasps_on_model`]), moved into its object frame, and place grasps on the object model
+/// at the placement (the grasp process). Where the model yields none (it agrees with the depth
+/// nowhere, or only at edges), the picks come from the masked depth within the model's
+/// silhouette ([`within_silhouette`]).
+///
+/// The model's own surface rather than the depth: on six validation ranges of 360 episodes each
+/// it gained 234 episodes against 183 lost, with fewer `no_ik` in every one
+/// (docs/evaluation.md, "Pick grasps from the fitted model").
 pub fn grasps_for(
     depth: &[f32],
     camera: &CameraModel,
@@ -779,12 +785,15 @@ pub fn grasps_for(
     rng: &mut ChaCha8Rng,
 ) -> Result<(Vec<Grasp>, Vec<Grasp>), String> {
     let to_object = object_pose.inverse();
-    let on_model = within_silhouette(mask, model, object_pose, camera);
-    let picks: Vec<Grasp> = pick_grasps(depth, camera, &on_model, &GraspParams::default(), rng)
-        .map_err(|e| format!("pick grasps: {e}"))?
-        .iter()
-        .map(|g| g.transformed(&to_object))
-        .collect();
+    let picks = match pick_grasps_on_model(depth, camera, model, object_pose, &GraspParams::exact(), rng) {
+        Ok(picks) if !picks.is_empty() => Ok(picks),
+        _ => {
+            let on_model = within_silhouette(mask, model, object_pose, camera);
+            pick_grasps(depth, camera, &on_model, &GraspParams::default(), rng)
+        }
+    };
+    let picks: Vec<Grasp> =
+        picks.map_err(|e| format!("pick grasps: {e}"))?.iter().map(|g| g.transformed(&to_object)).collect();
     let places = place_grasps(model, placement, &GraspParams::default(), rng)
         .map_err(|e| format!("place grasps: {e}"))?;
     Ok((picks, places))
