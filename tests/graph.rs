@@ -536,6 +536,9 @@ fn bench_runs_each_planner_through_the_graph() {
         .arg(&set)
         .args(["--planners", "m1m2-grid", "--recorder-overhead", "--out"])
         .arg(&out_dir)
+        // A budget no debug build under the other tests' load runs past: the same successes
+        // below are the planner's and the recorder's, not the wall clock's.
+        .args(["--budget-ms", "600000"])
         .output()
         .unwrap();
     let log = text(&out);

@@ -89,9 +89,15 @@ impl ScoreModel {
         };
         let norm = PoseNorm { offset: vec3("offset")?, scale: vec3("scale")? };
         let t_steps = meta["T"].as_u64().filter(|&t| t > 0).ok_or_else(|| bad("T"))? as usize;
-        let defaults = SamplerConfig::from_json(&meta["sampler_defaults"])
-            .map_err(|message| ModelError::Manifest { path: path.clone(), message })?;
+        let defaults = sampler_defaults(&meta, &path)?;
         Ok(ScoreModel { graph, norm, t_steps, defaults, x: Vec::new() })
+    }
+
+    /// The sampler settings the diffusion model's card chose, read without opening the model
+    /// (for a planner that reports them but does not sample).
+    pub fn card_defaults(manifest: &Manifest) -> Result<SamplerConfig, ModelError> {
+        let entry = manifest.entry("diffusion")?;
+        sampler_defaults(&manifest.metadata(entry)?, &manifest.dir.join(&entry.metadata))
     }
 
     /// eps for rows `x` at step `t` (one step for every row), conditioned where `cond` is 1.
@@ -124,6 +130,12 @@ impl ScoreModel {
         let e = &out[0].1;
         Ok((0..n).map(|i| std::array::from_fn(|j| f64::from(e[7 * i + j]))).collect())
     }
+}
+
+/// The card's `sampler_defaults` (`path` names the card in an error).
+fn sampler_defaults(meta: &serde_json::Value, path: &std::path::Path) -> Result<SamplerConfig, ModelError> {
+    SamplerConfig::from_json(&meta["sampler_defaults"])
+        .map_err(|message| ModelError::Manifest { path: path.to_path_buf(), message })
 }
 
 #[cfg(test)]

@@ -104,12 +104,20 @@ pub struct Prepared {
 /// target and its grasps (the sampler process; the last stage of a learned planner).
 pub struct Ranker {
     pub kind: Kind,
-    m1: Feasibility,
-    m2: Feasibility,
-    diffusion: ScoreModel,
+    networks: Networks,
+    /// The diffusion sampler's settings (the model card's defaults; ReorientDiff's only).
     pub sampler: SamplerConfig,
-    /// ReorientBot's own networks (its kind only).
-    reorientbot: Option<(Pickable, Reorientable)>,
+}
+
+/// The networks a kind ranks with, and only those: each is an ONNX Runtime session with its
+/// weights in memory.
+enum Networks {
+    /// ReorientDiff: the diffusion model, guided by M1 and M2 and ranked by them.
+    Diffusion { diffusion: Box<ScoreModel>, m1: Feasibility, m2: Feasibility },
+    /// `m1m2-grid`: M1 and M2 over the grid.
+    Grid { m1: Feasibility, m2: Feasibility },
+    /// ReorientBot's own pickable and reorientable networks.
+    ReorientBot { pickable: Pickable, reorientable: Reorientable },
 }
 
 /// Poses to try, best first, with their M1 and M2 scores.
@@ -144,25 +152,28 @@ impl Ranker {
     /// The models of `manifest`, `threads` intra-op threads each; the sampler's defaults come
     /// from the diffusion model's card, guidance on for `reorientdiff` only.
     pub fn open(kind: Kind, manifest: &Manifest, threads: usize) -> Result<Self, PlannerError> {
-        let diffusion = ScoreModel::open(manifest, threads)?;
         let sampler = SamplerConfig {
             guidance: matches!(kind, Kind::ReorientDiff { guided: true }),
-            ..diffusion.defaults.clone()
+            ..ScoreModel::card_defaults(manifest)?
         };
-        let reorientbot = match kind {
-            Kind::ReorientBot => {
-                Some((Pickable::open(manifest, threads)?, Reorientable::open(manifest, threads)?))
+        let feasibility = || -> Result<_, PlannerError> {
+            Ok((Feasibility::open(manifest, "m1", threads)?, Feasibility::open(manifest, "m2", threads)?))
+        };
+        let networks = match kind {
+            Kind::ReorientDiff { .. } => {
+                let (m1, m2) = feasibility()?;
+                Networks::Diffusion { diffusion: Box::new(ScoreModel::open(manifest, threads)?), m1, m2 }
             }
-            _ => None,
+            Kind::M1M2Grid => {
+                let (m1, m2) = feasibility()?;
+                Networks::Grid { m1, m2 }
+            }
+            Kind::ReorientBot => Networks::ReorientBot {
+                pickable: Pickable::open(manifest, threads)?,
+                reorientable: Reorientable::open(manifest, threads)?,
+            },
         };
-        Ok(Ranker {
-            kind,
-            m1: Feasibility::open(manifest, "m1", threads)?,
-            m2: Feasibility::open(manifest, "m2", threads)?,
-            diffusion,
-            sampler,
-            reorientbot,
-        })
+        Ok(Ranker { kind, networks, sampler })
     }
 
     /// The first and second network's encodings of the heightmap, with the target's class and
@@ -176,11 +187,13 @@ impl Ranker {
         let err = |e: models::ModelError| e.to_string();
         let object_pose = pose_to_array(object_pose);
         let class_index = class.index();
-        let [f1, f2] = match &mut self.reorientbot {
-            Some((pickable, reorientable)) => {
+        let [f1, f2] = match &mut self.networks {
+            Networks::ReorientBot { pickable, reorientable } => {
                 [pickable.encode(heightmap).map_err(err)?, reorientable.encode(heightmap).map_err(err)?]
             }
-            None => [self.m1.encode(heightmap).map_err(err)?, self.m2.encode(heightmap).map_err(err)?],
+            Networks::Diffusion { m1, m2, .. } | Networks::Grid { m1, m2 } => {
+                [m1.encode(heightmap).map_err(err)?, m2.encode(heightmap).map_err(err)?]
+            }
         };
         let in1 = FeasibilityInput { feature: f1, class_index, object_pose };
         let in2 = FeasibilityInput { feature: f2, class_index, object_pose };
@@ -211,15 +224,14 @@ impl Ranker {
         if picks.is_empty() || places.is_empty() {
             return Err("no grasps".into());
         }
-        match self.kind {
-            Kind::ReorientDiff { .. } => {
+        match &mut self.networks {
+            Networks::Diffusion { diffusion, m1, m2 } => {
                 let n = self.sampler.samples;
                 let eta1: Vec<[f32; 6]> = (0..n).map(|i| picks[i % picks.len()].to_array()).collect();
                 let eta2: Vec<[f32; 6]> = (0..n).map(|i| places[i % places.len()].to_array()).collect();
                 let noise = Noise::draw(&self.sampler, seed);
                 let req = Request { phi: input.phi, m1: input.in1, m2: input.in2, eta1: &eta1, eta2: &eta2 };
-                let mut sm =
-                    SamplerModels { diffusion: &mut self.diffusion, m1: &mut self.m1, m2: &mut self.m2 };
+                let mut sm = SamplerModels { diffusion, m1, m2 };
                 let samples = sample(&mut sm, &req, &self.sampler, &noise).map_err(err)?;
                 let mut ranked =
                     Ranked { poses: Vec::new(), m1: Vec::new(), m2: Vec::new(), samples: None, picks: None };
@@ -233,13 +245,13 @@ impl Ranker {
                 ranked.samples = Some(samples);
                 Ok(ranked)
             }
-            Kind::M1M2Grid => {
+            Networks::Grid { m1, m2 } => {
                 let grid = table_grid(model);
                 let q: Vec<[f32; 7]> = grid.iter().map(pose_to_array).collect();
                 let eta1: Vec<[f32; 6]> = (0..q.len()).map(|i| picks[i % picks.len()].to_array()).collect();
                 let eta2: Vec<[f32; 6]> = (0..q.len()).map(|i| places[i % places.len()].to_array()).collect();
-                let s1 = self.m1.score(input.in1, &eta1, &q).map_err(err)?;
-                let s2 = self.m2.score(input.in2, &eta2, &q).map_err(err)?;
+                let s1 = m1.score(input.in1, &eta1, &q).map_err(err)?;
+                let s2 = m2.score(input.in2, &eta2, &q).map_err(err)?;
                 let best = models::sampler::rank(&s1, &s2, M1M2_GRID_BUDGET);
                 Ok(Ranked {
                     poses: best.iter().map(|&i| grid[i]).collect(),
@@ -249,9 +261,7 @@ impl Ranker {
                     picks: None,
                 })
             }
-            Kind::ReorientBot => {
-                let (pickable, reorientable) =
-                    self.reorientbot.as_mut().ok_or("ReorientBot's networks are not open")?;
+            Networks::ReorientBot { pickable, reorientable } => {
                 reorientbot_rank(pickable, reorientable, model, input, seed)
             }
         }
