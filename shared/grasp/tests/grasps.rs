@@ -47,9 +47,9 @@ fn surface_distance(model: &ObjectModel, pose: Pose, p: Vector) -> f32 {
         .fold(f32::MAX, f32::min)
 }
 
-/// The true outward normal where the ray from `eye` through `p` first hits `model` at `pose`.
-fn true_normal(model: &ObjectModel, pose: Pose, eye: Vector, p: Vector) -> Vector {
-    let dir = (p - eye).normalize();
+/// The first hit of the ray from `eye` along `dir` (unit) on `model` at `pose`: its distance
+/// and the outward normal there.
+fn first_hit(model: &ObjectModel, pose: Pose, eye: Vector, dir: Vector) -> Option<(f32, Vector)> {
     let mut best: Option<(f32, Vector)> = None;
     for (part_pose, shape) in model.parts_at(pose) {
         let ray = Ray::new(part_pose.inverse_transform_point(eye), part_pose.inverse_transform_vector(dir));
@@ -59,17 +59,19 @@ fn true_normal(model: &ObjectModel, pose: Pose, eye: Vector, p: Vector) -> Vecto
             best = Some((t, part_pose.transform_vector(n)));
         }
     }
-    best.expect("the ray through a grasp point hits the object").1
+    best
+}
+
+/// The true outward normal where the ray from `eye` through `p` first hits `model` at `pose`.
+fn true_normal(model: &ObjectModel, pose: Pose, eye: Vector, p: Vector) -> Vector {
+    first_hit(model, pose, eye, (p - eye).normalize())
+        .expect("the ray through a grasp point hits the object")
+        .1
 }
 
 /// Whether `model` at `pose` lies on the line of sight from `eye` to `p`, before `p`.
 fn hides(model: &ObjectModel, pose: Pose, eye: Vector, p: Vector) -> bool {
-    let dir = (p - eye).normalize();
-    let reach = (p - eye).length() - 1e-3;
-    model.parts_at(pose).any(|(part_pose, shape)| {
-        let ray = Ray::new(part_pose.inverse_transform_point(eye), part_pose.inverse_transform_vector(dir));
-        RayCaster::new(shape).cast(&ray, reach).is_some()
-    })
+    first_hit(model, pose, eye, (p - eye).normalize()).is_some_and(|(t, _)| t < (p - eye).length() - 1e-3)
 }
 
 fn angle_deg(a: Vector, b: Vector) -> f32 {

@@ -779,7 +779,7 @@ pub fn estimate_target(
 /// Pick grasps on the object model at the estimated pile pose where the camera saw it
 /// ([`pick_grasps_on_model`]), moved into its object frame, and place grasps on the object model
 /// at the placement (the grasp process). Where the model yields none (it agrees with the depth
-/// nowhere, or only at edges), the picks come from the masked depth within the model's
+/// nowhere, or only at edges: an error), the picks come from the masked depth within the model's
 /// silhouette ([`within_silhouette`]).
 ///
 /// The model's own surface rather than the depth: on six validation ranges of 360 episodes each
@@ -795,13 +795,11 @@ pub fn grasps_for(
     rng: &mut ChaCha8Rng,
 ) -> Result<(Vec<Grasp>, Vec<Grasp>), String> {
     let to_object = object_pose.inverse();
-    let picks = match pick_grasps_on_model(depth, camera, model, object_pose, &GraspParams::exact(), rng) {
-        Ok(picks) if !picks.is_empty() => Ok(picks),
-        _ => {
+    let picks =
+        pick_grasps_on_model(depth, camera, model, object_pose, &GraspParams::exact(), rng).or_else(|_| {
             let on_model = within_silhouette(mask, model, object_pose, camera);
             pick_grasps(depth, camera, &on_model, &GraspParams::default(), rng)
-        }
-    };
+        });
     let picks: Vec<Grasp> =
         picks.map_err(|e| format!("pick grasps: {e}"))?.iter().map(|g| g.transformed(&to_object)).collect();
     let places = place_grasps(model, placement, &GraspParams::default(), rng)
