@@ -630,8 +630,9 @@ pub struct EvalArgs {
     /// The budget judges the episodes and does not change them, so a finished run is judged
     /// again under another budget by rerunning its command with this option: nothing runs
     /// again, and the tables are rewritten (copy the directory first to keep both).
-    #[arg(long, default_value_t = 1000.0)]
-    pub budget_ms: f64,
+    /// [default: 1000; with --merge, the budget the shards' tables were judged by]
+    #[arg(long)]
+    pub budget_ms: Option<f64>,
     #[command(flatten)]
     pub models: ModelArgs,
     #[command(flatten)]

@@ -508,6 +508,11 @@ mod cli {
         let mut args = vec!["eval", "--planners", "random", "--seed-base", "300", "--threads", "2"];
         args.extend(base);
         args.extend(extra);
+        if !extra.contains(&"--budget-ms") {
+            // A budget no debug build under the other tests' load runs past: the runs compared
+            // give the same successes whatever the clock.
+            args.extend(["--budget-ms", "600000"]);
+        }
         let o = reorient(&args);
         assert!(o.status.success(), "{}", stderr(&o));
     }
@@ -663,10 +668,22 @@ mod cli {
         small_eval(&base, &["--out", &d("whole")]);
         refused(&merge(&["s1", "whole"]), &["parts of different splits"]);
         assert!(!dir.path().join("merged").join("table.json").exists());
-        // The matching parts merge.
+        // The matching parts merge, judged by the budget their tables were.
         let o = merge(&["s1", "s2"]);
         assert!(o.status.success(), "{}", stderr(&o));
-        assert_eq!(read_json(&dir.path().join("merged").join("table.json"))["planners"][0]["episodes"], 2);
+        let merged = read_json(&dir.path().join("merged").join("table.json"));
+        assert_eq!(merged["planners"][0]["episodes"], 2);
+        assert_eq!(merged["budget_ms"], 600000.0);
+        // Parts judged by different budgets: only a budget given says which is meant.
+        small_eval(&base, &["--shard", "2/2", "--budget-ms", "2500", "--out", &d("s2")]);
+        refused(
+            &merge(&["s1", "s2"]),
+            &["judged by a budget of 600000 ms", "by 2500 ms", "give --budget-ms"],
+        );
+        let dirs = format!("{},{}", d("s1"), d("s2"));
+        let o = reorient(&["eval", "--merge", &dirs, "--budget-ms", "2500", "--out", &d("merged")]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(read_json(&dir.path().join("merged").join("table.json"))["budget_ms"], 2500.0);
     }
 
     #[test]

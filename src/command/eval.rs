@@ -6,8 +6,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use crate::cli::EvalArgs;
 
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
-    if !(args.budget_ms.is_finite() && args.budget_ms > 0.0) {
-        anyhow::bail!("--budget-ms {}: the planning budget must be a positive number of ms", args.budget_ms);
+    if let Some(ms) = args.budget_ms.filter(|ms| !(ms.is_finite() && *ms > 0.0)) {
+        anyhow::bail!("--budget-ms {ms}: the planning budget must be a positive number of ms");
     }
     let written = match &args.merge {
         Some(dirs) => evaluation::merge(dirs, &args.out, args.budget_ms)?,
@@ -30,7 +30,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
                 models: evaluation::ModelSettings { dir: &dir, threads: args.models.model_threads },
                 sampler: args.sampler.settings(),
                 sentences: args.sentences.as_deref(),
-                budget_ms: args.budget_ms,
+                budget_ms: args.budget_ms.unwrap_or(profile::DEFAULT_BUDGET_MS),
             };
             let bar = ProgressBar::hidden();
             bar.set_style(

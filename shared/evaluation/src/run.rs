@@ -127,8 +127,10 @@ pub fn run(run: &EvalRun, progress: &(dyn Fn(Progress) + Sync)) -> Result<Writte
 
 /// The shards' `settings.json` checked (the same settings, each part of one split exactly
 /// once) and their episodes checked complete, then `out` gets the merged `episodes.jsonl`,
-/// `settings.json` and the tables and chart of the whole run. Nothing is run.
-pub fn merge(dirs: &[PathBuf], out: &Path, budget_ms: f64) -> Result<Written> {
+/// `settings.json` and the tables and chart of the whole run, judged by `budget_ms`, or where
+/// that is `None` by the budget the shards' own tables were judged by.
+/// Nothing is run.
+pub fn merge(dirs: &[PathBuf], out: &Path, budget_ms: Option<f64>) -> Result<Written> {
     let refuse = |why: String| Err(EvalError::Refused(format!("--merge: {why}")));
     let dirs: Vec<&PathBuf> = dirs.iter().filter(|d| !d.as_os_str().is_empty()).collect();
     if dirs.is_empty() {
@@ -221,6 +223,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path, budget_ms: f64) -> Result<Written> {
         }
         rows.extend(got);
     }
+    let budget_ms = match budget_ms {
+        Some(ms) => ms,
+        None => shards_budget(&shards.iter().map(|(d, _, _)| *d).collect::<Vec<_>>())?,
+    };
     // The shards' lines are copied as they are (a row parsed and written again could differ in a
     // float's last digit).
     let (rows, lines): (Vec<EpisodeRow>, Vec<String>) =
@@ -232,6 +238,36 @@ pub fn merge(dirs: &[PathBuf], out: &Path, budget_ms: f64) -> Result<Written> {
         .map_err(EvalError::io("writing", &log_path))?;
     eprintln!("eval: merged {count} shards, {} episodes, into {}", rows.len(), out.display());
     write_results(out, &record, &settings, &rows, budget_ms)
+}
+
+/// The budget every shard's `table.json` was judged by: parts run with `--budget-ms 2500` merge
+/// into a table judged at 2.5 s, not at the default. Shards judged by different budgets, or
+/// one without its table, are refused: the merge cannot tell which budget was meant.
+fn shards_budget(dirs: &[&Path]) -> Result<f64> {
+    let mut budget: Option<(f64, &Path)> = None;
+    for d in dirs {
+        let path = d.join("table.json");
+        let text = std::fs::read_to_string(&path).map_err(|_| {
+            EvalError::Refused(format!(
+                "--merge: {} has no table.json to take the budget from; give --budget-ms",
+                d.display()
+            ))
+        })?;
+        let table: Table = serde_json::from_str(&text).map_err(|source| EvalError::Json { path, source })?;
+        match budget {
+            Some((ms, first)) if ms != table.budget_ms => {
+                return Err(EvalError::Refused(format!(
+                    "--merge: {} was judged by a budget of {ms} ms, {} by {} ms; give --budget-ms",
+                    first.display(),
+                    d.display(),
+                    table.budget_ms
+                )));
+            }
+            Some(_) => {}
+            None => budget = Some((table.budget_ms, d)),
+        }
+    }
+    budget.map(|(ms, _)| ms).ok_or_else(|| EvalError::Refused("--merge: no directories given".into()))
 }
 
 /// Runs `todo` on the run's threads, each taking the next job and loading each planner once;
