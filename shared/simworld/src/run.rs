@@ -6,7 +6,7 @@ use std::time::Instant;
 use episode::{
     Belief, EpisodeError, Failure, Observer, Outcome, Planner, Regime, Reobserver, Robot, WorldPort,
 };
-use grasp::{GraspParams, mask_of_segment, pick_grasps, place_grasps};
+use grasp::{GraspParams, mask_of_segment, pick_grasps, pick_grasps_on_model, place_grasps};
 use math::Pose;
 use rand_chacha::ChaCha8Rng;
 use scene::{Conditions, Scene, Task};
@@ -105,9 +105,13 @@ pub fn outcome_for_task(
     Outcome::blank(planner, scene.seed, task_index, episode_seed, placement)
 }
 
-/// The oracle's belief: the target's true mask (pick grasps on it, mapped with its true pose),
-/// the task's true placement and the true pile as obstacles. The pick and place grasps are
-/// drawn from `rng` in that order.
+/// The oracle's belief: pick grasps on the target's model at its true pose where the frame
+/// shows it (as the robot's are on its model at its estimate; only where that yields none, on
+/// the target's true mask), the task's true placement and the true pile as obstacles. The pick
+/// and place grasps are drawn from `rng` in that order.
+///
+/// The same grasp sampler as the robot's, so that the oracle's lead is what perception costs,
+/// not a different way of choosing grasps.
 pub fn oracle_belief(
     catalogue: &Catalogue,
     scene: &Scene,
@@ -117,12 +121,15 @@ pub fn oracle_belief(
 ) -> Result<Belief, Failure> {
     let target = task.target_index;
     let model = catalogue.model(task.target_class);
-    let mask = mask_of_segment(&frame.segmentation, segment_of_pile_object(target));
-    let picks = pick_grasps(&frame.depth, &frame.camera, &mask, &GraspParams::exact(), rng)
+    let object = scene.objects[target].pose;
+    let picks = pick_grasps_on_model(&frame.depth, &frame.camera, model, &object, &GraspParams::exact(), rng)
+        .or_else(|_| {
+            let mask = mask_of_segment(&frame.segmentation, segment_of_pile_object(target));
+            pick_grasps(&frame.depth, &frame.camera, &mask, &GraspParams::exact(), rng)
+        })
         .map_err(|_| Failure::NoPickGrasp)?;
     let places = place_grasps(model, &task.placement, &GraspParams::default(), rng)
         .map_err(|_| Failure::NoPlaceGrasp)?;
-    let object = scene.objects[target].pose;
     Ok(Belief {
         prompt: task.prompt.clone(),
         class: task.target_class,

@@ -71,10 +71,38 @@ fn suction_on_nothing_is_a_failed_outcome() {
     let mut belief =
         simworld::oracle_belief(&cat, &scene, &scene.tasks[0], &frame, &mut ChaCha8Rng::seed_from_u64(3))
             .unwrap();
-    // Believed 10 cm away, on empty table: the cup comes down on the table.
+    // Believed 15 cm across (the box is 8.9 cm wide that way), on empty table: whichever grasp
+    // is tried, the cup comes down on the table, 6 cm or more from the box.
     belief.object =
-        Pose::from_parts(belief.object.translation + Vector::new(0.0, -0.1, 0.0), belief.object.rotation);
+        Pose::from_parts(belief.object.translation + Vector::new(0.15, 0.0, 0.0), belief.object.rotation);
     let (out, r, _) = act(&cat, &scene, belief);
     assert_eq!(r, Err(Failure::SuctionMissed), "{out:?}");
     assert!(!out.success);
+}
+
+#[test]
+fn the_oracle_samples_its_picks_as_the_robot_does_on_the_model_at_the_true_pose() {
+    let cat = Catalogue::builtin();
+    let scene = one_box(&cat);
+    let task = &scene.tasks[0];
+    let frame = scene.camera_frame(&cat);
+    let belief =
+        simworld::oracle_belief(&cat, &scene, task, &frame, &mut ChaCha8Rng::seed_from_u64(3)).unwrap();
+    // The robot's sampler (`planner::grasps_for`) given the truth for its estimate: the same
+    // grasps, so the oracle's lead is perception's and not another way of choosing grasps.
+    let truth = scene.objects[task.target_index].pose;
+    let model = cat.model(task.target_class);
+    let params = grasp::GraspParams::exact();
+    let on_model = grasp::pick_grasps_on_model(
+        &frame.depth,
+        &frame.camera,
+        model,
+        &truth,
+        &params,
+        &mut ChaCha8Rng::seed_from_u64(3),
+    )
+    .unwrap();
+    let in_object: Vec<grasp::Grasp> = on_model.iter().map(|g| g.transformed(&truth.inverse())).collect();
+    assert!(!in_object.is_empty());
+    assert_eq!(belief.picks, in_object);
 }
