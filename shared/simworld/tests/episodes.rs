@@ -231,14 +231,14 @@ fn an_object_no_regrasp_serves_where_it_settled_is_reoriented_again_from_there()
 
 #[test]
 fn an_object_still_rolling_after_the_release_is_regrasped_where_it_comes_to_rest() {
-    // Scene 100029's third task, random planner, episode seed 1 (found by tracing how far the
-    // object moved while the regrasp waited): the pitcher released at the reorientation pose
-    // still rolls 7 cm and turns 67 deg after the release's 2 s. A regrasp planned on where it
-    // was then grasps it elsewhere, and the pitcher reaches the shelf facing the wrong way.
+    // Scene 100025's third task, random planner, episode seed 0 (found by running episodes with
+    // and without the regrasp's wait, `WorldPort::settle`): the pitcher released at the
+    // reorientation pose is still moving when the release's 2 s end. A regrasp planned on where
+    // it was then comes down where it no longer is (`suction_missed` without the wait).
     let cat = Catalogue::builtin();
-    let scene = Scene::generate(&cat, 100029).unwrap();
+    let scene = Scene::generate(&cat, 100025).unwrap();
     let out =
-        run_episode(&cat, &scene, 2, &mut RandomPlanner::default(), 1, Regime::Oracle, Realism::Ideal, None)
+        run_episode(&cat, &scene, 2, &mut RandomPlanner::default(), 0, Regime::Oracle, Realism::Ideal, None)
             .unwrap();
     assert!(out.needs_reorientation);
     assert_eq!(out.reorientations, 1);
