@@ -225,7 +225,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, budget_ms: Option<f64>) -> Result<Wri
     }
     let budget_ms = match budget_ms {
         Some(ms) => ms,
-        None => shards_budget(&shards.iter().map(|(d, _, _)| *d).collect::<Vec<_>>())?,
+        None => shards_budget(first_dir, shards[1..].iter().map(|(d, _, _)| *d))?,
     };
     // The shards' lines are copied as they are (a row parsed and written again could differ in a
     // float's last digit).
@@ -240,12 +240,12 @@ pub fn merge(dirs: &[PathBuf], out: &Path, budget_ms: Option<f64>) -> Result<Wri
     write_results(out, &record, &settings, &rows, budget_ms)
 }
 
-/// The budget every shard's `table.json` was judged by: parts run with `--budget-ms 2500` merge
-/// into a table judged at 2.5 s, not at the default. Shards judged by different budgets, or
-/// one without its table, are refused: the merge cannot tell which budget was meant.
-fn shards_budget(dirs: &[&Path]) -> Result<f64> {
-    let mut budget: Option<(f64, &Path)> = None;
-    for d in dirs {
+/// The budget every shard's `table.json` was judged by (`first` and the `rest`): parts run with
+/// `--budget-ms 2500` merge into a table judged at 2.5 s, not at the default. Shards judged by
+/// different budgets, or one without its table, are refused: the merge cannot tell which
+/// budget was meant.
+fn shards_budget<'a>(first: &Path, rest: impl IntoIterator<Item = &'a Path>) -> Result<f64> {
+    let budget_of = |d: &Path| -> Result<f64> {
         let path = d.join("table.json");
         let text = std::fs::read_to_string(&path).map_err(|_| {
             EvalError::Refused(format!(
@@ -254,20 +254,20 @@ fn shards_budget(dirs: &[&Path]) -> Result<f64> {
             ))
         })?;
         let table: Table = serde_json::from_str(&text).map_err(|source| EvalError::Json { path, source })?;
-        match budget {
-            Some((ms, first)) if ms != table.budget_ms => {
-                return Err(EvalError::Refused(format!(
-                    "--merge: {} was judged by a budget of {ms} ms, {} by {} ms; give --budget-ms",
-                    first.display(),
-                    d.display(),
-                    table.budget_ms
-                )));
-            }
-            Some(_) => {}
-            None => budget = Some((table.budget_ms, d)),
+        Ok(table.budget_ms)
+    };
+    let ms = budget_of(first)?;
+    for d in rest {
+        let other = budget_of(d)?;
+        if other != ms {
+            return Err(EvalError::Refused(format!(
+                "--merge: {} was judged by a budget of {ms} ms, {} by {other} ms; give --budget-ms",
+                first.display(),
+                d.display()
+            )));
         }
     }
-    budget.map(|(ms, _)| ms).ok_or_else(|| EvalError::Refused("--merge: no directories given".into()))
+    Ok(ms)
 }
 
 /// Runs `todo` on the run's threads, each taking the next job and loading each planner once;
